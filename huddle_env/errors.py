@@ -1,0 +1,54 @@
+"""Exceptions shared by the numerical modules."""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+class NumericalInstabilityError(RuntimeError):
+    """A field became non-finite or left its physical bounds.
+
+    Carries which field, where (grid index and position in m, or particle
+    index) and when (simulated seconds), so a failed run can be diagnosed.
+    """
+
+    def __init__(self, field: str, time: float, index=None, position=None, value=None, hint: str = ""):
+        self.field = field
+        self.time = float(time)
+        self.index = index
+        self.position = position
+        self.value = value
+        where = ""
+        if index is not None:
+            where += f" at index {tuple(np.atleast_1d(index).tolist())}"
+        if position is not None:
+            where += f" (x, y) = ({position[0]:.3f} m, {position[1]:.3f} m)"
+        msg = f"{field} became unstable{where} at t = {self.time:.4f} s"
+        if value is not None:
+            msg += f" (value {value!r})"
+        if hint:
+            msg += f": {hint}"
+        super().__init__(msg)
+
+
+def check_finite(field: str, array: np.ndarray, time: float, spacing: float | None = None,
+                 staggering: tuple[float, float] = (0.5, 0.5)) -> None:
+    """Raise :class:`NumericalInstabilityError` if ``array`` holds NaN or inf.
+
+    The fast path is one reduction (``np.sum``); only on failure is the first
+    bad entry located. ``spacing`` (m) and ``staggering`` (offset of index 0 in
+    cells) turn a grid index into a position.
+    """
+    total = float(np.sum(array))
+    if np.isfinite(total):
+        return
+    bad = np.argwhere(~np.isfinite(array))
+    if len(bad) == 0:  # the sum overflowed, the entries are finite
+        big = np.unravel_index(np.argmax(np.abs(array)), array.shape)
+        raise NumericalInstabilityError(field, time, index=big, value=float(array[big]),
+                                        hint="values overflow")
+    idx = tuple(int(k) for k in bad[0])
+    pos = None
+    if spacing is not None and len(idx) >= 2:
+        pos = ((idx[0] + staggering[0]) * spacing, (idx[1] + staggering[1]) * spacing)
+    raise NumericalInstabilityError(field, time, index=idx, position=pos, value=float(array[idx]))
