@@ -1,0 +1,293 @@
+"""Scenes: frozen descriptions of a run (domain, air, penguins, behaviour, numerics).
+
+Every model parameter has exactly one home here, with its unit, its default and
+its source beside it (``field(metadata=...)``); :func:`parameter_table`
+renders them as the Markdown table quoted in README and docs/calibration.md.
+Sources are one of:
+
+- ``article``: Gu, Christian & Woodson (2018), PLoS ONE 13(8): e0203231;
+- ``field data``: published field observations of emperor penguins;
+- ``assumption``: the article does not state it; this project's choice;
+- ``calibration``: chosen by measurement against DESIGN §5 (see
+  docs/calibration.md for the value, the reason and the outcome);
+- ``numerics``: a numerical setting, not a model parameter.
+
+Build a scene with a preset and override any field by name::
+
+    scene = Scene.paper(n_penguins=200)
+    scene = Scene.training(n_penguins=20, air_temperature=-40.0)
+    scene = scene.replace(wind_refresh_interval=0.0)
+
+Unknown names and invalid values raise ``ValueError`` naming the field.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+from typing import Any, ClassVar
+
+import numpy as np
+
+
+def _p(default: Any, unit: str, source: str, doc: str, check: Any = None) -> Any:
+    """A scene field: default, unit, source, one-line meaning and a validity rule."""
+    return field(default=default, metadata={"unit": unit, "source": source, "doc": doc, "check": check})
+
+
+def _check(section: str, f: dataclasses.Field, value: Any) -> Any:
+    rule = f.metadata.get("check")
+    name = f.name
+    if rule is None:
+        return value
+    if isinstance(rule, tuple):  # allowed choices
+        if value not in rule:
+            raise ValueError(f"{name}: {value!r} is not allowed; choose one of {rule}")
+        return value
+    if rule == "bool":
+        if not isinstance(value, (bool, np.bool_)):
+            raise ValueError(f"{name} must be a bool; got {value!r}")
+        return bool(value)
+    if rule.startswith("int"):
+        if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
+            raise ValueError(f"{name} must be an integer; got {value!r}")
+        lo = int(rule[len("int>="):])
+        if value < lo:
+            raise ValueError(f"{name} must be an integer >= {lo}; got {value!r}")
+        return int(value)
+    if rule == "region":
+        try:
+            arr = np.asarray(value, dtype=float)
+        except (TypeError, ValueError):
+            raise ValueError(f"{name} must be (x0, x1, y0, y1) in m; got {value!r}") from None
+        if arr.shape != (4,) or not np.all(np.isfinite(arr)) or arr[1] <= arr[0] or arr[3] <= arr[2]:
+            raise ValueError(f"{name} must be finite (x0, x1, y0, y1) with x1 > x0 and y1 > y0; got {value!r}")
+        return tuple(float(a) for a in arr)
+    # numeric rules
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise ValueError(f"{name} must be a number; got {value!r}")
+    value = float(value)
+    if math.isnan(value):
+        raise ValueError(f"{name} must not be NaN")
+    if rule == "finite":
+        ok, allowed = math.isfinite(value), "a finite number"
+    elif rule == "positive":
+        ok, allowed = math.isfinite(value) and value > 0, "a finite number > 0"
+    elif rule == "nonneg":
+        ok, allowed = math.isfinite(value) and value >= 0, "a finite number >= 0"
+    elif rule == "positive_or_inf":
+        ok, allowed = value > 0, "a number > 0 (inf allowed)"
+    elif rule == "fraction":
+        ok, allowed = 0 < value <= 1, "a number in (0, 1]"
+    else:  # pragma: no cover - programming error
+        raise AssertionError(f"unknown rule {rule!r}")
+    if not ok:
+        raise ValueError(f"{name} must be {allowed}; got {value!r}")
+    return value
+
+
+class _Section:
+    """Mixin: validate every field against its metadata rule."""
+
+    section: ClassVar[str] = ""
+
+    def __post_init__(self) -> None:
+        for f in dataclasses.fields(self):
+            object.__setattr__(self, f.name, _check(self.section, f, getattr(self, f.name)))
+
+
+@dataclass(frozen=True)
+class Domain(_Section):
+    """The rectangular domain and its grid. x runs along the wind (west → east)."""
+
+    section: ClassVar[str] = "domain"
+    length_x: float = _p(100.0, "m", "article", "domain length along the wind", "positive")
+    length_y: float = _p(50.0, "m", "article", "domain width across the wind", "positive")
+    grid_spacing: float = _p(0.25, "m", "article", "grid spacing Δ of the wind and temperature grids (a penguin's size)", "positive")
+    side_walls: str = _p("slip", "-", "assumption", "south/north boundaries: free-slip walls, no-slip walls or periodic",
+                         ("slip", "noslip", "periodic"))
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        for name, length in (("length_x", self.length_x), ("length_y", self.length_y)):
+            n = length / self.grid_spacing
+            if abs(n - round(n)) > 1e-9 * max(1.0, n):
+                raise ValueError(f"{name} = {length} m is not a whole number of grid_spacing = {self.grid_spacing} m")
+            if round(n) < 4:
+                raise ValueError(f"{name} = {length} m gives {round(n)} cells; at least 4 are needed")
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        """(nx, ny) grid cells."""
+        return int(round(self.length_x / self.grid_spacing)), int(round(self.length_y / self.grid_spacing))
+
+
+@dataclass(frozen=True)
+class Air(_Section):
+    """The air: ambient state, wind and the effective transport coefficients."""
+
+    section: ClassVar[str] = "air"
+    air_temperature: float = _p(-25.0, "°C", "assumption", "ambient air temperature T_a (also the inflow temperature); the article does not state it", "finite")
+    wind_speed: float = _p(5.0, "m/s", "assumption", "inflow wind speed U from the west; the article does not state it; 0 = calm (no wind solve)", "nonneg")
+    air_density: float = _p(1.4224, "kg/m³", "article", "ρ_air at −25 °C", "positive")
+    air_heat_capacity: float = _p(1000.0, "J/(kg·°C)", "article", "c_air", "positive")
+    layer_height: float = _p(1.2, "m", "article", "H, penguin height: the air layer the heat mixes into", "positive")
+    eddy_viscosity: float = _p(0.02, "m²/s", "calibration", "ν_eff, effective (eddy) viscosity of the wind; the real Re ~1e6 is not resolved", "nonneg")
+    eddy_diffusivity: float = _p(5e-4, "m²/s", "calibration", "κ_eff, effective diffusivity of air temperature (DESIGN §6: 3e-4–1e-3 retains heat)", "nonneg")
+    vertical_exchange_time: float = _p(math.inf, "s", "article", "τ_v, relaxation of the layer to T_a by exchange with the air above; inf = off (article)", "positive_or_inf")
+
+
+@dataclass(frozen=True)
+class Penguins(_Section):
+    """The birds: count, bodies, placement and heat physiology."""
+
+    section: ClassVar[str] = "penguins"
+    n_penguins: int = _p(200, "-", "article", "number of penguins N (article runs 100, 200, 800)", "int>=1")
+    body_radius: float = _p(0.25, "m", "article", "r_p, radius of a penguin's body disc (obstacle for the wind)", "positive")
+    placement: str = _p("random", "-", "assumption", "initial placement: uniform random in the region, one dense clump, a line, along the south wall, at the inflow",
+                        ("random", "clump", "line", "wall", "inflow"))
+    placement_region: tuple = _p((20.0, 60.0, 10.0, 40.0), "m", "assumption", "(x0, x1, y0, y1) region of the random start", "region")
+    body_temperature: float = _p(37.7, "°C", "article", "T_b, core body temperature", "finite")
+    conductance: float = _p(0.104, "W/°C", "article", "C in MR = C (T_b − T_wc) A", "positive")
+    exposed_area: float = _p(1.0, "-", "article", "A in MR = C (T_b − T_wc) A (article: 1)", "positive")
+    heat_deposition_radius: float = _p(0.25, "m", "calibration", "radius of the disc over which a penguin's heat enters the air (DESIGN §6: body scale beats a 5 m disc)", "positive")
+
+
+@dataclass(frozen=True)
+class Behaviour(_Section):
+    """How penguins move: drive, perception and the body law."""
+
+    section: ClassVar[str] = "behaviour"
+    lower_critical_temperature: float = _p(-10.0, "°C", "article", "LCT, lower edge of the thermo-neutral zone", "finite")
+    upper_critical_temperature: float = _p(20.0, "°C", "article", "UCT, upper edge of the thermo-neutral zone", "finite")
+    drive_slope: float = _p(0.02, "(m/s²)/°C", "calibration", "slope of the linear drive b(T_wc) outside the TNZ", "nonneg")
+    max_drive: float = _p(0.5, "m/s²", "calibration", "cap on |b|; an RL action of norm 1 is this acceleration", "positive")
+    direction: str = _p("global", "-", "article", "drive direction: toward the centre of mass of all penguins (article) or the local crowd", ("global", "local"))
+    smoothing_length: float = _p(10.0, "m", "article", "SPH h: what a penguin perceives (density, local crowd); kernel support 2h", "positive")
+    max_speed: float = _p(0.5, "m/s", "field data", "walking-speed cap (observed ~0.5 m/s)", "positive")
+    damping_time: float = _p(1.0, "s", "calibration", "velocity relaxation time (penguins stop within ~1 s when undriven)", "positive")
+    sph_pressure_stiffness: float = _p(0.0, "m⁴/s²", "calibration", "K of the crowd-scale SPH pressure p = K max(ρ − ρ0, 0); 0 = off (DESIGN §6: it cannot hold bodies apart at h = 10 m)", "nonneg")
+    sph_rest_density: float = _p(3.0, "birds/m²", "field data", "ρ0 of the SPH pressure law (field density ~2.8–3.0)", "positive")
+    hard_core_distance: float = _p(0.55, "m", "calibration", "centre distance below which bodies are pushed apart by position projection (DESIGN §6)", "positive")
+    contact_distance: float = _p(0.65, "m", "calibration", "centre distance below which a soft contact repels (DESIGN §6)", "positive")
+    contact_stiffness: float = _p(20.0, "1/s²", "calibration", "soft-contact acceleration per metre of overlap with the contact distance", "nonneg")
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if self.upper_critical_temperature <= self.lower_critical_temperature:
+            raise ValueError(
+                f"upper_critical_temperature ({self.upper_critical_temperature}) must exceed "
+                f"lower_critical_temperature ({self.lower_critical_temperature})")
+        if self.contact_distance < self.hard_core_distance:
+            raise ValueError(
+                f"contact_distance ({self.contact_distance} m) must be >= hard_core_distance ({self.hard_core_distance} m)")
+
+
+@dataclass(frozen=True)
+class Numerics(_Section):
+    """Time steps and the multi-rate schedule (DESIGN §1.4)."""
+
+    section: ClassVar[str] = "numerics"
+    coupling_dt: float = _p(0.5, "s", "numerics", "coupling step: exposure sampled, heat deposited, drive set (article: 0.02 s)", "positive")
+    body_dt: float = _p(0.1, "s", "numerics", "penguin integration sub-step (at most coupling_dt)", "positive")
+    wind_refresh_interval: float = _p(30.0, "s", "article", "re-solve the wind with the new obstacle mask every this many s; 0 = every coupling step (reference)", "nonneg")
+    wind_settle_time: float = _p(3.0, "s", "numerics", "simulated time the wind is advanced at each refresh (between refreshes it is frozen)", "nonneg")
+    wind_spinup_time: float = _p(40.0, "s", "numerics", "wind advanced before t = 0 (two flow-through times of the paper domain)", "nonneg")
+    projection_iterations: int = _p(4, "-", "numerics", "penalise/project passes per wind step (cuts the Brinkman leak through a huddle)", "int>=1")
+    wind_cfl: float = _p(0.7, "-", "numerics", "CFL safety factor of the wind's adaptive steps", "fraction")
+    heat_cfl: float = _p(0.9, "-", "numerics", "CFL safety factor of the temperature's adaptive steps", "fraction")
+    heat_advection: str = _p("limited", "-", "numerics", "advection scheme of air temperature (limited TVD or donor-cell upwind)", ("limited", "upwind"))
+    duration: float = _p(7200.0, "s", "article", "episode length (article: 2 h)", "positive")
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if self.body_dt > self.coupling_dt:
+            raise ValueError(f"body_dt ({self.body_dt} s) must be <= coupling_dt ({self.coupling_dt} s)")
+
+
+SECTIONS = (("domain", Domain), ("air", Air), ("penguins", Penguins), ("behaviour", Behaviour), ("numerics", Numerics))
+_FIELD_SECTION = {f.name: name for name, cls in SECTIONS for f in dataclasses.fields(cls)}
+
+
+@dataclass(frozen=True)
+class Scene:
+    """A frozen, validated description of one run. Build with a preset, override by field name."""
+
+    domain: Domain = field(default_factory=Domain)
+    air: Air = field(default_factory=Air)
+    penguins: Penguins = field(default_factory=Penguins)
+    behaviour: Behaviour = field(default_factory=Behaviour)
+    numerics: Numerics = field(default_factory=Numerics)
+    name: str = "custom"
+
+    def __post_init__(self) -> None:
+        for name, cls in SECTIONS:
+            if not isinstance(getattr(self, name), cls):
+                raise ValueError(f"Scene.{name} must be a {cls.__name__}; got {getattr(self, name)!r}")
+        x0, x1, y0, y1 = self.penguins.placement_region
+        lx, ly = self.domain.length_x, self.domain.length_y
+        if x0 < 0 or y0 < 0 or x1 > lx or y1 > ly:
+            raise ValueError(f"placement_region {self.penguins.placement_region} must lie inside the domain [0, {lx}] x [0, {ly}] m")
+
+    # ------------------------------------------------------------------ building
+    @staticmethod
+    def field_names() -> tuple[str, ...]:
+        """All overridable field names (flat; each belongs to one section)."""
+        return tuple(_FIELD_SECTION)
+
+    def replace(self, **overrides: Any) -> "Scene":
+        """A copy with fields replaced by name; unknown names raise ``ValueError``."""
+        per_section: dict[str, dict[str, Any]] = {}
+        name = overrides.pop("name", self.name)
+        for key, value in overrides.items():
+            if key not in _FIELD_SECTION:
+                raise ValueError(f"unknown scene parameter {key!r}; allowed: {', '.join(sorted(_FIELD_SECTION))}")
+            per_section.setdefault(_FIELD_SECTION[key], {})[key] = value
+        changes = {sec: dataclasses.replace(getattr(self, sec), **kw) for sec, kw in per_section.items()}
+        return dataclasses.replace(self, name=name, **changes)
+
+    def get(self, key: str) -> Any:
+        """Value of a field by its flat name."""
+        if key not in _FIELD_SECTION:
+            raise ValueError(f"unknown scene parameter {key!r}")
+        return getattr(getattr(self, _FIELD_SECTION[key]), key)
+
+    def as_dict(self) -> dict[str, Any]:
+        """Flat {field: value} of every parameter (for configs and logs)."""
+        return {"name": self.name, **{k: self.get(k) for k in _FIELD_SECTION}}
+
+    @classmethod
+    def from_dict(cls, values: dict[str, Any]) -> "Scene":
+        values = dict(values)
+        return cls().replace(**values)
+
+    @classmethod
+    def paper(cls, n_penguins: int = 200, **overrides: Any) -> "Scene":
+        """The article's scene: 100 m × 50 m, Δ = 0.25 m, 2 h, N = 100 / 200 / 800."""
+        return cls(name="paper").replace(n_penguins=n_penguins, **overrides)
+
+    @classmethod
+    def training(cls, n_penguins: int = 30, **overrides: Any) -> "Scene":
+        """A small, fast scene for learning: 40 m × 20 m at Δ = 0.5 m, 30 min."""
+        base = dict(length_x=40.0, length_y=20.0, grid_spacing=0.5, placement_region=(8.0, 26.0, 4.0, 16.0),
+                    duration=1800.0, wind_spinup_time=16.0, n_penguins=n_penguins)
+        base.update(overrides)
+        return cls(name="training").replace(**base)
+
+    @classmethod
+    def preset(cls, name: str, **overrides: Any) -> "Scene":
+        presets = {"paper": cls.paper, "training": cls.training}
+        if name not in presets:
+            raise ValueError(f"scene: unknown preset {name!r}; choose one of {tuple(presets)}")
+        return presets[name](**overrides)
+
+
+def parameter_table() -> str:
+    """Markdown table of every scene parameter: section, name, default, unit, source, meaning."""
+    rows = ["| section | parameter | default | unit | source | meaning |", "|---|---|---|---|---|---|"]
+    for sec, cls in SECTIONS:
+        for f in dataclasses.fields(cls):
+            default = f.default
+            rows.append(f"| {sec} | `{f.name}` | {default!r} | {f.metadata['unit']} | {f.metadata['source']} | {f.metadata['doc']} |")
+    return "\n".join(rows)

@@ -1,0 +1,73 @@
+"""Scene contract: presets, overrides by name, validation naming the field, one home per parameter."""
+
+import dataclasses
+import math
+
+import pytest
+
+from huddle_env.scene import SECTIONS, Scene, parameter_table
+
+
+def test_paper_preset_matches_article():
+    s = Scene.paper()
+    assert (s.domain.length_x, s.domain.length_y, s.domain.grid_spacing) == (100.0, 50.0, 0.25)
+    assert s.domain.shape == (400, 200)
+    assert s.penguins.n_penguins == 200
+    assert s.numerics.duration == 7200.0
+    assert s.numerics.wind_refresh_interval == 30.0
+    assert s.behaviour.smoothing_length == 10.0
+    assert Scene.paper(n_penguins=800).penguins.n_penguins == 800
+
+
+def test_training_preset_is_smaller():
+    t, p = Scene.training(), Scene.paper()
+    assert t.domain.shape[0] * t.domain.shape[1] < p.domain.shape[0] * p.domain.shape[1] / 10
+    assert t.name == "training"
+
+
+def test_every_field_has_unit_source_and_doc():
+    allowed = {"article", "field data", "assumption", "calibration", "numerics"}
+    for _, cls in SECTIONS:
+        for f in dataclasses.fields(cls):
+            assert f.metadata["unit"], f.name
+            assert f.metadata["source"] in allowed, f.name
+            assert f.metadata["doc"], f.name
+    table = parameter_table()
+    for name in Scene.field_names():
+        assert f"`{name}`" in table
+
+
+def test_field_names_are_unique_across_sections():
+    names = [f.name for _, cls in SECTIONS for f in dataclasses.fields(cls)]
+    assert len(names) == len(set(names))
+
+
+def test_replace_routes_by_name_and_leaves_original():
+    s = Scene.paper()
+    t = s.replace(air_temperature=-40.0, n_penguins=10, coupling_dt=0.25, body_dt=0.05)
+    assert t.air.air_temperature == -40.0 and t.penguins.n_penguins == 10
+    assert t.numerics.coupling_dt == 0.25
+    assert s.air.air_temperature == -25.0
+    assert Scene.from_dict(t.as_dict()) == t
+
+
+@pytest.mark.parametrize(
+    "key,value",
+    [("n_penguins", 0), ("n_penguins", -3), ("n_penguins", 2.5), ("grid_spacing", 0.0),
+     ("grid_spacing", math.nan), ("length_x", math.inf), ("wind_speed", -1.0),
+     ("eddy_diffusivity", math.nan), ("placement", "everywhere"), ("direction", "north"),
+     ("placement_region", (0, 1, 2)), ("placement_region", (10, 5, 0, 10)),
+     ("placement_region", (0.0, 200.0, 0.0, 10.0)), ("wind_cfl", 1.5), ("projection_iterations", 0),
+     ("length_x", 100.1), ("body_dt", 5.0), ("upper_critical_temperature", -20.0),
+     ("contact_distance", 0.3), ("air_temperature", "cold")],
+)
+def test_invalid_values_name_the_field(key, value):
+    with pytest.raises(ValueError, match=key if key not in ("length_x",) else "length_x"):
+        Scene.paper(**{key: value})
+
+
+def test_unknown_keyword_raises():
+    with pytest.raises(ValueError, match="unknown scene parameter 'speed'"):
+        Scene.paper(speed=3.0)
+    with pytest.raises(ValueError, match="unknown preset"):
+        Scene.preset("arctic")
