@@ -1,0 +1,678 @@
+"""Air temperature of the layer the penguins stand in (DESIGN §1.2).
+
+    ∂T/∂t + ∇·(u (T − T_a)) = κ_eff ∇²T + q / (ρ_air c_air H) − (T − T_a) / τ_v
+
+solved by finite volumes on the cell centres of the MAC grid
+(:mod:`huddle_env.grid`), with the face velocities ``u`` (nx + 1, ny) and
+``v`` (nx, ny + 1) of the wind solver. The advective flux is written relative
+to ambient, ``u_f (T_f − T_a)``: for a divergence-free flow it is the same
+equation as ``u·∇T``, and for any flow a uniform ambient field stays exactly
+uniform and the heat budget (energy relative to ambient air) closes to
+round-off, because every face flux leaves one cell and enters its neighbour
+(or is booked as boundary outflow).
+
+Face fluxes (per metre of face, °C·m/s), face ``f`` between cells L and R
+with the flow from L to R (and far upwind cell LL)::
+
+      LL        L    f    R
+    +-----+-----+----|----+        a = T_L − T_LL (upwind slope)
+    |  ·  |  ·  |    >    |  ·     b = T_R − T_L  (downwind slope)
+    +-----+-----+----|----+        T_f = T_L + ½ φ(a, b)   (limited)
+                     u_f           T_f = T_L               (upwind, donor cell)
+    F_f = u_f (T_f − T_a) − κ (T_R − T_L) / Δ
+
+``φ`` is a TVD limiter (van Leer, MC or Koren; all have φ/b ≤ 2 and
+φ/a ≤ 2), which makes every update a convex combination of neighbouring
+values under the step limit below: a discrete maximum principle, no new
+extrema, for a divergence-free flow without source.
+
+Boundaries (ghost faces, non-periodic sides)::
+
+    Inflow   advective flux of the inflow temperature T_in (Inflow.temperature,
+             else T_a) while air enters; the interior value if the flow leaves;
+             diffusion against T_in as a Dirichlet value half a cell out.
+    Outflow  upwind advective outflow; ambient air (zero flux relative to
+             ambient) when the flow reverses; zero diffusive flux.
+    Wall     zero flux (whatever the face velocity says).
+    Periodic wrap (face 0 and face nx are the same face).
+
+Time stepping. ``advection="limited"`` (default) uses Heun's method (SSP-RK2:
+second order in time, each stage a convex combination, so the maximum
+principle carries over); ``"upwind"`` uses forward Euler (the classic donor
+cell scheme). The stable step (per cell, maximum over cells)::
+
+    limited: Δt ≤ cfl / ( Σ_faces |u_f| / Δ + κ (4 + n_D) / Δ² )
+    upwind:  Δt ≤ cfl / ( max(Σ_in |u_f|, Σ_out |u_f|) / Δ + κ (4 + n_D) / Δ² )
+
+(n_D: the number of Dirichlet inflow faces of the cell, 0–2.) With
+``cfl = 1`` these are exactly the convex-combination bounds; the default
+``cfl = 0.9`` keeps a 10 % margin. For a uniform 1-D flow they are Courant
+numbers u Δt/Δ of 0.45 (limited) and 0.9 (upwind). The vertical exchange
+is integrated exactly, after the transport step (stable for any τ_v).
+
+Heat budget (J, for the layer of height H): ``released`` = ∫ Σ q dA dt,
+``stored_change`` = change of ρ c H Σ (T − T_a) dA, ``boundary_outflow`` =
+net heat carried out through the sides (advective + diffusive),
+``vertical_loss`` = heat given to the air above; ``residual`` = released −
+stored_change − boundary_outflow − vertical_loss (round-off).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Mapping
+
+import numba as nb
+import numpy as np
+
+from .boundaries import Boundary, Inflow, Outflow, Periodic, Wall, validate_boundaries
+from .errors import NumericalInstabilityError, check_finite
+from .grid import Grid
+
+__all__ = ["HeatSolver", "deposit_heat", "ADVECTION_SCHEMES", "LIMITERS", "HEAT_DEFAULTS"]
+
+#: Parameter defaults with units and sources (one home for each).
+HEAT_DEFAULTS = {
+    "diffusivity": (5e-4, "m²/s", "effective (eddy) diffusivity κ_eff; calibration pending; DESIGN §6: "
+                    "3e-4–1e-3 retained heat in a huddle, ≥ 2e-3 did not"),
+    "ambient": (-25.0, "°C", "ambient air and default inflow temperature; project assumption (DESIGN §1.5)"),
+    "layer_height": (1.2, "m", "air layer the heat mixes into = penguin height H (article)"),
+    "air_density": (1.4224, "kg/m³", "dry air at −25 °C (article)"),
+    "air_heat_capacity": (1000.0, "J/(kg·°C)", "c_air (article)"),
+    "vertical_exchange_time": (math.inf, "s", "τ_v, exchange with the air above; inf = off (article)"),
+    "advection": ("limited", "-", "TVD limited upwind-biased fluxes + SSP-RK2; 'upwind' = donor cell + Euler"),
+    "limiter": ("koren", "-", "face-value limiter of the limited scheme: 'koren', 'van_leer', 'mc' "
+                "(koren is the least diffusive in benchmarks/results/heat_advection.md)"),
+    "cfl": (0.9, "-", "fraction of the convex-combination (maximum principle) step limit"),
+}
+
+ADVECTION_SCHEMES = ("limited", "upwind")
+LIMITERS = ("koren", "van_leer", "mc")
+_LIMITER_CODE = {name: k + 1 for k, name in enumerate(LIMITERS)}  # 0 = no limiter (upwind)
+
+# boundary codes of the kernels
+_PERIODIC, _WALL, _INFLOW, _OUTFLOW = 0, 1, 2, 3
+
+
+def _bc_code(spec: Boundary) -> int:
+    if isinstance(spec, Periodic):
+        return _PERIODIC
+    if isinstance(spec, Wall):
+        return _WALL
+    if isinstance(spec, Inflow):
+        return _INFLOW
+    if isinstance(spec, Outflow):
+        return _OUTFLOW
+    raise ValueError(f"unknown boundary spec {spec!r}")
+
+
+# --------------------------------------------------------------------------- kernels
+
+
+@nb.njit(cache=True, inline="always")
+def _limited_slope(a, b, limiter):
+    """½·φ(a, b): half the limited slope from the upwind slope a and the downwind slope b."""
+    if a * b <= 0.0:
+        return 0.0
+    if limiter == 2:  # van Leer (harmonic mean)
+        return a * b / (a + b)
+    aa = abs(a)
+    ab = abs(b)
+    if limiter == 1:  # Koren: min(2r, (1 + 2r)/3, 2) in slope form
+        m = min(2.0 * aa, (2.0 * aa + ab) / 3.0, 2.0 * ab)
+    else:  # MC: min(2r, (1 + r)/2, 2)
+        m = min(2.0 * aa, 0.5 * (aa + ab), 2.0 * ab)
+    return 0.5 * m if b > 0.0 else -0.5 * m
+
+
+@nb.njit(cache=True, inline="always")
+def _interior_flux(t_ll, t_l, t_r, t_rr, vel, ambient, kappa_dx, limiter):
+    """Flux (°C·m/s, +ve from L to R) through the face between cells L and R."""
+    if vel >= 0.0:
+        tf = t_l
+        if limiter > 0:
+            tf += _limited_slope(t_l - t_ll, t_r - t_l, limiter)
+    else:
+        tf = t_r
+        if limiter > 0:
+            tf += _limited_slope(t_r - t_rr, t_l - t_r, limiter)
+    return vel * (tf - ambient) - kappa_dx * (t_r - t_l)
+
+
+@nb.njit(cache=True, inline="always")
+def _boundary_flux(bc, t_in_cell, vel_out, t_bc, ambient, kappa_dx):
+    """Outward flux (°C·m/s) through a boundary face of a non-periodic side.
+
+    ``vel_out`` is the face velocity along the outward normal, ``t_in_cell``
+    the adjacent interior cell, ``t_bc`` the inflow temperature.
+    """
+    if bc == 1:  # wall
+        return 0.0
+    if bc == 2:  # inflow: T_in enters, Dirichlet diffusion half a cell out
+        tf = t_in_cell if vel_out > 0.0 else t_bc
+        return vel_out * (tf - ambient) - 2.0 * kappa_dx * (t_bc - t_in_cell)
+    # outflow: upwind out, ambient in, no diffusion
+    if vel_out > 0.0:
+        return vel_out * (t_in_cell - ambient)
+    return 0.0
+
+
+@nb.njit(cache=True, parallel=True)
+def _face_fluxes(T, u, v, ambient, kappa, dx, limiter, bcs, t_bcs, fx, fy):
+    """Fill fx (nx + 1, ny) and fy (nx, ny + 1) with the face fluxes (°C·m/s, +x / +y).
+
+    bcs, t_bcs: codes and inflow temperatures of (west, east, south, north).
+    """
+    nx, ny = T.shape
+    kdx = kappa / dx
+    per_x = bcs[0] == 0
+    per_y = bcs[2] == 0
+    # x faces: face i between cells i-1 and i
+    for i in nb.prange(nx + 1):
+        if i == 0 or i == nx:
+            if per_x:
+                if i == nx:
+                    continue
+                for j in range(ny):
+                    fx[0, j] = _interior_flux(T[nx - 2, j], T[nx - 1, j], T[0, j], T[1, j],
+                                              u[0, j], ambient, kdx, limiter)
+            elif i == 0:
+                for j in range(ny):
+                    fx[0, j] = -_boundary_flux(bcs[0], T[0, j], -u[0, j], t_bcs[0], ambient, kdx)
+            else:
+                for j in range(ny):
+                    fx[nx, j] = _boundary_flux(bcs[1], T[nx - 1, j], u[nx, j], t_bcs[1], ambient, kdx)
+            continue
+        il = i - 1
+        ir = i
+        ill = il - 1
+        irr = ir + 1
+        if ill < 0:
+            ill = nx - 1 if per_x else 0
+        if irr > nx - 1:
+            irr = 0 if per_x else nx - 1
+        for j in range(ny):
+            fx[i, j] = _interior_flux(T[ill, j], T[il, j], T[ir, j], T[irr, j], u[i, j],
+                                      ambient, kdx, limiter)
+    if per_x:
+        for j in range(ny):
+            fx[nx, j] = fx[0, j]
+    # y faces: face j between cells j-1 and j
+    for i in nb.prange(nx):
+        if per_y:
+            fy[i, 0] = _interior_flux(T[i, ny - 2], T[i, ny - 1], T[i, 0], T[i, 1], v[i, 0],
+                                      ambient, kdx, limiter)
+            fy[i, ny] = fy[i, 0]
+        else:
+            fy[i, 0] = -_boundary_flux(bcs[2], T[i, 0], -v[i, 0], t_bcs[2], ambient, kdx)
+            fy[i, ny] = _boundary_flux(bcs[3], T[i, ny - 1], v[i, ny], t_bcs[3], ambient, kdx)
+        # first and last interior faces (their far cell may lie outside)
+        for j in range(1, ny):
+            jll = j - 2
+            jrr = j + 1
+            if jll < 0:
+                jll = ny - 1 if per_y else 0
+            if jrr > ny - 1:
+                jrr = 0 if per_y else ny - 1
+            fy[i, j] = _interior_flux(T[i, jll], T[i, j - 1], T[i, j], T[i, jrr], v[i, j],
+                                      ambient, kdx, limiter)
+
+
+@nb.njit(cache=True)
+def _boundary_outflow(fx, fy, per_x, per_y):
+    """Net outward boundary flux integrated along the sides / Δ (°C·m/s summed over faces)."""
+    nx = fy.shape[0]
+    ny = fx.shape[1]
+    total = 0.0
+    if not per_x:
+        for j in range(ny):
+            total += fx[nx, j] - fx[0, j]
+    if not per_y:
+        for i in range(nx):
+            total += fy[i, ny] - fy[i, 0]
+    return total
+
+
+@nb.njit(cache=True, parallel=True)
+def _combine(T0, T1, fx, fy, source, source_factor, dt, dx, w0, w1, decay, ambient, out):
+    """out = w0·T0 + w1·(T1 − Δt/Δ·div F + Δt·source·source_factor), then the exact vertical decay.
+
+    Reads each cell of T0/T1 only for the same cell of out (so out may alias T0 or T1).
+    Returns (Σ (T_pre − T_post) of the decay, Σ (T_post − T_a)).
+    """
+    nx, ny = T0.shape
+    c = dt / dx
+    cs = dt * source_factor
+    lost = 0.0
+    excess = 0.0
+    for i in nb.prange(nx):
+        for j in range(ny):
+            t = T1[i, j] - c * (fx[i + 1, j] - fx[i, j] + fy[i, j + 1] - fy[i, j]) + cs * source[i, j]
+            t = w0 * T0[i, j] + w1 * t
+            if decay != 1.0:
+                t_post = ambient + (t - ambient) * decay
+                lost += t - t_post
+                t = t_post
+            out[i, j] = t
+            excess += t - ambient
+    return lost, excess
+
+
+@nb.njit(cache=True)
+def _advective_rate(u, v, bcs, upwind):
+    """max over cells of the advective inverse time scale × Δ (m/s).
+
+    limited: Σ_faces |u_f|; upwind: max(Σ_in, Σ_out). Walls count as closed faces.
+    """
+    nx = v.shape[0]
+    ny = u.shape[1]
+    worst = 0.0
+    for i in range(nx):
+        for j in range(ny):
+            uw = u[i, j]
+            ue = u[i + 1, j]
+            vs = v[i, j]
+            vn = v[i, j + 1]
+            if i == 0 and bcs[0] == 1:
+                uw = 0.0
+            if i == nx - 1 and bcs[1] == 1:
+                ue = 0.0
+            if j == 0 and bcs[2] == 1:
+                vs = 0.0
+            if j == ny - 1 and bcs[3] == 1:
+                vn = 0.0
+            if upwind:
+                s_out = max(ue, 0.0) + max(-uw, 0.0) + max(vn, 0.0) + max(-vs, 0.0)
+                s_in = max(-ue, 0.0) + max(uw, 0.0) + max(-vn, 0.0) + max(vs, 0.0)
+                s = max(s_out, s_in)
+            else:
+                s = abs(uw) + abs(ue) + abs(vs) + abs(vn)
+            if not s <= worst:  # also propagates NaN
+                worst = s
+    return worst
+
+
+@nb.njit(cache=True)
+def _deposit(positions, power, radius, dx, nx, ny, smooth, out):
+    """Spread each power (W) over a disc / biweight kernel; out in W/m² (accumulated)."""
+    area = dx * dx
+    lx = nx * dx
+    ly = ny * dx
+    n = positions.shape[0]
+    for k in range(n):
+        p = power[k]
+        if p == 0.0:
+            continue
+        x = min(max(positions[k, 0], 0.0), lx)
+        y = min(max(positions[k, 1], 0.0), ly)
+        r = radius[k]
+        i0 = min(max(int(math.floor(x / dx)), 0), nx - 1)
+        j0 = min(max(int(math.floor(y / dx)), 0), ny - 1)
+        total = 0.0
+        ia = ib = ja = jb = 0
+        nsub = 1
+        h = dx
+        r2 = 0.0
+        if r > 0.0:
+            nsub = min(max(int(math.ceil(4.0 * dx / r)), 2), 16)
+            ia = max(int(math.floor((x - r) / dx)), 0)
+            ib = min(int(math.floor((x + r) / dx)), nx - 1)
+            ja = max(int(math.floor((y - r) / dx)), 0)
+            jb = min(int(math.floor((y + r) / dx)), ny - 1)
+            h = dx / nsub
+            r2 = r * r
+            # first pass: normalisation
+            for i in range(ia, ib + 1):
+                for j in range(ja, jb + 1):
+                    w = 0.0
+                    for a in range(nsub):
+                        sx = (i * dx + (a + 0.5) * h) - x
+                        for b in range(nsub):
+                            sy = (j * dx + (b + 0.5) * h) - y
+                            d2 = sx * sx + sy * sy
+                            if d2 < r2:
+                                if smooth:
+                                    q = 1.0 - d2 / r2
+                                    w += q * q
+                                else:
+                                    w += 1.0
+                    total += w
+        if total <= 0.0:  # radius < sub-cell: the containing cell takes it all
+            out[i0, j0] += p / area
+            continue
+        scale = p / (total * area)
+        for i in range(ia, ib + 1):
+            for j in range(ja, jb + 1):
+                w = 0.0
+                for a in range(nsub):
+                    sx = (i * dx + (a + 0.5) * h) - x
+                    for b in range(nsub):
+                        sy = (j * dx + (b + 0.5) * h) - y
+                        d2 = sx * sx + sy * sy
+                        if d2 < r2:
+                            if smooth:
+                                q = 1.0 - d2 / r2
+                                w += q * q
+                            else:
+                                w += 1.0
+                if w > 0.0:
+                    out[i, j] += w * scale
+
+
+# --------------------------------------------------------------------------- API
+
+
+def _positive_finite(name: str, value, allow_zero: bool = False, allow_inf: bool = False) -> float:
+    try:
+        x = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a number; got {value!r}") from None
+    ok = (x >= 0 if allow_zero else x > 0) and (np.isfinite(x) or (allow_inf and x == math.inf))
+    if not ok:
+        what = "≥ 0" if allow_zero else "> 0"
+        raise ValueError(f"{name} must be {what}{' (inf allowed)' if allow_inf else ' and finite'}; "
+                         f"got {value!r}")
+    return x
+
+
+def deposit_heat(grid: Grid, positions, power_w, radius, out: np.ndarray | None = None,
+                 kernel: str = "disc") -> np.ndarray:
+    """Heat source q (W/m², (nx, ny)) of penguins spread over discs of the given radius.
+
+    Each penguin's power is spread over the cells its disc covers, weighted by
+    the covered area (measured on a sub-grid of up to 16 × 16 points per
+    cell; ``kernel="smooth"`` weights by the biweight (1 − r²/R²)² instead),
+    and renormalised over the cells inside the domain, so that every penguin
+    deposits exactly its power: Σ q dA = Σ power to round-off, at the domain
+    edge and for any radius. A radius too small to cover a sub-grid point (or
+    0) puts the power into the containing cell. Positions outside the domain
+    are clamped to its edge.
+
+    :param positions: (n, 2) penguin positions, m.
+    :param power_w: (n,) or scalar heat released per penguin, W.
+    :param radius: (n,) or scalar kernel radius, m (article: the body, 0.25 m... h/2).
+    :param out: optional (nx, ny) float64 array to write into (overwritten).
+    :return: q, (nx, ny) W/m².
+    """
+    pos = np.asarray(positions, dtype=np.float64)
+    if pos.ndim != 2 or pos.shape[1] != 2:
+        raise ValueError(f"positions must have shape (n, 2) (m); got {pos.shape}")
+    n = pos.shape[0]
+    if not np.all(np.isfinite(pos)):
+        raise ValueError("positions must be finite (m)")
+    power = np.asarray(power_w, dtype=np.float64)
+    if power.ndim == 0:
+        power = np.full(n, float(power))
+    if power.shape != (n,):
+        raise ValueError(f"power_w must be a scalar or have shape ({n},) (W); got {power.shape}")
+    if not np.all(np.isfinite(power)):
+        raise ValueError("power_w must be finite (W)")
+    rad = np.asarray(radius, dtype=np.float64)
+    if rad.ndim == 0:
+        rad = np.full(n, float(rad))
+    if rad.shape != (n,):
+        raise ValueError(f"radius must be a scalar or have shape ({n},) (m); got {rad.shape}")
+    if not np.all(np.isfinite(rad)) or np.any(rad < 0):
+        raise ValueError(f"radius must be finite and ≥ 0 (m); got {radius!r}")
+    if kernel not in ("disc", "smooth"):
+        raise ValueError(f"kernel must be 'disc' or 'smooth'; got {kernel!r}")
+    if out is None:
+        out = np.zeros(grid.shape)
+    else:
+        if not isinstance(out, np.ndarray) or out.shape != grid.shape or out.dtype != np.float64:
+            raise ValueError(f"out must be a float64 array of shape {grid.shape}")
+        out[...] = 0.0
+    _deposit(np.ascontiguousarray(pos), np.ascontiguousarray(power), np.ascontiguousarray(rad),
+             grid.spacing, grid.nx, grid.ny, kernel == "smooth", out)
+    return out
+
+
+class HeatSolver:
+    """Owns the air-temperature field T (°C, cell centres), its clock and heat budget.
+
+    :param grid: the MAC grid (:class:`huddle_env.grid.Grid`).
+    :param boundaries: per-side specs (see :mod:`huddle_env.boundaries`); missing sides are walls.
+    :param diffusivity: κ_eff, m²/s (default 5e-4, calibration pending; DESIGN §6).
+    :param ambient: T_a, °C (default −25; also the inflow temperature unless Inflow.temperature).
+    :param layer_height: H, m (default 1.2, penguin height).
+    :param air_density: ρ_air, kg/m³ (default 1.4224, −25 °C).
+    :param air_heat_capacity: c_air, J/(kg·°C) (default 1000).
+    :param vertical_exchange_time: τ_v, s (default inf = off, article).
+    :param advection: ``"limited"`` (TVD fluxes + SSP-RK2, default) or ``"upwind"`` (donor cell + Euler).
+    :param limiter: ``"koren"`` (default), ``"van_leer"`` or ``"mc"`` (limited scheme only).
+    :param cfl: fraction of the maximum-principle step limit, in (0, 1] (default 0.9).
+    """
+
+    def __init__(self, grid: Grid, boundaries: Mapping[str, Boundary] | None = None, *,
+                 diffusivity: float = 5e-4, ambient: float = -25.0, layer_height: float = 1.2,
+                 air_density: float = 1.4224, air_heat_capacity: float = 1000.0,
+                 vertical_exchange_time: float = math.inf, advection: str = "limited",
+                 limiter: str = "koren", cfl: float = 0.9) -> None:
+        if not isinstance(grid, Grid):
+            raise ValueError(f"grid must be a huddle_env.grid.Grid; got {type(grid).__name__}")
+        self.grid = grid
+        self.boundaries = validate_boundaries(boundaries)
+        self.diffusivity = _positive_finite("diffusivity", diffusivity, allow_zero=True)
+        try:
+            amb = float(ambient)
+        except (TypeError, ValueError):
+            raise ValueError(f"ambient must be a temperature in °C; got {ambient!r}") from None
+        if not np.isfinite(amb):
+            raise ValueError(f"ambient must be a finite temperature in °C; got {ambient!r}")
+        self.ambient = amb
+        self.layer_height = _positive_finite("layer_height", layer_height)
+        self.air_density = _positive_finite("air_density", air_density)
+        self.air_heat_capacity = _positive_finite("air_heat_capacity", air_heat_capacity)
+        self.vertical_exchange_time = _positive_finite("vertical_exchange_time", vertical_exchange_time,
+                                                       allow_inf=True)
+        if advection not in ADVECTION_SCHEMES:
+            raise ValueError(f"advection must be one of {ADVECTION_SCHEMES}; got {advection!r}")
+        self.advection = advection
+        if limiter not in LIMITERS:
+            raise ValueError(f"limiter must be one of {LIMITERS}; got {limiter!r}")
+        self.limiter = limiter
+        c = _positive_finite("cfl", cfl)
+        if c > 1.0:
+            raise ValueError(f"cfl must be in (0, 1] (fraction of the maximum-principle limit); got {cfl!r}")
+        self.cfl = c
+
+        sides = ("west", "east", "south", "north")
+        self._bcs = np.array([_bc_code(self.boundaries[s]) for s in sides], dtype=np.int64)
+        t_in = []
+        for s in sides:
+            spec = self.boundaries[s]
+            t = spec.temperature if isinstance(spec, Inflow) and spec.temperature is not None else amb
+            t_in.append(float(t))
+        self._t_bcs = np.array(t_in, dtype=np.float64)
+        n_dirichlet = int(self._bcs[0] == _INFLOW or self._bcs[1] == _INFLOW) + \
+            int(self._bcs[2] == _INFLOW or self._bcs[3] == _INFLOW)
+        if self._bcs[0] == _INFLOW and self._bcs[1] == _INFLOW and grid.nx < 2:
+            n_dirichlet += 1  # not reachable (Grid has ≥ 2 cells), kept for clarity
+        self._diffusion_rate = self.diffusivity * (4 + n_dirichlet) / grid.spacing**2  # 1/s
+        self._limiter_code = 0 if advection == "upwind" else _LIMITER_CODE[limiter]
+
+        nx, ny = grid.shape
+        self._T = np.full((nx, ny), amb)
+        self._T1 = np.empty((nx, ny))
+        self._fx = np.zeros((nx + 1, ny))
+        self._fy = np.zeros((nx, ny + 1))
+        self._source_factor = 1.0 / (self.air_density * self.air_heat_capacity * self.layer_height)
+        self.time = 0.0
+        self.reset()
+
+    # ------------------------------------------------------------------ state
+    @property
+    def temperature(self) -> np.ndarray:
+        """Air temperature at the cell centres, (nx, ny), °C (the state; writable in place)."""
+        return self._T
+
+    @property
+    def energy_per_kelvin(self) -> float:
+        """ρ c H dA: heat (J) to warm one cell's air layer by 1 °C."""
+        return self.air_density * self.air_heat_capacity * self.layer_height * self.grid.cell_area
+
+    def heat_content(self) -> float:
+        """Heat stored in the layer relative to ambient air, ρ c H Σ (T − T_a) dA, J."""
+        return self.energy_per_kelvin * float(np.sum(self._T - self.ambient))
+
+    @property
+    def budget(self) -> dict[str, float]:
+        """Heat budget since the last reset, J: released, stored_change, boundary_outflow,
+        vertical_loss, residual (= released − stored_change − boundary_outflow − vertical_loss)."""
+        stored = self.heat_content() - self._content0
+        residual = self._released - stored - self._outflow - self._vertical
+        return {"released": self._released, "stored_change": stored,
+                "boundary_outflow": self._outflow, "vertical_loss": self._vertical,
+                "residual": residual}
+
+    def reset(self, temperature: np.ndarray | None = None) -> None:
+        """Back to ambient air (or the given field, (nx, ny) °C); clock and budget zeroed."""
+        if temperature is None:
+            self._T[...] = self.ambient
+        else:
+            t = np.asarray(temperature, dtype=np.float64)
+            if t.shape != self.grid.shape:
+                raise ValueError(f"temperature must have shape {self.grid.shape}; got {t.shape}")
+            if not np.all(np.isfinite(t)):
+                raise ValueError("temperature must be finite (°C)")
+            self._T[...] = t
+        self.time = 0.0
+        self._released = 0.0
+        self._outflow = 0.0
+        self._vertical = 0.0
+        self._content0 = self.heat_content()
+
+    # ------------------------------------------------------------------ checks
+    def _check_velocity(self, u, v) -> tuple[np.ndarray, np.ndarray]:
+        nx, ny = self.grid.shape
+        u = np.asarray(u, dtype=np.float64)
+        v = np.asarray(v, dtype=np.float64)
+        if u.shape != (nx + 1, ny):
+            raise ValueError(f"u must have shape {(nx + 1, ny)} (west/east faces, m/s); got {u.shape}")
+        if v.shape != (nx, ny + 1):
+            raise ValueError(f"v must have shape {(nx, ny + 1)} (south/north faces, m/s); got {v.shape}")
+        return np.ascontiguousarray(u), np.ascontiguousarray(v)
+
+    def _check_source(self, source) -> np.ndarray:
+        if np.isscalar(source) and source == 0:
+            return np.zeros(self.grid.shape)
+        s = np.asarray(source, dtype=np.float64)
+        if s.shape != self.grid.shape:
+            raise ValueError(f"source must have shape {self.grid.shape} (W/m²); got {s.shape}")
+        return np.ascontiguousarray(s)
+
+    def _stable(self, u, v) -> float:
+        rate = _advective_rate(u, v, self._bcs, self.advection == "upwind")
+        if not np.isfinite(rate):
+            raise ValueError("u, v (face velocities) must be finite (m/s)")
+        total = rate / self.grid.spacing + self._diffusion_rate
+        return math.inf if total == 0.0 else self.cfl / total
+
+    def stable_time_step(self, u, v) -> float:
+        """Largest stable step (s) for these face velocities (m/s): the maximum-principle
+        limit of advection and explicit diffusion, times ``cfl``; inf with no flow and κ = 0."""
+        u, v = self._check_velocity(u, v)
+        return self._stable(u, v)
+
+    # ------------------------------------------------------------------ stepping
+    def step(self, dt: float, u, v, source=0.0) -> None:
+        """Advance by one step of ``dt`` s with face velocities u, v (m/s) and heat source
+        ``source`` ((nx, ny) W/m², or 0). Raises ValueError if dt exceeds the stable step."""
+        u, v = self._check_velocity(u, v)
+        s = self._check_source(source)
+        dt = self._check_dt(dt)
+        limit = self._stable(u, v)
+        if dt > limit * (1.0 + 1e-12):
+            raise ValueError(f"dt = {dt!r} s exceeds the stable time step {limit!r} s "
+                             f"(advection={self.advection!r}, cfl={self.cfl})")
+        self._step(dt, u, v, s)
+
+    @staticmethod
+    def _check_dt(dt) -> float:
+        try:
+            d = float(dt)
+        except (TypeError, ValueError):
+            raise ValueError(f"dt must be a time step in s; got {dt!r}") from None
+        if not (np.isfinite(d) and d > 0):
+            raise ValueError(f"dt must be finite and > 0 (s); got {dt!r}")
+        return d
+
+    def advance(self, duration: float, u, v, source=0.0) -> int:
+        """Advance by ``duration`` s in equal stable sub-steps (u, v, source frozen);
+        returns the number of sub-steps (0 for duration 0)."""
+        try:
+            d = float(duration)
+        except (TypeError, ValueError):
+            raise ValueError(f"duration must be a time in s; got {duration!r}") from None
+        if not (np.isfinite(d) and d >= 0):
+            raise ValueError(f"duration must be finite and ≥ 0 (s); got {duration!r}")
+        if d == 0.0:
+            return 0
+        u, v = self._check_velocity(u, v)
+        s = self._check_source(source)
+        limit = self._stable(u, v)
+        n = 1 if not np.isfinite(limit) else max(1, int(math.ceil(d / limit * (1.0 - 1e-12))))
+        dt = d / n
+        for _ in range(n):
+            self._step(dt, u, v, s)
+        return n
+
+    def _step(self, dt: float, u: np.ndarray, v: np.ndarray, s: np.ndarray) -> None:
+        T, T1, fx, fy = self._T, self._T1, self._fx, self._fy
+        dx = self.grid.spacing
+        amb = self.ambient
+        lim = self._limiter_code
+        per_x = bool(self._bcs[0] == _PERIODIC)
+        per_y = bool(self._bcs[2] == _PERIODIC)
+        decay = math.exp(-dt / self.vertical_exchange_time)
+        _face_fluxes(T, u, v, amb, self.diffusivity, dx, lim, self._bcs, self._t_bcs, fx, fy)
+        out1 = _boundary_outflow(fx, fy, per_x, per_y)
+        if lim == 0:  # donor cell, forward Euler
+            lost, excess = _combine(T, T, fx, fy, s, self._source_factor, dt, dx, 0.0, 1.0,
+                                    decay, amb, T)
+            boundary = out1
+        else:  # SSP-RK2 (Heun)
+            _combine(T, T, fx, fy, s, self._source_factor, dt, dx, 0.0, 1.0, 1.0, amb, T1)
+            _face_fluxes(T1, u, v, amb, self.diffusivity, dx, lim, self._bcs, self._t_bcs, fx, fy)
+            out2 = _boundary_outflow(fx, fy, per_x, per_y)
+            lost, excess = _combine(T, T1, fx, fy, s, self._source_factor, dt, dx, 0.5, 0.5,
+                                    decay, amb, T)
+            boundary = 0.5 * (out1 + out2)
+        self.time += dt
+        if not np.isfinite(excess):
+            check_finite("air temperature", T, self.time, spacing=dx)
+            raise NumericalInstabilityError("air temperature", self.time, hint="non-finite heat content")
+        e = self.energy_per_kelvin
+        self._released += dt * float(np.sum(s)) * self.grid.cell_area
+        self._outflow += e * dt * boundary / dx
+        self._vertical += e * lost
+
+    # ------------------------------------------------------------------ sampling
+    def sample(self, points) -> np.ndarray:
+        """Bilinear interpolation of T (°C) between cell centres at ``points`` ((n, 2), m);
+        clamped to the outermost centres (wrapped on periodic sides)."""
+        p = np.asarray(points, dtype=np.float64)
+        if p.ndim != 2 or p.shape[1] != 2:
+            raise ValueError(f"points must have shape (n, 2) (m); got {p.shape}")
+        if not np.all(np.isfinite(p)):
+            raise ValueError("points must be finite (m)")
+        dx = self.grid.spacing
+        nx, ny = self.grid.shape
+        T = self._T
+        idx = []
+        for axis, n, periodic in ((0, nx, self._bcs[0] == _PERIODIC), (1, ny, self._bcs[2] == _PERIODIC)):
+            f = p[:, axis] / dx - 0.5
+            if periodic:
+                i0 = np.floor(f)
+                w = f - i0
+                i0 = i0.astype(np.int64) % n
+                i1 = (i0 + 1) % n
+            else:
+                f = np.clip(f, 0.0, n - 1)
+                i0 = np.minimum(np.floor(f).astype(np.int64), n - 2)
+                w = f - i0
+                i1 = i0 + 1
+            idx.append((i0, i1, w))
+        (i0, i1, wx), (j0, j1, wy) = idx
+        return ((1 - wx) * ((1 - wy) * T[i0, j0] + wy * T[i0, j1])
+                + wx * ((1 - wy) * T[i1, j0] + wy * T[i1, j1]))
