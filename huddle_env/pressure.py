@@ -1,0 +1,115 @@
+"""Fast exact Poisson solve for the pressure projection on the MAC grid.
+
+Solves the discrete (5-point, cell-centred) Poisson equation ``L phi = rhs``
+on an ``(nx, ny)`` grid of square cells, with one boundary condition per side
+chosen by the wind's boundary types:
+
+- ``"N"`` homogeneous Neumann at the boundary face (walls, inflow: the normal
+  velocity is prescribed, so the projection must not change it);
+- ``"D"`` homogeneous Dirichlet ``phi = 0`` at the boundary face (outflow);
+- ``"P"`` periodic (both ends of the axis).
+
+The operator is separable, so it is diagonalised exactly by one real
+trigonometric transform per axis (scipy.fft): Neumann–Neumann by the DCT-II,
+Dirichlet–Dirichlet by the DST-II, Neumann–Dirichlet by the DCT-IV,
+Dirichlet–Neumann by the DST-IV, periodic by the real FFT. The eigenvalue of
+the second difference for a mode of phase ``theta`` is ``-(2 - 2 cos theta)/dx²``.
+The solve is exact to round-off (no iteration), so a projection with it leaves a
+discrete divergence at round-off. Ghost-cell rules matching this operator (use
+them in the gradient): Neumann ``phi[-1] = phi[0]``, Dirichlet
+``phi[-1] = -phi[0]``, periodic ``phi[-1] = phi[n-1]``.
+
+For a pure Neumann/periodic problem the constant mode is singular; its
+coefficient is set to zero (the solution has zero mean), which is exact when
+``sum(rhs) == 0`` (compatible data).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.fft as sfft
+
+#: (transform, type, phase of mode k) per axis kind; phase(k, n) in radians.
+_KINDS = {
+    "NN": ("dct", 2, lambda k, n: np.pi * k / n),
+    "DD": ("dst", 2, lambda k, n: np.pi * (k + 1) / n),
+    "ND": ("dct", 4, lambda k, n: np.pi * (k + 0.5) / n),
+    "DN": ("dst", 4, lambda k, n: np.pi * (k + 0.5) / n),
+}
+
+
+def axis_kind(low: str, high: str) -> str:
+    """Combine the low-end and high-end condition of one axis ('N', 'D' or 'P') into a kind."""
+    if (low == "P") != (high == "P"):
+        raise ValueError(f"periodic axis needs both ends periodic; got {low!r}, {high!r}")
+    if low == "P":
+        return "P"
+    kind = low + high
+    if kind not in _KINDS:
+        raise ValueError(f"unknown axis kind {kind!r}; allowed: N, D, P per end")
+    return kind
+
+
+class PoissonSolver:
+    """Exact transform solver of ``L phi = rhs`` with ``L`` the 5-point Laplacian (1/m²).
+
+    :param shape: (nx, ny) cells.
+    :param spacing: cell side, m.
+    :param kinds: (x kind, y kind), each ``"NN"``, ``"DD"``, ``"ND"``, ``"DN"`` or ``"P"``
+        (first letter: low end, i.e. west or south).
+    :param workers: threads scipy.fft may use.
+    """
+
+    def __init__(self, shape: tuple[int, int], spacing: float, kinds: tuple[str, str], workers: int | None = None):
+        self.shape = (int(shape[0]), int(shape[1]))
+        self.spacing = float(spacing)
+        self.kinds = tuple(kinds)
+        for k in self.kinds:
+            if k != "P" and k not in _KINDS:
+                raise ValueError(f"kinds: unknown axis kind {k!r}; allowed: NN, DD, ND, DN, P")
+        if workers is None:
+            import os
+            workers = max(1, min(2, os.cpu_count() or 1))
+        self.workers = int(workers)
+        self.periodic_axes = tuple(a for a in (0, 1) if self.kinds[a] == "P")
+        self.real_axes = tuple(a for a in (0, 1) if self.kinds[a] != "P")
+        # Eigenvalues of -L in transform space, in the layout the forward transform produces.
+        lam = []
+        for a in (0, 1):
+            n = self.shape[a]
+            if self.kinds[a] == "P":
+                if a == self.periodic_axes[-1]:  # rfftn halves the last transformed axis
+                    k = np.arange(n // 2 + 1)
+                else:
+                    k = np.arange(n)
+                theta = 2.0 * np.pi * k / n
+            else:
+                theta = _KINDS[self.kinds[a]][2](np.arange(n), n)
+            lam.append((2.0 - 2.0 * np.cos(theta)) / self.spacing**2)
+        eig = lam[0][:, None] + lam[1][None, :]
+        self.singular = all(k in ("NN", "P") for k in self.kinds)
+        with np.errstate(divide="ignore"):
+            inv = -1.0 / eig
+        if self.singular:
+            inv[0, 0] = 0.0
+        self._inverse_eigenvalues = inv
+
+    def solve(self, rhs: np.ndarray) -> np.ndarray:
+        """Return ``phi`` with ``L phi = rhs`` (``rhs`` in 1/s gives ``phi`` in m²/s). ``rhs`` may be overwritten."""
+        x = rhs
+        w = self.workers
+        for a in self.real_axes:
+            name, typ, _ = _KINDS[self.kinds[a]]
+            f = sfft.dct if name == "dct" else sfft.dst
+            x = f(x, type=typ, axis=a, overwrite_x=True, workers=w)
+        if self.periodic_axes:
+            x = sfft.rfftn(x, axes=self.periodic_axes, workers=w)
+        np.multiply(x, self._inverse_eigenvalues, out=x)
+        if self.periodic_axes:
+            s = [self.shape[a] for a in self.periodic_axes]
+            x = sfft.irfftn(x, s=s, axes=self.periodic_axes, overwrite_x=True, workers=w)
+        for a in reversed(self.real_axes):
+            name, typ, _ = _KINDS[self.kinds[a]]
+            f = sfft.idct if name == "dct" else sfft.idst
+            x = f(x, type=typ, axis=a, overwrite_x=True, workers=w)
+        return x
