@@ -1,0 +1,718 @@
+"""2-D incompressible Navier–Stokes wind on the staggered (MAC) grid (DESIGN §1.1).
+
+    ∂u/∂t + ∇·(u u) = −∇p/ρ + ν ∇²u + f − (χ/η) u,      ∇·u = 0
+
+One step of :class:`WindSolver` (Chorin projection, first order in time):
+
+1. ghost values from the boundary specs (see below);
+2. explicit predictor ``u* = u + dt (−∇·(u u) + ν ∇²u + f)``; advection in
+   flux form with the transported velocity at each flux point taken central,
+   blended with donor cell just enough that the cell Péclet number of every
+   flux stays <= 2 (a hybrid / Seibold-style blend): the numerical diffusion
+   added is ``max(0, |a| Δ/2 − ν)`` for an advecting speed ``a``. Where
+   ``|a| Δ <= 2ν`` (all the verification cases) the scheme is the
+   second-order central scheme; at cell Reynolds numbers far above 2 (the
+   huddle wind) it becomes first-order donor cell and stays monotone;
+3. Brinkman penalisation, implicit: ``u ← u / (1 + dt χ/η)`` on every face
+   with solid fraction χ > 0 (face χ = mean of the two cells);
+4. projection: ``L φ = ∇·u``, ``u ← u − ∇φ`` with the exact transform solver
+   of :mod:`huddle_env.pressure` (divergence at round-off afterwards).
+
+Steps 3–4 are repeated ``projection_iterations`` times per step (alternating
+projections onto "solenoidal" and "zero in the solid"); this cuts the
+Brinkman leak, the ~dt·∇p flow that a single penalise-then-project pass
+leaves inside a dense cluster of obstacles (DESIGN §6). :meth:`WindSolver.settle`
+does the same passes without advancing time.
+
+Stability (``stable_time_step``): with the blend above, the explicit update
+is monotone (all neighbour weights >= 0) when
+``dt · 2 (max(ν, |u|Δ/2) + max(ν, |v|Δ/2)) / Δ² <= 1`` (max over the field;
+this contains both the advective CFL and the explicit-diffusion limit); a
+body force ``f`` adds ``dt <= sqrt(2Δ/|f|)``. The implicit penalisation has
+no limit. ``stable_time_step`` returns ``cfl`` times that bound.
+
+Boundary specs (:mod:`huddle_env.boundaries`), per side:
+
+- ``Inflow(profile)``: normal face velocity prescribed (into the domain),
+  tangential velocity 0 at the face (ghost ``−interior``); pressure Neumann;
+- ``Outflow()``: the normal face velocity is advanced with a zero-gradient
+  ghost, tangential velocity zero-gradient; pressure Dirichlet φ = 0 at the
+  face, so the outflow face takes whatever flux the interior needs;
+- ``Wall(slip=False, velocity=U)``: normal velocity 0, tangential ghost
+  ``2U − interior`` (no slip, moving lid); ``Wall(slip=True)``: ghost
+  ``= interior`` (free slip); pressure Neumann;
+- ``Periodic()``: wrap; the first and last face of the axis are the same face.
+
+Padded storage: ``u`` lives in ``_up[1:-1, 1:-1]`` of an ``(nx+3, ny+2)``
+array, ``v`` in ``_vp[1:-1, 1:-1]`` of ``(nx+2, ny+3)``; the extra rows and
+columns are ghost faces::
+
+      j = ny   . . . . . . . .   u ghost row (tangential), from the north spec
+      j = 0..ny-1  [ u faces i = 0..nx ]   with ghost columns i = -1 and nx+1
+      j = -1   . . . . . . . .   u ghost row, from the south spec
+
+Units: velocity m/s, ``pressure`` dynamic pressure in Pa (ρ φ / dt),
+forces N per metre of height (2-D), force density N/m³.
+
+The solid is assumed at rest (penguins walk at <= 0.5 m/s in a 5 m/s wind).
+"""
+
+from __future__ import annotations
+
+import os
+from typing import Callable, Mapping
+
+import numpy as np
+from numba import njit, prange
+
+from .boundaries import SIDES, Inflow, Outflow, Periodic, Wall, validate_boundaries
+from .errors import check_finite
+from .grid import Grid
+from .pressure import PoissonSolver, axis_kind
+
+__all__ = ["WindSolver", "Inflow", "Outflow", "Wall", "Periodic",
+           "DEFAULT_PENALTY_TIME", "DEFAULT_CFL", "DEFAULT_PROJECTION_ITERATIONS"]
+
+#: Brinkman relaxation time η, s. Implicit, so any η is stable; it only has to
+#: be much shorter than a step (dt ≈ 5e-3 s in the paper scene at 0.25 m) so that
+#: each pass divides the velocity in the solid by 1 + dt/η ≈ 50. Measured: a
+#: disc in a uniform stream keeps < 1 % of the free stream inside with this
+#: value (tests/test_wind.py). Smaller values change little (the leak is then
+#: set by the projection, not by η).
+DEFAULT_PENALTY_TIME = 1e-4
+#: Safety factor on the monotonicity bound (<= 1 is stable for the linearised
+#: scheme; 0.5 leaves room for the speed-up of the wind inside one step).
+DEFAULT_CFL = 0.5
+#: Penalise/project passes per step. 1 = the classical scheme (cheapest, one
+#: pressure solve per step); see benchmarks/results/wind_leak.md for the leak
+#: through a dense huddle versus this number; use 3–5 (or settle()) when the
+#: flow inside a huddle matters.
+DEFAULT_PROJECTION_ITERATIONS = 1
+
+_WALL, _SLIP, _INFLOW, _OUTFLOW, _PERIODIC = 0, 1, 2, 3, 4
+_FM = {"nsz", "arcp", "contract", "afn", "reassoc"}  # fastmath without nnan/ninf: NaNs must survive
+
+
+def _code(spec) -> int:
+    if isinstance(spec, Wall):
+        return _SLIP if spec.slip else _WALL
+    if isinstance(spec, Inflow):
+        return _INFLOW
+    if isinstance(spec, Outflow):
+        return _OUTFLOW
+    return _PERIODIC
+
+
+# --------------------------------------------------------------------------- kernels
+
+
+@njit(cache=True)
+def _fill_ghosts(up, vp, codes, wall_speed, prof_w, prof_e, prof_s, prof_n):
+    """Boundary faces and ghost faces of the padded velocity arrays from the side codes.
+
+    ``codes``/``wall_speed`` ordered west, east, south, north; ``prof_*`` the
+    inflow speed into the domain along each side (unused unless Inflow).
+    """
+    nx = vp.shape[0] - 2
+    ny = up.shape[1] - 2
+    cw, ce, cs, cn = codes[0], codes[1], codes[2], codes[3]
+    # --- x-direction: normal u faces and ghost columns (all rows of the padded arrays)
+    for J in range(1, ny + 1):
+        if cw == _INFLOW:
+            up[1, J] = prof_w[J - 1]
+        elif cw == _WALL or cw == _SLIP:
+            up[1, J] = 0.0
+        if ce == _INFLOW:
+            up[nx + 1, J] = -prof_e[J - 1]
+        elif ce == _WALL or ce == _SLIP:
+            up[nx + 1, J] = 0.0
+        if cw == _PERIODIC:
+            up[nx + 1, J] = up[1, J]
+            up[0, J] = up[nx, J]
+            up[nx + 2, J] = up[2, J]
+        else:
+            up[0, J] = up[1, J] if cw == _OUTFLOW else up[2, J]
+            up[nx + 2, J] = up[nx + 1, J] if ce == _OUTFLOW else up[nx, J]
+    for J in range(0, ny + 3):
+        a = vp[1, J]
+        if cw == _WALL:
+            vp[0, J] = 2.0 * wall_speed[0] - a
+        elif cw == _SLIP or cw == _OUTFLOW:
+            vp[0, J] = a
+        elif cw == _INFLOW:
+            vp[0, J] = -a
+        else:
+            vp[0, J] = vp[nx, J]
+        b = vp[nx, J]
+        if ce == _WALL:
+            vp[nx + 1, J] = 2.0 * wall_speed[1] - b
+        elif ce == _SLIP or ce == _OUTFLOW:
+            vp[nx + 1, J] = b
+        elif ce == _INFLOW:
+            vp[nx + 1, J] = -b
+        else:
+            vp[nx + 1, J] = vp[1, J]
+    # --- y-direction: normal v faces and ghost rows (all columns, so corners are filled)
+    for I in range(0, nx + 2):
+        if I >= 1 and I <= nx:
+            if cs == _INFLOW:
+                vp[I, 1] = prof_s[I - 1]
+            elif cs == _WALL or cs == _SLIP:
+                vp[I, 1] = 0.0
+            if cn == _INFLOW:
+                vp[I, ny + 1] = -prof_n[I - 1]
+            elif cn == _WALL or cn == _SLIP:
+                vp[I, ny + 1] = 0.0
+        if cs == _PERIODIC:
+            vp[I, ny + 1] = vp[I, 1]
+            vp[I, 0] = vp[I, ny]
+            vp[I, ny + 2] = vp[I, 2]
+        else:
+            vp[I, 0] = vp[I, 1] if cs == _OUTFLOW else vp[I, 2]
+            vp[I, ny + 2] = vp[I, ny + 1] if cn == _OUTFLOW else vp[I, ny]
+    for I in range(0, nx + 3):
+        a = up[I, 1]
+        if cs == _WALL:
+            up[I, 0] = 2.0 * wall_speed[2] - a
+        elif cs == _SLIP or cs == _OUTFLOW:
+            up[I, 0] = a
+        elif cs == _INFLOW:
+            up[I, 0] = -a
+        else:
+            up[I, 0] = up[I, ny]
+        b = up[I, ny]
+        if cn == _WALL:
+            up[I, ny + 1] = 2.0 * wall_speed[3] - b
+        elif cn == _SLIP or cn == _OUTFLOW:
+            up[I, ny + 1] = b
+        elif cn == _INFLOW:
+            up[I, ny + 1] = -b
+        else:
+            up[I, ny + 1] = up[I, 1]
+
+
+@njit(cache=True, inline="always")
+def _flux(a, q_low, q_high, nu, h):
+    """Advective flux a·q at a flux point: central, plus donor-cell diffusion max(0, |a|h/2 − ν)."""
+    return a * 0.5 * (q_low + q_high) - max(0.0, 0.5 * abs(a) * h - nu) * (q_high - q_low) / h
+
+
+def _predictor_py(up, vp, us, vs, dt, nu, h, fx, fy, ilo, ihi, jlo, jhi):
+    """Explicit advection + diffusion + body force: padded (up, vp) -> padded (us, vs) on the unknown faces."""
+    nx = vp.shape[0] - 2
+    ny = up.shape[1] - 2
+    inv_h = 1.0 / h
+    k = nu * inv_h * inv_h
+    for I in prange(ilo + 1, ihi + 2):
+        for J in range(1, ny + 1):
+            uc = up[I, J]
+            fe = _flux(0.5 * (uc + up[I + 1, J]), uc, up[I + 1, J], nu, h)
+            fw = _flux(0.5 * (up[I - 1, J] + uc), up[I - 1, J], uc, nu, h)
+            fn = _flux(0.5 * (vp[I - 1, J + 1] + vp[I, J + 1]), uc, up[I, J + 1], nu, h)
+            fs = _flux(0.5 * (vp[I - 1, J] + vp[I, J]), up[I, J - 1], uc, nu, h)
+            lap = up[I + 1, J] + up[I - 1, J] + up[I, J + 1] + up[I, J - 1] - 4.0 * uc
+            us[I, J] = uc + dt * ((fw - fe + fs - fn) * inv_h + k * lap + fx)
+    for I in prange(1, nx + 1):
+        for J in range(jlo + 1, jhi + 2):
+            vc = vp[I, J]
+            fn = _flux(0.5 * (vc + vp[I, J + 1]), vc, vp[I, J + 1], nu, h)
+            fs = _flux(0.5 * (vp[I, J - 1] + vc), vp[I, J - 1], vc, nu, h)
+            fe = _flux(0.5 * (up[I + 1, J - 1] + up[I + 1, J]), vc, vp[I + 1, J], nu, h)
+            fw = _flux(0.5 * (up[I, J - 1] + up[I, J]), vp[I - 1, J], vc, nu, h)
+            lap = vp[I + 1, J] + vp[I - 1, J] + vp[I, J + 1] + vp[I, J - 1] - 4.0 * vc
+            vs[I, J] = vc + dt * ((fw - fe + fs - fn) * inv_h + k * lap + fy)
+
+
+@njit(cache=True)
+def _sync_periodic(up, vp, px, py):
+    """Copy the first face of a periodic axis onto the last (they are the same face)."""
+    nx = vp.shape[0] - 2
+    ny = up.shape[1] - 2
+    if px:
+        for J in range(up.shape[1]):
+            up[nx + 1, J] = up[1, J]
+    if py:
+        for I in range(vp.shape[0]):
+            vp[I, ny + 1] = vp[I, 1]
+
+
+@njit(cache=True)
+def _penalise(up, vp, fi_u, fj_u, chi_u, fi_v, fj_v, chi_v, factor, rho_over_dt, force_u, force_v):
+    """Implicit Brinkman step u <- u/(1 + dt χ/η) on the listed solid faces; accumulate ρ Δu/dt (N/m³)."""
+    for k in range(fi_u.shape[0]):
+        I = fi_u[k] + 1
+        J = fj_u[k] + 1
+        before = up[I, J]
+        after = before / (1.0 + factor * chi_u[k])
+        up[I, J] = after
+        force_u[k] += rho_over_dt * (before - after)
+    for k in range(fi_v.shape[0]):
+        I = fi_v[k] + 1
+        J = fj_v[k] + 1
+        before = vp[I, J]
+        after = before / (1.0 + factor * chi_v[k])
+        vp[I, J] = after
+        force_v[k] += rho_over_dt * (before - after)
+
+
+def _divergence_py(up, vp, h, out):
+    """Discrete divergence (1/s) of the padded face velocities at cell centres, into ``out`` (nx, ny)."""
+    nx, ny = out.shape
+    inv_h = 1.0 / h
+    for i in prange(nx):
+        for j in range(ny):
+            out[i, j] = (up[i + 2, j + 1] - up[i + 1, j + 1] + vp[i + 1, j + 2] - vp[i + 1, j + 1]) * inv_h
+
+
+def _correct_py(up, vp, phi, h, ilo, ihi, jlo, jhi, cw, ce, cs, cn):
+    """u <- u − ∇φ on the unknown faces (ghost φ by the pressure conditions).
+
+    Returns (sum of u, v and φ (a finiteness probe), max |u|, max |v|).
+    """
+    nx, ny = phi.shape
+    inv_h = 1.0 / h
+    total = 0.0
+    umax = 0.0
+    vmax = 0.0
+    for i in prange(ilo, ihi + 1):
+        for j in range(ny):
+            if i == 0:
+                lo = phi[nx - 1, j] if cw == _PERIODIC else -phi[0, j]
+            else:
+                lo = phi[i - 1, j]
+            hi = -phi[nx - 1, j] if i == nx else phi[i, j]
+            up[i + 1, j + 1] -= (hi - lo) * inv_h
+    for i in prange(nx):
+        for j in range(jlo, jhi + 1):
+            if j == 0:
+                lo = phi[i, ny - 1] if cs == _PERIODIC else -phi[i, 0]
+            else:
+                lo = phi[i, j - 1]
+            hi = -phi[i, ny - 1] if j == ny else phi[i, j]
+            vp[i + 1, j + 1] -= (hi - lo) * inv_h
+    for i in prange(nx + 1):
+        for j in range(ny):
+            a = up[i + 1, j + 1]
+            total += a
+            umax = max(umax, abs(a))
+    for i in prange(nx):
+        for j in range(ny + 1):
+            a = vp[i + 1, j + 1]
+            total += a
+            vmax = max(vmax, abs(a))
+        for j in range(ny):
+            total += phi[i, j]
+    return total, umax, vmax
+
+
+@njit(cache=True)
+def _sample_faces(up, vp, h, px, py, out):
+    """Bilinear velocity at points (n, 2) m from the padded face arrays (ghosts included)."""
+    nx = vp.shape[0] - 2
+    ny = up.shape[1] - 2
+    for k in range(px.shape[0]):
+        x = px[k] / h
+        y = py[k] / h
+        # u at (i, j + 1/2): padded index (i + 1, j + 1)
+        s = x + 1.0
+        t = y + 0.5
+        i0 = min(max(int(np.floor(s)), 0), nx + 1)
+        j0 = min(max(int(np.floor(t)), 0), ny)
+        a = min(max(s - i0, 0.0), 1.0)
+        b = min(max(t - j0, 0.0), 1.0)
+        out[k, 0] = ((1 - a) * (1 - b) * up[i0, j0] + a * (1 - b) * up[i0 + 1, j0]
+                     + (1 - a) * b * up[i0, j0 + 1] + a * b * up[i0 + 1, j0 + 1])
+        s = x + 0.5
+        t = y + 1.0
+        i0 = min(max(int(np.floor(s)), 0), nx)
+        j0 = min(max(int(np.floor(t)), 0), ny + 1)
+        a = min(max(s - i0, 0.0), 1.0)
+        b = min(max(t - j0, 0.0), 1.0)
+        out[k, 1] = ((1 - a) * (1 - b) * vp[i0, j0] + a * (1 - b) * vp[i0 + 1, j0]
+                     + (1 - a) * b * vp[i0, j0 + 1] + a * b * vp[i0 + 1, j0 + 1])
+
+
+_PARALLEL = os.environ.get("HUDDLE_WIND_PARALLEL", "1") != "0"
+_predictor = njit(cache=True, fastmath=_FM, parallel=_PARALLEL)(_predictor_py)
+_divergence = njit(cache=True, fastmath=_FM, parallel=_PARALLEL)(_divergence_py)
+_correct = njit(cache=True, fastmath=_FM, parallel=_PARALLEL)(_correct_py)
+
+
+# --------------------------------------------------------------------------- solver
+
+
+def _number(name, value, allowed, ok):
+    try:
+        x = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be {allowed}; got {value!r}") from None
+    if not np.isfinite(x) or not ok(x):
+        raise ValueError(f"{name} must be {allowed}; got {value!r}")
+    return x
+
+
+class WindSolver:
+    """Incompressible wind on a MAC grid with Brinkman obstacles (see the module docstring).
+
+    :param shape: (nx, ny) cells.
+    :param spacing: cell side Δ, m (> 0).
+    :param viscosity: kinematic (effective) viscosity ν, m²/s (>= 0).
+    :param density: air density ρ, kg/m³ (> 0); scales ``pressure`` and the forces only.
+    :param boundaries: ``{side: spec}`` for west/east/south/north (missing sides: no-slip wall).
+    :param solid: solid fraction χ at cell centres, (nx, ny) in [0, 1], or None.
+    :param penalty_time: Brinkman relaxation time η, s (> 0); default :data:`DEFAULT_PENALTY_TIME`.
+    :param projection_iterations: penalise/project passes per step (>= 1).
+    :param cfl: safety factor in (0, 1] on the stable step used by :meth:`advance`.
+    :param body_force: uniform acceleration (fx, fy), m/s² (e.g. a pressure gradient driving a periodic channel).
+    :param velocity: initial field passed to :meth:`reset`.
+    """
+
+    def __init__(self, shape: tuple[int, int], spacing: float, viscosity: float, density: float = 1.0,
+                 boundaries: Mapping | None = None, solid: np.ndarray | None = None,
+                 penalty_time: float = DEFAULT_PENALTY_TIME,
+                 projection_iterations: int = DEFAULT_PROJECTION_ITERATIONS, cfl: float = DEFAULT_CFL,
+                 body_force: tuple[float, float] = (0.0, 0.0), velocity=None):
+        if isinstance(spacing, bool):
+            raise ValueError(f"spacing must be a finite positive length in m; got {spacing!r}")
+        spacing = _number("spacing", spacing, "a finite positive length in m", lambda x: x > 0)
+        self.grid = Grid(tuple(shape) if np.ndim(shape) == 1 else shape, spacing)
+        self.viscosity = _number("viscosity", viscosity, "a finite kinematic viscosity >= 0 in m²/s",
+                                 lambda x: x >= 0)
+        self.density = _number("density", density, "a finite density > 0 in kg/m³", lambda x: x > 0)
+        self.penalty_time = _number("penalty_time", penalty_time, "a finite relaxation time > 0 in s",
+                                    lambda x: x > 0)
+        self.cfl = _number("cfl", cfl, "a safety factor in (0, 1]", lambda x: 0 < x <= 1)
+        if (isinstance(projection_iterations, bool) or not isinstance(projection_iterations, (int, np.integer))
+                or projection_iterations < 1):
+            raise ValueError(f"projection_iterations must be an integer >= 1; got {projection_iterations!r}")
+        self.projection_iterations = int(projection_iterations)
+        bf = np.asarray(body_force, dtype=float)
+        if bf.shape != (2,) or not np.all(np.isfinite(bf)):
+            raise ValueError(f"body_force must be a finite pair (fx, fy) in m/s²; got {body_force!r}")
+        self.body_force = (float(bf[0]), float(bf[1]))
+        self.boundaries = validate_boundaries(boundaries)
+
+        g = self.grid
+        nx, ny, h = g.nx, g.ny, g.spacing
+        b = self.boundaries
+        self._codes = np.array([_code(b[s]) for s in SIDES], dtype=np.int64)
+        self._wall_speed = np.array([b[s].velocity if isinstance(b[s], Wall) else 0.0 for s in SIDES])
+        along = {"west": g.y_centres, "east": g.y_centres, "south": g.x_centres, "north": g.x_centres}
+        self._profiles = {s: (b[s].speed(along[s]) if isinstance(b[s], Inflow) else np.zeros(along[s].shape))
+                          for s in SIDES}
+        cw, ce, cs, cn = (int(c) for c in self._codes)
+        # range of unknown (computed) faces per axis
+        self._ilo = 0 if cw in (_OUTFLOW, _PERIODIC) else 1
+        self._ihi = nx if ce == _OUTFLOW else nx - 1
+        self._jlo = 0 if cs in (_OUTFLOW, _PERIODIC) else 1
+        self._jhi = ny if cn == _OUTFLOW else ny - 1
+        self._px = cw == _PERIODIC
+        self._py = cs == _PERIODIC
+        cond = {_WALL: "N", _SLIP: "N", _INFLOW: "N", _OUTFLOW: "D", _PERIODIC: "P"}
+        kinds = (axis_kind(cond[cw], cond[ce]), axis_kind(cond[cs], cond[cn]))
+        if _OUTFLOW not in (cw, ce, cs, cn):
+            net = h * (self._profiles["west"].sum() + self._profiles["east"].sum()
+                       + self._profiles["south"].sum() + self._profiles["north"].sum())
+            scale = h * sum(np.abs(p).sum() for p in self._profiles.values()) + 1e-300
+            if abs(net) > 1e-12 * scale:
+                raise ValueError(f"boundaries: net inflow {net!r} m²/s with no Outflow side; an incompressible "
+                                 "flow needs the inflow balanced or an Outflow side")
+        self._poisson = PoissonSolver((nx, ny), h, kinds)
+
+        self._up = np.zeros((nx + 3, ny + 2))
+        self._vp = np.zeros((nx + 2, ny + 3))
+        self._us = np.zeros_like(self._up)
+        self._vs = np.zeros_like(self._vp)
+        self._rhs = np.zeros((nx, ny))
+        self._phi_sum = np.zeros((nx, ny))
+        self.pressure = np.zeros((nx, ny))
+        self.time = 0.0
+        self._last_dt = None
+        self._umax = 0.0
+        self._vmax = 0.0
+        self.set_solid(solid)
+        self.reset(velocity)
+
+    # ----------------------------------------------------------------- state
+
+    @property
+    def u(self) -> np.ndarray:
+        """x velocity on west/east faces, (nx + 1, ny), m/s (a view of the solver's state)."""
+        return self._up[1:-1, 1:-1]
+
+    @property
+    def v(self) -> np.ndarray:
+        """y velocity on south/north faces, (nx, ny + 1), m/s (a view of the solver's state)."""
+        return self._vp[1:-1, 1:-1]
+
+    @property
+    def solid(self) -> np.ndarray:
+        """Solid fraction χ at cell centres, (nx, ny)."""
+        return self._chi
+
+    def set_solid(self, solid: np.ndarray | None) -> None:
+        """Set the obstacle mask: solid fraction χ ∈ [0, 1] at cell centres, (nx, ny), or None (no solid)."""
+        g = self.grid
+        nx, ny = g.shape
+        if solid is None:
+            chi = np.zeros((nx, ny))
+        else:
+            chi = np.asarray(solid, dtype=float)
+            if chi.shape != (nx, ny):
+                raise ValueError(f"solid must have shape {(nx, ny)} (cell centres); got {chi.shape}")
+            if not np.all(np.isfinite(chi)):
+                raise ValueError("solid must be finite; got NaN or inf entries")
+            lo, hi = float(chi.min()), float(chi.max())
+            if lo < 0.0 or hi > 1.0:
+                raise ValueError(f"solid must lie in [0, 1]; got values in [{lo!r}, {hi!r}]")
+            chi = chi.copy()
+        self._chi = chi
+        # face solid fraction: mean of the two cells (one cell at a non-periodic boundary face)
+        cu = np.empty((nx + 1, ny))
+        cu[1:-1] = 0.5 * (chi[:-1] + chi[1:])
+        if self._px:
+            cu[0] = cu[-1] = 0.5 * (chi[-1] + chi[0])
+        else:
+            cu[0], cu[-1] = chi[0], chi[-1]
+        cv = np.empty((nx, ny + 1))
+        cv[:, 1:-1] = 0.5 * (chi[:, :-1] + chi[:, 1:])
+        if self._py:
+            cv[:, 0] = cv[:, -1] = 0.5 * (chi[:, -1] + chi[:, 0])
+        else:
+            cv[:, 0], cv[:, -1] = chi[:, 0], chi[:, -1]
+        # only faces the solver computes (not prescribed boundary faces, not the duplicate periodic face)
+        iu_hi = nx - 1 if self._px else self._ihi
+        jv_hi = ny - 1 if self._py else self._jhi
+        mu = np.zeros_like(cu, dtype=bool)
+        mu[self._ilo:iu_hi + 1] = cu[self._ilo:iu_hi + 1] > 0
+        mv = np.zeros_like(cv, dtype=bool)
+        mv[:, self._jlo:jv_hi + 1] = cv[:, self._jlo:jv_hi + 1] > 0
+        self._fi_u, self._fj_u = (a.astype(np.int64) for a in np.nonzero(mu))
+        self._fi_v, self._fj_v = (a.astype(np.int64) for a in np.nonzero(mv))
+        self._chi_u = cu[mu].copy()
+        self._chi_v = cv[mv].copy()
+        self._force_u = np.zeros(self._fi_u.shape[0])
+        self._force_v = np.zeros(self._fi_v.shape[0])
+
+    def reset(self, velocity=None, project: bool = True) -> None:
+        """Set the velocity field and the clock to 0.
+
+        :param velocity: None (uniform field equal to the mean inflow speed of
+            the west/east/south/north inflows, or zero), a pair of face arrays
+            ``(u (nx+1, ny), v (nx, ny+1))``, or a callable ``f(x, y) -> (u, v)``
+            evaluated at the u-face and v-face positions (m -> m/s).
+        :param project: make the field discretely divergence-free (and apply the
+            boundary conditions) with one projection.
+        """
+        g = self.grid
+        nx, ny = g.shape
+        u = self.u
+        v = self.v
+        if velocity is None:
+            ux = 0.0
+            vy = 0.0
+            if self._codes[0] == _INFLOW:
+                ux = float(self._profiles["west"].mean())
+            elif self._codes[1] == _INFLOW:
+                ux = -float(self._profiles["east"].mean())
+            if self._codes[2] == _INFLOW:
+                vy = float(self._profiles["south"].mean())
+            elif self._codes[3] == _INFLOW:
+                vy = -float(self._profiles["north"].mean())
+            u[...] = ux
+            v[...] = vy
+        elif callable(velocity):
+            xu, yu = np.meshgrid(g.x_faces, g.y_centres, indexing="ij")
+            xv, yv = np.meshgrid(g.x_centres, g.y_faces, indexing="ij")
+            u[...] = np.asarray(velocity(xu, yu)[0], dtype=float)
+            v[...] = np.asarray(velocity(xv, yv)[1], dtype=float)
+        else:
+            uu, vv = (np.asarray(a, dtype=float) for a in velocity)
+            if uu.shape != u.shape or vv.shape != v.shape:
+                raise ValueError(f"velocity must be face arrays of shapes {u.shape} and {v.shape}; "
+                                 f"got {uu.shape} and {vv.shape}")
+            u[...] = uu
+            v[...] = vv
+        if not (np.all(np.isfinite(u)) and np.all(np.isfinite(v))):
+            raise ValueError("velocity must be finite")
+        self._apply_boundaries(self._up, self._vp)
+        self._us[...] = self._up
+        self._vs[...] = self._vp
+        self.time = 0.0
+        self.pressure[...] = 0.0
+        self._force_u[...] = 0.0
+        self._force_v[...] = 0.0
+        self._last_dt = None
+        if project:
+            self._project(self._up, self._vp, 1.0)
+            self._apply_boundaries(self._up, self._vp)
+            self.pressure[...] = 0.0
+        self._umax = float(np.abs(self.u).max())
+        self._vmax = float(np.abs(self.v).max())
+
+    def _apply_boundaries(self, up, vp):
+        p = self._profiles
+        _fill_ghosts(up, vp, self._codes, self._wall_speed, p["west"], p["east"], p["south"], p["north"])
+
+    # ----------------------------------------------------------------- stepping
+
+    def stable_time_step(self) -> float:
+        """Largest stable step, s: ``cfl`` × the monotonicity bound (module docstring).
+
+        Uses the current max |u|, |v| (and the prescribed boundary speeds); the
+        implicit penalisation adds no limit.
+        """
+        h = self.grid.spacing
+        nu = self.viscosity
+        umax = max(self._umax, float(np.abs(self._wall_speed).max()))
+        vmax = max(self._vmax, float(np.abs(self._wall_speed).max()))
+        d = max(nu, 0.5 * umax * h) + max(nu, 0.5 * vmax * h)
+        limit = np.inf if d == 0 else h * h / (2.0 * d)
+        f = np.hypot(*self.body_force)
+        if f > 0:
+            limit = min(limit, np.sqrt(2.0 * h / f))
+        return self.cfl * limit
+
+    def step(self, dt: float) -> None:
+        """Advance one step of ``dt`` s; ``dt`` must not exceed :meth:`stable_time_step`."""
+        limit = self.stable_time_step()
+        if not (np.isfinite(dt) and dt > 0):
+            raise ValueError(f"dt must be a finite positive time in s; got {dt!r}")
+        if dt > limit * (1.0 + 1e-12):
+            raise ValueError(f"dt = {dt!r} s exceeds the stable time step {limit!r} s "
+                             f"(cfl = {self.cfl}, viscosity = {self.viscosity} m²/s, "
+                             f"max |u| = {max(self._umax, self._vmax):.4g} m/s)")
+        h = self.grid.spacing
+        self._apply_boundaries(self._up, self._vp)
+        _predictor(self._up, self._vp, self._us, self._vs, float(dt), self.viscosity, h,
+                   self.body_force[0], self.body_force[1], self._ilo, self._ihi, self._jlo, self._jhi)
+        _sync_periodic(self._us, self._vs, self._px, self._py)
+        self._force_u[...] = 0.0
+        self._force_v[...] = 0.0
+        total = self._project(self._us, self._vs, dt, penalise=True)
+        self._up, self._us = self._us, self._up
+        self._vp, self._vs = self._vs, self._vp
+        self._check(total, self.time + dt)
+        self.time += dt
+        self._last_dt = dt
+
+    def _project(self, up, vp, dt, penalise=False, passes=None):
+        """``passes`` × (penalise, project) on the padded arrays; sets ``pressure``; returns the finiteness probe."""
+        passes = self.projection_iterations if passes is None else passes
+        self._phi_sum[...] = 0.0
+        total = 0.0
+        cw, ce, cs, cn = (int(c) for c in self._codes)
+        for _ in range(passes):
+            if penalise:
+                _penalise(up, vp, self._fi_u, self._fj_u, self._chi_u, self._fi_v, self._fj_v, self._chi_v,
+                          dt / self.penalty_time, self.density / dt, self._force_u, self._force_v)
+                _sync_periodic(up, vp, self._px, self._py)
+            _divergence(up, vp, self.grid.spacing, self._rhs)
+            phi = self._poisson.solve(self._rhs)
+            total, self._umax, self._vmax = _correct(up, vp, phi, self.grid.spacing, self._ilo, self._ihi,
+                                                     self._jlo, self._jhi, cw, ce, cs, cn)
+            _sync_periodic(up, vp, self._px, self._py)
+            self._phi_sum += phi
+        np.multiply(self._phi_sum, self.density / dt, out=self.pressure)
+        return total
+
+    def _check(self, total, time):
+        if np.isfinite(total):
+            return
+        h = self.grid.spacing
+        check_finite("wind u", self.u, time, h, staggering=(0.0, 0.5))
+        check_finite("wind v", self.v, time, h, staggering=(0.5, 0.0))
+        check_finite("pressure", self.pressure, time, h)
+        check_finite("wind u", np.array([total]), time)  # overflow of the probe itself
+
+    def advance(self, duration: float) -> int:
+        """Advance ``duration`` s of simulated time in stable steps; returns the number of steps."""
+        duration = _number("duration", duration, "a finite time >= 0 in s", lambda x: x >= 0)
+        end = self.time + duration
+        n = 0
+        while end - self.time > 1e-12 * max(1.0, abs(end)):
+            dt = min(self.stable_time_step(), end - self.time)
+            self.step(dt)
+            n += 1
+        return n
+
+    def settle(self, iterations: int = 10, dt: float | None = None) -> None:
+        """Extra penalise/project passes at fixed time (cuts the Brinkman leak in dense clusters).
+
+        :param iterations: passes (>= 1).
+        :param dt: step used in the penalisation factor dt/η, s (default: the last step, or the stable step).
+        """
+        if isinstance(iterations, bool) or not isinstance(iterations, (int, np.integer)) or iterations < 1:
+            raise ValueError(f"iterations must be an integer >= 1; got {iterations!r}")
+        dt = self._last_dt or self.stable_time_step() if dt is None else dt
+        dt = _number("dt", dt, "a finite positive time in s", lambda x: x > 0)
+        self._force_u[...] = 0.0
+        self._force_v[...] = 0.0
+        total = self._project(self._up, self._vp, dt, penalise=True, passes=int(iterations))
+        self._check(total, self.time)
+
+    # ----------------------------------------------------------------- diagnostics
+
+    def divergence(self) -> np.ndarray:
+        """Discrete divergence at cell centres, (nx, ny), 1/s."""
+        out = np.empty(self.grid.shape)
+        _divergence(self._up, self._vp, self.grid.spacing, out)
+        return out
+
+    def velocity_at_cells(self) -> np.ndarray:
+        """Cell-centred velocity (average of the two faces), (nx, ny, 2), m/s."""
+        u, v = self.u, self.v
+        out = np.empty(self.grid.shape + (2,))
+        np.add(u[:-1], u[1:], out=out[..., 0])
+        np.add(v[:, :-1], v[:, 1:], out=out[..., 1])
+        out *= 0.5
+        return out
+
+    def sample(self, points: np.ndarray) -> np.ndarray:
+        """Bilinear velocity (n, 2), m/s, at points (n, 2), m, from the face arrays.
+
+        Points outside the domain are clamped to it; near a boundary the ghost
+        faces supply the boundary condition (e.g. 0 on a no-slip wall).
+        """
+        pts = np.asarray(points, dtype=float)
+        if pts.ndim != 2 or pts.shape[1] != 2:
+            raise ValueError(f"points must have shape (n, 2) in m; got {pts.shape}")
+        self._apply_boundaries(self._up, self._vp)
+        out = np.empty((pts.shape[0], 2))
+        _sample_faces(self._up, self._vp, self.grid.spacing, np.ascontiguousarray(pts[:, 0]),
+                      np.ascontiguousarray(pts[:, 1]), out)
+        return out
+
+    def solid_force_density(self) -> np.ndarray:
+        """Force of the wind on the solid per unit volume, (nx, ny, 2), N/m³, from the last step.
+
+        Per face it is the momentum the penalisation removed, ρ (u_before − u_after)/dt
+        (summed over the passes). Each face's value is split half-half between
+        its two cells (a boundary face gives all of it to its one cell; a
+        periodic face is shared by the first and last cell). Times the cell
+        area Δ² and summed it equals :meth:`solid_force` (N per metre of height).
+        """
+        nx, ny = self.grid.shape
+        fu = np.zeros((nx + 1, ny))
+        fu[self._fi_u, self._fj_u] = self._force_u
+        fv = np.zeros((nx, ny + 1))
+        fv[self._fi_v, self._fj_v] = self._force_v
+        out = np.empty((nx, ny, 2))
+        out[..., 0] = 0.5 * (fu[:-1] + fu[1:])
+        out[..., 1] = 0.5 * (fv[:, :-1] + fv[:, 1:])
+        if self._px:
+            out[-1, :, 0] += 0.5 * fu[0]
+        else:
+            out[0, :, 0] += 0.5 * fu[0]
+            out[-1, :, 0] += 0.5 * fu[-1]
+        if self._py:
+            out[:, -1, 1] += 0.5 * fv[:, 0]
+        else:
+            out[:, 0, 1] += 0.5 * fv[:, 0]
+            out[:, -1, 1] += 0.5 * fv[:, -1]
+        return out
+
+    def solid_force(self) -> np.ndarray:
+        """Total force of the wind on the solid, (2,), N per metre of height (last step)."""
+        a = self.grid.cell_area
+        return np.array([self._force_u.sum() * a, self._force_v.sum() * a])
