@@ -1,0 +1,712 @@
+"""Penguins as SPH particles: kernel, neighbours, density, pressure, body contact and time stepping.
+
+Two length scales (DESIGN §1.3, §6):
+
+* the **crowd scale**, h = 10 m (article): the kernel a penguin uses to
+  perceive the crowd (density, SPH pressure of article Eq. 20, the local
+  huddle direction). Its gradient vanishes at short range, so it cannot keep
+  bodies apart;
+* the **body scale**: discs of radius r_p = 0.25 m (touching at 0.5 m), a soft
+  contact repulsion between the hard-core distance 0.55 m and the contact
+  distance 0.65 m, and a position-level hard-core projection that keeps every
+  pair at least 0.55 m apart (DESIGN §6 measured this combination giving
+  3.1 birds/m² without overlap).
+
+Arrays: positions and velocities are (N, 2) in m and m/s; accelerations
+(N, 2) in m/s²; density in birds/m² (mass m = 1 bird). Pair lists are two
+int64 arrays ``(i, j)`` with ``i < j``, sorted lexicographically.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+from numpy.typing import ArrayLike
+from scipy.spatial import cKDTree
+
+SIGMA_2D = 10.0 / (7.0 * math.pi)
+"""Normalisation of the 2-D M4 cubic spline (dimensionless)."""
+
+SMOOTHING_LENGTH = 10.0
+"""Crowd-scale smoothing length h, m (article); kernel support 2h."""
+
+BODY_RADIUS = 0.25
+"""Penguin body radius r_p, m (article); bodies touch at 2 r_p = 0.5 m."""
+
+HARD_CORE_DISTANCE = 0.55
+"""Centre distance below which pairs are projected apart, m (DESIGN §6 prototype)."""
+
+CONTACT_DISTANCE = 0.65
+"""Centre distance below which the soft contact repulsion acts, m (DESIGN §6 prototype)."""
+
+CONTACT_STIFFNESS = 20.0
+"""Soft-contact stiffness k, s⁻² (acceleration per metre of compression). *Calibration pending*:
+at the hard core one contact gives k·0.1 m = 2 m/s², above the huddle drive at -50 °C wind chill."""
+
+CONTACT_DAMPING = 0.0
+"""Normal dashpot of a contact, s⁻¹ (this package: off; the velocity relaxation already damps)."""
+
+MAX_SPEED = 0.5
+"""Walking speed cap, m/s (article: observed walking speed)."""
+
+DAMPING_TIME = 2.0
+"""Velocity relaxation time τ of dv/dt = a - v/τ, s. *Calibration pending*: penguins do not
+glide; with the default drive slope a penguin at -30 °C wind chill reaches 0.5 m/s in ~2 s
+and stops within a few τ when the drive ends."""
+
+REFERENCE_DENSITY = 1.0
+"""Reference density ρ0 of the equation of state, birds/m². *Calibration pending*: with h = 10 m
+the kernel-smoothed density of a 200-bird huddle of ~65 m² is ~0.6 birds/m² at its centre,
+well below its 3 birds/m² hull density, so ρ0 is a crowd-scale, not a body-scale, number."""
+
+PRESSURE_STIFFNESS = 0.1
+"""Stiffness K of the equation of state, birds/s² (pressure = ρ·speed² in 2-D with m in birds).
+*Calibration pending*."""
+
+PRESSURE_EXPONENT = 1.0
+"""Exponent γ of the equation of state (this package: 1, linear; Tait would be 7)."""
+
+OVERLAP_TOLERANCE = 1e-4
+"""Largest overlap of the hard core left by :func:`resolve_overlaps`, m (this package)."""
+
+OVERLAP_ITERATIONS = 200
+"""Most Gauss–Seidel sweeps of :func:`resolve_overlaps` (this package)."""
+
+_GOLDEN_ANGLE = math.pi * (3.0 - math.sqrt(5.0))
+
+
+# --------------------------------------------------------------------------- checks
+def _positive(name: str, value: float, unit: str) -> float:
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a positive number in {unit}; got {value!r}") from None
+    if not (math.isfinite(v) and v > 0):
+        raise ValueError(f"{name} must be a finite positive number in {unit}; got {value!r}")
+    return v
+
+
+def _non_negative(name: str, value: float, unit: str, allow_inf: bool = False) -> float:
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a number >= 0 in {unit}; got {value!r}") from None
+    if math.isnan(v) or v < 0 or (math.isinf(v) and not allow_inf):
+        allowed = "finite or inf" if allow_inf else "finite"
+        raise ValueError(f"{name} must be >= 0 ({allowed}) in {unit}; got {value!r}")
+    return v
+
+
+def _as_positions(name: str, positions: ArrayLike) -> np.ndarray:
+    x = np.asarray(positions, dtype=float)
+    if x.ndim != 2 or x.shape[1] != 2:
+        raise ValueError(f"{name} must have shape (N, 2) in m; got shape {x.shape}")
+    if not np.all(np.isfinite(x)):
+        raise ValueError(f"{name} must be finite")
+    return x
+
+
+def _as_pairs(pairs, n: int) -> tuple[np.ndarray, np.ndarray]:
+    i, j = (np.asarray(p, dtype=np.int64) for p in pairs)
+    if i.shape != j.shape or i.ndim != 1:
+        raise ValueError(f"pairs must be two 1-D int arrays of equal length; got shapes {i.shape}, {j.shape}")
+    if i.size and (i.min() < 0 or j.min() < 0 or i.max() >= n or j.max() >= n):
+        raise ValueError(f"pairs must index 0..{n - 1}")
+    return i, j
+
+
+def _as_mass(mass: ArrayLike, n: int) -> np.ndarray:
+    m = np.asarray(mass, dtype=float)
+    if m.ndim == 0:
+        m = np.full(n, float(m))
+    if m.shape != (n,) or not np.all(np.isfinite(m)) or np.any(m <= 0):
+        raise ValueError(f"mass must be a positive scalar or an (N,) = ({n},) array of positive numbers (birds); got {mass!r}")
+    return m
+
+
+# --------------------------------------------------------------------------- kernel
+def cubic_spline_kernel(r: ArrayLike, h: float = SMOOTHING_LENGTH) -> np.ndarray:
+    """2-D M4 cubic spline W(r, h), 1/m², support 2h, ∫W dA = 1.
+
+    W = σ/h²·(1 - 1.5 q² + 0.75 q³) for 0 <= q < 1, σ/h²·0.25 (2 - q)³ for
+    1 <= q < 2, 0 beyond; q = r/h, σ = 10/(7π).
+
+    :param r: distances, m (>= 0).
+    :param h: smoothing length, m; default 10 (article).
+    :return: W, 1/m², shape of ``r`` (0-d for scalar input).
+    """
+    h = _positive("h", h, "m")
+    q = np.asarray(r, dtype=float) / h
+    w = np.where(
+        q < 1.0,
+        1.0 - 1.5 * q**2 + 0.75 * q**3,
+        np.where(q < 2.0, 0.25 * (2.0 - q) ** 3, 0.0),
+    )
+    return np.asarray(SIGMA_2D / h**2 * w)[()]
+
+
+def cubic_spline_gradient(dx: ArrayLike, r: ArrayLike | None = None, h: float = SMOOTHING_LENGTH) -> np.ndarray:
+    """∇_i W(|x_i - x_j|, h) for separation vectors dx = x_i - x_j, 1/m³.
+
+    ∇_i W = (dW/dr) dx / r with dW/dr = σ/h³·(-3q + 2.25 q²) for q < 1 and
+    -σ/h³·0.75 (2 - q)² for 1 <= q < 2; zero at r = 0 and beyond 2h.
+
+    :param dx: separations x_i - x_j, (n, 2), m.
+    :param r: their lengths, (n,), m; computed if ``None``.
+    :param h: smoothing length, m; default 10 (article).
+    :return: (n, 2) gradients, 1/m³.
+    """
+    h = _positive("h", h, "m")
+    d = np.asarray(dx, dtype=float)
+    if d.ndim != 2 or d.shape[1] != 2:
+        raise ValueError(f"dx must have shape (n, 2) in m; got shape {d.shape}")
+    rr = np.hypot(d[:, 0], d[:, 1]) if r is None else np.asarray(r, dtype=float)
+    q = rr / h
+    dwdq = np.where(q < 1.0, -3.0 * q + 2.25 * q**2, np.where(q < 2.0, -0.75 * (2.0 - q) ** 2, 0.0))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        factor = np.where(rr > 0.0, SIGMA_2D / h**3 * dwdq / rr, 0.0)
+    return d * factor[:, None]
+
+
+# --------------------------------------------------------------------------- neighbours
+def neighbour_pairs(positions: ArrayLike, radius: float) -> tuple[np.ndarray, np.ndarray]:
+    """All pairs closer than ``radius``: |x_i - x_j| < radius, i < j.
+
+    A k-d tree (scipy ``cKDTree.query_pairs``, O(N log N)) proposes
+    candidates with a slightly larger radius; the strict test is then done on
+    ``dx² + dy² < radius²`` so that the result does not depend on the tree's
+    round-off. Pairs come sorted by (i, j), so results are reproducible.
+
+    :param positions: (N, 2), m.
+    :param radius: interaction radius, m (> 0).
+    :return: ``(i, j)``, two int64 arrays of equal length.
+    """
+    x = _as_positions("positions", positions)
+    radius = _positive("radius", radius, "m")
+    n = len(x)
+    if n < 2:
+        empty = np.zeros(0, dtype=np.int64)
+        return empty, empty.copy()
+    tree = cKDTree(x)
+    cand = tree.query_pairs(radius * (1.0 + 1e-9) + 1e-300, output_type="ndarray").astype(np.int64)
+    if cand.size == 0:
+        empty = np.zeros(0, dtype=np.int64)
+        return empty, empty.copy()
+    i = np.minimum(cand[:, 0], cand[:, 1])
+    j = np.maximum(cand[:, 0], cand[:, 1])
+    d = x[i] - x[j]
+    keep = d[:, 0] ** 2 + d[:, 1] ** 2 < radius * radius
+    key = np.sort(i[keep] * n + j[keep])
+    return key // n, key % n
+
+
+def _pairs_or_search(x: np.ndarray, pairs, radius: float) -> tuple[np.ndarray, np.ndarray]:
+    if pairs is None:
+        return neighbour_pairs(x, radius)
+    return _as_pairs(pairs, len(x))
+
+
+# --------------------------------------------------------------------------- crowd scale
+def density(
+    positions: ArrayLike,
+    h: float = SMOOTHING_LENGTH,
+    mass: ArrayLike = 1.0,
+    pairs: tuple[ArrayLike, ArrayLike] | None = None,
+) -> np.ndarray:
+    """SPH number density ρ_i = Σ_j m_j W(|x_i - x_j|, h), self term included, birds/m².
+
+    :param positions: (N, 2), m.
+    :param h: smoothing length, m; default 10 (article).
+    :param mass: birds per particle, scalar or (N,); default 1 (article).
+    :param pairs: pairs from :func:`neighbour_pairs` with radius >= 2h (pairs
+        farther than 2h contribute nothing); searched if ``None``.
+    :return: (N,) densities, birds/m².
+    """
+    x = _as_positions("positions", positions)
+    h = _positive("h", h, "m")
+    n = len(x)
+    m = _as_mass(mass, n)
+    i, j = _pairs_or_search(x, pairs, 2.0 * h)
+    d = x[i] - x[j]
+    w = cubic_spline_kernel(np.hypot(d[:, 0], d[:, 1]), h)
+    rho = m * (SIGMA_2D / h**2)
+    rho = rho + np.bincount(i, weights=m[j] * w, minlength=n) + np.bincount(j, weights=m[i] * w, minlength=n)
+    return rho
+
+
+def density_at(
+    points: ArrayLike,
+    positions: ArrayLike,
+    h: float = SMOOTHING_LENGTH,
+    mass: ArrayLike = 1.0,
+) -> np.ndarray:
+    """SPH number density of the penguins at arbitrary points, Σ_j m_j W(|y - x_j|, h), birds/m².
+
+    At a penguin's own position this equals :func:`density` (self term included).
+
+    :param points: (M, 2) evaluation points, m.
+    :param positions: (N, 2) penguin positions, m.
+    :param h: smoothing length, m; default 10 (article).
+    :param mass: birds per particle, scalar or (N,); default 1.
+    :return: (M,) densities, birds/m².
+    """
+    y = _as_positions("points", points)
+    x = _as_positions("positions", positions)
+    h = _positive("h", h, "m")
+    m = _as_mass(mass, len(x))
+    out = np.zeros(len(y))
+    if len(x) == 0 or len(y) == 0:
+        return out
+    lists = cKDTree(x).query_ball_point(y, 2.0 * h)
+    counts = np.fromiter((len(l) for l in lists), dtype=np.int64, count=len(y))
+    if counts.sum() == 0:
+        return out
+    idx = np.concatenate([np.asarray(l, dtype=np.int64) for l in lists])
+    owner = np.repeat(np.arange(len(y)), counts)
+    d = y[owner] - x[idx]
+    w = cubic_spline_kernel(np.hypot(d[:, 0], d[:, 1]), h)
+    return np.bincount(owner, weights=m[idx] * w, minlength=len(y))
+
+
+def equation_of_state(
+    rho: ArrayLike,
+    reference_density: float = REFERENCE_DENSITY,
+    stiffness: float = PRESSURE_STIFFNESS,
+    exponent: float = PRESSURE_EXPONENT,
+) -> np.ndarray:
+    """Crowd pressure p = K ((ρ/ρ0)^γ - 1), clipped at 0 (repulsive only).
+
+    The clip keeps the SPH term from pulling penguins together: gathering is
+    the huddle drive's job.
+
+    :param rho: densities, birds/m².
+    :param reference_density: ρ0, birds/m²; default 1.0 (*calibration pending*).
+    :param stiffness: K, birds/s²; default 0.1 (*calibration pending*).
+    :param exponent: γ (dimensionless, >= 1); default 1 (this package).
+    :return: pressure, birds/s², shape of ``rho``.
+    """
+    rho0 = _positive("reference_density", reference_density, "birds/m²")
+    k = _non_negative("stiffness", stiffness, "birds/s²")
+    g = _positive("exponent", exponent, "(dimensionless)")
+    if g < 1:
+        raise ValueError(f"exponent must be >= 1; got {exponent!r}")
+    r = np.asarray(rho, dtype=float)
+    return np.asarray(np.maximum(k * ((r / rho0) ** g - 1.0), 0.0))[()]
+
+
+def pressure_acceleration(
+    positions: ArrayLike,
+    rho: ArrayLike,
+    pressure: ArrayLike,
+    h: float = SMOOTHING_LENGTH,
+    mass: ArrayLike = 1.0,
+    pairs: tuple[ArrayLike, ArrayLike] | None = None,
+) -> np.ndarray:
+    """SPH pressure acceleration, article Eq. 20: dv_i/dt = -Σ_j m_j (p_i/ρ_i² + p_j/ρ_j²) ∇_i W_ij.
+
+    Each pair adds equal and opposite m-weighted forces, so Σ_i m_i a_i = 0
+    (momentum conservation) to round-off.
+
+    :param positions: (N, 2), m.
+    :param rho: (N,) densities from :func:`density`, birds/m² (> 0).
+    :param pressure: (N,) pressures from :func:`equation_of_state`, birds/s².
+    :param h: smoothing length, m; default 10 (article).
+    :param mass: birds per particle, scalar or (N,); default 1.
+    :param pairs: pairs within 2h, searched if ``None``.
+    :return: (N, 2) accelerations, m/s².
+    """
+    x = _as_positions("positions", positions)
+    h = _positive("h", h, "m")
+    n = len(x)
+    m = _as_mass(mass, n)
+    rho = np.asarray(rho, dtype=float)
+    p = np.asarray(pressure, dtype=float)
+    if rho.shape != (n,) or np.any(~(rho > 0)):
+        raise ValueError(f"rho must be an ({n},) array of positive densities (birds/m²)")
+    if p.shape != (n,) or not np.all(np.isfinite(p)):
+        raise ValueError(f"pressure must be an ({n},) array of finite pressures (birds/s²)")
+    i, j = _pairs_or_search(x, pairs, 2.0 * h)
+    grad = cubic_spline_gradient(x[i] - x[j], None, h)
+    coef = (p[i] / rho[i] ** 2 + p[j] / rho[j] ** 2)[:, None] * grad
+    acc = np.zeros((n, 2))
+    for axis in range(2):
+        acc[:, axis] = -np.bincount(i, weights=m[j] * coef[:, axis], minlength=n) + np.bincount(
+            j, weights=m[i] * coef[:, axis], minlength=n
+        )
+    return acc
+
+
+# --------------------------------------------------------------------------- body scale
+def contact_acceleration(
+    positions: ArrayLike,
+    velocities: ArrayLike | None = None,
+    hard_core_distance: float = HARD_CORE_DISTANCE,
+    contact_distance: float = CONTACT_DISTANCE,
+    stiffness: float = CONTACT_STIFFNESS,
+    damping: float = CONTACT_DAMPING,
+    pairs: tuple[ArrayLike, ArrayLike] | None = None,
+) -> np.ndarray:
+    """Soft body repulsion (a linear spring, capped at the hard core), plus an optional normal dashpot.
+
+    For a pair at centre distance r < contact_distance, along e_ij = (x_i - x_j)/r::
+
+        a_i = +k (d_c - max(r, d_hc)) e_ij - c ((v_i - v_j)·e_ij) e_ij,   a_j = -(same)
+
+    The spring force rises from 0 at d_c to k (d_c - d_hc) at the hard core
+    and stays there inside it (the hard core itself is the projection of
+    :func:`resolve_overlaps`). Pairwise equal and opposite: Σ a = 0.
+
+    :param positions: (N, 2), m.
+    :param velocities: (N, 2), m/s; needed only if ``damping > 0``.
+    :param hard_core_distance: d_hc, m; default 0.55 (DESIGN §6).
+    :param contact_distance: d_c > d_hc, m; default 0.65 (DESIGN §6).
+    :param stiffness: k, s⁻²; default 20 (*calibration pending*).
+    :param damping: c, s⁻¹; default 0 (this package).
+    :param pairs: pairs within ``contact_distance``, searched if ``None``.
+    :return: (N, 2) accelerations, m/s².
+    """
+    x = _as_positions("positions", positions)
+    d_hc = _positive("hard_core_distance", hard_core_distance, "m")
+    d_c = _positive("contact_distance", contact_distance, "m")
+    if d_c <= d_hc:
+        raise ValueError(f"contact_distance must be > hard_core_distance = {d_hc!r} m; got {contact_distance!r}")
+    k = _non_negative("stiffness", stiffness, "s⁻²")
+    c = _non_negative("damping", damping, "s⁻¹")
+    n = len(x)
+    i, j = _pairs_or_search(x, pairs, d_c)
+    d = x[i] - x[j]
+    r = np.hypot(d[:, 0], d[:, 1])
+    inside = (r < d_c) & (r > 0.0)
+    i, j, d, r = i[inside], j[inside], d[inside], r[inside]
+    e = d / r[:, None]
+    mag = k * (d_c - np.maximum(r, d_hc))
+    f = mag[:, None] * e
+    if c > 0:
+        if velocities is None:
+            raise ValueError("velocities are required when damping > 0")
+        v = np.asarray(velocities, dtype=float)
+        if v.shape != x.shape:
+            raise ValueError(f"velocities must have shape {x.shape}; got {v.shape}")
+        vn = np.einsum("ij,ij->i", v[i] - v[j], e)
+        f = f - (c * vn)[:, None] * e
+    acc = np.zeros((n, 2))
+    for axis in range(2):
+        acc[:, axis] = np.bincount(i, weights=f[:, axis], minlength=n) - np.bincount(j, weights=f[:, axis], minlength=n)
+    return acc
+
+
+@njit(cache=True)
+def _project_pairs(x, x_ref, pi, pj, dmin, max_sweeps, tol, max_shift):  # pragma: no cover - numba
+    """Gauss–Seidel sweeps over candidate pairs; each pair closer than dmin is pushed apart symmetrically.
+
+    Returns (sweeps done, status, residual): status 0 = converged (a check
+    pass found no overlap above tol), 1 = out of sweeps, 2 = some point moved
+    more than max_shift from x_ref (the candidate list must be rebuilt).
+    """
+    n_pairs = pi.shape[0]
+    n = x.shape[0]
+    dmin2 = dmin * dmin
+    residual = 0.0
+    for sweep in range(max_sweeps):
+        worst = 0.0
+        for k in range(n_pairs):
+            i = pi[k]
+            j = pj[k]
+            dx = x[i, 0] - x[j, 0]
+            dy = x[i, 1] - x[j, 1]
+            d2 = dx * dx + dy * dy
+            if d2 >= dmin2:
+                continue
+            d = math.sqrt(d2)
+            if d <= 1e-12 * dmin:
+                ang = 2.399963229728653 * (k + 1)  # golden angle: deterministic, varied
+                ex = math.cos(ang)
+                ey = math.sin(ang)
+                d = 0.0
+            else:
+                ex = dx / d
+                ey = dy / d
+            overlap = dmin - d
+            if overlap > worst:
+                worst = overlap
+            s = 0.5 * overlap
+            x[i, 0] += s * ex
+            x[i, 1] += s * ey
+            x[j, 0] -= s * ex
+            x[j, 1] -= s * ey
+        shift2 = 0.0
+        for p in range(n):
+            sx = x[p, 0] - x_ref[p, 0]
+            sy = x[p, 1] - x_ref[p, 1]
+            if sx * sx + sy * sy > shift2:
+                shift2 = sx * sx + sy * sy
+        if shift2 > max_shift * max_shift:
+            return sweep + 1, 2, worst
+        if worst <= tol:
+            # check pass: the corrections of this sweep may have disturbed earlier pairs
+            residual = 0.0
+            for k in range(n_pairs):
+                dx = x[pi[k], 0] - x[pj[k], 0]
+                dy = x[pi[k], 1] - x[pj[k], 1]
+                d2 = dx * dx + dy * dy
+                if d2 < dmin2:
+                    ov = dmin - math.sqrt(d2)
+                    if ov > residual:
+                        residual = ov
+            if residual <= tol:
+                return sweep + 1, 0, residual
+        residual = worst
+    return max_sweeps, 1, residual
+
+
+def resolve_overlaps(
+    positions: ArrayLike,
+    min_distance: float = HARD_CORE_DISTANCE,
+    iterations: int = OVERLAP_ITERATIONS,
+    tolerance: float = OVERLAP_TOLERANCE,
+    return_info: bool = False,
+):
+    """Hard-core projection: move pairs closer than ``min_distance`` apart until none overlaps by more than ``tolerance``.
+
+    Deterministic Gauss–Seidel (position-based dynamics): pairs are visited
+    in sorted (i, j) order and each pair at distance d < min_distance is
+    pushed apart symmetrically along its axis, each member by
+    (min_distance - d)/2 (coincident points along a fixed, index-dependent
+    direction). Candidates are pairs within 1.5 min_distance; the list is
+    rebuilt whenever a point has moved more than a quarter of min_distance.
+    Sweeps stop when a check pass finds no overlap above ``tolerance``.
+    The centre of mass is unchanged (symmetric moves).
+
+    With the default 0.55 m and 1e-4 m, bodies (discs touching at 0.5 m)
+    never overlap once converged.
+
+    :param positions: (N, 2), m; not modified.
+    :param min_distance: hard-core distance, m; default 0.55 (DESIGN §6).
+    :param iterations: most Gauss–Seidel sweeps in all; default 200 (this package).
+    :param tolerance: largest overlap left, m; default 1e-4 (this package).
+    :param return_info: also return ``(sweeps, residual)``, residual = largest
+        overlap left among candidate pairs, m (> tolerance only if the sweeps ran out).
+    :return: corrected (N, 2) positions, m (and the info tuple if asked).
+    """
+    x = np.array(_as_positions("positions", positions), dtype=float, order="C")
+    dmin = _positive("min_distance", min_distance, "m")
+    tol = _non_negative("tolerance", tolerance, "m")
+    if not isinstance(iterations, (int, np.integer)) or iterations < 1:
+        raise ValueError(f"iterations must be an integer >= 1; got {iterations!r}")
+    skin = 0.5 * dmin
+    done = 0
+    residual = 0.0
+    while done < iterations:
+        pi, pj = neighbour_pairs(x, dmin + skin)
+        if pi.size == 0:
+            residual = 0.0
+            break
+        x_ref = x.copy()
+        sweeps, status, residual = _project_pairs(x, x_ref, pi, pj, dmin, int(iterations - done), tol, 0.5 * skin)
+        done += int(sweeps)
+        if status != 2:
+            break
+    if return_info:
+        return x, (done, float(residual))
+    return x
+
+
+def max_overlap(positions: ArrayLike, min_distance: float = HARD_CORE_DISTANCE) -> float:
+    """Largest ``min_distance - |x_i - x_j|`` over all pairs, m (0 if no pair is closer than min_distance).
+
+    :param positions: (N, 2), m.
+    :param min_distance: m; default 0.55 (DESIGN §6). Use 2 r_p = 0.5 m for body overlap.
+    """
+    x = _as_positions("positions", positions)
+    dmin = _positive("min_distance", min_distance, "m")
+    i, j = neighbour_pairs(x, dmin)
+    if i.size == 0:
+        return 0.0
+    d = x[i] - x[j]
+    return float(dmin - np.min(np.hypot(d[:, 0], d[:, 1])))
+
+
+def _cap_speed(v: np.ndarray, max_speed: float) -> None:
+    speed = np.hypot(v[:, 0], v[:, 1])
+    fast = speed > max_speed
+    if np.any(fast):
+        v[fast] *= (max_speed / speed[fast])[:, None]
+
+
+def advance_bodies(
+    positions: ArrayLike,
+    velocities: ArrayLike,
+    acceleration: ArrayLike,
+    dt: float,
+    max_speed: float = MAX_SPEED,
+    damping_time: float = DAMPING_TIME,
+    min_distance: float | None = HARD_CORE_DISTANCE,
+    overlap_iterations: int = OVERLAP_ITERATIONS,
+    overlap_tolerance: float = OVERLAP_TOLERANCE,
+    out: tuple[np.ndarray, np.ndarray] | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """One semi-implicit (symplectic) Euler step of the penguins' bodies.
+
+    Law of motion ``dv/dt = a - v/τ``, ``dx/dt = v``, |v| <= max_speed::
+
+        v* = (v + dt a) / (1 + dt/τ)      velocity relaxation, implicit: stable for any dt
+        v* <- v* · min(1, max_speed/|v*|)  walking-speed cap
+        x* = x + dt v*                     positions with the new velocity (symplectic)
+        x' = resolve_overlaps(x*)          hard core
+        v' = (x' - x)/dt, capped again     velocity consistent with the corrected move
+
+    The relaxation makes penguins stop within a few τ when nothing drives
+    them (they do not glide), and gives a terminal speed a·τ under a steady
+    drive. Taking v' from the corrected positions removes the velocity a
+    penguin pressed against its neighbours cannot realise, so it does not
+    keep pushing at full speed. The second cap keeps |v'| <= max_speed even
+    where the projection moved a bird farther than max_speed·dt (e.g. from
+    an overlapping start); positions then differ from x + dt v'.
+
+    :param positions: (N, 2), m.
+    :param velocities: (N, 2), m/s.
+    :param acceleration: (N, 2) total acceleration a (drive + SPH + contact), m/s².
+    :param dt: time step, s (> 0); see :func:`stable_body_time_step`.
+    :param max_speed: speed cap, m/s; default 0.5 (article: walking speed).
+    :param damping_time: τ, s (> 0, ``inf`` = no relaxation); default 2 (*calibration pending*).
+    :param min_distance: hard-core distance for the projection, m; default
+        0.55 (DESIGN §6); ``None`` skips the projection.
+    :param overlap_iterations: most projection sweeps; default 200.
+    :param overlap_tolerance: projection tolerance, m; default 1e-4.
+    :param out: optional ``(positions_out, velocities_out)`` arrays written in place.
+    :return: ``(new_positions, new_velocities)``.
+    """
+    x = _as_positions("positions", positions)
+    v = np.asarray(velocities, dtype=float)
+    a = np.asarray(acceleration, dtype=float)
+    if v.shape != x.shape:
+        raise ValueError(f"velocities must have shape {x.shape}; got {v.shape}")
+    if a.shape != x.shape:
+        raise ValueError(f"acceleration must have shape {x.shape}; got {a.shape}")
+    if not (np.all(np.isfinite(v)) and np.all(np.isfinite(a))):
+        raise ValueError("velocities and acceleration must be finite")
+    dt = _positive("dt", dt, "s")
+    vmax = _positive("max_speed", max_speed, "m/s")
+    tau = _non_negative("damping_time", damping_time, "s", allow_inf=True)
+    if tau == 0:
+        raise ValueError(f"damping_time must be > 0 s (inf for none); got {damping_time!r}")
+    v_new = (v + dt * a) / (1.0 + dt / tau)
+    _cap_speed(v_new, vmax)
+    x_new = x + dt * v_new
+    if min_distance is not None:
+        x_new = resolve_overlaps(x_new, min_distance, overlap_iterations, overlap_tolerance)
+        v_new = (x_new - x) / dt
+        _cap_speed(v_new, vmax)
+    if out is not None:
+        xo, vo = out
+        xo[...] = x_new
+        vo[...] = v_new
+        return xo, vo
+    return x_new, v_new
+
+
+def stable_body_time_step(
+    contact_stiffness: float = CONTACT_STIFFNESS,
+    contact_damping: float = CONTACT_DAMPING,
+    hard_core_distance: float = HARD_CORE_DISTANCE,
+    contact_distance: float = CONTACT_DISTANCE,
+    max_speed: float = MAX_SPEED,
+    max_contacts: int = 6,
+    safety: float = 0.5,
+) -> float:
+    """Largest stable time step of :func:`advance_bodies` with :func:`contact_acceleration`, s.
+
+    Two limits, the smaller times ``safety``:
+
+    * the contact oscillator under symplectic Euler with an explicit dashpot,
+      dt < (-c + sqrt(c² + 4ω²))/ω² (= 2/ω without damping), with the
+      Gershgorin bounds ω² = 2 z k and c = 2 z c_d for z contacts per bird
+      (hexagonal packing z = 6). The velocity relaxation is implicit and
+      sets no limit;
+    * a walking bird must not cross the soft shell in one step:
+      dt < (d_c - d_hc) / max_speed.
+
+    :param contact_stiffness: k, s⁻²; default 20.
+    :param contact_damping: c_d, s⁻¹; default 0.
+    :param hard_core_distance: m; default 0.55.
+    :param contact_distance: m; default 0.65.
+    :param max_speed: m/s; default 0.5.
+    :param max_contacts: z, contacts per bird; default 6 (hexagonal packing).
+    :param safety: factor in (0, 1]; default 0.5.
+    :return: dt, s (0.065 s with the defaults; the article uses 0.02 s).
+    """
+    k = _non_negative("contact_stiffness", contact_stiffness, "s⁻²")
+    cd = _non_negative("contact_damping", contact_damping, "s⁻¹")
+    d_hc = _positive("hard_core_distance", hard_core_distance, "m")
+    d_c = _positive("contact_distance", contact_distance, "m")
+    if d_c <= d_hc:
+        raise ValueError(f"contact_distance must be > hard_core_distance = {d_hc!r} m; got {contact_distance!r}")
+    vmax = _positive("max_speed", max_speed, "m/s")
+    if not isinstance(max_contacts, (int, np.integer)) or max_contacts < 1:
+        raise ValueError(f"max_contacts must be an integer >= 1; got {max_contacts!r}")
+    s = _positive("safety", safety, "(dimensionless)")
+    if s > 1:
+        raise ValueError(f"safety must be in (0, 1]; got {safety!r}")
+    omega2 = 2.0 * max_contacts * k
+    c = 2.0 * max_contacts * cd
+    if omega2 > 0:
+        dt_contact = (-c + math.sqrt(c * c + 4.0 * omega2)) / omega2
+    elif c > 0:
+        dt_contact = 2.0 / c
+    else:
+        dt_contact = math.inf
+    dt_travel = (d_c - d_hc) / vmax
+    return s * min(dt_contact, dt_travel)
+
+
+# --------------------------------------------------------------------------- direction
+def huddle_direction(
+    positions: ArrayLike,
+    mode: str = "global",
+    h: float = SMOOTHING_LENGTH,
+    pairs: tuple[ArrayLike, ArrayLike] | None = None,
+    tolerance: float = 1e-9,
+) -> np.ndarray:
+    """Unit vectors ê_i from each penguin toward its huddle target.
+
+    * ``"global"`` (article): toward the centre of mass of all penguins;
+    * ``"local"``: toward the kernel-weighted local crowd centre
+      c_i = Σ_j W_ij x_j / Σ_j W_ij (self included, kernel of smoothing
+      length h), so that several huddles can form. A penguin with nobody
+      within 2h has c_i = x_i.
+
+    A penguin within ``tolerance`` of its target gets the zero vector (no NaN).
+
+    :param positions: (N, 2), m.
+    :param mode: ``"global"`` or ``"local"``; default ``"global"`` (article).
+    :param h: smoothing length of the local mode, m; default 10 (article).
+    :param pairs: pairs within 2h for the local mode, searched if ``None``.
+    :param tolerance: distance to the target below which ê = 0, m; default 1e-9.
+    :return: (N, 2) unit (or zero) vectors.
+    """
+    x = _as_positions("positions", positions)
+    tol = _non_negative("tolerance", tolerance, "m")
+    n = len(x)
+    if mode == "global":
+        offset = x.mean(axis=0)[None, :] - x if n else np.zeros((0, 2))
+    elif mode == "local":
+        h = _positive("h", h, "m")
+        i, j = _pairs_or_search(x, pairs, 2.0 * h)
+        d = x[j] - x[i]
+        w = cubic_spline_kernel(np.hypot(d[:, 0], d[:, 1]), h)
+        wsum = SIGMA_2D / h**2 + np.bincount(i, weights=w, minlength=n) + np.bincount(j, weights=w, minlength=n)
+        offset = np.zeros((n, 2))
+        for axis in range(2):
+            offset[:, axis] = np.bincount(i, weights=w * d[:, axis], minlength=n) - np.bincount(
+                j, weights=w * d[:, axis], minlength=n
+            )
+        offset /= wsum[:, None]
+    else:
+        raise ValueError(f"mode must be 'global' or 'local'; got {mode!r}")
+    dist = np.hypot(offset[:, 0], offset[:, 1])
+    e = np.zeros((n, 2))
+    far = dist > tol
+    e[far] = offset[far] / dist[far, None]
+    return e
