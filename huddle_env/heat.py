@@ -81,8 +81,8 @@ HEAT_DEFAULTS = {
     "air_heat_capacity": (1000.0, "J/(kg·°C)", "c_air (article)"),
     "vertical_exchange_time": (math.inf, "s", "τ_v, exchange with the air above; inf = off (article)"),
     "advection": ("limited", "-", "TVD limited upwind-biased fluxes + SSP-RK2; 'upwind' = donor cell + Euler"),
-    "limiter": ("koren", "-", "face-value limiter of the limited scheme: 'koren', 'van_leer', 'mc' "
-                "(koren is the least diffusive in benchmarks/results/heat_advection.md)"),
+    "limiter": ("mc", "-", "face-value limiter of the limited scheme: 'mc', 'koren', 'van_leer' "
+                "(mc is the least diffusive in benchmarks/results/heat_advection.md)"),
     "cfl": (0.9, "-", "fraction of the convex-combination (maximum principle) step limit"),
 }
 
@@ -439,7 +439,7 @@ class HeatSolver:
     :param air_heat_capacity: c_air, J/(kg·°C) (default 1000).
     :param vertical_exchange_time: τ_v, s (default inf = off, article).
     :param advection: ``"limited"`` (TVD fluxes + SSP-RK2, default) or ``"upwind"`` (donor cell + Euler).
-    :param limiter: ``"koren"`` (default), ``"van_leer"`` or ``"mc"`` (limited scheme only).
+    :param limiter: ``"mc"`` (monotonised central, default), ``"koren"`` or ``"van_leer"`` (limited scheme only).
     :param cfl: fraction of the maximum-principle step limit, in (0, 1] (default 0.9).
     """
 
@@ -447,7 +447,7 @@ class HeatSolver:
                  diffusivity: float = 5e-4, ambient: float = -25.0, layer_height: float = 1.2,
                  air_density: float = 1.4224, air_heat_capacity: float = 1000.0,
                  vertical_exchange_time: float = math.inf, advection: str = "limited",
-                 limiter: str = "koren", cfl: float = 0.9) -> None:
+                 limiter: str = "mc", cfl: float = 0.9) -> None:
         if not isinstance(grid, Grid):
             raise ValueError(f"grid must be a huddle_env.grid.Grid; got {type(grid).__name__}")
         self.grid = grid
