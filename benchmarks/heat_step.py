@@ -61,7 +61,7 @@ def time_steps(shape, scheme: str, threads: int, repeats: int) -> tuple[float, f
         t0 = time.perf_counter()
         heat.step(dt, u, v, q)
         times.append(time.perf_counter() - t0)
-    return 1e3 * float(np.median(times)), dt
+    return 1e3 * float(np.median(times)), 1e3 * float(np.min(times)), dt
 
 
 def main() -> None:
@@ -71,9 +71,9 @@ def main() -> None:
             for threads in (1, 2):
                 if threads > numba.config.NUMBA_NUM_THREADS:
                     continue
-                ms, dt = time_steps(shape, scheme, threads, repeats=60 if shape[0] < 800 else 25)
+                ms, ms_min, dt = time_steps(shape, scheme, threads, repeats={200: 400, 400: 200, 800: 60}[shape[0]])
                 rows.append({"nx": shape[0], "ny": shape[1], "cells": shape[0] * shape[1],
-                             "scheme": scheme, "threads": threads, "ms_per_step": round(ms, 3),
+                             "scheme": scheme, "threads": threads, "ms_per_step": round(ms, 3), "min_ms_per_step": round(ms_min, 3),
                              "dt_s": round(dt, 5), "ms_per_simulated_s": round(ms / dt, 1)})
                 print(rows[-1], flush=True)
     stable = []
@@ -103,12 +103,12 @@ def main() -> None:
         "fluxes with SSP-RK2 (two flux evaluations per step); `upwind` = donor cell, forward Euler. "
         "ms per simulated s = ms/step ÷ stable dt of this flow.",
         "",
-        "| nx × ny | cells | scheme | threads | ms / step | stable dt (s) | ms per simulated s |",
-        "|---|---|---|---|---|---|---|",
+        "| nx × ny | cells | scheme | threads | median ms / step | min ms / step | stable dt (s) | ms per simulated s (median) |",
+        "|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         lines.append(f"| {r['nx']} × {r['ny']} | {r['cells']} | {r['scheme']} | {r['threads']} | "
-                     f"{r['ms_per_step']:.3f} | {r['dt_s']} | {r['ms_per_simulated_s']} |")
+                     f"{r['ms_per_step']:.3f} | {r['min_ms_per_step']:.3f} | {r['dt_s']} | {r['ms_per_simulated_s']} |")
     lines += ["", "Stable step (cfl = 0.9, κ_eff = 5e-4 m²/s) for a uniform wind:", "",
               "| Δ (m) | wind (m/s) | scheme | stable dt (s) |", "|---|---|---|---|"]
     for s in stable:

@@ -71,7 +71,8 @@ from .grid import Grid
 
 __all__ = ["HeatSolver", "deposit_heat", "ADVECTION_SCHEMES", "LIMITERS", "HEAT_DEFAULTS"]
 
-#: Parameter defaults with units and sources (one home for each).
+#: Parameter defaults: name -> (default, unit, meaning and source). The one home of each
+#: default; HeatSolver's signature reads them from here.
 HEAT_DEFAULTS = {
     "diffusivity": (5e-4, "m²/s", "effective (eddy) diffusivity κ_eff; calibration pending; DESIGN §6: "
                     "3e-4–1e-3 retained heat in a huddle, ≥ 2e-3 did not"),
@@ -238,57 +239,62 @@ def _combine(T0, T1, fx, fy, source, source_factor, dt, dx, w0, w1, decay, ambie
     """out = w0·T0 + w1·(T1 − Δt/Δ·div F + Δt·source·source_factor), then the exact vertical decay.
 
     Reads each cell of T0/T1 only for the same cell of out (so out may alias T0 or T1).
-    Returns (Σ (T_pre − T_post) of the decay, Σ (T_post − T_a)).
+    Returns (Σ (T_pre − T_post) of the decay, Σ (T_post − T_a), Σ source).
     """
     nx, ny = T0.shape
     c = dt / dx
     cs = dt * source_factor
     lost = 0.0
     excess = 0.0
-    for i in nb.prange(nx):
-        for j in range(ny):
-            t = T1[i, j] - c * (fx[i + 1, j] - fx[i, j] + fy[i, j + 1] - fy[i, j]) + cs * source[i, j]
-            t = w0 * T0[i, j] + w1 * t
-            if decay != 1.0:
+    released = 0.0
+    if decay == 1.0:
+        for i in nb.prange(nx):
+            for j in range(ny):
+                t = w0 * T0[i, j] + w1 * (
+                    T1[i, j] - c * (fx[i + 1, j] - fx[i, j] + fy[i, j + 1] - fy[i, j]) + cs * source[i, j])
+                out[i, j] = t
+                excess += t - ambient
+                released += source[i, j]
+    else:
+        for i in nb.prange(nx):
+            for j in range(ny):
+                t = w0 * T0[i, j] + w1 * (
+                    T1[i, j] - c * (fx[i + 1, j] - fx[i, j] + fy[i, j + 1] - fy[i, j]) + cs * source[i, j])
                 t_post = ambient + (t - ambient) * decay
                 lost += t - t_post
-                t = t_post
-            out[i, j] = t
-            excess += t - ambient
-    return lost, excess
+                out[i, j] = t_post
+                excess += t_post - ambient
+                released += source[i, j]
+    return lost, excess, released
 
 
-@nb.njit(cache=True)
-def _advective_rate(u, v, bcs, upwind):
-    """max over cells of the advective inverse time scale × Δ (m/s).
+@nb.njit(cache=True, parallel=True)
+def _advective_rate(u, v, upwind):
+    """max over cells of the advective inverse time scale × Δ (m/s); NaN if any velocity is NaN.
 
-    limited: Σ_faces |u_f|; upwind: max(Σ_in, Σ_out). Walls count as closed faces.
+    limited: Σ_faces |u_f|; upwind: max(Σ_in, Σ_out). (Wall faces are counted with the
+    velocity given there, normally 0.)
     """
     nx = v.shape[0]
     ny = u.shape[1]
     worst = 0.0
-    for i in range(nx):
+    check = 0.0
+    for i in nb.prange(nx):
         for j in range(ny):
             uw = u[i, j]
             ue = u[i + 1, j]
             vs = v[i, j]
             vn = v[i, j + 1]
-            if i == 0 and bcs[0] == 1:
-                uw = 0.0
-            if i == nx - 1 and bcs[1] == 1:
-                ue = 0.0
-            if j == 0 and bcs[2] == 1:
-                vs = 0.0
-            if j == ny - 1 and bcs[3] == 1:
-                vn = 0.0
             if upwind:
                 s_out = max(ue, 0.0) + max(-uw, 0.0) + max(vn, 0.0) + max(-vs, 0.0)
                 s_in = max(-ue, 0.0) + max(uw, 0.0) + max(-vn, 0.0) + max(vs, 0.0)
                 s = max(s_out, s_in)
             else:
                 s = abs(uw) + abs(ue) + abs(vs) + abs(vn)
-            if not s <= worst:  # also propagates NaN
-                worst = s
+            worst = max(worst, s)
+            check += uw + vs
+    if not math.isfinite(check):
+        return math.nan
     return worst
 
 
@@ -444,10 +450,15 @@ class HeatSolver:
     """
 
     def __init__(self, grid: Grid, boundaries: Mapping[str, Boundary] | None = None, *,
-                 diffusivity: float = 5e-4, ambient: float = -25.0, layer_height: float = 1.2,
-                 air_density: float = 1.4224, air_heat_capacity: float = 1000.0,
-                 vertical_exchange_time: float = math.inf, advection: str = "limited",
-                 limiter: str = "mc", cfl: float = 0.9) -> None:
+                 diffusivity: float = HEAT_DEFAULTS["diffusivity"][0],
+                 ambient: float = HEAT_DEFAULTS["ambient"][0],
+                 layer_height: float = HEAT_DEFAULTS["layer_height"][0],
+                 air_density: float = HEAT_DEFAULTS["air_density"][0],
+                 air_heat_capacity: float = HEAT_DEFAULTS["air_heat_capacity"][0],
+                 vertical_exchange_time: float = HEAT_DEFAULTS["vertical_exchange_time"][0],
+                 advection: str = HEAT_DEFAULTS["advection"][0],
+                 limiter: str = HEAT_DEFAULTS["limiter"][0],
+                 cfl: float = HEAT_DEFAULTS["cfl"][0]) -> None:
         if not isinstance(grid, Grid):
             raise ValueError(f"grid must be a huddle_env.grid.Grid; got {type(grid).__name__}")
         self.grid = grid
@@ -496,6 +507,8 @@ class HeatSolver:
         self._T1 = np.empty((nx, ny))
         self._fx = np.zeros((nx + 1, ny))
         self._fy = np.zeros((nx, ny + 1))
+        self._no_source = np.zeros((nx, ny))
+        self._no_source.flags.writeable = False
         self._source_factor = 1.0 / (self.air_density * self.air_heat_capacity * self.layer_height)
         self.time = 0.0
         self.reset()
@@ -555,15 +568,15 @@ class HeatSolver:
 
     def _check_source(self, source) -> np.ndarray:
         if np.isscalar(source) and source == 0:
-            return np.zeros(self.grid.shape)
+            return self._no_source
         s = np.asarray(source, dtype=np.float64)
         if s.shape != self.grid.shape:
             raise ValueError(f"source must have shape {self.grid.shape} (W/m²); got {s.shape}")
         return np.ascontiguousarray(s)
 
     def _stable(self, u, v) -> float:
-        rate = _advective_rate(u, v, self._bcs, self.advection == "upwind")
-        if not np.isfinite(rate):
+        rate = _advective_rate(u, v, self.advection == "upwind")
+        if not np.isfinite(rate) or not (np.isfinite(u[-1]).all() and np.isfinite(v[:, -1]).all()):
             raise ValueError("u, v (face velocities) must be finite (m/s)")
         total = rate / self.grid.spacing + self._diffusion_rate
         return math.inf if total == 0.0 else self.cfl / total
@@ -628,22 +641,22 @@ class HeatSolver:
         _face_fluxes(T, u, v, amb, self.diffusivity, dx, lim, self._bcs, self._t_bcs, fx, fy)
         out1 = _boundary_outflow(fx, fy, per_x, per_y)
         if lim == 0:  # donor cell, forward Euler
-            lost, excess = _combine(T, T, fx, fy, s, self._source_factor, dt, dx, 0.0, 1.0,
-                                    decay, amb, T)
+            lost, excess, src = _combine(T, T, fx, fy, s, self._source_factor, dt, dx, 0.0, 1.0,
+                                         decay, amb, T)
             boundary = out1
         else:  # SSP-RK2 (Heun)
             _combine(T, T, fx, fy, s, self._source_factor, dt, dx, 0.0, 1.0, 1.0, amb, T1)
             _face_fluxes(T1, u, v, amb, self.diffusivity, dx, lim, self._bcs, self._t_bcs, fx, fy)
             out2 = _boundary_outflow(fx, fy, per_x, per_y)
-            lost, excess = _combine(T, T1, fx, fy, s, self._source_factor, dt, dx, 0.5, 0.5,
-                                    decay, amb, T)
+            lost, excess, src = _combine(T, T1, fx, fy, s, self._source_factor, dt, dx, 0.5, 0.5,
+                                         decay, amb, T)
             boundary = 0.5 * (out1 + out2)
         self.time += dt
         if not np.isfinite(excess):
             check_finite("air temperature", T, self.time, spacing=dx)
             raise NumericalInstabilityError("air temperature", self.time, hint="non-finite heat content")
         e = self.energy_per_kelvin
-        self._released += dt * float(np.sum(s)) * self.grid.cell_area
+        self._released += dt * src * self.grid.cell_area
         self._outflow += e * dt * boundary / dx
         self._vertical += e * lost
 

@@ -11,7 +11,7 @@ from hypothesis import given, settings, strategies as st
 from huddle_env.boundaries import Inflow, Outflow, Periodic, Wall
 from huddle_env.errors import NumericalInstabilityError
 from huddle_env.grid import Grid
-from huddle_env.heat import LIMITERS, HeatSolver, deposit_heat
+from huddle_env.heat import HEAT_DEFAULTS, LIMITERS, HeatSolver, deposit_heat
 
 AMBIENT = -25.0
 CLOSED = {"west": Wall(), "east": Wall(), "south": Wall(), "north": Wall()}
@@ -404,3 +404,15 @@ def test_bad_arrays_name_themselves():
         deposit_heat(grid, np.zeros((3, 2)), 1.0, 0.25, kernel="box")
     with pytest.raises(ValueError, match="out"):
         deposit_heat(grid, np.zeros((3, 2)), 1.0, 0.25, out=np.zeros((2, 2)))
+
+
+def test_defaults_have_one_home():
+    import inspect
+
+    params = inspect.signature(HeatSolver).parameters
+    for name, (default, unit, source) in HEAT_DEFAULTS.items():
+        assert params[name].default == default, name
+        assert unit and source
+    heat = HeatSolver(Grid((4, 4), 0.25))
+    assert heat.diffusivity == 5e-4 and heat.layer_height == 1.2 and heat.limiter == "mc"
+    assert heat.energy_per_kelvin == pytest.approx(1.4224 * 1000.0 * 1.2 * 0.0625)
