@@ -56,7 +56,7 @@ DAMPING_TIME = 2.0
 glide; with the default drive slope a penguin at -30 °C wind chill reaches 0.5 m/s in ~2 s
 and stops within a few τ when the drive ends."""
 
-REFERENCE_DENSITY = 1.0
+REST_DENSITY = 1.0
 """Reference density ρ0 of the equation of state, birds/m². *Calibration pending*: with h = 10 m
 the kernel-smoothed density of a 200-bird huddle of ~65 m² is ~0.6 birds/m² at its centre,
 well below its 3 birds/m² hull density, so ρ0 is a crowd-scale, not a body-scale, number."""
@@ -272,7 +272,7 @@ def density_at(
 
 def equation_of_state(
     rho: ArrayLike,
-    reference_density: float = REFERENCE_DENSITY,
+    rest_density: float = REST_DENSITY,
     stiffness: float = PRESSURE_STIFFNESS,
     exponent: float = PRESSURE_EXPONENT,
 ) -> np.ndarray:
@@ -282,12 +282,12 @@ def equation_of_state(
     the huddle drive's job.
 
     :param rho: densities, birds/m².
-    :param reference_density: ρ0, birds/m²; default 1.0 (*calibration pending*).
+    :param rest_density: ρ0, birds/m²; default 1.0 (*calibration pending*).
     :param stiffness: K, birds/s²; default 0.1 (*calibration pending*).
     :param exponent: γ (dimensionless, >= 1); default 1 (this package).
     :return: pressure, birds/s², shape of ``rho``.
     """
-    rho0 = _positive("reference_density", reference_density, "birds/m²")
+    rho0 = _positive("rest_density", rest_density, "birds/m²")
     k = _non_negative("stiffness", stiffness, "birds/s²")
     g = _positive("exponent", exponent, "(dimensionless)")
     if g < 1:
@@ -298,11 +298,14 @@ def equation_of_state(
 
 def pressure_acceleration(
     positions: ArrayLike,
-    rho: ArrayLike,
-    pressure: ArrayLike,
+    rho: ArrayLike | None = None,
+    pressure: ArrayLike | None = None,
     h: float = SMOOTHING_LENGTH,
     mass: ArrayLike = 1.0,
     pairs: tuple[ArrayLike, ArrayLike] | None = None,
+    rest_density: float = REST_DENSITY,
+    stiffness: float = PRESSURE_STIFFNESS,
+    exponent: float = PRESSURE_EXPONENT,
 ) -> np.ndarray:
     """SPH pressure acceleration, article Eq. 20: dv_i/dt = -Σ_j m_j (p_i/ρ_i² + p_j/ρ_j²) ∇_i W_ij.
 
@@ -310,24 +313,33 @@ def pressure_acceleration(
     (momentum conservation) to round-off.
 
     :param positions: (N, 2), m.
-    :param rho: (N,) densities from :func:`density`, birds/m² (> 0).
-    :param pressure: (N,) pressures from :func:`equation_of_state`, birds/s².
+    :param rho: (N,) densities from :func:`density`, birds/m² (> 0);
+        computed with ``h``, ``mass`` and ``pairs`` if ``None``.
+    :param pressure: (N,) pressures, birds/s²; from :func:`equation_of_state`
+        with ``rest_density``, ``stiffness``, ``exponent`` if ``None``.
     :param h: smoothing length, m; default 10 (article).
     :param mass: birds per particle, scalar or (N,); default 1.
     :param pairs: pairs within 2h, searched if ``None``.
+    :param rest_density: ρ0 of the equation of state (used only if ``pressure`` is None), birds/m²; default 1.0.
+    :param stiffness: K (used only if ``pressure`` is None), birds/s²; default 0.1.
+    :param exponent: γ (used only if ``pressure`` is None); default 1.
     :return: (N, 2) accelerations, m/s².
     """
     x = _as_positions("positions", positions)
     h = _positive("h", h, "m")
     n = len(x)
     m = _as_mass(mass, n)
+    i, j = _pairs_or_search(x, pairs, 2.0 * h)
+    if rho is None:
+        rho = density(x, h, m, (i, j))
     rho = np.asarray(rho, dtype=float)
+    if pressure is None:
+        pressure = equation_of_state(rho, rest_density, stiffness, exponent)
     p = np.asarray(pressure, dtype=float)
     if rho.shape != (n,) or np.any(~(rho > 0)):
         raise ValueError(f"rho must be an ({n},) array of positive densities (birds/m²)")
     if p.shape != (n,) or not np.all(np.isfinite(p)):
         raise ValueError(f"pressure must be an ({n},) array of finite pressures (birds/s²)")
-    i, j = _pairs_or_search(x, pairs, 2.0 * h)
     grad = cubic_spline_gradient(x[i] - x[j], None, h)
     coef = (p[i] / rho[i] ** 2 + p[j] / rho[j] ** 2)[:, None] * grad
     acc = np.zeros((n, 2))
@@ -615,6 +627,7 @@ def stable_body_time_step(
     max_speed: float = MAX_SPEED,
     max_contacts: int = 6,
     safety: float = 0.5,
+    damping_time: float = DAMPING_TIME,
 ) -> float:
     """Largest stable time step of :func:`advance_bodies` with :func:`contact_acceleration`, s.
 
@@ -635,6 +648,8 @@ def stable_body_time_step(
     :param max_speed: m/s; default 0.5.
     :param max_contacts: z, contacts per bird; default 6 (hexagonal packing).
     :param safety: factor in (0, 1]; default 0.5.
+    :param damping_time: τ of the velocity relaxation, s (> 0 or inf); checked
+        but sets no limit (it is implicit in :func:`advance_bodies`); default 2.
     :return: dt, s (0.065 s with the defaults; the article uses 0.02 s).
     """
     k = _non_negative("contact_stiffness", contact_stiffness, "s⁻²")
@@ -649,6 +664,9 @@ def stable_body_time_step(
     s = _positive("safety", safety, "(dimensionless)")
     if s > 1:
         raise ValueError(f"safety must be in (0, 1]; got {safety!r}")
+    tau = _non_negative("damping_time", damping_time, "s", allow_inf=True)
+    if tau == 0:
+        raise ValueError(f"damping_time must be > 0 s (inf for none); got {damping_time!r}")
     omega2 = 2.0 * max_contacts * k
     c = 2.0 * max_contacts * cd
     if omega2 > 0:
@@ -662,6 +680,37 @@ def stable_body_time_step(
 
 
 # --------------------------------------------------------------------------- direction
+def local_crowd_centre(
+    positions: ArrayLike,
+    h: float = SMOOTHING_LENGTH,
+    pairs: tuple[ArrayLike, ArrayLike] | None = None,
+) -> np.ndarray:
+    """Kernel-weighted local crowd centre of each penguin, c_i = Σ_j W_ij x_j / Σ_j W_ij (self included), m.
+
+    Computed as x_i + Σ_j W_ij (x_j - x_i) / Σ_j W_ij, so a symmetric
+    neighbourhood gives c_i = x_i to round-off. A penguin with nobody within
+    2h has c_i = x_i.
+
+    :param positions: (N, 2), m.
+    :param h: smoothing length, m; default 10 (article).
+    :param pairs: pairs within 2h, searched if ``None``.
+    :return: (N, 2) centres, m.
+    """
+    x = _as_positions("positions", positions)
+    h = _positive("h", h, "m")
+    n = len(x)
+    i, j = _pairs_or_search(x, pairs, 2.0 * h)
+    d = x[j] - x[i]
+    w = cubic_spline_kernel(np.hypot(d[:, 0], d[:, 1]), h)
+    wsum = SIGMA_2D / h**2 + np.bincount(i, weights=w, minlength=n) + np.bincount(j, weights=w, minlength=n)
+    offset = np.zeros((n, 2))
+    for axis in range(2):
+        offset[:, axis] = np.bincount(i, weights=w * d[:, axis], minlength=n) - np.bincount(
+            j, weights=w * d[:, axis], minlength=n
+        )
+    return x + offset / wsum[:, None]
+
+
 def huddle_direction(
     positions: ArrayLike,
     mode: str = "global",
@@ -692,17 +741,7 @@ def huddle_direction(
     if mode == "global":
         offset = x.mean(axis=0)[None, :] - x if n else np.zeros((0, 2))
     elif mode == "local":
-        h = _positive("h", h, "m")
-        i, j = _pairs_or_search(x, pairs, 2.0 * h)
-        d = x[j] - x[i]
-        w = cubic_spline_kernel(np.hypot(d[:, 0], d[:, 1]), h)
-        wsum = SIGMA_2D / h**2 + np.bincount(i, weights=w, minlength=n) + np.bincount(j, weights=w, minlength=n)
-        offset = np.zeros((n, 2))
-        for axis in range(2):
-            offset[:, axis] = np.bincount(i, weights=w * d[:, axis], minlength=n) - np.bincount(
-                j, weights=w * d[:, axis], minlength=n
-            )
-        offset /= wsum[:, None]
+        offset = local_crowd_centre(x, h, pairs) - x
     else:
         raise ValueError(f"mode must be 'global' or 'local'; got {mode!r}")
     dist = np.hypot(offset[:, 0], offset[:, 1])

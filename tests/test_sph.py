@@ -126,7 +126,7 @@ def test_equation_of_state():
     rho = np.array([0.5, 1.0, 2.0])
     np.testing.assert_allclose(sph.equation_of_state(rho, 1.0, 3.0, 1.0), [0.0, 0.0, 3.0])
     np.testing.assert_allclose(sph.equation_of_state(rho, 1.0, 1.0, 7.0), [0.0, 0.0, 127.0])
-    with pytest.raises(ValueError, match="reference_density"):
+    with pytest.raises(ValueError, match="rest_density"):
         sph.equation_of_state(rho, 0.0)
     with pytest.raises(ValueError, match="exponent"):
         sph.equation_of_state(rho, exponent=0.5)
@@ -145,6 +145,13 @@ def test_pressure_acceleration_conserves_momentum_and_repels():
     rho2 = sph.density(x2, h)
     a2 = sph.pressure_acceleration(x2, rho2, np.ones(2), h)
     assert a2[0, 0] < 0 < a2[1, 0]
+    # density and pressure computed inside when not given
+    p_eos = sph.equation_of_state(rho, rest_density=0.5, stiffness=0.3, exponent=2.0)
+    np.testing.assert_allclose(
+        sph.pressure_acceleration(x, h=h, rest_density=0.5, stiffness=0.3, exponent=2.0),
+        sph.pressure_acceleration(x, rho, p_eos, h),
+        rtol=1e-12, atol=1e-15,
+    )
 
 
 def test_contact_acceleration_law_and_momentum():
@@ -247,6 +254,9 @@ def test_stable_body_time_step():
     assert sph.stable_body_time_step(contact_stiffness=0.0) == pytest.approx(0.5 * 0.1 / 0.5)
     with pytest.raises(ValueError, match="safety"):
         sph.stable_body_time_step(safety=2.0)
+    assert sph.stable_body_time_step(damping_time=0.5) == dt  # implicit relaxation: no limit
+    with pytest.raises(ValueError, match="damping_time"):
+        sph.stable_body_time_step(damping_time=0.0)
     # the step it returns keeps a stiff contact stable: a compressed lattice
     # released at that step never holds more kinetic energy than the spring
     # energy it started with (symplectic Euler, modified-energy bound)
@@ -298,3 +308,10 @@ def test_huddle_direction_local_forms_separate_targets():
     centre_index = int(np.argmin(np.hypot(*a.T)))
     np.testing.assert_array_equal(e[centre_index], 0.0)  # at its local target
     np.testing.assert_allclose(np.hypot(*e[:na][np.hypot(*a.T) > 1.0].T), 1.0)
+    c = sph.local_crowd_centre(x, h=10.0)
+    np.testing.assert_allclose(c[centre_index], a[centre_index], atol=1e-12)
+    np.testing.assert_array_equal(c[-1], lone[0])
+    # a bird's centre is the kernel-weighted mean of the birds within 2h (self included)
+    k = 5
+    w = sph.cubic_spline_kernel(np.hypot(*(x - x[k]).T), 10.0)
+    np.testing.assert_allclose(c[k], (w[:, None] * x).sum(axis=0) / w.sum(), atol=1e-12)
