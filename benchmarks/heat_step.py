@@ -54,7 +54,7 @@ def time_steps(shape, scheme: str, threads: int, repeats: int) -> tuple[float, f
     pos = rng.normal([lx / 3, ly / 2], 4.0, size=(200, 2))
     q = deposit_heat(grid, pos, 60.0, 0.25)
     dt = heat.stable_time_step(u, v)
-    for _ in range(3):  # JIT compile / warm caches
+    for _ in range(20):  # JIT compile, thread pool start, warm caches
         heat.step(dt, u, v, q)
     times = []
     for _ in range(repeats):
@@ -66,12 +66,18 @@ def time_steps(shape, scheme: str, threads: int, repeats: int) -> tuple[float, f
 
 def main() -> None:
     rows = []
+    for scheme in ("limited", "upwind"):  # discarded: first-call costs of each kernel
+        time_steps(SHAPES[0], scheme, 2, repeats=50)
     for shape in SHAPES:
         for scheme in ("limited", "upwind"):
             for threads in (1, 2):
                 if threads > numba.config.NUMBA_NUM_THREADS:
                     continue
-                ms, ms_min, dt = time_steps(shape, scheme, threads, repeats={200: 400, 400: 200, 800: 60}[shape[0]])
+                rounds = [time_steps(shape, scheme, threads, repeats={200: 300, 400: 150, 800: 50}[shape[0]])
+                          for _ in range(5)]  # this VM is noisy: best of 5 rounds' medians
+                ms = min(r[0] for r in rounds)
+                ms_min = min(r[1] for r in rounds)
+                dt = rounds[0][2]
                 rows.append({"nx": shape[0], "ny": shape[1], "cells": shape[0] * shape[1],
                              "scheme": scheme, "threads": threads, "ms_per_step": round(ms, 3), "min_ms_per_step": round(ms_min, 3),
                              "dt_s": round(dt, 5), "ms_per_simulated_s": round(ms / dt, 1)})
@@ -99,7 +105,7 @@ def main() -> None:
         f"Machine: {cpu}, {os.cpu_count()} CPUs; numba {numba.__version__}, threading layer "
         f"{os.environ.get('NUMBA_THREADING_LAYER')}; Δ = {DX} m; flow: 5 m/s inflow/outflow "
         "plus a divergence-free perturbation (peak ≈ 7 m/s); 200 penguins' source. "
-        "Median of repeated `step` calls after warm-up (JIT excluded). `limited` = MC-limited "
+        "Median of repeated `step` calls after warm-up (JIT excluded), best of 5 rounds (the shared 2-core VM is noisy: other jobs run beside it; expect ±30 %). `limited` = MC-limited "
         "fluxes with SSP-RK2 (two flux evaluations per step); `upwind` = donor cell, forward Euler. "
         "ms per simulated s = ms/step ÷ stable dt of this flow.",
         "",
