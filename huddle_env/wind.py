@@ -59,11 +59,10 @@ The solid is assumed at rest (penguins walk at <= 0.5 m/s in a 5 m/s wind).
 
 from __future__ import annotations
 
-import os
 from typing import Callable, Mapping
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
 from .boundaries import SIDES, Inflow, Outflow, Periodic, Wall, validate_boundaries
 from .errors import check_finite
@@ -90,7 +89,6 @@ DEFAULT_CFL = 0.5
 DEFAULT_PROJECTION_ITERATIONS = 1
 
 _WALL, _SLIP, _INFLOW, _OUTFLOW, _PERIODIC = 0, 1, 2, 3, 4
-_FM = {"nsz", "arcp", "contract", "afn", "reassoc"}  # fastmath without nnan/ninf: NaNs must survive
 
 
 def _code(spec) -> int:
@@ -191,34 +189,40 @@ def _fill_ghosts(up, vp, codes, wall_speed, prof_w, prof_e, prof_s, prof_n):
             up[I, ny + 1] = up[I, 1]
 
 
-@njit(cache=True, inline="always")
-def _flux(a, q_low, q_high, nu, h):
-    """Advective flux a·q at a flux point: central, plus donor-cell diffusion max(0, |a|h/2 − ν)."""
-    return a * 0.5 * (q_low + q_high) - max(0.0, 0.5 * abs(a) * h - nu) * (q_high - q_low) / h
+@njit(cache=True, inline="always", fastmath=True)
+def _flux(a, q_low, q_high, nu_over_h):
+    """Advective flux a·q at a flux point (m²/s²): central, minus the donor-cell diffusion
+    ``max(0, |a|Δ/2 − ν) (q_high − q_low)/Δ``, written with ν/Δ."""
+    return a * 0.5 * (q_low + q_high) - max(0.0, 0.5 * abs(a) - nu_over_h) * (q_high - q_low)
 
 
 def _predictor_py(up, vp, us, vs, dt, nu, h, fx, fy, ilo, ihi, jlo, jhi):
-    """Explicit advection + diffusion + body force: padded (up, vp) -> padded (us, vs) on the unknown faces."""
+    """Explicit advection + diffusion + body force: padded (up, vp) -> padded (us, vs) on the unknown faces.
+
+    Flux form, one fused loop per component. (Computing each flux once with
+    row buffers was measured slower: the fused loop vectorises better.)
+    """
     nx = vp.shape[0] - 2
     ny = up.shape[1] - 2
     inv_h = 1.0 / h
     k = nu * inv_h * inv_h
-    for I in prange(ilo + 1, ihi + 2):
+    nu = nu * inv_h  # _flux takes ν/Δ
+    for I in range(ilo + 1, ihi + 2):
         for J in range(1, ny + 1):
             uc = up[I, J]
-            fe = _flux(0.5 * (uc + up[I + 1, J]), uc, up[I + 1, J], nu, h)
-            fw = _flux(0.5 * (up[I - 1, J] + uc), up[I - 1, J], uc, nu, h)
-            fn = _flux(0.5 * (vp[I - 1, J + 1] + vp[I, J + 1]), uc, up[I, J + 1], nu, h)
-            fs = _flux(0.5 * (vp[I - 1, J] + vp[I, J]), up[I, J - 1], uc, nu, h)
+            fe = _flux(0.5 * (uc + up[I + 1, J]), uc, up[I + 1, J], nu)
+            fw = _flux(0.5 * (up[I - 1, J] + uc), up[I - 1, J], uc, nu)
+            fn = _flux(0.5 * (vp[I - 1, J + 1] + vp[I, J + 1]), uc, up[I, J + 1], nu)
+            fs = _flux(0.5 * (vp[I - 1, J] + vp[I, J]), up[I, J - 1], uc, nu)
             lap = up[I + 1, J] + up[I - 1, J] + up[I, J + 1] + up[I, J - 1] - 4.0 * uc
             us[I, J] = uc + dt * ((fw - fe + fs - fn) * inv_h + k * lap + fx)
-    for I in prange(1, nx + 1):
+    for I in range(1, nx + 1):
         for J in range(jlo + 1, jhi + 2):
             vc = vp[I, J]
-            fn = _flux(0.5 * (vc + vp[I, J + 1]), vc, vp[I, J + 1], nu, h)
-            fs = _flux(0.5 * (vp[I, J - 1] + vc), vp[I, J - 1], vc, nu, h)
-            fe = _flux(0.5 * (up[I + 1, J - 1] + up[I + 1, J]), vc, vp[I + 1, J], nu, h)
-            fw = _flux(0.5 * (up[I, J - 1] + up[I, J]), vp[I - 1, J], vc, nu, h)
+            fn = _flux(0.5 * (vc + vp[I, J + 1]), vc, vp[I, J + 1], nu)
+            fs = _flux(0.5 * (vp[I, J - 1] + vc), vp[I, J - 1], vc, nu)
+            fe = _flux(0.5 * (up[I + 1, J - 1] + up[I + 1, J]), vc, vp[I + 1, J], nu)
+            fw = _flux(0.5 * (up[I, J - 1] + up[I, J]), vp[I - 1, J], vc, nu)
             lap = vp[I + 1, J] + vp[I - 1, J] + vp[I, J + 1] + vp[I, J - 1] - 4.0 * vc
             vs[I, J] = vc + dt * ((fw - fe + fs - fn) * inv_h + k * lap + fy)
 
@@ -259,50 +263,33 @@ def _divergence_py(up, vp, h, out):
     """Discrete divergence (1/s) of the padded face velocities at cell centres, into ``out`` (nx, ny)."""
     nx, ny = out.shape
     inv_h = 1.0 / h
-    for i in prange(nx):
+    for i in range(nx):
         for j in range(ny):
             out[i, j] = (up[i + 2, j + 1] - up[i + 1, j + 1] + vp[i + 1, j + 2] - vp[i + 1, j + 1]) * inv_h
 
 
 def _correct_py(up, vp, phi, h, ilo, ihi, jlo, jhi, cw, ce, cs, cn):
-    """u <- u − ∇φ on the unknown faces (ghost φ by the pressure conditions).
-
-    Returns (sum of u, v and φ (a finiteness probe), max |u|, max |v|).
-    """
+    """u <- u − ∇φ on the unknown faces (ghost φ by the pressure conditions of the module docstring)."""
     nx, ny = phi.shape
     inv_h = 1.0 / h
-    total = 0.0
-    umax = 0.0
-    vmax = 0.0
-    for i in prange(ilo, ihi + 1):
+    for i in range(max(ilo, 1), min(ihi, nx - 1) + 1):
         for j in range(ny):
-            if i == 0:
-                lo = phi[nx - 1, j] if cw == _PERIODIC else -phi[0, j]
-            else:
-                lo = phi[i - 1, j]
-            hi = -phi[nx - 1, j] if i == nx else phi[i, j]
-            up[i + 1, j + 1] -= (hi - lo) * inv_h
-    for i in prange(nx):
-        for j in range(jlo, jhi + 1):
-            if j == 0:
-                lo = phi[i, ny - 1] if cs == _PERIODIC else -phi[i, 0]
-            else:
-                lo = phi[i, j - 1]
-            hi = -phi[i, ny - 1] if j == ny else phi[i, j]
-            vp[i + 1, j + 1] -= (hi - lo) * inv_h
-    for i in prange(nx + 1):
+            up[i + 1, j + 1] -= (phi[i, j] - phi[i - 1, j]) * inv_h
+    if ilo == 0:  # west face: periodic or Dirichlet (outflow) ghost
         for j in range(ny):
-            a = up[i + 1, j + 1]
-            total += a
-            umax = max(umax, abs(a))
-    for i in prange(nx):
-        for j in range(ny + 1):
-            a = vp[i + 1, j + 1]
-            total += a
-            vmax = max(vmax, abs(a))
+            lo = phi[nx - 1, j] if cw == _PERIODIC else -phi[0, j]
+            up[1, j + 1] -= (phi[0, j] - lo) * inv_h
+    if ihi == nx:  # east outflow face
         for j in range(ny):
-            total += phi[i, j]
-    return total, umax, vmax
+            up[nx + 1, j + 1] -= (-2.0 * phi[nx - 1, j]) * inv_h
+    for i in range(nx):
+        for j in range(max(jlo, 1), min(jhi, ny - 1) + 1):
+            vp[i + 1, j + 1] -= (phi[i, j] - phi[i, j - 1]) * inv_h
+        if jlo == 0:
+            lo = phi[i, ny - 1] if cs == _PERIODIC else -phi[i, 0]
+            vp[i + 1, 1] -= (phi[i, 0] - lo) * inv_h
+        if jhi == ny:
+            vp[i + 1, ny + 1] -= (-2.0 * phi[i, ny - 1]) * inv_h
 
 
 @njit(cache=True)
@@ -332,10 +319,14 @@ def _sample_faces(up, vp, h, px, py, out):
                      + (1 - a) * b * vp[i0, j0 + 1] + a * b * vp[i0 + 1, j0 + 1])
 
 
-_PARALLEL = os.environ.get("HUDDLE_WIND_PARALLEL", "1") != "0"
-_predictor = njit(cache=True, fastmath=_FM, parallel=_PARALLEL)(_predictor_py)
-_divergence = njit(cache=True, fastmath=_FM, parallel=_PARALLEL)(_divergence_py)
-_correct = njit(cache=True, fastmath=_FM, parallel=_PARALLEL)(_correct_py)
+# Serial kernels: parallel=True (prange over columns of the divergence, and an
+# earlier column-parallel predictor) measured slower on the 2-core test machine
+# (benchmarks/results/wind_step.md). fastmath=True is safe for the instability
+# check: NaN/inf still propagate through the arithmetic into the probe sum, which
+# is tested in Python.
+_predictor = njit(cache=True, fastmath=True)(_predictor_py)
+_divergence = njit(cache=True, fastmath=True)(_divergence_py)
+_correct = njit(cache=True, fastmath=True)(_correct_py)
 
 
 # --------------------------------------------------------------------------- solver
@@ -400,7 +391,7 @@ class WindSolver:
         along = {"west": g.y_centres, "east": g.y_centres, "south": g.x_centres, "north": g.x_centres}
         self._profiles = {s: (b[s].speed(along[s]) if isinstance(b[s], Inflow) else np.zeros(along[s].shape))
                           for s in SIDES}
-        cw, ce, cs, cn = (int(c) for c in self._codes)
+        cw, ce, cs, cn = self._code_ints = tuple(int(c) for c in self._codes)
         # range of unknown (computed) faces per axis
         self._ilo = 0 if cw in (_OUTFLOW, _PERIODIC) else 1
         self._ihi = nx if ce == _OUTFLOW else nx - 1
@@ -424,7 +415,6 @@ class WindSolver:
         self._us = np.zeros_like(self._up)
         self._vs = np.zeros_like(self._vp)
         self._rhs = np.zeros((nx, ny))
-        self._phi_sum = np.zeros((nx, ny))
         self.pressure = np.zeros((nx, ny))
         self.time = 0.0
         self._last_dt = None
@@ -589,41 +579,51 @@ class WindSolver:
         _sync_periodic(self._us, self._vs, self._px, self._py)
         self._force_u[...] = 0.0
         self._force_v[...] = 0.0
-        total = self._project(self._us, self._vs, dt, penalise=True)
+        probe = self._project(self._us, self._vs, dt, penalise=True)
         self._up, self._us = self._us, self._up
         self._vp, self._vs = self._vs, self._vp
-        self._check(total, self.time + dt)
+        self._check(probe, self.time + dt)
         self.time += dt
         self._last_dt = dt
 
     def _project(self, up, vp, dt, penalise=False, passes=None):
-        """``passes`` × (penalise, project) on the padded arrays; sets ``pressure``; returns the finiteness probe."""
+        """``passes`` × (penalise, project) on the padded arrays; sets ``pressure`` (Pa).
+
+        Also refreshes max |u|, max |v| (for :meth:`stable_time_step`) and
+        returns a finiteness probe: the sum of the extremes of u and v, NaN or
+        inf as soon as any face is (φ enters every face through ∇φ).
+        """
         passes = self.projection_iterations if passes is None else passes
-        self._phi_sum[...] = 0.0
-        total = 0.0
-        cw, ce, cs, cn = (int(c) for c in self._codes)
-        for _ in range(passes):
+        h = self.grid.spacing
+        cw, ce, cs, cn = self._code_ints
+        for m in range(passes):
             if penalise:
                 _penalise(up, vp, self._fi_u, self._fj_u, self._chi_u, self._fi_v, self._fj_v, self._chi_v,
                           dt / self.penalty_time, self.density / dt, self._force_u, self._force_v)
                 _sync_periodic(up, vp, self._px, self._py)
-            _divergence(up, vp, self.grid.spacing, self._rhs)
+            _divergence(up, vp, h, self._rhs)
             phi = self._poisson.solve(self._rhs)
-            total, self._umax, self._vmax = _correct(up, vp, phi, self.grid.spacing, self._ilo, self._ihi,
-                                                     self._jlo, self._jhi, cw, ce, cs, cn)
+            _correct(up, vp, phi, h, self._ilo, self._ihi, self._jlo, self._jhi, cw, ce, cs, cn)
             _sync_periodic(up, vp, self._px, self._py)
-            self._phi_sum += phi
-        np.multiply(self._phi_sum, self.density / dt, out=self.pressure)
-        return total
+            if m == 0:
+                np.multiply(phi, self.density / dt, out=self.pressure)
+            else:
+                self.pressure += phi * (self.density / dt)
+        u = up[1:-1, 1:-1]
+        v = vp[1:-1, 1:-1]
+        uhi, ulo, vhi, vlo = u.max(), u.min(), v.max(), v.min()
+        self._umax = max(uhi, -ulo)
+        self._vmax = max(vhi, -vlo)
+        return float(uhi - ulo + vhi - vlo)
 
-    def _check(self, total, time):
-        if np.isfinite(total):
+    def _check(self, probe, time):
+        if np.isfinite(probe):
             return
         h = self.grid.spacing
         check_finite("wind u", self.u, time, h, staggering=(0.0, 0.5))
         check_finite("wind v", self.v, time, h, staggering=(0.5, 0.0))
         check_finite("pressure", self.pressure, time, h)
-        check_finite("wind u", np.array([total]), time)  # overflow of the probe itself
+        check_finite("wind u", np.array([probe]), time)  # overflow of the probe itself
 
     def advance(self, duration: float) -> int:
         """Advance ``duration`` s of simulated time in stable steps; returns the number of steps."""
@@ -648,8 +648,8 @@ class WindSolver:
         dt = _number("dt", dt, "a finite positive time in s", lambda x: x > 0)
         self._force_u[...] = 0.0
         self._force_v[...] = 0.0
-        total = self._project(self._up, self._vp, dt, penalise=True, passes=int(iterations))
-        self._check(total, self.time)
+        probe = self._project(self._up, self._vp, dt, penalise=True, passes=int(iterations))
+        self._check(probe, self.time)
 
     # ----------------------------------------------------------------- diagnostics
 

@@ -1,0 +1,135 @@
+"""Speed of one WindSolver.step on the paper domain, beside two floors measured in the same run.
+
+Scene: 100 m x 50 m (x the long side), U = 5 m/s inflow west, outflow east,
+free-slip walls south/north, 200 penguin discs (r = 0.25 m) in a loose hex
+cluster (spacing 0.9 m) round (30 m, 25 m). Sizes: dx = 0.5, 0.25, 0.125 m.
+
+Floors: (a) one pressure solve of that size (the transform Poisson solve the
+step uses); (b) streaming ten arrays of that size: a numpy triad
+``a = b + s*c`` with ``out=`` moves 3 arrays, timed and scaled by 10/3.
+Ratio = step / (a + b). Medians of several repeats, after a warm-up (JIT
+compile excluded). Run with NUMBA_THREADING_LAYER=workqueue.
+
+    python benchmarks/wind_step.py [--repeats 30] [--out benchmarks/results/wind_step]
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import os
+import platform
+import subprocess
+import time
+from pathlib import Path
+
+os.environ.setdefault("NUMBA_THREADING_LAYER", "workqueue")
+
+import numpy as np  # noqa: E402
+
+from huddle_env.coupling import solid_fraction  # noqa: E402
+from huddle_env.wind import Inflow, Outflow, Wall, WindSolver  # noqa: E402
+
+LENGTHS = (100.0, 50.0)
+RADIUS = 0.25
+
+
+def cluster(n: int = 200, spacing: float = 0.9, centre=(30.0, 25.0)) -> np.ndarray:
+    """n disc centres on a hex lattice of the given spacing, nearest to centre first (m)."""
+    k = int(np.sqrt(n)) + 6
+    a, b = np.meshgrid(np.arange(-k, k + 1), np.arange(-k, k + 1), indexing="ij")
+    x = spacing * (a + 0.5 * (b % 2))
+    y = spacing * b * np.sqrt(3) / 2
+    r = np.hypot(x, y).ravel()
+    order = np.argsort(r, kind="stable")[:n]
+    return np.column_stack([x.ravel()[order] + centre[0], y.ravel()[order] + centre[1]])
+
+
+def scene(dx: float, **kw) -> WindSolver:
+    nx, ny = int(round(LENGTHS[0] / dx)), int(round(LENGTHS[1] / dx))
+    s = WindSolver((nx, ny), dx, viscosity=kw.pop("viscosity", 1e-2), density=1.4224,
+                   boundaries={"west": Inflow(5.0), "east": Outflow(), "south": Wall(slip=True),
+                               "north": Wall(slip=True)}, **kw)
+    s.set_solid(solid_fraction(s.grid, cluster(), RADIUS))
+    return s
+
+
+def median_time(fn, repeats: int, inner: int = 1) -> float:
+    ts = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        for _ in range(inner):
+            fn()
+        ts.append((time.perf_counter() - t0) / inner)
+    return float(np.median(ts))
+
+
+def machine() -> str:
+    try:
+        out = subprocess.run(["lscpu"], capture_output=True, text=True).stdout
+        model = next((ln.split(":", 1)[1].strip() for ln in out.splitlines() if ln.startswith("Model name")), "?")
+    except OSError:
+        model = platform.processor() or "?"
+    return f"{model}, {os.cpu_count()} cores"
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeats", type=int, default=30)
+    ap.add_argument("--out", default=str(Path(__file__).parent / "results" / "wind_step"))
+    ap.add_argument("--sizes", default="0.5,0.25,0.125")
+    args = ap.parse_args()
+    rows = []
+    for dx in (float(x) for x in args.sizes.split(",")):
+        s = scene(dx)
+        s.advance(2.0)  # warm-up: JIT compile and a developed flow round the cluster
+        dt = s.stable_time_step()
+        nx, ny = s.grid.shape
+        inner = max(1, int(2e5 // (nx * ny)))
+        t_step = median_time(lambda: s.step(min(dt, s.stable_time_step())), args.repeats, inner)
+        rhs = np.random.default_rng(0).standard_normal((nx, ny))
+        buf = np.empty_like(rhs)
+
+        def solve():
+            np.copyto(buf, rhs)
+            s._poisson.solve(buf)
+
+        t_copy = median_time(lambda: np.copyto(buf, rhs), args.repeats, inner)
+        t_solve = max(median_time(solve, args.repeats, inner) - t_copy, 0.0)
+        a, b, c = (np.random.default_rng(1).standard_normal((nx, ny)) for _ in range(3))
+        t_triad = median_time(lambda: np.add(b, np.multiply(c, 1.5, out=a), out=a), args.repeats, 10 * inner)
+        # the triad above is two ufunc passes: a = s*c (2 arrays) then a = b + a (3 arrays) -> 5 arrays' traffic
+        t_stream = t_triad * 10.0 / 5.0
+        ratio = t_step / (t_solve + t_stream)
+        rows.append({"cells": f"{nx}x{ny}", "dx_m": dx, "step_ms": 1e3 * t_step, "pressure_solve_ms": 1e3 * t_solve,
+                     "stream10_ms": 1e3 * t_stream, "ratio": ratio})
+        print(f"{nx}x{ny} dx={dx}: step {1e3*t_step:.3f} ms, solve {1e3*t_solve:.3f} ms, "
+              f"stream10 {1e3*t_stream:.3f} ms, ratio {ratio:.2f}", flush=True)
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    with open(out.with_suffix(".csv"), "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=list(rows[0]))
+        w.writeheader()
+        for r in rows:
+            w.writerow({k: (f"{v:.4f}" if isinstance(v, float) else v) for k, v in r.items()})
+    lines = ["# WindSolver.step speed", "",
+             f"Machine: {machine()}; NUMBA_THREADING_LAYER={os.environ.get('NUMBA_THREADING_LAYER')}; "
+             f"numba parallel kernels: {os.environ.get('HUDDLE_WIND_PARALLEL', '1') != '0'}; "
+             f"projection_iterations = 1.", "",
+             "Scene: 100 m x 50 m, U = 5 m/s west inflow, east outflow, free-slip south/north, "
+             "200 discs r = 0.25 m in a hex cluster (0.9 m) round (30, 25) m. Medians of "
+             f"{args.repeats} repeats after a 2 s warm-up.", "",
+             "Floors: one transform pressure solve of the grid; streaming ten arrays "
+             "(numpy `a = b + s*c` with `out=`, scaled to 10 arrays of traffic). "
+             "ratio = step / (solve + stream10); target <= 1.5 at 200x400.", "",
+             "| cells | dx (m) | step (ms) | pressure solve (ms) | stream 10 arrays (ms) | ratio |",
+             "|---|---|---|---|---|---|"]
+    for r in rows:
+        lines.append(f"| {r['cells']} | {r['dx_m']} | {r['step_ms']:.3f} | {r['pressure_solve_ms']:.3f} | "
+                     f"{r['stream10_ms']:.3f} | {r['ratio']:.2f} |")
+    lines += ["", "Generated by `python benchmarks/wind_step.py`."]
+    out.with_suffix(".md").write_text("\n".join(lines) + "\n")
+
+
+if __name__ == "__main__":
+    main()
