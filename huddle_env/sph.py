@@ -626,20 +626,29 @@ def stable_body_time_step(
     contact_distance: float = CONTACT_DISTANCE,
     max_speed: float = MAX_SPEED,
     max_contacts: int = 6,
-    safety: float = 0.5,
+    safety: float = 1.0,
     damping_time: float = DAMPING_TIME,
 ) -> float:
     """Largest stable time step of :func:`advance_bodies` with :func:`contact_acceleration`, s.
 
-    Two limits, the smaller times ``safety``:
+    The smaller of two limits:
 
     * the contact oscillator under symplectic Euler with an explicit dashpot,
-      dt < (-c + sqrt(c² + 4ω²))/ω² (= 2/ω without damping), with the
-      Gershgorin bounds ω² = 2 z k and c = 2 z c_d for z contacts per bird
-      (hexagonal packing z = 6). The velocity relaxation is implicit and
-      sets no limit;
-    * a walking bird must not cross the soft shell in one step:
-      dt < (d_c - d_hc) / max_speed.
+      ``safety`` · (-c + sqrt(c² + 4ω²))/ω² (= 2/ω without damping), with the
+      Gershgorin bounds ω² <= 2 z k and c <= 2 z c_d for z contacts per bird.
+      For a hexagonal packing (z = 6) the bound is 12 k while the largest
+      eigenvalue of its stiffness is 6 k (zone-edge mode), so ``safety`` = 1
+      still leaves a factor √2 in dt there; a straight line of birds attains
+      the bound (4 k for z = 2). The velocity relaxation is implicit and sets
+      no limit;
+    * a walking bird must not cross more than half the soft shell in one
+      step: dt <= (d_c - d_hc) / (2 max_speed), so that a contact is felt
+      before the hard core is reached.
+
+    With the defaults: min(2/sqrt(240 s⁻²) = 0.129 s, 0.1 s) = 0.1 s (the
+    article uses 0.02 s), returned with a 1e-12 relative slack so that a
+    step equal to the limit up to round-off passes. A compressed lattice released at the returned step
+    keeps its kinetic energy below its initial spring energy (tested).
 
     :param contact_stiffness: k, s⁻²; default 20.
     :param contact_damping: c_d, s⁻¹; default 0.
@@ -647,10 +656,10 @@ def stable_body_time_step(
     :param contact_distance: m; default 0.65.
     :param max_speed: m/s; default 0.5.
     :param max_contacts: z, contacts per bird; default 6 (hexagonal packing).
-    :param safety: factor in (0, 1]; default 0.5.
+    :param safety: factor in (0, 1] on the contact limit; default 1 (the bound is already conservative).
     :param damping_time: τ of the velocity relaxation, s (> 0 or inf); checked
         but sets no limit (it is implicit in :func:`advance_bodies`); default 2.
-    :return: dt, s (0.065 s with the defaults; the article uses 0.02 s).
+    :return: dt, s.
     """
     k = _non_negative("contact_stiffness", contact_stiffness, "s⁻²")
     cd = _non_negative("contact_damping", contact_damping, "s⁻¹")
@@ -675,8 +684,10 @@ def stable_body_time_step(
         dt_contact = 2.0 / c
     else:
         dt_contact = math.inf
-    dt_travel = (d_c - d_hc) / vmax
-    return s * min(dt_contact, dt_travel)
+    dt_travel = 0.5 * (d_c - d_hc) / vmax
+    # 1e-12 relative slack: a step equal to the limit up to round-off passes
+    # (0.65 - 0.55 is 0.09999999999999998 in binary floating point)
+    return min(s * dt_contact, dt_travel) * (1.0 + 1e-12)
 
 
 # --------------------------------------------------------------------------- direction

@@ -186,7 +186,8 @@ def test_resolve_overlaps_separates_and_is_deterministic():
     np.testing.assert_array_equal(sph.resolve_overlaps(z, 0.55), z)
 
 
-def test_dense_run_never_overlaps_and_respects_speed_cap():
+@pytest.mark.parametrize("dt", [0.05, sph.stable_body_time_step()])
+def test_dense_run_never_overlaps_and_respects_speed_cap(dt):
     """200 penguins driven hard to their centre for 300 steps."""
     rng = np.random.default_rng(7)
     n = 200
@@ -195,7 +196,6 @@ def test_dense_run_never_overlaps_and_respects_speed_cap():
     x = np.stack([r * np.cos(phi), r * np.sin(phi)], axis=1) + 20.0
     x = sph.resolve_overlaps(x)
     v = np.zeros_like(x)
-    dt = 0.05
     assert dt <= sph.stable_body_time_step()
     worst_core = 0.0
     for _ in range(300):
@@ -249,7 +249,10 @@ def test_advance_bodies_pressed_penguins_stop():
 
 def test_stable_body_time_step():
     dt = sph.stable_body_time_step()
-    np.testing.assert_allclose(dt, 0.5 * 2 / math.sqrt(12 * 20.0))
+    np.testing.assert_allclose(dt, min(2 / math.sqrt(12 * 20.0), 0.5 * 0.1 / 0.5))  # travel-limited: 0.1 s
+    assert dt >= 0.1  # the round-off of 0.65 - 0.55 does not reject a 0.1 s step
+    np.testing.assert_allclose(sph.stable_body_time_step(contact_stiffness=100.0), 2 / math.sqrt(1200.0))
+    np.testing.assert_allclose(sph.stable_body_time_step(contact_stiffness=100.0, safety=0.5), 1 / math.sqrt(1200.0))
     assert sph.stable_body_time_step(contact_damping=5.0) < dt
     assert sph.stable_body_time_step(contact_stiffness=0.0) == pytest.approx(0.5 * 0.1 / 0.5)
     with pytest.raises(ValueError, match="safety"):
@@ -261,7 +264,7 @@ def test_stable_body_time_step():
     # released at that step never holds more kinetic energy than the spring
     # energy it started with (symplectic Euler, modified-energy bound)
     k, d_hc, d_c = 200.0, 0.3, 0.65
-    dt = sph.stable_body_time_step(contact_stiffness=k, hard_core_distance=d_hc, contact_distance=d_c, max_speed=10.0, safety=1.0)
+    dt = sph.stable_body_time_step(contact_stiffness=k, hard_core_distance=d_hc, contact_distance=d_c, max_speed=1e3, safety=1.0)
     x = hex_lattice(0.6, 3.0) + np.random.default_rng(8).normal(0, 0.02, (len(hex_lattice(0.6, 3.0)), 2))
 
     def spring_energy(y):
@@ -273,7 +276,7 @@ def test_stable_body_time_step():
     v = np.zeros_like(x)
     for _ in range(300):
         a = sph.contact_acceleration(x, stiffness=k, hard_core_distance=d_hc, contact_distance=d_c)
-        x, v = sph.advance_bodies(x, v, a, dt, damping_time=np.inf, min_distance=None, max_speed=10.0)
+        x, v = sph.advance_bodies(x, v, a, dt, damping_time=np.inf, min_distance=None, max_speed=1e3)
         assert 0.5 * np.sum(v * v) <= 1.5 * u0
 
 
