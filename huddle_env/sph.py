@@ -58,8 +58,8 @@ and stops within a few τ when the drive ends."""
 
 REST_DENSITY = 1.0
 """Reference density ρ0 of the equation of state, birds/m². *Calibration pending*: with h = 10 m
-the kernel-smoothed density of a 200-bird huddle of ~65 m² is ~0.6 birds/m² at its centre,
-well below its 3 birds/m² hull density, so ρ0 is a crowd-scale, not a body-scale, number."""
+the kernel-smoothed density of a 200-bird disc at 3 birds/m² (radius 4.6 m) is 0.79 birds/m²
+at its centre and 0.63 at its rim, well below its hull density, so ρ0 is a crowd-scale, not a body-scale, number."""
 
 PRESSURE_STIFFNESS = 0.1
 """Stiffness K of the equation of state, birds/s² (pressure = ρ·speed² in 2-D with m in birds).
