@@ -433,7 +433,7 @@ def _project_pairs(x, x_ref, pi, pj, dmin, max_sweeps, tol, max_shift):  # pragm
                 continue
             d = math.sqrt(d2)
             if d <= 1e-12 * dmin:
-                ang = 2.399963229728653 * (k + 1)  # golden angle: deterministic, varied
+                ang = _GOLDEN_ANGLE * (k + 1)  # deterministic, varied directions
                 ex = math.cos(ang)
                 ey = math.sin(ang)
                 d = 0.0
