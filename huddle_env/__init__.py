@@ -1,8 +1,10 @@
 """huddle_env: a coupled fluid–behaviour simulation of emperor-penguin huddling.
 
 Physics modules (``grid``, ``boundaries``, ``wind``, ``heat``, ``sph``,
-``thermal``, ``metrics``, ``scene``, ``simulation``) import neither gymnasium
-nor pettingzoo; the environments live in ``huddle_v0`` and ``focal``.
+``thermal``, ``coupling``, ``metrics``, ``scene``, ``simulation``) import
+neither gymnasium nor pettingzoo; the environments live in ``huddle_v0``
+(PettingZoo) and ``focal`` (Gymnasium), registered here as ``huddle-v0`` and
+``huddle_env/HuddleFocal-v0``.
 """
 
 import os as _os
@@ -12,3 +14,36 @@ import os as _os
 _os.environ.setdefault("NUMBA_THREADING_LAYER", "workqueue")
 
 __version__ = "0.1.0"
+
+
+
+def __getattr__(name: str):
+    # lazy: ``import huddle_env.scene`` must not pull in numba kernels or gymnasium
+    if name == "Scene":
+        from .scene import Scene
+
+        return Scene
+    if name in ("Simulation", "REFERENCE_NUMERICS"):
+        from . import simulation
+
+        return getattr(simulation, name)
+    raise AttributeError(f"module 'huddle_env' has no attribute {name!r}")
+
+
+def _register() -> None:
+    try:
+        import gymnasium
+        import pettingzoo
+    except ImportError:  # pragma: no cover - both are core dependencies
+        return
+
+    if "huddle_env/HuddleFocal-v0" not in gymnasium.registry:
+        gymnasium.register(id="huddle_env/HuddleFocal-v0", entry_point="huddle_env.focal:HuddleFocalEnv")
+    if "huddle-v0" not in pettingzoo.parallel_registry:
+        pettingzoo.register("parallel", "huddle-v0", entry_point="huddle_env.huddle_v0:parallel_env")
+        pettingzoo.register("aec", "huddle-v0", entry_point="huddle_env.huddle_v0:env")
+
+
+_register()
+
+__all__ = ["REFERENCE_NUMERICS", "Scene", "Simulation", "__version__"]

@@ -1,0 +1,107 @@
+"""Grid ↔ penguin coupling: the obstacle mask the wind sees, and what a penguin senses.
+
+- :func:`solid_fraction` rasterises the penguins' body discs onto cell centres
+  (the Brinkman solid fraction χ of DESIGN §1.1);
+- :func:`exposure_ring` gives, per penguin, sample points just outside its
+  body, where the wind it feels is measured (DESIGN §1.3 step 1: "averaged over
+  the grid points adjacent to the penguin's body, not inside it").
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from .grid import Grid
+
+
+@njit(cache=True)
+def _rasterise_discs(x: np.ndarray, y: np.ndarray, radius: float, dx: float, nx: int, ny: int,
+                     out: np.ndarray) -> None:
+    out[:, :] = 0.0
+    reach = radius + dx
+    for k in range(x.shape[0]):
+        i0 = max(int(np.floor((x[k] - reach) / dx)), 0)
+        i1 = min(int(np.floor((x[k] + reach) / dx)), nx - 1)
+        j0 = max(int(np.floor((y[k] - reach) / dx)), 0)
+        j1 = min(int(np.floor((y[k] + reach) / dx)), ny - 1)
+        for i in range(i0, i1 + 1):
+            cx = (i + 0.5) * dx - x[k]
+            for j in range(j0, j1 + 1):
+                cy = (j + 0.5) * dx - y[k]
+                d = np.sqrt(cx * cx + cy * cy)
+                phi = 0.5 + (radius - d) / dx
+                if phi > 0.0:
+                    if phi > 1.0:
+                        phi = 1.0
+                    out[i, j] += phi
+    for i in range(nx):
+        for j in range(ny):
+            if out[i, j] > 1.0:
+                out[i, j] = 1.0
+
+
+def solid_fraction(grid: Grid, positions: np.ndarray, radius: float, out: np.ndarray | None = None) -> np.ndarray:
+    """Solid fraction χ ∈ [0, 1] of the body discs at cell centres, (nx, ny).
+
+    Each disc contributes ``clip(1/2 + (r − d)/Δ, 0, 1)`` at a cell centre a
+    distance d from the penguin: a one-cell-wide linear ramp across the body
+    edge, so χ moves continuously with the penguins (no on/off flicker as a
+    disc crosses a cell centre) and a disc's integral is π r² to O(Δ²/r²)
+    relative. Overlapping contributions are summed and clipped at 1.
+
+    :param grid: the grid.
+    :param positions: (N, 2) body centres, m.
+    :param radius: body radius r_p, m.
+    :param out: optional (nx, ny) float64 buffer to fill.
+    """
+    positions = np.asarray(positions, dtype=np.float64)
+    if out is None:
+        out = np.empty(grid.shape, dtype=np.float64)
+    _rasterise_discs(np.ascontiguousarray(positions[:, 0]), np.ascontiguousarray(positions[:, 1]),
+                     float(radius), grid.spacing, grid.nx, grid.ny, out)
+    return out
+
+
+RING_POINTS = 8
+
+
+def exposure_ring(positions: np.ndarray, radius: float, spacing: float, n_points: int = RING_POINTS) -> np.ndarray:
+    """Sample points just outside each body: (N·n_points, 2), m.
+
+    ``n_points`` points on a circle of radius ``r_p + Δ/2`` round each penguin:
+    half a cell outside its body edge, where its own solid fraction is 0, so
+    the penalised (near-zero) flow inside its body is never sampled.
+    """
+    ang = 2.0 * np.pi * (np.arange(n_points) + 0.5) / n_points
+    ring = (radius + 0.5 * spacing) * np.stack([np.cos(ang), np.sin(ang)], axis=1)
+    return (np.asarray(positions, dtype=np.float64)[:, None, :] + ring[None, :, :]).reshape(-1, 2)
+
+
+def ring_average(values: np.ndarray, solid_at_points: np.ndarray, n_points: int = RING_POINTS) -> np.ndarray:
+    """Average ring samples per penguin, weighting each point by its open (fluid) fraction 1 − χ.
+
+    Points inside a neighbour's body count for little; a penguin fully
+    enclosed by neighbours (all weights ~0) gets the plain mean of its ring,
+    which is then itself ~0 (the penalised flow).
+    """
+    v = np.asarray(values, dtype=np.float64).reshape(-1, n_points)
+    w = np.clip(1.0 - np.asarray(solid_at_points, dtype=np.float64).reshape(-1, n_points), 0.0, 1.0)
+    wsum = w.sum(axis=1)
+    plain = v.mean(axis=1)
+    weighted = (v * w).sum(axis=1) / np.maximum(wsum, 1e-12)
+    return np.where(wsum > 1e-6, weighted, plain)
+
+
+def sample_cells(grid: Grid, field: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """Bilinear interpolation of a cell-centred field at points (n, 2) m; clamped at the edges."""
+    points = np.asarray(points, dtype=np.float64)
+    dx = grid.spacing
+    fx = np.clip(points[:, 0] / dx - 0.5, 0.0, grid.nx - 1.0)
+    fy = np.clip(points[:, 1] / dx - 0.5, 0.0, grid.ny - 1.0)
+    i0 = np.minimum(fx.astype(np.int64), grid.nx - 2)
+    j0 = np.minimum(fy.astype(np.int64), grid.ny - 2)
+    tx, ty = fx - i0, fy - j0
+    f = field
+    return ((1 - tx) * (1 - ty) * f[i0, j0] + tx * (1 - ty) * f[i0 + 1, j0]
+            + (1 - tx) * ty * f[i0, j0 + 1] + tx * ty * f[i0 + 1, j0 + 1])

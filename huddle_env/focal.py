@@ -1,0 +1,67 @@
+"""``HuddleFocal-v0``: one learning penguin among rule followers (Gymnasium).
+
+Penguin 0 is the agent; every other penguin follows the article's rule
+b(T_wc) ê, computed from its own observation (:func:`observations.rule_action`).
+The question it serves: does a selfish deviant do better than the rule?
+Observation, action and reward are penguin 0's, as in
+:class:`~huddle_env.penguin_env.HuddleParallelEnv` (whose documentation holds
+the tables); keywords are the same.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from . import observations as _obs
+from .penguin_env import HuddleParallelEnv
+
+
+class HuddleFocalEnv(gym.Env):
+    """Single-agent view of the huddle: ``penguin_0`` learns, the others follow the rule."""
+
+    metadata = {"render_modes": ["rgb_array", "human"], "render_fps": 10}
+
+    def __init__(self, render_mode: str | None = None, **kwargs: Any) -> None:
+        self._penv = HuddleParallelEnv(render_mode=render_mode, **kwargs)
+        self.render_mode = render_mode
+        self.focal = self._penv.possible_agents[0]
+        self.observation_space = self._penv.observation_space(self.focal)
+        self.action_space = self._penv.action_space(self.focal)
+        self._last_obs: dict | None = None
+
+    @property
+    def scene(self):
+        return self._penv.scene
+
+    @property
+    def sim(self):
+        return self._penv.sim
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        if seed is None and self._penv.sim is None:
+            seed = int(self.np_random.integers(0, 2**31 - 1))
+        obs, infos = self._penv.reset(seed=seed, options=options)
+        self._last_obs = obs
+        return obs[self.focal], infos[self.focal]
+
+    def step(self, action):
+        if self._last_obs is None or not self._penv.agents:
+            raise ValueError("step() called on a finished or un-reset episode; call reset() first")
+        behaviour = self._penv.scene.behaviour
+        stacked = np.stack([self._last_obs[a] for a in self._penv.agents])
+        rule = _obs.rule_action(stacked, behaviour)
+        actions = {a: rule[i] for i, a in enumerate(self._penv.agents)}
+        actions[self.focal] = action
+        obs, rew, term, trunc, infos = self._penv.step(actions)
+        self._last_obs = obs
+        return obs[self.focal], rew[self.focal], term[self.focal], trunc[self.focal], infos[self.focal]
+
+    def render(self):
+        return self._penv.render()
+
+    def close(self):
+        self._penv.close()

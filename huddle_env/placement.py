@@ -1,0 +1,109 @@
+"""Initial placement of penguins (``Penguins.placement``)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .scene import Scene
+
+
+def _hex_lattice(n: int, spacing: float, centre: tuple[float, float]) -> np.ndarray:
+    """The n lattice points of a hexagonal lattice nearest to ``centre``."""
+    side = int(math.ceil(math.sqrt(n))) + 4
+    ii, jj = np.meshgrid(np.arange(-side, side + 1), np.arange(-side, side + 1), indexing="ij")
+    x = spacing * (ii + 0.5 * (jj % 2))
+    y = spacing * (math.sqrt(3) / 2) * jj
+    pts = np.stack([x.ravel(), y.ravel()], axis=1)
+    order = np.lexsort((pts[:, 1], pts[:, 0], np.round(np.hypot(pts[:, 0], pts[:, 1]), 9)))
+    return pts[order[:n]] + np.asarray(centre)
+
+
+def _random_separated(n: int, region: tuple[float, float, float, float], min_distance: float,
+                      rng: np.random.Generator) -> np.ndarray:
+    """Uniform random points in a region, no two closer than ``min_distance`` (sequential rejection)."""
+    x0, x1, y0, y1 = region
+    cell = min_distance
+    buckets: dict[tuple[int, int], list[int]] = {}
+    pts = np.empty((n, 2))
+    k = 0
+    tries = 0
+    max_tries = 200 * n + 1000
+    while k < n:
+        if tries > max_tries:
+            area = (x1 - x0) * (y1 - y0)
+            raise ValueError(
+                f"placement_region {region} ({area:.0f} m²) is too small for n_penguins = {n} at a minimum "
+                f"spacing of {min_distance} m")
+        batch = rng.random((64, 2))
+        for bx, by in batch:
+            tries += 1
+            px, py = x0 + (x1 - x0) * bx, y0 + (y1 - y0) * by
+            ci, cj = int(px // cell), int(py // cell)
+            ok = True
+            for di in (-1, 0, 1):
+                for dj in (-1, 0, 1):
+                    for m in buckets.get((ci + di, cj + dj), ()):
+                        if (pts[m, 0] - px) ** 2 + (pts[m, 1] - py) ** 2 < min_distance**2:
+                            ok = False
+                            break
+                    if not ok:
+                        break
+                if not ok:
+                    break
+            if ok:
+                pts[k] = px, py
+                buckets.setdefault((ci, cj), []).append(k)
+                k += 1
+                if k == n:
+                    break
+    return pts
+
+
+def initial_positions(scene: Scene, rng: np.random.Generator) -> np.ndarray:
+    """Body centres at t = 0, (N, 2) m, for the scene's ``placement``.
+
+    - ``random``: uniform in ``placement_region``, no two closer than 1.5 × the
+      contact distance (the article's random start; birds apart, not touching);
+    - ``clump``: one dense hexagonal clump at the region's centre, spacing = the
+      hard-core distance (every bird in contact);
+    - ``line``: a single file across the wind through the region's centre
+      (wrapped into parallel files if it would not fit);
+    - ``wall``: rows along the south side, the first touching the wall;
+    - ``inflow``: columns at the west (inflow) side, the first touching it.
+    Small random jitter (1 mm) breaks the lattice symmetry reproducibly.
+    """
+    p, b, d = scene.penguins, scene.behaviour, scene.domain
+    n, r = p.n_penguins, p.body_radius
+    x0, x1, y0, y1 = p.placement_region
+    if p.placement == "random":
+        pts = _random_separated(n, (x0 + r, x1 - r, y0 + r, y1 - r), 1.5 * b.contact_distance, rng)
+    elif p.placement == "clump":
+        pts = _hex_lattice(n, b.hard_core_distance, (0.5 * (x0 + x1), 0.5 * (y0 + y1)))
+    else:
+        s = b.contact_distance
+        if p.placement == "line":
+            per_file = max(1, int((d.length_y - 2 * r) // s))
+            along = np.arange(n) % per_file
+            file_ = np.arange(n) // per_file
+            xs = 0.5 * (x0 + x1) + s * (file_ - 0.5 * (file_.max()))
+            ys = 0.5 * d.length_y + s * (along - 0.5 * (min(n, per_file) - 1))
+        elif p.placement == "wall":
+            per_row = max(1, int((d.length_x - 2 * r) // s))
+            along, row = np.arange(n) % per_row, np.arange(n) // per_row
+            xs = 0.5 * d.length_x + s * (along - 0.5 * (min(n, per_row) - 1))
+            ys = r * 1.02 + s * row
+        else:  # inflow
+            per_col = max(1, int((d.length_y - 2 * r) // s))
+            along, col = np.arange(n) % per_col, np.arange(n) // per_col
+            xs = r * 1.02 + s * col
+            ys = 0.5 * d.length_y + s * (along - 0.5 * (min(n, per_col) - 1))
+        pts = np.stack([xs, ys], axis=1).astype(float)
+    pts = pts + 1e-3 * (rng.random(pts.shape) - 0.5)
+    lo = np.array([r, r])
+    hi = np.array([d.length_x - r, d.length_y - r])
+    if np.any(pts < lo - 1e-9) or np.any(pts > hi + 1e-9):
+        raise ValueError(
+            f"placement {p.placement!r}: {n} penguins do not fit inside the {d.length_x} m x {d.length_y} m domain")
+    return np.clip(pts, lo, hi)

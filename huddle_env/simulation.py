@@ -1,0 +1,342 @@
+"""The coupled simulation: wind ↔ air temperature ↔ penguins (DESIGN §1.4).
+
+One coupling step (``Scene.numerics.coupling_dt``), in the article's order
+(Fig. 5):
+
+1. wind refresh, if due: the obstacle mask χ is rebuilt from the bodies and
+   the wind advanced for ``wind_settle_time`` (or, in the reference
+   configuration, ``wind_refresh_interval = 0``, time-marched every step);
+2. exposure: air temperature T_i at each penguin, wind speed V_i averaged on a
+   ring just outside its body, T_exp,i = T_i, wind chill T_wc,i, heat loss
+   MR_i = C (T_b − T_wc,i) A;
+3. heat: MR_i deposited into the air over ``heat_deposition_radius`` and the
+   temperature advanced over the step (adaptive stable sub-steps, frozen wind);
+4. behaviour: drive b(T_wc,i) ê_i (or the caller's ``drive``), plus the body
+   law, integrated with ``body_dt`` sub-steps.
+
+Multi-rate: the wind, the heat and the bodies each take their own stable
+steps. The fully coupled reference is one call away:
+``Simulation(scene.replace(**REFERENCE_NUMERICS))``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from . import metrics as _metrics
+from . import sph, thermal
+from .boundaries import Inflow, Outflow, Periodic, Wall
+from .coupling import RING_POINTS, exposure_ring, ring_average, sample_cells, solid_fraction
+from .errors import NumericalInstabilityError, check_finite
+from .grid import Grid
+from .heat import HeatSolver, deposit_heat
+from .placement import initial_positions
+from .scene import Scene
+
+#: Overrides that turn any scene into the fully coupled reference of DESIGN §1.4:
+#: every field on the article's 0.02 s step and the wind time-marched every step.
+REFERENCE_NUMERICS: dict[str, Any] = {"coupling_dt": 0.02, "body_dt": 0.02, "wind_refresh_interval": 0.0}
+
+
+def boundaries_for(scene: Scene) -> dict:
+    """The boundary specs of a scene: wind in from the west, out to the east, side walls per ``side_walls``."""
+    side = {"slip": Wall(slip=True), "noslip": Wall(), "periodic": Periodic()}[scene.domain.side_walls]
+    return {"west": Inflow(scene.air.wind_speed, temperature=scene.air.air_temperature),
+            "east": Outflow(), "south": side, "north": side}
+
+
+@dataclass
+class Recording:
+    """Time series of metrics and snapshots kept by :meth:`Simulation.record`."""
+
+    every: float
+    next_time: float = 0.0
+    times: list = field(default_factory=list)
+    rows: list = field(default_factory=list)
+    positions: list = field(default_factory=list)
+    t_wc: list = field(default_factory=list)
+    heat_loss: list = field(default_factory=list)
+    wind_speed: list = field(default_factory=list)
+    air_temperature: list = field(default_factory=list)
+    snapshot_stride: int = 1
+
+    def save(self, path: str | Path) -> Path:
+        """Write everything to an ``.npz`` (metric columns as ``metric_<name>`` arrays)."""
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        cols = sorted({k for row in self.rows for k, v in row.items() if np.isscalar(v)})
+        arrays = {f"metric_{k}": np.array([row.get(k, np.nan) for row in self.rows], dtype=float) for k in cols}
+        np.savez_compressed(path, times=np.array(self.times), positions=np.array(self.positions),
+                            t_wc=np.array(self.t_wc), heat_loss=np.array(self.heat_loss),
+                            wind_speed=np.array(self.wind_speed), air_temperature=np.array(self.air_temperature),
+                            **arrays)
+        return path
+
+
+class Simulation:
+    """One coupled run of a :class:`~huddle_env.scene.Scene`.
+
+    :param scene: the scene (frozen).
+    :param seed: seed of the run's random stream (initial placement); the same
+        seed gives the same trajectory bit for bit on the same machine.
+    """
+
+    def __init__(self, scene: Scene, seed: int | None = None) -> None:
+        if not isinstance(scene, Scene):
+            raise TypeError(f"scene must be a huddle_env.Scene; got {type(scene).__name__}")
+        if seed is not None and (isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0):
+            raise ValueError(f"seed must be a non-negative integer or None; got {seed!r}")
+        self.scene = scene
+        self.seed = seed
+        d, a, p, b, nm = scene.domain, scene.air, scene.penguins, scene.behaviour, scene.numerics
+        self.grid = Grid(d.shape, d.grid_spacing)
+        limit = sph.stable_body_time_step(contact_stiffness=b.contact_stiffness, damping_time=b.damping_time)
+        if nm.body_dt > limit:
+            raise ValueError(f"body_dt = {nm.body_dt} s exceeds the stable body step {limit:.4g} s "
+                             f"(contact_stiffness = {b.contact_stiffness} 1/s², damping_time = {b.damping_time} s)")
+        self._boundaries = boundaries_for(scene)
+        self.rng = np.random.default_rng(seed)
+        self.positions = initial_positions(scene, self.rng)
+        self.velocities = np.zeros_like(self.positions)
+        n = p.n_penguins
+        self.time = 0.0
+        self.n_steps = 0
+        self.energy_lost = np.zeros(n)        # J, cumulative metabolic heat lost per penguin
+        self.distance_walked = np.zeros(n)    # m, cumulative
+        self.last_step_energy = np.zeros(n)   # J lost over the last coupling step
+        self.last_step_distance = np.zeros(n)  # m walked over the last coupling step
+        self.wind_refreshes = 0
+        self._recording: Recording | None = None
+        self._chi = np.zeros(self.grid.shape)
+        solid_fraction(self.grid, self.positions, p.body_radius, out=self._chi)
+        # the wind: only when there is some
+        self.wind = None
+        if a.wind_speed > 0.0:
+            from .wind import WindSolver  # imported here: a calm scene never builds a wind solver
+            self.wind = WindSolver(shape=self.grid.shape, spacing=self.grid.spacing, viscosity=a.eddy_viscosity,
+                                   density=a.air_density, boundaries=self._boundaries, solid=self._chi,
+                                   projection_iterations=nm.projection_iterations, cfl=nm.wind_cfl)
+            if nm.wind_spinup_time > 0:
+                self.wind.advance(nm.wind_spinup_time)
+            self._next_refresh = nm.wind_refresh_interval
+        self._zero_u = np.zeros((self.grid.nx + 1, self.grid.ny))
+        self._zero_v = np.zeros((self.grid.nx, self.grid.ny + 1))
+        self.heat = HeatSolver(self.grid, self._boundaries, diffusivity=a.eddy_diffusivity,
+                               ambient=a.air_temperature, layer_height=a.layer_height,
+                               air_density=a.air_density, air_heat_capacity=a.air_heat_capacity,
+                               vertical_exchange_time=a.vertical_exchange_time,
+                               advection=nm.heat_advection, cfl=nm.heat_cfl)
+        self._source = np.zeros(self.grid.shape)
+        self._update_exposure()
+
+    # ----------------------------------------------------------------- state
+    @property
+    def n_penguins(self) -> int:
+        return self.scene.penguins.n_penguins
+
+    @property
+    def air_temperature(self) -> np.ndarray:
+        """(nx, ny) air temperature at cell centres, °C."""
+        return self.heat.temperature
+
+    @property
+    def solid(self) -> np.ndarray:
+        """(nx, ny) solid fraction of the bodies the wind currently sees."""
+        return self._chi
+
+    def wind_faces(self) -> tuple[np.ndarray, np.ndarray]:
+        """Face velocities (u, v) of the wind, m/s (zeros in a calm scene)."""
+        if self.wind is None:
+            return self._zero_u, self._zero_v
+        return self.wind.u, self.wind.v
+
+    def wind_speed_field(self) -> np.ndarray:
+        """(nx, ny) wind speed at cell centres, m/s."""
+        if self.wind is None:
+            return np.zeros(self.grid.shape)
+        uv = self.wind.velocity_at_cells()
+        return np.hypot(uv[..., 0], uv[..., 1])
+
+    # -------------------------------------------------------------- exposure
+    def _update_exposure(self) -> None:
+        """Sample T and V at the penguins; set t_exp, t_wc, heat_loss (DESIGN §1.3, steps 1–4)."""
+        p, b = self.scene.penguins, self.scene.behaviour
+        x = self.positions
+        self.air_at_penguins = self.heat.sample(x)
+        if self.wind is None:
+            self.wind_at_penguins = np.zeros_like(x)
+            self.exposure_wind_speed = np.zeros(len(x))
+        else:
+            ring = exposure_ring(x, p.body_radius, self.grid.spacing)
+            vel = self.wind.sample(ring)
+            chi_ring = sample_cells(self.grid, self._chi, ring)
+            self.wind_at_penguins = np.stack([ring_average(vel[:, 0], chi_ring), ring_average(vel[:, 1], chi_ring)], axis=1)
+            self.exposure_wind_speed = ring_average(np.hypot(vel[:, 0], vel[:, 1]), chi_ring)
+        self.t_exp = self.air_at_penguins.copy()
+        self.t_wc = thermal.wind_chill(self.t_exp, self.exposure_wind_speed)
+        self.heat_loss = thermal.metabolic_heat_loss(self.t_wc, body_temperature=p.body_temperature,
+                                                     conductance=p.conductance, area=p.exposed_area)
+        self._density = None
+        check_finite("penguin wind chill", self.t_wc, self.time)
+
+    @property
+    def local_density(self) -> np.ndarray:
+        """(N,) SPH density with the perception smoothing length h, birds/m²."""
+        if self._density is None:
+            self._density = sph.density(self.positions, self.scene.behaviour.smoothing_length)
+        return self._density
+
+    def rule_drive(self) -> np.ndarray:
+        """The article's rule b(T_wc) ê as a drive in [−1, 1]² (units of ``max_drive``), (N, 2)."""
+        b = self.scene.behaviour
+        mag = thermal.huddle_drive(self.t_wc, lower=b.lower_critical_temperature, upper=b.upper_critical_temperature,
+                                   slope=b.drive_slope, max_drive=b.max_drive)
+        e = sph.huddle_direction(self.positions, mode=b.direction, h=b.smoothing_length)
+        return (np.asarray(mag)[:, None] / b.max_drive) * e
+
+    def _validate_drive(self, drive: Any) -> np.ndarray:
+        n = self.n_penguins
+        try:
+            arr = np.asarray(drive, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise TypeError(f"drive must be a numeric array of shape ({n}, 2); got {type(drive).__name__}") from None
+        if arr.shape != (n, 2):
+            raise ValueError(f"drive must have shape ({n}, 2); got {arr.shape}")
+        if not np.all(np.isfinite(arr)):
+            bad = int(np.argwhere(~np.isfinite(arr))[0, 0])
+            raise ValueError(f"drive holds NaN or inf (penguin {bad}); drives must be finite, in [-1, 1]")
+        arr = np.clip(arr, -1.0, 1.0)
+        norm = np.hypot(arr[:, 0], arr[:, 1])
+        return arr / np.maximum(norm, 1.0)[:, None]
+
+    # ------------------------------------------------------------------ step
+    def step(self, drive: np.ndarray | None = None) -> None:
+        """Advance one coupling step.
+
+        :param drive: optional (N, 2) drives in [−1, 1] (values clipped, then
+            the vector clipped to norm 1), in units of ``max_drive``: replaces the
+            built-in rule b(T_wc) ê (what the environment's actions use).
+        """
+        drive = self.rule_drive() if drive is None else self._validate_drive(drive)
+        sc = self.scene
+        p, b, nm = sc.penguins, sc.behaviour, sc.numerics
+        dt = nm.coupling_dt
+        # heat into the air, then advance the temperature over the step
+        deposit_heat(self.grid, self.positions, self.heat_loss, p.heat_deposition_radius, out=self._source)
+        u, v = self.wind_faces()
+        self.heat.advance(dt, u, v, self._source)
+        self.last_step_energy = self.heat_loss * dt
+        self.energy_lost += self.last_step_energy
+        # bodies
+        acc_drive = b.max_drive * drive
+        if b.sph_pressure_stiffness > 0.0:
+            acc_drive = acc_drive + sph.pressure_acceleration(
+                self.positions, h=b.smoothing_length, stiffness=b.sph_pressure_stiffness,
+                rest_density=b.sph_rest_density)
+        n_sub = max(1, int(math.ceil(dt / nm.body_dt - 1e-9)))
+        h_sub = dt / n_sub
+        start = self.positions.copy()
+        walked = np.zeros(self.n_penguins)
+        lo = np.array([p.body_radius, p.body_radius])
+        hi = np.array([sc.domain.length_x - p.body_radius, sc.domain.length_y - p.body_radius])
+        for _ in range(n_sub):
+            acc = acc_drive + sph.contact_acceleration(self.positions, hard_core_distance=b.hard_core_distance,
+                                                       contact_distance=b.contact_distance,
+                                                       stiffness=b.contact_stiffness)
+            before = self.positions
+            self.positions, self.velocities = sph.advance_bodies(
+                self.positions, self.velocities, acc, h_sub, max_speed=b.max_speed, damping_time=b.damping_time,
+                min_distance=b.hard_core_distance)
+            # the domain edge is a wall for the birds
+            np.clip(self.positions, lo, hi, out=self.positions)
+            walked += np.hypot(*(self.positions - before).T)
+        check_finite("penguin positions", self.positions, self.time + dt)
+        self.last_step_distance = walked
+        self.distance_walked += walked
+        self.time += dt
+        self.n_steps += 1
+        # wind refresh with the new obstacle mask
+        solid_fraction(self.grid, self.positions, p.body_radius, out=self._chi)
+        if self.wind is not None:
+            if nm.wind_refresh_interval == 0.0:
+                self.wind.set_solid(self._chi)
+                self.wind.advance(dt)
+                self.wind_refreshes += 1
+            elif self.time >= self._next_refresh - 1e-9:
+                self.wind.set_solid(self._chi)
+                if nm.wind_settle_time > 0:
+                    self.wind.advance(nm.wind_settle_time)
+                self.wind_refreshes += 1
+                while self._next_refresh <= self.time + 1e-9:
+                    self._next_refresh += nm.wind_refresh_interval
+        self._update_exposure()
+        if self._recording is not None and self.time >= self._recording.next_time - 1e-9:
+            self._record_now()
+
+    def run(self, until: float | None = None, progress: bool = False) -> "Simulation":
+        """Step until simulated time ``until`` (s; default: the scene's duration)."""
+        until = self.scene.numerics.duration if until is None else until
+        if not isinstance(until, (int, float, np.integer, np.floating)) or not math.isfinite(until) or until < 0:
+            raise ValueError(f"until must be a finite simulated time >= 0 in s; got {until!r}")
+        dt = self.scene.numerics.coupling_dt
+        n = max(0, int(math.ceil((until - self.time) / dt - 1e-9)))
+        bar = None
+        if progress:
+            from tqdm.auto import tqdm
+            bar = tqdm(total=n, unit="step", desc=f"{self.scene.name} N={self.n_penguins}", mininterval=0.5)
+        try:
+            for _ in range(n):
+                self.step()
+                if bar is not None:
+                    bar.update(1)
+                    if self.n_steps % 50 == 0:
+                        bar.set_postfix(t_min=f"{self.time / 60:.1f}", tnz=f"{self.tnz_fraction():.2f}")
+        finally:
+            if bar is not None:
+                bar.close()
+        return self
+
+    # --------------------------------------------------------------- metrics
+    def tnz_fraction(self) -> float:
+        b = self.scene.behaviour
+        return float(np.mean(thermal.in_thermoneutral_zone(self.t_wc, lower=b.lower_critical_temperature,
+                                                           upper=b.upper_critical_temperature)))
+
+    def metrics(self) -> dict[str, Any]:
+        """Huddle and thermal metrics now (DESIGN §5): see :func:`huddle_env.metrics.huddle_summary`."""
+        b = self.scene.behaviour
+        out = _metrics.huddle_summary(self.positions, self.t_wc, self.t_exp, self.heat_loss,
+                                      wind_direction=(1.0, 0.0), lower=b.lower_critical_temperature,
+                                      upper=b.upper_critical_temperature)
+        out["time_s"] = self.time
+        out["mean_heat_loss_w"] = float(np.mean(self.heat_loss))
+        out["mean_speed_m_s"] = float(np.mean(np.hypot(self.velocities[:, 0], self.velocities[:, 1])))
+        out["max_air_temperature"] = float(np.max(self.heat.temperature))
+        out["wind_refreshes"] = self.wind_refreshes
+        return out
+
+    def record(self, every: float = 60.0, snapshot_stride: int = 1) -> Recording:
+        """Start recording metrics and snapshots every ``every`` simulated s; returns the :class:`Recording`."""
+        if not (isinstance(every, (int, float)) and math.isfinite(every) and every > 0):
+            raise ValueError(f"every must be a finite time > 0 in s; got {every!r}")
+        self._recording = Recording(every=float(every), next_time=self.time, snapshot_stride=int(snapshot_stride))
+        self._record_now()
+        return self._recording
+
+    def _record_now(self) -> None:
+        rec = self._recording
+        rec.times.append(self.time)
+        rec.rows.append({k: v for k, v in self.metrics().items() if np.isscalar(v)})
+        rec.positions.append(self.positions.copy())
+        rec.t_wc.append(self.t_wc.copy())
+        rec.heat_loss.append(self.heat_loss.copy())
+        s = rec.snapshot_stride
+        rec.wind_speed.append(self.wind_speed_field()[::s, ::s].astype(np.float32))
+        rec.air_temperature.append(self.heat.temperature[::s, ::s].astype(np.float32))
+        while rec.next_time <= self.time + 1e-9:
+            rec.next_time += rec.every
