@@ -298,6 +298,37 @@ def _advective_rate(u, v, upwind):
     return worst
 
 
+@nb.njit(cache=True, inline="always")
+def _cell_weight(i, j, x, y, r2, dx, nsub, smooth):
+    """Share of a disc of radius² r2 at (x, y) in cell (i, j): sub-grid points inside
+    (disc) or the biweight summed over them (smooth)."""
+    x0 = i * dx
+    y0 = j * dx
+    # nearest and farthest points of the cell from the centre
+    nxp = min(max(x, x0), x0 + dx) - x
+    nyp = min(max(y, y0), y0 + dx) - y
+    if nxp * nxp + nyp * nyp >= r2:
+        return 0.0
+    fxp = max(abs(x - x0), abs(x - x0 - dx))
+    fyp = max(abs(y - y0), abs(y - y0 - dx))
+    if not smooth and fxp * fxp + fyp * fyp < r2:
+        return float(nsub * nsub)  # wholly inside the disc
+    h = dx / nsub
+    w = 0.0
+    for a in range(nsub):
+        sx = x0 + (a + 0.5) * h - x
+        for b in range(nsub):
+            sy = y0 + (b + 0.5) * h - y
+            d2 = sx * sx + sy * sy
+            if d2 < r2:
+                if smooth:
+                    q = 1.0 - d2 / r2
+                    w += q * q
+                else:
+                    w += 1.0
+    return w
+
+
 @nb.njit(cache=True)
 def _deposit(positions, power, radius, dx, nx, ny, smooth, out):
     """Spread each power (W) over a disc / biweight kernel; out in W/m² (accumulated)."""
@@ -316,51 +347,24 @@ def _deposit(positions, power, radius, dx, nx, ny, smooth, out):
         j0 = min(max(int(math.floor(y / dx)), 0), ny - 1)
         total = 0.0
         ia = ib = ja = jb = 0
-        nsub = 1
-        h = dx
-        r2 = 0.0
+        r2 = r * r
+        # sub-grid points per cell side: ≥ 4 across the radius, at most 16
+        nsub = min(max(int(math.ceil(4.0 * dx / r)), 1), 16) if r > 0.0 else 1
         if r > 0.0:
-            nsub = min(max(int(math.ceil(4.0 * dx / r)), 2), 16)
             ia = max(int(math.floor((x - r) / dx)), 0)
             ib = min(int(math.floor((x + r) / dx)), nx - 1)
             ja = max(int(math.floor((y - r) / dx)), 0)
             jb = min(int(math.floor((y + r) / dx)), ny - 1)
-            h = dx / nsub
-            r2 = r * r
-            # first pass: normalisation
             for i in range(ia, ib + 1):
                 for j in range(ja, jb + 1):
-                    w = 0.0
-                    for a in range(nsub):
-                        sx = (i * dx + (a + 0.5) * h) - x
-                        for b in range(nsub):
-                            sy = (j * dx + (b + 0.5) * h) - y
-                            d2 = sx * sx + sy * sy
-                            if d2 < r2:
-                                if smooth:
-                                    q = 1.0 - d2 / r2
-                                    w += q * q
-                                else:
-                                    w += 1.0
-                    total += w
-        if total <= 0.0:  # radius < sub-cell: the containing cell takes it all
+                    total += _cell_weight(i, j, x, y, r2, dx, nsub, smooth)
+        if total <= 0.0:  # radius below the sub-grid: the containing cell takes it all
             out[i0, j0] += p / area
             continue
         scale = p / (total * area)
         for i in range(ia, ib + 1):
             for j in range(ja, jb + 1):
-                w = 0.0
-                for a in range(nsub):
-                    sx = (i * dx + (a + 0.5) * h) - x
-                    for b in range(nsub):
-                        sy = (j * dx + (b + 0.5) * h) - y
-                        d2 = sx * sx + sy * sy
-                        if d2 < r2:
-                            if smooth:
-                                q = 1.0 - d2 / r2
-                                w += q * q
-                            else:
-                                w += 1.0
+                w = _cell_weight(i, j, x, y, r2, dx, nsub, smooth)
                 if w > 0.0:
                     out[i, j] += w * scale
 
@@ -386,8 +390,10 @@ def deposit_heat(grid: Grid, positions, power_w, radius, out: np.ndarray | None 
     """Heat source q (W/m², (nx, ny)) of penguins spread over discs of the given radius.
 
     Each penguin's power is spread over the cells its disc covers, weighted by
-    the covered area (measured on a sub-grid of up to 16 × 16 points per
-    cell; ``kernel="smooth"`` weights by the biweight (1 − r²/R²)² instead),
+    the covered area (counted on a sub-grid of n × n points per cell, n =
+    ceil(4Δ/R) clipped to 1–16, so ≥ 4 points across the radius; cells wholly
+    inside count fully; ``kernel="smooth"`` weights by the biweight
+    (1 − r²/R²)² instead),
     and renormalised over the cells inside the domain, so that every penguin
     deposits exactly its power: Σ q dA = Σ power to round-off, at the domain
     edge and for any radius. A radius too small to cover a sub-grid point (or
