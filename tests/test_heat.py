@@ -209,6 +209,31 @@ def test_limited_scheme_is_less_diffusive_than_upwind():
     assert peaks["upwind"] < 0.6 * peaks["limited"]
 
 
+def sine_advection_l1_error(n: int, advection: str, limiter: str) -> float:
+    """Mean |error| after one period of a sine wave (cell averages) advected at 3 m/s."""
+    grid = Grid((n, 4), 10.0 / n)
+    X, _ = grid.cell_centres()
+    dx = grid.spacing
+    k = 2 * np.pi / 10.0
+
+    def exact(t):
+        return AMBIENT + 5 * (np.cos(k * (X - dx / 2 - 3 * t)) - np.cos(k * (X + dx / 2 - 3 * t))) / (k * dx)
+
+    heat = HeatSolver(grid, PERIODIC, advection=advection, limiter=limiter, diffusivity=0.0)
+    heat.reset(exact(0.0))
+    heat.advance(10.0 / 3.0, np.full((n + 1, 4), 3.0), np.zeros((n, 5)))
+    return float(np.mean(np.abs(heat.temperature - exact(10.0 / 3.0))))
+
+
+@pytest.mark.parametrize("limiter", LIMITERS)
+def test_limited_advection_converges_near_second_order(limiter):
+    e64, e128 = (sine_advection_l1_error(n, "limited", limiter) for n in (64, 128))
+    assert math.log2(e64 / e128) > 1.7  # measured 1.82–1.94 (clipping at the extrema)
+    up64, up128 = (sine_advection_l1_error(n, "upwind", "mc") for n in (64, 128))
+    assert 0.8 < math.log2(up64 / up128) < 1.2  # donor cell: first order
+    assert e128 < 0.4 * up128  # even though upwind runs at Courant 0.9, where it is least diffusive
+
+
 # --------------------------------------------------------------------------- diffusion
 
 
