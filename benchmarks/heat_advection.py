@@ -65,6 +65,57 @@ def measure(scheme: str, limiter: str | None, dx: float, sigma0: float, dt_speed
     }
 
 
+def sine_l1_error(n: int, scheme: str, limiter: str | None) -> float:
+    """Mean |error| after one period of a sine (cell averages) advected at 3 m/s, 10 m box."""
+    grid = Grid((n, 4), 10.0 / n)
+    x = grid.x_centres[:, None] * np.ones((1, 4))
+    dx, k = grid.spacing, 2 * np.pi / 10.0
+
+    def exact(t):
+        return -25.0 + 5 * (np.cos(k * (x - dx / 2 - 3 * t)) - np.cos(k * (x + dx / 2 - 3 * t))) / (k * dx)
+
+    heat = HeatSolver(grid, PERIODIC, advection=scheme, limiter=limiter or "mc", diffusivity=0.0)
+    heat.reset(exact(0.0))
+    heat.advance(10.0 / 3.0, np.full((n + 1, 4), 3.0), np.zeros((n, 5)))
+    return float(np.mean(np.abs(heat.temperature - exact(10.0 / 3.0))))
+
+
+def gaussian_diffusion_error(n: int) -> float:
+    """Max error of a diffusing Gaussian (κ = 0.05 m²/s, σ0 = 0.5 m, 2 s) in a periodic 8 m box."""
+    grid = Grid((n, n), 8.0 / n)
+    X, Y = grid.cell_centres()
+    r2 = (X - 4.0) ** 2 + (Y - 4.0) ** 2
+
+    def exact(t):
+        s2 = 0.25 + 2 * 0.05 * t
+        return -25.0 + 5.0 * (0.25 / s2) * np.exp(-r2 / (2 * s2))
+
+    heat = HeatSolver(grid, PERIODIC, diffusivity=0.05)
+    heat.reset(exact(0.0))
+    heat.advance(2.0, np.zeros((n + 1, n)), np.zeros((n, n + 1)))
+    return float(np.max(np.abs(heat.temperature - exact(2.0))))
+
+
+def convergence_lines() -> list[str]:
+    ns = (32, 64, 128)
+    lines = ["", "## Convergence (observed order between successive grids)", "",
+             "Advection of a sine wave (one period, 3 m/s, 10 m periodic box), mean |error| (°C) "
+             "of a 5 °C amplitude:", "",
+             "| scheme | n = 32 | 64 | 128 | order 32→64 | order 64→128 |", "|---|---|---|---|---|---|"]
+    for scheme, lim in SCHEMES:
+        e = [sine_l1_error(n, scheme, lim) for n in ns]
+        name = scheme if lim is None else f"limited/{lim}"
+        lines.append(f"| {name} | {e[0]:.2e} | {e[1]:.2e} | {e[2]:.2e} | "
+                     f"{np.log2(e[0] / e[1]):.2f} | {np.log2(e[1] / e[2]):.2f} |")
+    e = [gaussian_diffusion_error(n) for n in ns]
+    lines += ["", "Pure diffusion of a Gaussian (κ = 0.05 m²/s, σ0 = 0.5 m, 2 s, 8 m periodic box, "
+              "n × n cells), max error (°C) of a 5 °C peak:", "",
+              "| n = 32 | 64 | 128 | order 32→64 | order 64→128 |", "|---|---|---|---|---|",
+              f"| {e[0]:.2e} | {e[1]:.2e} | {e[2]:.2e} | {np.log2(e[0] / e[1]):.2f} | "
+              f"{np.log2(e[1] / e[2]):.2f} |"]
+    return lines
+
+
 def main() -> None:
     rows = [measure(s, lim, dx, s0, sp) for dx in (0.25, 0.5) for s0 in (1.0, 2.0)
             for sp in (5.0, 14.0) for s, lim in SCHEMES]
@@ -94,6 +145,7 @@ def main() -> None:
         th = "" if np.isnan(r["upwind_theory_m2_s"]) else f"{r['upwind_theory_m2_s']:.3f}"
         lines.append(f"| {r['scheme']} | {r['dx_m']} | {r['sigma0_m']} | {r['dt_set_by_m_s']:g} | "
                      f"{r['courant']} | {r['kappa_num_m2_s']:.4f} | {r['peak_ratio']:.3f} | {th} |")
+    lines += convergence_lines()
     (RESULTS / "heat_advection.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
 
