@@ -47,7 +47,7 @@ def cluster(n: int = 200, spacing: float = 0.9, centre=(30.0, 25.0)) -> np.ndarr
 
 def scene(dx: float, **kw) -> WindSolver:
     nx, ny = int(round(LENGTHS[0] / dx)), int(round(LENGTHS[1] / dx))
-    s = WindSolver((nx, ny), dx, viscosity=kw.pop("viscosity", 1e-2), density=1.4224,
+    s = WindSolver((nx, ny), dx, viscosity=kw.pop("viscosity", 0.02), density=1.4224,
                    boundaries={"west": Inflow(5.0), "east": Outflow(), "south": Wall(slip=True),
                                "north": Wall(slip=True)}, **kw)
     s.set_solid(solid_fraction(s.grid, cluster(), RADIUS))

@@ -196,7 +196,7 @@ def _flux(a, q_low, q_high, nu_over_h):
     return a * 0.5 * (q_low + q_high) - max(0.0, 0.5 * abs(a) - nu_over_h) * (q_high - q_low)
 
 
-def _predictor_py(up, vp, us, vs, dt, nu, h, fx, fy, ilo, ihi, jlo, jhi):
+def _predictor_py(up, vp, pp, us, vs, dt, nu, h, fx, fy, rho, ilo, ihi, jlo, jhi):
     """Explicit advection + diffusion + body force: padded (up, vp) -> padded (us, vs) on the unknown faces.
 
     Flux form, one fused loop per component. (Computing each flux once with
@@ -207,6 +207,7 @@ def _predictor_py(up, vp, us, vs, dt, nu, h, fx, fy, ilo, ihi, jlo, jhi):
     inv_h = 1.0 / h
     k = nu * inv_h * inv_h
     nu = nu * inv_h  # _flux takes ν/Δ
+    g = dt * inv_h / rho  # pressure gradient factor (incremental projection: the last step's p)
     for I in range(ilo + 1, ihi + 2):
         for J in range(1, ny + 1):
             uc = up[I, J]
@@ -215,7 +216,7 @@ def _predictor_py(up, vp, us, vs, dt, nu, h, fx, fy, ilo, ihi, jlo, jhi):
             fn = _flux(0.5 * (vp[I - 1, J + 1] + vp[I, J + 1]), uc, up[I, J + 1], nu)
             fs = _flux(0.5 * (vp[I - 1, J] + vp[I, J]), up[I, J - 1], uc, nu)
             lap = up[I + 1, J] + up[I - 1, J] + up[I, J + 1] + up[I, J - 1] - 4.0 * uc
-            us[I, J] = uc + dt * ((fw - fe + fs - fn) * inv_h + k * lap + fx)
+            us[I, J] = uc + dt * ((fw - fe + fs - fn) * inv_h + k * lap + fx) - g * (pp[I, J] - pp[I - 1, J])
     for I in range(1, nx + 1):
         for J in range(jlo + 1, jhi + 2):
             vc = vp[I, J]
@@ -224,7 +225,24 @@ def _predictor_py(up, vp, us, vs, dt, nu, h, fx, fy, ilo, ihi, jlo, jhi):
             fe = _flux(0.5 * (up[I + 1, J - 1] + up[I + 1, J]), vc, vp[I + 1, J], nu)
             fw = _flux(0.5 * (up[I, J - 1] + up[I, J]), vp[I - 1, J], vc, nu)
             lap = vp[I + 1, J] + vp[I - 1, J] + vp[I, J + 1] + vp[I, J - 1] - 4.0 * vc
-            vs[I, J] = vc + dt * ((fw - fe + fs - fn) * inv_h + k * lap + fy)
+            vs[I, J] = vc + dt * ((fw - fe + fs - fn) * inv_h + k * lap + fy) - g * (pp[I, J] - pp[I, J - 1])
+
+
+@njit(cache=True)
+def _add_pressure(pp, phi, scale, codes):
+    """pp[1:-1, 1:-1] += scale * phi, then the ghost cells of the padded pressure (Neumann: copy,
+    Dirichlet at an outflow face: negate, periodic: wrap)."""
+    nx, ny = phi.shape
+    for i in range(nx):
+        for j in range(ny):
+            pp[i + 1, j + 1] += scale * phi[i, j]
+    cw, ce, cs, cn = codes[0], codes[1], codes[2], codes[3]
+    for J in range(1, ny + 1):
+        pp[0, J] = pp[nx, J] if cw == _PERIODIC else (-pp[1, J] if cw == _OUTFLOW else pp[1, J])
+        pp[nx + 1, J] = pp[1, J] if ce == _PERIODIC else (-pp[nx, J] if ce == _OUTFLOW else pp[nx, J])
+    for I in range(0, nx + 2):
+        pp[I, 0] = pp[I, ny] if cs == _PERIODIC else (-pp[I, 1] if cs == _OUTFLOW else pp[I, 1])
+        pp[I, ny + 1] = pp[I, 1] if cn == _PERIODIC else (-pp[I, ny] if cn == _OUTFLOW else pp[I, ny])
 
 
 @njit(cache=True)
@@ -356,13 +374,18 @@ class WindSolver:
     :param cfl: safety factor in (0, 1] on the stable step used by :meth:`advance`.
     :param body_force: uniform acceleration (fx, fy), m/s² (e.g. a pressure gradient driving a periodic channel).
     :param velocity: initial field passed to :meth:`reset`.
+    :param incremental_pressure: True (default): the predictor carries the last
+        step's pressure gradient and the projection solves for the increment
+        (van Kan); False: classical Chorin (the projection supplies the whole
+        pressure each step), kept for comparison — it leaks ~dt·∇p/ρ through
+        the solid (benchmarks/results/wind_convergence.md, leak table).
     """
 
     def __init__(self, shape: tuple[int, int], spacing: float, viscosity: float, density: float = 1.0,
                  boundaries: Mapping | None = None, solid: np.ndarray | None = None,
                  penalty_time: float = DEFAULT_PENALTY_TIME,
                  projection_iterations: int = DEFAULT_PROJECTION_ITERATIONS, cfl: float = DEFAULT_CFL,
-                 body_force: tuple[float, float] = (0.0, 0.0), velocity=None):
+                 body_force: tuple[float, float] = (0.0, 0.0), velocity=None, incremental_pressure: bool = True):
         if isinstance(spacing, bool):
             raise ValueError(f"spacing must be a finite positive length in m; got {spacing!r}")
         spacing = _number("spacing", spacing, "a finite positive length in m", lambda x: x > 0)
@@ -377,6 +400,9 @@ class WindSolver:
                 or projection_iterations < 1):
             raise ValueError(f"projection_iterations must be an integer >= 1; got {projection_iterations!r}")
         self.projection_iterations = int(projection_iterations)
+        if not isinstance(incremental_pressure, (bool, np.bool_)):
+            raise ValueError(f"incremental_pressure must be a bool; got {incremental_pressure!r}")
+        self.incremental_pressure = bool(incremental_pressure)
         bf = np.asarray(body_force, dtype=float)
         if bf.shape != (2,) or not np.all(np.isfinite(bf)):
             raise ValueError(f"body_force must be a finite pair (fx, fy) in m/s²; got {body_force!r}")
@@ -415,7 +441,7 @@ class WindSolver:
         self._us = np.zeros_like(self._up)
         self._vs = np.zeros_like(self._vp)
         self._rhs = np.zeros((nx, ny))
-        self.pressure = np.zeros((nx, ny))
+        self._pp = np.zeros((nx + 2, ny + 2))  # padded pressure, Pa
         self.time = 0.0
         self._last_dt = None
         self._umax = 0.0
@@ -434,6 +460,12 @@ class WindSolver:
     def v(self) -> np.ndarray:
         """y velocity on south/north faces, (nx, ny + 1), m/s (a view of the solver's state)."""
         return self._vp[1:-1, 1:-1]
+
+    @property
+    def pressure(self) -> np.ndarray:
+        """Dynamic pressure p at cell centres, (nx, ny), Pa (ρ × the kinematic pressure); p = 0 at an
+        outflow face, zero-mean increments where every side is Neumann/periodic. A view."""
+        return self._pp[1:-1, 1:-1]
 
     @property
     def solid(self) -> np.ndarray:
@@ -529,14 +561,14 @@ class WindSolver:
         self._us[...] = self._up
         self._vs[...] = self._vp
         self.time = 0.0
-        self.pressure[...] = 0.0
+        self._pp[...] = 0.0
         self._force_u[...] = 0.0
         self._force_v[...] = 0.0
         self._last_dt = None
         if project:
             self._project(self._up, self._vp, 1.0)
             self._apply_boundaries(self._up, self._vp)
-            self.pressure[...] = 0.0
+            self._pp[...] = 0.0
         self._umax = float(np.abs(self.u).max())
         self._vmax = float(np.abs(self.v).max())
 
@@ -573,9 +605,11 @@ class WindSolver:
                              f"(cfl = {self.cfl}, viscosity = {self.viscosity} m²/s, "
                              f"max |u| = {max(self._umax, self._vmax):.4g} m/s)")
         h = self.grid.spacing
+        if not self.incremental_pressure:
+            self._pp[...] = 0.0
         self._apply_boundaries(self._up, self._vp)
-        _predictor(self._up, self._vp, self._us, self._vs, float(dt), self.viscosity, h,
-                   self.body_force[0], self.body_force[1], self._ilo, self._ihi, self._jlo, self._jhi)
+        _predictor(self._up, self._vp, self._pp, self._us, self._vs, float(dt), self.viscosity, h,
+                   self.body_force[0], self.body_force[1], self.density, self._ilo, self._ihi, self._jlo, self._jhi)
         _sync_periodic(self._us, self._vs, self._px, self._py)
         self._force_u[...] = 0.0
         self._force_v[...] = 0.0
@@ -605,10 +639,7 @@ class WindSolver:
             phi = self._poisson.solve(self._rhs)
             _correct(up, vp, phi, h, self._ilo, self._ihi, self._jlo, self._jhi, cw, ce, cs, cn)
             _sync_periodic(up, vp, self._px, self._py)
-            if m == 0:
-                np.multiply(phi, self.density / dt, out=self.pressure)
-            else:
-                self.pressure += phi * (self.density / dt)
+            _add_pressure(self._pp, phi, self.density / dt, self._codes)
         u = up[1:-1, 1:-1]
         v = vp[1:-1, 1:-1]
         uhi, ulo, vhi, vlo = u.max(), u.min(), v.max(), v.min()
