@@ -1,0 +1,202 @@
+"""Roll out the article's rule through the PettingZoo env and write what happened.
+
+    python -m baselines.rollout                      # quick default (a few minutes on 2 cores)
+    python -m baselines.rollout --full               # the paper scene: 200 penguins, 2 h, Δ = 0.25 m
+    python -m baselines.rollout --penguins 200 --minutes 120 --seed 0 --out runs/paper200
+
+Writes to ``--out``: ``metrics.csv`` and ``metrics.json`` (time series),
+``summary.json`` (final metrics and run facts), ``snapshots.png`` (article
+Fig. 6-style strip) and, with ``--gif``, ``rollout.gif``; prints the summary.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import math
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from huddle_env.huddle_v0 import parallel_env
+
+from .rule_policy import RulePolicy
+
+SUMMARY_KEYS = [
+    ("time_s", "simulated time (s)"),
+    ("n_huddles", "huddles"),
+    ("fraction_in_largest", "fraction in largest huddle"),
+    ("tnz_fraction", "fraction in TNZ"),
+    ("largest_density_per_m2", "density (birds/m², hull)"),
+    ("largest_area_m2", "hull area (m²)"),
+    ("largest_ellipse_major_m", "ellipse major axis (m)"),
+    ("largest_ellipse_minor_m", "ellipse minor axis (m)"),
+    ("largest_ellipse_area_m2", "ellipse area (m²)"),
+    ("largest_aspect_ratio", "aspect ratio"),
+    ("interior_t_exp", "interior T_exp (°C)"),
+    ("windward_t_wc", "windward T_wc (°C)"),
+    ("leeward_t_wc", "leeward T_wc (°C)"),
+    ("windward_heat_loss_w", "windward heat loss (W)"),
+    ("leeward_heat_loss_w", "leeward heat loss (W)"),
+    ("mean_heat_loss_w", "mean heat loss (W)"),
+]
+
+
+def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
+    ap = argparse.ArgumentParser(prog="python -m baselines.rollout", description=__doc__.split("\n\n")[0],
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--full", action="store_true", help="the paper scene: 200 penguins, 120 min, Δ = 0.25 m")
+    ap.add_argument("--scene", default="paper", choices=["paper", "training"], help="scene preset (default paper)")
+    ap.add_argument("--penguins", type=int, default=None, help="number of penguins (default 200; training 30)")
+    ap.add_argument("--minutes", type=float, default=None, help="simulated minutes (default 30; --full 120)")
+    ap.add_argument("--grid", type=float, default=None, help="grid spacing, m (default 0.5; --full 0.25)")
+    ap.add_argument("--seed", type=int, default=0, help="seed of the run")
+    ap.add_argument("--decision-interval", type=float, default=5.0, help="s between actions")
+    ap.add_argument("--record-every", type=float, default=60.0, help="s between recorded metrics")
+    ap.add_argument("--out", type=Path, default=None, help="output folder (default runs/rollout_<scene>_<N>_s<seed>)")
+    ap.add_argument("--gif", action="store_true", help="also write an animated GIF (needs pillow)")
+    ap.add_argument("--no-progress", action="store_true", help="no progress bar")
+    ap.add_argument("--set", nargs="*", default=[], metavar="FIELD=VALUE",
+                    help="override any scene field, e.g. --set air_temperature=-40 wind_speed=8")
+    args = ap.parse_args(argv)
+    if args.full:
+        args.scene = "paper"
+        args.penguins = 200 if args.penguins is None else args.penguins
+        args.minutes = 120.0 if args.minutes is None else args.minutes
+        args.grid = 0.25 if args.grid is None else args.grid
+    if args.penguins is None:
+        args.penguins = 200 if args.scene == "paper" else 30
+    if args.minutes is None:
+        args.minutes = 30.0
+    if args.grid is None and args.scene == "paper":
+        args.grid = 0.5
+    for name, val, ok in (("--penguins", args.penguins, args.penguins >= 1),
+                          ("--minutes", args.minutes, math.isfinite(args.minutes) and args.minutes > 0),
+                          ("--decision-interval", args.decision_interval,
+                           math.isfinite(args.decision_interval) and args.decision_interval > 0),
+                          ("--record-every", args.record_every,
+                           math.isfinite(args.record_every) and args.record_every > 0)):
+        if not ok:
+            ap.error(f"{name} must be positive; got {val}")
+    if args.out is None:
+        args.out = Path("runs") / f"rollout_{args.scene}_{args.penguins}_s{args.seed}"
+    return args
+
+
+def _parse_overrides(items: list[str]) -> dict:
+    out = {}
+    for item in items:
+        if "=" not in item:
+            raise SystemExit(f"--set: expected FIELD=VALUE, got {item!r}")
+        k, v = item.split("=", 1)
+        try:
+            out[k] = json.loads(v)
+        except json.JSONDecodeError:
+            out[k] = v
+    return out
+
+
+def main(argv: list[str] | None = None) -> dict:
+    args = parse_args(argv)
+    overrides = _parse_overrides(args.set)
+    if args.grid is not None:
+        overrides["grid_spacing"] = args.grid
+    duration = args.minutes * 60.0
+    overrides["duration"] = duration
+    try:
+        env = parallel_env(scene=args.scene, n_penguins=args.penguins, decision_interval=args.decision_interval,
+                           render_mode=None, **overrides)
+    except ValueError as err:
+        raise SystemExit(f"rollout: {err}") from None
+    policy = RulePolicy(env.scene)
+    t0 = time.perf_counter()
+    obs, _ = env.reset(seed=args.seed)
+    sim = env.sim
+    rows = [sim.metrics()]
+    snaps = []
+    snap_times = [duration * k / 4 for k in range(5)]
+
+    def snap():
+        snaps.append({"time_s": sim.time, "positions": sim.positions.copy(), "t_wc": sim.t_wc.copy(),
+                      "wind_speed": sim.wind_speed_field()})
+
+    snap()
+    frames = []
+    bar = None
+    if not args.no_progress:
+        from tqdm.auto import tqdm
+
+        bar = tqdm(total=env.max_cycles, unit="step", desc=f"rule rollout N={args.penguins}", mininterval=0.5)
+    next_record = args.record_every
+    total_reward = np.zeros(env.scene.penguins.n_penguins)
+    while env.agents:
+        obs, rew, term, trunc, infos = env.step(policy.act(obs))
+        total_reward += np.array([rew[a] for a in env.possible_agents if a in rew])
+        if sim.time >= next_record - 1e-9:
+            rows.append(sim.metrics())
+            next_record += args.record_every
+        if len(snaps) < len(snap_times) and sim.time >= snap_times[len(snaps)] - 1e-9:
+            snap()
+        if args.gif and (len(frames) == 0 or sim.time >= len(frames) * duration / 60):
+            from huddle_env.rendering import render_frame
+
+            frames.append(render_frame(sim.wind_speed_field(), sim.positions, sim.t_wc, sim.grid.spacing,
+                                       env.scene.penguins.body_radius, pixels_per_metre=6))
+        if bar is not None:
+            bar.update(1)
+            bar.set_postfix(t_min=f"{sim.time / 60:.0f}", tnz=f"{sim.tnz_fraction():.2f}", refresh=False)
+    if bar is not None:
+        bar.close()
+    wall = time.perf_counter() - t0
+    if rows[-1]["time_s"] < sim.time:
+        rows.append(sim.metrics())
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    cols = [k for k, v in rows[-1].items() if np.isscalar(v)]
+    with open(out / "metrics.csv", "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(cols)
+        for r in rows:
+            w.writerow([r.get(c, "") for c in cols])
+    clean = [{k: (None if isinstance(v, float) and not math.isfinite(v) else v) for k, v in r.items()
+              if np.isscalar(v)} for r in rows]
+    (out / "metrics.json").write_text(json.dumps(clean, indent=1))
+    formed = next((r["time_s"] for r in rows if r.get("fraction_in_largest", 0) >= 0.9), None)
+    summary = dict(clean[-1])
+    summary.update({"scene": env.scene.name, "n_penguins": args.penguins, "seed": args.seed,
+                    "grid_spacing_m": env.scene.domain.grid_spacing, "minutes": args.minutes,
+                    "wall_time_s": wall, "time_to_form_s": formed,
+                    "mean_reward_per_step": float(total_reward.mean() / max(1, env.max_cycles)),
+                    "scene_parameters": env.scene.as_dict()})
+    (out / "summary.json").write_text(json.dumps(summary, indent=1, default=str))
+    crop = None
+    from huddle_env.rendering import save_snapshot_strip
+
+    save_snapshot_strip(out / "snapshots.png", snaps, env.scene.domain.grid_spacing, env.scene.penguins.body_radius,
+                        crop=crop, title=f"rule rollout: N = {args.penguins}, T_a = {env.scene.air.air_temperature} °C, "
+                                         f"U = {env.scene.air.wind_speed} m/s, seed {args.seed}")
+    if args.gif and frames:
+        try:
+            from PIL import Image
+
+            imgs = [Image.fromarray(f) for f in frames]
+            imgs[0].save(out / "rollout.gif", save_all=True, append_images=imgs[1:], duration=100, loop=0)
+        except ImportError:
+            print("rollout: --gif needs pillow (pip install pillow); skipped", file=sys.stderr)
+    print(f"\nrule rollout: {env.scene.name} scene, N = {args.penguins}, {args.minutes:g} min simulated, "
+          f"grid {env.scene.domain.grid_spacing} m, seed {args.seed}, wall {wall:.1f} s")
+    print("| metric | value |\n|---|---|")
+    for key, label in SUMMARY_KEYS:
+        v = summary.get(key)
+        print(f"| {label} | {'n/a' if v is None else f'{v:.3g}'} |")
+    print(f"| time until one huddle holds 90 % (s) | {'not reached' if formed is None else f'{formed:.0f}'} |")
+    print(f"\nwrote {out}/metrics.csv, metrics.json, summary.json, snapshots.png")
+    env.close()
+    return summary
+
+
+if __name__ == "__main__":
+    main()
