@@ -87,7 +87,7 @@ HEAT_DEFAULTS = {
     "cfl": (0.9, "-", "fraction of the convex-combination (maximum principle) step limit"),
 }
 
-ADVECTION_SCHEMES = ("limited", "upwind")
+ADVECTION_SCHEMES = ("limited", "limited_lw", "upwind")
 LIMITERS = ("koren", "van_leer", "mc")
 _LIMITER_CODE = {name: k + 1 for k, name in enumerate(LIMITERS)}  # 0 = no limiter (upwind)
 
@@ -127,16 +127,20 @@ def _limited_slope(a, b, limiter):
 
 
 @nb.njit(cache=True, inline="always")
-def _interior_flux(t_ll, t_l, t_r, t_rr, vel, ambient, kappa_dx, limiter):
-    """Flux (°C·m/s, +ve from L to R) through the face between cells L and R."""
+def _interior_flux(t_ll, t_l, t_r, t_rr, vel, ambient, kappa_dx, limiter, lw):
+    """Flux (°C·m/s, +ve from L to R) through the face between cells L and R.
+
+    ``lw`` = Δt/Δ for the Lax–Wendroff-type limited face value T_L + ½ (1 − |u|Δt/Δ) φ
+    (single-stage scheme), 0 for the MUSCL face value T_L + ½ φ.
+    """
     if vel >= 0.0:
         tf = t_l
         if limiter > 0:
-            tf += _limited_slope(t_l - t_ll, t_r - t_l, limiter)
+            tf += (1.0 - vel * lw) * _limited_slope(t_l - t_ll, t_r - t_l, limiter)
     else:
         tf = t_r
         if limiter > 0:
-            tf += _limited_slope(t_r - t_rr, t_l - t_r, limiter)
+            tf += (1.0 + vel * lw) * _limited_slope(t_r - t_rr, t_l - t_r, limiter)
     return vel * (tf - ambient) - kappa_dx * (t_r - t_l)
 
 
@@ -159,7 +163,7 @@ def _boundary_flux(bc, t_in_cell, vel_out, t_bc, ambient, kappa_dx):
 
 
 @nb.njit(cache=True, parallel=True)
-def _face_fluxes(T, u, v, ambient, kappa, dx, limiter, bcs, t_bcs, fx, fy):
+def _face_fluxes(T, u, v, ambient, kappa, dx, limiter, lw, bcs, t_bcs, fx, fy):
     """Fill fx (nx + 1, ny) and fy (nx, ny + 1) with the face fluxes (°C·m/s, +x / +y).
 
     bcs, t_bcs: codes and inflow temperatures of (west, east, south, north).
@@ -176,7 +180,7 @@ def _face_fluxes(T, u, v, ambient, kappa, dx, limiter, bcs, t_bcs, fx, fy):
                     continue
                 for j in range(ny):
                     fx[0, j] = _interior_flux(T[nx - 2, j], T[nx - 1, j], T[0, j], T[1, j],
-                                              u[0, j], ambient, kdx, limiter)
+                                              u[0, j], ambient, kdx, limiter, lw)
             elif i == 0:
                 for j in range(ny):
                     fx[0, j] = -_boundary_flux(bcs[0], T[0, j], -u[0, j], t_bcs[0], ambient, kdx)
@@ -194,7 +198,7 @@ def _face_fluxes(T, u, v, ambient, kappa, dx, limiter, bcs, t_bcs, fx, fy):
             irr = 0 if per_x else nx - 1
         for j in range(ny):
             fx[i, j] = _interior_flux(T[ill, j], T[il, j], T[ir, j], T[irr, j], u[i, j],
-                                      ambient, kdx, limiter)
+                                      ambient, kdx, limiter, lw)
     if per_x:
         for j in range(ny):
             fx[nx, j] = fx[0, j]
@@ -202,7 +206,7 @@ def _face_fluxes(T, u, v, ambient, kappa, dx, limiter, bcs, t_bcs, fx, fy):
     for i in nb.prange(nx):
         if per_y:
             fy[i, 0] = _interior_flux(T[i, ny - 2], T[i, ny - 1], T[i, 0], T[i, 1], v[i, 0],
-                                      ambient, kdx, limiter)
+                                      ambient, kdx, limiter, lw)
             fy[i, ny] = fy[i, 0]
         else:
             fy[i, 0] = -_boundary_flux(bcs[2], T[i, 0], -v[i, 0], t_bcs[2], ambient, kdx)
@@ -216,7 +220,7 @@ def _face_fluxes(T, u, v, ambient, kappa, dx, limiter, bcs, t_bcs, fx, fy):
             if jrr > ny - 1:
                 jrr = 0 if per_y else ny - 1
             fy[i, j] = _interior_flux(T[i, jll], T[i, j - 1], T[i, j], T[i, jrr], v[i, j],
-                                      ambient, kdx, limiter)
+                                      ambient, kdx, limiter, lw)
 
 
 @nb.njit(cache=True)
@@ -327,6 +331,40 @@ def _cell_weight(i, j, x, y, r2, dx, nsub, smooth):
                 else:
                     w += 1.0
     return w
+
+
+@nb.njit(cache=True, parallel=True)
+def _lw_time_limit(u, v, dx, diffusion_rate):
+    """Largest Δt (s) keeping every cell's update of the single-stage limited (Lax–Wendroff
+    type) scheme a convex combination: per cell Σ_in c_f + Σ_out c_f (1 − c_f) + Δt·D ≤ 1
+    and c_f ≤ 1, with c_f = |u_f| Δt/Δ. NaN if a velocity is NaN."""
+    nx = v.shape[0]
+    ny = u.shape[1]
+    best = math.inf
+    check = 0.0
+    for i in nb.prange(nx):
+        for j in range(ny):
+            uw = u[i, j]
+            ue = u[i + 1, j]
+            vs = v[i, j]
+            vn = v[i, j + 1]
+            check += uw + vs
+            a = (abs(uw) + abs(ue) + abs(vs) + abs(vn)) / dx + diffusion_rate  # 1/s
+            b = (max(ue, 0.0) ** 2 + max(-uw, 0.0) ** 2 + max(vn, 0.0) ** 2
+                 + max(-vs, 0.0) ** 2) / (dx * dx)  # 1/s², outgoing faces
+            vmax = max(abs(uw), abs(ue), abs(vs), abs(vn))
+            tau = math.inf
+            if b > 0.0:
+                disc = a * a - 4.0 * b
+                if disc > 0.0:  # else the coefficient sum stays below 1 for every c_f ≤ 1
+                    tau = (a - math.sqrt(disc)) / (2.0 * b)
+                tau = min(tau, dx / vmax)
+            elif a > 0.0:
+                tau = 1.0 / a
+            best = min(best, tau)
+    if not math.isfinite(check):
+        return math.nan
+    return best
 
 
 @nb.njit(cache=True)
@@ -581,6 +619,12 @@ class HeatSolver:
         return np.ascontiguousarray(s)
 
     def _stable(self, u, v) -> float:
+        if self.advection == "limited_lw":
+            tau = _lw_time_limit(u, v, self.grid.spacing, self._diffusion_rate)
+            if math.isnan(tau) or not (
+                    np.isfinite(u[-1]).all() and np.isfinite(v[:, -1]).all()):
+                raise ValueError("u, v (face velocities) must be finite (m/s)")
+            return self.cfl * tau
         rate = _advective_rate(u, v, self.advection == "upwind")
         if not np.isfinite(rate) or not (np.isfinite(u[-1]).all() and np.isfinite(v[:, -1]).all()):
             raise ValueError("u, v (face velocities) must be finite (m/s)")
@@ -644,15 +688,16 @@ class HeatSolver:
         per_x = bool(self._bcs[0] == _PERIODIC)
         per_y = bool(self._bcs[2] == _PERIODIC)
         decay = math.exp(-dt / self.vertical_exchange_time)
-        _face_fluxes(T, u, v, amb, self.diffusivity, dx, lim, self._bcs, self._t_bcs, fx, fy)
+        lw = dt / dx if self.advection == "limited_lw" else 0.0
+        _face_fluxes(T, u, v, amb, self.diffusivity, dx, lim, lw, self._bcs, self._t_bcs, fx, fy)
         out1 = _boundary_outflow(fx, fy, per_x, per_y)
-        if lim == 0:  # donor cell, forward Euler
+        if lim == 0 or lw > 0.0:  # donor cell or Lax–Wendroff-type limited: forward Euler
             lost, excess, src = _combine(T, T, fx, fy, s, self._source_factor, dt, dx, 0.0, 1.0,
                                          decay, amb, T)
             boundary = out1
         else:  # SSP-RK2 (Heun)
             _combine(T, T, fx, fy, s, self._source_factor, dt, dx, 0.0, 1.0, 1.0, amb, T1)
-            _face_fluxes(T1, u, v, amb, self.diffusivity, dx, lim, self._bcs, self._t_bcs, fx, fy)
+            _face_fluxes(T1, u, v, amb, self.diffusivity, dx, lim, 0.0, self._bcs, self._t_bcs, fx, fy)
             out2 = _boundary_outflow(fx, fy, per_x, per_y)
             lost, excess, src = _combine(T, T1, fx, fy, s, self._source_factor, dt, dx, 0.5, 0.5,
                                          decay, amb, T)

@@ -58,7 +58,7 @@ def run_moving_source(heat: HeatSolver, u, v, steps: int, seed: int = 0) -> None
 # --------------------------------------------------------------------------- budget
 
 
-@pytest.mark.parametrize("advection", ["limited", "upwind"])
+@pytest.mark.parametrize("advection", ["limited", "limited_lw", "upwind"])
 def test_budget_closes_swirl_closed_box(advection):
     grid = Grid((40, 30), 0.25)
     u, v = swirl(grid, 8.0)
@@ -71,7 +71,7 @@ def test_budget_closes_swirl_closed_box(advection):
     assert abs(b["residual"]) < 1e-9 * b["released"]
 
 
-@pytest.mark.parametrize("advection", ["limited", "upwind"])
+@pytest.mark.parametrize("advection", ["limited", "limited_lw", "upwind"])
 def test_budget_closes_inflow_outflow(advection):
     grid = Grid((48, 24), 0.25)
     u, v = swirl(grid, 3.0, uniform=5.0)
@@ -123,7 +123,7 @@ def test_reversed_outflow_brings_in_ambient_air():
 # --------------------------------------------------------------------------- transport
 
 
-@pytest.mark.parametrize("advection", ["limited", "upwind"])
+@pytest.mark.parametrize("advection", ["limited", "limited_lw", "upwind"])
 def test_uniform_ambient_stays_uniform(advection):
     grid = Grid((32, 24), 0.25)
     u, v = swirl(grid, 6.0, uniform=5.0)
@@ -132,7 +132,7 @@ def test_uniform_ambient_stays_uniform(advection):
     assert np.max(np.abs(heat.temperature - AMBIENT)) <= 1e-12
 
 
-@pytest.mark.parametrize("advection", ["limited", "upwind"])
+@pytest.mark.parametrize("advection", ["limited", "limited_lw", "upwind"])
 def test_periodic_box_conserves_heat(advection):
     grid = Grid((32, 32), 0.25)
     X, Y = grid.cell_centres()
@@ -146,9 +146,10 @@ def test_periodic_box_conserves_heat(advection):
     assert abs(heat.budget["residual"]) < 1e-12 * h0
 
 
+@pytest.mark.parametrize("advection", ["limited", "limited_lw"])
 @pytest.mark.parametrize("limiter", LIMITERS)
 @pytest.mark.parametrize("boundaries", ["closed", "periodic", "channel"])
-def test_limited_scheme_maximum_principle(limiter, boundaries):
+def test_limited_scheme_maximum_principle(advection, limiter, boundaries):
     """No new extrema without a source, from a rough random field, in a swirling flow."""
     grid = Grid((24, 20), 0.25)
     rng = np.random.default_rng(7)
@@ -162,7 +163,7 @@ def test_limited_scheme_maximum_principle(limiter, boundaries):
     else:
         bc = CLOSED if boundaries == "closed" else CHANNEL
         u, v = swirl(grid, 7.0, uniform=0.0 if boundaries == "closed" else 5.0)
-    heat = HeatSolver(grid, bc, limiter=limiter, diffusivity=1e-3, cfl=1.0)
+    heat = HeatSolver(grid, bc, advection=advection, limiter=limiter, diffusivity=1e-3, cfl=1.0)
     heat.reset(t0)
     lo, hi = t0.min(), t0.max()
     dt = heat.stable_time_step(u, v)
@@ -173,14 +174,16 @@ def test_limited_scheme_maximum_principle(limiter, boundaries):
 
 
 @settings(max_examples=25, deadline=None)
-@given(seed=st.integers(0, 10_000), amplitude=st.floats(0.5, 15.0), limiter=st.sampled_from(LIMITERS))
-def test_maximum_principle_property(seed, amplitude, limiter):
+@given(seed=st.integers(0, 10_000), amplitude=st.floats(0.5, 15.0), limiter=st.sampled_from(LIMITERS),
+       advection=st.sampled_from(["limited", "limited_lw"]), uniform=st.floats(0.0, 10.0))
+def test_maximum_principle_property(seed, amplitude, limiter, advection, uniform):
     grid = Grid((12, 10), 0.5)
     rng = np.random.default_rng(seed)
     t0 = rng.uniform(-30.0, 10.0, grid.shape)
     u, v = faces_from_stream_function(
-        grid, lambda x, y: amplitude * np.sin(np.pi * x / 6.0) * np.sin(2 * np.pi * y / 5.0))
-    heat = HeatSolver(grid, CLOSED, limiter=limiter, cfl=1.0, diffusivity=0.0)
+        grid, lambda x, y: amplitude * np.sin(np.pi * x / 6.0) * np.sin(2 * np.pi * y / 5.0) + uniform * y)
+    bc = CHANNEL if uniform > 0 else CLOSED
+    heat = HeatSolver(grid, bc, advection=advection, limiter=limiter, cfl=1.0, diffusivity=0.0)
     heat.reset(t0)
     dt = heat.stable_time_step(u, v)
     for _ in range(30):
@@ -197,7 +200,7 @@ def test_limited_scheme_is_less_diffusive_than_upwind():
     u = np.full((81, 20), 5.0)
     v = np.zeros((80, 21))
     peaks = {}
-    for scheme in ("limited", "upwind"):
+    for scheme in ("limited", "limited_lw", "upwind"):
         heat = HeatSolver(grid, PERIODIC, advection=scheme, diffusivity=0.0)
         heat.reset(blob)
         dt = HeatSolver(grid, PERIODIC, diffusivity=0.0).stable_time_step(np.full((81, 20), 14.0), v)
@@ -205,8 +208,8 @@ def test_limited_scheme_is_less_diffusive_than_upwind():
         for _ in range(n):  # one transit of the 20 m box
             heat.step(4.0 / n, u, v)
         peaks[scheme] = heat.temperature.max() - AMBIENT
-    assert peaks["limited"] > 0.75 * 10.0
-    assert peaks["upwind"] < 0.6 * peaks["limited"]
+    assert peaks["limited"] > 0.75 * 10.0 and peaks["limited_lw"] > 0.75 * 10.0
+    assert peaks["upwind"] < 0.6 * min(peaks["limited"], peaks["limited_lw"])
 
 
 def sine_advection_l1_error(n: int, advection: str, limiter: str) -> float:
@@ -225,9 +228,10 @@ def sine_advection_l1_error(n: int, advection: str, limiter: str) -> float:
     return float(np.mean(np.abs(heat.temperature - exact(10.0 / 3.0))))
 
 
+@pytest.mark.parametrize("advection", ["limited", "limited_lw"])
 @pytest.mark.parametrize("limiter", LIMITERS)
-def test_limited_advection_converges_near_second_order(limiter):
-    e64, e128 = (sine_advection_l1_error(n, "limited", limiter) for n in (64, 128))
+def test_limited_advection_converges_near_second_order(advection, limiter):
+    e64, e128 = (sine_advection_l1_error(n, advection, limiter) for n in (64, 128))
     assert math.log2(e64 / e128) > 1.7  # measured 1.82–1.94 (clipping at the extrema)
     up64, up128 = (sine_advection_l1_error(n, "upwind", "mc") for n in (64, 128))
     assert 0.8 < math.log2(up64 / up128) < 1.2  # donor cell: first order
@@ -358,6 +362,8 @@ def test_stable_time_step_is_enforced_and_advance_substeps():
     assert dt == pytest.approx(0.9 / (10.0 / 0.25 + 5e-4 * 5 / 0.0625))
     up = HeatSolver(grid, CHANNEL, advection="upwind")
     assert up.stable_time_step(u, v) == pytest.approx(2 * dt, rel=2e-3)
+    lw = HeatSolver(grid, CHANNEL, advection="limited_lw", diffusivity=0.0)
+    assert lw.stable_time_step(u, v) == pytest.approx(0.9 * 0.25 / 5.0)  # Courant 0.9 in 1-D
     heat.step(dt, u, v)
     with pytest.raises(ValueError, match=r"dt = .*stable time step"):
         heat.step(1.01 * dt, u, v)
