@@ -69,12 +69,12 @@ RING_POINTS = 8
 def exposure_ring(positions: np.ndarray, radius: float, spacing: float, n_points: int = RING_POINTS) -> np.ndarray:
     """Sample points just outside each body: (N·n_points, 2), m.
 
-    ``n_points`` points on a circle of radius ``r_p + Δ/2`` round each penguin:
-    half a cell outside its body edge, where its own solid fraction is 0, so
-    the penalised (near-zero) flow inside its body is never sampled.
+    ``n_points`` points on a circle of radius ``r_p + Δ`` round each penguin:
+    one cell outside its body edge, so the bilinear stencil of a sample sees
+    the flow next to the body, not the penalised (near-zero) flow inside it.
     """
     ang = 2.0 * np.pi * (np.arange(n_points) + 0.5) / n_points
-    ring = (radius + 0.5 * spacing) * np.stack([np.cos(ang), np.sin(ang)], axis=1)
+    ring = (radius + spacing) * np.stack([np.cos(ang), np.sin(ang)], axis=1)
     return (np.asarray(positions, dtype=np.float64)[:, None, :] + ring[None, :, :]).reshape(-1, 2)
 
 

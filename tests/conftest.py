@@ -1,0 +1,13 @@
+"""Shared fixtures: tiny scenes that run in well under a second per episode."""
+
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("NUMBA_THREADING_LAYER", "workqueue")
+
+#: a tiny training scene: 4 penguins in a 10 m x 6 m box at 0.5 m
+TINY_SCENE = dict(scene="training", n_penguins=4, length_x=10.0, length_y=6.0,
+                  placement_region=(2.0, 7.0, 1.0, 5.0), wind_spinup_time=2.0)
+#: env keywords for the tiny scene: 1 s decisions, 6 decisions an episode
+TINY_ENV = dict(TINY_SCENE, decision_interval=1.0, max_cycles=6)

@@ -1,0 +1,222 @@
+"""The PettingZoo env and the Gymnasium focal env: API contracts, seeding, pickling, errors."""
+
+from __future__ import annotations
+
+import copy
+import pickle
+import types
+from functools import partial
+
+import gymnasium
+import numpy as np
+import pettingzoo
+import pytest
+from pettingzoo.test import api_test, max_cycles_test, parallel_api_test, parallel_seed_test, render_test, seed_test
+from pettingzoo.utils import conversions
+
+import huddle_env  # noqa: F401  (registers the envs)
+from huddle_env import Scene, Simulation
+from huddle_env import huddle_v0
+from huddle_env.focal import HuddleFocalEnv
+from huddle_env.observations import OBS_SIZE, observation_table
+from huddle_env.penguin_env import HuddleParallelEnv
+
+from .conftest import TINY_ENV
+
+
+def tiny(**kw):
+    return huddle_v0.parallel_env(**{**TINY_ENV, **kw})
+
+
+def test_parallel_api():
+    parallel_api_test(tiny(), num_cycles=20)
+
+
+def test_aec_api_checks_observations_in_space():
+    api_test(huddle_v0.env(**TINY_ENV), num_cycles=20)
+
+
+def test_parallel_seed():
+    parallel_seed_test(partial(huddle_v0.parallel_env, **TINY_ENV), num_cycles=10)
+
+
+def test_aec_seed_whole_episode():
+    # parallel_seed_test compares only the first step; the AEC seed test runs whole cycles
+    seed_test(lambda: conversions.parallel_to_aec(tiny()), num_cycles=10)
+
+
+def test_render_rgb_array():
+    render_test(partial(huddle_v0.env, **TINY_ENV))
+    env = tiny(render_mode="rgb_array")
+    env.reset(seed=0)
+    frame = env.render()
+    assert frame.dtype == np.uint8 and frame.ndim == 3 and frame.shape[2] == 3
+    assert frame.shape[0] > 10 and frame.shape[1] > 10
+    env.render("ignored")  # RLlib passes an argument
+    env.close()
+
+
+def test_max_cycles():
+    mod = types.SimpleNamespace(parallel_env=partial(huddle_v0.parallel_env, **{k: v for k, v in TINY_ENV.items() if k != "max_cycles"}),
+                                env=partial(huddle_v0.env, **{k: v for k, v in TINY_ENV.items() if k != "max_cycles"}))
+    max_cycles_test(mod)
+
+
+def test_registered_make():
+    env = pettingzoo.make("parallel", "huddle-v0", **TINY_ENV)
+    assert isinstance(env, HuddleParallelEnv)
+    assert len(env.possible_agents) == TINY_ENV["n_penguins"]
+    aec = pettingzoo.make("aec", "huddle-v0", **TINY_ENV)
+    aec.reset(seed=1)
+    assert aec.agent_selection == "penguin_0"
+
+
+def test_spaces_are_the_same_objects_and_bounded():
+    env = tiny()
+    a = env.possible_agents[0]
+    assert env.observation_space(a) is env.observation_space(a)
+    assert env.action_space(a) is env.action_space(env.possible_agents[-1])
+    box = env.observation_space(a)
+    assert box.dtype == np.float32 and box.shape == (OBS_SIZE,)
+    assert np.all(np.isfinite(box.low)) and np.all(np.isfinite(box.high))
+    assert env.action_space(a).shape == (2,)
+    assert len(observation_table(env.scene)) == OBS_SIZE
+
+
+def test_docstring_observation_table_matches_code():
+    doc = HuddleParallelEnv.__doc__
+    for i, entry in enumerate(observation_table(Scene.training())):
+        assert f"| {i} | {entry.name}" in doc, entry.name
+
+
+def test_rewards_infos_and_truncation():
+    env = tiny()
+    obs, infos = env.reset(seed=3)
+    assert set(obs) == set(env.possible_agents)
+    steps = 0
+    while env.agents:
+        obs, rew, term, trunc, infos = env.step({a: np.zeros(2, np.float32) for a in env.agents})
+        steps += 1
+        for a in rew:
+            assert rew[a] < 0.0  # every bird loses heat
+            info = infos[a]
+            assert info["energy_lost_j"] > 0 and info["heat_loss_w"] > 0
+            assert {"t_wc", "in_tnz", "distance_m"} <= set(info)
+            assert not term[a]
+    assert steps == TINY_ENV["max_cycles"]
+    with pytest.raises(ValueError, match="finished"):
+        env.step({})
+
+
+def test_reward_scale_is_heat_over_reference():
+    env = tiny(walking_cost=0.0)
+    env.reset(seed=0)
+    _, rew, _, _, infos = env.step({a: np.zeros(2, np.float32) for a in env.agents})
+    for a in rew:
+        assert rew[a] == pytest.approx(-infos[a]["energy_lost_j"] / env.energy_scale, rel=1e-12)
+
+
+def test_state_vector():
+    env = tiny()
+    env.reset(seed=0)
+    s = env.state()
+    assert s.dtype == np.float32 and s.shape == env.state_space.shape
+    assert env.state_space.contains(s)
+
+
+def test_pickle_and_deepcopy_continue_bit_for_bit():
+    env = tiny()
+    env.reset(seed=5)
+    act = {a: np.array([0.3, -0.2], np.float32) for a in env.agents}
+    env.step(act)
+    clone = pickle.loads(pickle.dumps(env))
+    deep = copy.deepcopy(env)
+    assert clone.sim is not env.sim and clone._np_random is not env._np_random
+    for e in (env, clone, deep):
+        e.step(act)
+    np.testing.assert_array_equal(env.sim.positions, clone.sim.positions)
+    np.testing.assert_array_equal(env.sim.positions, deep.sim.positions)
+    np.testing.assert_array_equal(env.sim.air_temperature, clone.sim.air_temperature)
+
+
+def test_reset_seed_reproduces_and_different_seeds_differ():
+    def run(seed):
+        env = tiny()
+        env.reset(seed=seed)
+        for _ in range(3):
+            env.step({a: np.array([0.5, 0.1], np.float32) for a in env.agents})
+        return env.sim.positions.copy(), env.sim.t_wc.copy()
+
+    p0, t0 = run(11)
+    p1, t1 = run(11)
+    p2, _ = run(12)
+    np.testing.assert_array_equal(p0, p1)
+    np.testing.assert_array_equal(t0, t1)
+    assert not np.array_equal(p0, p2)
+
+
+def test_unknown_keyword_raises():
+    with pytest.raises(ValueError, match="unknown scene parameter 'colour'"):
+        huddle_v0.parallel_env(colour="blue")
+    with pytest.raises(ValueError, match="decision_interval"):
+        huddle_v0.parallel_env(decision_interval=0.3)
+    with pytest.raises(ValueError, match="max_cycles"):
+        huddle_v0.parallel_env(max_cycles=0)
+    with pytest.raises(ValueError, match="render_mode"):
+        huddle_v0.parallel_env(render_mode="ascii")
+
+
+@pytest.mark.parametrize("bad", [np.array([np.nan, 0.0]), np.array([0.0, np.inf])])
+def test_bad_action_names_agent(bad):
+    env = tiny()
+    env.reset(seed=0)
+    acts = {a: np.zeros(2, np.float32) for a in env.agents}
+    acts["penguin_2"] = bad
+    before = env.sim.positions.copy()
+    with pytest.raises(ValueError, match="penguin_2"):
+        env.step(acts)
+    np.testing.assert_array_equal(env.sim.positions, before)  # nothing half-updated
+
+
+def test_out_of_range_actions_are_clipped():
+    e1, e2 = tiny(), tiny()
+    e1.reset(seed=2)
+    e2.reset(seed=2)
+    e1.step({a: np.array([5.0, -7.0]) for a in e1.agents})
+    e2.step({a: np.array([1.0, -1.0]) for a in e2.agents})
+    np.testing.assert_array_equal(e1.sim.positions, e2.sim.positions)
+
+
+def test_wrong_agent_and_missing_agent_raise():
+    env = tiny()
+    env.reset(seed=0)
+    acts = {a: np.zeros(2) for a in env.agents}
+    with pytest.raises(ValueError, match="unknown agent 'penguin_99'"):
+        env.step({**acts, "penguin_99": np.zeros(2)})
+    acts.pop("penguin_1")
+    with pytest.raises(ValueError, match="missing"):
+        env.step(acts)
+    with pytest.raises(ValueError, match="shape"):
+        env.step({a: np.zeros(3) for a in env.agents})
+
+
+def test_focal_env_checkers():
+    from gymnasium.utils.env_checker import check_env
+
+    env = gymnasium.make("huddle_env/HuddleFocal-v0", **TINY_ENV)
+    check_env(env.unwrapped, skip_render_check=True)
+    sb3_checker = pytest.importorskip("stable_baselines3.common.env_checker")
+    sb3_checker.check_env(HuddleFocalEnv(**TINY_ENV), warn=True)
+
+
+def test_focal_env_rollout_and_truncation():
+    env = HuddleFocalEnv(**TINY_ENV)
+    obs, info = env.reset(seed=0)
+    assert env.observation_space.contains(obs)
+    n = 0
+    trunc = False
+    while not trunc:
+        obs, r, term, trunc, info = env.step(env.action_space.sample())
+        assert np.isfinite(r) and not term
+        n += 1
+    assert n == TINY_ENV["max_cycles"]
