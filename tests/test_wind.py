@@ -1,0 +1,250 @@
+"""Verification of huddle_env.wind against exact and published solutions, plus API contracts.
+
+The cases (Taylor–Green, Poiseuille, Ghia cavity, dense-huddle leak) live in
+benchmarks/wind_convergence.py, which also writes the convergence tables.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from benchmarks.wind_convergence import (cavity, dense_huddle_leak, hex_cluster, poiseuille, reference_dir,
+                                         taylor_green)
+from huddle_env.coupling import solid_fraction
+from huddle_env.errors import NumericalInstabilityError
+from huddle_env.wind import Inflow, Outflow, Periodic, Wall, WindSolver
+
+STREAM = {"west": Inflow(5.0), "east": Outflow(), "south": Wall(slip=True), "north": Wall(slip=True)}
+
+
+def _order(e, n):
+    return [np.log(e[k] / e[k + 1]) / np.log(n[k + 1] / n[k]) for k in range(len(n) - 1)]
+
+
+# --------------------------------------------------------------------------- verification
+
+
+def test_taylor_green_decay_second_order():
+    """Exact decay exp(−2νk²t) with k = 1 (u = sin x cos y): the RMS error falls as Δ² (observed order > 1.8)."""
+    res = [taylor_green(n) for n in (16, 32, 64)]
+    rms = [r["rms"] for r in res]
+    p = _order(rms, [16, 32, 64])
+    print("Taylor-Green RMS errors", rms, "orders", p)
+    assert min(p) > 1.8
+    assert rms[-1] < 1e-4  # amplitude e^{-0.5} = 0.61 at t = 1 s
+    assert all(r["divergence"] < 1e-12 for r in res)
+
+
+def test_poiseuille_parabola():
+    """Body-force-driven periodic channel reaches the exact parabola; error O(Δ²) from the no-slip ghost."""
+    res = [poiseuille(n) for n in (8, 16, 32)]
+    err = [r["max_rel"] for r in res]
+    p = _order(err, [8, 16, 32])
+    print("Poiseuille max error / u_max", err, "orders", p)
+    assert err[-1] < 2e-3
+    assert min(p) > 1.8
+    assert all(r["v_max"] < 1e-12 for r in res)
+
+
+def test_lid_driven_cavity_matches_ghia_re100():
+    r = cavity(64)
+    print(f"Ghia Re=100, 64x64: max |u - u_Ghia| = {r['u_dev']:.4f}, max |v - v_Ghia| = {r['v_dev']:.4f} "
+          f"(lid-speed units); steady change over the last 1 s {r['steady_change']:.1e}")
+    assert r["u_dev"] < 0.02 and r["v_dev"] < 0.02
+    assert r["steady_change"] < 1e-3
+
+
+def test_reference_dir_found():
+    assert (reference_dir() / "ghia1982_re100_v.csv").exists()
+
+
+def test_divergence_round_off_with_moving_obstacles():
+    nx, ny, dx, U = 96, 48, 0.25, 5.0
+    s = WindSolver((nx, ny), dx, 0.02, boundaries={"west": Inflow(lambda y: U * (1 + 0.2 * np.sin(y))),
+                                                    "east": Outflow(), "south": Wall(), "north": Wall(slip=True)})
+    rng = np.random.default_rng(3)
+    pos = np.column_stack([rng.uniform(4, 20, 40), rng.uniform(2, 10, 40)])
+    worst = 0.0
+    for k in range(12):
+        pos += rng.normal(0, 0.1, pos.shape)
+        s.set_solid(solid_fraction(s.grid, pos, 0.25))
+        s.advance(0.05)
+        worst = max(worst, np.abs(s.divergence()).max() / (U / dx))
+    print("max relative divergence", worst)
+    assert worst < 1e-10
+    assert np.all(np.isfinite(s.u)) and np.abs(s.u).max() < 5 * U
+
+
+def test_outflow_takes_the_inflow_flux():
+    s = WindSolver((40, 20), 0.25, 0.02, boundaries=STREAM)
+    s.advance(0.5)
+    assert np.isclose(s.u[-1].sum(), s.u[0].sum(), rtol=1e-12)
+
+
+# --------------------------------------------------------------------------- stability contract
+
+
+def test_advance_respects_stable_time_step_and_step_rejects_larger():
+    s = WindSolver((40, 20), 0.25, 0.02, boundaries=STREAM, solid=solid_fraction(
+        WindSolver((40, 20), 0.25, 0.0, boundaries=STREAM).grid, np.array([[3.0, 2.5]]), 0.5))
+    seen = []
+    original = s.step
+
+    def recording_step(dt):
+        seen.append((dt, s.stable_time_step()))
+        original(dt)
+
+    s.step = recording_step
+    n = s.advance(1.0)
+    assert n == len(seen) and n > 1
+    assert all(dt <= lim * (1 + 1e-12) for dt, lim in seen)
+    assert np.isclose(s.time, 1.0)
+    limit = s.stable_time_step()
+    with pytest.raises(ValueError, match=r"dt = .* exceeds the stable time step"):
+        original(2 * limit)
+
+
+def test_stable_time_step_formula():
+    s = WindSolver((10, 10), 0.1, 0.5)  # no flow: explicit diffusion limit cfl Δ²/(4ν)
+    assert np.isclose(s.stable_time_step(), 0.5 * 0.01 / (4 * 0.5))
+    s = WindSolver((10, 10), 0.1, 0.0, boundaries={"west": Inflow(2.0), "east": Outflow()})
+    assert np.isclose(s.stable_time_step(), 0.5 * 0.1 / 2.0)  # advective: cfl Δ/|u| for max(ν, |u|Δ/2) = |u|Δ/2
+
+
+def test_high_cell_reynolds_number_stays_bounded():
+    """ν = 0 at cell Re = ∞: the donor-cell blend keeps the flow round a body bounded."""
+    s = WindSolver((80, 40), 0.25, 0.0, boundaries=STREAM,
+                   solid=solid_fraction(WindSolver((80, 40), 0.25, 0.0, boundaries=STREAM).grid,
+                                        np.array([[5.0, 5.0]]), 1.0))
+    s.advance(10.0)
+    assert np.abs(s.u).max() < 3 * 5.0
+
+
+def test_non_finite_field_raises_instability_error():
+    s = WindSolver((20, 10), 0.25, 0.02, boundaries=STREAM)
+    s.u[7, 4] = np.nan
+    with pytest.raises(NumericalInstabilityError) as info:
+        s.step(0.5 * s.stable_time_step() if np.isfinite(s.stable_time_step()) else 1e-3)
+    assert info.value.field in ("wind u", "wind v", "pressure")
+    assert "t = " in str(info.value)
+
+
+# --------------------------------------------------------------------------- obstacles
+
+
+def test_disc_in_uniform_stream_blocks_flow_and_drags_downstream():
+    s = WindSolver((120, 60), 0.1, 0.02, density=1.4224, boundaries={"west": Inflow(1.0), "east": Outflow(),
+                                                                       "south": Wall(slip=True),
+                                                                       "north": Wall(slip=True)})
+    chi = solid_fraction(s.grid, np.array([[3.0, 3.0]]), 0.5)
+    s.set_solid(chi)
+    s.advance(6.0)
+    speed = np.linalg.norm(s.velocity_at_cells(), axis=-1)
+    inside = chi >= 1.0
+    print("max speed inside the disc / U", speed[inside].max())
+    assert speed[inside].max() < 0.01 * 1.0
+    f = s.solid_force()
+    print("force on the disc (N/m)", f)
+    assert f[0] > 0 and abs(f[1]) < 0.2 * f[0]
+    # drag coefficient of a cylinder at Re = U D/ν = 50 is ~1.4-1.5 (unconfined); blockage 1/6 raises it
+    cd = f[0] / (0.5 * 1.4224 * 1.0**2 * 1.0)
+    assert 1.0 < cd < 3.0
+    dens = s.solid_force_density()
+    assert dens.shape == (120, 60, 2)
+    assert np.allclose(dens.sum(axis=(0, 1)) * s.grid.cell_area, f, rtol=1e-12)
+
+
+def test_dense_huddle_interior_is_calm():
+    """50 touching discs: the default (incremental projection, 1 pass) keeps the interior at < 0.5 % of U."""
+    r = dense_huddle_leak(iterations=1, incremental=True)
+    print("dense huddle, incremental, 1 pass:", r)
+    assert r["max"] < 0.025 and r["mean"] < 0.005
+    assert r["drag_x"] > 0
+
+
+def test_classical_chorin_leaks_and_iterations_cut_it():
+    """DESIGN §6: penalise-then-project (Chorin) leaks ~dt·∇p through a huddle; repeated passes cut it."""
+    one = dense_huddle_leak(iterations=1, incremental=False, t_end=4.0)
+    ten = dense_huddle_leak(iterations=10, incremental=False, t_end=4.0)
+    print("Chorin leak mean: 1 pass", one["mean"], "10 passes", ten["mean"])
+    assert one["mean"] > 0.01
+    assert ten["mean"] < 0.05 * one["mean"]
+
+
+def test_settle_reduces_leak():
+    s = WindSolver((160, 80), 0.25, 0.02, boundaries=STREAM, incremental_pressure=False)
+    chi = solid_fraction(s.grid, hex_cluster(50, 0.5, (10.0, 10.0)), 0.25)
+    s.set_solid(chi)
+    s.advance(2.0)
+    inside = chi > 0.5
+    before = np.linalg.norm(s.velocity_at_cells(), axis=-1)[inside].mean()
+    s.settle(10)
+    after = np.linalg.norm(s.velocity_at_cells(), axis=-1)[inside].mean()
+    assert after < 0.1 * before
+    assert np.abs(s.divergence()).max() * 0.25 / 5.0 < 1e-10
+
+
+# --------------------------------------------------------------------------- API
+
+
+def test_api_shapes_sample_and_reset():
+    s = WindSolver((30, 20), 0.5, 0.02, boundaries=STREAM)
+    assert s.u.shape == (31, 20) and s.v.shape == (30, 21) and s.pressure.shape == (30, 20)
+    assert np.allclose(s.u, 5.0) and np.allclose(s.v, 0.0)  # default: uniform field matching the inflow
+    assert s.velocity_at_cells().shape == (30, 20, 2)
+    pts = np.array([[0.0, 0.0], [7.3, 4.1], [14.9, 9.9]])
+    assert np.allclose(s.sample(pts), [[5.0, 0.0]] * 3)
+    # bilinear sampling reproduces a linear field exactly away from the walls
+    periodic = {side: Periodic() for side in ("west", "east", "south", "north")}
+    t = WindSolver((16, 16), 1.0, 0.1, boundaries=periodic,
+                   velocity=lambda x, y: (np.sin(2 * np.pi * x / 16), np.cos(2 * np.pi * y / 16)))
+    xf = t.grid.x_faces[3]
+    yc = t.grid.y_centres[5]
+    assert np.isclose(t.sample(np.array([[xf, yc]]))[0, 0], t.u[3, 5])
+    mid = t.sample(np.array([[0.5 * (t.grid.x_faces[3] + t.grid.x_faces[4]), yc]]))[0, 0]
+    assert np.isclose(mid, 0.5 * (t.u[3, 5] + t.u[4, 5]))
+    s.advance(0.2)
+    assert s.time > 0
+    s.reset()
+    assert s.time == 0.0 and np.allclose(s.u, 5.0)
+
+
+def test_moving_lid_and_profile_inflow():
+    s = WindSolver((20, 10), 0.1, 0.1, boundaries={"west": Inflow(lambda y: 4 * y * (1 - y)), "east": Outflow(),
+                                                   "south": Wall(), "north": Wall()})
+    assert np.allclose(s.u[0], 4 * s.grid.y_centres * (1 - s.grid.y_centres))
+    s.advance(0.1)
+    assert np.allclose(s.u[0], 4 * s.grid.y_centres * (1 - s.grid.y_centres))
+
+
+@pytest.mark.parametrize("kwargs, name", [
+    ({"shape": (1, 10)}, "shape"),
+    ({"shape": (10.5, 10)}, "shape"),
+    ({"spacing": 0.0}, "spacing"),
+    ({"spacing": -1.0}, "spacing"),
+    ({"viscosity": -0.1}, "viscosity"),
+    ({"viscosity": float("nan")}, "viscosity"),
+    ({"density": 0.0}, "density"),
+    ({"solid": np.zeros((5, 5))}, "solid"),
+    ({"solid": np.full((10, 8), np.nan)}, "solid"),
+    ({"solid": np.full((10, 8), 1.5)}, "solid"),
+    ({"boundaries": {"up": Wall()}}, "up"),
+    ({"penalty_time": 0.0}, "penalty_time"),
+    ({"projection_iterations": 0}, "projection_iterations"),
+    ({"cfl": 1.5}, "cfl"),
+    ({"boundaries": {"west": Inflow(1.0)}}, "Outflow"),
+])
+def test_bad_input_names_the_parameter(kwargs, name):
+    args = {"shape": (10, 8), "spacing": 0.25, "viscosity": 0.01}
+    args.update(kwargs)
+    with pytest.raises(ValueError, match=name):
+        WindSolver(**args)
+
+
+def test_set_solid_validates():
+    s = WindSolver((10, 8), 0.25, 0.01)
+    with pytest.raises(ValueError, match="solid"):
+        s.set_solid(np.zeros((8, 10)))
+    with pytest.raises(ValueError, match="solid"):
+        s.set_solid(-np.ones((10, 8)))
