@@ -27,7 +27,8 @@ RESULTS = pathlib.Path(__file__).parent / "results"
 U = 5.0
 LX, LY = 40.0, 5.0
 PERIODIC = {s: Periodic() for s in ("west", "east", "south", "north")}
-SCHEMES = [("upwind", None), ("limited", "koren"), ("limited", "van_leer"), ("limited", "mc")]
+SCHEMES = [("upwind", None), ("limited", "koren"), ("limited", "van_leer"), ("limited", "mc"),
+           ("limited_lw", "koren"), ("limited_lw", "van_leer"), ("limited_lw", "mc")]
 
 
 def along_wind_variance(theta: np.ndarray, x: np.ndarray, centre: float) -> float:
@@ -57,12 +58,58 @@ def measure(scheme: str, limiter: str | None, dx: float, sigma0: float, dt_speed
     var1 = along_wind_variance(theta, x, (x0 + U * t_end) % LX)
     courant = U * dt / dx
     return {
-        "scheme": scheme if limiter is None else f"limited/{limiter}",
+        "scheme": scheme if limiter is None else f"{scheme}/{limiter}",
         "dx_m": dx, "sigma0_m": sigma0, "dt_set_by_m_s": dt_speed, "courant": round(courant, 3),
         "kappa_num_m2_s": (var1 - var0) / (2 * t_end),
         "peak_ratio": float(theta.max() / 10.0),
         "upwind_theory_m2_s": U * dx / 2 * (1 - courant) if limiter is None else float("nan"),
     }
+
+
+def measure_diagonal(scheme: str, limiter: str | None, dx: float, dt_speed: float) -> dict:
+    """Round blob (σ0 = 1 m) carried once diagonally (45°, 5 m/s) through a periodic 20 m square:
+    κ_num along and across the wind from the growth of the rotated second moments."""
+    length, sigma0 = 20.0, 1.0
+    n = int(round(length / dx))
+    grid = Grid((n, n), dx)
+    X, Y = grid.cell_centres()
+    theta0 = np.exp(-((X - 10) ** 2 + (Y - 10) ** 2) / (2 * sigma0**2))
+    c = U / np.sqrt(2.0)
+    u, v = np.full((n + 1, n), c), np.full((n, n + 1), c)
+    heat = HeatSolver(grid, PERIODIC, advection=scheme, limiter=limiter or "mc", diffusivity=0.0)
+    heat.reset(heat.ambient + 10.0 * theta0)
+    dt = heat.stable_time_step(u * dt_speed / U, v * dt_speed / U)
+    t_end = length / c
+    steps = int(np.ceil(t_end / dt))
+    for _ in range(steps):
+        heat.step(t_end / steps, u, v)
+    theta = heat.temperature - heat.ambient
+    d1 = (X - 10 + length / 2) % length - length / 2
+    d2 = (Y - 10 + length / 2) % length - length / 2
+    w = theta / theta.sum()
+    vxx, vyy, vxy = (w * d1**2).sum(), (w * d2**2).sum(), (w * d1 * d2).sum()
+    return {"scheme": scheme if limiter is None else f"{scheme}/{limiter}", "dx_m": dx,
+            "dt_set_by_m_s": dt_speed,
+            "kappa_along_m2_s": ((vxx + vyy + 2 * vxy) / 2 - sigma0**2) / (2 * t_end),
+            "kappa_across_m2_s": ((vxx + vyy - 2 * vxy) / 2 - sigma0**2) / (2 * t_end),
+            "peak_ratio": float(theta.max() / 10.0)}
+
+
+def diagonal_lines() -> list[str]:
+    lines = ["", "## Diagonal wind (45°): isotropy", "",
+             "Round Gaussian blob (σ0 = 1 m) carried once along the diagonal of a periodic 20 m "
+             "square at 5 m/s (κ_eff = 0). κ_num along and across the wind from the rotated "
+             "second moments (negative = anti-diffusion, i.e. the blob is squeezed):", "",
+             "| scheme | Δ (m) | dt set by (m/s) | κ along (m²/s) | κ across (m²/s) | peak |",
+             "|---|---|---|---|---|---|"]
+    for dx in (0.25, 0.5):
+        for sp in (5.0, 14.0):
+            for scheme, lim in (("upwind", None), ("limited", "mc"), ("limited", "koren"),
+                                ("limited_lw", "mc"), ("limited_lw", "koren")):
+                r = measure_diagonal(scheme, lim, dx, sp)
+                lines.append(f"| {r['scheme']} | {dx} | {sp:g} | {r['kappa_along_m2_s']:.4f} | "
+                             f"{r['kappa_across_m2_s']:.4f} | {r['peak_ratio']:.3f} |")
+    return lines
 
 
 def sine_l1_error(n: int, scheme: str, limiter: str | None) -> float:
@@ -104,7 +151,7 @@ def convergence_lines() -> list[str]:
              "| scheme | n = 32 | 64 | 128 | order 32→64 | order 64→128 |", "|---|---|---|---|---|---|"]
     for scheme, lim in SCHEMES:
         e = [sine_l1_error(n, scheme, lim) for n in ns]
-        name = scheme if lim is None else f"limited/{lim}"
+        name = scheme if lim is None else f"{scheme}/{lim}"
         lines.append(f"| {name} | {e[0]:.2e} | {e[1]:.2e} | {e[2]:.2e} | "
                      f"{np.log2(e[0] / e[1]):.2f} | {np.log2(e[1] / e[2]):.2f} |")
     e = [gaussian_diffusion_error(n) for n in ns]
@@ -134,7 +181,9 @@ def main() -> None:
         "along-wind second moment; peak = final/initial maximum excess. Time step: the "
         "scheme's stable step (cfl = 0.9) for a wind of `dt set by` m/s (14 m/s = gap "
         "speeds, what the ambient 5 m/s flow sees in a real run). upwind theory: "
-        "U Δ/2 (1 − ν). Compare with κ_eff = 3e-4–1e-3 m²/s (DESIGN §6).",
+        "U Δ/2 (1 − ν). Compare with κ_eff = 3e-4–1e-3 m²/s (DESIGN §6). `limited` = MUSCL "
+        "face values + SSP-RK2 (default); `limited_lw` = single-stage Lax–Wendroff-type limited "
+        "fluxes (see the diagonal-wind table below before using it).",
         "",
         f"Machine: {cpu}",
         "",
@@ -145,6 +194,7 @@ def main() -> None:
         th = "" if np.isnan(r["upwind_theory_m2_s"]) else f"{r['upwind_theory_m2_s']:.3f}"
         lines.append(f"| {r['scheme']} | {r['dx_m']} | {r['sigma0_m']} | {r['dt_set_by_m_s']:g} | "
                      f"{r['courant']} | {r['kappa_num_m2_s']:.4f} | {r['peak_ratio']:.3f} | {th} |")
+    lines += diagonal_lines()
     lines += convergence_lines()
     (RESULTS / "heat_advection.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))

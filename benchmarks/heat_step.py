@@ -66,10 +66,10 @@ def time_steps(shape, scheme: str, threads: int, repeats: int) -> tuple[float, f
 
 def main() -> None:
     rows = []
-    for scheme in ("limited", "upwind"):  # discarded: first-call costs of each kernel
+    for scheme in ("limited", "limited_lw", "upwind"):  # discarded: first-call costs of each kernel
         time_steps(SHAPES[0], scheme, 2, repeats=50)
     for shape in SHAPES:
-        for scheme in ("limited", "upwind"):
+        for scheme in ("limited", "limited_lw", "upwind"):
             for threads in (1, 2):
                 if threads > numba.config.NUMBA_NUM_THREADS:
                     continue
@@ -88,7 +88,7 @@ def main() -> None:
         v = np.zeros((40, 21))
         for speed in (5.0, 14.0):
             u = np.full((41, 20), speed)
-            for scheme in ("limited", "upwind"):
+            for scheme in ("limited", "limited_lw", "upwind"):
                 heat = HeatSolver(grid, CHANNEL, advection=scheme)
                 stable.append({"dx_m": dx, "speed_m_s": speed, "scheme": scheme,
                                "stable_dt_s": heat.stable_time_step(u, v)})
@@ -106,7 +106,8 @@ def main() -> None:
         f"{os.environ.get('NUMBA_THREADING_LAYER')}; Δ = {DX} m; flow: 5 m/s inflow/outflow "
         "plus a divergence-free perturbation (peak ≈ 7 m/s); 200 penguins' source. "
         "Median of repeated `step` calls after warm-up (JIT excluded), best of 5 rounds (the shared 2-core VM is noisy: other jobs run beside it; expect ±30 %). `limited` = MC-limited "
-        "fluxes with SSP-RK2 (two flux evaluations per step); `upwind` = donor cell, forward Euler. "
+        "fluxes with SSP-RK2 (two flux evaluations per step); `limited_lw` = single-stage "
+        "Lax–Wendroff-type limited fluxes; `upwind` = donor cell, forward Euler. "
         "ms per simulated s = ms/step ÷ stable dt of this flow.",
         "",
         "| nx × ny | cells | scheme | threads | median ms / step | min ms / step | stable dt (s) | ms per simulated s (median) |",

@@ -39,15 +39,23 @@ Boundaries (ghost faces, non-periodic sides)::
 Time stepping. ``advection="limited"`` (default) uses Heun's method (SSP-RK2:
 second order in time, each stage a convex combination, so the maximum
 principle carries over); ``"upwind"`` uses forward Euler (the classic donor
-cell scheme). The stable step (per cell, maximum over cells)::
+cell scheme); ``"limited_lw"`` is a single-stage Lax–Wendroff-type limited
+scheme (face value T_L + ½ (1 − |u_f|Δt/Δ) φ, forward Euler): the cheapest and
+least diffusive for a wind along a grid axis, but without the cross-derivative
+term it is anisotropic in an oblique wind (cross-wind numerical diffusion
+0.05–0.4 m²/s at 45°, anti-diffusion along it; see
+benchmarks/results/heat_advection.md), so it is not the default. The stable
+step (per cell, minimum over cells)::
 
-    limited: Δt ≤ cfl / ( Σ_faces |u_f| / Δ + κ (4 + n_D) / Δ² )
-    upwind:  Δt ≤ cfl / ( max(Σ_in |u_f|, Σ_out |u_f|) / Δ + κ (4 + n_D) / Δ² )
+    limited:    Δt ≤ cfl / ( Σ_faces |u_f| / Δ + κ (4 + n_D) / Δ² )
+    upwind:     Δt ≤ cfl / ( max(Σ_in |u_f|, Σ_out |u_f|) / Δ + κ (4 + n_D) / Δ² )
+    limited_lw: Δt ≤ cfl · τ,  τ the largest step with Σ_in c_f + Σ_out c_f (1 − c_f)
+                + τ κ (4 + n_D)/Δ² ≤ 1 and c_f = |u_f| τ/Δ ≤ 1
 
 (n_D: the number of Dirichlet inflow faces of the cell, 0–2.) With
 ``cfl = 1`` these are exactly the convex-combination bounds; the default
 ``cfl = 0.9`` keeps a 10 % margin. For a uniform 1-D flow they are Courant
-numbers u Δt/Δ of 0.45 (limited) and 0.9 (upwind). The vertical exchange
+numbers u Δt/Δ of 0.45 (limited) and 0.9 (upwind, limited_lw). The vertical exchange
 is integrated exactly, after the transport step (stable for any τ_v).
 
 Heat budget (J, for the layer of height H): ``released`` = ∫ Σ q dA dt,
@@ -81,7 +89,9 @@ HEAT_DEFAULTS = {
     "air_density": (1.4224, "kg/m³", "dry air at −25 °C (article)"),
     "air_heat_capacity": (1000.0, "J/(kg·°C)", "c_air (article)"),
     "vertical_exchange_time": (math.inf, "s", "τ_v, exchange with the air above; inf = off (article)"),
-    "advection": ("limited", "-", "TVD limited upwind-biased fluxes + SSP-RK2; 'upwind' = donor cell + Euler"),
+    "advection": ("limited", "-", "TVD limited upwind-biased fluxes + SSP-RK2 (isotropic, least diffusive "
+                  "in an oblique wind); 'upwind' = donor cell + Euler; 'limited_lw' = single-stage "
+                  "Lax–Wendroff-type limited (cheaper, anisotropic)"),
     "limiter": ("mc", "-", "face-value limiter of the limited scheme: 'mc', 'koren', 'van_leer' "
                 "(mc is the least diffusive in benchmarks/results/heat_advection.md)"),
     "cfl": (0.9, "-", "fraction of the convex-combination (maximum principle) step limit"),
@@ -488,7 +498,8 @@ class HeatSolver:
     :param air_density: ρ_air, kg/m³ (default 1.4224, −25 °C).
     :param air_heat_capacity: c_air, J/(kg·°C) (default 1000).
     :param vertical_exchange_time: τ_v, s (default inf = off, article).
-    :param advection: ``"limited"`` (TVD fluxes + SSP-RK2, default) or ``"upwind"`` (donor cell + Euler).
+    :param advection: ``"limited"`` (TVD fluxes + SSP-RK2, default), ``"upwind"`` (donor cell +
+        Euler) or ``"limited_lw"`` (single-stage Lax–Wendroff-type limited fluxes).
     :param limiter: ``"mc"`` (monotonised central, default), ``"koren"`` or ``"van_leer"`` (limited scheme only).
     :param cfl: fraction of the maximum-principle step limit, in (0, 1] (default 0.9).
     """
