@@ -52,7 +52,7 @@ step (per cell, minimum over cells)::
     limited_lw: Δt ≤ cfl · τ,  τ the largest step with Σ_in c_f + Σ_out c_f (1 − c_f)
                 + τ κ (4 + n_D)/Δ² ≤ 1 and c_f = |u_f| τ/Δ ≤ 1
 
-(n_D: the number of Dirichlet inflow faces of the cell, 0–2.) With
+(n_D: the largest number of Dirichlet inflow faces of one cell, 0–2.) With
 ``cfl = 1`` these are exactly the convex-combination bounds; the default
 ``cfl = 0.9`` keeps a 10 % margin. For a uniform 1-D flow they are Courant
 numbers u Δt/Δ of 0.45 (limited) and 0.9 (upwind, limited_lw). The vertical exchange
@@ -552,8 +552,6 @@ class HeatSolver:
         self._t_bcs = np.array(t_in, dtype=np.float64)
         n_dirichlet = int(self._bcs[0] == _INFLOW or self._bcs[1] == _INFLOW) + \
             int(self._bcs[2] == _INFLOW or self._bcs[3] == _INFLOW)
-        if self._bcs[0] == _INFLOW and self._bcs[1] == _INFLOW and grid.nx < 2:
-            n_dirichlet += 1  # not reachable (Grid has ≥ 2 cells), kept for clarity
         self._diffusion_rate = self.diffusivity * (4 + n_dirichlet) / grid.spacing**2  # 1/s
         self._limiter_code = 0 if advection == "upwind" else _LIMITER_CODE[limiter]
 
@@ -571,7 +569,8 @@ class HeatSolver:
     # ------------------------------------------------------------------ state
     @property
     def temperature(self) -> np.ndarray:
-        """Air temperature at the cell centres, (nx, ny), °C (the state; writable in place)."""
+        """Air temperature at the cell centres, (nx, ny), °C: the state itself (a view). Writing into
+        it changes the field without booking the change in :attr:`budget`; use :meth:`reset`."""
         return self._T
 
     @property
