@@ -28,7 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
-from huddle_env.wind import Inflow, Outflow, Periodic, Wall, WindSolver
+from huddle_env.wind import DEFAULT_PENALTY_TIME, Inflow, Outflow, Periodic, Wall, WindSolver
 
 HERE = Path(__file__).resolve().parent
 
@@ -124,7 +124,14 @@ def cavity(n: int, t_end: float = 15.0) -> dict:
     vv = np.r_[0.0, vc, 0.0]
     du = np.abs(np.interp(gu[:, 0], yy, uu) - gu[:, 1])
     dv = np.abs(np.interp(gv[:, 0], xx, vv) - gv[:, 1])
-    return {"n": n, "u_dev": float(du.max()), "v_dev": float(dv.max()), "u_rms": float(np.sqrt(np.mean(du**2))),
+    from scipy.interpolate import CubicSpline
+
+    fine = np.linspace(0.05, 0.95, 90001)
+    us = CubicSpline(g.y_centres, uc)(fine)
+    vs = CubicSpline(g.x_centres, vc)(fine)
+    extremes = {"u_min": float(us.min()), "y_u_min": float(fine[us.argmin()]), "v_max": float(vs.max()),
+                "x_v_max": float(fine[vs.argmax()]), "v_min": float(vs.min()), "x_v_min": float(fine[vs.argmin()])}
+    return {**extremes, "n": n, "u_dev": float(du.max()), "v_dev": float(dv.max()), "u_rms": float(np.sqrt(np.mean(du**2))),
             "v_rms": float(np.sqrt(np.mean(dv**2))), "steady_change": change,
             "u_line": np.interp(np.linspace(0, 1, 33), yy, uu), "v_line": np.interp(np.linspace(0, 1, 33), xx, vv)}
 
@@ -140,7 +147,7 @@ def hex_cluster(n: int, spacing: float, centre: tuple[float, float]) -> np.ndarr
 
 
 def dense_huddle_leak(iterations: int = 1, incremental: bool = True, t_end: float = 8.0,
-                      viscosity: float = 0.02) -> dict:
+                      viscosity: float = 0.02, penalty_time: float | None = None) -> dict:
     """Flow inside a dense cluster of 50 touching discs (r = 0.25 m) in a 5 m/s stream, Δ = 0.25 m.
 
     Domain 40 m x 20 m (inflow west, outflow east, free-slip sides), cluster
@@ -151,7 +158,8 @@ def dense_huddle_leak(iterations: int = 1, incremental: bool = True, t_end: floa
     s = WindSolver((160, 80), 0.25, viscosity, density=1.4224,
                    boundaries={"west": Inflow(5.0), "east": Outflow(), "south": Wall(slip=True),
                                "north": Wall(slip=True)},
-                   projection_iterations=iterations, incremental_pressure=incremental)
+                   projection_iterations=iterations, incremental_pressure=incremental,
+                   **({} if penalty_time is None else {"penalty_time": penalty_time}))
     chi = solid_fraction(s.grid, hex_cluster(50, 0.5, (10.0, 10.0)), 0.25)
     s.set_solid(chi)
     t0 = time.perf_counter()
@@ -220,11 +228,25 @@ def main() -> None:
                   f"{r['steady_change']:.1e} | {pk} |")
         rows.append({"case": "cavity_ghia", "n": r["n"], "error": max(r["u_dev"], r["v_dev"]),
                      "error2": f"u {r['u_dev']:.5f} v {r['v_dev']:.5f}", "order": p_ghia[k - 1] if k else ""})
+    gu = load_reference(reference_dir() / "ghia1982_re100_u.csv")
+    gv = load_reference(reference_dir() / "ghia1982_re100_v.csv")
+    md += ["", "Centreline extremes (cubic spline through the cell values):", "",
+           "| source | u_min (at y) | v_max (at x) | v_min (at x) |", "|---|---|---|---|"]
+    for r in cv:
+        md.append(f"| this solver, {r['n']}² | {r['u_min']:.4f} ({r['y_u_min']:.3f}) | {r['v_max']:.4f} "
+                  f"({r['x_v_max']:.3f}) | {r['v_min']:.4f} ({r['x_v_min']:.3f}) |")
+    iu, iv = gu[:, 1].argmin(), gv[:, 1].argmin()
+    md.append(f"| Ghia et al. 1982 (tabulated points) | {gu[iu, 1]:.4f} ({gu[iu, 0]:.3f}) | {gv[:, 1].max():.4f} "
+              f"({gv[gv[:, 1].argmax(), 0]:.3f}) | {gv[iv, 1]:.4f} ({gv[iv, 0]:.3f}) |")
+    md += ["", "High-accuracy solutions in the later literature are commonly quoted as u_min ≈ −0.2140 at "
+           "y ≈ 0.458, v_max ≈ 0.1796 at x ≈ 0.237, v_min ≈ −0.2538 at x ≈ 0.810 (quoted from memory, not a "
+           "stored reference; not used by any test): the deviation from Ghia that remains at 128² is Ghia's "
+           "own grid error, which is why the test bound (0.02) is checked at 64²."]
     rows.append({"case": "cavity_self_convergence", "n": "32-64-128", "error": d2, "error2": d1, "order": p_self})
 
     md += ["", "## Brinkman leak through a dense huddle", "",
            "50 touching discs (r = 0.25 m, hex spacing 0.5 m) in a 5 m/s stream, Δ = 0.25 m, ν = 0.02 m²/s, "
-           "η = 1e-4 s, 160 x 80 cells, 8 s from a uniform start. Speed (m/s) in the cells with χ > 0.5; "
+           f"η = {DEFAULT_PENALTY_TIME:g} s (default), 160 x 80 cells, 8 s from a uniform start. Speed (m/s) in the cells with χ > 0.5; "
            "drag = solid_force()[0] (N/m) with ρ = 1.4224 kg/m³.", "",
            "| projection | passes per step | max speed inside | mean speed inside | drag (N/m) | ms/step |",
            "|---|---|---|---|---|---|"]
@@ -237,6 +259,13 @@ def main() -> None:
             rows.append({"case": f"leak_{'incremental' if incremental else 'chorin'}", "n": it,
                          "error": r["max"], "error2": r["mean"], "order": ""})
             print(md[-1], flush=True)
+    md += ["", "Leak versus the penalty time η (incremental projection, 1 pass): the Darcy leak η∇p/(ρχ).", "",
+           "| η (s) | max speed inside | mean speed inside | drag (N/m) |", "|---|---|---|---|"]
+    for eta in (1e-3, 1e-4, 1e-5, 1e-6):
+        r = dense_huddle_leak(1, True, penalty_time=eta)
+        md.append(f"| {eta:g} | {r['max']:.2e} | {r['mean']:.2e} | {r['drag_x']:.1f} |")
+        rows.append({"case": "leak_vs_penalty_time", "n": eta, "error": r["max"], "error2": r["mean"], "order": ""})
+        print(md[-1], flush=True)
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     out.with_suffix(".md").write_text("\n".join(md) + "\n")

@@ -2,27 +2,44 @@
 
     ∂u/∂t + ∇·(u u) = −∇p/ρ + ν ∇²u + f − (χ/η) u,      ∇·u = 0
 
-One step of :class:`WindSolver` (Chorin projection, first order in time):
+One step of :class:`WindSolver` (projection method, first order in time):
 
 1. ghost values from the boundary specs (see below);
-2. explicit predictor ``u* = u + dt (−∇·(u u) + ν ∇²u + f)``; advection in
-   flux form with the transported velocity at each flux point taken central,
-   blended with donor cell just enough that the cell Péclet number of every
-   flux stays <= 2 (a hybrid / Seibold-style blend): the numerical diffusion
-   added is ``max(0, |a| Δ/2 − ν)`` for an advecting speed ``a``. Where
-   ``|a| Δ <= 2ν`` (all the verification cases) the scheme is the
-   second-order central scheme; at cell Reynolds numbers far above 2 (the
-   huddle wind) it becomes first-order donor cell and stays monotone;
+2. explicit predictor ``u* = u + dt (−∇·(u u) + ν ∇²u + f − ∇p^n/ρ)``;
+   advection in flux form with the transported velocity at each flux point
+   taken central, blended with donor cell just enough that the cell Péclet
+   number of every flux stays <= 2 (a hybrid / Seibold-style blend): the
+   numerical diffusion added is ``max(0, |a| Δ/2 − ν)`` for an advecting
+   speed ``a``. Where ``|a| Δ <= 2ν`` (all the verification cases) the scheme
+   is the second-order central scheme; at cell Reynolds numbers far above 2
+   (the huddle wind) it becomes first-order donor cell and stays monotone;
 3. Brinkman penalisation, implicit: ``u ← u / (1 + dt χ/η)`` on every face
    with solid fraction χ > 0 (face χ = mean of the two cells);
-4. projection: ``L φ = ∇·u``, ``u ← u − ∇φ`` with the exact transform solver
-   of :mod:`huddle_env.pressure` (divergence at round-off afterwards).
+4. projection of the pressure *increment* (van Kan's incremental scheme):
+   ``L φ = ∇·u``, ``u ← u − ∇φ``, ``p ← p + ρ φ/dt``, with the exact
+   transform solver of :mod:`huddle_env.pressure` (divergence at round-off
+   afterwards). With ``incremental_pressure=False`` the last pressure is not
+   carried (classical Chorin: ``p = ρ φ/dt``).
+
+Why incremental: classical penalise-then-project leaves a flow of ~dt·∇p/ρ
+inside a dense cluster of obstacles (the "Brinkman leak", DESIGN §6) at every
+step, because the projection re-fills the penalised cells. With the last
+pressure gradient in the predictor, the increment φ → 0 in a steady flow and
+the steady state is the discrete Brinkman balance ``(χ/η) u = R − ∇p/ρ``:
+the leak left is the Darcy flow ``η ∇p/(ρ χ)``, proportional to η (measured,
+benchmarks/results/wind_convergence.md: 20x less than Chorin at η = 1e-4 s,
+and falling ∝ η), at no extra pressure solve.
 
 Steps 3–4 are repeated ``projection_iterations`` times per step (alternating
-projections onto "solenoidal" and "zero in the solid"); this cuts the
-Brinkman leak, the ~dt·∇p flow that a single penalise-then-project pass
-leaves inside a dense cluster of obstacles (DESIGN §6). :meth:`WindSolver.settle`
-does the same passes without advancing time.
+projections onto "solenoidal" and "zero in the solid"), which cuts the
+transient part of the leak further; :meth:`WindSolver.settle` does the same
+passes without advancing time.
+
+Solid force: the momentum the penalisation removes, ρ (u_before − u_after)/dt
+per face (summed over the passes). Summed over the passes this telescopes to
+ρ[(u* − u^{n+1})/dt − ∇(p^{n+1} − p^n)/ρ] on the solid faces: the
+implicit Brinkman force of the coupled system, so it is consistent at any
+number of passes (with Chorin at 1 pass it is not: it counts the re-filled leak).
 
 Stability (``stable_time_step``): with the blend above, the explicit update
 is monotone (all neighbour weights >= 0) when
@@ -51,7 +68,7 @@ columns are ghost faces::
       j = 0..ny-1  [ u faces i = 0..nx ]   with ghost columns i = -1 and nx+1
       j = -1   . . . . . . . .   u ghost row, from the south spec
 
-Units: velocity m/s, ``pressure`` dynamic pressure in Pa (ρ φ / dt),
+Units: velocity m/s, ``pressure`` dynamic pressure in Pa (ρ × kinematic pressure),
 forces N per metre of height (2-D), force density N/m³.
 
 The solid is assumed at rest (penguins walk at <= 0.5 m/s in a 5 m/s wind).
@@ -72,20 +89,23 @@ from .pressure import PoissonSolver, axis_kind
 __all__ = ["WindSolver", "Inflow", "Outflow", "Wall", "Periodic",
            "DEFAULT_PENALTY_TIME", "DEFAULT_CFL", "DEFAULT_PROJECTION_ITERATIONS"]
 
-#: Brinkman relaxation time η, s. Implicit, so any η is stable; it only has to
-#: be much shorter than a step (dt ≈ 5e-3 s in the paper scene at 0.25 m) so that
-#: each pass divides the velocity in the solid by 1 + dt/η ≈ 50. Measured: a
-#: disc in a uniform stream keeps < 1 % of the free stream inside with this
-#: value (tests/test_wind.py). Smaller values change little (the leak is then
-#: set by the projection, not by η).
-DEFAULT_PENALTY_TIME = 1e-4
+#: Brinkman relaxation time η, s. Implicit, so any η is stable. With the
+#: incremental projection the flow left inside a solid is the Darcy leak
+#: η ∇p/(ρ χ): measured in a dense huddle of 50 touching discs at Δ = 0.25 m,
+#: 5 m/s (mean / max speed inside, m/s): η = 1e-3: 1.1e-2 / 7.2e-2;
+#: 1e-4: 1.0e-3 / 7.8e-3; 1e-5: 1.1e-4 / 7.9e-4; 1e-6: 4.4e-5 / 1.5e-4, with the
+#: drag unchanged (114.2 N/m) from 1e-4 down. 1e-5 s: the leak ~1e-4 m/s that
+#: DESIGN §6 found acceptable, at one pressure solve per step; below it the
+#: leak stops falling ∝ η (the transient dominates).
+DEFAULT_PENALTY_TIME = 1e-5
 #: Safety factor on the monotonicity bound (<= 1 is stable for the linearised
-#: scheme; 0.5 leaves room for the speed-up of the wind inside one step).
+#: scheme). 0.5 leaves room for the wind to speed up within a step; the
+#: paper scene (200 discs, Δ = 0.25 m, 30 s) was also measured stable at 0.8 and 1.0.
 DEFAULT_CFL = 0.5
-#: Penalise/project passes per step. 1 = the classical scheme (cheapest, one
-#: pressure solve per step); see benchmarks/results/wind_leak.md for the leak
-#: through a dense huddle versus this number; use 3–5 (or settle()) when the
-#: flow inside a huddle matters.
+#: Penalise/project passes per step. 1 (one pressure solve per step) is
+#: enough with the incremental projection (leak table in
+#: benchmarks/results/wind_convergence.md); more passes cut the transient
+#: leak after the obstacles move, at one pressure solve each.
 DEFAULT_PROJECTION_ITERATIONS = 1
 
 _WALL, _SLIP, _INFLOW, _OUTFLOW, _PERIODIC = 0, 1, 2, 3, 4

@@ -156,10 +156,11 @@ def test_disc_in_uniform_stream_blocks_flow_and_drags_downstream():
 
 
 def test_dense_huddle_interior_is_calm():
-    """50 touching discs: the default (incremental projection, 1 pass) keeps the interior at < 0.5 % of U."""
+    """50 touching discs at Δ = 0.25 m: the defaults (incremental projection, 1 pass, η = 1e-5 s) keep the
+    interior below 1e-3 x U at most and 2e-4 x U on average (measured ~8e-4 and ~1.1e-4 m/s at U = 5 m/s)."""
     r = dense_huddle_leak(iterations=1, incremental=True)
     print("dense huddle, incremental, 1 pass:", r)
-    assert r["max"] < 0.025 and r["mean"] < 0.005
+    assert r["max"] < 5e-3 and r["mean"] < 1e-3
     assert r["drag_x"] > 0
 
 
