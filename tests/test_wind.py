@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from benchmarks.wind_convergence import (cavity, dense_huddle_leak, hex_cluster, poiseuille, reference_dir,
                                          taylor_green)
@@ -249,3 +251,43 @@ def test_set_solid_validates():
         s.set_solid(np.zeros((8, 10)))
     with pytest.raises(ValueError, match="solid"):
         s.set_solid(-np.ones((10, 8)))
+
+
+@pytest.mark.parametrize("inflow_side", ["west", "east", "south", "north"])
+def test_stream_from_every_side_is_exactly_uniform_and_solenoidal(inflow_side):
+    """A uniform stream between an Inflow side and the opposite Outflow, slip walls elsewhere, is an exact
+    steady solution; it exercises each mixed Neumann/Dirichlet transform (DCT-IV, DST-IV)."""
+    from huddle_env.boundaries import OPPOSITE
+
+    b = {side: Wall(slip=True) for side in ("west", "east", "south", "north")}
+    b[inflow_side] = Inflow(3.0)
+    b[OPPOSITE[inflow_side]] = Outflow()
+    s = WindSolver((24, 16), 0.5, 0.05, boundaries=b)
+    s.advance(1.0)
+    sign = 1.0 if inflow_side in ("west", "south") else -1.0
+    along_x = inflow_side in ("west", "east")
+    normal, other = (s.u, s.v) if along_x else (s.v, s.u)
+    assert np.allclose(normal, sign * 3.0, atol=1e-12) and np.allclose(other, 0.0, atol=1e-12)
+    assert np.abs(s.divergence()).max() * 0.5 / 3.0 < 1e-12
+
+
+def test_outflow_on_two_sides_with_obstacle():
+    """Dirichlet pressure at both ends of an axis (DST-II): inflow south, outflow north, west and east."""
+    s = WindSolver((32, 32), 0.25, 0.02, boundaries={"south": Inflow(2.0), "north": Outflow(), "west": Outflow(),
+                                                     "east": Outflow()})
+    s.set_solid(solid_fraction(s.grid, np.array([[4.0, 3.0]]), 0.75))
+    s.advance(2.0)
+    assert np.abs(s.divergence()).max() * 0.25 / 2.0 < 1e-10
+    assert s.solid_force()[1] > 0  # drag along the stream (+y)
+
+
+@settings(max_examples=8, deadline=None)
+@given(seed=st.integers(0, 10_000), n_discs=st.integers(1, 60))
+def test_random_obstacles_keep_divergence_at_round_off(seed, n_discs):
+    rng = np.random.default_rng(seed)
+    s = WindSolver((48, 24), 0.25, 0.02, boundaries=STREAM)
+    pos = np.column_stack([rng.uniform(0, 12, n_discs), rng.uniform(0, 6, n_discs)])
+    s.set_solid(solid_fraction(s.grid, pos, 0.25))
+    for _ in range(3):
+        s.step(s.stable_time_step())
+    assert np.abs(s.divergence()).max() * 0.25 / 5.0 < 1e-10
