@@ -343,15 +343,21 @@ def _cell_weight(i, j, x, y, r2, dx, nsub, smooth):
     return w
 
 
-@nb.njit(cache=True, parallel=True)
+@nb.njit(cache=True, parallel=True, error_model="numpy")
 def _lw_time_limit(u, v, dx, diffusion_rate):
     """Largest Δt (s) keeping every cell's update of the single-stage limited (Lax–Wendroff
     type) scheme a convex combination: per cell Σ_in c_f + Σ_out c_f (1 − c_f) + Δt·D ≤ 1
-    and c_f ≤ 1, with c_f = |u_f| Δt/Δ. NaN if a velocity is NaN."""
+    and c_f ≤ 1, with c_f = |u_f| Δt/Δ. NaN if a velocity is NaN.
+
+    Per cell: the smaller root 2/(a + √(a² − 4b)) of b τ² − a τ + 1 (a = Σ|u_f|/Δ + D,
+    b = Σ_out u_f²/Δ²), capped at Δ/max|u_f|; with a² ≤ 4b there is no root and 2/a is
+    still a valid (for a divergence-free cell, not smaller than the cap) step.
+    """
     nx = v.shape[0]
     ny = u.shape[1]
     best = math.inf
     check = 0.0
+    inv_dx = 1.0 / dx
     for i in nb.prange(nx):
         for j in range(ny):
             uw = u[i, j]
@@ -359,19 +365,15 @@ def _lw_time_limit(u, v, dx, diffusion_rate):
             vs = v[i, j]
             vn = v[i, j + 1]
             check += uw + vs
-            a = (abs(uw) + abs(ue) + abs(vs) + abs(vn)) / dx + diffusion_rate  # 1/s
-            b = (max(ue, 0.0) ** 2 + max(-uw, 0.0) ** 2 + max(vn, 0.0) ** 2
-                 + max(-vs, 0.0) ** 2) / (dx * dx)  # 1/s², outgoing faces
-            vmax = max(abs(uw), abs(ue), abs(vs), abs(vn))
-            tau = math.inf
-            if b > 0.0:
-                disc = a * a - 4.0 * b
-                if disc > 0.0:  # else the coefficient sum stays below 1 for every c_f ≤ 1
-                    tau = (a - math.sqrt(disc)) / (2.0 * b)
-                tau = min(tau, dx / vmax)
-            elif a > 0.0:
-                tau = 1.0 / a
-            best = min(best, tau)
+            a = (abs(uw) + abs(ue) + abs(vs) + abs(vn)) * inv_dx + diffusion_rate  # 1/s
+            pe = max(ue, 0.0)
+            pw = max(-uw, 0.0)
+            pn = max(vn, 0.0)
+            ps = max(-vs, 0.0)
+            b = (pe * pe + pw * pw + pn * pn + ps * ps) * (inv_dx * inv_dx)  # 1/s²
+            tau = 2.0 / (a + math.sqrt(max(a * a - 4.0 * b, 0.0)))
+            vmax = max(max(abs(uw), abs(ue)), max(abs(vs), abs(vn)))
+            best = min(best, min(tau, dx / vmax))
     if not math.isfinite(check):
         return math.nan
     return best
