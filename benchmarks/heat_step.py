@@ -61,7 +61,12 @@ def time_steps(shape, scheme: str, threads: int, repeats: int) -> tuple[float, f
         t0 = time.perf_counter()
         heat.step(dt, u, v, q)
         times.append(time.perf_counter() - t0)
-    return 1e3 * float(np.median(times)), 1e3 * float(np.min(times)), dt
+    sub = []
+    for _ in range(max(3, repeats // 20)):  # advance(): the stable step is computed once per call
+        t0 = time.perf_counter()
+        n = heat.advance(20 * dt, u, v, q)
+        sub.append((time.perf_counter() - t0) / n)
+    return 1e3 * float(np.median(times)), 1e3 * float(np.min(times)), dt, 1e3 * float(np.median(sub))
 
 
 def main() -> None:
@@ -78,8 +83,10 @@ def main() -> None:
                 ms = min(r[0] for r in rounds)
                 ms_min = min(r[1] for r in rounds)
                 dt = rounds[0][2]
+                ms_sub = min(r[3] for r in rounds)
                 rows.append({"nx": shape[0], "ny": shape[1], "cells": shape[0] * shape[1],
                              "scheme": scheme, "threads": threads, "ms_per_step": round(ms, 3), "min_ms_per_step": round(ms_min, 3),
+                             "ms_per_advance_substep": round(ms_sub, 3),
                              "dt_s": round(dt, 5), "ms_per_simulated_s": round(ms / dt, 1)})
                 print(rows[-1], flush=True)
     stable = []
@@ -108,14 +115,16 @@ def main() -> None:
         "Median of repeated `step` calls after warm-up (JIT excluded), best of 5 rounds (the shared 2-core VM is noisy: other jobs run beside it; expect ±30 %). `limited` = MC-limited "
         "fluxes with SSP-RK2 (two flux evaluations per step); `limited_lw` = single-stage "
         "Lax–Wendroff-type limited fluxes; `upwind` = donor cell, forward Euler. "
-        "ms per simulated s = ms/step ÷ stable dt of this flow.",
+        "`step` checks the stable step on every call; `advance` computes it once per call "
+        "(column: median ms per sub-step of advance(20 dt)). "
+        "ms per simulated s = median ms/step ÷ stable dt of this flow.",
         "",
-        "| nx × ny | cells | scheme | threads | median ms / step | min ms / step | stable dt (s) | ms per simulated s (median) |",
-        "|---|---|---|---|---|---|---|---|",
+        "| nx × ny | cells | scheme | threads | median ms / step | min ms / step | ms / sub-step in advance | stable dt (s) | ms per simulated s (median step) |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         lines.append(f"| {r['nx']} × {r['ny']} | {r['cells']} | {r['scheme']} | {r['threads']} | "
-                     f"{r['ms_per_step']:.3f} | {r['min_ms_per_step']:.3f} | {r['dt_s']} | {r['ms_per_simulated_s']} |")
+                     f"{r['ms_per_step']:.3f} | {r['min_ms_per_step']:.3f} | {r['ms_per_advance_substep']:.3f} | {r['dt_s']} | {r['ms_per_simulated_s']} |")
     lines += ["", "Stable step (cfl = 0.9, κ_eff = 5e-4 m²/s) for a uniform wind:", "",
               "| Δ (m) | wind (m/s) | scheme | stable dt (s) |", "|---|---|---|---|"]
     for s in stable:
