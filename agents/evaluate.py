@@ -1,0 +1,407 @@
+"""Compare a learned policy with the rule, random and standing-still policies on the same scene and seeds.
+
+    python -m agents.evaluate --model runs/ppo_shared_s0/model.zip --scene training --penguins 30 --seeds 0 1 2 --out runs/eval
+    python -m agents.evaluate --policies rule random still --scene training --penguins 30 --seeds 0 1 2 --out runs/eval_base
+    python -m agents.evaluate ... --workers 2        # episodes in parallel processes
+
+Every policy acts for every penguin (a ``focal``-mode model acts for
+penguin 0 only; the others follow the rule). Actions of the learned policy
+are deterministic (the Gaussian's mean), after the saved observation
+normaliser (``vecnormalize.pkl`` beside ``model.zip``).
+
+Per episode (policy × seed) it records: per-agent mean heat loss (W, energy
+lost over the episode / time), fraction of agent-steps inside the TNZ, mean
+reward per agent-step, at the end the huddle count, largest-huddle density
+(members / hull area), hull area and fraction of birds in it, the time to
+form (first recorded time the largest huddle holds ≥ 90 % of the birds), the
+Gini coefficient of per-penguin mean heat loss (0 = all equally warm), and
+penguin 0's mean heat loss and reward (the focal bird).
+
+Writes to ``--out``: ``episodes.csv`` (one row per policy × seed),
+``summary.csv`` and ``summary.md`` (mean ± std over seeds), ``timeseries.csv``
+and ``timeseries.png`` (fraction in largest huddle and TNZ fraction over
+time), ``final_snapshots.png`` (the end state of each policy, first seed, side
+by side) and, when the model's run folder holds ``learning_curve.csv``,
+``learning_curve.png`` with the baselines' reward per step drawn across it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import math
+import time
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+POLICIES = ("learned", "rule", "random", "still")
+
+#: columns of episodes.csv, in order (summary.csv has <col>_mean and <col>_std for the numeric ones)
+EPISODE_COLUMNS = ["policy", "seed", "mean_heat_loss_w", "tnz_fraction", "mean_reward", "final_tnz_fraction",
+                   "n_huddles", "largest_density_per_m2", "largest_area_m2", "fraction_in_largest",
+                   "time_to_form_s", "heat_loss_gini", "focal_heat_loss_w", "focal_reward", "mean_distance_m",
+                   "simulated_s", "wall_s"]
+METRIC_COLUMNS = EPISODE_COLUMNS[2:]
+#: fraction of birds in the largest huddle that counts as "formed"
+FORMED_FRACTION = 0.9
+
+
+def gini(values: np.ndarray) -> float:
+    """Gini coefficient of non-negative values (0 = equal, → 1 = one holds everything)."""
+    x = np.sort(np.asarray(values, dtype=float).ravel())
+    n = x.size
+    if n == 0 or x.sum() <= 0:
+        return 0.0
+    k = np.arange(1, n + 1)
+    return float((2.0 * np.sum(k * x) / (n * x.sum())) - (n + 1.0) / n)
+
+
+class LearnedPolicy:
+    """A saved SB3 PPO model (+ its VecNormalize statistics) as ``policy(obs (n, 10)) -> actions (n, 2)``."""
+
+    def __init__(self, model_path: str | Path) -> None:
+        import pickle
+
+        import torch
+        from stable_baselines3 import PPO
+
+        torch.set_num_threads(1)
+        model_path = Path(model_path)
+        if model_path.is_dir():
+            model_path = model_path / "model.zip"
+        if not model_path.exists():
+            raise FileNotFoundError(f"--model: no such file {model_path}")
+        self.path = model_path
+        self.model = PPO.load(model_path, device="cpu")
+        norm_path = model_path.parent / "vecnormalize.pkl"
+        self.normaliser = None
+        if norm_path.exists():
+            with open(norm_path, "rb") as fh:
+                self.normaliser = pickle.load(fh)  # VecNormalize without its venv: only its statistics are used
+            self.normaliser.training = False
+        cfg_path = model_path.parent / "config.json"
+        self.config = json.loads(cfg_path.read_text()) if cfg_path.exists() else {}
+        self.mode = self.config.get("mode", "shared")
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        obs = np.asarray(obs, dtype=np.float32)
+        if self.normaliser is not None:
+            obs = self.normaliser.normalize_obs(obs)
+        act, _ = self.model.predict(obs, deterministic=True)
+        return np.clip(act, -1.0, 1.0).astype(np.float32)
+
+
+def _policy_fn(name: str, env, seed: int, model_path: str | None):
+    """``obs (N, 10) -> actions (N, 2)`` for a policy name."""
+    from huddle_env.observations import rule_action
+
+    behaviour = env.scene.behaviour
+    if name == "rule":
+        return lambda obs: rule_action(obs, behaviour)
+    if name == "still":
+        return lambda obs: np.zeros((obs.shape[0], 2), dtype=np.float32)
+    if name == "random":
+        rng = np.random.default_rng(10_000 + seed)  # its own stream, same per seed for every run
+        return lambda obs: rng.uniform(-1.0, 1.0, (obs.shape[0], 2)).astype(np.float32)
+    if name == "learned":
+        if model_path is None:
+            raise ValueError("policy 'learned' needs --model")
+        learned = LearnedPolicy(model_path)
+        if learned.mode == "focal":
+            def focal(obs):
+                act = rule_action(obs, behaviour)
+                act[0] = learned(obs[:1])[0]
+                return act
+            return focal
+        return learned
+    raise ValueError(f"unknown policy {name!r}; choose from {POLICIES}")
+
+
+def run_episode(policy: str, seed: int, env_kwargs: dict[str, Any], model_path: str | None = None,
+                record_every: float = 60.0) -> dict[str, Any]:
+    """One episode of one policy; returns its row, time series and final snapshot."""
+    from huddle_env.penguin_env import HuddleParallelEnv
+
+    env = HuddleParallelEnv(**env_kwargs)
+    act_fn = _policy_fn(policy, env, seed, model_path)
+    t0 = time.perf_counter()
+    obs_d, _ = env.reset(seed=seed)
+    agents = list(env.possible_agents)
+    n = len(agents)
+    sim = env.sim
+    energy = np.zeros(n)
+    reward = np.zeros(n)
+    dist = np.zeros(n)
+    tnz_steps = 0
+    steps = 0
+    series = [_series_row(sim)]
+    next_record = record_every
+    obs = np.stack([obs_d[a] for a in agents])
+    while env.agents:
+        acts = act_fn(obs)
+        obs_d, rew, _, _, infos = env.step({a: acts[i] for i, a in enumerate(agents)})
+        obs = np.stack([obs_d[a] for a in agents])
+        reward += np.fromiter((rew[a] for a in agents), float, n)
+        energy += np.fromiter((infos[a]["energy_lost_j"] for a in agents), float, n)
+        dist += np.fromiter((infos[a]["distance_m"] for a in agents), float, n)
+        tnz_steps += sum(infos[a]["in_tnz"] for a in agents)
+        steps += 1
+        if sim.time >= next_record - 1e-9:
+            series.append(_series_row(sim))
+            next_record += record_every
+    if series[-1]["time_s"] < sim.time:
+        series.append(_series_row(sim))
+    wall = time.perf_counter() - t0
+    m = sim.metrics()
+    per_bird_w = energy / sim.time
+    formed = next((r["time_s"] for r in series if r["fraction_in_largest"] >= FORMED_FRACTION), float("nan"))
+    row = {"policy": policy, "seed": seed, "mean_heat_loss_w": float(per_bird_w.mean()),
+           "tnz_fraction": tnz_steps / (steps * n), "mean_reward": float(reward.mean() / steps),
+           "final_tnz_fraction": float(m["tnz_fraction"]), "n_huddles": float(m["n_huddles"]),
+           "largest_density_per_m2": float(m["largest_density_per_m2"]), "largest_area_m2": float(m["largest_area_m2"]),
+           "fraction_in_largest": float(m["fraction_in_largest"]), "time_to_form_s": float(formed),
+           "heat_loss_gini": gini(per_bird_w), "focal_heat_loss_w": float(per_bird_w[0]),
+           "focal_reward": float(reward[0] / steps), "mean_distance_m": float(dist.mean()),
+           "simulated_s": float(sim.time), "wall_s": wall}
+    snapshot = {"time_s": sim.time, "positions": sim.positions.copy(), "t_wc": sim.t_wc.copy(),
+                "wind_speed": sim.wind_speed_field()}
+    env.close()
+    return {"row": row, "series": series, "snapshot": snapshot, "spacing": env.scene.domain.grid_spacing,
+            "body_radius": env.scene.penguins.body_radius}
+
+
+def _series_row(sim) -> dict[str, float]:
+    m = sim.metrics()
+    return {"time_s": float(m["time_s"]), "fraction_in_largest": float(m["fraction_in_largest"]),
+            "tnz_fraction": float(m["tnz_fraction"]), "n_huddles": float(m["n_huddles"]),
+            "mean_heat_loss_w": float(m["mean_heat_loss_w"])}
+
+
+def summarise(rows: list[dict[str, Any]], policies: list[str]) -> list[dict[str, Any]]:
+    """Mean and (population) std over seeds per policy; time to form: mean over seeds that formed, + count."""
+    out = []
+    for p in policies:
+        rs = [r for r in rows if r["policy"] == p]
+        if not rs:
+            continue
+        s: dict[str, Any] = {"policy": p, "seeds": len(rs)}
+        for c in METRIC_COLUMNS:
+            vals = np.array([r[c] for r in rs], dtype=float)
+            ok = vals[np.isfinite(vals)]
+            s[c + "_mean"] = float(ok.mean()) if ok.size else float("nan")
+            s[c + "_std"] = float(ok.std()) if ok.size else float("nan")
+        s["formed_seeds"] = int(np.isfinite([r["time_to_form_s"] for r in rs]).sum())
+        out.append(s)
+    return out
+
+
+MD_COLUMNS = [("mean_heat_loss_w", "heat loss per bird (W)", "{:.2f}"), ("tnz_fraction", "time in TNZ", "{:.2f}"),
+              ("mean_reward", "reward / step", "{:.3f}"), ("n_huddles", "huddles (end)", "{:.1f}"),
+              ("largest_density_per_m2", "density (birds/m², end)", "{:.2f}"),
+              ("largest_area_m2", "hull area (m², end)", "{:.1f}"),
+              ("fraction_in_largest", "in largest (end)", "{:.2f}"), ("time_to_form_s", "time to form (min)", None),
+              ("heat_loss_gini", "Gini of heat loss", "{:.3f}"), ("focal_heat_loss_w", "penguin 0 heat loss (W)", "{:.2f}")]
+
+
+def markdown_table(summary: list[dict[str, Any]]) -> str:
+    head = "| policy | " + " | ".join(label for _, label, _ in MD_COLUMNS) + " |"
+    lines = [head, "|---" * (len(MD_COLUMNS) + 1) + "|"]
+    for s in summary:
+        cells = []
+        for key, _, fmt in MD_COLUMNS:
+            m, sd = s[key + "_mean"], s[key + "_std"]
+            if key == "time_to_form_s":
+                cells.append("never" if s["formed_seeds"] == 0 else
+                             f"{m / 60:.1f} ± {sd / 60:.1f} ({s['formed_seeds']}/{s['seeds']})")
+            else:
+                cells.append("n/a" if not math.isfinite(m) else f"{fmt.format(m)} ± {fmt.format(sd)}")
+        lines.append(f"| {s['policy']} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def _write_csv(path: Path, rows: list[dict[str, Any]], cols: list[str]) -> None:
+    with open(path, "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(cols)
+        for r in rows:
+            w.writerow([repr(r[c]) if isinstance(r[c], float) else r[c] for c in cols])
+
+
+def plot_timeseries(results: list[dict[str, Any]], path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 3, figsize=(12, 3.2), constrained_layout=True)
+    policies = list(dict.fromkeys(r["row"]["policy"] for r in results))
+    for k, p in enumerate(policies):
+        for j, res in enumerate(r for r in results if r["row"]["policy"] == p):
+            t = np.array([s["time_s"] for s in res["series"]]) / 60.0
+            for ax, key in zip(axes, ("fraction_in_largest", "tnz_fraction", "mean_heat_loss_w")):
+                ax.plot(t, [s[key] for s in res["series"]], color=f"C{k}", lw=1.0, alpha=0.8,
+                        label=p if j == 0 else None)
+    for ax, lab in zip(axes, ("fraction in largest huddle", "fraction of birds in TNZ", "mean heat loss (W)")):
+        ax.set_xlabel("simulated time (min)")
+        ax.set_ylabel(lab)
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=8)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def plot_final_snapshots(results: list[dict[str, Any]], path: Path, title: str = "") -> None:
+    """End state of each policy (first seed) side by side: penguins coloured by T_wc over wind speed."""
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+
+    from huddle_env.rendering import T_WC_RANGE, WIND_RANGE
+
+    firsts = {}
+    for r in results:
+        firsts.setdefault(r["row"]["policy"], r)
+    n = len(firsts)
+    fig, axes = plt.subplots(1, n, figsize=(3.6 * n, 2.6), squeeze=False, constrained_layout=True)
+    im = sc = None
+    for ax, (p, res) in zip(axes[0], firsts.items()):
+        snap, dx = res["snapshot"], res["spacing"]
+        ws = snap["wind_speed"]
+        nx, ny = ws.shape
+        im = ax.imshow(ws.T, origin="lower", extent=(0, nx * dx, 0, ny * dx), cmap="Greys_r",
+                       vmin=WIND_RANGE[0], vmax=WIND_RANGE[1])
+        sc = ax.scatter(snap["positions"][:, 0], snap["positions"][:, 1], c=snap["t_wc"], cmap="coolwarm",
+                        vmin=T_WC_RANGE[0], vmax=T_WC_RANGE[1], s=6, linewidths=0)
+        ax.set_aspect("equal")
+        ax.set_title(f"{p} (seed {res['row']['seed']}, t = {snap['time_s'] / 60:.0f} min)", fontsize=9)
+        ax.tick_params(labelsize=7)
+    fig.colorbar(im, ax=axes[0, -1], label="wind speed (m/s)", shrink=0.8)
+    fig.colorbar(sc, ax=axes[0, -1], label="T_wc (°C)", shrink=0.8)
+    if title:
+        fig.suptitle(title, fontsize=10)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
+    ap = argparse.ArgumentParser(prog="python -m agents.evaluate", description=__doc__.split("\n\n")[0],
+                                 formatter_class=argparse.RawDescriptionHelpFormatter, epilog=__doc__)
+    ap.add_argument("--model", type=Path, default=None, help="model.zip (or its run folder) of agents.train")
+    ap.add_argument("--policies", nargs="+", default=None, choices=list(POLICIES),
+                    help="policies to run (default: learned if --model, rule, random, still)")
+    ap.add_argument("--scene", default="training", choices=["paper", "training"], help="scene preset")
+    ap.add_argument("--penguins", type=int, default=None, help="number of penguins (default: the preset's)")
+    ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2], help="env reset seeds")
+    ap.add_argument("--out", type=Path, default=Path("runs/eval"), help="output folder")
+    ap.add_argument("--decision-interval", type=float, default=None,
+                    help="s per action (default: the model's config, else 5)")
+    ap.add_argument("--max-cycles", type=int, default=None, help="decisions per episode (default: scene duration)")
+    ap.add_argument("--walking-cost", type=float, default=None, help="J per metre (default: the model's config)")
+    ap.add_argument("--set", nargs="*", default=[], metavar="FIELD=VALUE", help="override scene fields")
+    ap.add_argument("--record-every", type=float, default=60.0, help="s between recorded huddle metrics")
+    ap.add_argument("--workers", type=int, default=1, help="episodes run in parallel processes")
+    args = ap.parse_args(argv)
+    if args.policies is None:
+        args.policies = (["learned"] if args.model is not None else []) + ["rule", "random", "still"]
+    if "learned" in args.policies and args.model is None:
+        ap.error("policy 'learned' needs --model")
+    if args.workers < 1:
+        ap.error(f"--workers must be >= 1; got {args.workers}")
+    return args
+
+
+def env_kwargs_for(args: argparse.Namespace, config: dict[str, Any]) -> dict[str, Any]:
+    from .train import parse_overrides
+
+    trained = config.get("env_kwargs", {})
+    kw: dict[str, Any] = dict(scene=args.scene)
+    if args.penguins is not None:
+        kw["n_penguins"] = args.penguins
+    di = args.decision_interval if args.decision_interval is not None else trained.get("decision_interval", 5.0)
+    kw["decision_interval"] = di
+    if args.max_cycles is not None:
+        kw["max_cycles"] = args.max_cycles
+    wc = args.walking_cost if args.walking_cost is not None else trained.get("walking_cost")
+    if wc is not None:
+        kw["walking_cost"] = wc
+    kw.update(parse_overrides(args.set))
+    return kw
+
+
+def _run_job(job: tuple) -> dict[str, Any]:
+    return run_episode(*job)
+
+
+def evaluate(args: argparse.Namespace) -> list[dict[str, Any]]:
+    """Run every policy × seed; write the tables and figures; return the summary rows."""
+    config: dict[str, Any] = {}
+    if args.model is not None:
+        cfg = (args.model if args.model.is_dir() else args.model.parent) / "config.json"
+        if cfg.exists():
+            config = json.loads(cfg.read_text())
+    env_kwargs = env_kwargs_for(args, config)
+    from huddle_env.penguin_env import HuddleParallelEnv
+
+    try:
+        probe = HuddleParallelEnv(**env_kwargs)
+    except ValueError as err:
+        raise SystemExit(f"evaluate: {err}") from None
+    scene = probe.scene
+    model_path = str(args.model) if args.model is not None else None
+    jobs = [(p, s, env_kwargs, model_path, args.record_every) for p in args.policies for s in args.seeds]
+    t0 = time.perf_counter()
+    if args.workers > 1:
+        import multiprocessing as mp
+
+        with ProcessPoolExecutor(max_workers=args.workers, mp_context=mp.get_context("spawn")) as ex:
+            results = list(ex.map(_run_job, jobs))
+    else:
+        results = []
+        for job in jobs:
+            res = run_episode(*job)
+            print(f"evaluate: {job[0]} seed {job[1]}: heat loss {res['row']['mean_heat_loss_w']:.2f} W, "
+                  f"TNZ {res['row']['tnz_fraction']:.2f}, wall {res['row']['wall_s']:.0f} s", flush=True)
+            results.append(res)
+    rows = [r["row"] for r in results]
+    out = args.out
+    out.mkdir(parents=True, exist_ok=True)
+    _write_csv(out / "episodes.csv", rows, EPISODE_COLUMNS)
+    summary = summarise(rows, list(args.policies))
+    scols = ["policy", "seeds", "formed_seeds"] + [c + s for c in METRIC_COLUMNS for s in ("_mean", "_std")]
+    _write_csv(out / "summary.csv", summary, scols)
+    ts_rows = [{"policy": r["row"]["policy"], "seed": r["row"]["seed"], **s} for r in results for s in r["series"]]
+    _write_csv(out / "timeseries.csv", ts_rows,
+               ["policy", "seed", "time_s", "fraction_in_largest", "tnz_fraction", "n_huddles", "mean_heat_loss_w"])
+    table = markdown_table(summary)
+    header = (f"Evaluation: {scene.name} scene, N = {scene.penguins.n_penguins}, "
+              f"{probe.max_cycles} decisions of {probe.decision_interval:g} s, seeds {list(args.seeds)}"
+              + (f", model {args.model}" if args.model is not None else "")
+              + f". Mean ± std over seeds; deterministic learned actions. Wall {time.perf_counter() - t0:.0f} s.")
+    (out / "summary.md").write_text(header + "\n\n" + table + "\n")
+    plot_timeseries(results, out / "timeseries.png")
+    plot_final_snapshots(results, out / "final_snapshots.png",
+                         title=f"end of episode: {scene.name} scene, N = {scene.penguins.n_penguins}")
+    if args.model is not None:
+        curve = (args.model if args.model.is_dir() else args.model.parent) / "learning_curve.csv"
+        if curve.exists():
+            from .train import plot_curve, read_curve
+
+            refs = {f"{s['policy']} (eval)": s["mean_reward_mean"] for s in summary}
+            plot_curve(read_curve(curve), out / "learning_curve.png", title=f"PPO learning curve ({args.model})",
+                       references=refs)
+    print(header + "\n\n" + table)
+    print(f"\nwrote {out}/episodes.csv, summary.csv, summary.md, timeseries.csv/.png, final_snapshots.png")
+    return summary
+
+
+def main(argv: list[str] | None = None) -> list[dict[str, Any]]:
+    return evaluate(parse_args(argv))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,394 @@
+"""Train selfish penguins with PPO (Stable-Baselines3).
+
+    python -m agents.train --scene training --penguins 30 --timesteps 200000 --seed 0 --out runs/ppo_shared_s0
+    python -m agents.train --mode focal --scene training --penguins 30 --timesteps 20000 --seed 0 --out runs/ppo_focal_s0
+    python -m agents.train ... --max-wall-minutes 25      # stop early after a wall-clock budget
+
+Modes:
+
+* ``shared`` (default): ONE policy shared by all penguins. Each penguin is a
+  sub-env of :class:`agents.vec_env.HuddleVecEnv` (``num_envs = n_envs × N``);
+  every bird acts on its own observation and is rewarded only for its own
+  heat loss (parameter sharing, not a team reward).
+* ``focal``: PPO on ``huddle_env/HuddleFocal-v0`` — penguin 0 learns, all the
+  others follow the article's rule. Does a selfish deviant beat the rule?
+
+Writes to ``--out``: ``model.zip`` (SB3 PPO), ``vecnormalize.pkl`` (the
+observation/reward normaliser, needed to run the policy), ``config.json``
+(arguments, PPO hyper-parameters, env keywords, every scene parameter via
+``env.scene.as_dict()``, versions, machine, wall time), ``learning_curve.csv``
+and ``learning_curve.png`` (one row per PPO rollout: timesteps, mean reward
+per agent-step, mean episode return per agent, mean heat loss, TNZ fraction).
+
+Reproducible from ``--seed``: ``set_random_seed`` (python, numpy, torch),
+``PPO(seed=...)`` → ``VecEnv.seed`` → the env's own ``reset(seed=...)``,
+torch deterministic algorithms on one CPU thread. Two runs with the same
+seed and arguments give the same learning curve bit for bit (wall time
+aside) — unless ``--max-wall-minutes`` cuts them at different points.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import math
+import os
+import platform
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+#: PPO defaults per mode (documented in docs/experiments.md). ``n_steps`` is per sub-env;
+#: the minibatch is a quarter of the rollout unless ``--batch-size`` is given.
+PPO_DEFAULTS: dict[str, dict[str, Any]] = {
+    "shared": dict(n_steps=64, n_epochs=10, learning_rate=3e-4, gamma=0.99, gae_lambda=0.95, clip_range=0.2,
+                   ent_coef=0.0, vf_coef=0.5, max_grad_norm=0.5, n_minibatches=4),
+    "focal": dict(n_steps=128, n_epochs=10, learning_rate=3e-4, gamma=0.99, gae_lambda=0.95, clip_range=0.2,
+                  ent_coef=0.0, vf_coef=0.5, max_grad_norm=0.5, n_minibatches=4),
+}
+#: policy network: two tanh layers of 64 for actor and critic; initial action std e^-0.5 ≈ 0.6 (in units of max_drive)
+NET_ARCH = dict(pi=[64, 64], vf=[64, 64])
+LOG_STD_INIT = -0.5
+
+CURVE_COLUMNS = ["rollout", "timesteps", "wall_s", "mean_reward_per_step", "mean_episode_reward", "episodes",
+                 "mean_heat_loss_w", "tnz_fraction", "mean_distance_m"]
+
+
+def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
+    ap = argparse.ArgumentParser(prog="python -m agents.train", description=__doc__.split("\n\n")[0],
+                                 formatter_class=argparse.RawDescriptionHelpFormatter, epilog=__doc__)
+    ap.add_argument("--mode", choices=["shared", "focal"], default="shared",
+                    help="shared: one policy for every penguin; focal: penguin 0 learns among rule followers")
+    ap.add_argument("--scene", default="training", choices=["paper", "training"], help="scene preset")
+    ap.add_argument("--penguins", type=int, default=None, help="number of penguins (default: the preset's)")
+    ap.add_argument("--timesteps", type=int, default=100_000,
+                    help="PPO timesteps = agent-steps (shared: every penguin's step counts)")
+    ap.add_argument("--seed", type=int, default=0, help="seed of everything (torch, numpy, envs)")
+    ap.add_argument("--out", type=Path, default=None, help="output folder (default runs/ppo_<mode>_<scene>_<N>_s<seed>)")
+    ap.add_argument("--n-envs", type=int, default=1, help="independent env instances (each with N penguins)")
+    ap.add_argument("--decision-interval", type=float, default=5.0, help="s of simulated time per action")
+    ap.add_argument("--max-cycles", type=int, default=None, help="decisions per episode (default: scene duration)")
+    ap.add_argument("--walking-cost", type=float, default=None, help="J per metre walked (default: the env's)")
+    ap.add_argument("--set", nargs="*", default=[], metavar="FIELD=VALUE", help="override scene fields")
+    ap.add_argument("--obs-norm", choices=["running", "none"], default="running",
+                    help="running: VecNormalize (obs and reward, saved beside the model); none: raw")
+    for key in ("n_steps", "n_epochs", "learning_rate", "gamma", "gae_lambda", "clip_range", "ent_coef"):
+        ap.add_argument("--" + key.replace("_", "-"), type=type(PPO_DEFAULTS["shared"][key]), default=None,
+                        help=f"PPO {key} (default shared {PPO_DEFAULTS['shared'][key]}, focal {PPO_DEFAULTS['focal'][key]})")
+    ap.add_argument("--batch-size", type=int, default=None, help="PPO minibatch (default: rollout size / 4)")
+    ap.add_argument("--max-wall-minutes", type=float, default=None, help="stop after this wall time (checkpointed)")
+    ap.add_argument("--checkpoint-every", type=int, default=10, help="save model and curve every this many rollouts")
+    ap.add_argument("--tensorboard", type=Path, default=None, help="TensorBoard log folder (optional)")
+    ap.add_argument("--no-progress", action="store_true", help="no tqdm progress bar")
+    args = ap.parse_args(argv)
+    if args.penguins is not None and args.penguins < 1:
+        ap.error(f"--penguins must be >= 1; got {args.penguins}")
+    if args.timesteps < 1:
+        ap.error(f"--timesteps must be >= 1; got {args.timesteps}")
+    if args.n_envs < 1:
+        ap.error(f"--n-envs must be >= 1; got {args.n_envs}")
+    if args.seed < 0:
+        ap.error(f"--seed must be >= 0; got {args.seed}")
+    if args.max_wall_minutes is not None and not (math.isfinite(args.max_wall_minutes) and args.max_wall_minutes > 0):
+        ap.error(f"--max-wall-minutes must be a positive number; got {args.max_wall_minutes}")
+    return args
+
+
+def parse_overrides(items: list[str]) -> dict[str, Any]:
+    """``["air_temperature=-40", "placement=clump"]`` → ``{"air_temperature": -40, "placement": "clump"}``."""
+    out: dict[str, Any] = {}
+    for item in items:
+        if "=" not in item:
+            raise SystemExit(f"--set: expected FIELD=VALUE, got {item!r}")
+        k, v = item.split("=", 1)
+        try:
+            val = json.loads(v)
+        except json.JSONDecodeError:
+            val = v
+        out[k] = tuple(val) if isinstance(val, list) else val
+    return out
+
+
+def env_kwargs_from_args(args: argparse.Namespace) -> dict[str, Any]:
+    """The HuddleParallelEnv / HuddleFocalEnv keywords a run uses (also what evaluate rebuilds)."""
+    kw: dict[str, Any] = dict(scene=args.scene, decision_interval=args.decision_interval)
+    if args.penguins is not None:
+        kw["n_penguins"] = args.penguins
+    if args.max_cycles is not None:
+        kw["max_cycles"] = args.max_cycles
+    if args.walking_cost is not None:
+        kw["walking_cost"] = args.walking_cost
+    kw.update(parse_overrides(args.set))
+    return kw
+
+
+def configure_determinism(seed: int) -> None:
+    """Seed python/numpy/torch and make torch deterministic on one CPU thread."""
+    import torch
+    from stable_baselines3.common.utils import set_random_seed
+
+    torch.set_num_threads(1)  # small MLPs: one thread is fastest and avoids thread-count-dependent sums
+    torch.use_deterministic_algorithms(True)
+    set_random_seed(seed)
+
+
+def build_vec_env(mode: str, env_kwargs: dict[str, Any], n_envs: int, obs_norm: str, gamma: float,
+                  training: bool = True):
+    """The (normalised, monitored) SB3 VecEnv of a mode; returns (venv, one raw env for its scene)."""
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecMonitor, VecNormalize
+
+    if mode == "shared":
+        from .vec_env import make_huddle_vec_env
+
+        base = make_huddle_vec_env(n_envs, **env_kwargs)
+        scene_env = base.envs[0]
+    elif mode == "focal":
+        import gymnasium as gym
+
+        import huddle_env  # noqa: F401  (registers HuddleFocal-v0)
+
+        base = DummyVecEnv([lambda: gym.make("huddle_env/HuddleFocal-v0", disable_env_checker=True, **env_kwargs)
+                            for _ in range(n_envs)])
+        scene_env = base.envs[0].unwrapped
+    else:
+        raise ValueError(f"mode must be 'shared' or 'focal'; got {mode!r}")
+    venv = VecMonitor(base)
+    if obs_norm == "running":
+        venv = VecNormalize(venv, training=training, norm_obs=True, norm_reward=True, clip_obs=10.0,
+                            clip_reward=10.0, gamma=gamma)
+    elif obs_norm != "none":
+        raise ValueError(f"obs_norm must be 'running' or 'none'; got {obs_norm!r}")
+    return venv, scene_env
+
+
+def _mean_or_nan(values: list[float]) -> float:
+    return float(np.mean(values)) if values else float("nan")
+
+
+def _make_callback(n_envs_total: int, decision_interval: float, total: int, progress: bool,
+                   max_wall_s: float | None, checkpoint_every: int, save_fn):
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    class LearningCurveCallback(BaseCallback):
+        """Records one learning-curve row per rollout (raw, un-normalised rewards); tqdm; wall budget; checkpoints."""
+
+        def __init__(self) -> None:
+            super().__init__()
+            self.rows: list[dict[str, float]] = []
+            self.t0 = time.perf_counter()
+            self.bar = None
+            self._reset_acc()
+
+        def _reset_acc(self) -> None:
+            self.rew_sum, self.n = 0.0, 0
+            self.heat, self.tnz, self.dist = [], [], []
+            self.ep_returns: list[float] = []
+
+        def _on_training_start(self) -> None:
+            if progress:
+                from tqdm.auto import tqdm
+
+                self.bar = tqdm(total=total, unit="agent-step", unit_scale=True, desc="PPO", mininterval=1.0,
+                                smoothing=0.1)
+
+        def _on_step(self) -> bool:
+            env = self.training_env
+            raw = env.get_original_reward() if hasattr(env, "get_original_reward") else self.locals["rewards"]
+            self.rew_sum += float(np.sum(raw))
+            self.n += len(raw)
+            infos = self.locals["infos"]
+            heat = [i["energy_lost_j"] for i in infos if "energy_lost_j" in i]
+            if heat:
+                self.heat.append(float(np.mean(heat)))
+                self.tnz.append(float(np.mean([i["in_tnz"] for i in infos])))
+                self.dist.append(float(np.mean([i["distance_m"] for i in infos])))
+            for i in infos:
+                if "episode" in i:
+                    self.ep_returns.append(float(i["episode"]["r"]))
+            if self.bar is not None:
+                self.bar.update(n_envs_total)
+            if max_wall_s is not None and time.perf_counter() - self.t0 > max_wall_s:
+                return False
+            return True
+
+        def _on_rollout_end(self) -> None:
+            dt = decision_interval
+            row = {"rollout": len(self.rows) + 1, "timesteps": int(self.num_timesteps),
+                   "wall_s": time.perf_counter() - self.t0,
+                   "mean_reward_per_step": self.rew_sum / max(1, self.n),
+                   "mean_episode_reward": _mean_or_nan(self.ep_returns), "episodes": len(self.ep_returns),
+                   "mean_heat_loss_w": _mean_or_nan(self.heat) / dt,
+                   "tnz_fraction": _mean_or_nan(self.tnz), "mean_distance_m": _mean_or_nan(self.dist)}
+            self.rows.append(row)
+            self._reset_acc()
+            if self.bar is not None:
+                self.bar.set_postfix(r_step=f"{row['mean_reward_per_step']:.3f}", tnz=f"{row['tnz_fraction']:.2f}",
+                                     refresh=False)
+            if checkpoint_every > 0 and len(self.rows) % checkpoint_every == 0:
+                save_fn(self.rows, final=False)
+
+        def _on_training_end(self) -> None:
+            if self.bar is not None:
+                self.bar.close()
+
+    return LearningCurveCallback()
+
+
+def write_curve(rows: list[dict[str, float]], out: Path, title: str = "") -> None:
+    """learning_curve.csv and learning_curve.png (reward per step, episode return, TNZ fraction vs timesteps)."""
+    out.mkdir(parents=True, exist_ok=True)
+    with open(out / "learning_curve.csv", "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(CURVE_COLUMNS)
+        for r in rows:
+            w.writerow([repr(r[c]) if isinstance(r[c], float) else r[c] for c in CURVE_COLUMNS])
+    plot_curve(rows, out / "learning_curve.png", title=title)
+
+
+def read_curve(path: Path) -> list[dict[str, float]]:
+    with open(path) as fh:
+        return [{k: float(v) for k, v in r.items()} for r in csv.DictReader(fh)]
+
+
+def plot_curve(rows: list[dict[str, float]], path: Path, title: str = "",
+               references: dict[str, float] | None = None) -> None:
+    """Learning-curve figure; ``references`` = {label: mean reward per step} drawn as horizontal lines."""
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+
+    ts = np.array([r["timesteps"] for r in rows], dtype=float)
+    fig, axes = plt.subplots(1, 3, figsize=(12, 3.2), constrained_layout=True)
+    axes[0].plot(ts, [r["mean_reward_per_step"] for r in rows], "-", lw=1.2, label="PPO (training, stochastic)")
+    for k, (label, val) in enumerate((references or {}).items()):
+        axes[0].axhline(val, ls="--", lw=0.9, color=f"C{k + 1}", label=label)
+    axes[0].set_ylabel("mean reward per agent-step")
+    if references:
+        axes[0].legend(fontsize=7)
+    ep = [(r["timesteps"], r["mean_episode_reward"]) for r in rows
+          if r["episodes"] > 0 and math.isfinite(r["mean_episode_reward"])]
+    if ep:
+        axes[1].plot(*zip(*ep), "o-", ms=3)
+    axes[1].set_ylabel("mean episode reward per agent")
+    axes[2].plot(ts, [r["tnz_fraction"] for r in rows], "-", lw=1.2)
+    axes[2].set_ylabel("fraction of agent-steps in TNZ")
+    axes[2].set_ylim(-0.02, 1.02)
+    for ax in axes:
+        ax.set_xlabel("timesteps (agent-steps)")
+        ax.grid(alpha=0.3)
+    if title:
+        fig.suptitle(title, fontsize=10)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def _jsonable(obj: Any) -> Any:
+    if isinstance(obj, dict):
+        return {k: _jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_jsonable(v) for v in obj]
+    if isinstance(obj, Path):
+        return str(obj)
+    if isinstance(obj, np.generic):
+        return obj.item()
+    return obj
+
+
+def _git_commit() -> str | None:
+    try:
+        return subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True, timeout=5,
+                              cwd=Path(__file__).resolve().parent).stdout.strip() or None
+    except (OSError, subprocess.SubprocessError):
+        return None
+
+
+def ppo_hyperparameters(args: argparse.Namespace, num_envs: int) -> dict[str, Any]:
+    """PPO keywords: the mode's defaults, overridden by any CLI flag given."""
+    hp = dict(PPO_DEFAULTS[args.mode])
+    for key in ("n_steps", "n_epochs", "learning_rate", "gamma", "gae_lambda", "clip_range", "ent_coef"):
+        val = getattr(args, key)
+        if val is not None:
+            hp[key] = val
+    n_mini = hp.pop("n_minibatches")
+    rollout = hp["n_steps"] * num_envs
+    hp["batch_size"] = args.batch_size if args.batch_size is not None else max(1, rollout // n_mini)
+    return hp
+
+
+def train(args: argparse.Namespace) -> dict[str, Any]:
+    """Run one training; returns the config dict that was written."""
+    import stable_baselines3
+    import torch
+    from stable_baselines3 import PPO
+
+    out = args.out
+    out.mkdir(parents=True, exist_ok=True)
+    configure_determinism(args.seed)
+    env_kwargs = env_kwargs_from_args(args)
+    gamma = args.gamma if args.gamma is not None else PPO_DEFAULTS[args.mode]["gamma"]
+    try:
+        venv, scene_env = build_vec_env(args.mode, env_kwargs, args.n_envs, args.obs_norm, gamma)
+    except ValueError as err:
+        raise SystemExit(f"train: {err}") from None
+    hp = ppo_hyperparameters(args, venv.num_envs)
+    model = PPO("MlpPolicy", venv, seed=args.seed, device="cpu", verbose=0,
+                policy_kwargs=dict(net_arch=NET_ARCH, log_std_init=LOG_STD_INIT),
+                tensorboard_log=str(args.tensorboard) if args.tensorboard else None, **hp)
+    scene = scene_env.scene
+    config: dict[str, Any] = {
+        "mode": args.mode, "seed": args.seed, "timesteps_requested": args.timesteps, "n_envs": args.n_envs,
+        "num_envs_total": venv.num_envs, "obs_norm": args.obs_norm,
+        "env_kwargs": env_kwargs, "decision_interval_s": scene_env.decision_interval,
+        "max_cycles": scene_env.max_cycles, "walking_cost_j_per_m": scene_env.walking_cost,
+        "ppo": {**hp, "policy": "MlpPolicy", "net_arch": NET_ARCH, "activation": "tanh",
+                "log_std_init": LOG_STD_INIT},
+        "scene": scene.as_dict(),
+        "versions": {"python": platform.python_version(), "torch": torch.__version__,
+                     "stable_baselines3": stable_baselines3.__version__, "numpy": np.__version__},
+        "machine": {"platform": platform.platform(), "processor": platform.processor(), "cpus": os.cpu_count()},
+        "git_commit": _git_commit(), "command": " ".join(sys.argv),
+    }
+    title = (f"PPO {args.mode}: {scene.name} scene, N = {scene.penguins.n_penguins}, seed {args.seed}")
+
+    def save(rows: list[dict[str, float]], final: bool) -> None:
+        model.save(out / "model.zip")
+        if args.obs_norm == "running":
+            venv.save(str(out / "vecnormalize.pkl"))
+        write_curve(rows, out, title=title)
+        config["timesteps_done"] = int(model.num_timesteps)
+        config["rollouts"] = len(rows)
+        config["wall_time_s"] = time.perf_counter() - t0
+        config["finished"] = final
+        (out / "config.json").write_text(json.dumps(_jsonable(config), indent=1))
+
+    t0 = time.perf_counter()
+    cb = _make_callback(venv.num_envs, scene_env.decision_interval, args.timesteps, not args.no_progress,
+                        None if args.max_wall_minutes is None else 60.0 * args.max_wall_minutes,
+                        args.checkpoint_every, save)
+    model.learn(total_timesteps=args.timesteps, callback=cb, progress_bar=False)
+    wall = time.perf_counter() - t0
+    config["agent_steps_per_s"] = model.num_timesteps / wall if wall > 0 else float("nan")
+    save(cb.rows, final=True)
+    venv.close()
+    print(f"train: {model.num_timesteps} agent-steps in {wall:.1f} s ({config['agent_steps_per_s']:.0f} agent-steps/s); "
+          f"wrote {out}/model.zip, config.json, learning_curve.csv/.png"
+          + (", vecnormalize.pkl" if args.obs_norm == "running" else ""))
+    return config
+
+
+def main(argv: list[str] | None = None) -> dict[str, Any]:
+    args = parse_args(argv)
+    if args.out is None:
+        n = args.penguins if args.penguins is not None else "default"
+        args.out = Path("runs") / f"ppo_{args.mode}_{args.scene}_{n}_s{args.seed}"
+    return train(args)
+
+
+if __name__ == "__main__":
+    main()

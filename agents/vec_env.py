@@ -1,0 +1,175 @@
+"""One shared policy for every penguin: a Stable-Baselines3 ``VecEnv`` over parallel huddle envs.
+
+Each penguin of each :class:`~huddle_env.penguin_env.HuddleParallelEnv` is one
+sub-environment, so ``num_envs = n_envs × N`` and a single PPO policy is
+shared by all birds (parameter sharing; every bird still gets only its own
+selfish reward). Sub-environment ``k`` is penguin ``k % N`` of env ``k // N``.
+
+Why not SuperSuit's ``pettingzoo_env_to_vec_env_v1`` + ``concat_vec_envs_v1``:
+it ignores ``PPO(seed=...)`` (SB3's ``VecEnv.seed`` only stores seeds for the
+next reset, which the SuperSuit wrappers drop), it pickles each env to copy it
+into the vector — cloning the env's RNG so "independent" copies replay the
+same episodes — and with ``num_cpus > 1`` its worker processes can hang at exit
+unless closed explicitly. This adapter is ~150 lines, in-process, and
+obeys SB3's contract directly:
+
+* ``reset()`` seeds env ``j`` with ``self._seeds[j * N]`` (the seeds that
+  ``VecEnv.seed`` / ``PPO(seed=s)`` set, ``s + k``), then forgets them; later
+  resets continue each env's own seeded stream, so a run is reproducible.
+* ``step_wait()`` steps every env once with one batched action array; when an
+  env truncates (all its agents at once: the episode has a fixed length) it
+  stores ``terminal_observation`` and ``TimeLimit.truncated = True`` in every
+  one of its agents' infos and resets it (auto-reset), as ``DummyVecEnv`` does.
+* Observations are stacked once per step into a preallocated ``(num_envs, 10)``
+  float32 buffer; the only per-agent Python work is what the PettingZoo dict
+  API itself requires.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import numpy as np
+from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices, VecEnvStepReturn
+
+from huddle_env.penguin_env import HuddleParallelEnv
+
+
+class HuddleVecEnv(VecEnv):
+    """SB3 ``VecEnv`` with one sub-env per penguin of ``n_envs`` :class:`HuddleParallelEnv` instances.
+
+    :param env_fns: callables, each returning a new :class:`HuddleParallelEnv`
+        (all with the same number of penguins and the same spaces).
+    """
+
+    def __init__(self, env_fns: Sequence[Callable[[], HuddleParallelEnv]]) -> None:
+        if not env_fns:
+            raise ValueError("env_fns must hold at least one env constructor; got an empty list")
+        self.envs: list[HuddleParallelEnv] = [fn() for fn in env_fns]
+        if len({id(e) for e in self.envs}) != len(self.envs):
+            raise ValueError("env_fns returned the same env instance twice; each call must build a new env")
+        first = self.envs[0]
+        self.n_agents = len(first.possible_agents)
+        for j, e in enumerate(self.envs):
+            if len(e.possible_agents) != self.n_agents:
+                raise ValueError(f"env {j} has {len(e.possible_agents)} penguins; env 0 has {self.n_agents}: "
+                                 "all envs of one HuddleVecEnv need the same number")
+        self.agents = list(first.possible_agents)
+        obs_space = first.observation_space(self.agents[0])
+        act_space = first.action_space(self.agents[0])
+        super().__init__(len(self.envs) * self.n_agents, obs_space, act_space)
+        n = self.num_envs
+        self._buf_obs = np.zeros((n, *obs_space.shape), dtype=obs_space.dtype)
+        self._buf_rews = np.zeros(n, dtype=np.float32)
+        self._buf_dones = np.zeros(n, dtype=bool)
+        self._actions: np.ndarray | None = None
+        self.metadata = dict(first.metadata)
+
+    # ------------------------------------------------------------ helpers
+    def _slice(self, j: int) -> slice:
+        return slice(j * self.n_agents, (j + 1) * self.n_agents)
+
+    def _stack(self, obs: dict, out: np.ndarray) -> None:
+        for i, a in enumerate(self.agents):
+            out[i] = obs[a]
+
+    # ------------------------------------------------------------ VecEnv API
+    def reset(self) -> np.ndarray:
+        for j, env in enumerate(self.envs):
+            sl = self._slice(j)
+            seed = self._seeds[sl.start]
+            maybe_opts = {"options": self._options[sl.start]} if self._options[sl.start] else {}
+            obs, infos = env.reset(seed=seed, **maybe_opts)
+            self._stack(obs, self._buf_obs[sl])
+            for i, a in enumerate(self.agents):
+                self.reset_infos[sl.start + i] = infos.get(a, {})
+        self._reset_seeds()
+        self._reset_options()
+        return self._buf_obs.copy()
+
+    def step_async(self, actions: np.ndarray) -> None:
+        acts = np.asarray(actions, dtype=np.float32)
+        if acts.shape != (self.num_envs, *self.action_space.shape):
+            raise ValueError(f"actions must have shape ({self.num_envs}, {', '.join(map(str, self.action_space.shape))}); "
+                             f"got {acts.shape}")
+        self._actions = acts
+
+    def step_wait(self) -> VecEnvStepReturn:
+        if self._actions is None:
+            raise ValueError("step_wait() called without step_async(); call step(actions)")
+        infos_out: list[dict[str, Any]] = [{} for _ in range(self.num_envs)]
+        for j, env in enumerate(self.envs):
+            sl = self._slice(j)
+            acts = self._actions[sl]
+            obs, rew, term, trunc, infos = env.step({a: acts[i] for i, a in enumerate(self.agents)})
+            done = False
+            for i, a in enumerate(self.agents):
+                k = sl.start + i
+                self._buf_obs[k] = obs[a]
+                self._buf_rews[k] = rew[a]
+                t, tr = bool(term[a]), bool(trunc[a])
+                self._buf_dones[k] = t or tr
+                done = done or t or tr
+                info = infos.get(a, {})
+                info["TimeLimit.truncated"] = tr and not t
+                infos_out[k] = info
+            if done:
+                if env.agents:  # a partial end would break the one-policy-per-slot bookkeeping
+                    raise RuntimeError("HuddleVecEnv: some agents of one env ended while others live; "
+                                       "the huddle env ends all agents together")
+                for i in range(self.n_agents):
+                    k = sl.start + i
+                    infos_out[k]["terminal_observation"] = self._buf_obs[k].copy()
+                obs, rinfos = env.reset()
+                self._stack(obs, self._buf_obs[sl])
+                for i, a in enumerate(self.agents):
+                    self.reset_infos[sl.start + i] = rinfos.get(a, {})
+        self._actions = None
+        return self._buf_obs.copy(), self._buf_rews.copy(), self._buf_dones.copy(), infos_out
+
+    def close(self) -> None:
+        for env in self.envs:
+            env.close()
+
+    # ------------------------------------------------------------ attributes
+    def _env_indices(self, indices: VecEnvIndices) -> list[int]:
+        if indices is None:
+            idx = range(self.num_envs)
+        elif isinstance(indices, (int, np.integer)):
+            idx = [int(indices)]
+        else:
+            idx = list(indices)
+        return [self._env_of(i) for i in idx]
+
+    def _env_of(self, k: int) -> int:
+        if not 0 <= k < self.num_envs:
+            raise IndexError(f"sub-env index {k} out of range 0 … {self.num_envs - 1}")
+        return k // self.n_agents
+
+    def get_attr(self, attr_name: str, indices: VecEnvIndices = None) -> list[Any]:
+        """Attribute of the parallel env that each indexed sub-env (penguin) belongs to."""
+        return [getattr(self.envs[j], attr_name) for j in self._env_indices(indices)]
+
+    def set_attr(self, attr_name: str, value: Any, indices: VecEnvIndices = None) -> None:
+        for j in sorted(set(self._env_indices(indices))):
+            setattr(self.envs[j], attr_name, value)
+
+    def env_method(self, method_name: str, *method_args, indices: VecEnvIndices = None, **method_kwargs) -> list[Any]:
+        """Calls the method once per distinct parallel env; returns one result per indexed sub-env."""
+        js = self._env_indices(indices)
+        results = {j: getattr(self.envs[j], method_name)(*method_args, **method_kwargs) for j in dict.fromkeys(js)}
+        return [results[j] for j in js]
+
+    def env_is_wrapped(self, wrapper_class: type, indices: VecEnvIndices = None) -> list[bool]:
+        return [False for _ in self._env_indices(indices)]
+
+    def get_images(self) -> Sequence[np.ndarray | None]:
+        return [env.render() for env in self.envs]
+
+
+def make_huddle_vec_env(n_envs: int = 1, **env_kwargs: Any) -> HuddleVecEnv:
+    """``n_envs`` independent :class:`HuddleParallelEnv` (same keywords) as one :class:`HuddleVecEnv`."""
+    if isinstance(n_envs, bool) or not isinstance(n_envs, (int, np.integer)) or n_envs < 1:
+        raise ValueError(f"n_envs must be an integer >= 1; got {n_envs!r}")
+    return HuddleVecEnv([lambda: HuddleParallelEnv(**env_kwargs) for _ in range(int(n_envs))])
