@@ -21,7 +21,10 @@ steps. The fully coupled reference is one call away:
 
 from __future__ import annotations
 
+import hashlib
+import io
 import math
+import pickle
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -37,6 +40,15 @@ from .grid import Grid
 from .heat import HeatSolver, deposit_heat
 from .placement import initial_positions
 from .scene import Scene
+
+#: First bytes of a checkpoint file, then the format version.
+CHECKPOINT_MAGIC = b"HUDDLECK"
+CHECKPOINT_VERSION = 1
+
+
+class CheckpointError(ValueError):
+    """A checkpoint file is not one, is truncated, corrupted, or of another version."""
+
 
 #: Overrides that turn any scene into the fully coupled reference of DESIGN §1.4:
 #: every field on the article's 0.02 s step and the wind time-marched every step.
@@ -301,6 +313,52 @@ class Simulation:
                 bar.close()
         return self
 
+    # ------------------------------------------------------------ checkpoint
+    def save(self, path: str | Path) -> Path:
+        """Write a checkpoint: the whole state (fields, bodies, clocks, random stream).
+
+        Format: ``HUDDLECK`` magic, version (1 byte), payload length (8 bytes),
+        SHA-256 of the payload (32 bytes), payload (a pickle). Restoring with
+        :meth:`load` continues the run bit for bit.
+        """
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        rec, self._recording = self._recording, None  # recordings are written separately (Recording.save)
+        try:
+            payload = pickle.dumps(self, protocol=pickle.HIGHEST_PROTOCOL)
+        finally:
+            self._recording = rec
+        header = CHECKPOINT_MAGIC + bytes([CHECKPOINT_VERSION]) + len(payload).to_bytes(8, "little")
+        tmp = path.with_name(path.name + ".tmp")
+        with open(tmp, "wb") as fh:
+            fh.write(header + hashlib.sha256(payload).digest() + payload)
+        tmp.replace(path)
+        return path
+
+    @classmethod
+    def load(cls, path: str | Path) -> "Simulation":
+        """Restore a checkpoint written by :meth:`save`; refuses anything truncated or corrupted."""
+        path = Path(path)
+        data = path.read_bytes()
+        n_head = len(CHECKPOINT_MAGIC) + 1 + 8 + 32
+        if len(data) < n_head or not data.startswith(CHECKPOINT_MAGIC):
+            raise CheckpointError(f"{path}: not a huddle_env checkpoint (bad magic or too short)")
+        version = data[len(CHECKPOINT_MAGIC)]
+        if version != CHECKPOINT_VERSION:
+            raise CheckpointError(f"{path}: checkpoint version {version}; this huddle_env reads version {CHECKPOINT_VERSION}")
+        off = len(CHECKPOINT_MAGIC) + 1
+        length = int.from_bytes(data[off:off + 8], "little")
+        digest = data[off + 8:off + 40]
+        payload = data[n_head:]
+        if len(payload) != length:
+            raise CheckpointError(f"{path}: truncated checkpoint ({len(payload)} of {length} payload bytes)")
+        if hashlib.sha256(payload).digest() != digest:
+            raise CheckpointError(f"{path}: corrupted checkpoint (SHA-256 mismatch)")
+        sim = _RestrictedUnpickler(io.BytesIO(payload)).load()
+        if not isinstance(sim, cls):
+            raise CheckpointError(f"{path}: checkpoint holds a {type(sim).__name__}, not a Simulation")
+        return sim
+
     # --------------------------------------------------------------- metrics
     def tnz_fraction(self) -> float:
         b = self.scene.behaviour
@@ -340,3 +398,16 @@ class Simulation:
         rec.air_temperature.append(self.heat.temperature[::s, ::s].astype(np.float32))
         while rec.next_time <= self.time + 1e-9:
             rec.next_time += rec.every
+
+
+class _RestrictedUnpickler(pickle.Unpickler):
+    """Unpickle only numpy, numba-free builtins and huddle_env classes (a checkpoint is data, not code)."""
+
+    _ALLOWED_PREFIXES = ("huddle_env.", "numpy", "builtins", "collections", "copyreg", "functools", "math")
+
+    def find_class(self, module: str, name: str):
+        if module == "builtins" and name in ("eval", "exec", "compile", "open", "__import__", "getattr"):
+            raise CheckpointError(f"checkpoint refers to forbidden builtins.{name}")
+        if not (module.startswith(self._ALLOWED_PREFIXES) or module == "huddle_env"):
+            raise CheckpointError(f"checkpoint refers to {module}.{name}, outside huddle_env/numpy")
+        return super().find_class(module, name)

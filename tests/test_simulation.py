@@ -1,0 +1,169 @@
+"""The coupled Simulation: budgets, bodies, behaviour, determinism, checkpoints, errors."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from huddle_env import REFERENCE_NUMERICS, Scene, Simulation
+from huddle_env.simulation import CheckpointError
+from huddle_env.sph import max_overlap
+
+SMALL = dict(n_penguins=12, length_x=16.0, length_y=10.0, placement_region=(3.0, 12.0, 2.0, 8.0),
+             wind_spinup_time=4.0)
+
+
+def small(**kw) -> Scene:
+    return Scene.training(**{**SMALL, **kw})
+
+
+def test_heat_budget_closes_in_a_coupled_run_with_moving_penguins():
+    sim = Simulation(small(), seed=1)
+    start = sim.positions.copy()
+    sim.run(until=60.0)
+    assert np.max(np.hypot(*(sim.positions - start).T)) > 1.0  # they moved
+    b = sim.heat.budget
+    assert b["released"] > 0
+    # released = stored change + boundary outflow + vertical loss, to round-off
+    assert abs(b["released"] - b["stored_change"] - b["boundary_outflow"] - b["vertical_loss"]) < 1e-9 * b["released"]
+    # and the heat released into the air is the heat the penguins lost
+    assert b["released"] == pytest.approx(sim.energy_lost.sum(), rel=1e-9)
+
+
+def test_heat_budget_with_vertical_exchange():
+    sim = Simulation(small(vertical_exchange_time=300.0), seed=2)
+    sim.run(until=30.0)
+    b = sim.heat.budget
+    assert b["vertical_loss"] > 0
+    assert abs(b["released"] - b["stored_change"] - b["boundary_outflow"] - b["vertical_loss"]) < 1e-9 * b["released"]
+
+
+def test_bodies_never_overlap_and_speed_is_capped_in_a_dense_run():
+    scene = small(n_penguins=60, placement="clump", air_temperature=-45.0, max_drive=2.0, drive_slope=0.2)
+    sim = Simulation(scene, seed=0)
+    hc = scene.behaviour.hard_core_distance
+    worst, vmax = 0.0, 0.0
+    for _ in range(80):
+        sim.step()
+        worst = max(worst, max_overlap(sim.positions, hc))
+        vmax = max(vmax, float(np.max(np.hypot(*sim.velocities.T))))
+    assert worst <= 1e-3 * hc  # stated tolerance: 0.1 % of the hard-core distance
+    assert vmax <= scene.behaviour.max_speed * (1 + 1e-12)
+
+
+def test_calm_warm_scene_nobody_moves():
+    sim = Simulation(small(wind_speed=0.0, air_temperature=5.0), seed=3)
+    assert sim.wind is None  # a calm scene builds no wind solver
+    start = sim.positions.copy()
+    sim.run(until=30.0)
+    assert np.all(sim.t_wc >= -10.0) and np.all(sim.t_wc <= 20.0)
+    np.testing.assert_allclose(sim.positions, start, atol=1e-12)
+
+
+def _spread(x):
+    return float(np.sqrt(np.mean(np.sum((x - x.mean(axis=0)) ** 2, axis=1))))
+
+
+def test_cold_scene_converges():
+    sim = Simulation(small(air_temperature=-30.0), seed=4)
+    s0 = _spread(sim.positions)
+    sim.run(until=40.0)
+    assert _spread(sim.positions) < 0.6 * s0
+
+
+def test_hot_scene_disperses():
+    sim = Simulation(small(wind_speed=0.0, air_temperature=30.0, placement="clump"), seed=5)
+    s0 = _spread(sim.positions)
+    sim.run(until=20.0)
+    assert _spread(sim.positions) > 1.5 * s0
+
+
+def test_same_seed_same_trajectory_different_seed_differs():
+    a = Simulation(small(), seed=7).run(until=10.0)
+    b = Simulation(small(), seed=7).run(until=10.0)
+    c = Simulation(small(), seed=8).run(until=10.0)
+    np.testing.assert_array_equal(a.positions, b.positions)
+    np.testing.assert_array_equal(a.air_temperature, b.air_temperature)
+    np.testing.assert_array_equal(a.wind.u, b.wind.u)
+    assert not np.array_equal(a.positions, c.positions)
+
+
+def test_checkpoint_resume_bit_for_bit_and_refuses_damage(tmp_path):
+    sim = Simulation(small(), seed=9)
+    sim.run(until=5.0)
+    path = sim.save(tmp_path / "ck.bin")
+    other = Simulation.load(path)
+    sim.run(until=12.0)
+    other.run(until=12.0)
+    np.testing.assert_array_equal(sim.positions, other.positions)
+    np.testing.assert_array_equal(sim.air_temperature, other.air_temperature)
+    data = path.read_bytes()
+    (tmp_path / "trunc.bin").write_bytes(data[:-10])
+    with pytest.raises(CheckpointError, match="truncated"):
+        Simulation.load(tmp_path / "trunc.bin")
+    flipped = bytearray(data)
+    flipped[-5] ^= 0xFF
+    (tmp_path / "flip.bin").write_bytes(bytes(flipped))
+    with pytest.raises(CheckpointError, match="corrupted"):
+        Simulation.load(tmp_path / "flip.bin")
+    (tmp_path / "junk.bin").write_bytes(b"not a checkpoint")
+    with pytest.raises(CheckpointError, match="not a huddle_env checkpoint"):
+        Simulation.load(tmp_path / "junk.bin")
+
+
+def test_drive_override_validation():
+    sim = Simulation(small(), seed=0)
+    with pytest.raises(ValueError, match="shape"):
+        sim.step(drive=np.zeros((3, 2)))
+    bad = np.zeros((sim.n_penguins, 2))
+    bad[4, 1] = np.nan
+    before = sim.positions.copy()
+    with pytest.raises(ValueError, match="penguin 4"):
+        sim.step(drive=bad)
+    np.testing.assert_array_equal(sim.positions, before)
+    assert sim.time == 0.0
+
+
+def test_rule_drive_is_the_articles_rule():
+    sim = Simulation(small(air_temperature=-30.0), seed=0)
+    d = sim.rule_drive()
+    assert d.shape == (sim.n_penguins, 2)
+    assert np.all(np.hypot(*d.T) <= 1 + 1e-12)
+    # toward the centre of mass (direction = "global")
+    toward = sim.positions.mean(axis=0) - sim.positions
+    assert np.all(np.sum(d * toward, axis=1) > 0)
+
+
+def test_reference_configuration_is_one_setting_away():
+    ref = small().replace(**REFERENCE_NUMERICS)
+    assert ref.numerics.coupling_dt == 0.02 and ref.numerics.wind_refresh_interval == 0.0
+    sim = Simulation(ref, seed=0)
+    sim.run(until=0.2)
+    assert sim.n_steps == 10 and sim.wind_refreshes == 10
+
+
+def test_bad_arguments():
+    with pytest.raises(TypeError, match="scene"):
+        Simulation("paper")
+    with pytest.raises(ValueError, match="seed"):
+        Simulation(small(), seed=-1)
+    with pytest.raises(ValueError, match="body_dt"):
+        Simulation(small(body_dt=0.5, contact_stiffness=400.0), seed=0)
+    sim = Simulation(small(), seed=0)
+    with pytest.raises(ValueError, match="until"):
+        sim.run(until=float("nan"))
+
+
+def test_metrics_and_recording(tmp_path):
+    sim = Simulation(small(air_temperature=-30.0), seed=0)
+    rec = sim.record(every=5.0)
+    sim.run(until=20.0)
+    m = sim.metrics()
+    for key in ("tnz_fraction", "n_huddles", "largest_density_per_m2", "largest_area_m2", "mean_t_wc",
+                "interior_t_exp", "time_s"):
+        assert key in m
+    assert len(rec.times) == 5
+    path = rec.save(tmp_path / "rec.npz")
+    data = np.load(path)
+    assert data["positions"].shape == (5, sim.n_penguins, 2)
+    assert "metric_tnz_fraction" in data
