@@ -71,3 +71,13 @@ def test_unknown_keyword_raises():
         Scene.paper(speed=3.0)
     with pytest.raises(ValueError, match="unknown preset"):
         Scene.preset("arctic")
+
+
+def test_readme_parameter_table_is_generated_from_the_code():
+    from pathlib import Path
+
+    from huddle_env.scene import README_BEGIN, README_END
+
+    text = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    table = text.split(README_BEGIN, 1)[1].split(README_END, 1)[0].strip()
+    assert table == parameter_table().strip(), "run `python -m huddle_env.scene --readme`"
