@@ -77,7 +77,7 @@ from .boundaries import Boundary, Inflow, Outflow, Periodic, Wall, validate_boun
 from .errors import NumericalInstabilityError, check_finite
 from .grid import Grid
 
-__all__ = ["HeatSolver", "deposit_heat", "ADVECTION_SCHEMES", "LIMITERS", "HEAT_DEFAULTS"]
+__all__ = ["HeatSolver", "deposit_heat", "parameter_table", "ADVECTION_SCHEMES", "LIMITERS", "HEAT_DEFAULTS"]
 
 #: Parameter defaults: name -> (default, unit, meaning and source). The one home of each
 #: default; HeatSolver's signature reads them from here.
@@ -96,6 +96,14 @@ HEAT_DEFAULTS = {
                 "(mc is the least diffusive in benchmarks/results/heat_advection.md)"),
     "cfl": (0.9, "-", "fraction of the convex-combination (maximum principle) step limit"),
 }
+
+def parameter_table() -> str:
+    """Markdown table of the heat parameters, generated from :data:`HEAT_DEFAULTS`."""
+    rows = ["| parameter | default | unit | meaning and source |", "|---|---|---|---|"]
+    for name, (default, unit, source) in HEAT_DEFAULTS.items():
+        rows.append(f"| `{name}` | {default!r} | {unit} | {source} |")
+    return "\n".join(rows)
+
 
 ADVECTION_SCHEMES = ("limited", "limited_lw", "upwind")
 LIMITERS = ("koren", "van_leer", "mc")

@@ -444,6 +444,10 @@ def test_defaults_have_one_home():
     for name, (default, unit, source) in HEAT_DEFAULTS.items():
         assert params[name].default == default, name
         assert unit and source
+    from huddle_env.heat import parameter_table
+
+    table = parameter_table()
+    assert all(f"`{name}`" in table for name in HEAT_DEFAULTS)
     heat = HeatSolver(Grid((4, 4), 0.25))
     assert heat.diffusivity == 5e-4 and heat.layer_height == 1.2 and heat.limiter == "mc"
     assert heat.energy_per_kelvin == pytest.approx(1.4224 * 1000.0 * 1.2 * 0.0625)
