@@ -154,7 +154,9 @@ def build_vec_env(mode: str, env_kwargs: dict[str, Any], n_envs: int, obs_norm: 
 
         base = DummyVecEnv([lambda: gym.make("huddle_env/HuddleFocal-v0", disable_env_checker=True, **env_kwargs)
                             for _ in range(n_envs)])
-        scene_env = base.envs[0].unwrapped
+        focal_env = base.envs[0].unwrapped
+        # HuddleFocalEnv exposes scene/sim but not decision_interval, max_cycles, walking_cost: read its parallel env
+        scene_env = getattr(focal_env, "_penv", focal_env)
     else:
         raise ValueError(f"mode must be 'shared' or 'focal'; got {mode!r}")
     venv = VecMonitor(base)

@@ -1,0 +1,183 @@
+"""The learned-policy layer: VecEnv adapter contract and seeding, PPO smoke training, evaluation, determinism."""
+
+from __future__ import annotations
+
+import csv
+import json
+
+import numpy as np
+import pytest
+
+pytest.importorskip("stable_baselines3")
+pytest.importorskip("torch")
+
+from agents import evaluate as ev  # noqa: E402
+from agents import train as tr  # noqa: E402
+from agents.vec_env import HuddleVecEnv, make_huddle_vec_env  # noqa: E402
+from huddle_env.penguin_env import HuddleParallelEnv  # noqa: E402
+
+from .conftest import TINY_ENV  # noqa: E402
+
+N = TINY_ENV["n_penguins"]
+CYCLES = TINY_ENV["max_cycles"]
+
+
+def tiny_argv(tmp_path, name: str, *extra: str) -> list[str]:
+    """CLI arguments of agents.train / agents.evaluate for the TINY scene."""
+    x0, x1, y0, y1 = TINY_ENV["placement_region"]
+    return ["--scene", "training", "--penguins", str(N), "--decision-interval", str(TINY_ENV["decision_interval"]),
+            "--max-cycles", str(CYCLES), "--out", str(tmp_path / name),
+            "--set", f"length_x={TINY_ENV['length_x']}", f"length_y={TINY_ENV['length_y']}",
+            f"placement_region=[{x0},{x1},{y0},{y1}]", f"wind_spinup_time={TINY_ENV['wind_spinup_time']}", *extra]
+
+
+# ------------------------------------------------------------------ adapter
+def test_vec_env_contract_shapes_dtypes_autoreset():
+    venv = make_huddle_vec_env(2, **TINY_ENV)
+    assert venv.num_envs == 2 * N
+    assert venv.observation_space.shape == (10,) and venv.action_space.shape == (2,)
+    venv.seed(7)
+    obs = venv.reset()
+    assert obs.shape == (2 * N, 10) and obs.dtype == np.float32
+    assert all(venv.observation_space.contains(o) for o in obs)
+    acts = np.tile(np.array([0.5, -0.25], np.float32), (2 * N, 1))
+    for step in range(1, CYCLES + 1):
+        obs, rew, done, infos = venv.step(acts)
+        assert obs.shape == (2 * N, 10) and obs.dtype == np.float32
+        assert rew.shape == (2 * N,) and rew.dtype == np.float32 and np.all(rew < 0)
+        assert done.shape == (2 * N,) and done.dtype == np.bool_
+        assert isinstance(infos, list) and len(infos) == 2 * N
+        assert all("heat_loss_w" in i and "TimeLimit.truncated" in i for i in infos)
+        if step < CYCLES:
+            assert not done.any() and not any("terminal_observation" in i for i in infos)
+            assert not any(i["TimeLimit.truncated"] for i in infos)
+    # the episode has a fixed length: every penguin is truncated together, then auto-reset
+    assert done.all()
+    for k, info in enumerate(infos):
+        assert info["TimeLimit.truncated"] is True
+        term = info["terminal_observation"]
+        assert term.shape == (10,) and term.dtype == np.float32
+        assert not np.array_equal(term, obs[k])  # the returned obs is the new episode's first
+    assert all(e.sim.time == 0.0 for e in venv.envs) and all(e.agents for e in venv.envs)
+    with pytest.raises(ValueError, match="shape"):
+        venv.step(np.zeros((3, 2), np.float32))
+    venv.close()
+
+
+def test_vec_env_attributes_and_errors():
+    venv = make_huddle_vec_env(2, **TINY_ENV)
+    assert venv.get_attr("decision_interval") == [TINY_ENV["decision_interval"]] * (2 * N)
+    assert venv.get_attr("max_cycles", indices=[0, N]) == [CYCLES, CYCLES]
+    venv.set_attr("walking_cost", 0.0, indices=[N])
+    assert venv.envs[0].walking_cost != 0.0 and venv.envs[1].walking_cost == 0.0
+    assert venv.env_is_wrapped(object) == [False] * (2 * N)
+    venv.reset()
+    states = venv.env_method("state", indices=[0, 1, N])
+    assert len(states) == 3 and np.array_equal(states[0], states[1]) and not np.array_equal(states[0], states[2])
+    with pytest.raises(IndexError):
+        venv.get_attr("max_cycles", indices=[2 * N])
+    with pytest.raises(ValueError, match="n_envs"):
+        make_huddle_vec_env(0, **TINY_ENV)
+    with pytest.raises(ValueError, match="same env instance"):
+        env = HuddleParallelEnv(**TINY_ENV)
+        HuddleVecEnv([lambda: env, lambda: env])
+    with pytest.raises(ValueError, match="penguins"):
+        HuddleVecEnv([lambda: HuddleParallelEnv(**TINY_ENV), lambda: HuddleParallelEnv(**{**TINY_ENV, "n_penguins": 3})])
+
+
+def _trajectory(seed: int, steps: int = 8) -> np.ndarray:
+    venv = make_huddle_vec_env(2, **TINY_ENV)
+    venv.seed(seed)
+    out = [venv.reset()]
+    rng = np.random.default_rng(0)
+    for _ in range(steps):  # crosses one auto-reset (6 decisions an episode)
+        out.append(venv.step(rng.uniform(-1, 1, (venv.num_envs, 2)).astype(np.float32))[0])
+    venv.close()
+    return np.stack(out)
+
+
+def test_vec_env_seeding_is_reproducible():
+    a, b, c = _trajectory(3), _trajectory(3), _trajectory(4)
+    np.testing.assert_array_equal(a, b)
+    assert not np.array_equal(a, c)
+    # the two envs of one vector get different seeds (seed + k·N): different starts
+    assert not np.array_equal(a[0, :N], a[0, N:])
+
+
+# ------------------------------------------------------------------ training
+@pytest.fixture(scope="module")
+def smoke_run(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("train")
+    cfg = tr.main(tiny_argv(tmp, "run", "--timesteps", "2048", "--n-steps", "32", "--seed", "0", "--no-progress"))
+    return tmp / "run", cfg
+
+
+def test_smoke_training_saves_everything(smoke_run):
+    run, cfg = smoke_run
+    for name in ("model.zip", "vecnormalize.pkl", "config.json", "learning_curve.csv", "learning_curve.png"):
+        assert (run / name).exists(), name
+    saved = json.loads((run / "config.json").read_text())
+    assert saved["finished"] is True and saved["timesteps_done"] >= 2048
+    assert saved["scene"]["n_penguins"] == N and saved["scene"]["length_x"] == TINY_ENV["length_x"]
+    assert saved["ppo"]["batch_size"] == 32 * N // 4 and saved["num_envs_total"] == N
+    rows = tr.read_curve(run / "learning_curve.csv")
+    assert len(rows) == 2048 // (32 * N)
+    assert all(r["mean_reward_per_step"] < 0 for r in rows)
+    assert sum(r["episodes"] for r in rows) > 0
+
+
+def test_reload_and_evaluate_has_every_column(smoke_run, tmp_path):
+    run, _ = smoke_run
+    pol = ev.LearnedPolicy(run / "model.zip")
+    assert pol.normaliser is not None and pol.mode == "shared"
+    obs = np.zeros((N, 10), np.float32)
+    a1, a2 = pol(obs), pol(obs)
+    assert a1.shape == (N, 2) and a1.dtype == np.float32 and np.array_equal(a1, a2)  # deterministic
+    argv = tiny_argv(tmp_path, "eval", "--seeds", "0", "1", "--record-every", "1")
+    summary = ev.main(["--model", str(run / "model.zip"), *argv])
+    with open(tmp_path / "eval" / "episodes.csv") as fh:
+        rows = list(csv.DictReader(fh))
+    assert list(rows[0]) == ev.EPISODE_COLUMNS
+    assert [(r["policy"], r["seed"]) for r in rows] == [(p, s) for p in ev.POLICIES for s in ("0", "1")]
+    for r in rows:
+        for c in ev.METRIC_COLUMNS:
+            float(r[c])  # every cell numeric (nan allowed for time_to_form and empty-huddle metrics)
+        assert 0.0 <= float(r["tnz_fraction"]) <= 1.0 and float(r["mean_heat_loss_w"]) > 0
+    assert [s["policy"] for s in summary] == list(ev.POLICIES)
+    md = (tmp_path / "eval" / "summary.md").read_text()
+    for p in ev.POLICIES:
+        assert f"| {p} |" in md
+    for name in ("summary.csv", "timeseries.csv", "timeseries.png", "final_snapshots.png", "learning_curve.png"):
+        assert (tmp_path / "eval" / name).exists(), name
+
+
+def test_same_seed_same_learning_curve_bit_for_bit(tmp_path):
+    def curve(name, seed):
+        tr.main(tiny_argv(tmp_path, name, "--timesteps", "256", "--n-steps", "16", "--n-epochs", "2",
+                          "--seed", str(seed), "--no-progress"))
+        with open(tmp_path / name / "learning_curve.csv") as fh:
+            return [{k: v for k, v in r.items() if k != "wall_s"} for r in csv.DictReader(fh)]
+
+    a, b, c = curve("a", 5), curve("b", 5), curve("c", 6)
+    assert a == b
+    assert a != c
+    from stable_baselines3 import PPO
+
+    pa, pb = (PPO.load(tmp_path / n / "model.zip", device="cpu").policy.state_dict() for n in ("a", "b"))
+    for k in pa:
+        assert np.array_equal(pa[k].numpy(), pb[k].numpy()), k
+
+
+def test_focal_mode_trains_and_evaluates(tmp_path):
+    tr.main(tiny_argv(tmp_path, "focal", "--mode", "focal", "--timesteps", "64", "--n-steps", "16",
+                      "--n-epochs", "2", "--no-progress"))
+    pol = ev.LearnedPolicy(tmp_path / "focal")
+    assert pol.mode == "focal"
+    res = ev.run_episode("learned", 0, dict(TINY_ENV), str(tmp_path / "focal" / "model.zip"), record_every=1.0)
+    assert set(ev.EPISODE_COLUMNS) <= set(res["row"])
+
+
+def test_gini():
+    assert ev.gini(np.ones(5)) == pytest.approx(0.0)
+    assert ev.gini(np.array([0.0, 0.0, 0.0, 1.0])) == pytest.approx(0.75)
+    assert ev.gini(np.array([1.0, 2.0, 3.0])) == pytest.approx(2.0 / 9.0)
