@@ -6,7 +6,8 @@ cluster (spacing 0.9 m) round (30 m, 25 m). Sizes: dx = 0.5, 0.25, 0.125 m.
 
 Floors: (a) one pressure solve of that size (the transform Poisson solve the
 step uses); (b) streaming ten arrays of that size: a numpy triad
-``a = b + s*c`` with ``out=`` moves 3 arrays, timed and scaled by 10/3.
+``a = b + s*c`` with ``out=`` (two ufunc passes, 5 arrays of traffic), timed
+and scaled by 10/5.
 Ratio = step / (a + b). Medians of several repeats, after a warm-up (JIT
 compile excluded). Run with NUMBA_THREADING_LAYER=workqueue.
 
@@ -86,20 +87,27 @@ def main() -> None:
         dt = s.stable_time_step()
         nx, ny = s.grid.shape
         inner = max(1, int(2e5 // (nx * ny)))
-        t_step = median_time(lambda: s.step(min(dt, s.stable_time_step())), args.repeats, inner)
         rhs = np.random.default_rng(0).standard_normal((nx, ny))
         buf = np.empty_like(rhs)
+        a, b, c = (np.random.default_rng(1).standard_normal((nx, ny)) for _ in range(3))
 
         def solve():
             np.copyto(buf, rhs)
             s._poisson.solve(buf)
 
-        t_copy = median_time(lambda: np.copyto(buf, rhs), args.repeats, inner)
-        t_solve = max(median_time(solve, args.repeats, inner) - t_copy, 0.0)
-        a, b, c = (np.random.default_rng(1).standard_normal((nx, ny)) for _ in range(3))
-        t_triad = median_time(lambda: np.add(b, np.multiply(c, 1.5, out=a), out=a), args.repeats, 10 * inner)
-        # the triad above is two ufunc passes: a = s*c (2 arrays) then a = b + a (3 arrays) -> 5 arrays' traffic
-        t_stream = t_triad * 10.0 / 5.0
+        def triad():  # a = b + s*c as two ufunc passes with out=: 5 arrays of traffic
+            np.add(b, np.multiply(c, 1.5, out=a), out=a)
+
+        # interleaved batches, so that a change of machine load hits all three alike
+        ts = {"step": [], "solve": [], "copy": [], "triad": []}
+        for _ in range(args.repeats):
+            ts["step"].append(median_time(lambda: s.step(min(dt, s.stable_time_step())), 1, inner))
+            ts["solve"].append(median_time(solve, 1, inner))
+            ts["copy"].append(median_time(lambda: np.copyto(buf, rhs), 1, inner))
+            ts["triad"].append(median_time(triad, 1, 10 * inner))
+        t_step = float(np.median(ts["step"]))
+        t_solve = max(float(np.median(ts["solve"])) - float(np.median(ts["copy"])), 0.0)
+        t_stream = float(np.median(ts["triad"])) * 10.0 / 5.0
         ratio = t_step / (t_solve + t_stream)
         rows.append({"cells": f"{nx}x{ny}", "dx_m": dx, "step_ms": 1e3 * t_step, "pressure_solve_ms": 1e3 * t_solve,
                      "stream10_ms": 1e3 * t_stream, "ratio": ratio})
@@ -118,9 +126,11 @@ def main() -> None:
              f"projection_iterations = 1.", "",
              "Scene: 100 m x 50 m, U = 5 m/s west inflow, east outflow, free-slip south/north, "
              "200 discs r = 0.25 m in a hex cluster (0.9 m) round (30, 25) m. Medians of "
-             f"{args.repeats} repeats after a 2 s warm-up.", "",
+             f"{args.repeats} interleaved repeats after a 2 s warm-up (JIT compile excluded). Load average "
+             f"at the end of the run: {os.getloadavg()[0]:.1f} (a shared 2-core machine: absolute times are "
+             "noisy; the ratio is measured in the same batches).", "",
              "Floors: one transform pressure solve of the grid; streaming ten arrays "
-             "(numpy `a = b + s*c` with `out=`, scaled to 10 arrays of traffic). "
+             "(numpy `a = b + s*c` with `out=`: two ufunc passes = 5 arrays of traffic, scaled to 10 arrays). "
              "ratio = step / (solve + stream10); target <= 1.5 at 200x400.", "",
              "| cells | dx (m) | step (ms) | pressure solve (ms) | stream 10 arrays (ms) | ratio |",
              "|---|---|---|---|---|---|"]

@@ -310,27 +310,32 @@ def _divergence_py(up, vp, h, out):
 
 
 def _correct_py(up, vp, phi, h, ilo, ihi, jlo, jhi, cw, ce, cs, cn):
-    """u <- u − ∇φ on the unknown faces (ghost φ by the pressure conditions of the module docstring)."""
+    """u <- u − ∇φ on the unknown faces (ghost φ by the pressure conditions of the module docstring).
+
+    Interior faces in branch-free loops (they vectorise); boundary faces after.
+    """
     nx, ny = phi.shape
     inv_h = 1.0 / h
-    for i in range(max(ilo, 1), min(ihi, nx - 1) + 1):
+    for i in range(1, nx):
         for j in range(ny):
             up[i + 1, j + 1] -= (phi[i, j] - phi[i - 1, j]) * inv_h
+    for i in range(nx):
+        for j in range(1, ny):
+            vp[i + 1, j + 1] -= (phi[i, j] - phi[i, j - 1]) * inv_h
     if ilo == 0:  # west face: periodic or Dirichlet (outflow) ghost
         for j in range(ny):
             lo = phi[nx - 1, j] if cw == _PERIODIC else -phi[0, j]
             up[1, j + 1] -= (phi[0, j] - lo) * inv_h
-    if ihi == nx:  # east outflow face
+    if ihi == nx:  # east outflow face: ghost −φ
         for j in range(ny):
-            up[nx + 1, j + 1] -= (-2.0 * phi[nx - 1, j]) * inv_h
-    for i in range(nx):
-        for j in range(max(jlo, 1), min(jhi, ny - 1) + 1):
-            vp[i + 1, j + 1] -= (phi[i, j] - phi[i, j - 1]) * inv_h
-        if jlo == 0:
+            up[nx + 1, j + 1] += 2.0 * phi[nx - 1, j] * inv_h
+    if jlo == 0:
+        for i in range(nx):
             lo = phi[i, ny - 1] if cs == _PERIODIC else -phi[i, 0]
             vp[i + 1, 1] -= (phi[i, 0] - lo) * inv_h
-        if jhi == ny:
-            vp[i + 1, ny + 1] -= (-2.0 * phi[i, ny - 1]) * inv_h
+    if jhi == ny:
+        for i in range(nx):
+            vp[i + 1, ny + 1] += 2.0 * phi[i, ny - 1] * inv_h
 
 
 @njit(cache=True)
