@@ -570,8 +570,7 @@ class HeatSolver:
         self._T1 = np.empty((nx, ny))
         self._fx = np.zeros((nx + 1, ny))
         self._fy = np.zeros((nx, ny + 1))
-        self._no_source = np.zeros((nx, ny))
-        self._no_source.flags.writeable = False
+        self._no_source = np.zeros((nx, ny))  # source=0 (kept writable: one numba specialisation)
         self._source_factor = 1.0 / (self.air_density * self.air_heat_capacity * self.layer_height)
         self.time = 0.0
         self.reset()
