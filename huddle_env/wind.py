@@ -240,8 +240,10 @@ def _predictor_py(up, vp, pp, us, vs, dt, nu, h, fx, fy, rho, ilo, ihi, jlo, jhi
             fs = _flux(0.5 * (vp[I - 1, J] + vp[I, J]), up[I, J - 1], uc, nu)
             lap = up[I + 1, J] + up[I - 1, J] + up[I, J + 1] + up[I, J - 1] - 4.0 * uc
             us[I, J] = uc + dt * ((fw - fe + fs - fn) * inv_h + k * lap + fx) - g * (pp[I, J] - pp[I - 1, J])
+    # v faces: the inner loop runs over all faces j = 0..ny (constant bounds let LLVM prove the indices
+    # non-negative and vectorise); the prescribed boundary faces are restored after it.
     for I in range(1, nx + 1):
-        for J in range(jlo + 1, jhi + 2):
+        for J in range(1, ny + 2):
             vc = vp[I, J]
             fn = _flux(0.5 * (vc + vp[I, J + 1]), vc, vp[I, J + 1], nu)
             fs = _flux(0.5 * (vp[I, J - 1] + vc), vp[I, J - 1], vc, nu)
@@ -249,6 +251,10 @@ def _predictor_py(up, vp, pp, us, vs, dt, nu, h, fx, fy, rho, ilo, ihi, jlo, jhi
             fw = _flux(0.5 * (up[I, J - 1] + up[I, J]), vp[I - 1, J], vc, nu)
             lap = vp[I + 1, J] + vp[I - 1, J] + vp[I, J + 1] + vp[I, J - 1] - 4.0 * vc
             vs[I, J] = vc + dt * ((fw - fe + fs - fn) * inv_h + k * lap + fy) - g * (pp[I, J] - pp[I, J - 1])
+        if jlo > 0:
+            vs[I, 1] = vp[I, 1]
+        if jhi < ny:
+            vs[I, ny + 1] = vp[I, ny + 1]
 
 
 @njit(cache=True)
