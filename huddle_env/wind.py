@@ -79,7 +79,7 @@ The solid is assumed at rest (penguins walk at <= 0.5 m/s in a 5 m/s wind).
 
 from __future__ import annotations
 
-from typing import Callable, Mapping
+from typing import Mapping
 
 import numpy as np
 from numba import njit

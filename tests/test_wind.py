@@ -15,6 +15,7 @@ from benchmarks.wind_convergence import (cavity, dense_huddle_leak, hex_cluster,
                                          taylor_green)
 from huddle_env.coupling import solid_fraction
 from huddle_env.errors import NumericalInstabilityError
+from huddle_env.grid import Grid
 from huddle_env.wind import Inflow, Outflow, Periodic, Wall, WindSolver
 
 STREAM = {"west": Inflow(5.0), "east": Outflow(), "south": Wall(slip=True), "north": Wall(slip=True)}
@@ -88,8 +89,8 @@ def test_outflow_takes_the_inflow_flux():
 
 
 def test_advance_respects_stable_time_step_and_step_rejects_larger():
-    s = WindSolver((40, 20), 0.25, 0.02, boundaries=STREAM, solid=solid_fraction(
-        WindSolver((40, 20), 0.25, 0.0, boundaries=STREAM).grid, np.array([[3.0, 2.5]]), 0.5))
+    s = WindSolver((40, 20), 0.25, 0.02, boundaries=STREAM,
+                   solid=solid_fraction(Grid((40, 20), 0.25), np.array([[3.0, 2.5]]), 0.5))
     seen = []
     original = s.step
 
@@ -117,8 +118,7 @@ def test_stable_time_step_formula():
 def test_high_cell_reynolds_number_stays_bounded():
     """ν = 0 at cell Re = ∞: the donor-cell blend keeps the flow round a body bounded."""
     s = WindSolver((80, 40), 0.25, 0.0, boundaries=STREAM,
-                   solid=solid_fraction(WindSolver((80, 40), 0.25, 0.0, boundaries=STREAM).grid,
-                                        np.array([[5.0, 5.0]]), 1.0))
+                   solid=solid_fraction(Grid((80, 40), 0.25), np.array([[5.0, 5.0]]), 1.0))
     s.advance(10.0)
     assert np.abs(s.u).max() < 3 * 5.0
 
