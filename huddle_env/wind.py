@@ -698,8 +698,9 @@ class WindSolver:
         while end - self.time > 1e-12 * max(1.0, abs(end)):
             # equal steps over what is left (no tiny last step: the force estimate is per step)
             left = end - self.time
-            dt = left / np.ceil(left / self.stable_time_step() * (1.0 - 1e-12))
-            self.step(min(dt, self.stable_time_step()))
+            limit = self.stable_time_step()
+            dt = left / max(1.0, np.ceil(left / limit * (1.0 - 1e-12))) if np.isfinite(limit) else left
+            self.step(min(dt, limit))
             n += 1
         return n
 

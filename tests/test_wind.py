@@ -113,6 +113,8 @@ def test_stable_time_step_formula():
     assert np.isclose(s.stable_time_step(), 0.5 * 0.01 / (4 * 0.5))
     s = WindSolver((10, 10), 0.1, 0.0, boundaries={"west": Inflow(2.0), "east": Outflow()})
     assert np.isclose(s.stable_time_step(), 0.5 * 0.1 / 2.0)  # advective: cfl Δ/|u| for max(ν, |u|Δ/2) = |u|Δ/2
+    still = WindSolver((8, 8), 0.25, 0.0)  # no flow, no viscosity: no limit, one step
+    assert still.stable_time_step() == np.inf and still.advance(1.0) == 1 and still.time == 1.0
 
 
 def test_high_cell_reynolds_number_stays_bounded():
