@@ -339,6 +339,9 @@ def _run_job(job: tuple) -> dict[str, Any]:
 
 def evaluate(args: argparse.Namespace) -> list[dict[str, Any]]:
     """Run every policy × seed; write the tables and figures; return the summary rows."""
+    from .train import git_state
+
+    git = git_state()  # the code this evaluation loads (read before any episode)
     config: dict[str, Any] = {}
     if args.model is not None:
         cfg = (args.model if args.model.is_dir() else args.model.parent) / "config.json"
@@ -381,7 +384,9 @@ def evaluate(args: argparse.Namespace) -> list[dict[str, Any]]:
     header = (f"Evaluation: {scene.name} scene, N = {scene.penguins.n_penguins}, "
               f"{probe.max_cycles} decisions of {probe.decision_interval:g} s, seeds {list(args.seeds)}"
               + (f", model {args.model}" if args.model is not None else "")
-              + f". Mean ± std over seeds; deterministic learned actions. Wall {time.perf_counter() - t0:.0f} s.")
+              + f". Mean ± std over seeds; deterministic learned actions. Wall {time.perf_counter() - t0:.0f} s"
+              + f" ({args.workers} worker(s)); code {git['commit'][:10] if git['commit'] else '?'}"
+              + (f" + modified {', '.join(git['modified'])}" if git["modified"] else "") + ".")
     (out / "summary.md").write_text(header + "\n\n" + table + "\n")
     plot_timeseries(results, out / "timeseries.png")
     plot_final_snapshots(results, out / "final_snapshots.png",

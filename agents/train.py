@@ -310,6 +310,16 @@ def _git_commit() -> str | None:
         return None
 
 
+def git_state() -> dict[str, Any]:
+    """HEAD commit and the tracked files modified in the work tree (the code a run actually used)."""
+    try:
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], capture_output=True,
+                               text=True, timeout=5, cwd=Path(__file__).resolve().parent).stdout.split("\n")
+    except (OSError, subprocess.SubprocessError):
+        dirty = []
+    return {"commit": _git_commit(), "modified": [ln[3:] for ln in dirty if ln.strip()]}
+
+
 def ppo_hyperparameters(args: argparse.Namespace, num_envs: int) -> dict[str, Any]:
     """PPO keywords: the mode's defaults, overridden by any CLI flag given."""
     hp = dict(PPO_DEFAULTS[args.mode])
@@ -354,7 +364,7 @@ def train(args: argparse.Namespace) -> dict[str, Any]:
         "versions": {"python": platform.python_version(), "torch": torch.__version__,
                      "stable_baselines3": stable_baselines3.__version__, "numpy": np.__version__},
         "machine": {"platform": platform.platform(), "processor": platform.processor(), "cpus": os.cpu_count()},
-        "git_commit": _git_commit(), "command": " ".join(sys.argv),
+        "git": git_state(), "command": " ".join(sys.argv),
     }
     title = (f"PPO {args.mode}: {scene.name} scene, N = {scene.penguins.n_penguins}, seed {args.seed}")
 
