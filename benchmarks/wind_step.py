@@ -81,8 +81,10 @@ def main() -> None:
     ap.add_argument("--sizes", default="0.5,0.25,0.125")
     args = ap.parse_args()
     rows = []
+    workers = None
     for dx in (float(x) for x in args.sizes.split(",")):
         s = scene(dx)
+        workers = s._poisson.workers
         s.advance(2.0)  # warm-up: JIT compile and a developed flow round the cluster
         dt = s.stable_time_step()
         nx, ny = s.grid.shape
@@ -122,8 +124,8 @@ def main() -> None:
             w.writerow({k: (f"{v:.4f}" if isinstance(v, float) else v) for k, v in r.items()})
     lines = ["# WindSolver.step speed", "",
              f"Machine: {machine()}; NUMBA_THREADING_LAYER={os.environ.get('NUMBA_THREADING_LAYER')}; "
-             f"numba parallel kernels: {os.environ.get('HUDDLE_WIND_PARALLEL', '1') != '0'}; "
-             f"projection_iterations = 1.", "",
+             "numba kernels serial (a prange version measured slower on this shared 2-core machine); "
+             f"scipy.fft workers = {workers}; projection_iterations = 1; cells = nx x ny.", "",
              "Scene: 100 m x 50 m, U = 5 m/s west inflow, east outflow, free-slip south/north, "
              "200 discs r = 0.25 m in a hex cluster (0.9 m) round (30, 25) m. Medians of "
              f"{args.repeats} interleaved repeats after a 2 s warm-up (JIT compile excluded). Load average "

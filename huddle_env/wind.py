@@ -344,6 +344,34 @@ def _correct_py(up, vp, phi, h, ilo, ihi, jlo, jhi, cw, ce, cs, cn):
             vp[i + 1, ny + 1] += 2.0 * phi[i, ny - 1] * inv_h
 
 
+def _max_abs_py(a):
+    """(max |a|, sum of a) over a 2-D array; the sum is the finiteness probe (NaN/inf propagate into it).
+
+    Eight independent running maxima per row, so the loop vectorises (a single
+    scalar max chain does not).
+    """
+    lanes = np.zeros(8)
+    total = 0.0
+    for i in range(a.shape[0]):
+        r = a[i]
+        n = r.shape[0]
+        m = n - n % 8
+        for j0 in range(0, m, 8):
+            for q in range(8):
+                x = r[j0 + q]
+                total += x
+                y = abs(x)
+                if y > lanes[q]:
+                    lanes[q] = y
+        for j in range(m, n):
+            x = r[j]
+            total += x
+            y = abs(x)
+            if y > lanes[0]:
+                lanes[0] = y
+    return lanes.max(), total
+
+
 @njit(cache=True)
 def _sample_faces(up, vp, h, px, py, out):
     """Bilinear velocity at points (n, 2) m from the padded face arrays (ghosts included)."""
@@ -379,6 +407,7 @@ def _sample_faces(up, vp, h, px, py, out):
 _predictor = njit(cache=True, fastmath=True)(_predictor_py)
 _divergence = njit(cache=True, fastmath=True)(_divergence_py)
 _correct = njit(cache=True, fastmath=True)(_correct_py)
+_max_abs = njit(cache=True, fastmath=True)(_max_abs_py)
 
 
 # --------------------------------------------------------------------------- solver
@@ -658,8 +687,8 @@ class WindSolver:
         """``passes`` × (penalise, project) on the padded arrays; sets ``pressure`` (Pa).
 
         Also refreshes max |u|, max |v| (for :meth:`stable_time_step`) and
-        returns a finiteness probe: the sum of the extremes of u and v, NaN or
-        inf as soon as any face is (φ enters every face through ∇φ).
+        returns a finiteness probe: the sum of all u and v, NaN or inf as soon
+        as any face is (φ enters every face through ∇φ).
         """
         passes = self.projection_iterations if passes is None else passes
         h = self.grid.spacing
@@ -674,12 +703,9 @@ class WindSolver:
             _correct(up, vp, phi, h, self._ilo, self._ihi, self._jlo, self._jhi, cw, ce, cs, cn)
             _sync_periodic(up, vp, self._px, self._py)
             _add_pressure(self._pp, phi, self.density / dt, self._codes)
-        u = up[1:-1, 1:-1]
-        v = vp[1:-1, 1:-1]
-        uhi, ulo, vhi, vlo = u.max(), u.min(), v.max(), v.min()
-        self._umax = max(uhi, -ulo)
-        self._vmax = max(vhi, -vlo)
-        return float(uhi - ulo + vhi - vlo)
+        self._umax, su = _max_abs(up[1:-1, 1:-1])
+        self._vmax, sv = _max_abs(vp[1:-1, 1:-1])
+        return float(su + sv)
 
     def _check(self, probe, time):
         if np.isfinite(probe):
