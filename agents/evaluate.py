@@ -15,7 +15,10 @@ reward per agent-step, at the end the huddle count, largest-huddle density
 (members / hull area), hull area and fraction of birds in it, the time to
 form (first recorded time the largest huddle holds ≥ 90 % of the birds), the
 Gini coefficient of per-penguin mean heat loss (0 = all equally warm), and
-penguin 0's mean heat loss and reward (the focal bird).
+penguin 0's mean heat loss and reward (the focal bird), and what the policy
+does: the mean drive magnitude and the mean drive component along the heading
+to the huddle (observation 6–7; both in units of ``max_drive``, 1 = full drive
+straight at the huddle).
 
 Writes to ``--out``: ``episodes.csv`` (one row per policy × seed),
 ``summary.csv`` and ``summary.md`` (mean ± std over seeds), ``timeseries.csv``
@@ -44,6 +47,7 @@ POLICIES = ("learned", "rule", "random", "still")
 EPISODE_COLUMNS = ["policy", "seed", "mean_heat_loss_w", "tnz_fraction", "mean_reward", "final_tnz_fraction",
                    "n_huddles", "largest_density_per_m2", "largest_area_m2", "fraction_in_largest",
                    "time_to_form_s", "heat_loss_gini", "focal_heat_loss_w", "focal_reward", "mean_distance_m",
+                   "mean_drive", "drive_toward_huddle",
                    "simulated_s", "wall_s"]
 METRIC_COLUMNS = EPISODE_COLUMNS[2:]
 #: fraction of birds in the largest huddle that counts as "formed"
@@ -124,6 +128,7 @@ def _policy_fn(name: str, env, seed: int, model_path: str | None):
 def run_episode(policy: str, seed: int, env_kwargs: dict[str, Any], model_path: str | None = None,
                 record_every: float = 60.0) -> dict[str, Any]:
     """One episode of one policy; returns its row, time series and final snapshot."""
+    from huddle_env.observations import OBS_HEAD_X, OBS_HEAD_Y
     from huddle_env.penguin_env import HuddleParallelEnv
 
     env = HuddleParallelEnv(**env_kwargs)
@@ -138,11 +143,18 @@ def run_episode(policy: str, seed: int, env_kwargs: dict[str, Any], model_path: 
     dist = np.zeros(n)
     tnz_steps = 0
     steps = 0
+    drive_norm = 0.0  # Σ |action| over agent-steps
+    drive_toward = 0.0  # Σ action · (heading to the huddle) over agent-steps
     series = [_series_row(sim)]
     next_record = record_every
     obs = np.stack([obs_d[a] for a in agents])
     while env.agents:
         acts = act_fn(obs)
+        eff = np.clip(acts, -1.0, 1.0)  # the drive the env applies: clipped, then capped at norm 1
+        norm = np.hypot(eff[:, 0], eff[:, 1])
+        eff = eff / np.maximum(norm, 1.0)[:, None]
+        drive_norm += float(np.minimum(norm, 1.0).sum())
+        drive_toward += float(np.sum(eff * obs[:, OBS_HEAD_X:OBS_HEAD_Y + 1]))
         obs_d, rew, _, _, infos = env.step({a: acts[i] for i, a in enumerate(agents)})
         obs = np.stack([obs_d[a] for a in agents])
         reward += np.fromiter((rew[a] for a in agents), float, n)
@@ -166,6 +178,7 @@ def run_episode(policy: str, seed: int, env_kwargs: dict[str, Any], model_path: 
            "fraction_in_largest": float(m["fraction_in_largest"]), "time_to_form_s": float(formed),
            "heat_loss_gini": gini(per_bird_w), "focal_heat_loss_w": float(per_bird_w[0]),
            "focal_reward": float(reward[0] / steps), "mean_distance_m": float(dist.mean()),
+           "mean_drive": drive_norm / (steps * n), "drive_toward_huddle": drive_toward / (steps * n),
            "simulated_s": float(sim.time), "wall_s": wall}
     snapshot = {"time_s": sim.time, "positions": sim.positions.copy(), "t_wc": sim.t_wc.copy(),
                 "wind_speed": sim.wind_speed_field()}
@@ -204,7 +217,8 @@ MD_COLUMNS = [("mean_heat_loss_w", "heat loss per bird (W)", "{:.2f}"), ("tnz_fr
               ("largest_density_per_m2", "density (birds/m², end)", "{:.2f}"),
               ("largest_area_m2", "hull area (m², end)", "{:.1f}"),
               ("fraction_in_largest", "in largest (end)", "{:.2f}"), ("time_to_form_s", "time to form (min)", None),
-              ("heat_loss_gini", "Gini of heat loss", "{:.3f}"), ("focal_heat_loss_w", "penguin 0 heat loss (W)", "{:.2f}")]
+              ("heat_loss_gini", "Gini of heat loss", "{:.3f}"), ("focal_heat_loss_w", "penguin 0 heat loss (W)", "{:.2f}"),
+              ("drive_toward_huddle", "drive toward huddle", "{:.2f}")]
 
 
 def markdown_table(summary: list[dict[str, Any]]) -> str:
