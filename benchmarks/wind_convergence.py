@@ -247,7 +247,8 @@ def main() -> None:
     md += ["", "## Brinkman leak through a dense huddle", "",
            "50 touching discs (r = 0.25 m, hex spacing 0.5 m) in a 5 m/s stream, Δ = 0.25 m, ν = 0.02 m²/s, "
            f"η = {DEFAULT_PENALTY_TIME:g} s (default), 160 x 80 cells, 8 s from a uniform start. Speed (m/s) in the cells with χ > 0.5; "
-           "drag = solid_force()[0] (N/m) with ρ = 1.4224 kg/m³.", "",
+           "drag = solid_force()[0] (N/m) with ρ = 1.4224 kg/m³. ms/step: wall time on a shared 2-core machine "
+           "(noisy; each extra pass costs one more pressure solve).", "",
            "| projection | passes per step | max speed inside | mean speed inside | drag (N/m) | ms/step |",
            "|---|---|---|---|---|---|"]
     for incremental in (True, False):
