@@ -318,16 +318,59 @@ def _divergence_py(up, vp, h, out):
 def _correct_py(up, vp, phi, h, ilo, ihi, jlo, jhi, cw, ce, cs, cn):
     """u <- u − ∇φ on the unknown faces (ghost φ by the pressure conditions of the module docstring).
 
-    Interior faces in branch-free loops (they vectorise); boundary faces after.
+    Returns (max |u|, max |v|, sum of u and v): the new extremes for
+    :meth:`WindSolver.stable_time_step` and a finiteness probe (NaN/inf
+    propagate into the sum), gathered in the same pass. Interior faces run in
+    branch-free loops with eight running maxima (they vectorise); boundary
+    faces after.
     """
     nx, ny = phi.shape
     inv_h = 1.0 / h
+    lu = np.zeros(8)
+    lv = np.zeros(8)
+    total = 0.0
+    mu = ny - ny % 8
     for i in range(1, nx):
-        for j in range(ny):
-            up[i + 1, j + 1] -= (phi[i, j] - phi[i - 1, j]) * inv_h
+        r = up[i + 1]
+        p = phi[i]
+        q = phi[i - 1]
+        for j0 in range(0, mu, 8):
+            for l in range(8):
+                j = j0 + l
+                x = r[j + 1] - (p[j] - q[j]) * inv_h
+                r[j + 1] = x
+                total += x
+                y = abs(x)
+                if y > lu[l]:
+                    lu[l] = y
+        for j in range(mu, ny):
+            x = r[j + 1] - (p[j] - q[j]) * inv_h
+            r[j + 1] = x
+            total += x
+            y = abs(x)
+            if y > lu[0]:
+                lu[0] = y
+    nv = ny - 1  # interior v faces j = 1 .. ny-1
+    mv = nv - nv % 8
     for i in range(nx):
-        for j in range(1, ny):
-            vp[i + 1, j + 1] -= (phi[i, j] - phi[i, j - 1]) * inv_h
+        r = vp[i + 1]
+        p = phi[i]
+        for j0 in range(0, mv, 8):
+            for l in range(8):
+                j = j0 + l + 1
+                x = r[j + 1] - (p[j] - p[j - 1]) * inv_h
+                r[j + 1] = x
+                total += x
+                y = abs(x)
+                if y > lv[l]:
+                    lv[l] = y
+        for j in range(mv + 1, ny):
+            x = r[j + 1] - (p[j] - p[j - 1]) * inv_h
+            r[j + 1] = x
+            total += x
+            y = abs(x)
+            if y > lv[0]:
+                lv[0] = y
     if ilo == 0:  # west face: periodic or Dirichlet (outflow) ghost
         for j in range(ny):
             lo = phi[nx - 1, j] if cw == _PERIODIC else -phi[0, j]
@@ -342,34 +385,23 @@ def _correct_py(up, vp, phi, h, ilo, ihi, jlo, jhi, cw, ce, cs, cn):
     if jhi == ny:
         for i in range(nx):
             vp[i + 1, ny + 1] += 2.0 * phi[i, ny - 1] * inv_h
-
-
-def _max_abs_py(a):
-    """(max |a|, sum of a) over a 2-D array; the sum is the finiteness probe (NaN/inf propagate into it).
-
-    Eight independent running maxima per row, so the loop vectorises (a single
-    scalar max chain does not).
-    """
-    lanes = np.zeros(8)
-    total = 0.0
-    for i in range(a.shape[0]):
-        r = a[i]
-        n = r.shape[0]
-        m = n - n % 8
-        for j0 in range(0, m, 8):
-            for q in range(8):
-                x = r[j0 + q]
-                total += x
-                y = abs(x)
-                if y > lanes[q]:
-                    lanes[q] = y
-        for j in range(m, n):
-            x = r[j]
+    umax = lu.max()
+    vmax = lv.max()
+    # boundary faces (prescribed or corrected above); a periodic axis has one boundary face (the last is the
+    # first, synchronised after this kernel)
+    i_last = 1 if cw == _PERIODIC else nx + 1
+    for j in range(ny):
+        for I in (1, i_last):
+            x = up[I, j + 1]
             total += x
-            y = abs(x)
-            if y > lanes[0]:
-                lanes[0] = y
-    return lanes.max(), total
+            umax = max(umax, abs(x))
+    j_last = 1 if cs == _PERIODIC else ny + 1
+    for i in range(nx):
+        for J in (1, j_last):
+            x = vp[i + 1, J]
+            total += x
+            vmax = max(vmax, abs(x))
+    return umax, vmax, total
 
 
 @njit(cache=True)
@@ -407,7 +439,6 @@ def _sample_faces(up, vp, h, px, py, out):
 _predictor = njit(cache=True, fastmath=True)(_predictor_py)
 _divergence = njit(cache=True, fastmath=True)(_divergence_py)
 _correct = njit(cache=True, fastmath=True)(_correct_py)
-_max_abs = njit(cache=True, fastmath=True)(_max_abs_py)
 
 
 # --------------------------------------------------------------------------- solver
@@ -687,8 +718,8 @@ class WindSolver:
         """``passes`` × (penalise, project) on the padded arrays; sets ``pressure`` (Pa).
 
         Also refreshes max |u|, max |v| (for :meth:`stable_time_step`) and
-        returns a finiteness probe: the sum of all u and v, NaN or inf as soon
-        as any face is (φ enters every face through ∇φ).
+        returns a finiteness probe: the sum of all u and v (from the last
+        correction), NaN or inf as soon as any face is (φ enters every face through ∇φ).
         """
         passes = self.projection_iterations if passes is None else passes
         h = self.grid.spacing
@@ -700,12 +731,11 @@ class WindSolver:
                 _sync_periodic(up, vp, self._px, self._py)
             _divergence(up, vp, h, self._rhs)
             phi = self._poisson.solve(self._rhs)
-            _correct(up, vp, phi, h, self._ilo, self._ihi, self._jlo, self._jhi, cw, ce, cs, cn)
+            self._umax, self._vmax, probe = _correct(up, vp, phi, h, self._ilo, self._ihi, self._jlo, self._jhi,
+                                                     cw, ce, cs, cn)
             _sync_periodic(up, vp, self._px, self._py)
             _add_pressure(self._pp, phi, self.density / dt, self._codes)
-        self._umax, su = _max_abs(up[1:-1, 1:-1])
-        self._vmax, sv = _max_abs(vp[1:-1, 1:-1])
-        return float(su + sv)
+        return float(probe)
 
     def _check(self, probe, time):
         if np.isfinite(probe):
