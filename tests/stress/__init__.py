@@ -73,6 +73,8 @@ class Case:
     runner: Callable[["Case"], dict] | None = None
     check: Callable[[Any, dict], None] | None = None
     seed: int = 0
+    #: a known defect this case exposes (the slow test is then xfail(strict=True) with this reason)
+    known: str = ""
 
 
 # --------------------------------------------------------------------------- measurement
@@ -314,8 +316,8 @@ def run_dt_edge_case(case: Case) -> dict:
                 if n % 10 == 0:
                     mon.wind(wind, p.get("U0", 10.0))
                 if wind._umax > 100 * p.get("U0", 10.0):
-                    notes.append(f"max |u| = {wind._umax:.3g} m/s after {n} steps, no error raised")
-                    break
+                    raise AssertionError(f"blew up silently: max |u| = {wind._umax:.3g} m/s after {n} steps "
+                                         f"(t = {wind.time - start:.3g} s), no error raised")
             mon.wind(wind, p.get("U0", 10.0))
             if cfl <= 1.0:
                 before = (wind.u.copy(), wind.v.copy(), wind.pressure.copy(), wind.time)
@@ -405,6 +407,11 @@ def _both(*checks):
     return run
 
 
+WALL_CLIP = ("simulation.py: Simulation.step clips positions to the domain after the hard-core projection, so "
+             "birds pressed against a wall are pushed back into their neighbours: hard-core overlap up to ~1e-2 m "
+             "(tolerance 1e-4 m; discs still 4 cm apart)")
+
+
 def cases() -> list[Case]:
     """Every case, FAST ones first. Slow cases use the training scene (40 m x 20 m at 0.5 m)."""
     out: list[Case] = []
@@ -442,13 +449,13 @@ def cases() -> list[Case]:
     # ---- slow (training scene unless stated)
     n = 30
     out += [Case(f"storm_U{u}", f"U = {u} m/s storm: invariants hold", dict(n_penguins=n, wind_speed=float(u)),
-                 until=120.0, check=_stays_in_domain) for u in (20, 30, 50)]
+                 until=300.0, check=_stays_in_domain) for u in (20, 30, 50)]
     out += [
         Case("calm_U0", "calm: no wind solver, no chill, birds gather", dict(n_penguins=n, wind_speed=0.0),
              until=600.0, check=_both(_calm, _gathers)),
         Case("gust_turning", "gusts 2–14 m/s turning ±45° on the training domain (WindSolver driven directly)",
              dict(U0=8.0, amplitude=0.75, period=20.0, turn_deg=45.0, turn_period=60.0, shape=(80, 40)),
-             until=180.0, runner=run_gust_case),
+             until=600.0, runner=run_gust_case),
         Case("cold_-60", "−60 °C: birds gather", dict(n_penguins=n, air_temperature=-60.0), until=600.0,
              check=_gathers),
         Case("warm_+30", "+30 °C from a clump: huddle breaks up", dict(n_penguins=n, air_temperature=30.0,
@@ -456,19 +463,20 @@ def cases() -> list[Case]:
              until=300.0, check=_huddles_break_up),
     ]
     out += [Case(f"placement_{pl}", f"all {pl}: no overlap, inside the domain", dict(n_penguins=60, placement=pl),
-                 until=300.0, check=_stays_in_domain) for pl in ("clump", "line", "wall", "inflow")]
+                 until=300.0, check=_stays_in_domain, known=WALL_CLIP if pl in ("wall", "inflow") else "")
+            for pl in ("clump", "line", "wall", "inflow")]
     out += [
         Case("n1", "one penguin", dict(n_penguins=1), until=300.0, check=_single),
         Case("n2", "two penguins", dict(n_penguins=2), until=300.0),
         Case("n10000", "10 000 penguins on 200 m x 120 m at 1 m", dict(
             n_penguins=10000, length_x=200.0, length_y=120.0, grid_spacing=1.0,
-            placement_region=(10.0, 190.0, 10.0, 110.0), wind_spinup_time=10.0), until=30.0),
+            placement_region=(10.0, 190.0, 10.0, 110.0), wind_spinup_time=10.0), until=120.0),
         Case("coarse_1m", "coarse grid Δ = 1 m", dict(n_penguins=n, grid_spacing=1.0), until=300.0),
-        Case("fine_0.25m", "fine grid Δ = 0.25 m", dict(n_penguins=n, grid_spacing=0.25), until=120.0),
+        Case("fine_0.25m", "fine grid Δ = 0.25 m", dict(n_penguins=n, grid_spacing=0.25), until=300.0),
         Case("cfl_1_coupled", "coupled run at the largest stable steps (wind_cfl = heat_cfl = 1)",
              dict(n_penguins=n, wind_cfl=1.0, heat_cfl=1.0, wind_speed=10.0), until=300.0),
         Case("reference_0.02s", "fully coupled reference (0.02 s, wind every step)",
-             dict(n_penguins=n, coupling_dt=0.02, body_dt=0.02, wind_refresh_interval=0.0), until=20.0),
+             dict(n_penguins=n, coupling_dt=0.02, body_dt=0.02, wind_refresh_interval=0.0), until=60.0),
         Case("wind_dt_edge", "wind at cfl = 1 for 30 s; 1e-6 above refused", dict(solver="wind", cfl=1.0, U0=20.0),
              until=30.0, runner=run_dt_edge_case),
         Case("heat_dt_edge", "heat at cfl = 1 for 60 s; 1e-6 above refused", dict(solver="heat", cfl=1.0),

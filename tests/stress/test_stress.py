@@ -24,7 +24,9 @@ def test_fast_case_holds(case):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("case", [c for c in CASES if not c.fast and "bypass" not in c.name], ids=lambda c: c.name)
+@pytest.mark.parametrize("case", [
+    pytest.param(c, marks=pytest.mark.xfail(strict=True, reason=c.known)) if c.known else c
+    for c in CASES if not c.fast and "bypass" not in c.name], ids=lambda c: getattr(c, "name", str(c)))
 def test_slow_case_holds(case):
     row = run_case(case)
     assert_healthy(row)
