@@ -56,7 +56,12 @@ def main(argv=None) -> int:
     ap.add_argument("--fast", action="store_true", help="the fast subset only")
     ap.add_argument("--only", nargs="*", default=None, help="case names")
     ap.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "results" / "stress")
+    ap.add_argument("--long-hours", type=float, default=None,
+                    help="instead: the long run (training scene, this many simulated h); its table replaces the "
+                         "'Long run' section of the .md")
     args = ap.parse_args(argv)
+    if args.long_hours is not None:
+        return long_main(args)
     todo = [c for c in cases() if (not args.fast or c.fast) and (args.only is None or c.name in args.only)]
     rows = []
     t_all = time.perf_counter()
@@ -100,8 +105,44 @@ def main(argv=None) -> int:
             f"{fmt(r['Twc_min'])} … {fmt(r['Twc_max'])}", fmt(r["bound_violation"]),
             f"{fmt(r['overlap_body_m'])} / {fmt(r['overlap_core_m'])}", r["outcome"].replace("|", "/"),
             r["verdict"]]) + " |")
-    args.out.with_suffix(".md").write_text("\n".join(lines) + "\n")
+    md = args.out.with_suffix(".md")
+    old = md.read_text() if md.exists() else ""
+    keep = old[old.index(LONG_HEAD):] if LONG_HEAD in old else ""
+    md.write_text("\n".join(lines) + "\n" + ("\n" + keep if keep else ""))
     print(f"wrote {args.out.with_suffix('.md')} and .csv ({total:.0f} s)")
+    return 0
+
+
+LONG_HEAD = "## Long run"
+
+
+def long_main(args) -> int:
+    """The long run of tests/test_determinism.py, chunk by chunk, into the .md's 'Long run' section."""
+    from tests.test_determinism import long_run
+
+    hours = args.long_hours
+
+    def log(r):
+        print(f"t = {r['t_h']:6.2f} h  wall {r['wall_s']:7.0f} s  budget {r['budget_rel']:.1e}  "
+              f"traced {r['traced_mb']:.1f} MB  rss {r['rss_mb']:.0f} MB", flush=True)
+
+    chunk = 3600.0 if hours > 4 else 600.0
+    rows = long_run(hours, chunk_s=chunk, log=log)
+    lines = [LONG_HEAD, "",
+             f"`python benchmarks/stress.py --long-hours {hours:g}`: the training scene (30 penguins, 40 m x 20 m at "
+             "0.5 m, U = 5 m/s, T_a = −25 °C, seed 0) for "
+             f"{hours:g} h simulated, checked every {chunk / 60:g} min: heat-budget residual relative to its largest "
+             "term, heat released vs the penguins' heat loss, Python allocations (tracemalloc) and RSS.", "",
+             "| t (h) | wall (s) | budget resid. (rel) | released vs lost (rel) | air T (°C) | traced (MB) | RSS (MB) |",
+             "|---|---|---|---|---|---|---|"]
+    for r in rows:
+        lines.append(f"| {r['t_h']:.2f} | {r['wall_s']:.0f} | {r['budget_rel']:.1e} | {r['released_vs_lost']:.1e} | "
+                     f"{r['T_min']:.2f} … {r['T_max']:.2f} | {r['traced_mb']:.2f} | {r['rss_mb']:.0f} |")
+    md = args.out.with_suffix(".md")
+    old = md.read_text() if md.exists() else ""
+    head = old[:old.index(LONG_HEAD)] if LONG_HEAD in old else old
+    md.write_text(head.rstrip("\n") + "\n\n" + "\n".join(lines) + "\n")
+    print(f"wrote the long-run section of {md}")
     return 0
 
 

@@ -688,3 +688,18 @@ def test_evaluate_cli_refuses_bad_arguments(case, capsys, tmp_path_factory):
     out = tmp_path_factory.mktemp("eval")
     _cli_refuses(main, case[0] + ["--out", str(out / "run")], case[1], capsys)
     assert not (out / "run").exists() or not any((out / "run").iterdir())
+
+
+@pytest.mark.xfail(strict=True, reason=(
+    "penguin_env.py / simulation.py: actions and drives go through np.asarray(..., float64), so a numpy "
+    "string array (['1', '0']) is parsed as numbers and a complex array loses its imaginary part with only a "
+    "ComplexWarning; neither is refused as a wrong dtype"))
+@pytest.mark.parametrize("value", [np.array(["1", "0"]), np.array([1 + 1j, 0j])], ids=["str", "complex"])
+def test_env_step_refuses_non_real_dtypes(env_template, value):
+    import warnings
+
+    env = copy.deepcopy(env_template)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        with pytest.raises((ValueError, TypeError), match="penguin_0"):
+            env.step({a: (value if a == "penguin_0" else np.zeros(2, np.float32)) for a in env.agents})
