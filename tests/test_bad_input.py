@@ -703,3 +703,26 @@ def test_env_step_refuses_non_real_dtypes(env_template, value):
         warnings.simplefilter("ignore")
         with pytest.raises((ValueError, TypeError), match="penguin_0"):
             env.step({a: (value if a == "penguin_0" else np.zeros(2, np.float32)) for a in env.agents})
+
+
+@pytest.mark.parametrize("make", ["parallel_env", "env", "raw_env"])
+@pytest.mark.parametrize("bad", [dict(n_penguins=0), dict(bogus_parameter=1), dict(decision_interval=NAN),
+                                 dict(max_cycles=0)], ids=lambda d: next(iter(d)))
+def test_huddle_v0_constructors_refuse_bad_arguments(make, bad):
+    from huddle_env import huddle_v0
+
+    with pytest.raises(ValueError, match=next(iter(bad))):
+        getattr(huddle_v0, make)(**{**TINY_ENV, **bad})
+
+
+@pytest.mark.xfail(strict=True, reason=(
+    "huddle_v0.py (PettingZoo parallel_to_aec): in the AEC env a NaN action is accepted at the acting "
+    "agent's turn and only refused when the last agent acts; the bad action stays buffered, so every later "
+    "step raises the same error and the episode cannot go on"))
+def test_aec_env_refuses_a_bad_action_at_its_own_turn():
+    from huddle_env import huddle_v0
+
+    env = huddle_v0.env(**TINY_ENV)
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match="penguin_0"):
+        env.step(np.array([NAN, 0.0], np.float32))
