@@ -261,11 +261,10 @@ class Simulation:
                                                        contact_distance=b.contact_distance,
                                                        stiffness=b.contact_stiffness)
             before = self.positions
+            # the domain edge is a wall for the birds, enforced inside the hard-core projection
             self.positions, self.velocities = sph.advance_bodies(
                 self.positions, self.velocities, acc, h_sub, max_speed=b.max_speed, damping_time=b.damping_time,
-                min_distance=b.hard_core_distance)
-            # the domain edge is a wall for the birds
-            np.clip(self.positions, lo, hi, out=self.positions)
+                min_distance=b.hard_core_distance, bounds=(lo[0], hi[0], lo[1], hi[1]))
             walked += np.hypot(*(self.positions - before).T)
         check_finite("penguin positions", self.positions, self.time + dt)
         self.last_step_distance = walked

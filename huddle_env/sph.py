@@ -410,8 +410,11 @@ def contact_acceleration(
 
 
 @njit(cache=True)
-def _project_pairs(x, x_ref, pi, pj, dmin, max_sweeps, tol, max_shift):  # pragma: no cover - numba
+def _project_pairs(x, x_ref, pi, pj, dmin, max_sweeps, tol, max_shift, box):  # pragma: no cover - numba
     """Gauss–Seidel sweeps over candidate pairs; each pair closer than dmin is pushed apart symmetrically.
+
+    ``box`` = (x_lo, x_hi, y_lo, y_hi): after every sweep points are clamped into it
+    (the domain walls as one more constraint of the projection; ±inf = none).
 
     Returns (sweeps done, status, residual): status 0 = converged (a check
     pass found no overlap above tol), 1 = out of sweeps, 2 = some point moved
@@ -448,6 +451,15 @@ def _project_pairs(x, x_ref, pi, pj, dmin, max_sweeps, tol, max_shift):  # pragm
             x[i, 1] += s * ey
             x[j, 0] -= s * ex
             x[j, 1] -= s * ey
+        for p in range(n):
+            if x[p, 0] < box[0]:
+                x[p, 0] = box[0]
+            elif x[p, 0] > box[1]:
+                x[p, 0] = box[1]
+            if x[p, 1] < box[2]:
+                x[p, 1] = box[2]
+            elif x[p, 1] > box[3]:
+                x[p, 1] = box[3]
         shift2 = 0.0
         for p in range(n):
             sx = x[p, 0] - x_ref[p, 0]
@@ -479,6 +491,7 @@ def resolve_overlaps(
     iterations: int = OVERLAP_ITERATIONS,
     tolerance: float = OVERLAP_TOLERANCE,
     return_info: bool = False,
+    bounds: tuple[float, float, float, float] | None = None,
 ):
     """Hard-core projection: move pairs closer than ``min_distance`` apart until none overlaps by more than ``tolerance``.
 
@@ -500,9 +513,15 @@ def resolve_overlaps(
     :param tolerance: largest overlap left, m; default 1e-4 (this package).
     :param return_info: also return ``(sweeps, residual)``, residual = largest
         overlap left among candidate pairs, m (> tolerance only if the sweeps ran out).
+    :param bounds: optional (x_lo, x_hi, y_lo, y_hi), m: walls the centres must stay
+        within, enforced inside the same Gauss–Seidel sweeps (so a bird pushed
+        against a wall by its neighbours moves along it instead of into them).
     :return: corrected (N, 2) positions, m (and the info tuple if asked).
     """
     x = np.array(_as_positions("positions", positions), dtype=float, order="C")
+    box = _as_box(bounds)
+    np.clip(x[:, 0], box[0], box[1], out=x[:, 0])
+    np.clip(x[:, 1], box[2], box[3], out=x[:, 1])
     dmin = _positive("min_distance", min_distance, "m")
     tol = _non_negative("tolerance", tolerance, "m")
     if not isinstance(iterations, (int, np.integer)) or iterations < 1:
@@ -516,13 +535,22 @@ def resolve_overlaps(
             residual = 0.0
             break
         x_ref = x.copy()
-        sweeps, status, residual = _project_pairs(x, x_ref, pi, pj, dmin, int(iterations - done), tol, 0.5 * skin)
+        sweeps, status, residual = _project_pairs(x, x_ref, pi, pj, dmin, int(iterations - done), tol, 0.5 * skin, box)
         done += int(sweeps)
         if status != 2:
             break
     if return_info:
         return x, (done, float(residual))
     return x
+
+
+def _as_box(bounds) -> np.ndarray:
+    if bounds is None:
+        return np.array([-np.inf, np.inf, -np.inf, np.inf])
+    box = np.asarray(bounds, dtype=float)
+    if box.shape != (4,) or np.any(np.isnan(box)) or box[1] < box[0] or box[3] < box[2]:
+        raise ValueError(f"bounds must be (x_lo, x_hi, y_lo, y_hi) with lo <= hi, m; got {bounds!r}")
+    return box
 
 
 def max_overlap(positions: ArrayLike, min_distance: float = HARD_CORE_DISTANCE) -> float:
@@ -558,6 +586,7 @@ def advance_bodies(
     overlap_iterations: int = OVERLAP_ITERATIONS,
     overlap_tolerance: float = OVERLAP_TOLERANCE,
     out: tuple[np.ndarray, np.ndarray] | None = None,
+    bounds: tuple[float, float, float, float] | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """One semi-implicit (symplectic) Euler step of the penguins' bodies.
 
@@ -588,6 +617,8 @@ def advance_bodies(
     :param overlap_iterations: most projection sweeps; default 200.
     :param overlap_tolerance: projection tolerance, m; default 1e-4.
     :param out: optional ``(positions_out, velocities_out)`` arrays written in place.
+    :param bounds: optional (x_lo, x_hi, y_lo, y_hi) walls for the centres, m,
+        enforced together with the hard core (see :func:`resolve_overlaps`).
     :return: ``(new_positions, new_velocities)``.
     """
     x = _as_positions("positions", positions)
@@ -607,8 +638,13 @@ def advance_bodies(
     v_new = (v + dt * a) / (1.0 + dt / tau)
     _cap_speed(v_new, vmax)
     x_new = x + dt * v_new
+    if min_distance is None and bounds is not None:
+        box = _as_box(bounds)
+        np.clip(x_new[:, 0], box[0], box[1], out=x_new[:, 0])
+        np.clip(x_new[:, 1], box[2], box[3], out=x_new[:, 1])
+        v_new = (x_new - x) / dt
     if min_distance is not None:
-        x_new = resolve_overlaps(x_new, min_distance, overlap_iterations, overlap_tolerance)
+        x_new = resolve_overlaps(x_new, min_distance, overlap_iterations, overlap_tolerance, bounds=bounds)
         v_new = (x_new - x) / dt
         _cap_speed(v_new, vmax)
     if out is not None:

@@ -167,3 +167,15 @@ def test_metrics_and_recording(tmp_path):
     data = np.load(path)
     assert data["positions"].shape == (5, sim.n_penguins, 2)
     assert "metric_tnz_fraction" in data
+
+
+def test_birds_pressed_against_a_wall_stay_inside_and_apart():
+    scene = small(n_penguins=40, placement="wall", air_temperature=-40.0)
+    sim = Simulation(scene, seed=0)
+    push = np.tile([0.0, -1.0], (sim.n_penguins, 1))  # everyone walks into the south wall
+    r = scene.penguins.body_radius
+    for _ in range(40):
+        sim.step(drive=push)
+        assert max_overlap(sim.positions, scene.behaviour.hard_core_distance) <= 1e-3 * scene.behaviour.hard_core_distance
+        assert np.all(sim.positions[:, 1] >= r - 1e-12) and np.all(sim.positions[:, 0] >= r - 1e-12)
+        assert np.all(sim.positions[:, 0] <= scene.domain.length_x - r + 1e-12)
