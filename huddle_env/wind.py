@@ -27,8 +27,9 @@ step, because the projection re-fills the penalised cells. With the last
 pressure gradient in the predictor, the increment φ → 0 in a steady flow and
 the steady state is the discrete Brinkman balance ``(χ/η) u = R − ∇p/ρ``:
 the leak left is the Darcy flow ``η ∇p/(ρ χ)``, proportional to η (measured,
-benchmarks/results/wind_convergence.md: 20x less than Chorin at η = 1e-4 s,
-and falling ∝ η), at no extra pressure solve.
+benchmarks/results/wind_convergence.md: mean speed inside a dense huddle
+1.2e-4 m/s at the default η = 1e-5 s against 7e-2 m/s for Chorin, falling ∝ η),
+at no extra pressure solve.
 
 Steps 3–4 are repeated ``projection_iterations`` times per step (alternating
 projections onto "solenoidal" and "zero in the solid"), which cuts the
@@ -660,7 +661,7 @@ class WindSolver:
         self._force_v[...] = 0.0
         self._last_dt = None
         if project:
-            self._project(self._up, self._vp, 1.0)
+            self._project(self._up, self._vp, 1.0, passes=1)
             self._apply_boundaries(self._up, self._vp)
             self._pp[...] = 0.0
         self._umax = float(np.abs(self.u).max())
