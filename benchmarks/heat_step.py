@@ -70,6 +70,7 @@ def time_steps(shape, scheme: str, threads: int, repeats: int) -> tuple[float, f
 
 
 def main() -> None:
+    load_start = os.getloadavg()[0]
     rows = []
     for scheme in ("limited", "limited_lw", "upwind"):  # discarded: first-call costs of each kernel
         time_steps(SHAPES[0], scheme, 2, repeats=50)
@@ -118,6 +119,9 @@ def main() -> None:
         "`step` checks the stable step on every call; `advance` computes it once per call "
         "(column: median ms per sub-step of advance(20 dt)). "
         "ms per simulated s = median ms/step ÷ stable dt of this flow.",
+        "",
+        f"Load average (1 min) at start / end of the run: {load_start:.1f} / {os.getloadavg()[0]:.1f} "
+        "(other jobs share these cores; with a load above the core count, trust the min column).",
         "",
         "| nx × ny | cells | scheme | threads | median ms / step | min ms / step | ms / sub-step in advance | stable dt (s) | ms per simulated s (median step) |",
         "|---|---|---|---|---|---|---|---|---|",
