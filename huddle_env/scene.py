@@ -195,7 +195,7 @@ class Numerics(_Section):
     wind_settle_time: float = _p(3.0, "s", "numerics", "simulated time the wind is advanced at each refresh (between refreshes it is frozen)", "nonneg")
     wind_spinup_time: float = _p(40.0, "s", "numerics", "wind advanced before t = 0 (two flow-through times of the paper domain)", "nonneg")
     projection_iterations: int = _p(1, "-", "numerics", "penalise/project passes per wind step; 1 suffices with the incremental projection (leak table in benchmarks/results/wind_convergence.md)", "int>=1")
-    wind_cfl: float = _p(0.7, "-", "numerics", "CFL safety factor of the wind's adaptive steps", "fraction")
+    wind_cfl: float = _p(0.5, "-", "numerics", "safety factor on the wind scheme's monotonicity step bound (benchmarks/results/wind_step.md)", "fraction")
     heat_cfl: float = _p(0.9, "-", "numerics", "CFL safety factor of the temperature's adaptive steps", "fraction")
     heat_advection: str = _p("limited", "-", "numerics", "advection scheme of air temperature (limited TVD or donor-cell upwind)", ("limited", "upwind"))
     duration: float = _p(7200.0, "s", "article", "episode length (article: 2 h)", "positive")
