@@ -635,6 +635,8 @@ class HeatSolver:
         s = np.asarray(source, dtype=np.float64)
         if s.shape != self.grid.shape:
             raise ValueError(f"source must have shape {self.grid.shape} (W/m²); got {s.shape}")
+        if not math.isfinite(float(np.sum(s))) and not np.all(np.isfinite(s)):  # one reduction
+            raise ValueError("source must be finite (W/m²); it holds NaN or inf")
         return np.ascontiguousarray(s)
 
     def _stable(self, u, v) -> float:

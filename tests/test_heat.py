@@ -411,6 +411,14 @@ def test_bad_arrays_name_themselves():
         heat.step(0.01, u, np.zeros((6, 4)), q)
     with pytest.raises(ValueError, match="source"):
         heat.step(0.01, u, v, np.zeros((7, 4)))
+    for bad in (np.nan, np.inf):
+        q_bad = q.copy()
+        q_bad[2, 2] = bad
+        with pytest.raises(ValueError, match="source"):
+            heat.step(0.01, u, v, q_bad)
+        with pytest.raises(ValueError, match="source"):
+            heat.advance(0.1, u, v, q_bad)
+        assert heat.time == 0.0 and np.all(heat.temperature == AMBIENT)
     with pytest.raises(ValueError, match="dt"):
         heat.step(-0.01, u, v, q)
     with pytest.raises(ValueError, match="dt"):
