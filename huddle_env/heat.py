@@ -58,6 +58,21 @@ step (per cell, minimum over cells)::
 numbers u Δt/Δ of 0.45 (limited) and 0.9 (upwind, limited_lw). The vertical exchange
 is integrated exactly, after the transport step (stable for any τ_v).
 
+``advection="implicit"``: backward Euler with donor-cell advection and
+central diffusion, ``θ/decay + Δt/Δ div F(θ) = θ_old + Δt S`` (θ = T − T_a).
+Its matrix is an M-matrix for any Δt, so it is unconditionally stable and
+monotone (no new extrema): the step is set by accuracy, not by the gap jets
+of 12–14 m/s that cap the explicit steps at ~0.01 s on a 0.25 m grid. It is
+solved by symmetric Gauss–Seidel (four sweep orders per round, warm-started
+from the current field; 2–10 rounds at Courant numbers of 10–100, since
+donor cell is nearly triangular in the flow direction), and the new field is
+then formed from the *fluxes* of the iterate exactly as in the explicit
+schemes, so the budget closes to round-off even before full convergence.
+Backward Euler adds a numerical diffusion ~u²Δt/2 where the wind is fast
+(outside the huddle, where the heat is blown away anyway); inside a huddle
+the penalised flow is ~1e-4 m/s and the scheme is accurate there. Its error
+against the explicit reference is measured in benchmarks/runtime_vs_error.py.
+
 Heat budget (J, for the layer of height H): ``released`` = ∫ Σ q dA dt,
 ``stored_change`` = change of ρ c H Σ (T − T_a) dA, ``boundary_outflow`` =
 net heat carried out through the sides (advective + diffusive),
@@ -91,7 +106,8 @@ HEAT_DEFAULTS = {
     "vertical_exchange_time": (math.inf, "s", "τ_v, exchange with the air above; inf = off (article)"),
     "advection": ("limited", "-", "TVD limited upwind-biased fluxes + SSP-RK2 (isotropic, least diffusive "
                   "in an oblique wind); 'upwind' = donor cell + Euler; 'limited_lw' = single-stage "
-                  "Lax–Wendroff-type limited (cheaper, anisotropic)"),
+                  "Lax–Wendroff-type limited (cheaper, anisotropic); 'implicit' = backward-Euler donor "
+                  "cell, stable for any step (the coupled simulation's default)"),
     "limiter": ("mc", "-", "face-value limiter of the limited scheme: 'mc', 'koren', 'van_leer' "
                 "(mc is the least diffusive in benchmarks/results/heat_advection.md)"),
     "cfl": (0.9, "-", "fraction of the convex-combination (maximum principle) step limit"),
@@ -105,7 +121,7 @@ def parameter_table() -> str:
     return "\n".join(rows)
 
 
-ADVECTION_SCHEMES = ("limited", "limited_lw", "upwind")
+ADVECTION_SCHEMES = ("limited", "limited_lw", "upwind", "implicit")
 LIMITERS = ("koren", "van_leer", "mc")
 _LIMITER_CODE = {name: k + 1 for k, name in enumerate(LIMITERS)}  # 0 = no limiter (upwind)
 
@@ -126,6 +142,115 @@ def _bc_code(spec: Boundary) -> int:
 
 
 # --------------------------------------------------------------------------- kernels
+
+
+@nb.njit(cache=True)
+def _implicit_coefficients(u, v, kappa, dx, dt, decay, bcs, th_bc, diag, aw, ae, as_, an, rhs_bc):
+    """Matrix of the backward-Euler donor-cell step in θ = T − T_a (5-point, an M-matrix).
+
+    Row (i, j): ``diag θ_ij + aw θ_W + ae θ_E + as θ_S + an θ_N = θ_old + Δt S + rhs_bc``,
+    from ``θ/decay + Δt/Δ · div F(θ) = θ_old + Δt S`` with the donor-cell + diffusion
+    face fluxes of :func:`_face_fluxes` (limiter 0) and the same boundary treatment.
+    """
+    nx, ny = diag.shape
+    c = dt / dx
+    k = kappa / dx
+    per_x = bcs[0] == 0
+    per_y = bcs[2] == 0
+    for i in range(nx):
+        for j in range(ny):
+            d = 1.0 / decay
+            r = 0.0
+            # east face i+1
+            ue = u[i + 1, j]
+            if i < nx - 1 or per_x:
+                d += c * (max(ue, 0.0) + k)
+                ae[i, j] = c * (min(ue, 0.0) - k)
+            else:
+                ae[i, j] = 0.0
+                bc = bcs[1]
+                if bc == 2:
+                    d += c * (max(ue, 0.0) + 2 * k)
+                    r += c * (-min(ue, 0.0) + 2 * k) * th_bc[1]
+                elif bc == 3:
+                    d += c * max(ue, 0.0)
+            uw = u[i, j]
+            if i > 0 or per_x:
+                d += c * (max(-uw, 0.0) + k)
+                aw[i, j] = -c * (max(uw, 0.0) + k)
+            else:
+                aw[i, j] = 0.0
+                bc = bcs[0]
+                vo = -uw
+                if bc == 2:
+                    d += c * (max(vo, 0.0) + 2 * k)
+                    r += c * (-min(vo, 0.0) + 2 * k) * th_bc[0]
+                elif bc == 3:
+                    d += c * max(vo, 0.0)
+            vn = v[i, j + 1]
+            if j < ny - 1 or per_y:
+                d += c * (max(vn, 0.0) + k)
+                an[i, j] = c * (min(vn, 0.0) - k)
+            else:
+                an[i, j] = 0.0
+                bc = bcs[3]
+                if bc == 2:
+                    d += c * (max(vn, 0.0) + 2 * k)
+                    r += c * (-min(vn, 0.0) + 2 * k) * th_bc[3]
+                elif bc == 3:
+                    d += c * max(vn, 0.0)
+            vs = v[i, j]
+            if j > 0 or per_y:
+                d += c * (max(-vs, 0.0) + k)
+                as_[i, j] = -c * (max(vs, 0.0) + k)
+            else:
+                as_[i, j] = 0.0
+                bc = bcs[2]
+                vo = -vs
+                if bc == 2:
+                    d += c * (max(vo, 0.0) + 2 * k)
+                    r += c * (-min(vo, 0.0) + 2 * k) * th_bc[2]
+                elif bc == 3:
+                    d += c * max(vo, 0.0)
+            diag[i, j] = d
+            rhs_bc[i, j] = r
+
+
+@nb.njit(cache=True)
+def _gs_sweep(th, rhs, diag, aw, ae, as_, an, per_x, per_y, di, dj):
+    nx, ny = th.shape
+    change = 0.0
+    for ii in range(nx):
+        i = ii if di > 0 else nx - 1 - ii
+        im = i - 1 if i > 0 else (nx - 1 if per_x else 0)
+        ip = i + 1 if i < nx - 1 else (0 if per_x else nx - 1)
+        for jj in range(ny):
+            j = jj if dj > 0 else ny - 1 - jj
+            jm = j - 1 if j > 0 else (ny - 1 if per_y else 0)
+            jp = j + 1 if j < ny - 1 else (0 if per_y else ny - 1)
+            s = rhs[i, j] - aw[i, j] * th[im, j] - ae[i, j] * th[ip, j] - as_[i, j] * th[i, jm] - an[i, j] * th[i, jp]
+            new = s / diag[i, j]
+            dd = abs(new - th[i, j])
+            if dd > change:
+                change = dd
+            th[i, j] = new
+    return change
+
+
+@nb.njit(cache=True)
+def _gs_solve(th, rhs, diag, aw, ae, as_, an, per_x, per_y, tol, max_rounds):
+    """Symmetric Gauss–Seidel (four sweep orders a round) from the guess in ``th`` until the
+    largest change of a round is below ``tol`` (K); returns (rounds, last change)."""
+    for it in range(max_rounds):
+        ch = 0.0
+        ch = max(ch, _gs_sweep(th, rhs, diag, aw, ae, as_, an, per_x, per_y, 1, 1))
+        ch = max(ch, _gs_sweep(th, rhs, diag, aw, ae, as_, an, per_x, per_y, -1, 1))
+        ch = max(ch, _gs_sweep(th, rhs, diag, aw, ae, as_, an, per_x, per_y, 1, -1))
+        ch = max(ch, _gs_sweep(th, rhs, diag, aw, ae, as_, an, per_x, per_y, -1, -1))
+        if ch < tol:
+            return it + 1, ch
+    return max_rounds, ch
+
 
 
 @nb.njit(cache=True, inline="always")
@@ -511,7 +636,10 @@ class HeatSolver:
     :param advection: ``"limited"`` (TVD fluxes + SSP-RK2, default), ``"upwind"`` (donor cell +
         Euler) or ``"limited_lw"`` (single-stage Lax–Wendroff-type limited fluxes).
     :param limiter: ``"mc"`` (monotonised central, default), ``"koren"`` or ``"van_leer"`` (limited scheme only).
-    :param cfl: fraction of the maximum-principle step limit, in (0, 1] (default 0.9).
+    :param cfl: fraction of the maximum-principle step limit, in (0, 1] (default 0.9); not used by
+        ``"implicit"``, which is stable for any step.
+    :param implicit_tolerance: ``"implicit"`` only: Gauss–Seidel stops when a round changes no
+        cell by more than this, K (default 1e-8).
     """
 
     def __init__(self, grid: Grid, boundaries: Mapping[str, Boundary] | None = None, *,
@@ -523,7 +651,8 @@ class HeatSolver:
                  vertical_exchange_time: float = HEAT_DEFAULTS["vertical_exchange_time"][0],
                  advection: str = HEAT_DEFAULTS["advection"][0],
                  limiter: str = HEAT_DEFAULTS["limiter"][0],
-                 cfl: float = HEAT_DEFAULTS["cfl"][0]) -> None:
+                 cfl: float = HEAT_DEFAULTS["cfl"][0],
+                 implicit_tolerance: float = 1e-8) -> None:
         if not isinstance(grid, Grid):
             raise ValueError(f"grid must be a huddle_env.grid.Grid; got {type(grid).__name__}")
         self.grid = grid
@@ -551,6 +680,8 @@ class HeatSolver:
         if c > 1.0:
             raise ValueError(f"cfl must be in (0, 1] (fraction of the maximum-principle limit); got {cfl!r}")
         self.cfl = c
+        self.implicit_tolerance = _positive_finite("implicit_tolerance", implicit_tolerance)
+        self.implicit_rounds = 0  # Gauss–Seidel rounds of the last implicit step
 
         sides = ("west", "east", "south", "north")
         self._bcs = np.array([_bc_code(self.boundaries[s]) for s in sides], dtype=np.int64)
@@ -563,13 +694,17 @@ class HeatSolver:
         n_dirichlet = int(self._bcs[0] == _INFLOW or self._bcs[1] == _INFLOW) + \
             int(self._bcs[2] == _INFLOW or self._bcs[3] == _INFLOW)
         self._diffusion_rate = self.diffusivity * (4 + n_dirichlet) / grid.spacing**2  # 1/s
-        self._limiter_code = 0 if advection == "upwind" else _LIMITER_CODE[limiter]
+        self._limiter_code = 0 if advection in ("upwind", "implicit") else _LIMITER_CODE[limiter]
 
         nx, ny = grid.shape
         self._T = np.full((nx, ny), amb)
         self._T1 = np.empty((nx, ny))
         self._fx = np.zeros((nx + 1, ny))
         self._fy = np.zeros((nx, ny + 1))
+        if advection == "implicit":
+            self._coef = np.zeros((6, nx, ny))  # diag, aw, ae, as, an, rhs_bc
+            self._theta = np.zeros((nx, ny))
+            self._rhs = np.zeros((nx, ny))
         self._no_source = np.zeros((nx, ny))  # source=0 (kept writable: one numba specialisation)
         self._source_factor = 1.0 / (self.air_density * self.air_heat_capacity * self.layer_height)
         self.time = 0.0
@@ -649,6 +784,8 @@ class HeatSolver:
         rate = _advective_rate(u, v, self.advection == "upwind")
         if not np.isfinite(rate) or not (np.isfinite(u[-1]).all() and np.isfinite(v[:, -1]).all()):
             raise ValueError("u, v (face velocities) must be finite (m/s)")
+        if self.advection == "implicit":
+            return math.inf  # backward Euler with an M-matrix: stable for any step
         total = rate / self.grid.spacing + self._diffusion_rate
         return math.inf if total == 0.0 else self.cfl / total
 
@@ -702,6 +839,8 @@ class HeatSolver:
         return n
 
     def _step(self, dt: float, u: np.ndarray, v: np.ndarray, s: np.ndarray) -> None:
+        if self.advection == "implicit":
+            return self._step_implicit(dt, u, v, s)
         T, T1, fx, fy = self._T, self._T1, self._fx, self._fy
         dx = self.grid.spacing
         amb = self.ambient
@@ -723,6 +862,47 @@ class HeatSolver:
             lost, excess, src = _combine(T, T1, fx, fy, s, self._source_factor, dt, dx, 0.5, 0.5,
                                          decay, amb, T)
             boundary = 0.5 * (out1 + out2)
+        self.time += dt
+        if not np.isfinite(excess):
+            check_finite("air temperature", T, self.time, spacing=dx)
+            raise NumericalInstabilityError("air temperature", self.time, hint="non-finite heat content")
+        e = self.energy_per_kelvin
+        self._released += dt * src * self.grid.cell_area
+        self._outflow += e * dt * boundary / dx
+        self._vertical += e * lost
+
+    def _step_implicit(self, dt: float, u: np.ndarray, v: np.ndarray, s: np.ndarray) -> None:
+        """Backward Euler, donor cell + diffusion, then a conservative flux update.
+
+        1. θ* ≈ solution of ``θ/decay + Δt/Δ div F(θ) = θ_old + Δt S`` (Gauss–Seidel, warm
+           start from the current field; the matrix is an M-matrix, so the exact solution obeys
+           the maximum principle for any Δt);
+        2. T_new = T_old − Δt/Δ div F(θ*) + Δt S, then the exact vertical decay — the same
+           update as the explicit schemes with the fluxes of θ*: every face flux leaves one cell
+           and enters the next, so the budget closes to round-off whether or not the
+           iteration has fully converged (the defect is at most ``implicit_tolerance``).
+        """
+        T, T1, fx, fy = self._T, self._T1, self._fx, self._fy
+        dx = self.grid.spacing
+        amb = self.ambient
+        per_x = bool(self._bcs[0] == _PERIODIC)
+        per_y = bool(self._bcs[2] == _PERIODIC)
+        decay = math.exp(-dt / self.vertical_exchange_time)
+        c = self._coef
+        th_bc = self._t_bcs - amb
+        _implicit_coefficients(u, v, self.diffusivity, dx, dt, decay, self._bcs, th_bc, c[0], c[1], c[2], c[3],
+                               c[4], c[5])
+        th, rhs = self._theta, self._rhs
+        np.subtract(T, amb, out=th)
+        np.multiply(s, dt * self._source_factor, out=rhs)
+        rhs += th
+        rhs += c[5]
+        rounds, _ = _gs_solve(th, rhs, c[0], c[1], c[2], c[3], c[4], per_x, per_y, self.implicit_tolerance, 500)
+        self.implicit_rounds = int(rounds)
+        np.add(th, amb, out=T1)
+        _face_fluxes(T1, u, v, amb, self.diffusivity, dx, 0, 0.0, self._bcs, self._t_bcs, fx, fy)
+        boundary = _boundary_outflow(fx, fy, per_x, per_y)
+        lost, excess, src = _combine(T, T, fx, fy, s, self._source_factor, dt, dx, 0.0, 1.0, decay, amb, T)
         self.time += dt
         if not np.isfinite(excess):
             check_finite("air temperature", T, self.time, spacing=dx)

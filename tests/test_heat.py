@@ -459,3 +459,94 @@ def test_defaults_have_one_home():
     heat = HeatSolver(Grid((4, 4), 0.25))
     assert heat.diffusivity == 5e-4 and heat.layer_height == 1.2 and heat.limiter == "mc"
     assert heat.energy_per_kelvin == pytest.approx(1.4224 * 1000.0 * 1.2 * 0.0625)
+
+
+# --------------------------------------------------------------------------- implicit scheme
+
+
+def _moving_source_fixed_dt(heat, u, v, steps, dt, seed=0):
+    grid = heat.grid
+    rng = np.random.default_rng(seed)
+    lx, ly = grid.lengths
+    pos = rng.uniform([0.2 * lx, 0.2 * ly], [0.8 * lx, 0.8 * ly], size=(6, 2))
+    vel = rng.normal(0.0, 0.5, size=(6, 2))
+    q = np.zeros(grid.shape)
+    for k in range(steps):
+        deposit_heat(grid, pos, 50.0 + 30.0 * np.sin(0.3 * k + np.arange(6)), 0.3, out=q)
+        heat.step(dt, u, v, q)
+        pos = np.clip(pos + vel * dt, 0.0, [lx, ly])
+
+
+@pytest.mark.parametrize("boundaries", ["closed", "channel", "periodic"])
+def test_implicit_budget_closes_at_large_courant_numbers(boundaries):
+    grid = Grid((40, 24), 0.25)
+    if boundaries == "periodic":
+        bc = PERIODIC
+        u = np.full((41, 24), 6.0)
+        v = np.full((40, 25), -3.0)
+    else:
+        bc = CLOSED if boundaries == "closed" else CHANNEL
+        u, v = swirl(grid, 8.0, uniform=0.0 if boundaries == "closed" else 5.0)
+    heat = HeatSolver(grid, bc, advection="implicit", vertical_exchange_time=600.0)
+    assert heat.stable_time_step(u, v) == math.inf
+    dt = 1.0  # Courant number ~ 40
+    _moving_source_fixed_dt(heat, u, v, 30, dt)
+    b = heat.budget
+    assert abs(b["residual"]) < 1e-9 * b["released"]
+    if boundaries == "periodic":
+        assert abs(b["boundary_outflow"]) < 1e-9 * b["released"]
+
+
+def test_implicit_keeps_ambient_and_obeys_the_maximum_principle():
+    grid = Grid((30, 20), 0.25)
+    u, v = swirl(grid, 10.0, uniform=5.0)
+    heat = HeatSolver(grid, CHANNEL, advection="implicit", diffusivity=1e-3, implicit_tolerance=1e-12)
+    for _ in range(5):
+        heat.step(2.0, u, v)
+    assert np.max(np.abs(heat.temperature - AMBIENT)) < 1e-12
+    rng = np.random.default_rng(3)
+    t0 = AMBIENT + rng.uniform(0.0, 20.0, grid.shape)
+    heat = HeatSolver(grid, CLOSED, advection="implicit", diffusivity=1e-3, implicit_tolerance=1e-12)
+    u, v = swirl(grid, 10.0)
+    heat.reset(t0)
+    for dt in (0.05, 0.5, 5.0, 50.0):
+        heat.step(dt, u, v)
+        assert heat.temperature.min() >= t0.min() - 1e-9
+        assert heat.temperature.max() <= t0.max() + 1e-9
+
+
+def test_implicit_converges_to_the_explicit_donor_cell_solution_as_dt_shrinks():
+    """Backward Euler is first order in time: its distance to the semi-discrete solution (the
+    same donor-cell operator integrated with tiny forward-Euler steps) halves with the step."""
+    grid = Grid((32, 16), 0.25)
+    u, v = swirl(grid, 3.0, uniform=2.0)
+    rng = np.random.default_rng(5)
+    t0 = AMBIENT + 10.0 * np.exp(-((grid.cell_centres()[0] - 3.0) ** 2 + (grid.cell_centres()[1] - 2.0) ** 2))
+    ref = HeatSolver(grid, CHANNEL, advection="upwind", cfl=0.01)
+    ref.reset(t0)
+    ref.advance(2.0, u, v)
+    errs = []
+    for dt in (0.1, 0.05, 0.025):
+        imp = HeatSolver(grid, CHANNEL, advection="implicit", implicit_tolerance=1e-13)
+        imp.reset(t0)
+        for _ in range(int(round(2.0 / dt))):
+            imp.step(dt, u, v)
+        errs.append(float(np.max(np.abs(imp.temperature - ref.temperature))))
+    ratios = [errs[k] / errs[k + 1] for k in range(2)]
+    assert all(1.6 < r < 2.4 for r in ratios), (errs, ratios)
+
+
+def test_implicit_pure_diffusion_matches_the_exact_gaussian():
+    n = 64
+    grid = Grid((n, n), 8.0 / n)
+    kappa, t_end, s0 = 0.01, 20.0, 0.5
+    X, Y = grid.cell_centres()
+    r2 = (X - 4.0) ** 2 + (Y - 4.0) ** 2
+    heat = HeatSolver(grid, PERIODIC, advection="implicit", diffusivity=kappa, implicit_tolerance=1e-13)
+    heat.reset(AMBIENT + 5.0 * np.exp(-r2 / (2 * s0**2)))
+    zu, zv = np.zeros((n + 1, n)), np.zeros((n, n + 1))
+    for _ in range(100):
+        heat.step(t_end / 100, zu, zv)
+    s2 = s0**2 + 2 * kappa * t_end
+    exact = AMBIENT + 5.0 * (s0**2 / s2) * np.exp(-r2 / (2 * s2))
+    assert np.max(np.abs(heat.temperature - exact)) < 0.02  # °C of a 5 °C peak (first order in time)
