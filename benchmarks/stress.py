@@ -80,7 +80,7 @@ def main(argv=None) -> int:
         w.writeheader()
         for r in rows:
             w.writerow({k: r.get(k, "") for k in cols})
-    head = ["case", "parameters", "expectation", "sim s", "wall s", "max |div|·Δ/U", "budget resid. (rel)",
+    head = ["case", "parameters", "expectation", "sim s", "wall s", "max abs(div u)·Δ/U", "budget resid. (rel)",
             "air T (°C)", "T_wc (°C)", "bound viol. (°C)", "overlap body / core (m)", "outcome", "verdict"]
     lines = [
         "# Stability stress table",

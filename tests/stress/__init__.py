@@ -368,7 +368,13 @@ def run_dt_edge_case(case: Case) -> dict:
 
 
 def run_case(case: Case) -> dict:
-    return (case.runner or run_scene_case)(case)
+    row = (case.runner or run_scene_case)(case)
+    if row["outcome"].startswith("held") and row["bound_violation"] > 0:
+        row["outcome"] = (f"FAILED: left the physical bounds by {row['bound_violation']:.3g} °C with no error "
+                          f"raised (air T {row['T_min']:.3g} … {row['T_max']:.3g} °C)")
+    if row["Twc_min"] == math.inf:  # no penguins in this runner
+        row["Twc_min"] = row["Twc_max"] = math.nan
+    return row
 
 
 # --------------------------------------------------------------------------- expectations
