@@ -197,7 +197,7 @@ class Numerics(_Section):
     projection_iterations: int = _p(1, "-", "numerics", "penalise/project passes per wind step; 1 suffices with the incremental projection (leak table in benchmarks/results/wind_convergence.md)", "int>=1")
     wind_cfl: float = _p(0.5, "-", "numerics", "safety factor on the wind scheme's monotonicity step bound (benchmarks/results/wind_step.md)", "fraction")
     heat_cfl: float = _p(0.9, "-", "numerics", "CFL safety factor of the temperature's adaptive steps", "fraction")
-    heat_advection: str = _p("limited", "-", "numerics", "advection scheme of air temperature (limited TVD or donor-cell upwind)", ("limited", "upwind"))
+    heat_advection: str = _p("implicit", "-", "numerics", "air-temperature scheme: implicit (backward-Euler donor cell, any step), limited (TVD + SSP-RK2), limited_lw, upwind (explicit, CFL-limited)", ("implicit", "limited", "limited_lw", "upwind"))
     duration: float = _p(7200.0, "s", "article", "episode length (article: 2 h)", "positive")
 
     def __post_init__(self) -> None:
