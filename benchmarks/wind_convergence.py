@@ -63,7 +63,7 @@ def _observed_order(errors, ns) -> list[float]:
     return [float(np.log(errors[k] / errors[k + 1]) / np.log(ns[k + 1] / ns[k])) for k in range(len(ns) - 1)]
 
 
-def taylor_green(n: int, nu: float = 0.25, t_end: float = 1.0) -> dict:
+def taylor_green(n: int, nu: float = 0.25, t_end: float = 1.0, advection: str = "hybrid") -> dict:
     """Taylor–Green vortex on an n x n periodic 2π box; errors of u at ``t_end``.
 
     ν = 0.25 m²/s keeps the cell Péclet number below 2 on every grid used, so
@@ -71,7 +71,7 @@ def taylor_green(n: int, nu: float = 0.25, t_end: float = 1.0) -> dict:
     (diffusion limit), so the first-order time error also falls as Δ².
     """
     periodic = {side: Periodic() for side in ("west", "east", "south", "north")}
-    s = WindSolver((n, n), 2 * np.pi / n, nu, boundaries=periodic,
+    s = WindSolver((n, n), 2 * np.pi / n, nu, boundaries=periodic, advection=advection,
                    velocity=lambda x, y: (np.sin(x) * np.cos(y), -np.cos(x) * np.sin(y)))
     steps = s.advance(t_end)
     g = s.grid
@@ -82,7 +82,7 @@ def taylor_green(n: int, nu: float = 0.25, t_end: float = 1.0) -> dict:
             "divergence": float(np.abs(s.divergence()).max())}
 
 
-def poiseuille(ny: int, nu: float = 0.1, g: float = 1.0, t_end: float = 12.0) -> dict:
+def poiseuille(ny: int, nu: float = 0.1, g: float = 1.0, t_end: float = 12.0, advection: str = "hybrid") -> dict:
     """Body-force-driven channel (periodic in x, no-slip walls, H = 1 m) from rest to ``t_end``.
 
     The slowest mode decays as exp(−π²ν t/H²): at t = 12 s its residual is
@@ -90,7 +90,7 @@ def poiseuille(ny: int, nu: float = 0.1, g: float = 1.0, t_end: float = 12.0) ->
     """
     h = 1.0 / ny
     s = WindSolver((4, ny), h, nu, boundaries={"west": Periodic(), "east": Periodic(), "south": Wall(),
-                                                "north": Wall()}, body_force=(g, 0.0))
+                                                "north": Wall()}, body_force=(g, 0.0), advection=advection)
     s.advance(t_end)
     y = s.grid.y_centres
     exact = g * y * (1.0 - y) / (2 * nu)
@@ -99,10 +99,10 @@ def poiseuille(ny: int, nu: float = 0.1, g: float = 1.0, t_end: float = 12.0) ->
             "v_max": float(np.abs(s.v).max())}
 
 
-def cavity(n: int, t_end: float = 15.0) -> dict:
+def cavity(n: int, t_end: float = 15.0, advection: str = "hybrid") -> dict:
     """Lid-driven cavity, Re = U L/ν = 100 (U = 1 m/s, L = 1 m), n x n cells; deviation from Ghia (1982)."""
     s = WindSolver((n, n), 1.0 / n, 0.01, boundaries={"north": Wall(velocity=1.0), "south": Wall(),
-                                                       "west": Wall(), "east": Wall()})
+                                                       "west": Wall(), "east": Wall()}, advection=advection)
     s.advance(t_end)
     before = s.u.copy()
     s.advance(1.0)
@@ -147,7 +147,7 @@ def hex_cluster(n: int, spacing: float, centre: tuple[float, float]) -> np.ndarr
 
 
 def dense_huddle_leak(iterations: int = 1, incremental: bool = True, t_end: float = 8.0,
-                      viscosity: float = 0.02, penalty_time: float | None = None) -> dict:
+                      viscosity: float = 0.02, penalty_time: float | None = None, advection: str = "hybrid") -> dict:
     """Flow inside a dense cluster of 50 touching discs (r = 0.25 m) in a 5 m/s stream, Δ = 0.25 m.
 
     Domain 40 m x 20 m (inflow west, outflow east, free-slip sides), cluster
@@ -158,7 +158,7 @@ def dense_huddle_leak(iterations: int = 1, incremental: bool = True, t_end: floa
     s = WindSolver((160, 80), 0.25, viscosity, density=1.4224,
                    boundaries={"west": Inflow(5.0), "east": Outflow(), "south": Wall(slip=True),
                                "north": Wall(slip=True)},
-                   projection_iterations=iterations, incremental_pressure=incremental,
+                   projection_iterations=iterations, incremental_pressure=incremental, advection=advection,
                    **({} if penalty_time is None else {"penalty_time": penalty_time}))
     chi = solid_fraction(s.grid, hex_cluster(50, 0.5, (10.0, 10.0)), 0.25)
     s.set_solid(chi)

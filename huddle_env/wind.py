@@ -5,14 +5,35 @@
 One step of :class:`WindSolver` (projection method, first order in time):
 
 1. ghost values from the boundary specs (see below);
-2. explicit predictor ``u* = u + dt (−∇·(u u) + ν ∇²u + f − ∇p^n/ρ)``;
-   advection in flux form with the transported velocity at each flux point
-   taken central, blended with donor cell just enough that the cell Péclet
-   number of every flux stays <= 2 (a hybrid / Seibold-style blend): the
-   numerical diffusion added is ``max(0, |a| Δ/2 − ν)`` for an advecting
-   speed ``a``. Where ``|a| Δ <= 2ν`` (all the verification cases) the scheme
-   is the second-order central scheme; at cell Reynolds numbers far above 2
-   (the huddle wind) it becomes first-order donor cell and stays monotone;
+2. explicit predictor ``u* = u + dt R(u)``, ``R(u) = −∇·(u u) + ν ∇²u + f − ∇p^n/ρ``,
+   advection in flux form. At each flux point the advecting speed ``a`` is
+   the mean of the two neighbouring faces (discretely divergence-free over
+   the momentum cell) and the transported velocity is
+
+       q_f = q_c + w (q_up − q_c),   w = max(0, 1 − 2ν/(|a|Δ)),
+
+   q_c the central (mean) value and q_up an upwind-biased value: the blend
+   is central where the cell Péclet number |a|Δ/ν <= 2 (all the verification
+   cases) and weighs q_up more as it grows. Two choices of q_up
+   (``advection=``):
+
+   - ``"limited"`` (default): the TVD-limited MUSCL face value from the
+     upwind side, ``q_up = q_L + ½ ψ(r) (q_R − q_L)``, r = (q_L − q_LL)/(q_R − q_L)
+     (mirrored for a < 0), with the Koren limiter
+     ψ = max(0, min(2r, (2 + r)/3, 2)) (the κ = 1/3 third-order upwind-biased
+     value where smooth) or MC ψ = max(0, min(2r, (1 + r)/2, 2))
+     (``limiter=``). The far point q_LL is wrapped on a periodic axis and
+     clamped (repeating q_L: donor cell) next to other boundaries. Time
+     stepping: Heun (SSP-RK2) on R with one projection per step,
+     ``u1 = P_χ(u + dt R(u))``, ``u* = ½ u + ½ (u1 + dt R(u1))`` (P_χ the
+     implicit penalisation of step 3; the lagged pressure gradient is the same
+     in both stages). Forward Euler would add the anti-diffusion −a² dt/2 of
+     any centred-in-space explicit scheme (0.06–0.12 m²/s at the huddle's
+     step, more than ν_eff = 0.02); Heun cancels it;
+   - ``"hybrid"``: q_up = donor cell, forward Euler: the numerical diffusion
+     added is ``max(0, |a| Δ/2 − ν)``, first-order donor cell at high cell
+     Reynolds number (~0.6 m²/s at the huddle, 30 x ν_eff: boundary layers of
+     the scheme, not of ν_eff; benchmarks/results/wind_advection.md).
 3. Brinkman penalisation, implicit: ``u ← u / (1 + dt χ/η)`` on every face
    with solid fraction χ > 0 (face χ = mean of the two cells);
 4. projection of the pressure *increment* (van Kan's incremental scheme):
@@ -43,14 +64,27 @@ implicit Brinkman force of the coupled system, so it is consistent at any
 number of passes (measured: the dense-huddle drag agrees to < 0.1 % from 1 to
 20 passes, and within 3 % for classical Chorin). It is the force of the last
 step; :meth:`WindSolver.advance` takes equal steps, so no short last step
-distorts it.
+distorts it. With the limited scheme the momentum removed by the penalisation
+of Heun's first stage enters u* with weight ½ and is counted with that weight.
 
-Stability (``stable_time_step``): with the blend above, the explicit update
-is monotone (all neighbour weights >= 0) when
-``dt · 2 (max(ν, |u|Δ/2) + max(ν, |v|Δ/2)) / Δ² <= 1`` (max over the field;
-this contains both the advective CFL and the explicit-diffusion limit); a
-body force ``f`` adds ``dt <= sqrt(2Δ/|f|)``. The implicit penalisation has
-no limit. ``stable_time_step`` returns ``cfl`` times that bound.
+Stability (``stable_time_step``), max over the field, ``cfl`` times:
+
+- hybrid: the explicit update is monotone (all neighbour weights >= 0) when
+  ``dt · 2 (max(ν, |u|Δ/2) + max(ν, |v|Δ/2)) / Δ² <= 1`` (this contains both
+  the advective CFL and the explicit-diffusion limit);
+- limited: ``dt (2 (|u| + |v|)/Δ + 4ν/Δ²) <= 1``. Derivation: with 0 <= ψ <= 2
+  and 0 <= ψ/r <= 2 the limited upwind update of one axis is
+  q − (a dt/Δ) C (q_i − q_{i−1}) with 0 <= C <= 2 (Harten's incremental form),
+  so with the explicit diffusion (weight ν dt/Δ² per neighbour) every weight
+  of the forward-Euler stage is >= 0 when Σ_axes 2|a| dt/Δ + 4ν dt/Δ² <= 1;
+  where the blend weighs central by 1 − w the central part's downstream
+  weight −(1 − w)|a|/(2Δ) is exactly cancelled by the diffusion (the hybrid
+  argument). Heun is a convex combination of two such stages, so the bound
+  carries over. Half the hybrid's step at high cell Reynolds number, two
+  explicit stages per step, one pressure solve.
+
+A body force ``f`` adds ``dt <= sqrt(2Δ/|f|)``. The implicit penalisation has
+no limit.
 
 Boundary specs (:mod:`huddle_env.boundaries`), per side:
 
@@ -90,8 +124,9 @@ from .errors import check_finite
 from .grid import Grid
 from .pressure import PoissonSolver, axis_kind
 
-__all__ = ["WindSolver", "Inflow", "Outflow", "Wall", "Periodic",
-           "DEFAULT_PENALTY_TIME", "DEFAULT_CFL", "DEFAULT_PROJECTION_ITERATIONS"]
+__all__ = ["WindSolver", "Inflow", "Outflow", "Wall", "Periodic", "ADVECTION_SCHEMES", "LIMITERS",
+           "DEFAULT_ADVECTION", "DEFAULT_LIMITER", "DEFAULT_PENALTY_TIME", "DEFAULT_CFL",
+           "DEFAULT_PROJECTION_ITERATIONS"]
 
 #: Brinkman relaxation time η, s. Implicit, so any η is stable. With the
 #: incremental projection the flow left inside a solid is the Darcy leak
@@ -111,6 +146,16 @@ DEFAULT_CFL = 0.5
 #: benchmarks/results/wind_convergence.md); more passes cut the transient
 #: leak after the obstacles move, at one pressure solve each.
 DEFAULT_PROJECTION_ITERATIONS = 1
+#: Momentum advection schemes: "limited" (TVD-limited MUSCL face values + Heun / SSP-RK2) and
+#: "hybrid" (central blended with donor cell at cell Péclet number > 2, forward Euler).
+ADVECTION_SCHEMES = ("limited", "hybrid")
+#: Default advection scheme (benchmarks/results/wind_advection.md).
+DEFAULT_ADVECTION = "limited"
+#: Face-value limiters of the limited scheme.
+LIMITERS = ("koren", "mc")
+#: Default limiter (benchmarks/results/wind_advection.md).
+DEFAULT_LIMITER = "koren"
+_LIMITER_CODE = {"koren": 1, "mc": 2}
 
 _WALL, _SLIP, _INFLOW, _OUTFLOW, _PERIODIC = 0, 1, 2, 3, 4
 
@@ -256,6 +301,104 @@ def _predictor_py(up, vp, pp, us, vs, dt, nu, h, fx, fy, rho, ilo, ihi, jlo, jhi
             vs[I, 1] = vp[I, 1]
         if jhi < ny:
             vs[I, ny + 1] = vp[I, ny + 1]
+
+
+@njit(cache=True, inline="always", fastmath=True)
+def _half_slope(du, dd, limiter):
+    """½ ψ(r)·dd: half the limited slope from the upwind difference ``du`` and the downwind one ``dd``
+    (r = du/dd). Koren (limiter 1): ψ = max(0, min(2r, (2 + r)/3, 2)), i.e. the κ = 1/3 face value
+    q + (du + 2 dd)/6 where smooth; MC (limiter 2): ψ = max(0, min(2r, (1 + r)/2, 2))."""
+    if du * dd <= 0.0:
+        return 0.0
+    a = abs(du)
+    b = abs(dd)
+    if limiter == 1:
+        m = min(2.0 * a, (a + 2.0 * b) / 3.0, 2.0 * b)
+    else:
+        m = min(2.0 * a, 0.5 * (a + b), 2.0 * b)
+    return 0.5 * m if dd > 0.0 else -0.5 * m
+
+
+@njit(cache=True, inline="always", fastmath=True)
+def _limited_flux(a, q_ll, q_l, q_r, q_rr, nu2_over_h, limiter):
+    """Advective flux a·q_f (m²/s²) at the flux point between q_l and q_r.
+
+    q_f = q_c + w (q_m − q_c): q_c = ½(q_l + q_r) the central value, q_m the limited upwind-biased
+    (MUSCL) value ``q_l + ½ψ (q_r − q_l)`` for a >= 0 (mirrored for a < 0), and
+    w = max(0, 1 − 2ν/(|a|Δ)) the hybrid blend (central at cell Péclet number <= 2), written
+    division-free with ``nu2_over_h`` = 2ν/Δ.
+    """
+    qc = 0.5 * (q_l + q_r)
+    if a >= 0.0:
+        qm = q_l + _half_slope(q_l - q_ll, q_r - q_l, limiter)
+        return a * qc + max(0.0, a - nu2_over_h) * (qm - qc)
+    qm = q_r + _half_slope(q_r - q_rr, q_l - q_r, limiter)
+    return a * qc - max(0.0, -a - nu2_over_h) * (qm - qc)
+
+
+def _predictor_limited_py(up, vp, pp, us, vs, dt, nu, h, fx, fy, rho, ilo, ihi, jlo, jhi,
+                          xu2, yu2, xv2, yv2, base, w_base, w_new, limiter):
+    """One forward-Euler stage of the limited scheme, blended: ``out = w_base·base + w_new·(q + dt·RHS(q))``
+    on the unknown faces (q = padded (up, vp); RHS = limited advection + diffusion + body force − ∇p/ρ).
+
+    ``xu2[I] = (I − 2, I + 2)`` wrapped (periodic) or clamped (else) padded indices of the far
+    upwind points of u along x (likewise ``yu2``, ``xv2``, ``yv2``); a clamped far point repeats its
+    neighbour, so the flux next to a non-periodic boundary is donor cell. ``base`` is a pair of padded
+    arrays (stage 2 of Heun: the field at the start of the step).
+    """
+    nx = vp.shape[0] - 2
+    ny = up.shape[1] - 2
+    ub, vb = base
+    inv_h = 1.0 / h
+    k = nu * inv_h * inv_h
+    nu2 = 2.0 * nu * inv_h
+    g = dt * inv_h / rho
+    for I in range(ilo + 1, ihi + 2):
+        im2 = xu2[I, 0]
+        ip2 = xu2[I, 1]
+        for J in range(1, ny + 1):
+            jm2 = yu2[J, 0]
+            jp2 = yu2[J, 1]
+            uc = up[I, J]
+            fe = _limited_flux(0.5 * (uc + up[I + 1, J]), up[I - 1, J], uc, up[I + 1, J], up[ip2, J], nu2, limiter)
+            fw = _limited_flux(0.5 * (up[I - 1, J] + uc), up[im2, J], up[I - 1, J], uc, up[I + 1, J], nu2, limiter)
+            fn = _limited_flux(0.5 * (vp[I - 1, J + 1] + vp[I, J + 1]), up[I, J - 1], uc, up[I, J + 1],
+                               up[I, jp2], nu2, limiter)
+            fs = _limited_flux(0.5 * (vp[I - 1, J] + vp[I, J]), up[I, jm2], up[I, J - 1], uc, up[I, J + 1],
+                               nu2, limiter)
+            lap = up[I + 1, J] + up[I - 1, J] + up[I, J + 1] + up[I, J - 1] - 4.0 * uc
+            new = uc + dt * ((fw - fe + fs - fn) * inv_h + k * lap + fx) - g * (pp[I, J] - pp[I - 1, J])
+            us[I, J] = w_base * ub[I, J] + w_new * new
+    for I in range(1, nx + 1):
+        im2 = xv2[I, 0]
+        ip2 = xv2[I, 1]
+        for J in range(1, ny + 2):
+            jm2 = yv2[J, 0]
+            jp2 = yv2[J, 1]
+            vc = vp[I, J]
+            fn = _limited_flux(0.5 * (vc + vp[I, J + 1]), vp[I, J - 1], vc, vp[I, J + 1], vp[I, jp2], nu2, limiter)
+            fs = _limited_flux(0.5 * (vp[I, J - 1] + vc), vp[I, jm2], vp[I, J - 1], vc, vp[I, J + 1], nu2, limiter)
+            fe = _limited_flux(0.5 * (up[I + 1, J - 1] + up[I + 1, J]), vp[I - 1, J], vc, vp[I + 1, J],
+                               vp[ip2, J], nu2, limiter)
+            fw = _limited_flux(0.5 * (up[I, J - 1] + up[I, J]), vp[im2, J], vp[I - 1, J], vc, vp[I + 1, J],
+                               nu2, limiter)
+            lap = vp[I + 1, J] + vp[I - 1, J] + vp[I, J + 1] + vp[I, J - 1] - 4.0 * vc
+            new = vc + dt * ((fw - fe + fs - fn) * inv_h + k * lap + fy) - g * (pp[I, J] - pp[I, J - 1])
+            vs[I, J] = w_base * vb[I, J] + w_new * new
+        if jlo > 0:
+            vs[I, 1] = w_base * vb[I, 1] + w_new * vp[I, 1]
+        if jhi < ny:
+            vs[I, ny + 1] = w_base * vb[I, ny + 1] + w_new * vp[I, ny + 1]
+
+
+def _far_indices(size: int, n: int, periodic: bool) -> np.ndarray:
+    """(size, 2) int64: padded indices I − 2 and I + 2 along one axis of a padded array of ``size``
+    entries (padded index = unique index + 1, ``n`` unique entries), wrapped on a periodic axis,
+    clamped to the array otherwise."""
+    idx = np.arange(size)[:, None] + np.array([-2, 2])[None, :]
+    if periodic:
+        return ((idx - 1) % n + 1).astype(np.int64)
+    return np.clip(idx, 0, size - 1).astype(np.int64)
 
 
 @njit(cache=True)
@@ -438,6 +581,7 @@ def _sample_faces(up, vp, h, px, py, out):
 # check: NaN/inf still propagate through the arithmetic into the probe sum, which
 # is tested in Python.
 _predictor = njit(cache=True, fastmath=True)(_predictor_py)
+_predictor_limited = njit(cache=True, fastmath=True)(_predictor_limited_py)
 _divergence = njit(cache=True, fastmath=True)(_divergence_py)
 _correct = njit(cache=True, fastmath=True)(_correct_py)
 
@@ -469,6 +613,9 @@ class WindSolver:
     :param cfl: safety factor in (0, 1] on the stable step used by :meth:`advance`.
     :param body_force: uniform acceleration (fx, fy), m/s² (e.g. a pressure gradient driving a periodic channel).
     :param velocity: initial field passed to :meth:`reset`.
+    :param advection: momentum advection scheme, ``"limited"`` (default, TVD-limited MUSCL face values
+        + Heun) or ``"hybrid"`` (central / donor-cell blend, forward Euler); module docstring.
+    :param limiter: limiter of the limited scheme, ``"koren"`` (default) or ``"mc"``.
     :param incremental_pressure: True (default): the predictor carries the last
         step's pressure gradient and the projection solves for the increment
         (van Kan); False: classical Chorin (the projection supplies the whole
@@ -480,7 +627,8 @@ class WindSolver:
                  boundaries: Mapping | None = None, solid: np.ndarray | None = None,
                  penalty_time: float = DEFAULT_PENALTY_TIME,
                  projection_iterations: int = DEFAULT_PROJECTION_ITERATIONS, cfl: float = DEFAULT_CFL,
-                 body_force: tuple[float, float] = (0.0, 0.0), velocity=None, incremental_pressure: bool = True):
+                 body_force: tuple[float, float] = (0.0, 0.0), velocity=None, incremental_pressure: bool = True,
+                 advection: str = DEFAULT_ADVECTION, limiter: str = DEFAULT_LIMITER):
         if isinstance(spacing, bool):
             raise ValueError(f"spacing must be a finite positive length in m; got {spacing!r}")
         spacing = _number("spacing", spacing, "a finite positive length in m", lambda x: x > 0)
@@ -498,6 +646,12 @@ class WindSolver:
         if not isinstance(incremental_pressure, (bool, np.bool_)):
             raise ValueError(f"incremental_pressure must be a bool; got {incremental_pressure!r}")
         self.incremental_pressure = bool(incremental_pressure)
+        if not isinstance(advection, str) or advection not in ADVECTION_SCHEMES:
+            raise ValueError(f"advection must be one of {ADVECTION_SCHEMES}; got {advection!r}")
+        self.advection = advection
+        if not isinstance(limiter, str) or limiter not in LIMITERS:
+            raise ValueError(f"limiter must be one of {LIMITERS}; got {limiter!r}")
+        self.limiter = limiter
         bf = np.asarray(body_force, dtype=float)
         if bf.shape != (2,) or not np.all(np.isfinite(bf)):
             raise ValueError(f"body_force must be a finite pair (fx, fy) in m/s²; got {body_force!r}")
@@ -535,6 +689,11 @@ class WindSolver:
         self._vp = np.zeros((nx + 2, ny + 3))
         self._us = np.zeros_like(self._up)
         self._vs = np.zeros_like(self._vp)
+        # Heun's intermediate stage (limited scheme) and the far-upwind stencil indices
+        self._u1 = np.zeros_like(self._up)
+        self._v1 = np.zeros_like(self._vp)
+        self._far = (_far_indices(nx + 3, nx, self._px), _far_indices(ny + 2, ny, self._py),
+                     _far_indices(nx + 2, nx, self._px), _far_indices(ny + 3, ny, self._py))
         self._rhs = np.zeros((nx, ny))
         self._pp = np.zeros((nx + 2, ny + 2))  # padded pressure, Pa
         self.time = 0.0
@@ -655,6 +814,8 @@ class WindSolver:
         self._apply_boundaries(self._up, self._vp)
         self._us[...] = self._up
         self._vs[...] = self._vp
+        self._u1[...] = self._up
+        self._v1[...] = self._vp
         self.time = 0.0
         self._pp[...] = 0.0
         self._force_u[...] = 0.0
@@ -674,7 +835,7 @@ class WindSolver:
     # ----------------------------------------------------------------- stepping
 
     def stable_time_step(self) -> float:
-        """Largest stable step, s: ``cfl`` × the monotonicity bound (module docstring).
+        """Largest stable step, s: ``cfl`` × the monotonicity bound of the advection scheme (module docstring).
 
         Uses the current max |u|, |v| (and the prescribed boundary speeds); the
         implicit penalisation adds no limit.
@@ -683,8 +844,12 @@ class WindSolver:
         nu = self.viscosity
         umax = max(self._umax, float(np.abs(self._wall_speed).max()))
         vmax = max(self._vmax, float(np.abs(self._wall_speed).max()))
-        d = max(nu, 0.5 * umax * h) + max(nu, 0.5 * vmax * h)
-        limit = np.inf if d == 0 else h * h / (2.0 * d)
+        if self.advection == "hybrid":
+            d = max(nu, 0.5 * umax * h) + max(nu, 0.5 * vmax * h)
+            limit = np.inf if d == 0 else h * h / (2.0 * d)
+        else:
+            rate = 2.0 * (umax + vmax) / h + 4.0 * nu / (h * h)
+            limit = np.inf if rate == 0 else 1.0 / rate
         f = np.hypot(*self.body_force)
         if f > 0:
             limit = min(limit, np.sqrt(2.0 * h / f))
@@ -703,11 +868,27 @@ class WindSolver:
         if not self.incremental_pressure:
             self._pp[...] = 0.0
         self._apply_boundaries(self._up, self._vp)
-        _predictor(self._up, self._vp, self._pp, self._us, self._vs, float(dt), self.viscosity, h,
-                   self.body_force[0], self.body_force[1], self.density, self._ilo, self._ihi, self._jlo, self._jhi)
-        _sync_periodic(self._us, self._vs, self._px, self._py)
         self._force_u[...] = 0.0
         self._force_v[...] = 0.0
+        args = (float(dt), self.viscosity, h, self.body_force[0], self.body_force[1], self.density,
+                self._ilo, self._ihi, self._jlo, self._jhi)
+        if self.advection == "hybrid":
+            _predictor(self._up, self._vp, self._pp, self._us, self._vs, *args)
+        else:
+            # Heun (SSP-RK2) on the explicit terms, one projection per step: stage 1 forward Euler into
+            # (u1, v1), penalised and given its ghosts; stage 2 u* = ½ u^n + ½ (u1 + dt RHS(u1)). The
+            # momentum the stage-1 penalisation removes enters u* with weight ½: counted in the force.
+            lim = _LIMITER_CODE[self.limiter]
+            base = (self._up, self._vp)
+            _predictor_limited(self._up, self._vp, self._pp, self._u1, self._v1, *args, *self._far, base,
+                               0.0, 1.0, lim)
+            _sync_periodic(self._u1, self._v1, self._px, self._py)
+            _penalise(self._u1, self._v1, self._fi_u, self._fj_u, self._chi_u, self._fi_v, self._fj_v,
+                      self._chi_v, dt / self.penalty_time, 0.5 * self.density / dt, self._force_u, self._force_v)
+            self._apply_boundaries(self._u1, self._v1)
+            _predictor_limited(self._u1, self._v1, self._pp, self._us, self._vs, *args, *self._far, base,
+                               0.5, 0.5, lim)
+        _sync_periodic(self._us, self._vs, self._px, self._py)
         probe = self._project(self._us, self._vs, dt, penalise=True)
         self._up, self._us = self._us, self._up
         self._vp, self._vs = self._vs, self._vp

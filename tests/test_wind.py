@@ -11,12 +11,13 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from benchmarks.wind_advection import numerical_viscosity
 from benchmarks.wind_convergence import (cavity, dense_huddle_leak, hex_cluster, poiseuille, reference_dir,
                                          taylor_green)
 from huddle_env.coupling import solid_fraction
 from huddle_env.errors import NumericalInstabilityError
 from huddle_env.grid import Grid
-from huddle_env.wind import Inflow, Outflow, Periodic, Wall, WindSolver
+from huddle_env.wind import DEFAULT_ADVECTION, Inflow, Outflow, Periodic, Wall, WindSolver
 
 STREAM = {"west": Inflow(5.0), "east": Outflow(), "south": Wall(slip=True), "north": Wall(slip=True)}
 
@@ -28,20 +29,26 @@ def _order(e, n):
 # --------------------------------------------------------------------------- verification
 
 
-def test_taylor_green_decay_second_order():
-    """Exact decay exp(−2νk²t) with k = 1 (u = sin x cos y): the RMS error falls as Δ² (observed order > 1.8)."""
-    res = [taylor_green(n) for n in (16, 32, 64)]
+@pytest.mark.parametrize("advection, bound", [("hybrid", 1e-4), ("limited", 1.5e-4)])
+def test_taylor_green_decay_second_order(advection, bound):
+    """Exact decay exp(−2νk²t) with k = 1 (u = sin x cos y): the RMS error falls as Δ² (observed order > 1.8).
+
+    Cell Péclet < 2: both schemes use central face values. The hybrid's forward-Euler O(dt) error cancels
+    part of the space error (6.0e-5 at 64², 3.0e-5 at half the step); Heun's does not, so the limited
+    scheme shows the converged space error (1.2e-4, unchanged at half the step)."""
+    res = [taylor_green(n, advection=advection) for n in (16, 32, 64)]
     rms = [r["rms"] for r in res]
     p = _order(rms, [16, 32, 64])
     print("Taylor-Green RMS errors", rms, "orders", p)
     assert min(p) > 1.8
-    assert rms[-1] < 1e-4  # amplitude e^{-0.5} = 0.61 at t = 1 s
+    assert rms[-1] < bound  # amplitude e^{-0.5} = 0.61 at t = 1 s
     assert all(r["divergence"] < 1e-12 for r in res)
 
 
-def test_poiseuille_parabola():
+@pytest.mark.parametrize("advection", ["hybrid", "limited"])
+def test_poiseuille_parabola(advection):
     """Body-force-driven periodic channel reaches the exact parabola; error O(Δ²) from the no-slip ghost."""
-    res = [poiseuille(n) for n in (8, 16, 32)]
+    res = [poiseuille(n, advection=advection) for n in (8, 16, 32)]
     err = [r["max_rel"] for r in res]
     p = _order(err, [8, 16, 32])
     print("Poiseuille max error / u_max", err, "orders", p)
@@ -50,12 +57,55 @@ def test_poiseuille_parabola():
     assert all(r["v_max"] < 1e-12 for r in res)
 
 
-def test_lid_driven_cavity_matches_ghia_re100():
-    r = cavity(64)
+@pytest.mark.parametrize("advection", ["hybrid", "limited"])
+def test_lid_driven_cavity_matches_ghia_re100(advection):
+    r = cavity(64, advection=advection)
     print(f"Ghia Re=100, 64x64: max |u - u_Ghia| = {r['u_dev']:.4f}, max |v - v_Ghia| = {r['v_dev']:.4f} "
           f"(lid-speed units); steady change over the last 1 s {r['steady_change']:.1e}")
     assert r["u_dev"] < 0.02 and r["v_dev"] < 0.02
     assert r["steady_change"] < 1e-3
+
+
+def _translating_taylor_green(n, advection, box=4.0, nu=0.01, speed=5.0, amplitude=0.5, t_end=0.5):
+    """Taylor–Green mode of wavelength ``box`` carried at 45° by a uniform stream: exact (Galilean invariance)
+    u = U_x + A sin k(x − U_x t) cos k(y − U_y t) e^{−2νk²t}. RMS error of u at t_end."""
+    k = 2 * np.pi / box
+    ux = uy = speed / np.sqrt(2)
+
+    def exact(t):
+        d = amplitude * np.exp(-2 * nu * k * k * t)
+        return lambda x, y: (ux + d * np.sin(k * (x - ux * t)) * np.cos(k * (y - uy * t)),
+                             uy - d * np.cos(k * (x - ux * t)) * np.sin(k * (y - uy * t)))
+
+    periodic = {side: Periodic() for side in ("west", "east", "south", "north")}
+    s = WindSolver((n, n), box / n, nu, boundaries=periodic, advection=advection, velocity=exact(0.0))
+    s.advance(t_end)
+    xu, yu = np.meshgrid(s.grid.x_faces, s.grid.y_centres, indexing="ij")
+    return float(np.sqrt(np.mean((s.u - exact(s.time)(xu, yu)[0]) ** 2)))
+
+
+def test_limited_scheme_second_order_at_high_cell_reynolds_number():
+    """Exact translating Taylor–Green at cell Reynolds numbers 125, 62, 31 (U = 5 m/s, ν = 0.01 m²/s,
+    Δ = 0.25, 0.125, 0.0625 m): the limited scheme converges at order > 1.8 (measured ~2.4 at t = 1 s);
+    the hybrid (donor cell there) is first order at best and ~6x less accurate at 32 cells a wave."""
+    e = [_translating_taylor_green(n, "limited") for n in (16, 32, 64)]
+    p = _order(e, [16, 32, 64])
+    hybrid = _translating_taylor_green(32, "hybrid")
+    print("translating Taylor-Green RMS errors (limited)", e, "orders", p, "hybrid at 32:", hybrid)
+    assert min(p) > 1.8
+    assert e[1] < 0.2 * hybrid
+
+
+@pytest.mark.parametrize("direction", ["x", "diagonal"])
+def test_limited_numerical_viscosity_below_bound(direction):
+    """Numerical viscosity at ν = 0, U = 5 m/s, Δ = 0.25 m, wavelength 16 Δ (4 m), from the energy decay
+    of an advected Taylor–Green mode (exact: none): limited < 0.03 m²/s (1.5 x ν_eff; measured 0.015 along x,
+    0.020 at 45°), hybrid > 0.15 m²/s (donor cell; measured 0.17 / 0.25)."""
+    lim = numerical_viscosity("limited", 0.25, 16, direction)
+    hyb = numerical_viscosity("hybrid", 0.25, 16, direction)
+    print(f"nu_num along {direction}: limited {lim:.4f}, hybrid {hyb:.4f} m²/s")
+    assert 0.0 <= lim < 0.03
+    assert hyb > 0.15
 
 
 def test_reference_dir_found():
@@ -109,17 +159,21 @@ def test_advance_respects_stable_time_step_and_step_rejects_larger():
 
 
 def test_stable_time_step_formula():
-    s = WindSolver((10, 10), 0.1, 0.5)  # no flow: explicit diffusion limit cfl Δ²/(4ν)
-    assert np.isclose(s.stable_time_step(), 0.5 * 0.01 / (4 * 0.5))
-    s = WindSolver((10, 10), 0.1, 0.0, boundaries={"west": Inflow(2.0), "east": Outflow()})
+    for advection in ("hybrid", "limited"):
+        s = WindSolver((10, 10), 0.1, 0.5, advection=advection)  # no flow: explicit diffusion limit cfl Δ²/(4ν)
+        assert np.isclose(s.stable_time_step(), 0.5 * 0.01 / (4 * 0.5))
+    s = WindSolver((10, 10), 0.1, 0.0, boundaries={"west": Inflow(2.0), "east": Outflow()}, advection="hybrid")
     assert np.isclose(s.stable_time_step(), 0.5 * 0.1 / 2.0)  # advective: cfl Δ/|u| for max(ν, |u|Δ/2) = |u|Δ/2
+    s = WindSolver((10, 10), 0.1, 0.01, boundaries={"west": Inflow(2.0), "east": Outflow()}, advection="limited")
+    assert np.isclose(s.stable_time_step(), 0.5 / (2 * 2.0 / 0.1 + 4 * 0.01 / 0.01))  # cfl/(2(|u|+|v|)/Δ + 4ν/Δ²)
     still = WindSolver((8, 8), 0.25, 0.0)  # no flow, no viscosity: no limit, one step
     assert still.stable_time_step() == np.inf and still.advance(1.0) == 1 and still.time == 1.0
 
 
-def test_high_cell_reynolds_number_stays_bounded():
-    """ν = 0 at cell Re = ∞: the donor-cell blend keeps the flow round a body bounded."""
-    s = WindSolver((80, 40), 0.25, 0.0, boundaries=STREAM,
+@pytest.mark.parametrize("advection", ["hybrid", "limited"])
+def test_high_cell_reynolds_number_stays_bounded(advection):
+    """ν = 0 at cell Re = ∞: donor cell (hybrid) or the limiter keeps the flow round a body bounded."""
+    s = WindSolver((80, 40), 0.25, 0.0, boundaries=STREAM, advection=advection,
                    solid=solid_fraction(Grid((80, 40), 0.25), np.array([[5.0, 5.0]]), 1.0))
     s.advance(10.0)
     assert np.abs(s.u).max() < 3 * 5.0
@@ -162,7 +216,7 @@ def test_disc_in_uniform_stream_blocks_flow_and_drags_downstream():
 def test_dense_huddle_interior_is_calm():
     """50 touching discs at Δ = 0.25 m: the defaults (incremental projection, 1 pass, η = 1e-5 s) keep the
     interior below 1e-3 x U at most and 2e-4 x U on average (measured ~8e-4 and ~1.1e-4 m/s at U = 5 m/s)."""
-    r = dense_huddle_leak(iterations=1, incremental=True)
+    r = dense_huddle_leak(iterations=1, incremental=True, advection=DEFAULT_ADVECTION)
     print("dense huddle, incremental, 1 pass:", r)
     assert r["max"] < 5e-3 and r["mean"] < 1e-3
     assert r["drag_x"] > 0
@@ -238,6 +292,8 @@ def test_moving_lid_and_profile_inflow():
     ({"penalty_time": 0.0}, "penalty_time"),
     ({"projection_iterations": 0}, "projection_iterations"),
     ({"cfl": 1.5}, "cfl"),
+    ({"advection": "quick"}, "advection"),
+    ({"limiter": "minmod"}, "limiter"),
     ({"boundaries": {"west": Inflow(1.0)}}, "Outflow"),
 ])
 def test_bad_input_names_the_parameter(kwargs, name):
