@@ -220,3 +220,28 @@ def test_focal_env_rollout_and_truncation():
         assert np.isfinite(r) and not term
         n += 1
     assert n == TINY_ENV["max_cycles"]
+
+
+def test_rule_beats_random_and_standing_still_in_a_cold_wind():
+    """At T_a = −11 °C in a 4 m/s wind a lone bird is below the TNZ (T_wc ≈ −16 °C); the
+    article's rule gathers the birds, their shared heat lifts them into the TNZ, and they
+    lose less heat than birds that wander at random or stand where they started."""
+    from baselines.rule_policy import RandomPolicy, RulePolicy, StandStillPolicy
+
+    kw = dict(scene="training", n_penguins=16, length_x=20.0, length_y=12.0,
+              placement_region=(4.0, 14.0, 2.0, 10.0), wind_spinup_time=8.0, air_temperature=-11.0,
+              wind_speed=4.0, decision_interval=10.0, max_cycles=40, coupling_dt=1.0)
+    results = {}
+    for name in ("rule", "random", "still"):
+        env = huddle_v0.parallel_env(**kw)
+        obs, _ = env.reset(seed=0)
+        pol = {"rule": RulePolicy(env.scene), "random": RandomPolicy(0), "still": StandStillPolicy()}[name]
+        rewards, tnz = [], []
+        while env.agents:
+            obs, rew, _, _, infos = env.step(pol.act(obs))
+            rewards.append(np.mean(list(rew.values())))
+            tnz.append(np.mean([i["in_tnz"] for i in infos.values()]))
+        results[name] = (float(np.mean(rewards)), float(np.mean(tnz)))
+    for other in ("random", "still"):
+        assert results["rule"][0] > results[other][0], results
+        assert results["rule"][1] > results[other][1], results
