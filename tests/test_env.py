@@ -245,3 +245,22 @@ def test_rule_beats_random_and_standing_still_in_a_cold_wind():
     for other in ("random", "still"):
         assert results["rule"][0] > results[other][0], results
         assert results["rule"][1] > results[other][1], results
+
+
+def test_rule_policy_through_the_env_reproduces_the_simulations_builtin_rule():
+    """Observation → rule action → env.step equals Simulation.step() with its own rule (same
+    seed), to the float32 round-off of the observation, when a decision is one coupling step."""
+    from baselines.rule_policy import RulePolicy
+
+    kw = dict(TINY_ENV, n_penguins=6, decision_interval=0.5, max_cycles=30, air_temperature=-30.0)
+    env = huddle_v0.parallel_env(**kw)
+    obs, _ = env.reset(seed=4)
+    sim = Simulation(env.scene, seed=env.sim.seed)
+    np.testing.assert_array_equal(sim.positions, env.sim.positions)
+    policy = RulePolicy(env.scene)
+    while env.agents:
+        obs, *_ = env.step(policy.act(obs))
+        sim.step()
+    assert np.max(np.abs(sim.positions - env.sim.positions)) < 1e-4
+    assert np.max(np.abs(sim.t_wc - env.sim.t_wc)) < 1e-3
+    assert np.max(np.abs(sim.positions - sim.positions[0])) > 0  # they moved
