@@ -112,3 +112,36 @@ def rule_action(obs: np.ndarray, behaviour: Behaviour) -> np.ndarray:
     act = (np.asarray(mag)[:, None] / behaviour.max_drive) * obs[:, OBS_HEAD_X:OBS_HEAD_Y + 1]
     act = np.clip(act, -1.0, 1.0).astype(np.float32)
     return act[0] if single else act
+
+
+OBS_README_BEGIN = "<!-- observation-table:begin -->"
+OBS_README_END = "<!-- observation-table:end -->"
+
+
+def observation_markdown(scene: Scene | None = None) -> str:
+    """The observation table as Markdown (bounds symbolic where they depend on the scene)."""
+    sym = {4: "[-max_speed, max_speed]", 5: "[-max_speed, max_speed]", 8: "[0, domain diagonal]",
+           9: "[0, N·W(0, h)]"}
+    rows = ["| index | observation | unit | bounds |", "|---|---|---|---|"]
+    for i, e in enumerate(observation_table(scene or Scene.training())):
+        bounds = sym.get(i, f"[{e.low:g}, {e.high:g}]")
+        rows.append(f"| {i} | {e.name} | {e.unit} | {bounds} |")
+    return "\n".join(rows)
+
+
+def update_readme(path: str = "README.md") -> bool:
+    from pathlib import Path
+
+    p = Path(path)
+    text = p.read_text()
+    head, rest = text.split(OBS_README_BEGIN, 1)
+    _, tail = rest.split(OBS_README_END, 1)
+    new = head + OBS_README_BEGIN + "\n" + observation_markdown() + "\n" + OBS_README_END + tail
+    if new != text:
+        p.write_text(new)
+        return True
+    return False
+
+
+if __name__ == "__main__":  # pragma: no cover
+    print("README updated" if update_readme() else "README already up to date")

@@ -264,3 +264,13 @@ def test_rule_policy_through_the_env_reproduces_the_simulations_builtin_rule():
     assert np.max(np.abs(sim.positions - env.sim.positions)) < 1e-4
     assert np.max(np.abs(sim.t_wc - env.sim.t_wc)) < 1e-3
     assert np.max(np.abs(sim.positions - sim.positions[0])) > 0  # they moved
+
+
+def test_readme_observation_table_is_the_code_table():
+    from pathlib import Path
+
+    from huddle_env.observations import OBS_README_BEGIN, OBS_README_END, observation_markdown
+
+    text = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    table = text.split(OBS_README_BEGIN, 1)[1].split(OBS_README_END, 1)[0].strip()
+    assert table == observation_markdown().strip(), "run `python -m huddle_env.observations`"
