@@ -402,10 +402,6 @@ def test_heat_step_refuses_bad_input_and_changes_nothing(heat_template, data, me
     assert_same_heat(before, heat_state(h))
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "heat.py: HeatSolver.step/advance do not check that `source` is finite. A NaN or inf source is "
-    "integrated, the temperature field is overwritten with NaN/inf and the clock advanced, and only then "
-    "NumericalInstabilityError is raised: a half-updated solver instead of a ValueError naming `source`."))
 @pytest.mark.parametrize("bad", [NAN, INF])
 def test_heat_step_refuses_non_finite_source_and_changes_nothing(heat_template, bad):
     h0, u, v, q = heat_template

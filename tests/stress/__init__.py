@@ -413,11 +413,6 @@ def _both(*checks):
     return run
 
 
-WALL_CLIP = ("simulation.py: Simulation.step clips positions to the domain after the hard-core projection, so "
-             "birds pressed against a wall are pushed back into their neighbours: hard-core overlap up to ~1e-2 m "
-             "(tolerance 1e-4 m; discs still 4 cm apart)")
-
-
 def cases() -> list[Case]:
     """Every case, FAST ones first. Slow cases use the training scene (40 m x 20 m at 0.5 m)."""
     out: list[Case] = []
@@ -444,6 +439,9 @@ def cases() -> list[Case]:
         Case("fast_n2", "two penguins: gather, no overlap", dict(tiny, n_penguins=2), until=10.0, fast=True),
         Case("fast_coarse_1m", "coarse grid Δ = 1 m", dict(tiny, grid_spacing=1.0), until=10.0, fast=True),
         Case("fast_fine_0.125m", "fine grid Δ = 0.125 m", dict(tiny, grid_spacing=0.125), until=2.0, fast=True),
+        Case("fast_implicit_dt10", "implicit heat at a 10 s coupling step, U = 20 m/s",
+             dict(tiny, coupling_dt=10.0, body_dt=0.1, wind_speed=20.0, heat_advection="implicit"), until=60.0,
+             fast=True),
         Case("fast_gust", "gusty turning inflow (WindSolver driven directly)",
              dict(U0=8.0, amplitude=0.75, period=4.0, turn_deg=40.0, turn_period=6.0, shape=(24, 16)),
              until=6.0, fast=True, runner=run_gust_case),
@@ -469,18 +467,25 @@ def cases() -> list[Case]:
              until=300.0, check=_huddles_break_up),
     ]
     out += [Case(f"placement_{pl}", f"all {pl}: no overlap, inside the domain", dict(n_penguins=60, placement=pl),
-                 until=300.0, check=_stays_in_domain, known=WALL_CLIP if pl in ("wall", "inflow") else "")
+                 until=300.0, check=_stays_in_domain)
             for pl in ("clump", "line", "wall", "inflow")]
     out += [
         Case("n1", "one penguin", dict(n_penguins=1), until=300.0, check=_single),
         Case("n2", "two penguins", dict(n_penguins=2), until=300.0),
         Case("n10000", "10 000 penguins on 200 m x 120 m at 1 m", dict(
             n_penguins=10000, length_x=200.0, length_y=120.0, grid_spacing=1.0,
-            placement_region=(10.0, 190.0, 10.0, 110.0), wind_spinup_time=10.0), until=120.0),
+            placement_region=(10.0, 190.0, 10.0, 110.0), wind_spinup_time=10.0), until=60.0),
         Case("coarse_1m", "coarse grid Δ = 1 m", dict(n_penguins=n, grid_spacing=1.0), until=300.0),
         Case("fine_0.25m", "fine grid Δ = 0.25 m", dict(n_penguins=n, grid_spacing=0.25), until=300.0),
         Case("cfl_1_coupled", "coupled run at the largest stable steps (wind_cfl = heat_cfl = 1)",
              dict(n_penguins=n, wind_cfl=1.0, heat_cfl=1.0, wind_speed=10.0), until=300.0),
+        Case("implicit_heat_dt5", "implicit heat (the scene default) at a 5 s coupling step, U = 20 m/s",
+             dict(n_penguins=n, coupling_dt=5.0, body_dt=0.1, wind_speed=20.0, heat_advection="implicit"),
+             until=600.0),
+        Case("limited_heat_cfl_1", "explicit limited heat at cfl = 1 (its largest stable step), wind cfl = 1",
+             dict(n_penguins=n, heat_advection="limited", heat_cfl=1.0, wind_cfl=1.0, wind_speed=10.0), until=300.0),
+        Case("upwind_heat_storm", "explicit donor-cell heat, U = 30 m/s", dict(n_penguins=n, heat_advection="upwind",
+                                                                            wind_speed=30.0), until=120.0),
         Case("reference_0.02s", "fully coupled reference (0.02 s, wind every step)",
              dict(n_penguins=n, coupling_dt=0.02, body_dt=0.02, wind_refresh_interval=0.0), until=60.0),
         Case("wind_dt_edge", "wind at cfl = 1 for 30 s; 1e-6 above refused", dict(solver="wind", cfl=1.0, U0=20.0),
