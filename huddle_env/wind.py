@@ -28,8 +28,8 @@ One step of :class:`WindSolver` (projection method, first order in time):
      ``u1 = P_χ(u + dt R(u))``, ``u* = ½ u + ½ (u1 + dt R(u1))`` (P_χ the
      implicit penalisation of step 3; the lagged pressure gradient is the same
      in both stages). Forward Euler would add the anti-diffusion −a² dt/2 of
-     any centred-in-space explicit scheme (0.06–0.12 m²/s at the huddle's
-     step, more than ν_eff = 0.02); Heun cancels it;
+     a centred-in-space explicit scheme (≈ 0.05 m²/s at a = 5 m/s and the
+     huddle's step 0.004 s, more than ν_eff = 0.02); Heun cancels it;
    - ``"hybrid"``: q_up = donor cell, forward Euler: the numerical diffusion
      added is ``max(0, |a| Δ/2 − ν)``, first-order donor cell at high cell
      Reynolds number (~0.6 m²/s at the huddle, 30 x ν_eff: boundary layers of
@@ -155,7 +155,7 @@ DEFAULT_ADVECTION = "limited"
 LIMITERS = ("koren", "mc")
 #: Default limiter (benchmarks/results/wind_advection.md).
 DEFAULT_LIMITER = "koren"
-_LIMITER_CODE = {"koren": 1, "mc": 2}
+_LIMITER_COEFFICIENTS = {"koren": (1.0 / 6.0, 1.0 / 3.0), "mc": (0.25, 0.25)}
 
 _WALL, _SLIP, _INFLOW, _OUTFLOW, _PERIODIC = 0, 1, 2, 3, 4
 
@@ -304,47 +304,72 @@ def _predictor_py(up, vp, pp, us, vs, dt, nu, h, fx, fy, rho, ilo, ihi, jlo, jhi
 
 
 @njit(cache=True, inline="always", fastmath=True)
-def _half_slope(du, dd, limiter):
-    """½ ψ(r)·dd: half the limited slope from the upwind difference ``du`` and the downwind one ``dd``
-    (r = du/dd). Koren (limiter 1): ψ = max(0, min(2r, (2 + r)/3, 2)), i.e. the κ = 1/3 face value
-    q + (du + 2 dd)/6 where smooth; MC (limiter 2): ψ = max(0, min(2r, (1 + r)/2, 2))."""
-    if du * dd <= 0.0:
-        return 0.0
-    a = abs(du)
-    b = abs(dd)
-    if limiter == 1:
-        m = min(2.0 * a, (a + 2.0 * b) / 3.0, 2.0 * b)
-    else:
-        m = min(2.0 * a, 0.5 * (a + b), 2.0 * b)
-    return 0.5 * m if dd > 0.0 else -0.5 * m
+def _half_slope(du, dd, c_up, c_down):
+    """½ ψ(r)·dd, branch-free: half the limited slope from the upwind difference ``du`` and the downwind one
+    ``dd`` (r = du/dd), ψ = max(0, min(2r, 2 (c_up r + c_down), 2)). Koren: (c_up, c_down) = (1/6, 1/3),
+    ψ = max(0, min(2r, (2 + r)/3, 2)), the κ = 1/3 face value q + (du + 2 dd)/6 where smooth;
+    MC: (1/4, 1/4), ψ = max(0, min(2r, (1 + r)/2, 2)). Opposite signs (an extremum) give 0."""
+    s = np.copysign(1.0, dd)
+    return s * max(0.0, min(s * du, s * (c_up * du + c_down * dd), s * dd))
 
 
 @njit(cache=True, inline="always", fastmath=True)
-def _limited_flux(a, q_ll, q_l, q_r, q_rr, nu2_over_h, limiter):
+def _limited_flux(a, q_ll, q_l, q_r, q_rr, nu2_over_h, c_up, c_down):
     """Advective flux a·q_f (m²/s²) at the flux point between q_l and q_r.
 
     q_f = q_c + w (q_m − q_c): q_c = ½(q_l + q_r) the central value, q_m the limited upwind-biased
     (MUSCL) value ``q_l + ½ψ (q_r − q_l)`` for a >= 0 (mirrored for a < 0), and
     w = max(0, 1 − 2ν/(|a|Δ)) the hybrid blend (central at cell Péclet number <= 2), written
-    division-free with ``nu2_over_h`` = 2ν/Δ.
+    division-free with ``nu2_over_h`` = 2ν/Δ. The upwind side is chosen by selects (no branch).
     """
     qc = 0.5 * (q_l + q_r)
-    if a >= 0.0:
-        qm = q_l + _half_slope(q_l - q_ll, q_r - q_l, limiter)
-        return a * qc + max(0.0, a - nu2_over_h) * (qm - qc)
-    qm = q_r + _half_slope(q_r - q_rr, q_l - q_r, limiter)
-    return a * qc - max(0.0, -a - nu2_over_h) * (qm - qc)
+    left = a >= 0.0
+    q_up = q_l if left else q_r
+    q_far = q_ll if left else q_rr
+    q_down = q_r if left else q_l
+    qm = q_up + _half_slope(q_up - q_far, q_down - q_up, c_up, c_down)
+    return a * qc + np.copysign(max(0.0, abs(a) - nu2_over_h), a) * (qm - qc)
+
+
+@njit(cache=True, inline="always", fastmath=True)
+def _u_update(up, vp, pp, I, J, im2, ip2, jm2, jp2, dt, inv_h, k, nu2, g, fx, c_up, c_down):
+    """u + dt RHS(u) at the padded u face (I, J), limited advection (far points im2, ip2, jm2, jp2)."""
+    uc = up[I, J]
+    fe = _limited_flux(0.5 * (uc + up[I + 1, J]), up[I - 1, J], uc, up[I + 1, J], up[ip2, J], nu2, c_up, c_down)
+    fw = _limited_flux(0.5 * (up[I - 1, J] + uc), up[im2, J], up[I - 1, J], uc, up[I + 1, J], nu2, c_up, c_down)
+    fn = _limited_flux(0.5 * (vp[I - 1, J + 1] + vp[I, J + 1]), up[I, J - 1], uc, up[I, J + 1], up[I, jp2],
+                       nu2, c_up, c_down)
+    fs = _limited_flux(0.5 * (vp[I - 1, J] + vp[I, J]), up[I, jm2], up[I, J - 1], uc, up[I, J + 1],
+                       nu2, c_up, c_down)
+    lap = up[I + 1, J] + up[I - 1, J] + up[I, J + 1] + up[I, J - 1] - 4.0 * uc
+    return uc + dt * ((fw - fe + fs - fn) * inv_h + k * lap + fx) - g * (pp[I, J] - pp[I - 1, J])
+
+
+@njit(cache=True, inline="always", fastmath=True)
+def _v_update(up, vp, pp, I, J, im2, ip2, jm2, jp2, dt, inv_h, k, nu2, g, fy, c_up, c_down):
+    """v + dt RHS(v) at the padded v face (I, J), limited advection (far points im2, ip2, jm2, jp2)."""
+    vc = vp[I, J]
+    fn = _limited_flux(0.5 * (vc + vp[I, J + 1]), vp[I, J - 1], vc, vp[I, J + 1], vp[I, jp2], nu2, c_up, c_down)
+    fs = _limited_flux(0.5 * (vp[I, J - 1] + vc), vp[I, jm2], vp[I, J - 1], vc, vp[I, J + 1], nu2, c_up, c_down)
+    fe = _limited_flux(0.5 * (up[I + 1, J - 1] + up[I + 1, J]), vp[I - 1, J], vc, vp[I + 1, J], vp[ip2, J],
+                       nu2, c_up, c_down)
+    fw = _limited_flux(0.5 * (up[I, J - 1] + up[I, J]), vp[im2, J], vp[I - 1, J], vc, vp[I + 1, J],
+                       nu2, c_up, c_down)
+    lap = vp[I + 1, J] + vp[I - 1, J] + vp[I, J + 1] + vp[I, J - 1] - 4.0 * vc
+    return vc + dt * ((fw - fe + fs - fn) * inv_h + k * lap + fy) - g * (pp[I, J] - pp[I, J - 1])
 
 
 def _predictor_limited_py(up, vp, pp, us, vs, dt, nu, h, fx, fy, rho, ilo, ihi, jlo, jhi,
-                          xu2, yu2, xv2, yv2, base, w_base, w_new, limiter):
+                          xu2, yu2, xv2, yv2, base, w_base, w_new, c_up, c_down):
     """One forward-Euler stage of the limited scheme, blended: ``out = w_base·base + w_new·(q + dt·RHS(q))``
     on the unknown faces (q = padded (up, vp); RHS = limited advection + diffusion + body force − ∇p/ρ).
 
     ``xu2[I] = (I − 2, I + 2)`` wrapped (periodic) or clamped (else) padded indices of the far
     upwind points of u along x (likewise ``yu2``, ``xv2``, ``yv2``); a clamped far point repeats its
     neighbour, so the flux next to a non-periodic boundary is donor cell. ``base`` is a pair of padded
-    arrays (stage 2 of Heun: the field at the start of the step).
+    arrays (stage 2 of Heun: the field at the start of the step); ``c_up, c_down`` the limiter
+    (:func:`_half_slope`). The inner loops use J ± 2 directly away from the first and last row (they
+    vectorise) and the index tables on those rows.
     """
     nx = vp.shape[0] - 2
     ny = up.shape[1] - 2
@@ -356,34 +381,20 @@ def _predictor_limited_py(up, vp, pp, us, vs, dt, nu, h, fx, fy, rho, ilo, ihi, 
     for I in range(ilo + 1, ihi + 2):
         im2 = xu2[I, 0]
         ip2 = xu2[I, 1]
-        for J in range(1, ny + 1):
-            jm2 = yu2[J, 0]
-            jp2 = yu2[J, 1]
-            uc = up[I, J]
-            fe = _limited_flux(0.5 * (uc + up[I + 1, J]), up[I - 1, J], uc, up[I + 1, J], up[ip2, J], nu2, limiter)
-            fw = _limited_flux(0.5 * (up[I - 1, J] + uc), up[im2, J], up[I - 1, J], uc, up[I + 1, J], nu2, limiter)
-            fn = _limited_flux(0.5 * (vp[I - 1, J + 1] + vp[I, J + 1]), up[I, J - 1], uc, up[I, J + 1],
-                               up[I, jp2], nu2, limiter)
-            fs = _limited_flux(0.5 * (vp[I - 1, J] + vp[I, J]), up[I, jm2], up[I, J - 1], uc, up[I, J + 1],
-                               nu2, limiter)
-            lap = up[I + 1, J] + up[I - 1, J] + up[I, J + 1] + up[I, J - 1] - 4.0 * uc
-            new = uc + dt * ((fw - fe + fs - fn) * inv_h + k * lap + fx) - g * (pp[I, J] - pp[I - 1, J])
+        for J in (1, ny):
+            new = _u_update(up, vp, pp, I, J, im2, ip2, yu2[J, 0], yu2[J, 1], dt, inv_h, k, nu2, g, fx, c_up, c_down)
+            us[I, J] = w_base * ub[I, J] + w_new * new
+        for J in range(2, ny):
+            new = _u_update(up, vp, pp, I, J, im2, ip2, J - 2, J + 2, dt, inv_h, k, nu2, g, fx, c_up, c_down)
             us[I, J] = w_base * ub[I, J] + w_new * new
     for I in range(1, nx + 1):
         im2 = xv2[I, 0]
         ip2 = xv2[I, 1]
-        for J in range(1, ny + 2):
-            jm2 = yv2[J, 0]
-            jp2 = yv2[J, 1]
-            vc = vp[I, J]
-            fn = _limited_flux(0.5 * (vc + vp[I, J + 1]), vp[I, J - 1], vc, vp[I, J + 1], vp[I, jp2], nu2, limiter)
-            fs = _limited_flux(0.5 * (vp[I, J - 1] + vc), vp[I, jm2], vp[I, J - 1], vc, vp[I, J + 1], nu2, limiter)
-            fe = _limited_flux(0.5 * (up[I + 1, J - 1] + up[I + 1, J]), vp[I - 1, J], vc, vp[I + 1, J],
-                               vp[ip2, J], nu2, limiter)
-            fw = _limited_flux(0.5 * (up[I, J - 1] + up[I, J]), vp[im2, J], vp[I - 1, J], vc, vp[I + 1, J],
-                               nu2, limiter)
-            lap = vp[I + 1, J] + vp[I - 1, J] + vp[I, J + 1] + vp[I, J - 1] - 4.0 * vc
-            new = vc + dt * ((fw - fe + fs - fn) * inv_h + k * lap + fy) - g * (pp[I, J] - pp[I, J - 1])
+        for J in (1, ny + 1):
+            new = _v_update(up, vp, pp, I, J, im2, ip2, yv2[J, 0], yv2[J, 1], dt, inv_h, k, nu2, g, fy, c_up, c_down)
+            vs[I, J] = w_base * vb[I, J] + w_new * new
+        for J in range(2, ny + 1):
+            new = _v_update(up, vp, pp, I, J, im2, ip2, J - 2, J + 2, dt, inv_h, k, nu2, g, fy, c_up, c_down)
             vs[I, J] = w_base * vb[I, J] + w_new * new
         if jlo > 0:
             vs[I, 1] = w_base * vb[I, 1] + w_new * vp[I, 1]
@@ -878,16 +889,16 @@ class WindSolver:
             # Heun (SSP-RK2) on the explicit terms, one projection per step: stage 1 forward Euler into
             # (u1, v1), penalised and given its ghosts; stage 2 u* = ½ u^n + ½ (u1 + dt RHS(u1)). The
             # momentum the stage-1 penalisation removes enters u* with weight ½: counted in the force.
-            lim = _LIMITER_CODE[self.limiter]
+            lim = _LIMITER_COEFFICIENTS[self.limiter]
             base = (self._up, self._vp)
             _predictor_limited(self._up, self._vp, self._pp, self._u1, self._v1, *args, *self._far, base,
-                               0.0, 1.0, lim)
+                               0.0, 1.0, *lim)
             _sync_periodic(self._u1, self._v1, self._px, self._py)
             _penalise(self._u1, self._v1, self._fi_u, self._fj_u, self._chi_u, self._fi_v, self._fj_v,
                       self._chi_v, dt / self.penalty_time, 0.5 * self.density / dt, self._force_u, self._force_v)
             self._apply_boundaries(self._u1, self._v1)
             _predictor_limited(self._u1, self._v1, self._pp, self._us, self._vs, *args, *self._far, base,
-                               0.5, 0.5, lim)
+                               0.5, 0.5, *lim)
         _sync_periodic(self._us, self._vs, self._px, self._py)
         probe = self._project(self._us, self._vs, dt, penalise=True)
         self._up, self._us = self._us, self._up
