@@ -81,7 +81,10 @@ class LearnedPolicy:
             raise FileNotFoundError(f"--model: no such file {model_path}")
         self.path = model_path
         self.model = PPO.load(model_path, device="cpu")
-        norm_path = model_path.parent / "vecnormalize.pkl"
+        # model.zip ↔ vecnormalize.pkl, model_best.zip ↔ vecnormalize_best.pkl
+        norm_path = model_path.with_name(model_path.stem.replace("model", "vecnormalize", 1) + ".pkl")
+        if not norm_path.exists():
+            norm_path = model_path.parent / "vecnormalize.pkl"
         self.normaliser = None
         if norm_path.exists():
             with open(norm_path, "rb") as fh:

@@ -18,7 +18,10 @@ observation/reward normaliser, needed to run the policy), ``config.json``
 (arguments, PPO hyper-parameters, env keywords, every scene parameter via
 ``env.scene.as_dict()``, versions, machine, wall time), ``learning_curve.csv``
 and ``learning_curve.png`` (one row per PPO rollout: timesteps, mean reward
-per agent-step, mean episode return per agent, mean heat loss, TNZ fraction).
+per agent-step, mean episode return per agent, mean heat loss, TNZ fraction),
+and ``model_best.zip`` + ``vecnormalize_best.pkl``: the policy after the
+rollout with the best mean training-episode return so far (stochastic actions,
+so a noisy choice; evaluate both).
 
 Reproducible from ``--seed``: ``set_random_seed`` (python, numpy, torch),
 ``PPO(seed=...)`` → ``VecEnv.seed`` → the env's own ``reset(seed=...)``,
@@ -173,7 +176,7 @@ def _mean_or_nan(values: list[float]) -> float:
 
 
 def _make_callback(n_envs_total: int, decision_interval: float, total: int, progress: bool,
-                   max_wall_s: float | None, checkpoint_every: int, save_fn):
+                   max_wall_s: float | None, checkpoint_every: int, save_fn, save_best_fn):
     from stable_baselines3.common.callbacks import BaseCallback
 
     class LearningCurveCallback(BaseCallback):
@@ -184,6 +187,7 @@ def _make_callback(n_envs_total: int, decision_interval: float, total: int, prog
             self.rows: list[dict[str, float]] = []
             self.t0 = time.perf_counter()
             self.bar = None
+            self.best = -math.inf
             self._reset_acc()
 
         def _reset_acc(self) -> None:
@@ -233,6 +237,9 @@ def _make_callback(n_envs_total: int, decision_interval: float, total: int, prog
                                      refresh=False)
             if checkpoint_every > 0 and len(self.rows) % checkpoint_every == 0:
                 save_fn(self.rows, final=False)
+            if row["episodes"] > 0 and row["mean_episode_reward"] > self.best:
+                self.best = row["mean_episode_reward"]
+                save_best_fn(row)
 
         def _on_training_end(self) -> None:
             if self.bar is not None:
@@ -379,10 +386,16 @@ def train(args: argparse.Namespace) -> dict[str, Any]:
         config["finished"] = final
         (out / "config.json").write_text(json.dumps(_jsonable(config), indent=1))
 
+    def save_best(row: dict[str, float]) -> None:
+        model.save(out / "model_best.zip")
+        if args.obs_norm == "running":
+            venv.save(str(out / "vecnormalize_best.pkl"))
+        config["best"] = {"timesteps": int(row["timesteps"]), "mean_episode_reward": row["mean_episode_reward"]}
+
     t0 = time.perf_counter()
     cb = _make_callback(venv.num_envs, scene_env.decision_interval, args.timesteps, not args.no_progress,
                         None if args.max_wall_minutes is None else 60.0 * args.max_wall_minutes,
-                        args.checkpoint_every, save)
+                        args.checkpoint_every, save, save_best)
     model.learn(total_timesteps=args.timesteps, callback=cb, progress_bar=False)
     wall = time.perf_counter() - t0
     config["agent_steps_per_s"] = model.num_timesteps / wall if wall > 0 else float("nan")

@@ -114,7 +114,8 @@ def smoke_run(tmp_path_factory):
 
 def test_smoke_training_saves_everything(smoke_run):
     run, cfg = smoke_run
-    for name in ("model.zip", "vecnormalize.pkl", "config.json", "learning_curve.csv", "learning_curve.png"):
+    for name in ("model.zip", "vecnormalize.pkl", "config.json", "learning_curve.csv", "learning_curve.png",
+                 "model_best.zip", "vecnormalize_best.pkl"):
         assert (run / name).exists(), name
     saved = json.loads((run / "config.json").read_text())
     assert saved["finished"] is True and saved["timesteps_done"] >= 2048
@@ -124,6 +125,9 @@ def test_smoke_training_saves_everything(smoke_run):
     assert len(rows) == 2048 // (32 * N)
     assert all(r["mean_reward_per_step"] < 0 for r in rows)
     assert sum(r["episodes"] for r in rows) > 0
+    best = max(r["mean_episode_reward"] for r in rows if r["episodes"] > 0)
+    assert saved["best"]["mean_episode_reward"] == best
+    assert ev.LearnedPolicy(run / "model_best.zip").normaliser is not None
 
 
 def test_reload_and_evaluate_has_every_column(smoke_run, tmp_path):
