@@ -6,12 +6,12 @@ shared by all birds (parameter sharing; every bird still gets only its own
 selfish reward). Sub-environment ``k`` is penguin ``k % N`` of env ``k // N``.
 
 Why not SuperSuit's ``pettingzoo_env_to_vec_env_v1`` + ``concat_vec_envs_v1``:
-it ignores ``PPO(seed=...)`` (SB3's ``VecEnv.seed`` only stores seeds for the
-next reset, which the SuperSuit wrappers drop), it pickles each env to copy it
-into the vector — cloning the env's RNG so "independent" copies replay the
-same episodes — and with ``num_cpus > 1`` its worker processes can hang at exit
-unless closed explicitly. This adapter is ~150 lines, in-process, and
-obeys SB3's contract directly:
+that stack has known pitfalls (reported in this project's issue; SuperSuit is
+not installed here and they were not re-measured): it breaks
+``PPO(seed=...)``, it copies an env by pickling it — cloning the env's RNG, so
+the copies replay the same episodes — and with ``num_cpus > 1`` its worker
+processes can hang at exit unless closed explicitly. This adapter is ~150
+lines, in-process, and obeys SB3's contract directly:
 
 * ``reset()`` seeds env ``j`` with ``self._seeds[j * N]`` (the seeds that
   ``VecEnv.seed`` / ``PPO(seed=s)`` set, ``s + k``), then forgets them; later
