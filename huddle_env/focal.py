@@ -37,6 +37,23 @@ class HuddleFocalEnv(gym.Env):
         return self._penv.scene
 
     @property
+    def parallel_env(self) -> HuddleParallelEnv:
+        """The underlying PettingZoo env (all penguins)."""
+        return self._penv
+
+    @property
+    def decision_interval(self) -> float:
+        return self._penv.decision_interval
+
+    @property
+    def max_cycles(self) -> int:
+        return self._penv.max_cycles
+
+    @property
+    def walking_cost(self) -> float:
+        return self._penv.walking_cost
+
+    @property
     def sim(self):
         return self._penv.sim
 
