@@ -312,7 +312,11 @@ def write_markdown(out: Path) -> None:
                           f"{r['V_perim_max']:.2f}) | {r['V_west']:.2f} / {r['V_side']:.2f} / {r['V_east']:.2f} | "
                           f"{r['frac_above_calm']:.0%} | {r['V_all_mean']:.2f} | {r['drag_x']:.0f} / {r['lift_y']:.0f} | "
                           f"{r['leak_mean']:.1e} / {r['leak_max']:.1e} | {r['dt']:.4f} | {r['ms_per_step']:.1f} |")
-            md.append("")
+            md += ["", "Drag and lift are those of the last step (instantaneous): with less numerical viscosity the "
+                   "wake of the huddle is unsteady (vortex shedding), so they oscillate. The ring points lie "
+                   "0.25 m (one cell) from each body: their bilinear stencils reach the penalised cells, and about "
+                   "half of a perimeter bird's ring faces the gaps inside the huddle; the wind speed one cell "
+                   "out of the lateral edge (profile table) is what the advection scheme changes.", ""]
     rb = load("4")
     if rb:
         md += ["## 4. Robustness: 200 scattered moving discs", "",
