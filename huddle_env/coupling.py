@@ -66,15 +66,21 @@ def solid_fraction(grid: Grid, positions: np.ndarray, radius: float, out: np.nda
 RING_POINTS = 8
 
 
-def exposure_ring(positions: np.ndarray, radius: float, spacing: float, n_points: int = RING_POINTS) -> np.ndarray:
+def exposure_ring(positions: np.ndarray, radius: float, spacing: float, n_points: int = RING_POINTS,
+                  offset_cells: float = 1.0) -> np.ndarray:
     """Sample points just outside each body: (N·n_points, 2), m.
 
-    ``n_points`` points on a circle of radius ``r_p + Δ`` round each penguin:
-    one cell outside its body edge, so the bilinear stencil of a sample sees
-    the flow next to the body, not the penalised (near-zero) flow inside it.
+    ``n_points`` points on a circle of radius ``r_p + offset_cells·Δ`` round each
+    penguin. The penalised region of a body reaches beyond its geometric edge:
+    χ > 0 at cell centres out to ``r_p + Δ/2`` (the one-cell ramp of
+    :func:`solid_fraction`), and the faces next to those cells are damped too
+    (out to ``r_p + Δ``); a bilinear sample reaches one more cell. The
+    simulation uses ``offset_cells = 2`` (``Penguins.exposure_offset_cells``):
+    the first grid points outside that halo (at 1 cell every bird of a huddle
+    read ~0 m/s, measured, docs/calibration.md).
     """
     ang = 2.0 * np.pi * (np.arange(n_points) + 0.5) / n_points
-    ring = (radius + spacing) * np.stack([np.cos(ang), np.sin(ang)], axis=1)
+    ring = (radius + offset_cells * spacing) * np.stack([np.cos(ang), np.sin(ang)], axis=1)
     return (np.asarray(positions, dtype=np.float64)[:, None, :] + ring[None, :, :]).reshape(-1, 2)
 
 

@@ -151,6 +151,7 @@ class Penguins(_Section):
     body_temperature: float = _p(37.7, "°C", "article", "T_b, core body temperature", "finite")
     conductance: float = _p(0.104, "W/°C", "article", "C in MR = C (T_b − T_wc) A", "positive")
     exposed_area: float = _p(1.0, "-", "article", "A in MR = C (T_b − T_wc) A (article: 1)", "positive")
+    exposure_offset_cells: float = _p(2.0, "cells", "calibration", "wind felt = mean speed on a ring this many grid cells outside the body edge: the first points outside the penalised halo (1 cell read ~0 m/s for every bird)", "positive")
     heat_deposition_radius: float = _p(0.25, "m", "calibration", "radius of the disc over which a penguin's heat enters the air (DESIGN §6: body scale beats a 5 m disc)", "positive")
 
 

@@ -184,7 +184,7 @@ class Simulation:
             self.wind_at_penguins = np.zeros_like(x)
             self.exposure_wind_speed = np.zeros(len(x))
         else:
-            ring = exposure_ring(x, p.body_radius, self.grid.spacing)
+            ring = exposure_ring(x, p.body_radius, self.grid.spacing, offset_cells=p.exposure_offset_cells)
             vel = self.wind.sample(ring)
             chi_ring = sample_cells(self.grid, self._chi, ring)
             self.wind_at_penguins = np.stack([ring_average(vel[:, 0], chi_ring), ring_average(vel[:, 1], chi_ring)], axis=1)
