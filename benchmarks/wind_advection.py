@@ -223,7 +223,8 @@ def run_section(sec: str) -> list[dict]:
             rows.append({"case": "huddle", **huddle(adv, lim)})
             print(rows[-1], flush=True)
     elif sec == "4":
-        for adv, speed, t_end in (("limited", 5.0, 60.0), ("limited", 20.0, 5.0)):
+        for adv, speed, t_end in (("limited", 5.0, 60.0), ("limited", 20.0, 5.0), ("limited", 5.0, 20.0),
+                                   ("hybrid", 5.0, 20.0)):
             rows.append(robustness(adv, speed, t_end))
             print(rows[-1], flush=True)
     return rows
