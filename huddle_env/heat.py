@@ -262,8 +262,8 @@ def _limited_slope(a, b, limiter):
         return a * b / (a + b)
     aa = abs(a)
     ab = abs(b)
-    if limiter == 1:  # Koren: min(2r, (1 + 2r)/3, 2) in slope form
-        m = min(2.0 * aa, (2.0 * aa + ab) / 3.0, 2.0 * ab)
+    if limiter == 1:  # Koren (kappa = 1/3): psi(r) = min(2r, (2 + r)/3, 2), r = a/b, in slope form
+        m = min(2.0 * aa, (aa + 2.0 * ab) / 3.0, 2.0 * ab)  # kappa = 1/3 face value, limited
     else:  # MC: min(2r, (1 + r)/2, 2)
         m = min(2.0 * aa, 0.5 * (aa + ab), 2.0 * ab)
     return 0.5 * m if b > 0.0 else -0.5 * m
