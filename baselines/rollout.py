@@ -102,6 +102,13 @@ def _parse_overrides(items: list[str]) -> dict:
 def main(argv: list[str] | None = None) -> dict:
     args = parse_args(argv)
     overrides = _parse_overrides(args.set)
+    if "n_penguins" in overrides:  # --set n_penguins=… is --penguins
+        args.penguins = overrides.pop("n_penguins")
+        if isinstance(args.penguins, bool) or not isinstance(args.penguins, int) or args.penguins < 1:
+            raise SystemExit(f"rollout: n_penguins must be an integer >= 1; got {args.penguins!r}")
+    for key in ("decision_interval", "scene", "render_mode", "max_cycles", "walking_cost"):
+        if key in overrides:
+            raise SystemExit(f"rollout: --set {key}=… is not a scene field; use the command-line option")
     if args.grid is not None:
         overrides["grid_spacing"] = args.grid
     duration = args.minutes * 60.0

@@ -98,6 +98,8 @@ def validate_boundaries(boundaries: Mapping[str, Boundary] | None) -> dict[str, 
     unknown side name, a value that is not a boundary spec, or a periodic side
     whose opposite is not periodic.
     """
+    if boundaries is not None and not isinstance(boundaries, Mapping):
+        raise TypeError(f"boundaries must be a mapping {{side: spec}} or None; got {type(boundaries).__name__}")
     boundaries = dict(boundaries or {})
     for side, spec in boundaries.items():
         if side not in SIDES:

@@ -58,6 +58,10 @@ class HuddleFocalEnv(gym.Env):
         return self._penv.sim
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
+        if seed is not None and (isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0):
+            raise ValueError(f"seed must be a non-negative integer or None; got {seed!r}")
+        if options is not None and not isinstance(options, dict):
+            raise ValueError(f"options must be a dict or None; got {options!r}")
         super().reset(seed=seed)
         if seed is None and self._penv.sim is None:
             seed = int(self.np_random.integers(0, 2**31 - 1))

@@ -752,17 +752,40 @@ class HeatSolver:
         self._outflow = 0.0
         self._vertical = 0.0
         self._content0 = self.heat_content()
+        # physical floor: with heat sources only, no cell can get colder than the coldest of the
+        # initial field, the ambient and the inflow air (a maximum-principle bound)
+        self._floor = float(min(self._T.min(), self.ambient, self._t_bcs.min()))
+        self._floor_active = True
 
     # ------------------------------------------------------------------ checks
     def _check_velocity(self, u, v) -> tuple[np.ndarray, np.ndarray]:
         nx, ny = self.grid.shape
-        u = np.asarray(u, dtype=np.float64)
-        v = np.asarray(v, dtype=np.float64)
+        try:
+            u = np.asarray(u, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise ValueError(f"u must be a ({nx + 1}, {ny}) array of face velocities, m/s; got {type(u).__name__}") from None
+        try:
+            v = np.asarray(v, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise ValueError(f"v must be a ({nx}, {ny + 1}) array of face velocities, m/s; got {type(v).__name__}") from None
         if u.shape != (nx + 1, ny):
             raise ValueError(f"u must have shape {(nx + 1, ny)} (west/east faces, m/s); got {u.shape}")
         if v.shape != (nx, ny + 1):
             raise ValueError(f"v must have shape {(nx, ny + 1)} (south/north faces, m/s); got {v.shape}")
         return np.ascontiguousarray(u), np.ascontiguousarray(v)
+
+    def _check_bounds(self) -> None:
+        """Raise NumericalInstabilityError if T fell below its physical floor (see reset)."""
+        if not self._floor_active:
+            return
+        tmin = float(self._T.min())
+        if tmin < self._floor - 1e-6 * max(1.0, abs(self._floor)):
+            idx = np.unravel_index(int(np.argmin(self._T)), self._T.shape)
+            dx = self.grid.spacing
+            raise NumericalInstabilityError(
+                "air temperature", self.time, index=idx, position=((idx[0] + 0.5) * dx, (idx[1] + 0.5) * dx),
+                value=tmin, hint=f"fell below {self._floor:.3f} °C, the coldest initial/ambient/inflow air, with only "
+                                 f"heat sources (a step beyond the stable limit?)")
 
     def _check_source(self, source) -> np.ndarray:
         if np.isscalar(source) and source == 0:
@@ -770,6 +793,8 @@ class HeatSolver:
         s = np.asarray(source, dtype=np.float64)
         if s.shape != self.grid.shape:
             raise ValueError(f"source must have shape {self.grid.shape} (W/m²); got {s.shape}")
+        if self._floor_active and s.size and float(s.min()) < 0.0:
+            self._floor_active = False  # a heat sink: the floor no longer bounds T
         if not math.isfinite(float(np.sum(s))) and not np.all(np.isfinite(s)):  # one reduction
             raise ValueError("source must be finite (W/m²); it holds NaN or inf")
         return np.ascontiguousarray(s)
@@ -870,6 +895,7 @@ class HeatSolver:
         self._released += dt * src * self.grid.cell_area
         self._outflow += e * dt * boundary / dx
         self._vertical += e * lost
+        self._check_bounds()
 
     def _step_implicit(self, dt: float, u: np.ndarray, v: np.ndarray, s: np.ndarray) -> None:
         """Backward Euler, donor cell + diffusion, then a conservative flux update.
@@ -911,6 +937,7 @@ class HeatSolver:
         self._released += dt * src * self.grid.cell_area
         self._outflow += e * dt * boundary / dx
         self._vertical += e * lost
+        self._check_bounds()
 
     # ------------------------------------------------------------------ sampling
     def sample(self, points) -> np.ndarray:

@@ -160,12 +160,12 @@ class HuddleParallelEnv(ParallelEnv):
 
     # ------------------------------------------------------------------ reset
     def reset(self, seed: int | None = None, options: dict | None = None):
-        if seed is not None:
-            if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
-                raise ValueError(f"seed must be a non-negative integer or None; got {seed!r}")
-            self._np_random = np.random.default_rng(int(seed))
+        if seed is not None and (isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0):
+            raise ValueError(f"seed must be a non-negative integer or None; got {seed!r}")
         if options is not None and not isinstance(options, dict):
             raise ValueError(f"options must be a dict or None; got {options!r}")
+        if seed is not None:
+            self._np_random = np.random.default_rng(int(seed))
         sim_seed = int(self._np_random.integers(0, 2**63 - 1))
         self.sim = Simulation(self.scene, seed=sim_seed)
         self.agents = list(self.possible_agents)
@@ -187,6 +187,9 @@ class HuddleParallelEnv(ParallelEnv):
             raise ValueError(f"actions missing for {len(missing)} agent(s), e.g. {missing[0]!r}; every live agent acts")
         drive = np.empty((self.sim.n_penguins, 2))
         for a in self.agents:
+            raw = np.asarray(actions[a])
+            if raw.dtype.kind not in "biuf":
+                raise TypeError(f"action of {a!r} must be real numbers (bool/int/float); got dtype {raw.dtype}")
             try:
                 act = np.asarray(actions[a], dtype=np.float64).reshape(-1)
             except (TypeError, ValueError):

@@ -213,6 +213,9 @@ class Simulation:
 
     def _validate_drive(self, drive: Any) -> np.ndarray:
         n = self.n_penguins
+        raw = np.asarray(drive)
+        if raw.dtype.kind not in "biuf":
+            raise TypeError(f"drive must hold real numbers, shape ({n}, 2); got dtype {raw.dtype}")
         try:
             arr = np.asarray(drive, dtype=np.float64)
         except (TypeError, ValueError):
@@ -353,7 +356,12 @@ class Simulation:
             raise CheckpointError(f"{path}: truncated checkpoint ({len(payload)} of {length} payload bytes)")
         if hashlib.sha256(payload).digest() != digest:
             raise CheckpointError(f"{path}: corrupted checkpoint (SHA-256 mismatch)")
-        sim = _RestrictedUnpickler(io.BytesIO(payload)).load()
+        try:
+            sim = _RestrictedUnpickler(io.BytesIO(payload)).load()
+        except CheckpointError:
+            raise
+        except Exception as err:  # a well-framed payload that is not a Simulation pickle
+            raise CheckpointError(f"{path}: checkpoint payload does not unpickle ({type(err).__name__}: {err})") from None
         if not isinstance(sim, cls):
             raise CheckpointError(f"{path}: checkpoint holds a {type(sim).__name__}, not a Simulation")
         return sim

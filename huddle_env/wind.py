@@ -643,7 +643,9 @@ class WindSolver:
         if isinstance(spacing, bool):
             raise ValueError(f"spacing must be a finite positive length in m; got {spacing!r}")
         spacing = _number("spacing", spacing, "a finite positive length in m", lambda x: x > 0)
-        self.grid = Grid(tuple(shape) if np.ndim(shape) == 1 else shape, spacing)
+        if isinstance(shape, (str, bytes)) or not hasattr(shape, "__len__") or len(shape) != 2:
+            raise ValueError(f"shape must be a pair of cell counts (nx, ny); got {shape!r}")
+        self.grid = Grid(tuple(shape), spacing)
         self.viscosity = _number("viscosity", viscosity, "a finite kinematic viscosity >= 0 in m²/s",
                                  lambda x: x >= 0)
         self.density = _number("density", density, "a finite density > 0 in kg/m³", lambda x: x > 0)
@@ -663,7 +665,10 @@ class WindSolver:
         if not isinstance(limiter, str) or limiter not in LIMITERS:
             raise ValueError(f"limiter must be one of {LIMITERS}; got {limiter!r}")
         self.limiter = limiter
-        bf = np.asarray(body_force, dtype=float)
+        try:
+            bf = np.asarray(body_force, dtype=float)
+        except (TypeError, ValueError):
+            raise ValueError(f"body_force must be a finite pair (fx, fy) in m/s²; got {body_force!r}") from None
         if bf.shape != (2,) or not np.all(np.isfinite(bf)):
             raise ValueError(f"body_force must be a finite pair (fx, fy) in m/s²; got {body_force!r}")
         self.body_force = (float(bf[0]), float(bf[1]))
@@ -868,6 +873,8 @@ class WindSolver:
 
     def step(self, dt: float) -> None:
         """Advance one step of ``dt`` s; ``dt`` must not exceed :meth:`stable_time_step`."""
+        if isinstance(dt, bool) or not isinstance(dt, (int, float, np.integer, np.floating)):
+            raise TypeError(f"dt must be a time step in s (a number); got {dt!r}")
         limit = self.stable_time_step()
         if not (np.isfinite(dt) and dt > 0):
             raise ValueError(f"dt must be a finite positive time in s; got {dt!r}")

@@ -264,8 +264,6 @@ def test_wind_step_refuses_bad_dt_and_changes_nothing(wind_template, dt):
     assert_same_wind(before, wind_state(w))
 
 
-@pytest.mark.xfail(strict=True, reason="wind.py: WindSolver.step(dt) with a non-number dt ('x', None) raises "
-                                       "numpy's TypeError 'ufunc isfinite not supported…', which does not name dt")
 @pytest.mark.parametrize("dt", ["x", None])
 def test_wind_step_non_number_dt_names_dt(wind_template, dt):
     w = copy.deepcopy(wind_template)
@@ -273,24 +271,17 @@ def test_wind_step_non_number_dt_names_dt(wind_template, dt):
         w.step(dt)
 
 
-@pytest.mark.xfail(strict=True, reason="wind.py: WindSolver(shape=None / 5 / 'ab') raises TypeError/ValueError "
-                                       "from tuple()/np.ndim (e.g. \"'NoneType' object is not iterable\"), "
-                                       "which does not name shape")
 @pytest.mark.parametrize("shape", [None, 5])
 def test_wind_shape_not_a_pair_names_it(shape):
     with pytest.raises((ValueError, TypeError), match="shape"):
         WindSolver(shape, 0.5, 0.02)
 
 
-@pytest.mark.xfail(strict=True, reason="wind.py: WindSolver(body_force='xy') raises numpy's "
-                                       "\"could not convert string to float\", which does not name body_force")
 def test_wind_body_force_non_number_names_it():
     with pytest.raises((ValueError, TypeError), match="body_force"):
         WindSolver((8, 6), 0.5, 0.02, body_force="xy")
 
 
-@pytest.mark.xfail(strict=True, reason="boundaries.py: WindSolver/HeatSolver(boundaries=[1]) (not a mapping) "
-                                       "raises dict()'s TypeError, which does not name boundaries")
 def test_boundaries_not_a_mapping_names_it():
     with pytest.raises((ValueError, TypeError), match="boundaries"):
         WindSolver((8, 6), 0.5, 0.02, boundaries=[1])
@@ -487,9 +478,6 @@ def test_env_reset_refuses_bad_options_and_changes_nothing(env_template, options
     assert_same_state(before, env_state(env))
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "penguin_env.py: reset(seed=s, options=<not a dict>) re-seeds the env's random stream before it "
-    "refuses the options, so a refused call changes what the next reset() draws (half-updated)."))
 def test_env_reset_with_seed_and_bad_options_changes_nothing(env_template):
     env = copy.deepcopy(env_template)
     before = env_state(env)
@@ -567,9 +555,6 @@ def test_focal_step_refuses_bad_action_and_changes_nothing(focal_template, actio
     assert_same_state(before, env_state(env._penv))
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "focal.py: HuddleFocalEnv.reset(seed=-1 or 1.5) calls gymnasium's super().reset(seed) first, which "
-    "raises gymnasium.error.Error (not ValueError/TypeError) and has already replaced self.np_random."))
 @pytest.mark.parametrize("seed", [-1, 1.5])
 def test_focal_reset_refuses_bad_seed_with_value_error(focal_template, seed):
     env = copy.deepcopy(focal_template)
@@ -631,10 +616,6 @@ def test_rollout_cli_refuses_bad_arguments(case, capsys, tmp_path_factory):
     assert not any(out.iterdir()), "nothing is written before the arguments are checked"
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "baselines/rollout.py: `--set n_penguins=…` (any value) crashes with TypeError 'parallel_env() got "
-    "multiple values for keyword argument n_penguins' (the override collides with --penguins) instead of "
-    "using or refusing it"))
 def test_rollout_cli_set_n_penguins_is_handled(capsys, tmp_path):
     from baselines.rollout import main
 
@@ -695,10 +676,6 @@ def test_evaluate_cli_refuses_bad_arguments(case, capsys, tmp_path_factory):
     assert not (out / "run").exists() or not any((out / "run").iterdir())
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "penguin_env.py / simulation.py: actions and drives go through np.asarray(..., float64), so a numpy "
-    "string array (['1', '0']) is parsed as numbers and a complex array loses its imaginary part with only a "
-    "ComplexWarning; neither is refused as a wrong dtype"))
 @pytest.mark.parametrize("value", [np.array(["1", "0"]), np.array([1 + 1j, 0j])], ids=["str", "complex"])
 def test_env_step_refuses_non_real_dtypes(env_template, value):
     import warnings

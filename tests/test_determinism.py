@@ -207,9 +207,6 @@ def test_forged_checkpoints_are_refused(tmp_path, payload, match):
         Simulation.load(p)
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "simulation.py: a checkpoint whose payload is well-framed (right length and SHA-256) but not a valid "
-    "pickle raises the unpickler's own error (UnpicklingError/EOFError/…), not CheckpointError"))
 def test_garbage_payload_raises_checkpoint_error(tmp_path):
     p = tmp_path / "garbage.ck"
     p.write_bytes(_forge(b"not a pickle at all"))

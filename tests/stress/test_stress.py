@@ -122,9 +122,6 @@ def test_wind_past_its_stable_step_is_reported():
                 break
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "heat.py: past its maximum-principle step (cfl = 3 set on the attribute) the air temperature "
-    "undershoots the ambient (−28 °C in a −25 °C wind with only heat sources) and no error is raised."))
 def test_heat_past_its_stable_step_is_reported():
     _, _, wind, heat, q = _edge_solvers()
     heat.cfl = 3.0
