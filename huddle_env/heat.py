@@ -144,6 +144,19 @@ def _bc_code(spec: Boundary) -> int:
 # --------------------------------------------------------------------------- kernels
 
 
+@nb.njit(cache=True, inline="always")
+def _face_coefficients(vel_out, interior, bc, th_bc, c, k):
+    """(diagonal part, right-hand side part, neighbour coefficient) of one face of a cell for the
+    backward-Euler donor-cell operator; ``vel_out`` is the face velocity along the outward normal."""
+    if interior:
+        return c * (max(vel_out, 0.0) + k), 0.0, c * (min(vel_out, 0.0) - k)
+    if bc == 2:  # inflow: T_in enters, Dirichlet diffusion half a cell out
+        return c * (max(vel_out, 0.0) + 2 * k), c * (-min(vel_out, 0.0) + 2 * k) * th_bc, 0.0
+    if bc == 3:  # outflow: upwind out, ambient in
+        return c * max(vel_out, 0.0), 0.0, 0.0
+    return 0.0, 0.0, 0.0  # wall
+
+
 @nb.njit(cache=True)
 def _implicit_coefficients(u, v, kappa, dx, dt, decay, bcs, th_bc, diag, aw, ae, as_, an, rhs_bc):
     """Matrix of the backward-Euler donor-cell step in θ = T − T_a (5-point, an M-matrix).
@@ -159,61 +172,13 @@ def _implicit_coefficients(u, v, kappa, dx, dt, decay, bcs, th_bc, diag, aw, ae,
     per_y = bcs[2] == 0
     for i in range(nx):
         for j in range(ny):
-            d = 1.0 / decay
-            r = 0.0
-            # east face i+1
-            ue = u[i + 1, j]
-            if i < nx - 1 or per_x:
-                d += c * (max(ue, 0.0) + k)
-                ae[i, j] = c * (min(ue, 0.0) - k)
-            else:
-                ae[i, j] = 0.0
-                bc = bcs[1]
-                if bc == 2:
-                    d += c * (max(ue, 0.0) + 2 * k)
-                    r += c * (-min(ue, 0.0) + 2 * k) * th_bc[1]
-                elif bc == 3:
-                    d += c * max(ue, 0.0)
-            uw = u[i, j]
-            if i > 0 or per_x:
-                d += c * (max(-uw, 0.0) + k)
-                aw[i, j] = -c * (max(uw, 0.0) + k)
-            else:
-                aw[i, j] = 0.0
-                bc = bcs[0]
-                vo = -uw
-                if bc == 2:
-                    d += c * (max(vo, 0.0) + 2 * k)
-                    r += c * (-min(vo, 0.0) + 2 * k) * th_bc[0]
-                elif bc == 3:
-                    d += c * max(vo, 0.0)
-            vn = v[i, j + 1]
-            if j < ny - 1 or per_y:
-                d += c * (max(vn, 0.0) + k)
-                an[i, j] = c * (min(vn, 0.0) - k)
-            else:
-                an[i, j] = 0.0
-                bc = bcs[3]
-                if bc == 2:
-                    d += c * (max(vn, 0.0) + 2 * k)
-                    r += c * (-min(vn, 0.0) + 2 * k) * th_bc[3]
-                elif bc == 3:
-                    d += c * max(vn, 0.0)
-            vs = v[i, j]
-            if j > 0 or per_y:
-                d += c * (max(-vs, 0.0) + k)
-                as_[i, j] = -c * (max(vs, 0.0) + k)
-            else:
-                as_[i, j] = 0.0
-                bc = bcs[2]
-                vo = -vs
-                if bc == 2:
-                    d += c * (max(vo, 0.0) + 2 * k)
-                    r += c * (-min(vo, 0.0) + 2 * k) * th_bc[2]
-                elif bc == 3:
-                    d += c * max(vo, 0.0)
-            diag[i, j] = d
-            rhs_bc[i, j] = r
+            # each face: outward normal speed; interior faces couple to the neighbour
+            d0, r0, ae[i, j] = _face_coefficients(u[i + 1, j], i < nx - 1 or per_x, bcs[1], th_bc[1], c, k)
+            d1, r1, aw[i, j] = _face_coefficients(-u[i, j], i > 0 or per_x, bcs[0], th_bc[0], c, k)
+            d2, r2, an[i, j] = _face_coefficients(v[i, j + 1], j < ny - 1 or per_y, bcs[3], th_bc[3], c, k)
+            d3, r3, as_[i, j] = _face_coefficients(-v[i, j], j > 0 or per_y, bcs[2], th_bc[2], c, k)
+            diag[i, j] = 1.0 / decay + d0 + d1 + d2 + d3
+            rhs_bc[i, j] = r0 + r1 + r2 + r3
 
 
 @nb.njit(cache=True)

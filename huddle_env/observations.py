@@ -130,17 +130,10 @@ def observation_markdown(scene: Scene | None = None) -> str:
 
 
 def update_readme(path: str = "README.md") -> bool:
-    from pathlib import Path
+    """Rewrite the observation table between the markers in README; returns True if it changed."""
+    from ._readme import replace_between
 
-    p = Path(path)
-    text = p.read_text()
-    head, rest = text.split(OBS_README_BEGIN, 1)
-    _, tail = rest.split(OBS_README_END, 1)
-    new = head + OBS_README_BEGIN + "\n" + observation_markdown() + "\n" + OBS_README_END + tail
-    if new != text:
-        p.write_text(new)
-        return True
-    return False
+    return replace_between(path, OBS_README_BEGIN, OBS_README_END, observation_markdown())
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -300,19 +300,9 @@ README_END = "<!-- scene-parameters:end -->"
 
 def update_readme(path: str = "README.md") -> bool:
     """Rewrite the parameter table between the markers in README; returns True if it changed."""
-    from pathlib import Path
+    from ._readme import replace_between
 
-    p = Path(path)
-    text = p.read_text()
-    if README_BEGIN not in text or README_END not in text:
-        raise ValueError(f"{path}: parameter-table markers not found")
-    head, rest = text.split(README_BEGIN, 1)
-    _, tail = rest.split(README_END, 1)
-    new = head + README_BEGIN + "\n" + parameter_table() + "\n" + README_END + tail
-    if new != text:
-        p.write_text(new)
-        return True
-    return False
+    return replace_between(path, README_BEGIN, README_END, parameter_table())
 
 
 if __name__ == "__main__":  # pragma: no cover
