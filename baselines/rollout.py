@@ -179,12 +179,18 @@ def main(argv: list[str] | None = None) -> dict:
                     "mean_reward_per_step": float(total_reward.mean() / max(1, env.max_cycles)),
                     "scene_parameters": env.scene.as_dict()})
     (out / "summary.json").write_text(json.dumps(summary, indent=1, default=str))
-    crop = None
     from huddle_env.rendering import save_snapshot_strip
 
-    save_snapshot_strip(out / "snapshots.png", snaps, env.scene.domain.grid_spacing, env.scene.penguins.body_radius,
-                        crop=crop, title=f"rule rollout: N = {args.penguins}, T_a = {env.scene.air.air_temperature} °C, "
-                                         f"U = {env.scene.air.wind_speed} m/s, seed {args.seed}")
+    title = (f"rule rollout: N = {args.penguins}, T_a = {env.scene.air.air_temperature} °C, "
+             f"U = {env.scene.air.wind_speed} m/s, seed {args.seed}")
+    dx, rp = env.scene.domain.grid_spacing, env.scene.penguins.body_radius
+    save_snapshot_strip(out / "snapshots.png", snaps, dx, rp, crop=None, title=title)
+    # the same, zoomed on the final huddle (a window 4x its radius round its centroid)
+    cx, cy = sim.positions.mean(axis=0)
+    half = max(5.0, 2.0 * float(np.max(np.hypot(*(sim.positions - [cx, cy]).T))))
+    lx, ly = env.scene.domain.length_x, env.scene.domain.length_y
+    crop = (max(0.0, cx - half), min(lx, cx + half), max(0.0, cy - half), min(ly, cy + half))
+    save_snapshot_strip(out / "snapshots_zoom.png", snaps, dx, rp, crop=crop, title=title + " (zoomed)")
     if args.gif and frames:
         try:
             from PIL import Image
@@ -200,7 +206,7 @@ def main(argv: list[str] | None = None) -> dict:
         v = summary.get(key)
         print(f"| {label} | {'n/a' if v is None else f'{v:.3g}'} |")
     print(f"| time until one huddle holds 90 % (s) | {'not reached' if formed is None else f'{formed:.0f}'} |")
-    print(f"\nwrote {out}/metrics.csv, metrics.json, summary.json, snapshots.png")
+    print(f"\nwrote {out}/metrics.csv, metrics.json, summary.json, snapshots.png, snapshots_zoom.png")
     env.close()
     return summary
 
