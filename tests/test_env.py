@@ -274,3 +274,20 @@ def test_readme_observation_table_is_the_code_table():
     text = (Path(__file__).resolve().parents[1] / "README.md").read_text()
     table = text.split(OBS_README_BEGIN, 1)[1].split(OBS_README_END, 1)[0].strip()
     assert table == observation_markdown().strip(), "run `python -m huddle_env.observations`"
+
+
+def test_rollout_cli_writes_its_outputs(tmp_path, capsys):
+    import json
+
+    from baselines.rollout import main
+
+    out = tmp_path / "ro"
+    summary = main(["--scene", "training", "--penguins", "6", "--minutes", "1", "--record-every", "20",
+                    "--no-progress", "--out", str(out), "--set", "length_x=16.0", "length_y=10.0",
+                    "placement_region=[3, 12, 2, 8]", "wind_spinup_time=4.0"])
+    for name in ("metrics.csv", "metrics.json", "summary.json", "snapshots.png", "snapshots_zoom.png"):
+        assert (out / name).stat().st_size > 0, name
+    rows = json.loads((out / "metrics.json").read_text())
+    assert [r["time_s"] for r in rows] == [0.0, 20.0, 40.0, 60.0]
+    assert summary["n_penguins"] == 6 and 0.0 <= summary["tnz_fraction"] <= 1.0
+    assert "| fraction in TNZ |" in capsys.readouterr().out
