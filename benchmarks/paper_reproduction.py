@@ -190,7 +190,7 @@ def main(argv: list[str] | None = None) -> None:
                     w.writerow([seed] + [row.get(c, "") for c in cols])
         figures(n, runs)
         table.append((n, runs))
-    lines = [f"# Paper reproduction (benchmarks/paper_reproduction.py)", "",
+    lines = ["# Paper reproduction (benchmarks/paper_reproduction.py)", "",
              f"Machine: {machine()}. {args.minutes:g} simulated minutes, seeds {args.seeds}, "
              f"overrides {overrides or 'none'} (scene defaults otherwise: see README's parameter table). "
              "Mean ± sd over seeds at the end of the run.", "",

@@ -34,8 +34,8 @@ import numpy as np
 from . import metrics as _metrics
 from . import sph, thermal
 from .boundaries import Inflow, Outflow, Periodic, Wall
-from .coupling import RING_POINTS, exposure_ring, ring_average, sample_cells, solid_fraction
-from .errors import NumericalInstabilityError, check_finite
+from .coupling import exposure_ring, ring_average, sample_cells, solid_fraction
+from .errors import check_finite
 from .grid import Grid
 from .heat import HeatSolver, deposit_heat
 from .placement import initial_positions
@@ -177,7 +177,7 @@ class Simulation:
     # -------------------------------------------------------------- exposure
     def _update_exposure(self) -> None:
         """Sample T and V at the penguins; set t_exp, t_wc, heat_loss (DESIGN §1.3, steps 1–4)."""
-        p, b = self.scene.penguins, self.scene.behaviour
+        p = self.scene.penguins
         x = self.positions
         self.air_at_penguins = self.heat.sample(x)
         if self.wind is None:
@@ -255,7 +255,6 @@ class Simulation:
                 rest_density=b.sph_rest_density)
         n_sub = max(1, int(math.ceil(dt / nm.body_dt - 1e-9)))
         h_sub = dt / n_sub
-        start = self.positions.copy()
         walked = np.zeros(self.n_penguins)
         lo = np.array([p.body_radius, p.body_radius])
         hi = np.array([sc.domain.length_x - p.body_radius, sc.domain.length_y - p.body_radius])

@@ -11,7 +11,6 @@ from __future__ import annotations
 import copy
 import gc
 import hashlib
-import io
 import math
 import os
 import pickle

@@ -520,7 +520,6 @@ def test_implicit_converges_to_the_explicit_donor_cell_solution_as_dt_shrinks():
     same donor-cell operator integrated with tiny forward-Euler steps) halves with the step."""
     grid = Grid((32, 16), 0.25)
     u, v = swirl(grid, 3.0, uniform=2.0)
-    rng = np.random.default_rng(5)
     t0 = AMBIENT + 10.0 * np.exp(-((grid.cell_centres()[0] - 3.0) ** 2 + (grid.cell_centres()[1] - 2.0) ** 2))
     ref = HeatSolver(grid, CHANNEL, advection="upwind", cfl=0.01)
     ref.reset(t0)

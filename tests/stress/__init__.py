@@ -29,7 +29,7 @@ from typing import Any, Callable
 import numpy as np
 
 from huddle_env import sph, thermal
-from huddle_env.boundaries import Inflow, Outflow, Wall
+from huddle_env.boundaries import Inflow, Outflow
 from huddle_env.coupling import solid_fraction
 from huddle_env.errors import NumericalInstabilityError
 from huddle_env.grid import Grid

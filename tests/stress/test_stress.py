@@ -10,7 +10,6 @@ from huddle_env import Scene, Simulation
 from huddle_env.errors import NumericalInstabilityError
 from huddle_env.grid import Grid
 from huddle_env.heat import HeatSolver
-from huddle_env.wind import WindSolver
 
 from . import TINY, _edge_solvers, assert_healthy, cases, run_case
 
