@@ -193,6 +193,7 @@ class Numerics(_Section):
     coupling_dt: float = _p(0.5, "s", "numerics", "coupling step: exposure sampled, heat deposited, drive set (article: 0.02 s)", "positive")
     body_dt: float = _p(0.1, "s", "numerics", "penguin integration sub-step (at most coupling_dt)", "positive")
     wind_refresh_interval: float = _p(30.0, "s", "article", "re-solve the wind with the new obstacle mask every this many s; 0 = every coupling step (reference)", "nonneg")
+    wind_refresh_tolerance: float = _p(0.05, "m", "numerics", "a scheduled wind refresh is skipped while no penguin has moved more than this since the last one (nothing the wind sees changed); 0 = always refresh", "nonneg")
     wind_settle_time: float = _p(3.0, "s", "numerics", "simulated time the wind is advanced at each refresh (between refreshes it is frozen)", "nonneg")
     wind_spinup_time: float = _p(40.0, "s", "numerics", "wind advanced before t = 0 (two flow-through times of the paper domain)", "nonneg")
     projection_iterations: int = _p(1, "-", "numerics", "penalise/project passes per wind step; 1 suffices with the incremental projection (leak table in benchmarks/results/wind_convergence.md)", "int>=1")

@@ -136,6 +136,8 @@ class Simulation:
             if nm.wind_spinup_time > 0:
                 self.wind.advance(nm.wind_spinup_time)
             self._next_refresh = nm.wind_refresh_interval
+            self._refreshed_at = self.positions.copy()  # body positions the wind last saw
+        self.wind_refreshes_skipped = 0
         self._zero_u = np.zeros((self.grid.nx + 1, self.grid.ny))
         self._zero_v = np.zeros((self.grid.nx, self.grid.ny + 1))
         self.heat = HeatSolver(self.grid, self._boundaries, diffusivity=a.eddy_diffusivity,
@@ -281,10 +283,15 @@ class Simulation:
                 self.wind.advance(dt)
                 self.wind_refreshes += 1
             elif self.time >= self._next_refresh - 1e-9:
-                self.wind.set_solid(self._chi)
-                if nm.wind_settle_time > 0:
-                    self.wind.advance(nm.wind_settle_time)
-                self.wind_refreshes += 1
+                moved = float(np.max(np.abs(self.positions - self._refreshed_at))) if self.n_penguins else 0.0
+                if moved > nm.wind_refresh_tolerance or nm.wind_refresh_tolerance == 0.0:
+                    self.wind.set_solid(self._chi)
+                    if nm.wind_settle_time > 0:
+                        self.wind.advance(nm.wind_settle_time)
+                    self.wind_refreshes += 1
+                    self._refreshed_at[...] = self.positions
+                else:  # nothing the wind sees has changed: keep the field
+                    self.wind_refreshes_skipped += 1
                 while self._next_refresh <= self.time + 1e-9:
                     self._next_refresh += nm.wind_refresh_interval
         self._update_exposure()

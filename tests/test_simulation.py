@@ -179,3 +179,16 @@ def test_birds_pressed_against_a_wall_stay_inside_and_apart():
         assert max_overlap(sim.positions, scene.behaviour.hard_core_distance) <= 1e-3 * scene.behaviour.hard_core_distance
         assert np.all(sim.positions[:, 1] >= r - 1e-12) and np.all(sim.positions[:, 0] >= r - 1e-12)
         assert np.all(sim.positions[:, 0] <= scene.domain.length_x - r + 1e-12)
+
+
+def test_wind_is_not_re_solved_while_nothing_moves():
+    # warm air (inside the TNZ): nobody walks, so every scheduled refresh is skipped
+    sim = Simulation(small(air_temperature=0.0, wind_refresh_interval=5.0), seed=0)
+    u0 = sim.wind.u.copy()
+    sim.run(until=30.0)
+    assert sim.wind_refreshes == 0 and sim.wind_refreshes_skipped == 6
+    np.testing.assert_array_equal(sim.wind.u, u0)
+    # cold air: birds walk, the wind is refreshed on schedule
+    cold = Simulation(small(air_temperature=-30.0, wind_refresh_interval=5.0), seed=0)
+    cold.run(until=30.0)
+    assert cold.wind_refreshes >= 5
