@@ -771,11 +771,13 @@ class HeatSolver:
                     np.isfinite(u[-1]).all() and np.isfinite(v[:, -1]).all()):
                 raise ValueError("u, v (face velocities) must be finite (m/s)")
             return self.cfl * tau
+        if self.advection == "implicit":  # backward Euler with an M-matrix: stable for any step
+            if not (math.isfinite(float(u.sum())) and math.isfinite(float(v.sum()))):
+                raise ValueError("u, v (face velocities) must be finite (m/s)")
+            return math.inf
         rate = _advective_rate(u, v, self.advection == "upwind")
         if not np.isfinite(rate) or not (np.isfinite(u[-1]).all() and np.isfinite(v[:, -1]).all()):
             raise ValueError("u, v (face velocities) must be finite (m/s)")
-        if self.advection == "implicit":
-            return math.inf  # backward Euler with an M-matrix: stable for any step
         total = rate / self.grid.spacing + self._diffusion_rate
         return math.inf if total == 0.0 else self.cfl / total
 
