@@ -854,13 +854,17 @@ class HeatSolver:
             lost, excess, src = _combine(T, T1, fx, fy, s, self._source_factor, dt, dx, 0.5, 0.5,
                                          decay, amb, T)
             boundary = 0.5 * (out1 + out2)
+        self._finish_step(dt, excess, src, boundary, lost)
+
+    def _finish_step(self, dt: float, excess: float, src: float, boundary: float, lost: float) -> None:
+        """Clock, finiteness and bound checks, and the budget terms of one step (any scheme)."""
         self.time += dt
         if not np.isfinite(excess):
-            check_finite("air temperature", T, self.time, spacing=dx)
+            check_finite("air temperature", self._T, self.time, spacing=self.grid.spacing)
             raise NumericalInstabilityError("air temperature", self.time, hint="non-finite heat content")
         e = self.energy_per_kelvin
         self._released += dt * src * self.grid.cell_area
-        self._outflow += e * dt * boundary / dx
+        self._outflow += e * dt * boundary / self.grid.spacing
         self._vertical += e * lost
         self._check_bounds()
 
@@ -896,15 +900,7 @@ class HeatSolver:
         _face_fluxes(T1, u, v, amb, self.diffusivity, dx, 0, 0.0, self._bcs, self._t_bcs, fx, fy)
         boundary = _boundary_outflow(fx, fy, per_x, per_y)
         lost, excess, src = _combine(T, T, fx, fy, s, self._source_factor, dt, dx, 0.0, 1.0, decay, amb, T)
-        self.time += dt
-        if not np.isfinite(excess):
-            check_finite("air temperature", T, self.time, spacing=dx)
-            raise NumericalInstabilityError("air temperature", self.time, hint="non-finite heat content")
-        e = self.energy_per_kelvin
-        self._released += dt * src * self.grid.cell_area
-        self._outflow += e * dt * boundary / dx
-        self._vertical += e * lost
-        self._check_bounds()
+        self._finish_step(dt, excess, src, boundary, lost)
 
     # ------------------------------------------------------------------ sampling
     def sample(self, points) -> np.ndarray:
