@@ -25,8 +25,14 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 from scipy.spatial import ConvexHull, QhullError
 
+from huddle_env._validate import as_positions
+from huddle_env._validate import positive as _positive
 from huddle_env.sph import BODY_RADIUS, neighbour_pairs
-from huddle_env.thermal import LOWER_CRITICAL_TEMPERATURE, UPPER_CRITICAL_TEMPERATURE, in_thermoneutral_zone
+from huddle_env.thermal import (
+    LOWER_CRITICAL_TEMPERATURE,
+    UPPER_CRITICAL_TEMPERATURE,
+    in_thermoneutral_zone,
+)
 
 HUDDLE_CONTACT_DISTANCE = 4.0 * BODY_RADIUS
 """Centre distance that links two birds into one huddle, m: 1.0 m = 4 body radii, i.e. a gap of at
@@ -55,22 +61,7 @@ INTERIOR, WINDWARD, LEEWARD, SIDE = range(4)
 
 
 def _as_positions(positions: ArrayLike) -> np.ndarray:
-    x = np.asarray(positions, dtype=float)
-    if x.ndim != 2 or x.shape[1] != 2:
-        raise ValueError(f"positions must have shape (N, 2) in m; got shape {x.shape}")
-    if not np.all(np.isfinite(x)):
-        raise ValueError("positions must be finite")
-    return x
-
-
-def _positive(name: str, value: float, unit: str) -> float:
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a positive number in {unit}; got {value!r}") from None
-    if not (math.isfinite(v) and v > 0):
-        raise ValueError(f"{name} must be a finite positive number in {unit}; got {value!r}")
-    return v
+    return as_positions("positions", positions)
 
 
 def _unit_vector(name: str, vector: ArrayLike) -> np.ndarray:

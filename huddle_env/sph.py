@@ -26,6 +26,10 @@ from numba import njit
 from numpy.typing import ArrayLike
 from scipy.spatial import cKDTree
 
+from ._validate import as_positions as _as_positions
+from ._validate import non_negative as _non_negative
+from ._validate import positive as _positive
+
 SIGMA_2D = 10.0 / (7.0 * math.pi)
 """Normalisation of the 2-D M4 cubic spline (dimensionless)."""
 
@@ -78,36 +82,6 @@ _GOLDEN_ANGLE = math.pi * (3.0 - math.sqrt(5.0))
 
 
 # --------------------------------------------------------------------------- checks
-def _positive(name: str, value: float, unit: str) -> float:
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a positive number in {unit}; got {value!r}") from None
-    if not (math.isfinite(v) and v > 0):
-        raise ValueError(f"{name} must be a finite positive number in {unit}; got {value!r}")
-    return v
-
-
-def _non_negative(name: str, value: float, unit: str, allow_inf: bool = False) -> float:
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a number >= 0 in {unit}; got {value!r}") from None
-    if math.isnan(v) or v < 0 or (math.isinf(v) and not allow_inf):
-        allowed = "finite or inf" if allow_inf else "finite"
-        raise ValueError(f"{name} must be >= 0 ({allowed}) in {unit}; got {value!r}")
-    return v
-
-
-def _as_positions(name: str, positions: ArrayLike) -> np.ndarray:
-    x = np.asarray(positions, dtype=float)
-    if x.ndim != 2 or x.shape[1] != 2:
-        raise ValueError(f"{name} must have shape (N, 2) in m; got shape {x.shape}")
-    if not np.all(np.isfinite(x)):
-        raise ValueError(f"{name} must be finite")
-    return x
-
-
 def _as_pairs(pairs, n: int) -> tuple[np.ndarray, np.ndarray]:
     i, j = (np.asarray(p, dtype=np.int64) for p in pairs)
     if i.shape != j.shape or i.ndim != 1:
