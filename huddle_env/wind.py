@@ -114,13 +114,14 @@ The solid is assumed at rest (penguins walk at <= 0.5 m/s in a 5 m/s wind).
 
 from __future__ import annotations
 
+import math
 from typing import Mapping
 
 import numpy as np
 from numba import njit
 
 from .boundaries import SIDES, Inflow, Outflow, Periodic, Wall, validate_boundaries
-from .errors import check_finite
+from .errors import NumericalInstabilityError, check_finite
 from .grid import Grid
 from .pressure import PoissonSolver, axis_kind
 
@@ -758,7 +759,10 @@ class WindSolver:
             if lo < 0.0 or hi > 1.0:
                 raise ValueError(f"solid must lie in [0, 1]; got values in [{lo!r}, {hi!r}]")
             chi = chi.copy()
+        old = getattr(self, "_chi", None)
         self._chi = chi
+        if old is not None:
+            self._refill_pressure(old, chi)
         # face solid fraction: mean of the two cells (one cell at a non-periodic boundary face)
         cu = np.empty((nx + 1, ny))
         cu[1:-1] = 0.5 * (chi[:-1] + chi[1:])
@@ -785,6 +789,40 @@ class WindSolver:
         self._chi_v = cv[mv].copy()
         self._force_u = np.zeros(self._fi_u.shape[0])
         self._force_v = np.zeros(self._fi_v.shape[0])
+
+    def _refill_pressure(self, old: np.ndarray, new: np.ndarray, sweeps: int = 50) -> None:
+        """Give cells that the solid has left (χ > 0 before, 0 now) the pressure of their fluid neighbours.
+
+        Inside a penalised body the incremental pressure is whatever balances the Brinkman term
+        (against an inflow: ~1e4 Pa, a thousand times ρU²); left in a cell that turns fluid, its
+        gradient would kick the next step by hundreds of m/s. Each sweep assigns to every vacated
+        cell the mean of its already-valid 4-neighbours (fluid before, or filled), so the field is
+        continued smoothly from the fluid side.
+        """
+        vacated = (old > 0.0) & (new == 0.0)
+        if not vacated.any():
+            return
+        p = self.pressure  # view of the padded array's interior
+        valid = old == 0.0
+        todo = vacated.copy()
+        nx, ny = p.shape
+        for _ in range(sweeps):
+            if not todo.any():
+                return
+            acc = np.zeros_like(p)
+            cnt = np.zeros_like(p)
+            for sl_dst, sl_src in (((slice(1, None), slice(None)), (slice(None, -1), slice(None))),
+                                   ((slice(None, -1), slice(None)), (slice(1, None), slice(None))),
+                                   ((slice(None), slice(1, None)), (slice(None), slice(None, -1))),
+                                   ((slice(None), slice(None, -1)), (slice(None), slice(1, None)))):
+                ok = valid[sl_src]
+                acc[sl_dst] += np.where(ok, p[sl_src], 0.0)
+                cnt[sl_dst] += ok
+            ready = todo & (cnt > 0)
+            p[ready] = acc[ready] / cnt[ready]
+            valid |= ready
+            todo &= ~ready
+        p[todo] = 0.0  # no fluid anywhere near (whole domain solid): nothing to continue from
 
     def reset(self, velocity=None, project: bool = True) -> None:
         """Set the velocity field and the clock to 0.
@@ -843,6 +881,71 @@ class WindSolver:
             self._pp[...] = 0.0
         self._umax = float(np.abs(self.u).max())
         self._vmax = float(np.abs(self.v).max())
+        self._initial_speed = max(self._umax, self._vmax)
+
+    # ----------------------------------------------------------------- bounds and inflow
+
+    #: A wind faster than this many times its speed scale (:meth:`speed_bound`) has left its physical
+    #: bounds: flow round obstacles speeds up by a factor of order 1 (measured here: up to ~3x the
+    #: inflow in the gaps of a scattered colony), an unstable scheme grows without limit.
+    SPEED_BOUND_FACTOR = 10.0
+
+    def speed_bound(self) -> float:
+        """Largest physical face speed, m/s: ``SPEED_BOUND_FACTOR`` × the speed scale of the problem.
+
+        The scale is the largest of the boundary speeds (inflow profiles, moving walls), the field's
+        speed at the last :meth:`reset`, and, with a body force f, both √(|f| L) and the Poiseuille
+        speed |f| L²/(8ν) of the longest side L. Each :meth:`step` raises
+        :class:`NumericalInstabilityError` when a face exceeds it.
+        """
+        scale = max(self._initial_speed, float(np.abs(self._wall_speed).max()),
+                    max(float(np.abs(p).max()) if p.size else 0.0 for p in self._profiles.values()))
+        f = float(np.hypot(*self.body_force))
+        if f > 0:
+            length = max(self.grid.lengths)
+            scale = max(scale, math.sqrt(f * length),
+                        f * length * length / (8.0 * self.viscosity) if self.viscosity > 0 else math.inf)
+        return self.SPEED_BOUND_FACTOR * scale if scale > 0 else math.inf
+
+    def set_inflow(self, side: str, profile) -> None:
+        """Change the normal speed of an ``Inflow`` side between steps (a gust, a turning wind).
+
+        :param side: ``"west"``, ``"east"``, ``"south"`` or ``"north"``; must be an ``Inflow``.
+        :param profile: speed into the domain, m/s: a finite number, a callable of the coordinate
+            along the side (as :class:`~huddle_env.boundaries.Inflow`), or an array of one value per
+            boundary face along the side.
+
+        The inflow temperature is kept. With no ``Outflow`` side the net inflow must stay zero.
+        """
+        if side not in SIDES:
+            raise ValueError(f"side must be one of {SIDES}; got {side!r}")
+        old = self.boundaries[side]
+        if not isinstance(old, Inflow):
+            raise ValueError(f"side {side!r} is a {type(old).__name__}, not an Inflow; only an Inflow's speed can be set")
+        g = self.grid
+        along = g.y_centres if side in ("west", "east") else g.x_centres
+        if isinstance(profile, np.ndarray) and profile.ndim > 0:
+            speed = np.asarray(profile, dtype=float)
+            if speed.shape != along.shape:
+                raise ValueError(f"profile for {side!r} must have shape {along.shape} (one speed per face); "
+                                 f"got {speed.shape}")
+            if not np.all(np.isfinite(speed)):
+                raise ValueError(f"profile for {side!r} must be finite (m/s)")
+            new = Inflow(lambda s, _v=speed.copy(): _v, temperature=old.temperature)
+        else:
+            new = Inflow(profile, temperature=old.temperature)  # validates a number or a callable
+            speed = new.speed(along)
+        if _OUTFLOW not in self._codes:
+            others = sum(float(p.sum()) for s2, p in self._profiles.items() if s2 != side)
+            h = g.spacing
+            net = h * (others + float(speed.sum()))
+            if abs(net) > 1e-12 * (h * (abs(others) + float(np.abs(speed).sum())) + 1e-300):
+                raise ValueError(f"set_inflow({side!r}): net inflow {net!r} m²/s with no Outflow side")
+        self._profiles[side] = np.array(speed, dtype=float)
+        self.boundaries = {**self.boundaries, side: new}
+        # every buffer: the step's work arrays carry the prescribed faces into the projection
+        for up, vp in ((self._up, self._vp), (self._us, self._vs), (self._u1, self._v1)):
+            self._apply_boundaries(up, vp)
 
     def _apply_boundaries(self, up, vp):
         p = self._profiles
@@ -939,6 +1042,19 @@ class WindSolver:
 
     def _check(self, probe, time):
         if np.isfinite(probe):
+            bound = self.speed_bound()
+            if max(self._umax, self._vmax) <= bound:
+                return
+            h = self.grid.spacing
+            for name, arr, stag in (("wind u", self.u, (0.0, 0.5)), ("wind v", self.v, (0.5, 0.0))):
+                k = np.unravel_index(int(np.argmax(np.abs(arr))), arr.shape)
+                if abs(arr[k]) > bound:
+                    pos = ((k[0] + stag[0]) * h, (k[1] + stag[1]) * h)
+                    raise NumericalInstabilityError(
+                        name, time, index=k, position=pos, value=float(arr[k]),
+                        hint=f"|{name[-1]}| exceeds the physical bound {bound:.4g} m/s "
+                             f"({self.SPEED_BOUND_FACTOR:g} x the speed scale; see WindSolver.speed_bound); "
+                             "the step is past the scheme's stability limit")
             return
         h = self.grid.spacing
         check_finite("wind u", self.u, time, h, staggering=(0.0, 0.5))

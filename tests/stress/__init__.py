@@ -224,11 +224,10 @@ def gust_boundaries(u0: float) -> dict:
 def run_gust_case(case: Case) -> dict:
     """Drive a WindSolver + HeatSolver directly with a time-varying, turning inflow.
 
-    The Simulation has no hook for a time-varying inflow, and ``Inflow``'s
-    profile is evaluated once, at ``WindSolver`` construction (into the
-    private ``_profiles``). So this writes the new inflow speeds into
-    ``_profiles[side]`` between steps — the only way to drive a gust today
-    (reported as a missing hook). Speed U(t) = U0 (1 + A sin 2πt/P),
+    The new inflow speeds are set between steps with ``WindSolver.set_inflow``
+    (``Simulation.set_wind_speed`` does the same for a scene's west inflow,
+    which cannot turn: the paper domain has walls north and south).
+    Speed U(t) = U0 (1 + A sin 2πt/P),
     direction θ(t) = Θ sin 2πt/P' (west component U cos θ, south U sin θ).
     """
     p = case.scene
@@ -255,8 +254,8 @@ def run_gust_case(case: Case) -> dict:
             t = wind.time
             speed = u0 * (1.0 + amp * math.sin(2 * math.pi * t / period))
             ang = math.radians(theta) * math.sin(2 * math.pi * t / turn_period)
-            wind._profiles["west"][:] = speed * math.cos(ang)
-            wind._profiles["south"][:] = speed * math.sin(ang)
+            wind.set_inflow("west", speed * math.cos(ang))
+            wind.set_inflow("south", speed * math.sin(ang))
             wind.advance(coupling)
             heat.advance(coupling, wind.u, wind.v, q)
             mon.wind(wind, u0 * (1 + amp))
@@ -492,8 +491,10 @@ def cases() -> list[Case]:
              until=30.0, runner=run_dt_edge_case),
         Case("heat_dt_edge", "heat at cfl = 1 for 60 s; 1e-6 above refused", dict(solver="heat", cfl=1.0),
              until=60.0, runner=run_dt_edge_case),
-        Case("wind_cfl_3_bypass", "past the limit (cfl = 3 set on the attribute): should raise naming field/place/time",
+        Case("wind_cfl_3_bypass", "past the limit (cfl = 3 set on the attribute): stays bounded or raises naming field/place/time",
              dict(solver="wind", cfl=3.0, max_steps=3000), until=60.0, runner=run_dt_edge_case),
+        Case("wind_cfl_5_bypass", "further past the limit (cfl = 5 set on the attribute): raises naming field/place/time",
+             dict(solver="wind", cfl=5.0, max_steps=3000), until=60.0, runner=run_dt_edge_case),
         Case("heat_cfl_3_bypass", "past the limit (cfl = 3 set on the attribute): should raise or stay in bounds",
              dict(solver="heat", cfl=3.0), until=60.0, runner=run_dt_edge_case),
     ]

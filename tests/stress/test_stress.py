@@ -106,19 +106,19 @@ def test_simulation_instability_names_field_place_and_time():
     assert "t = " in str(info.value)
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "wind.py: past its stable step (cfl = 3, set on the attribute after validation) the wind grows to "
-    "|u| ~ 1e3 m/s and beyond without any error: only non-finite values are reported, and the adaptive "
-    "step shrinks with |u| so the field never reaches inf. NumericalInstabilityError's docstring promises "
-    "'non-finite or left its physical bounds'; no bound is checked."))
 def test_wind_past_its_stable_step_is_reported():
     _, _, wind, _, _ = _edge_solvers()
-    wind.cfl = 3.0
-    with pytest.raises(NumericalInstabilityError):
+    # past the limit: set on the attribute, after the constructor's validation. (At cfl = 3 the limited
+    # scheme still holds, |u| <= 23 m/s over 3000 steps; at 5 it blows up within ~25 steps.)
+    wind.cfl = 5.0
+    with pytest.raises(NumericalInstabilityError) as info:
         for _ in range(3000):
             wind.step(wind.stable_time_step())
-            if wind._umax > 1e3:  # 100 x the inflow: blown up
+            if wind._umax > 1e3:  # 100 x the inflow: blown up without a word
                 break
+    err = info.value
+    assert err.field in ("wind u", "wind v") and err.time > 0 and err.position is not None
+    assert abs(err.value) > wind.speed_bound() and "physical bound" in str(err)
 
 
 def test_heat_past_its_stable_step_is_reported():
