@@ -197,6 +197,7 @@ class Numerics(_Section):
     wind_settle_time: float = _p(3.0, "s", "numerics", "simulated time the wind is advanced at each refresh (between refreshes it is frozen)", "nonneg")
     wind_spinup_time: float = _p(40.0, "s", "numerics", "wind advanced before t = 0 (two flow-through times of the paper domain)", "nonneg")
     projection_iterations: int = _p(1, "-", "numerics", "penalise/project passes per wind step; 1 suffices with the incremental projection (leak table in benchmarks/results/wind_convergence.md)", "int>=1")
+    wind_advection: str = _p("limited", "-", "numerics", "momentum advection of the wind: limited (TVD MUSCL + Heun; resolves the lateral boundary layer) or hybrid (central/donor cell, ~8x cheaper per simulated s, more numerical viscosity); benchmarks/results/wind_advection.md, runtime_vs_error.md", ("limited", "hybrid"))
     wind_cfl: float = _p(0.5, "-", "numerics", "safety factor on the wind scheme's monotonicity step bound (benchmarks/results/wind_step.md)", "fraction")
     heat_cfl: float = _p(0.9, "-", "numerics", "CFL safety factor of the temperature's adaptive steps", "fraction")
     heat_advection: str = _p("implicit", "-", "numerics", "air-temperature scheme: implicit (backward-Euler donor cell, any step), limited (TVD + SSP-RK2), limited_lw, upwind (explicit, CFL-limited)", ("implicit", "limited", "limited_lw", "upwind"))

@@ -132,12 +132,15 @@ class Simulation:
             from .wind import WindSolver  # imported here: a calm scene never builds a wind solver
             self.wind = WindSolver(shape=self.grid.shape, spacing=self.grid.spacing, viscosity=a.eddy_viscosity,
                                    density=a.air_density, boundaries=self._boundaries, solid=self._chi,
-                                   projection_iterations=nm.projection_iterations, cfl=nm.wind_cfl)
+                                   projection_iterations=nm.projection_iterations, cfl=nm.wind_cfl,
+                                   advection=nm.wind_advection)
             if nm.wind_spinup_time > 0:
                 self.wind.advance(nm.wind_spinup_time)
             self._next_refresh = nm.wind_refresh_interval
             self._refreshed_at = self.positions.copy()  # body positions the wind last saw
         self.wind_refreshes_skipped = 0
+        self.inflow_speed = float(a.wind_speed)  # m/s, the west inflow now (set_wind_speed changes it)
+        self._inflow_changed = False
         self._zero_u = np.zeros((self.grid.nx + 1, self.grid.ny))
         self._zero_v = np.zeros((self.grid.nx, self.grid.ny + 1))
         self.heat = HeatSolver(self.grid, self._boundaries, diffusivity=a.eddy_diffusivity,
@@ -282,9 +285,10 @@ class Simulation:
                 self.wind.set_solid(self._chi)
                 self.wind.advance(dt)
                 self.wind_refreshes += 1
-            elif self.time >= self._next_refresh - 1e-9:
+            elif self.time >= self._next_refresh - 1e-9 or self._inflow_changed:
                 moved = float(np.max(np.abs(self.positions - self._refreshed_at))) if self.n_penguins else 0.0
-                if moved > nm.wind_refresh_tolerance or nm.wind_refresh_tolerance == 0.0:
+                if moved > nm.wind_refresh_tolerance or nm.wind_refresh_tolerance == 0.0 or self._inflow_changed:
+                    self._inflow_changed = False
                     self.wind.set_solid(self._chi)
                     if nm.wind_settle_time > 0:
                         self.wind.advance(nm.wind_settle_time)
@@ -297,6 +301,31 @@ class Simulation:
         self._update_exposure()
         if self._recording is not None and self.time >= self._recording.next_time - 1e-9:
             self._record_now()
+
+    def set_wind_speed(self, speed: float) -> None:
+        """Change the inflow wind speed from now on (a gust hook): the west inflow blows at ``speed`` m/s.
+
+        The wind is re-solved at the next coupling step whatever the refresh schedule (then on the
+        schedule again). The inflow temperature is unchanged. A calm scene (``wind_speed = 0``) has
+        no wind solver: build the scene with a wind to vary it.
+
+        Example, a gust of ±50 % with a 2-minute period::
+
+            for k in range(n_steps):
+                sim.set_wind_speed(5.0 * (1 + 0.5 * math.sin(2 * math.pi * sim.time / 120)))
+                sim.step()
+        """
+        if isinstance(speed, bool) or not isinstance(speed, (int, float, np.integer, np.floating)) \
+                or not math.isfinite(speed) or speed < 0:
+            raise ValueError(f"speed must be a finite wind speed >= 0 in m/s; got {speed!r}")
+        if self.wind is None:
+            raise ValueError("set_wind_speed: this scene was built calm (wind_speed = 0), so it has no wind "
+                             "solver; build the scene with wind_speed > 0 to vary the wind")
+        if float(speed) == self.inflow_speed:
+            return
+        self.wind.set_inflow("west", float(speed))
+        self.inflow_speed = float(speed)
+        self._inflow_changed = True
 
     def run(self, until: float | None = None, progress: bool = False) -> "Simulation":
         """Step until simulated time ``until`` (s; default: the scene's duration)."""
