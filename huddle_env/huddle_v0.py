@@ -18,9 +18,27 @@ def parallel_env(**kwargs) -> HuddleParallelEnv:
     return HuddleParallelEnv(**kwargs)
 
 
+class HuddleAEC(conversions.parallel_to_aec_wrapper):
+    """PettingZoo's parallel-to-AEC conversion, checking each action at its agent's own turn.
+
+    PettingZoo's converter buffers the actions of a cycle and hands them to the
+    parallel env when the last agent acts, so a bad action (NaN, wrong shape)
+    would be refused only then, and stay buffered: every later call would
+    raise. Here it is refused when it is given, and nothing is buffered.
+    """
+
+    def step(self, action):
+        agent = self.agent_selection
+        if not (self.terminations.get(agent, False) or self.truncations.get(agent, False)):
+            if self.env.sim is None:
+                raise ValueError("step() called on an un-reset environment; call reset() first")
+            self.env.check_action(agent, action)  # raises before anything is buffered
+        super().step(action)
+
+
 def raw_env(**kwargs):
     """The AEC conversion of the parallel env, without wrappers."""
-    return conversions.parallel_to_aec(HuddleParallelEnv(**kwargs))
+    return HuddleAEC(HuddleParallelEnv(**kwargs))
 
 
 def env(**kwargs):
@@ -30,4 +48,4 @@ def env(**kwargs):
     return aec
 
 
-__all__ = ["HuddleParallelEnv", "env", "parallel_env", "raw_env"]
+__all__ = ["HuddleAEC", "HuddleParallelEnv", "env", "parallel_env", "raw_env"]

@@ -187,19 +187,25 @@ class HuddleParallelEnv(ParallelEnv):
             raise ValueError(f"actions missing for {len(missing)} agent(s), e.g. {missing[0]!r}; every live agent acts")
         drive = np.empty((self.sim.n_penguins, 2))
         for a in self.agents:
-            raw = np.asarray(actions[a])
-            if raw.dtype.kind not in "biuf":
-                raise TypeError(f"action of {a!r} must be real numbers (bool/int/float); got dtype {raw.dtype}")
-            try:
-                act = np.asarray(actions[a], dtype=np.float64).reshape(-1)
-            except (TypeError, ValueError):
-                raise TypeError(f"action of {a!r} must be numeric of shape (2,); got {actions[a]!r}") from None
-            if act.shape != (2,):
-                raise ValueError(f"action of {a!r} must have shape (2,); got {np.shape(actions[a])}")
-            if not np.all(np.isfinite(act)):
-                raise ValueError(f"action of {a!r} holds NaN or inf: {act.tolist()}")
-            drive[self.agent_name_mapping[a]] = act
+            drive[self.agent_name_mapping[a]] = self.check_action(a, actions[a])
         return np.clip(drive, -1.0, 1.0)
+
+    def check_action(self, agent: str, action: Any) -> np.ndarray:
+        """One agent's action as a float64 (2,) array, or ``TypeError``/``ValueError`` naming the agent
+        (non-real dtype, wrong shape, NaN or inf). Used by :meth:`step` and by the AEC conversion at
+        each agent's own turn."""
+        raw = np.asarray(action)
+        if raw.dtype.kind not in "biuf":
+            raise TypeError(f"action of {agent!r} must be real numbers (bool/int/float); got dtype {raw.dtype}")
+        try:
+            act = np.asarray(action, dtype=np.float64).reshape(-1)
+        except (TypeError, ValueError):
+            raise TypeError(f"action of {agent!r} must be numeric of shape (2,); got {action!r}") from None
+        if act.shape != (2,):
+            raise ValueError(f"action of {agent!r} must have shape (2,); got {np.shape(action)}")
+        if not np.all(np.isfinite(act)):
+            raise ValueError(f"action of {agent!r} holds NaN or inf: {act.tolist()}")
+        return act
 
     def step(self, actions: dict):
         drive = self._actions_to_drive(actions)  # validated before anything changes

@@ -697,10 +697,6 @@ def test_huddle_v0_constructors_refuse_bad_arguments(make, bad):
         getattr(huddle_v0, make)(**{**TINY_ENV, **bad})
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "huddle_v0.py (PettingZoo parallel_to_aec): in the AEC env a NaN action is accepted at the acting "
-    "agent's turn and only refused when the last agent acts; the bad action stays buffered, so every later "
-    "step raises the same error and the episode cannot go on"))
 def test_aec_env_refuses_a_bad_action_at_its_own_turn():
     from huddle_env import huddle_v0
 
@@ -708,3 +704,10 @@ def test_aec_env_refuses_a_bad_action_at_its_own_turn():
     env.reset(seed=0)
     with pytest.raises(ValueError, match="penguin_0"):
         env.step(np.array([NAN, 0.0], np.float32))
+    # nothing was buffered: the episode goes on, and the cycle completes with good actions
+    assert env.agent_selection == "penguin_0"
+    for _ in env.agents:
+        env.step(np.zeros(2, np.float32))
+    assert env.agent_selection == "penguin_0" and np.isfinite(env.unwrapped.sim.positions).all()
+    with pytest.raises(ValueError, match="shape"):
+        env.step(np.zeros(3, np.float32))
