@@ -104,7 +104,7 @@ class Domain(_Section):
     section: ClassVar[str] = "domain"
     length_x: float = _p(100.0, "m", "article", "domain length along the wind", "positive")
     length_y: float = _p(50.0, "m", "article", "domain width across the wind", "positive")
-    grid_spacing: float = _p(0.25, "m", "article", "grid spacing Δ of the wind and temperature grids (a penguin's size)", "positive")
+    grid_spacing: float = _p(0.5, "m", "numerics", "grid spacing Δ of the wind and temperature grids: the fast preset's 0.5 m (benchmarks/results/runtime_vs_error.md); the article's 0.25 m (a penguin's size) is numerics='accurate' / 'reference'", "positive")
     side_walls: str = _p("slip", "-", "assumption", "south/north boundaries: free-slip walls, no-slip walls or periodic",
                          ("slip", "noslip", "periodic"))
 
@@ -162,7 +162,7 @@ class Behaviour(_Section):
     section: ClassVar[str] = "behaviour"
     lower_critical_temperature: float = _p(-10.0, "°C", "article", "LCT, lower edge of the thermo-neutral zone", "finite")
     upper_critical_temperature: float = _p(20.0, "°C", "article", "UCT, upper edge of the thermo-neutral zone", "finite")
-    drive_slope: float = _p(0.02, "(m/s²)/°C", "calibration", "slope of the linear drive b(T_wc) outside the TNZ", "nonneg")
+    drive_slope: float = _p(4e-4, "(m/s²)/°C", "calibration", "slope of the linear drive b(T_wc) outside the TNZ: one huddle holds 90 % of 200 birds after 33 min (article 30–90; 0.02 took 1 min, 2e-4 took 66; benchmarks/results/calibrate_drive_slope*.md)", "nonneg")
     max_drive: float = _p(0.5, "m/s²", "calibration", "cap on |b|; an RL action of norm 1 is this acceleration", "positive")
     direction: str = _p("global", "-", "article", "drive direction: toward the centre of mass of all penguins (article) or the local crowd", ("global", "local"))
     smoothing_length: float = _p(10.0, "m", "article", "SPH h: what a penguin perceives (density, local crowd); kernel support 2h", "positive")
@@ -197,7 +197,7 @@ class Numerics(_Section):
     wind_settle_time: float = _p(3.0, "s", "numerics", "simulated time the wind is advanced at each refresh (between refreshes it is frozen)", "nonneg")
     wind_spinup_time: float = _p(40.0, "s", "numerics", "wind advanced before t = 0 (two flow-through times of the paper domain)", "nonneg")
     projection_iterations: int = _p(1, "-", "numerics", "penalise/project passes per wind step; 1 suffices with the incremental projection (leak table in benchmarks/results/wind_convergence.md)", "int>=1")
-    wind_advection: str = _p("limited", "-", "numerics", "momentum advection of the wind: limited (TVD MUSCL + Heun; resolves the lateral boundary layer) or hybrid (central/donor cell, ~8x cheaper per simulated s, more numerical viscosity); benchmarks/results/wind_advection.md, runtime_vs_error.md", ("limited", "hybrid"))
+    wind_advection: str = _p("hybrid", "-", "numerics", "momentum advection of the wind: hybrid (central/donor cell; the fast preset) or limited (TVD MUSCL + Heun, ~8x the cost per simulated s, 11x less numerical viscosity: numerics='accurate' / 'reference'); benchmarks/results/wind_advection.md, runtime_vs_error.md", ("limited", "hybrid"))
     wind_cfl: float = _p(0.5, "-", "numerics", "safety factor on the wind scheme's monotonicity step bound (benchmarks/results/wind_step.md)", "fraction")
     heat_cfl: float = _p(0.9, "-", "numerics", "CFL safety factor of the temperature's adaptive steps", "fraction")
     heat_advection: str = _p("implicit", "-", "numerics", "air-temperature scheme: implicit (backward-Euler donor cell, any step), limited (TVD + SSP-RK2), limited_lw, upwind (explicit, CFL-limited)", ("implicit", "limited", "limited_lw", "upwind"))
@@ -208,6 +208,19 @@ class Numerics(_Section):
         if self.body_dt > self.coupling_dt:
             raise ValueError(f"body_dt ({self.body_dt} s) must be <= coupling_dt ({self.coupling_dt} s)")
 
+
+#: Numerical presets (grid and time steps; the model is the same). ``fast`` is the field defaults,
+#: chosen from the Pareto front of benchmarks/results/runtime_vs_error.md; ``reference`` is the fully
+#: coupled configuration every shortcut is measured against (DESIGN §1.4).
+NUMERICS_PRESETS: dict[str, dict[str, Any]] = {
+    "fast": {},
+    "accurate": {"grid_spacing": 0.25, "wind_advection": "limited", "coupling_dt": 0.5, "body_dt": 0.1,
+                 "wind_refresh_interval": 30.0},
+    "article": {"grid_spacing": 0.25, "wind_advection": "limited", "coupling_dt": 0.02, "body_dt": 0.02,
+                "wind_refresh_interval": 30.0},
+    "reference": {"grid_spacing": 0.25, "wind_advection": "limited", "coupling_dt": 0.02, "body_dt": 0.02,
+                  "wind_refresh_interval": 0.0},
+}
 
 SECTIONS = (("domain", Domain), ("air", Air), ("penguins", Penguins), ("behaviour", Behaviour), ("numerics", Numerics))
 _FIELD_SECTION = {f.name: name for name, cls in SECTIONS for f in dataclasses.fields(cls)}
@@ -240,8 +253,17 @@ class Scene:
         return tuple(_FIELD_SECTION)
 
     def replace(self, **overrides: Any) -> "Scene":
-        """A copy with fields replaced by name; unknown names raise ``ValueError``."""
+        """A copy with fields replaced by name; unknown names raise ``ValueError``.
+
+        ``numerics="fast" | "accurate" | "article" | "reference"`` applies a preset of
+        :data:`NUMERICS_PRESETS` first; fields named beside it win.
+        """
         per_section: dict[str, dict[str, Any]] = {}
+        preset = overrides.pop("numerics", None)
+        if preset is not None:
+            if not isinstance(preset, str) or preset not in NUMERICS_PRESETS:
+                raise ValueError(f"numerics: {preset!r} is not a preset; choose one of {tuple(NUMERICS_PRESETS)}")
+            overrides = {**NUMERICS_PRESETS[preset], **overrides}
         name = overrides.pop("name", self.name)
         for key, value in overrides.items():
             if key not in _FIELD_SECTION:
@@ -267,16 +289,16 @@ class Scene:
 
     @classmethod
     def paper(cls, n_penguins: int = 200, **overrides: Any) -> "Scene":
-        """The article's scene: 100 m × 50 m, Δ = 0.25 m, 2 h, N = 100 / 200 / 800."""
+        """The article's scene: 100 m × 50 m, 2 h, N = 100 / 200 / 800; fast numerics (Δ = 0.5 m, hybrid
+        wind) unless ``numerics="accurate"`` (the article's Δ = 0.25 m) or ``"reference"``."""
         return cls(name="paper").replace(n_penguins=n_penguins, **overrides)
 
     @classmethod
     def training(cls, n_penguins: int = 30, **overrides: Any) -> "Scene":
-        """A small, fast scene for learning: 40 m × 20 m at Δ = 0.5 m, 30 min."""
-        base = dict(length_x=40.0, length_y=20.0, grid_spacing=0.5, placement_region=(8.0, 26.0, 4.0, 16.0),
+        """A small, fast scene for learning: 40 m × 20 m, 30 min (fast numerics: Δ = 0.5 m)."""
+        base = dict(length_x=40.0, length_y=20.0, placement_region=(8.0, 26.0, 4.0, 16.0),
                     duration=1800.0, wind_spinup_time=16.0, n_penguins=n_penguins)
-        base.update(overrides)
-        return cls(name="training").replace(**base)
+        return cls(name="training").replace(**base).replace(**overrides)  # a numerics preset may set the grid
 
     @classmethod
     def preset(cls, name: str, **overrides: Any) -> "Scene":

@@ -39,7 +39,7 @@ from .errors import check_finite
 from .grid import Grid
 from .heat import HeatSolver, deposit_heat
 from .placement import initial_positions
-from .scene import Scene
+from .scene import NUMERICS_PRESETS, Scene
 
 #: First bytes of a checkpoint file, then the format version.
 CHECKPOINT_MAGIC = b"HUDDLECK"
@@ -50,9 +50,10 @@ class CheckpointError(ValueError):
     """A checkpoint file is not one, is truncated, corrupted, or of another version."""
 
 
-#: Overrides that turn any scene into the fully coupled reference of DESIGN §1.4:
-#: every field on the article's 0.02 s step and the wind time-marched every step.
-REFERENCE_NUMERICS: dict[str, Any] = {"coupling_dt": 0.02, "body_dt": 0.02, "wind_refresh_interval": 0.0}
+#: Overrides that turn any scene into the fully coupled reference of DESIGN §1.4: the article's
+#: 0.25 m grid with the limited wind scheme, every field on the article's 0.02 s step and the wind
+#: time-marched every step (``Scene.replace(numerics="reference")`` does the same).
+REFERENCE_NUMERICS: dict[str, Any] = dict(NUMERICS_PRESETS["reference"])
 
 
 def boundaries_for(scene: Scene) -> dict:
@@ -96,9 +97,15 @@ class Simulation:
     :param scene: the scene (frozen).
     :param seed: seed of the run's random stream (initial placement); the same
         seed gives the same trajectory bit for bit on the same machine.
+    :param positions: optional (N, 2) body centres at t = 0, m, instead of the scene's placement
+        (a warm start, e.g. from another run on another grid).
+    :param air_temperature: optional initial air temperature, °C: an (nx, ny) array on this
+        scene's grid, or a callable ``T(points (M, 2) m) -> (M,)`` sampled at the cell centres
+        (``other_sim.heat.sample`` regrids another run's field). The heat budget starts from it.
     """
 
-    def __init__(self, scene: Scene, seed: int | None = None) -> None:
+    def __init__(self, scene: Scene, seed: int | None = None, positions: Any = None,
+                 air_temperature: Any = None) -> None:
         if not isinstance(scene, Scene):
             raise TypeError(f"scene must be a huddle_env.Scene; got {type(scene).__name__}")
         if seed is not None and (isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0):
@@ -113,7 +120,19 @@ class Simulation:
                              f"(contact_stiffness = {b.contact_stiffness} 1/s², damping_time = {b.damping_time} s)")
         self._boundaries = boundaries_for(scene)
         self.rng = np.random.default_rng(seed)
-        self.positions = initial_positions(scene, self.rng)
+        if positions is None:
+            self.positions = initial_positions(scene, self.rng)
+        else:  # a warm start: bodies where the caller says (e.g. another run's state)
+            x = np.array(positions, dtype=np.float64)
+            if x.shape != (p.n_penguins, 2):
+                raise ValueError(f"positions must have shape ({p.n_penguins}, 2) (m); got {x.shape}")
+            if not np.all(np.isfinite(x)):
+                raise ValueError("positions must be finite (m)")
+            r = p.body_radius
+            if x[:, 0].min() < r or x[:, 0].max() > d.length_x - r or x[:, 1].min() < r or x[:, 1].max() > d.length_y - r:
+                raise ValueError(f"positions must keep every body inside the domain: centres within "
+                                 f"[{r}, {d.length_x - r}] x [{r}, {d.length_y - r}] m")
+            self.positions = x
         self.velocities = np.zeros_like(self.positions)
         n = p.n_penguins
         self.time = 0.0
@@ -148,6 +167,19 @@ class Simulation:
                                air_density=a.air_density, air_heat_capacity=a.air_heat_capacity,
                                vertical_exchange_time=a.vertical_exchange_time,
                                advection=nm.heat_advection, cfl=nm.heat_cfl)
+        if air_temperature is not None:
+            if callable(air_temperature):  # T(points (M, 2) m) -> (M,) °C, e.g. another run's heat.sample
+                xc, yc = np.meshgrid(self.grid.x_centres, self.grid.y_centres, indexing="ij")
+                field_ = np.asarray(air_temperature(np.column_stack([xc.ravel(), yc.ravel()])), dtype=np.float64)
+                if field_.size != xc.size:
+                    raise ValueError(f"air_temperature(points) must return one value per point; got shape {field_.shape}")
+                field_ = field_.reshape(self.grid.shape)
+            else:
+                field_ = air_temperature
+            try:
+                self.heat.reset(field_)  # validates shape and finiteness; the budget starts here
+            except ValueError as err:
+                raise ValueError(f"air_temperature: {err}") from None
         self._source = np.zeros(self.grid.shape)
         self._update_exposure()
 

@@ -10,8 +10,9 @@ from huddle_env.scene import SECTIONS, Scene, parameter_table
 
 def test_paper_preset_matches_article():
     s = Scene.paper()
-    assert (s.domain.length_x, s.domain.length_y, s.domain.grid_spacing) == (100.0, 50.0, 0.25)
-    assert s.domain.shape == (400, 200)
+    assert (s.domain.length_x, s.domain.length_y, s.domain.grid_spacing) == (100.0, 50.0, 0.5)  # fast numerics
+    assert s.domain.shape == (200, 100)
+    assert Scene.paper(numerics="accurate").domain.shape == (400, 200)  # the article's 0.25 m grid
     assert s.penguins.n_penguins == 200
     assert s.numerics.duration == 7200.0
     assert s.numerics.wind_refresh_interval == 30.0
@@ -21,7 +22,7 @@ def test_paper_preset_matches_article():
 
 def test_training_preset_is_smaller():
     t, p = Scene.training(), Scene.paper()
-    assert t.domain.shape[0] * t.domain.shape[1] < p.domain.shape[0] * p.domain.shape[1] / 10
+    assert t.domain.shape[0] * t.domain.shape[1] < p.domain.shape[0] * p.domain.shape[1] / 4  # same spacing, 1/6.25 of the area
     assert t.name == "training"
 
 
@@ -81,3 +82,23 @@ def test_readme_parameter_table_is_generated_from_the_code():
     text = (Path(__file__).resolve().parents[1] / "README.md").read_text()
     table = text.split(README_BEGIN, 1)[1].split(README_END, 1)[0].strip()
     assert table == parameter_table().strip(), "run `python -m huddle_env.scene --readme`"
+
+
+def test_numerics_presets_apply_and_fields_beside_them_win():
+    from huddle_env.scene import NUMERICS_PRESETS
+
+    ref = Scene.paper(numerics="reference")
+    assert ref.domain.grid_spacing == 0.25 and ref.numerics.coupling_dt == 0.02
+    assert ref.numerics.wind_refresh_interval == 0.0 and ref.numerics.wind_advection == "limited"
+    assert Scene.paper(numerics="fast") == Scene.paper()  # fast = the field defaults
+    mixed = Scene.training(numerics="article", coupling_dt=0.04)
+    assert mixed.numerics.coupling_dt == 0.04 and mixed.numerics.body_dt == 0.02
+    for name, values in NUMERICS_PRESETS.items():
+        sc = Scene.paper(numerics=name)
+        assert all(sc.get(k) == v for k, v in values.items())
+
+
+@pytest.mark.parametrize("bad", ["quick", 3, None.__class__])
+def test_unknown_numerics_preset_is_refused(bad):
+    with pytest.raises(ValueError, match="numerics"):
+        Scene.paper(numerics=bad)

@@ -10,7 +10,7 @@ from huddle_env.simulation import CheckpointError
 from huddle_env.sph import max_overlap
 
 SMALL = dict(n_penguins=12, length_x=16.0, length_y=10.0, placement_region=(3.0, 12.0, 2.0, 8.0),
-             wind_spinup_time=4.0)
+             wind_spinup_time=4.0, drive_slope=0.02)  # the strong pre-calibration drive: motion within seconds
 
 
 def small(**kw) -> Scene:
@@ -192,3 +192,28 @@ def test_wind_is_not_re_solved_while_nothing_moves():
     cold = Simulation(small(air_temperature=-30.0, wind_refresh_interval=5.0), seed=0)
     cold.run(until=30.0)
     assert cold.wind_refreshes >= 5
+
+
+def test_warm_start_from_another_runs_state_on_another_grid():
+    src = Simulation(small(air_temperature=-30.0), seed=2)
+    src.run(until=30.0)
+    warm = Simulation(small(air_temperature=-30.0, numerics="accurate"), seed=5,
+                      positions=src.positions, air_temperature=src.heat.sample)
+    np.testing.assert_array_equal(warm.positions, src.positions)
+    assert warm.grid.spacing == 0.25 and src.grid.spacing == 0.5
+    # the regridded field keeps the warm air: heat content agrees to the interpolation error
+    assert warm.heat.heat_content() == pytest.approx(src.heat.heat_content(), rel=0.05)
+    assert warm.heat.budget["stored_change"] == 0.0  # the budget starts from the given field
+    warm.run(until=5.0)
+    b = warm.heat.budget
+    assert abs(b["residual"]) <= 1e-9 * max(abs(b["released"]), abs(b["stored_change"]))
+
+
+@pytest.mark.parametrize("kw, match", [
+    (dict(positions=np.zeros((3, 2))), "shape"), (dict(positions=np.full((12, 2), np.nan)), "finite"),
+    (dict(positions=np.full((12, 2), -1.0)), "inside the domain"),
+    (dict(air_temperature=np.zeros((5, 5))), "air_temperature"),
+    (dict(air_temperature=lambda pts: np.zeros(3)), "one value per point")])
+def test_warm_start_refuses_bad_state(kw, match):
+    with pytest.raises(ValueError, match=match):
+        Simulation(small(), seed=0, **kw)
