@@ -1,7 +1,8 @@
 """Roll out the article's rule through the PettingZoo env and write what happened.
 
-    python -m baselines.rollout                      # quick default (a few minutes on 2 cores)
-    python -m baselines.rollout --full               # the paper scene: 200 penguins, 2 h, Δ = 0.25 m
+    python -m baselines.rollout                      # the paper scene, 200 penguins, 2 h, fast numerics
+    python -m baselines.rollout --full               # the same on the article's grid (numerics "accurate", Δ = 0.25 m)
+    python -m baselines.rollout --numerics reference --minutes 5   # the fully coupled reference
     python -m baselines.rollout --penguins 200 --minutes 120 --seed 0 --out runs/paper200
 
 Writes to ``--out``: ``metrics.csv`` and ``metrics.json`` (time series),
@@ -22,6 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from huddle_env.huddle_v0 import parallel_env
+from huddle_env.scene import NUMERICS_PRESETS
 
 from .rule_policy import RulePolicy
 
@@ -48,11 +50,14 @@ SUMMARY_KEYS = [
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     ap = argparse.ArgumentParser(prog="python -m baselines.rollout", description=__doc__.split("\n\n")[0],
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--full", action="store_true", help="the paper scene: 200 penguins, 120 min, Δ = 0.25 m")
+    ap.add_argument("--full", action="store_true",
+                    help="the paper scene: 200 penguins, 120 min, on the article's grid (numerics 'accurate')")
+    ap.add_argument("--numerics", default=None, choices=list(NUMERICS_PRESETS),
+                    help="numerical preset (default fast; benchmarks/results/runtime_vs_error.md)")
     ap.add_argument("--scene", default="paper", choices=["paper", "training"], help="scene preset (default paper)")
     ap.add_argument("--penguins", type=int, default=None, help="number of penguins (default 200; training 30)")
-    ap.add_argument("--minutes", type=float, default=None, help="simulated minutes (default 30; --full 120)")
-    ap.add_argument("--grid", type=float, default=None, help="grid spacing, m (default 0.5; --full 0.25)")
+    ap.add_argument("--minutes", type=float, default=None, help="simulated minutes (default 120)")
+    ap.add_argument("--grid", type=float, default=None, help="grid spacing, m (default: the numerics preset's)")
     ap.add_argument("--seed", type=int, default=0, help="seed of the run")
     ap.add_argument("--decision-interval", type=float, default=5.0, help="s between actions")
     ap.add_argument("--record-every", type=float, default=60.0, help="s between recorded metrics")
@@ -65,14 +70,11 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     if args.full:
         args.scene = "paper"
         args.penguins = 200 if args.penguins is None else args.penguins
-        args.minutes = 120.0 if args.minutes is None else args.minutes
-        args.grid = 0.25 if args.grid is None else args.grid
+        args.numerics = "accurate" if args.numerics is None else args.numerics
     if args.penguins is None:
         args.penguins = 200 if args.scene == "paper" else 30
     if args.minutes is None:
-        args.minutes = 30.0
-    if args.grid is None and args.scene == "paper":
-        args.grid = 0.5
+        args.minutes = 120.0
     for name, val, ok in (("--penguins", args.penguins, args.penguins >= 1),
                           ("--minutes", args.minutes, math.isfinite(args.minutes) and args.minutes > 0),
                           ("--decision-interval", args.decision_interval,
@@ -109,6 +111,8 @@ def main(argv: list[str] | None = None) -> dict:
     for key in ("decision_interval", "scene", "render_mode", "max_cycles", "walking_cost"):
         if key in overrides:
             raise SystemExit(f"rollout: --set {key}=… is not a scene field; use the command-line option")
+    if args.numerics is not None:
+        overrides["numerics"] = args.numerics
     if args.grid is not None:
         overrides["grid_spacing"] = args.grid
     duration = args.minutes * 60.0

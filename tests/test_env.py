@@ -230,7 +230,7 @@ def test_rule_beats_random_and_standing_still_in_a_cold_wind():
 
     kw = dict(scene="training", n_penguins=16, length_x=20.0, length_y=12.0,
               placement_region=(4.0, 14.0, 2.0, 10.0), wind_spinup_time=8.0, air_temperature=-11.0,
-              wind_speed=4.0, decision_interval=10.0, max_cycles=40, coupling_dt=1.0)
+              wind_speed=4.0, decision_interval=10.0, max_cycles=40, coupling_dt=1.0, drive_slope=0.02)
     results = {}
     for name in ("rule", "random", "still"):
         env = huddle_v0.parallel_env(**kw)

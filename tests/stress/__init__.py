@@ -49,7 +49,8 @@ OVERLAP_TOL = 1e-3
 T_TOL = 1e-9
 
 #: a tiny box for the fast subset: 10 m x 6 m at 0.5 m
-TINY = dict(length_x=10.0, length_y=6.0, placement_region=(2.0, 7.0, 1.0, 5.0), wind_spinup_time=2.0)
+TINY = dict(length_x=10.0, length_y=6.0, placement_region=(2.0, 7.0, 1.0, 5.0), wind_spinup_time=2.0,
+            drive_slope=0.02)  # the strong pre-calibration drive: birds move within seconds
 
 
 @dataclass
