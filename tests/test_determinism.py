@@ -9,13 +9,10 @@
 from __future__ import annotations
 
 import copy
-import gc
 import hashlib
 import math
 import os
 import pickle
-import time
-import tracemalloc
 
 import numpy as np
 import pytest
@@ -271,44 +268,6 @@ def test_env_copy_mid_episode_continues_bit_for_bit(how):
 # ------------------------------------------------------------------ long run (slow)
 
 
-def _rss_bytes() -> int:
-    try:
-        with open("/proc/self/statm") as fh:
-            return int(fh.read().split()[1]) * os.sysconf("SC_PAGE_SIZE")
-    except OSError:  # pragma: no cover - not Linux
-        return 0
-
-
-def long_run(hours: float, chunk_s: float = 600.0, scene: Scene | None = None, seed: int = 0,
-             log=None) -> list[dict]:
-    """Run the training scene for ``hours`` simulated h; per chunk: budget closure, energy balance, memory."""
-    scene = scene or Scene.training(duration=hours * 3600.0)
-    sim = Simulation(scene, seed=seed)
-    rows = []
-    tracemalloc.start()
-    try:
-        t0 = time.perf_counter()
-        end = hours * 3600.0
-        while sim.time < end - 1e-9:
-            sim.run(until=min(end, sim.time + chunk_s))
-            gc.collect()
-            b = sim.heat.budget
-            scale = max(abs(b["released"]), abs(b["stored_change"]), abs(b["boundary_outflow"]), 1e-300)
-            cur, peak = tracemalloc.get_traced_memory()
-            row = {"t_h": sim.time / 3600.0, "wall_s": time.perf_counter() - t0,
-                   "budget_rel": abs(b["residual"]) / scale,
-                   "released_vs_lost": abs(b["released"] - sim.energy_lost.sum()) / max(b["released"], 1e-300),
-                   "traced_mb": cur / 2**20, "rss_mb": _rss_bytes() / 2**20,
-                   "T_min": float(sim.heat.temperature.min()), "T_max": float(sim.heat.temperature.max()),
-                   "finite": bool(np.all(np.isfinite(sim.heat.temperature)) and np.all(np.isfinite(sim.positions)))}
-            rows.append(row)
-            if log is not None:
-                log(row)
-    finally:
-        tracemalloc.stop()
-    return rows
-
-
 #: hours simulated by the slow long-run test (24 h by the brief; ~25–70 min on 2 shared cores, so the slow suite
 #: runs 2 h unless HUDDLE_LONG_RUN_HOURS says otherwise)
 LONG_RUN_HOURS = float(os.environ.get("HUDDLE_LONG_RUN_HOURS", "2"))
@@ -316,6 +275,8 @@ LONG_RUN_HOURS = float(os.environ.get("HUDDLE_LONG_RUN_HOURS", "2"))
 
 @pytest.mark.slow
 def test_long_run_no_budget_drift_no_memory_growth():
+    from benchmarks.long_run import long_run
+
     rows = long_run(LONG_RUN_HOURS)
     assert all(r["finite"] for r in rows)
     assert max(r["budget_rel"] for r in rows) < 1e-9
