@@ -192,6 +192,7 @@ class Numerics(_Section):
     section: ClassVar[str] = "numerics"
     coupling_dt: float = _p(0.5, "s", "numerics", "coupling step: exposure sampled, heat deposited, drive set (article: 0.02 s)", "positive")
     body_dt: float = _p(0.1, "s", "numerics", "penguin integration sub-step (at most coupling_dt)", "positive")
+    neighbour_skin: float = _p(0.3, "m", "numerics", "Verlet skin: the contact/overlap neighbour list (radius contact_distance + skin) is reused until a bird has moved skin/2; 0 = search every sub-step (same result, benchmarks/results/runtime_vs_error.md)", "nonneg")
     wind_refresh_interval: float = _p(30.0, "s", "article", "re-solve the wind with the new obstacle mask every this many s; 0 = every coupling step (reference)", "nonneg")
     wind_refresh_tolerance: float = _p(0.05, "m", "numerics", "a scheduled wind refresh is skipped while no penguin has moved more than this since the last one (nothing the wind sees changed); 0 = always refresh", "nonneg")
     wind_settle_time: float = _p(3.0, "s", "numerics", "simulated time the wind is advanced at each refresh (between refreshes it is frozen)", "nonneg")
@@ -219,7 +220,7 @@ NUMERICS_PRESETS: dict[str, dict[str, Any]] = {
     "article": {"grid_spacing": 0.25, "wind_advection": "limited", "coupling_dt": 0.02, "body_dt": 0.02,
                 "wind_refresh_interval": 30.0},
     "reference": {"grid_spacing": 0.25, "wind_advection": "limited", "coupling_dt": 0.02, "body_dt": 0.02,
-                  "wind_refresh_interval": 0.0},
+                  "wind_refresh_interval": 0.0, "neighbour_skin": 0.0},
 }
 
 SECTIONS = (("domain", Domain), ("air", Air), ("penguins", Penguins), ("behaviour", Behaviour), ("numerics", Numerics))

@@ -296,14 +296,15 @@ class Simulation:
         lo = np.array([p.body_radius, p.body_radius])
         hi = np.array([sc.domain.length_x - p.body_radius, sc.domain.length_y - p.body_radius])
         for _ in range(n_sub):
+            pairs, cand = self._neighbour_list()
             acc = acc_drive + sph.contact_acceleration(self.positions, hard_core_distance=b.hard_core_distance,
                                                        contact_distance=b.contact_distance,
-                                                       stiffness=b.contact_stiffness)
+                                                       stiffness=b.contact_stiffness, pairs=pairs)
             before = self.positions
             # the domain edge is a wall for the birds, enforced inside the hard-core projection
             self.positions, self.velocities = sph.advance_bodies(
                 self.positions, self.velocities, acc, h_sub, max_speed=b.max_speed, damping_time=b.damping_time,
-                min_distance=b.hard_core_distance, bounds=(lo[0], hi[0], lo[1], hi[1]))
+                min_distance=b.hard_core_distance, bounds=(lo[0], hi[0], lo[1], hi[1]), candidates=cand)
             walked += np.hypot(*(self.positions - before).T)
         check_finite("penguin positions", self.positions, self.time + dt)
         self.last_step_distance = walked
@@ -333,6 +334,24 @@ class Simulation:
         self._update_exposure()
         if self._recording is not None and self.time >= self._recording.next_time - 1e-9:
             self._record_now()
+
+    def _neighbour_list(self):
+        """(pairs for the contact force, candidates for the projection), reused within the Verlet skin.
+
+        Pairs closer than contact_distance + skin, rebuilt once a bird has moved more than skin/2
+        since the build: until then they include every pair within contact_distance (and every
+        pair the hard core can touch). ``neighbour_skin = 0``: (None, None), a search each time.
+        """
+        skin = self.scene.numerics.neighbour_skin
+        if skin <= 0.0:
+            return None, None
+        radius = self.scene.behaviour.contact_distance + skin
+        nl = getattr(self, "_nl", None)
+        if nl is None or float(np.max(np.abs(self.positions - nl[2]), initial=0.0)) > 0.5 * skin:
+            i, j = sph.neighbour_pairs(self.positions, radius)
+            nl = self._nl = (i, j, self.positions.copy())
+            self.neighbour_builds = getattr(self, "neighbour_builds", 0) + 1
+        return (nl[0], nl[1]), (nl[0], nl[1], nl[2], radius)
 
     def set_wind_speed(self, speed: float) -> None:
         """Change the inflow wind speed from now on (a gust hook): the west inflow blows at ``speed`` m/s.

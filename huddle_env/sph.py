@@ -466,6 +466,7 @@ def resolve_overlaps(
     tolerance: float = OVERLAP_TOLERANCE,
     return_info: bool = False,
     bounds: tuple[float, float, float, float] | None = None,
+    candidates: tuple | None = None,
 ):
     """Hard-core projection: move pairs closer than ``min_distance`` apart until none overlaps by more than ``tolerance``.
 
@@ -490,6 +491,10 @@ def resolve_overlaps(
     :param bounds: optional (x_lo, x_hi, y_lo, y_hi), m: walls the centres must stay
         within, enforced inside the same Gauss–Seidel sweeps (so a bird pushed
         against a wall by its neighbours moves along it instead of into them).
+    :param candidates: optional reusable neighbour list ``(i, j, origin, radius)``: every pair closer
+        than ``radius`` (> min_distance) at the positions ``origin``. Used while no point is farther
+        than (radius − min_distance)/2 from its origin (then it holds every pair that can overlap);
+        beyond that the search is done afresh. Same result as without it.
     :return: corrected (N, 2) positions, m (and the info tuple if asked).
     """
     x = np.array(_as_positions("positions", positions), dtype=float, order="C")
@@ -503,13 +508,26 @@ def resolve_overlaps(
     skin = 0.5 * dmin
     done = 0
     residual = 0.0
+    reuse = None
+    if candidates is not None:
+        ci, cj, origin, radius = candidates
+        if radius > dmin and origin.shape == x.shape:
+            reuse = (np.asarray(ci, dtype=np.int64), np.asarray(cj, dtype=np.int64),
+                     np.ascontiguousarray(origin, dtype=float), 0.5 * (radius - dmin))
     while done < iterations:
-        pi, pj = neighbour_pairs(x, dmin + skin)
-        if pi.size == 0:
-            residual = 0.0
-            break
-        x_ref = x.copy()
-        sweeps, status, residual = _project_pairs(x, x_ref, pi, pj, dmin, int(iterations - done), tol, 0.5 * skin, box)
+        if reuse is not None:
+            pi, pj, x_ref, shift = reuse
+            reuse = None
+            if float(np.max(np.abs(x - x_ref), initial=0.0)) > shift:
+                continue  # moved too far since the list was built: search afresh
+        else:
+            pi, pj = neighbour_pairs(x, dmin + skin)
+            if pi.size == 0:
+                residual = 0.0
+                break
+            x_ref = x.copy()
+            shift = 0.5 * skin
+        sweeps, status, residual = _project_pairs(x, x_ref, pi, pj, dmin, int(iterations - done), tol, shift, box)
         done += int(sweeps)
         if status != 2:
             break
@@ -561,6 +579,7 @@ def advance_bodies(
     overlap_tolerance: float = OVERLAP_TOLERANCE,
     out: tuple[np.ndarray, np.ndarray] | None = None,
     bounds: tuple[float, float, float, float] | None = None,
+    candidates: tuple | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """One semi-implicit (symplectic) Euler step of the penguins' bodies.
 
@@ -593,6 +612,7 @@ def advance_bodies(
     :param out: optional ``(positions_out, velocities_out)`` arrays written in place.
     :param bounds: optional (x_lo, x_hi, y_lo, y_hi) walls for the centres, m,
         enforced together with the hard core (see :func:`resolve_overlaps`).
+    :param candidates: optional reusable neighbour list for the projection (see :func:`resolve_overlaps`).
     :return: ``(new_positions, new_velocities)``.
     """
     x = _as_positions("positions", positions)
@@ -618,7 +638,8 @@ def advance_bodies(
         np.clip(x_new[:, 1], box[2], box[3], out=x_new[:, 1])
         v_new = (x_new - x) / dt
     if min_distance is not None:
-        x_new = resolve_overlaps(x_new, min_distance, overlap_iterations, overlap_tolerance, bounds=bounds)
+        x_new = resolve_overlaps(x_new, min_distance, overlap_iterations, overlap_tolerance, bounds=bounds,
+                                 candidates=candidates)
         v_new = (x_new - x) / dt
         _cap_speed(v_new, vmax)
     if out is not None:

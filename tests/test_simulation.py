@@ -217,3 +217,17 @@ def test_warm_start_from_another_runs_state_on_another_grid():
 def test_warm_start_refuses_bad_state(kw, match):
     with pytest.raises(ValueError, match=match):
         Simulation(small(), seed=0, **kw)
+
+
+def test_neighbour_list_reuse_gives_the_same_trajectory():
+    """The Verlet skin only skips searches: the run is bit for bit the one with a search every sub-step
+    (the reused list holds every pair the fresh one would, in the same sorted order; farther pairs are
+    skipped by the same distance tests)."""
+    runs = []
+    for skin in (0.0, 0.3):
+        sim = Simulation(small(air_temperature=-30.0, neighbour_skin=skin, n_penguins=30), seed=4)
+        sim.run(until=40.0)
+        runs.append(sim)
+    np.testing.assert_array_equal(runs[1].positions, runs[0].positions)
+    np.testing.assert_array_equal(runs[1].t_wc, runs[0].t_wc)
+    assert 0 < runs[1].neighbour_builds < 0.5 * runs[1].n_steps * 5  # most sub-steps reuse the list
