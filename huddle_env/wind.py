@@ -790,8 +790,14 @@ class WindSolver:
         self._force_u = np.zeros(self._fi_u.shape[0])
         self._force_v = np.zeros(self._fi_v.shape[0])
 
+    #: a pressure above this many ρ U² (U the speed scale) in a cell a body is leaving is a stale penalty
+    #: pressure (see :meth:`_refill_pressure`)
+    PENALTY_PRESSURE_FACTOR = 100.0
+
     def _refill_pressure(self, old: np.ndarray, new: np.ndarray, sweeps: int = 50) -> None:
-        """Give cells that the solid has left (χ > 0 before, 0 now) the pressure of their fluid neighbours.
+        """Give cells that the solid has left (χ > 0 before, 0 now; or χ dropped below 0.5 while the
+        cell holds a penalty pressure above ``PENALTY_PRESSURE_FACTOR`` ρU²) the pressure of their
+        fluid neighbours.
 
         Inside a penalised body the incremental pressure is whatever balances the Brinkman term
         (against an inflow: ~1e4 Pa, a thousand times ρU²); left in a cell that turns fluid, its
@@ -799,11 +805,16 @@ class WindSolver:
         cell the mean of its already-valid 4-neighbours (fluid before, or filled), so the field is
         continued smoothly from the fluid side.
         """
+        p = self.pressure  # view of the padded array's interior
         vacated = (old > 0.0) & (new == 0.0)
+        # cells the solid has mostly (not wholly) left that still hold a penalty pressure: far above any
+        # dynamic pressure of the flow (a body pressed against the inflow holds ~1e5 Pa; ρU² ~ 35 Pa)
+        bound = self.PENALTY_PRESSURE_FACTOR * self.density * max(self.speed_bound() / self.SPEED_BOUND_FACTOR, 1.0) ** 2
+        stale = (new < old) & (new < 0.5) & (np.abs(p) > bound)
+        vacated |= stale
         if not vacated.any():
             return
-        p = self.pressure  # view of the padded array's interior
-        valid = old == 0.0
+        valid = (old == 0.0) & ~stale
         todo = vacated.copy()
         nx, ny = p.shape
         for _ in range(sweeps):

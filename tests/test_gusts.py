@@ -119,3 +119,20 @@ def test_a_body_leaving_the_inflow_face_does_not_kick_the_wind():
     for _ in range(20):
         w.step(w.stable_time_step())
         assert max(w._umax, w._vmax) < 3 * 2.0
+
+
+def test_birds_pressed_against_the_inflow_keep_the_wind_physical():
+    """Every bird driven upwind into the inflow face for 2 min (what an early learned policy does):
+    the cells the bodies slide out of hold ~1e5 Pa of penalty pressure; refilled from the fluid,
+    the wind stays within a few times the inflow (unfilled: |u| ~ 150 m/s after 90 s and a
+    NumericalInstabilityError; ``PENALTY_PRESSURE_FACTOR = inf`` shows it)."""
+    from huddle_env.penguin_env import HuddleParallelEnv
+
+    env = HuddleParallelEnv(scene="training", n_penguins=30, decision_interval=5.0)
+    env.reset(seed=0)
+    peak = 0.0
+    for _ in range(24):
+        env.step({a: np.array([-1.0, 0.0], np.float32) for a in env.agents})
+        peak = max(peak, env.sim.wind._umax, env.sim.wind._vmax)
+    assert env.sim.positions[:, 0].min() < 0.3  # they did reach the inflow face
+    assert peak < 5 * env.sim.inflow_speed
