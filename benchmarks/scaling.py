@@ -18,7 +18,7 @@ that process's ``ru_maxrss``; numba limited to one thread):
    on the training scene (30 penguins) and on the paper scene (200), decision
    interval 5 s.
 
-The growth exponents are least-squares slopes of log(wall s per simulated s)
+The growth exponents are least-squares slopes of log(CPU s per simulated s)
 against log N (series 1) and log cells (series 2). Writes
 ``benchmarks/results/scaling.md`` / ``.csv`` and ``scaling.png``.
 """
@@ -79,7 +79,7 @@ def one_sim(spec: dict) -> dict:
     cpu = time.process_time() - c1
     return {"n": spec["n"], "cells": scene.domain.shape[0] * scene.domain.shape[1], "shape": scene.domain.shape,
             "spacing": scene.domain.grid_spacing, "init_s": t_init, "wall_s": wall, "cpu_s": cpu,
-            "sim_per_wall": until / wall, "peak_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
+            "sim_per_wall": until / wall, "sim_per_cpu": until / cpu, "peak_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
             "wind_refreshes": sim.wind_refreshes}
 
 
@@ -97,11 +97,14 @@ def one_env(spec: dict) -> dict:
     steps = spec["steps"]
     env.step({a: rng.uniform(-1, 1, 2).astype(np.float32) for a in env.agents})  # warm-up (compilation)
     t0 = time.perf_counter()
+    c0 = time.process_time()
     for _ in range(steps):
         env.step({a: rng.uniform(-1, 1, 2).astype(np.float32) for a in env.agents})
     wall = time.perf_counter() - t0
-    return {"scene": spec["scene"], "n": spec["n"], "env_steps": steps, "wall_s": wall,
-            "agent_steps_per_s": steps * spec["n"] / wall, "env_steps_per_s": steps / wall,
+    cpu = time.process_time() - c0
+    return {"scene": spec["scene"], "n": spec["n"], "env_steps": steps, "wall_s": wall, "cpu_s": cpu,
+            "agent_steps_per_s": steps * spec["n"] / cpu, "env_steps_per_s": steps / cpu,
+            "agent_steps_per_wall_s": steps * spec["n"] / wall,
             "peak_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0}
 
 
@@ -138,17 +141,17 @@ def main(argv: list[str] | None = None) -> None:
     for n in args.penguins:
         r = child("sim", {"n": n, "overrides": {**base, **colony_overrides(n)}, "minutes": args.minutes})
         colony.append(r)
-        print(f"colony N={n:6d} cells={r['cells']:8d}  {r['sim_per_wall']:8.2f} sim-s/wall-s  set-up {r['init_s']:6.1f} s  "
+        print(f"colony N={n:6d} cells={r['cells']:8d}  {r['sim_per_cpu']:8.2f} sim-s/cpu-s  set-up {r['init_s']:6.1f} s  "
               f"peak {r['peak_mb']:7.0f} MB", flush=True)
     for dx in args.grids:
         r = child("sim", {"n": 200, "overrides": {**base, "grid_spacing": dx}, "minutes": args.minutes})
         grid.append(r)
-        print(f"grid dx={dx:5.2f} cells={r['cells']:8d}  {r['sim_per_wall']:8.2f} sim-s/wall-s  set-up {r['init_s']:6.1f} s",
+        print(f"grid dx={dx:5.2f} cells={r['cells']:8d}  {r['sim_per_cpu']:8.2f} sim-s/cpu-s  set-up {r['init_s']:6.1f} s",
               flush=True)
     for scene, n in (("training", 30), ("paper", 200)):
         r = child("env", {"scene": scene, "n": n, "steps": args.env_steps, "overrides": base})
         envs.append(r)
-        print(f"env {scene} N={n}: {r['agent_steps_per_s']:.0f} agent-steps/s ({r['env_steps_per_s']:.2f} env steps/s)",
+        print(f"env {scene} N={n}: {r['agent_steps_per_s']:.0f} agent-steps/CPU-s ({r['env_steps_per_s']:.2f} env steps/s)",
               flush=True)
     wall_total = time.perf_counter() - t_start
     write(colony, grid, envs, args, wall_total, (load0, os.getloadavg()[0]))
@@ -156,7 +159,7 @@ def main(argv: list[str] | None = None) -> None:
 
 def write(colony, grid, envs, args, wall_total, load) -> None:
     RESULTS.mkdir(parents=True, exist_ok=True)
-    cost = lambda r: 1.0 / r["sim_per_wall"]  # noqa: E731  wall s per simulated s
+    cost = lambda r: 1.0 / r["sim_per_cpu"]  # noqa: E731  CPU s per simulated s (robust to other load)
     k_n = slope([r["n"] for r in colony], [cost(r) for r in colony]) if len(colony) > 1 else math.nan
     k_n_big = (slope([r["n"] for r in colony if r["n"] >= 800], [cost(r) for r in colony if r["n"] >= 800])
                if sum(r["n"] >= 800 for r in colony) > 1 else math.nan)
@@ -164,39 +167,43 @@ def write(colony, grid, envs, args, wall_total, load) -> None:
     k_mem = slope([r["n"] for r in colony], [r["peak_mb"] for r in colony]) if len(colony) > 1 else math.nan
     with open(RESULTS / "scaling.csv", "w", newline="") as fh:
         w = csv.writer(fh)
-        w.writerow(["series", "n_penguins", "cells", "spacing_m", "sim_s_per_wall_s", "init_s", "peak_mb",
-                    "agent_steps_per_s"])
+        w.writerow(["series", "n_penguins", "cells", "spacing_m", "sim_s_per_cpu_s", "sim_s_per_wall_s", "init_s",
+                    "peak_mb", "agent_steps_per_cpu_s"])
         for r in colony:
-            w.writerow(["colony", r["n"], r["cells"], r["spacing"], r["sim_per_wall"], r["init_s"], r["peak_mb"], ""])
+            w.writerow(["colony", r["n"], r["cells"], r["spacing"], r["sim_per_cpu"], r["sim_per_wall"], r["init_s"],
+                        r["peak_mb"], ""])
         for r in grid:
-            w.writerow(["grid", r["n"], r["cells"], r["spacing"], r["sim_per_wall"], r["init_s"], r["peak_mb"], ""])
+            w.writerow(["grid", r["n"], r["cells"], r["spacing"], r["sim_per_cpu"], r["sim_per_wall"], r["init_s"],
+                        r["peak_mb"], ""])
         for r in envs:
-            w.writerow([f"env_{r['scene']}", r["n"], "", "", "", "", r["peak_mb"], r["agent_steps_per_s"]])
+            w.writerow([f"env_{r['scene']}", r["n"], "", "", "", "", "", r["peak_mb"], r["agent_steps_per_s"]])
     lines = ["# Scaling (`python benchmarks/scaling.py`)", "",
              f"{machine()}; one numba thread per point, each point a fresh process; load average before / after "
              f"{load[0]:.1f} / {load[1]:.1f}; whole benchmark {wall_total / 60:.1f} min; "
              f"numerics: {args.numerics or 'scene default'}; {args.minutes:g} simulated min timed per point after set-up.", "",
              "## Penguins (domain scaled with the colony: cells ∝ N, Δ = 0.5 m)", "",
-             "| N | domain (m) | cells | simulated s / wall s | wall s / simulated s | set-up (s) | peak memory (MB) |",
-             "|---|---|---|---|---|---|---|"]
+             "| N | domain (m) | cells | simulated s / CPU s | CPU s / simulated s | simulated s / wall s | set-up (s) | peak memory (MB) |",
+             "|---|---|---|---|---|---|---|---|"]
     for r in colony:
         lines.append(f"| {r['n']} | {r['shape'][0] * r['spacing']:g} × {r['shape'][1] * r['spacing']:g} | {r['cells']} "
-                     f"| {r['sim_per_wall']:.2f} | {cost(r):.3f} | {r['init_s']:.1f} | {r['peak_mb']:.0f} |")
-    lines += ["", f"Growth of the cost (wall s per simulated s) with N: exponent **{k_n:.2f}** over all N, "
+                     f"| {r['sim_per_cpu']:.2f} | {cost(r):.3f} | {r['sim_per_wall']:.2f} | {r['init_s']:.1f} | {r['peak_mb']:.0f} |")
+    lines += ["", f"Growth of the cost (CPU s per simulated s) with N: exponent **{k_n:.2f}** over all N, "
               f"{k_n_big:.2f} for N ≥ 800 (N log N would read ≈ 1.1 over this range; cells grow ∝ N here, so this is "
               f"the cost of penguins and grid together); peak memory exponent {k_mem:.2f}.", "",
               "## Grid cells (N = 200, paper domain 100 m × 50 m)", "",
-              "| Δ (m) | cells | simulated s / wall s | wall s / simulated s | set-up (s) | peak memory (MB) |",
+              "| Δ (m) | cells | simulated s / CPU s | CPU s / simulated s | set-up (s) | peak memory (MB) |",
               "|---|---|---|---|---|---|"]
     for r in grid:
-        lines.append(f"| {r['spacing']:g} | {r['cells']} | {r['sim_per_wall']:.2f} | {cost(r):.3f} | {r['init_s']:.1f} "
+        lines.append(f"| {r['spacing']:g} | {r['cells']} | {r['sim_per_cpu']:.2f} | {cost(r):.3f} | {r['init_s']:.1f} "
                      f"| {r['peak_mb']:.0f} |")
     lines += ["", f"Growth with cells: exponent **{k_c:.2f}** (the wind's stable step also shrinks ∝ Δ, so the wind "
               "part grows ∝ cells^1.5 at a fixed simulated time).", "",
               "## Environment throughput (random actions, decision interval 5 s)", "",
-              "| scene | penguins | env steps / s | agent-steps / s | peak memory (MB) |", "|---|---|---|---|---|"]
+              "| scene | penguins | env steps / CPU s | agent-steps / CPU s | agent-steps / wall s | peak memory (MB) |",
+              "|---|---|---|---|---|---|"]
     for r in envs:
-        lines.append(f"| {r['scene']} | {r['n']} | {r['env_steps_per_s']:.2f} | {r['agent_steps_per_s']:.0f} | {r['peak_mb']:.0f} |")
+        lines.append(f"| {r['scene']} | {r['n']} | {r['env_steps_per_s']:.2f} | {r['agent_steps_per_s']:.0f} "
+                     f"| {r['agent_steps_per_wall_s']:.0f} | {r['peak_mb']:.0f} |")
     text = "\n".join(lines) + "\n"
     (RESULTS / "scaling.md").write_text(text)
     print(text)
@@ -211,21 +218,21 @@ def plot(colony, grid, path: Path) -> None:
 
     fig, axes = plt.subplots(1, 3, figsize=(12, 3.6), constrained_layout=True)
     n = np.array([r["n"] for r in colony], float)
-    c = np.array([1.0 / r["sim_per_wall"] for r in colony])
+    c = np.array([1.0 / r["sim_per_cpu"] for r in colony])
     axes[0].loglog(n, c, "o-", label="measured")
     if len(n):
         ref = c[0] * (n * np.log(n)) / (n[0] * np.log(n[0]))
         axes[0].loglog(n, ref, "k--", lw=1, label="∝ N log N")
     axes[0].set_xlabel("penguins N (cells ∝ N)")
-    axes[0].set_ylabel("wall s per simulated s")
+    axes[0].set_ylabel("CPU s per simulated s")
     axes[0].legend(fontsize=8)
     axes[1].loglog(n, [r["peak_mb"] for r in colony], "o-")
     axes[1].set_xlabel("penguins N")
     axes[1].set_ylabel("peak memory (MB)")
     cells = np.array([r["cells"] for r in grid], float)
-    axes[2].loglog(cells, [1.0 / r["sim_per_wall"] for r in grid], "o-")
+    axes[2].loglog(cells, [1.0 / r["sim_per_cpu"] for r in grid], "o-")
     axes[2].set_xlabel("grid cells (N = 200)")
-    axes[2].set_ylabel("wall s per simulated s")
+    axes[2].set_ylabel("CPU s per simulated s")
     fig.savefig(path, dpi=110)
     plt.close(fig)
 
