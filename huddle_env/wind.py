@@ -897,9 +897,11 @@ class WindSolver:
     # ----------------------------------------------------------------- bounds and inflow
 
     #: A wind faster than this many times its speed scale (:meth:`speed_bound`) has left its physical
-    #: bounds: flow round obstacles speeds up by a factor of order 1 (measured here: up to ~3x the
-    #: inflow in the gaps of a scattered colony), an unstable scheme grows without limit.
-    SPEED_BOUND_FACTOR = 10.0
+    #: bounds. Measured here: flow round obstacles reaches ~3x the inflow in the gaps of a scattered
+    #: colony at Δ = 0.5 m and a steady ~11x in the partly solid cells of a 10 000-bird colony on a 1 m
+    #: grid (tests/stress n10000); the blow-ups this check exists for reached 30-100x (150-500 m/s at
+    #: U = 5 m/s) and an unstable step grows without limit.
+    SPEED_BOUND_FACTOR = 20.0
 
     def speed_bound(self) -> float:
         """Largest physical face speed, m/s: ``SPEED_BOUND_FACTOR`` × the speed scale of the problem.
