@@ -795,8 +795,8 @@ class WindSolver:
     PENALTY_PRESSURE_FACTOR = 100.0
 
     def _refill_pressure(self, old: np.ndarray, new: np.ndarray, sweeps: int = 50) -> None:
-        """Give cells that the solid has left (χ > 0 before, 0 now; or χ dropped below 0.5 while the
-        cell holds a penalty pressure above ``PENALTY_PRESSURE_FACTOR`` ρU²) the pressure of their
+        """Give cells that the solid has left (χ > 0 before, 0 now), and every mostly fluid cell (χ < 0.5)
+        that holds a penalty pressure above ``PENALTY_PRESSURE_FACTOR`` ρU², the pressure of their
         fluid neighbours.
 
         Inside a penalised body the incremental pressure is whatever balances the Brinkman term
@@ -810,11 +810,12 @@ class WindSolver:
         # cells the solid has mostly (not wholly) left that still hold a penalty pressure: far above any
         # dynamic pressure of the flow (a body pressed against the inflow holds ~1e5 Pa; ρU² ~ 35 Pa)
         bound = self.PENALTY_PRESSURE_FACTOR * self.density * max(self.speed_bound() / self.SPEED_BOUND_FACTOR, 1.0) ** 2
-        stale = (new < old) & (new < 0.5) & (np.abs(p) > bound)
+        # (also fluid pockets the bodies trapped against the inflow: same pressure, same kick once opened)
+        stale = (new < 0.5) & (np.abs(p) > bound)
         vacated |= stale
         if not vacated.any():
             return
-        valid = (old == 0.0) & ~stale
+        valid = (old == 0.0) & ~vacated & (np.abs(p) <= bound)
         todo = vacated.copy()
         nx, ny = p.shape
         for _ in range(sweeps):

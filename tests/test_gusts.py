@@ -136,3 +136,20 @@ def test_birds_pressed_against_the_inflow_keep_the_wind_physical():
         peak = max(peak, env.sim.wind._umax, env.sim.wind._vmax)
     assert env.sim.positions[:, 0].min() < 0.3  # they did reach the inflow face
     assert peak < 5 * env.sim.inflow_speed
+
+
+@pytest.mark.slow
+def test_random_birds_against_the_inflow_corner_keep_the_wind_physical():
+    """Random drives over a whole training episode: at 1290 s birds had trapped a fluid pocket in the
+    inflow corner (~3e4 Pa); once opened it kicked |u| to ~140 m/s before the pocket refill."""
+    from baselines.rule_policy import RandomPolicy
+    from huddle_env.penguin_env import HuddleParallelEnv
+
+    env = HuddleParallelEnv(scene="training", n_penguins=30)
+    obs, _ = env.reset(seed=0)
+    pol = RandomPolicy(0)
+    peak = 0.0
+    while env.agents:
+        obs, *_ = env.step(pol.act(obs))
+        peak = max(peak, env.sim.wind._umax, env.sim.wind._vmax)
+    assert peak < 6 * env.sim.inflow_speed
