@@ -53,7 +53,7 @@ def main(argv=None) -> None:
         rows.append((tt, nc, f"{Path(fname).name}:{line}({func})"))
     rows.sort(reverse=True)
     out = io.StringIO()
-    out.write(f"# Profile of the coupled simulation (benchmarks/profile_simulation.py)\n\n")
+    out.write("# Profile of the coupled simulation (benchmarks/profile_simulation.py)\n\n")
     out.write(f"Paper scene, N = {args.penguins}, Δ = {args.grid} m, {args.minutes:g} simulated minutes after a 1-min "
               f"warm-up, seed {args.seed}; {wall:.1f} s wall ({args.minutes * 60 / wall:.1f} simulated s per wall s); "
               f"{platform.processor() or 'x86_64'}, Python {platform.python_version()}; cProfile own time "

@@ -761,6 +761,12 @@ class WindSolver:
             chi = chi.copy()
         old = getattr(self, "_chi", None)
         self._chi = chi
+        # blockage: the narrowest open cross-section across each axis sets how fast the inflow must pass
+        h = g.spacing
+        open_x = float((1.0 - chi).sum(axis=1).min()) * h  # open width of the most blocked column
+        open_y = float((1.0 - chi).sum(axis=0).min()) * h
+        lx, ly = g.lengths
+        self._blockage = (ly / max(open_x, 1e-3 * h), lx / max(open_y, 1e-3 * h))
         if old is not None:
             self._refill_pressure(old, chi)
         # face solid fraction: mean of the two cells (one cell at a non-periodic boundary face)
@@ -907,13 +913,17 @@ class WindSolver:
     def speed_bound(self) -> float:
         """Largest physical face speed, m/s: ``SPEED_BOUND_FACTOR`` × the speed scale of the problem.
 
-        The scale is the largest of the boundary speeds (inflow profiles, moving walls), the field's
-        speed at the last :meth:`reset`, and, with a body force f, both √(|f| L) and the Poiseuille
-        speed |f| L²/(8ν) of the longest side L. Each :meth:`step` raises
+        The scale is the largest of the inflow speeds times the blockage of the obstacles (side
+        length / narrowest open cross-section across the flow: a line of bodies across the channel
+        forces the inflow through its gaps), the moving-wall speeds, the field's speed at the last
+        :meth:`reset`, and, with a body force f, both √(|f| L) and the Poiseuille speed |f| L²/(8ν)
+        of the longest side L. Each :meth:`step` raises
         :class:`NumericalInstabilityError` when a face exceeds it.
         """
+        pr = {k: float(np.abs(p).max()) if p.size else 0.0 for k, p in self._profiles.items()}
+        bx, by = self._blockage
         scale = max(self._initial_speed, float(np.abs(self._wall_speed).max()),
-                    max(float(np.abs(p).max()) if p.size else 0.0 for p in self._profiles.values()))
+                    max(pr["west"], pr["east"]) * bx, max(pr["south"], pr["north"]) * by)
         f = float(np.hypot(*self.body_force))
         if f > 0:
             length = max(self.grid.lengths)

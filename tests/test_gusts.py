@@ -153,3 +153,14 @@ def test_random_birds_against_the_inflow_corner_keep_the_wind_physical():
         obs, *_ = env.step(pol.act(obs))
         peak = max(peak, env.sim.wind._umax, env.sim.wind._vmax)
     assert peak < 6 * env.sim.inflow_speed
+
+
+def test_speed_bound_counts_the_blockage_of_a_line_across_the_wind():
+    """A line of bodies across the whole channel forces the inflow through its gaps (a steady ~20x U
+    here); the bound scales the inflow by side length / narrowest open cross-section."""
+    sim = Simulation(Scene.training(n_penguins=60, placement="line", drive_slope=0.02), seed=0)
+    bx, by = sim.wind._blockage
+    assert bx > 2.0 and by < 1.1  # across the wind: blocked; along it: open
+    assert sim.wind.speed_bound() == pytest.approx(WindSolver.SPEED_BOUND_FACTOR * 5.0 * bx)
+    sim.run(until=10.0)  # held (was stopped by a bound without the blockage)
+    assert 10 * 5.0 < max(sim.wind._umax, sim.wind._vmax) < sim.wind.speed_bound()
