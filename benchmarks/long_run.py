@@ -63,7 +63,7 @@ def long_run(hours: float, chunk_s: float = 600.0, scene: Scene | None = None, s
                    "released_vs_lost": abs(b["released"] - sim.energy_lost.sum()) / max(b["released"], 1e-300),
                    "traced_mb": cur / 2**20, "rss_mb": _rss_bytes() / 2**20,
                    "T_min": float(sim.heat.temperature.min()), "T_max": float(sim.heat.temperature.max()),
-                   "tnz_fraction": float(m["tnz_fraction"]), "n_huddles": int(len(m.get("huddles", []))),
+                   "tnz_fraction": float(m["tnz_fraction"]), "n_huddles": int(m["n_huddles"]),
                    "finite": bool(np.all(np.isfinite(sim.heat.temperature)) and np.all(np.isfinite(sim.positions)))}
             rows.append(row)
             if log is not None:
