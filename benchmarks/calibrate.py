@@ -25,7 +25,8 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from benchmarks.paper_reproduction import ARTICLE, machine, run_one  # noqa: E402
+from benchmarks._machine import machine  # noqa: E402
+from benchmarks.paper_reproduction import ARTICLE, run_one  # noqa: E402
 
 RESULTS = ROOT / "benchmarks" / "results"
 KEYS = [("tnz_fraction", "TNZ"), ("tnz_30", "TNZ 30 min"), ("tnz_60", "TNZ 60 min"),

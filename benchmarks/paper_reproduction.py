@@ -22,8 +22,6 @@ import argparse
 import csv
 import json
 import math
-import platform
-import subprocess
 import sys
 import time
 from pathlib import Path
@@ -33,6 +31,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from benchmarks._machine import machine  # noqa: E402
 from huddle_env import Scene, Simulation  # noqa: E402
 from huddle_env import metrics as M  # noqa: E402
 from huddle_env.rendering import save_snapshot_strip  # noqa: E402
@@ -53,17 +52,6 @@ COLUMNS = [("tnz_fraction", "TNZ fraction"), ("largest_density_per_m2", "density
            ("windward_heat_loss_w", "windward heat loss (W)"), ("leeward_heat_loss_w", "leeward heat loss (W)"),
            ("fraction_in_largest", "fraction in largest huddle"), ("time_to_form_min", "time to 90 % in one huddle (min)"),
            ("wall_s", "wall time (s)")]
-
-
-def machine() -> str:
-    try:
-        out = subprocess.run(["lscpu"], capture_output=True, text=True).stdout
-        model = next((ln.split(":", 1)[1].strip() for ln in out.splitlines() if ln.startswith("Model name")), "?")
-    except OSError:
-        model = platform.processor()
-    import os
-
-    return f"{model}, {os.cpu_count()} cores, Python {platform.python_version()}"
 
 
 def run_one(n: int, seed: int, minutes: float, overrides: dict) -> dict:

@@ -36,8 +36,6 @@ import argparse
 import csv
 import math
 import os
-import platform
-import subprocess
 import sys
 import time
 from concurrent.futures import ProcessPoolExecutor
@@ -48,6 +46,8 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 RESULTS = ROOT / "benchmarks" / "results"
+
+from benchmarks._machine import machine  # noqa: E402
 
 #: name -> (description, scene overrides). The reference first.
 _ACC = {"grid_spacing": 0.25, "wind_advection": "limited"}
@@ -84,15 +84,6 @@ DIVERGED_AT = 0.5       # m: RMS position error of one body diameter
 TARGET_TNZ_PP = 2.0     # issue targets: TNZ within 2 percentage points ...
 TARGET_DENSITY = 0.05   # ... and hull density within 5 %
 TARGET_SPEEDUP = 50.0   # ... at >= 50x the reference's speed
-
-
-def machine() -> str:
-    try:
-        out = subprocess.run(["lscpu"], capture_output=True, text=True).stdout
-        model = next((ln.split(":", 1)[1].strip() for ln in out.splitlines() if ln.startswith("Model name")), "?")
-    except OSError:
-        model = platform.processor()
-    return f"{model}, {os.cpu_count()} cores, Python {platform.python_version()}"
 
 
 def warm_state(task: tuple[int, int]) -> dict:

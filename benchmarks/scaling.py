@@ -30,7 +30,6 @@ import csv
 import json
 import math
 import os
-import platform
 import subprocess
 import sys
 import time
@@ -40,15 +39,9 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "benchmarks" / "results"
+sys.path.insert(0, str(ROOT))
 
-
-def machine() -> str:
-    try:
-        out = subprocess.run(["lscpu"], capture_output=True, text=True).stdout
-        model = next((ln.split(":", 1)[1].strip() for ln in out.splitlines() if ln.startswith("Model name")), "?")
-    except OSError:
-        model = platform.processor()
-    return f"{model}, {os.cpu_count()} cores, Python {platform.python_version()}"
+from benchmarks._machine import machine  # noqa: E402
 
 
 def colony_overrides(n: int) -> dict:
@@ -64,7 +57,6 @@ def one_sim(spec: dict) -> dict:
     """Child process: build the scene, time set-up and ``minutes`` of simulated time."""
     import resource
 
-    sys.path.insert(0, str(ROOT))
     from huddle_env import Scene, Simulation
 
     scene = Scene.paper(n_penguins=spec["n"], **spec["overrides"])
@@ -87,7 +79,6 @@ def one_env(spec: dict) -> dict:
     """Child process: env throughput with random actions (agent-steps per wall second)."""
     import resource
 
-    sys.path.insert(0, str(ROOT))
     from huddle_env.penguin_env import HuddleParallelEnv
 
     env = HuddleParallelEnv(scene=spec["scene"], n_penguins=spec["n"], decision_interval=5.0,
