@@ -87,30 +87,14 @@ TARGET_SPEEDUP = 50.0   # ... at >= 50x the reference's speed
 
 
 def warm_state(task: tuple[int, int]) -> dict:
-    """The warm start of one seed: bodies and air temperature of a fast-preset run after WARM_FROM_MINUTES."""
+    """The warm start of one seed: a fast-preset run after WARM_FROM_MINUTES (the Simulation itself:
+    each configuration takes its bodies and regrids its air with ``heat.sample``)."""
     seed, n = task
     from huddle_env import Scene, Simulation
 
     sim = Simulation(Scene.paper(n_penguins=n), seed=seed)
     sim.run(until=WARM_FROM_MINUTES * 60.0)
-    return {"seed": seed, "positions": sim.positions.copy(), "temperature": sim.heat.temperature.copy(),
-            "spacing": sim.grid.spacing, "tnz_fraction": sim.tnz_fraction()}
-
-
-def _sampler(state: dict):
-    """Bilinear T(points) between the cell centres of a warm state's field (clamped at the edges)."""
-    from scipy.interpolate import RegularGridInterpolator
-
-    T, h = state["temperature"], state["spacing"]
-    xc = (np.arange(T.shape[0]) + 0.5) * h
-    yc = (np.arange(T.shape[1]) + 0.5) * h
-    f = RegularGridInterpolator((xc, yc), T)
-
-    def sample(points):
-        p = np.column_stack([np.clip(points[:, 0], xc[0], xc[-1]), np.clip(points[:, 1], yc[0], yc[-1])])
-        return f(p)
-
-    return sample
+    return {"seed": seed, "sim": sim, "tnz_fraction": sim.tnz_fraction()}
 
 
 def run_one(task: tuple) -> dict:
@@ -126,7 +110,8 @@ def run_one(task: tuple) -> dict:
     if warm is None:
         sim = Simulation(scene, seed=seed)
     else:
-        sim = Simulation(scene, seed=seed, positions=warm["positions"], air_temperature=_sampler(warm))
+        src = warm["sim"]
+        sim = Simulation(scene, seed=seed, positions=src.positions, air_temperature=src.heat.sample)
     t_init = time.perf_counter() - t0
     times, pos, twc, frac = [0.0], [sim.positions.copy()], [sim.t_wc.copy()], []
     from huddle_env import metrics as M
@@ -282,10 +267,12 @@ def plot(rows: list[dict], fronts: dict, path: Path) -> None:
               100 * TARGET_DENSITY), ("twc_rms_c", "T_wc RMS over 0–60 s (°C)", None))
     for ax, (key, label, target) in zip(axes, panels):
         for r in rows:
+            if not np.isfinite(r[key]):  # e.g. no huddle to measure a density on
+                continue
             on = r["config"] in fronts[key]
             ax.scatter(r["cpu_s"], abs(r[key]) + 1e-3, color="C3" if on else "0.5", zorder=3)
             ax.annotate(r["config"], (r["cpu_s"], abs(r[key]) + 1e-3), fontsize=7, xytext=(3, 3), textcoords="offset points")
-        pts = sorted((r["cpu_s"], abs(r[key]) + 1e-3) for r in rows if r["config"] in fronts[key])
+        pts = sorted((r["cpu_s"], abs(r[key]) + 1e-3) for r in rows if r["config"] in fronts[key] and np.isfinite(r[key]))
         if pts:
             ax.plot(*zip(*pts), color="C3", lw=1, ls="--")
         if target is not None:
