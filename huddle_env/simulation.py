@@ -160,6 +160,8 @@ class Simulation:
         self.wind_refreshes_skipped = 0
         self.inflow_speed = float(a.wind_speed)  # m/s, the west inflow now (set_wind_speed changes it)
         self._inflow_changed = False
+        self._nl = None  # Verlet neighbour list (i, j, positions at the build), see _neighbour_list
+        self.neighbour_builds = 0
         self._zero_u = np.zeros((self.grid.nx + 1, self.grid.ny))
         self._zero_v = np.zeros((self.grid.nx, self.grid.ny + 1))
         self.heat = HeatSolver(self.grid, self._boundaries, diffusivity=a.eddy_diffusivity,
@@ -318,6 +320,7 @@ class Simulation:
                 self.wind.set_solid(self._chi)
                 self.wind.advance(dt)
                 self.wind_refreshes += 1
+                self._inflow_changed = False  # re-solved every step anyway
             elif self.time >= self._next_refresh - 1e-9 or self._inflow_changed:
                 moved = float(np.max(np.abs(self.positions - self._refreshed_at))) if self.n_penguins else 0.0
                 if moved > nm.wind_refresh_tolerance or nm.wind_refresh_tolerance == 0.0 or self._inflow_changed:
@@ -346,11 +349,11 @@ class Simulation:
         if skin <= 0.0:
             return None, None
         radius = self.scene.behaviour.contact_distance + skin
-        nl = getattr(self, "_nl", None)
+        nl = self._nl
         if nl is None or float(np.max(np.abs(self.positions - nl[2]), initial=0.0)) > 0.5 * skin:
             i, j = sph.neighbour_pairs(self.positions, radius)
             nl = self._nl = (i, j, self.positions.copy())
-            self.neighbour_builds = getattr(self, "neighbour_builds", 0) + 1
+            self.neighbour_builds += 1
         return (nl[0], nl[1]), (nl[0], nl[1], nl[2], radius)
 
     def set_wind_speed(self, speed: float) -> None:

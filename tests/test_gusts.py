@@ -12,9 +12,8 @@ from huddle_env import Scene, Simulation
 from huddle_env.boundaries import Inflow, Outflow, Wall
 from huddle_env.wind import WindSolver
 
-#: a tiny training scene (as conftest's TINY_SCENE, without the env's scene key)
-TINY = dict(length_x=10.0, length_y=6.0, placement_region=(2.0, 7.0, 1.0, 5.0), wind_spinup_time=2.0,
-            drive_slope=0.02)
+from .stress import TINY  # a tiny training scene with the strong drive
+
 
 
 def _channel(u0=2.0):
