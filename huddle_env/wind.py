@@ -683,6 +683,8 @@ class WindSolver:
         along = {"west": g.y_centres, "east": g.y_centres, "south": g.x_centres, "north": g.x_centres}
         self._profiles = {s: (b[s].speed(along[s]) if isinstance(b[s], Inflow) else np.zeros(along[s].shape))
                           for s in SIDES}
+        # largest |inflow speed| per side (the speed bound reads it every step; set_inflow updates it)
+        self._profile_max = {s: float(np.abs(p).max()) if p.size else 0.0 for s, p in self._profiles.items()}
         cw, ce, cs, cn = self._code_ints = tuple(int(c) for c in self._codes)
         # range of unknown (computed) faces per axis
         self._ilo = 0 if cw in (_OUTFLOW, _PERIODIC) else 1
@@ -920,7 +922,7 @@ class WindSolver:
         of the longest side L. Each :meth:`step` raises
         :class:`NumericalInstabilityError` when a face exceeds it.
         """
-        pr = {k: float(np.abs(p).max()) if p.size else 0.0 for k, p in self._profiles.items()}
+        pr = self._profile_max
         bx, by = self._blockage
         scale = max(self._initial_speed, float(np.abs(self._wall_speed).max()),
                     max(pr["west"], pr["east"]) * bx, max(pr["south"], pr["north"]) * by)
@@ -966,6 +968,7 @@ class WindSolver:
             if abs(net) > 1e-12 * (h * (abs(others) + float(np.abs(speed).sum())) + 1e-300):
                 raise ValueError(f"set_inflow({side!r}): net inflow {net!r} m²/s with no Outflow side")
         self._profiles[side] = np.array(speed, dtype=float)
+        self._profile_max[side] = float(np.abs(speed).max()) if speed.size else 0.0
         self.boundaries = {**self.boundaries, side: new}
         # every buffer: the step's work arrays carry the prescribed faces into the projection
         for up, vp in ((self._up, self._vp), (self._us, self._vs), (self._u1, self._v1)):
