@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import numpy as np
 import scipy.fft as sfft
+from numba import njit
 
 #: (transform, type, phase of mode k) per axis kind; phase(k, n) in radians.
 _KINDS = {
@@ -50,6 +51,21 @@ def axis_kind(low: str, high: str) -> str:
     return kind
 
 
+@njit(cache=True)
+def _line_solve(x, cp, inv):  # pragma: no cover - numba
+    """In place: the tridiagonal solves along axis 0 (sub- and super-diagonal 1) of every column,
+    from the factors ``cp`` (c'), ``inv`` (1 / pivot) of :meth:`PoissonSolver._factor_lines`."""
+    nx, ny = x.shape
+    for j in range(ny):
+        x[0, j] = x[0, j] * inv[0, j]
+    for i in range(1, nx):
+        for j in range(ny):
+            x[i, j] = (x[i, j] - x[i - 1, j]) * inv[i, j]
+    for i in range(nx - 2, -1, -1):
+        for j in range(ny):
+            x[i, j] = x[i, j] - cp[i, j] * x[i + 1, j]
+
+
 class PoissonSolver:
     """Exact transform solver of ``L phi = rhs`` with ``L`` the 5-point Laplacian (1/m²).
 
@@ -57,10 +73,14 @@ class PoissonSolver:
     :param spacing: cell side, m.
     :param kinds: (x kind, y kind), each ``"NN"``, ``"DD"``, ``"ND"``, ``"DN"`` or ``"P"``
         (first letter: low end, i.e. west or south).
-    :param workers: threads scipy.fft may use.
+    :param workers: threads scipy.fft may use (default 1: at 200 x 100 two threads measured slower).
+    :param method: ``"lines"`` (transform along y, a tridiagonal solve along x per mode: half the
+        transforms; x and y not periodic), ``"transform"`` (one transform per axis) or ``"auto"``
+        (lines where allowed). Both are exact to round-off.
     """
 
-    def __init__(self, shape: tuple[int, int], spacing: float, kinds: tuple[str, str], workers: int | None = None):
+    def __init__(self, shape: tuple[int, int], spacing: float, kinds: tuple[str, str], workers: int | None = None,
+                 method: str = "auto"):
         self.shape = (int(shape[0]), int(shape[1]))
         self.spacing = float(spacing)
         self.kinds = tuple(kinds)
@@ -68,9 +88,14 @@ class PoissonSolver:
             if k != "P" and k not in _KINDS:
                 raise ValueError(f"kinds: unknown axis kind {k!r}; allowed: NN, DD, ND, DN, P")
         if workers is None:
-            import os
-            workers = max(1, min(2, os.cpu_count() or 1))
+            workers = 1
         self.workers = int(workers)
+        if method not in ("auto", "lines", "transform"):
+            raise ValueError(f"method must be 'auto', 'lines' or 'transform'; got {method!r}")
+        lines_ok = "P" not in self.kinds and self.shape[0] >= 2
+        if method == "lines" and not lines_ok:
+            raise ValueError(f"method 'lines' needs non-periodic axes and nx >= 2; got kinds {self.kinds}, shape {self.shape}")
+        self.method = "lines" if (method == "lines" or (method == "auto" and lines_ok)) else "transform"
         self.periodic_axes = tuple(a for a in (0, 1) if self.kinds[a] == "P")
         self.real_axes = tuple(a for a in (0, 1) if self.kinds[a] != "P")
         # Eigenvalues of -L in transform space, in the layout the forward transform produces.
@@ -93,9 +118,43 @@ class PoissonSolver:
         if self.singular:
             inv[0, 0] = 0.0
         self._inverse_eigenvalues = inv
+        if self.method == "lines":
+            self._factor_lines(lam[1])
+
+    def _factor_lines(self, lam_y: np.ndarray) -> None:
+        """Thomas factors of (Δ² L_x − Δ² λ_m) for every y-mode m: sub/super-diagonal 1, diagonal −2
+        inside, −1 at a Neumann end and −3 at a Dirichlet end (ghosts φ₋₁ = ±φ₀)."""
+        nx, ny = self.shape
+        h2 = self.spacing ** 2
+        lo, hi = self.kinds[0][0], self.kinds[0][1]
+        diag = np.full((nx, ny), -2.0) - (lam_y * h2)[None, :]
+        diag[0] += 1.0 if lo == "N" else -1.0
+        diag[-1] += 1.0 if hi == "N" else -1.0
+        self._pin = None
+        if self.kinds[0] == "NN" and self.kinds[1] == "NN":
+            # the constant mode is singular: pin phi_0 = 0 in the m = 0 line, then remove its mean
+            diag[0, 0] = 1.0
+            self._pin = True
+        cp = np.empty((nx, ny))
+        inv = np.empty((nx, ny))
+        sup0 = np.ones(ny)
+        if self._pin:
+            sup0[0] = 0.0
+        inv[0] = 1.0 / diag[0]
+        cp[0] = sup0 * inv[0]
+        for i in range(1, nx):
+            inv[i] = 1.0 / (diag[i] - cp[i - 1])  # the sub-diagonal is 1 (for the pinned row it is used as is)
+            cp[i] = inv[i]
+        if self._pin:  # row 1 of the m = 0 line has sub-diagonal 1 but phi_0 is pinned to 0: no coupling back
+            pass
+        self._cp = cp
+        self._inv = inv
+        self._h2 = h2
 
     def solve(self, rhs: np.ndarray) -> np.ndarray:
         """Return ``phi`` with ``L phi = rhs`` (``rhs`` in 1/s gives ``phi`` in m²/s). ``rhs`` may be overwritten."""
+        if self.method == "lines":
+            return self._solve_lines(rhs)
         x = rhs
         w = self.workers
         for a in self.real_axes:
@@ -113,3 +172,17 @@ class PoissonSolver:
             f = sfft.idct if name == "dct" else sfft.idst
             x = f(x, type=typ, axis=a, overwrite_x=True, workers=w)
         return x
+
+    def _solve_lines(self, rhs: np.ndarray) -> np.ndarray:
+        name, typ, _ = _KINDS[self.kinds[1]]
+        f = sfft.dct if name == "dct" else sfft.dst
+        fi = sfft.idct if name == "dct" else sfft.idst
+        x = f(rhs, type=typ, axis=1, overwrite_x=True, workers=self.workers)
+        x *= self._h2
+        if self._pin:  # compatible data: drop the mean of the m = 0 line (as the transform drops the (0, 0) mode)
+            x[:, 0] -= x[:, 0].mean()
+            x[0, 0] = 0.0
+        _line_solve(x, self._cp, self._inv)
+        if self._pin:
+            x[:, 0] -= x[:, 0].mean()
+        return fi(x, type=typ, axis=1, overwrite_x=True, workers=self.workers)

@@ -1,0 +1,57 @@
+"""The exact Poisson solve of the pressure projection: both methods against the discrete operator."""
+
+import numpy as np
+import pytest
+
+from huddle_env.pressure import PoissonSolver
+
+KINDS = ["NN", "DD", "ND", "DN"]
+
+
+def apply_laplacian(phi: np.ndarray, h: float, kinds: tuple[str, str]) -> np.ndarray:
+    """The 5-point Laplacian with the solver's ghost rules: N φ₋₁ = φ₀, D φ₋₁ = −φ₀, P wrap."""
+    out = np.zeros_like(phi)
+    for axis, kind in enumerate(kinds):
+        p = np.moveaxis(phi, axis, 0)
+        if kind == "P":
+            lo, hi = p[-1:], p[:1]
+        else:
+            lo = p[:1] * (1.0 if kind[0] == "N" else -1.0)
+            hi = p[-1:] * (1.0 if kind[1] == "N" else -1.0)
+        ext = np.concatenate([lo, p, hi], axis=0)
+        out += np.moveaxis(ext[:-2] - 2.0 * ext[1:-1] + ext[2:], 0, axis) / h**2
+    return out
+
+
+@pytest.mark.parametrize("kx", KINDS + ["P"])
+@pytest.mark.parametrize("ky", KINDS + ["P"])
+def test_solution_satisfies_the_discrete_equation(kx, ky):
+    rng = np.random.default_rng(hash((kx, ky)) % 2**32)
+    shape, h = (24, 14), 0.5
+    rhs = rng.normal(size=shape)
+    singular = kx in ("NN", "P") and ky in ("NN", "P")
+    if singular:
+        rhs -= rhs.mean()  # compatible data
+    methods = ["transform"] + (["lines"] if "P" not in (kx, ky) else [])
+    sols = []
+    for method in methods:
+        solver = PoissonSolver(shape, h, (kx, ky), method=method)
+        assert solver.method == method
+        phi = solver.solve(rhs.copy())
+        res = apply_laplacian(phi, h, (kx, ky)) - rhs
+        assert np.max(np.abs(res)) < 1e-10 * np.max(np.abs(rhs)) / h**0
+        if singular:
+            assert abs(phi.mean()) < 1e-12 * np.max(np.abs(phi))  # the zero-mean solution
+        sols.append(phi)
+    if len(sols) == 2:
+        np.testing.assert_allclose(sols[1], sols[0], rtol=0, atol=1e-11 * np.max(np.abs(sols[0])))
+
+
+def test_auto_picks_lines_unless_an_axis_is_periodic_and_lines_refuses_periodic():
+    assert PoissonSolver((8, 6), 1.0, ("ND", "NN")).method == "lines"
+    assert PoissonSolver((8, 6), 1.0, ("P", "NN")).method == "transform"
+    assert PoissonSolver((8, 6), 1.0, ("ND", "P")).method == "transform"
+    with pytest.raises(ValueError, match="lines"):
+        PoissonSolver((8, 6), 1.0, ("ND", "P"), method="lines")
+    with pytest.raises(ValueError, match="method"):
+        PoissonSolver((8, 6), 1.0, ("ND", "NN"), method="fft")
