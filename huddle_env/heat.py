@@ -142,6 +142,10 @@ def _bc_code(spec: Boundary) -> int:
 
 
 # --------------------------------------------------------------------------- kernels
+# Serial kernels (``nb.prange`` runs as ``range``): a parallel region costs a thread hand-off per call,
+# which on a loaded 2-core machine (RL training: env processes + learner) measured 2.3 ms per call
+# against 0.27 ms serial for the training scene's 80 x 40 face fluxes; the wind's kernels are serial
+# for the same reason (benchmarks/results/wind_step.md).
 
 
 @nb.njit(cache=True, inline="always")
@@ -161,7 +165,8 @@ def _face_coefficients(vel_out, interior, bc, th_bc, c, k):
 def _implicit_coefficients(u, v, kappa, dx, dt, decay, bcs, th_bc, diag, aw, ae, as_, an, rhs_bc):
     """Matrix of the backward-Euler donor-cell step in θ = T − T_a (5-point, an M-matrix).
 
-    Row (i, j): ``diag θ_ij + aw θ_W + ae θ_E + as θ_S + an θ_N = θ_old + Δt S + rhs_bc``,
+    Row (i, j): ``d θ_ij + aw θ_W + ae θ_E + as θ_S + an θ_N = θ_old + Δt S + rhs_bc``; ``diag`` holds
+    1/d (the Gauss–Seidel sweeps multiply by it: a multiplication, not a division, on their critical path),
     from ``θ/decay + Δt/Δ · div F(θ) = θ_old + Δt S`` with the donor-cell + diffusion
     face fluxes of :func:`_face_fluxes` (limiter 0) and the same boundary treatment.
     """
@@ -177,28 +182,52 @@ def _implicit_coefficients(u, v, kappa, dx, dt, decay, bcs, th_bc, diag, aw, ae,
             d1, r1, aw[i, j] = _face_coefficients(-u[i, j], i > 0 or per_x, bcs[0], th_bc[0], c, k)
             d2, r2, an[i, j] = _face_coefficients(v[i, j + 1], j < ny - 1 or per_y, bcs[3], th_bc[3], c, k)
             d3, r3, as_[i, j] = _face_coefficients(-v[i, j], j > 0 or per_y, bcs[2], th_bc[2], c, k)
-            diag[i, j] = 1.0 / decay + d0 + d1 + d2 + d3
+            diag[i, j] = 1.0 / (1.0 / decay + d0 + d1 + d2 + d3)  # stored inverted: the sweeps multiply
             rhs_bc[i, j] = r0 + r1 + r2 + r3
 
 
+#: |θ| below which the Gauss–Seidel iterate is set to 0, K. θ* only sets the fluxes of the conservative
+#: update (the budget closes whatever it is); T itself (≈ −25 °C, ulp 3.6e-15 K) cannot hold such a deviation.
+_FLUSH = 1e-100
+
+
+@nb.njit(cache=True, inline="always")
+def _gs_cell(th, rhs, inv, aw, ae, as_, an, i, im, ip, j, jm, jp, change):
+    new = (rhs[i, j] - aw[i, j] * th[im, j] - ae[i, j] * th[ip, j] - as_[i, j] * th[i, jm]
+           - an[i, j] * th[i, jp]) * inv[i, j]
+    if abs(new) < _FLUSH:  # upwind of the heat θ decays by ~κ/(uΔ) a cell into subnormals: ~100x slower arithmetic
+        new = 0.0
+    dd = abs(new - th[i, j])
+    th[i, j] = new
+    return dd if dd > change else change
+
+
 @nb.njit(cache=True)
-def _gs_sweep(th, rhs, diag, aw, ae, as_, an, per_x, per_y, di, dj):
+def _gs_sweep(th, rhs, inv, aw, ae, as_, an, per_x, per_y, di, dj):
+    """One Gauss–Seidel sweep in the order (di, dj) = (±1, ±1); returns the largest change (K).
+    ``inv`` is the inverted diagonal. The first and last cell of a column are done apart from the
+    interior ones, so the inner loop has no boundary branches."""
     nx, ny = th.shape
     change = 0.0
     for ii in range(nx):
         i = ii if di > 0 else nx - 1 - ii
         im = i - 1 if i > 0 else (nx - 1 if per_x else 0)
         ip = i + 1 if i < nx - 1 else (0 if per_x else nx - 1)
-        for jj in range(ny):
-            j = jj if dj > 0 else ny - 1 - jj
-            jm = j - 1 if j > 0 else (ny - 1 if per_y else 0)
-            jp = j + 1 if j < ny - 1 else (0 if per_y else ny - 1)
-            s = rhs[i, j] - aw[i, j] * th[im, j] - ae[i, j] * th[ip, j] - as_[i, j] * th[i, jm] - an[i, j] * th[i, jp]
-            new = s / diag[i, j]
-            dd = abs(new - th[i, j])
-            if dd > change:
-                change = dd
-            th[i, j] = new
+        if ny == 1:
+            change = _gs_cell(th, rhs, inv, aw, ae, as_, an, i, im, ip, 0, 0, 0, change)
+            continue
+        s_lo = ny - 1 if per_y else 0  # south neighbour of j = 0
+        n_hi = 0 if per_y else ny - 1  # north neighbour of j = ny - 1
+        if dj > 0:
+            change = _gs_cell(th, rhs, inv, aw, ae, as_, an, i, im, ip, 0, s_lo, 1, change)
+            for j in range(1, ny - 1):
+                change = _gs_cell(th, rhs, inv, aw, ae, as_, an, i, im, ip, j, j - 1, j + 1, change)
+            change = _gs_cell(th, rhs, inv, aw, ae, as_, an, i, im, ip, ny - 1, ny - 2, n_hi, change)
+        else:
+            change = _gs_cell(th, rhs, inv, aw, ae, as_, an, i, im, ip, ny - 1, ny - 2, n_hi, change)
+            for j in range(ny - 2, 0, -1):
+                change = _gs_cell(th, rhs, inv, aw, ae, as_, an, i, im, ip, j, j - 1, j + 1, change)
+            change = _gs_cell(th, rhs, inv, aw, ae, as_, an, i, im, ip, 0, s_lo, 1, change)
     return change
 
 
@@ -270,7 +299,7 @@ def _boundary_flux(bc, t_in_cell, vel_out, t_bc, ambient, kappa_dx):
     return 0.0
 
 
-@nb.njit(cache=True, parallel=True)
+@nb.njit(cache=True)
 def _face_fluxes(T, u, v, ambient, kappa, dx, limiter, lw, bcs, t_bcs, fx, fy):
     """Fill fx (nx + 1, ny) and fy (nx, ny + 1) with the face fluxes (°C·m/s, +x / +y).
 
@@ -346,7 +375,7 @@ def _boundary_outflow(fx, fy, per_x, per_y):
     return total
 
 
-@nb.njit(cache=True, parallel=True)
+@nb.njit(cache=True)
 def _combine(T0, T1, fx, fy, source, source_factor, dt, dx, w0, w1, decay, ambient, out):
     """out = w0·T0 + w1·(T1 − Δt/Δ·div F + Δt·source·source_factor), then the exact vertical decay.
 
@@ -380,7 +409,7 @@ def _combine(T0, T1, fx, fy, source, source_factor, dt, dx, w0, w1, decay, ambie
     return lost, excess, released
 
 
-@nb.njit(cache=True, parallel=True)
+@nb.njit(cache=True)
 def _advective_rate(u, v, upwind):
     """max over cells of the advective inverse time scale × Δ (m/s); NaN if any velocity is NaN.
 
@@ -441,7 +470,7 @@ def _cell_weight(i, j, x, y, r2, dx, nsub, smooth):
     return w
 
 
-@nb.njit(cache=True, parallel=True, error_model="numpy")
+@nb.njit(cache=True, error_model="numpy")
 def _lw_time_limit(u, v, dx, diffusion_rate):
     """Largest Δt (s) keeping every cell's update of the single-stage limited (Lax–Wendroff
     type) scheme a convex combination: per cell Σ_in c_f + Σ_out c_f (1 − c_f) + Δt·D ≤ 1
@@ -475,6 +504,38 @@ def _lw_time_limit(u, v, dx, diffusion_rate):
     if not math.isfinite(check):
         return math.nan
     return best
+
+
+@nb.njit(cache=True)
+def _sample_centres(T, px, py, dx, per_x, per_y, out):
+    """Bilinear interpolation of T between cell centres at the points (px, py), m: clamped to the
+    outermost centres, wrapped on a periodic side (see :meth:`HeatSolver.sample`)."""
+    nx, ny = T.shape
+    for k in range(px.shape[0]):
+        f = px[k] / dx - 0.5
+        if per_x:
+            fl = np.floor(f)
+            wx = f - fl
+            i0 = int(fl) % nx
+            i1 = (i0 + 1) % nx
+        else:
+            f = min(max(f, 0.0), nx - 1.0)
+            i0 = min(int(np.floor(f)), nx - 2)
+            wx = f - i0
+            i1 = i0 + 1
+        g = py[k] / dx - 0.5
+        if per_y:
+            gl = np.floor(g)
+            wy = g - gl
+            j0 = int(gl) % ny
+            j1 = (j0 + 1) % ny
+        else:
+            g = min(max(g, 0.0), ny - 1.0)
+            j0 = min(int(np.floor(g)), ny - 2)
+            wy = g - j0
+            j1 = j0 + 1
+        out[k] = ((1 - wx) * ((1 - wy) * T[i0, j0] + wy * T[i0, j1])
+                  + wx * ((1 - wy) * T[i1, j0] + wy * T[i1, j1]))
 
 
 @nb.njit(cache=True)
@@ -911,23 +972,7 @@ class HeatSolver:
             raise ValueError(f"points must have shape (n, 2) (m); got {p.shape}")
         if not np.all(np.isfinite(p)):
             raise ValueError("points must be finite (m)")
-        dx = self.grid.spacing
-        nx, ny = self.grid.shape
-        T = self._T
-        idx = []
-        for axis, n, periodic in ((0, nx, self._bcs[0] == _PERIODIC), (1, ny, self._bcs[2] == _PERIODIC)):
-            f = p[:, axis] / dx - 0.5
-            if periodic:
-                i0 = np.floor(f)
-                w = f - i0
-                i0 = i0.astype(np.int64) % n
-                i1 = (i0 + 1) % n
-            else:
-                f = np.clip(f, 0.0, n - 1)
-                i0 = np.minimum(np.floor(f).astype(np.int64), n - 2)
-                w = f - i0
-                i1 = i0 + 1
-            idx.append((i0, i1, w))
-        (i0, i1, wx), (j0, j1, wy) = idx
-        return ((1 - wx) * ((1 - wy) * T[i0, j0] + wy * T[i0, j1])
-                + wx * ((1 - wy) * T[i1, j0] + wy * T[i1, j1]))
+        out = np.empty(p.shape[0])
+        _sample_centres(self._T, np.ascontiguousarray(p[:, 0]), np.ascontiguousarray(p[:, 1]), self.grid.spacing,
+                        bool(self._bcs[0] == _PERIODIC), bool(self._bcs[2] == _PERIODIC), out)
+        return out
