@@ -561,6 +561,54 @@ def _correct_py(up, vp, phi, h, ilo, ihi, jlo, jhi, cw, ce, cs, cn):
 
 
 @njit(cache=True)
+def _refill_sweeps(p, valid, todo, sweeps):  # pragma: no cover - numba
+    """Up to ``sweeps`` Jacobi sweeps: every ``todo`` cell with a ``valid`` 4-neighbour takes the mean
+    of those neighbours (as of the sweep's start) and becomes valid; cells left after the last
+    sweep get 0 (no fluid anywhere near). In place on p (pressure), valid, todo."""
+    nx, ny = p.shape
+    ri = np.empty(nx * ny, dtype=np.int64)
+    rj = np.empty(nx * ny, dtype=np.int64)
+    rv = np.empty(nx * ny)
+    for _ in range(sweeps):
+        n_todo = 0
+        n_ready = 0
+        for i in range(nx):
+            for j in range(ny):
+                if not todo[i, j]:
+                    continue
+                n_todo += 1
+                acc = 0.0
+                cnt = 0.0
+                if i > 0 and valid[i - 1, j]:
+                    acc += p[i - 1, j]
+                    cnt += 1.0
+                if i < nx - 1 and valid[i + 1, j]:
+                    acc += p[i + 1, j]
+                    cnt += 1.0
+                if j > 0 and valid[i, j - 1]:
+                    acc += p[i, j - 1]
+                    cnt += 1.0
+                if j < ny - 1 and valid[i, j + 1]:
+                    acc += p[i, j + 1]
+                    cnt += 1.0
+                if cnt > 0.0:
+                    ri[n_ready] = i
+                    rj[n_ready] = j
+                    rv[n_ready] = acc / cnt
+                    n_ready += 1
+        if n_todo == 0:
+            return
+        for k in range(n_ready):
+            p[ri[k], rj[k]] = rv[k]
+            valid[ri[k], rj[k]] = True
+            todo[ri[k], rj[k]] = False
+    for i in range(nx):
+        for j in range(ny):
+            if todo[i, j]:
+                p[i, j] = 0.0
+
+
+@njit(cache=True)
 def _sample_faces(up, vp, h, px, py, out):
     """Bilinear velocity at points (n, 2) m from the padded face arrays (ghosts included)."""
     nx = vp.shape[0] - 2
@@ -824,25 +872,7 @@ class WindSolver:
         if not vacated.any():
             return
         valid = (old == 0.0) & ~vacated & (np.abs(p) <= bound)
-        todo = vacated.copy()
-        nx, ny = p.shape
-        for _ in range(sweeps):
-            if not todo.any():
-                return
-            acc = np.zeros_like(p)
-            cnt = np.zeros_like(p)
-            for sl_dst, sl_src in (((slice(1, None), slice(None)), (slice(None, -1), slice(None))),
-                                   ((slice(None, -1), slice(None)), (slice(1, None), slice(None))),
-                                   ((slice(None), slice(1, None)), (slice(None), slice(None, -1))),
-                                   ((slice(None), slice(None, -1)), (slice(None), slice(1, None)))):
-                ok = valid[sl_src]
-                acc[sl_dst] += np.where(ok, p[sl_src], 0.0)
-                cnt[sl_dst] += ok
-            ready = todo & (cnt > 0)
-            p[ready] = acc[ready] / cnt[ready]
-            valid |= ready
-            todo &= ~ready
-        p[todo] = 0.0  # no fluid anywhere near (whole domain solid): nothing to continue from
+        _refill_sweeps(p, valid, vacated.copy(), int(sweeps))
 
     def reset(self, velocity=None, project: bool = True) -> None:
         """Set the velocity field and the clock to 0.
@@ -1134,6 +1164,12 @@ class WindSolver:
         np.add(v[:, :-1], v[:, 1:], out=out[..., 1])
         out *= 0.5
         return out
+
+    def padded_faces(self) -> tuple[np.ndarray, np.ndarray]:
+        """The face arrays with their ghost layers filled by the boundary conditions (views, not
+        copies: read only), for compiled samplers such as :func:`huddle_env.coupling.ring_wind`."""
+        self._apply_boundaries(self._up, self._vp)
+        return self._up, self._vp
 
     def sample(self, points: np.ndarray) -> np.ndarray:
         """Bilinear velocity (n, 2), m/s, at points (n, 2), m, from the face arrays.
