@@ -9,6 +9,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numba import njit
 
@@ -111,3 +113,90 @@ def sample_cells(grid: Grid, field: np.ndarray, points: np.ndarray) -> np.ndarra
     f = field
     return ((1 - tx) * (1 - ty) * f[i0, j0] + tx * (1 - ty) * f[i0 + 1, j0]
             + (1 - tx) * ty * f[i0, j0 + 1] + tx * ty * f[i0 + 1, j0 + 1])
+
+
+def ring_offsets(radius: float, spacing: float, n_points: int = RING_POINTS, offset_cells: float = 1.0) -> np.ndarray:
+    """(n_points, 2) offsets of the exposure ring from a body centre, m (the ring of :func:`exposure_ring`)."""
+    ang = 2.0 * np.pi * (np.arange(n_points) + 0.5) / n_points
+    return np.ascontiguousarray((radius + offset_cells * spacing) * np.stack([np.cos(ang), np.sin(ang)], axis=1))
+
+
+@njit(cache=True)
+def _ring_wind(x, offsets, up, vp, chi, dx, out_vel, out_speed):  # pragma: no cover - numba
+    """Per penguin: the open-fraction-weighted ring means of u, v and |u| (see :func:`ring_wind`)."""
+    nx, ny = chi.shape
+    nvx = vp.shape[0] - 2  # = nx
+    nuy = up.shape[1] - 2  # = ny
+    m = offsets.shape[0]
+    for k in range(x.shape[0]):
+        su = 0.0
+        sv = 0.0
+        ss = 0.0
+        sw = 0.0
+        pu = 0.0
+        pv = 0.0
+        ps = 0.0
+        for q in range(m):
+            px = x[k, 0] + offsets[q, 0]
+            py = x[k, 1] + offsets[q, 1]
+            # wind at the point from the padded faces (as WindSolver.sample)
+            xs = px / dx
+            ys = py / dx
+            s_ = xs + 1.0
+            t_ = ys + 0.5
+            i0 = min(max(int(np.floor(s_)), 0), nvx + 1)
+            j0 = min(max(int(np.floor(t_)), 0), nuy)
+            a = min(max(s_ - i0, 0.0), 1.0)
+            b = min(max(t_ - j0, 0.0), 1.0)
+            uu = ((1 - a) * (1 - b) * up[i0, j0] + a * (1 - b) * up[i0 + 1, j0]
+                  + (1 - a) * b * up[i0, j0 + 1] + a * b * up[i0 + 1, j0 + 1])
+            s_ = xs + 0.5
+            t_ = ys + 1.0
+            i0 = min(max(int(np.floor(s_)), 0), nvx)
+            j0 = min(max(int(np.floor(t_)), 0), nuy + 1)
+            a = min(max(s_ - i0, 0.0), 1.0)
+            b = min(max(t_ - j0, 0.0), 1.0)
+            vv = ((1 - a) * (1 - b) * vp[i0, j0] + a * (1 - b) * vp[i0 + 1, j0]
+                  + (1 - a) * b * vp[i0, j0 + 1] + a * b * vp[i0 + 1, j0 + 1])
+            # solid fraction at the point (as sample_cells)
+            fx = min(max(px / dx - 0.5, 0.0), nx - 1.0)
+            fy = min(max(py / dx - 0.5, 0.0), ny - 1.0)
+            ci = min(int(fx), nx - 2)
+            cj = min(int(fy), ny - 2)
+            tx = fx - ci
+            ty = fy - cj
+            c = ((1 - tx) * (1 - ty) * chi[ci, cj] + tx * (1 - ty) * chi[ci + 1, cj]
+                 + (1 - tx) * ty * chi[ci, cj + 1] + tx * ty * chi[ci + 1, cj + 1])
+            w = min(max(1.0 - c, 0.0), 1.0)
+            sp = math.hypot(uu, vv)
+            su += w * uu
+            sv += w * vv
+            ss += w * sp
+            sw += w
+            pu += uu
+            pv += vv
+            ps += sp
+        if sw > 1e-6:
+            out_vel[k, 0] = su / sw
+            out_vel[k, 1] = sv / sw
+            out_speed[k] = ss / sw
+        else:  # enclosed by neighbours: the plain mean (itself ~0, the penalised flow)
+            out_vel[k, 0] = pu / m
+            out_vel[k, 1] = pv / m
+            out_speed[k] = ps / m
+
+
+def ring_wind(grid: Grid, positions: np.ndarray, offsets: np.ndarray, up: np.ndarray, vp: np.ndarray,
+              chi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The wind each penguin feels, in one compiled pass: ((N, 2) mean velocity, (N,) mean speed), m/s.
+
+    The same quantity as sampling the wind (bilinear from the faces) and χ (bilinear between cell
+    centres) at :func:`exposure_ring` points and taking :func:`ring_average` of u, v and |u| —
+    without the (N·n_points)-long temporaries. ``up``, ``vp`` are the wind's padded face arrays
+    with their ghosts filled (``WindSolver._up``/``_vp`` after ``_apply_boundaries``).
+    """
+    x = np.ascontiguousarray(positions, dtype=np.float64)
+    vel = np.empty((x.shape[0], 2))
+    speed = np.empty(x.shape[0])
+    _ring_wind(x, offsets, up, vp, chi, grid.spacing, vel, speed)
+    return vel, speed

@@ -20,6 +20,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from numba import njit
 from numpy.typing import ArrayLike
 
 # --- wind-chill constants (JAG/TI 2001; V in km/h, T in °C) -----------------
@@ -185,6 +186,44 @@ def metabolic_heat_loss(
     if not np.all(np.isfinite(a)) or np.any(a < 0):
         raise ValueError(f"area must be finite and >= 0 m²; got {area!r}")
     return np.asarray(c * (tb - np.asarray(t_wc, dtype=float)) * a)[()]
+
+
+@njit(cache=True)
+def _chill_and_loss(t, w, calm, full, tmax, band, tb, c, a, t_wc, loss):  # pragma: no cover - numba
+    """T_wc and MR per penguin in one pass: the arithmetic of :func:`wind_chill` (with ``band`` > 0)
+    and :func:`metabolic_heat_loss`, term by term."""
+    for k in range(t.shape[0]):
+        tk = t[k]
+        s = (w[k] * KMH_PER_MS) ** _WC_EXP
+        chill = (_WC_A + _WC_B * tk + _WC_C * s + _WC_D * tk * s) - tk
+        x = min(max((w[k] - calm) / (full - calm), 0.0), 1.0)
+        wv = x * x * (3.0 - 2.0 * x)
+        y = min(max((tmax - tk) / band, 0.0), 1.0)
+        wt = y * y * (3.0 - 2.0 * y)
+        t_wc[k] = tk + wv * wt * chill
+        loss[k] = c * (tb - t_wc[k]) * a
+
+
+def wind_chill_and_heat_loss(temperature: np.ndarray, wind_speed: np.ndarray, body_temperature: float,
+                             conductance: float, area: float) -> tuple[np.ndarray, np.ndarray]:
+    """(T_wc, MR) = (:func:`wind_chill` (defaults), :func:`metabolic_heat_loss`) for (N,) arrays in one
+    compiled pass, °C and W: the simulation's per-step exposure. Checks as those functions do."""
+    t = np.ascontiguousarray(temperature, dtype=np.float64)
+    w = np.ascontiguousarray(wind_speed, dtype=np.float64)
+    if t.ndim != 1 or w.shape != t.shape:
+        raise ValueError(f"temperature and wind_speed must be (N,) arrays of one shape; got {t.shape}, {w.shape}")
+    if w.size and float(w.min()) < 0:
+        raise ValueError(f"wind_speed must be >= 0 m/s; got minimum {float(np.min(w))!r}")
+    tb = _check_finite_real("body_temperature", body_temperature)
+    c = _check_finite_real("conductance", conductance)
+    a = _check_finite_real("area", area)
+    if c < 0 or a < 0:
+        raise ValueError(f"conductance and area must be >= 0; got {conductance!r}, {area!r}")
+    t_wc = np.empty_like(t)
+    loss = np.empty_like(t)
+    _chill_and_loss(t, w, CALM_SPEED, FULL_CHILL_SPEED, MAX_CHILL_TEMPERATURE, TEMPERATURE_BLEND, tb, c, a,
+                    t_wc, loss)
+    return t_wc, loss
 
 
 def _check_zone(lower: float, upper: float) -> tuple[float, float]:

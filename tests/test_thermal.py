@@ -159,3 +159,21 @@ def test_huddle_drive_rejects_bad_parameters():
         huddle_drive(0.0, slope=-1.0)
     with pytest.raises(ValueError, match="max_drive"):
         huddle_drive(0.0, max_drive=0.0)
+
+
+def test_compiled_chill_and_loss_equals_the_reference_functions():
+    """The simulation's one-pass T_wc/MR kernel = wind_chill + metabolic_heat_loss, over the whole
+    range: calm, the 4.8-5 km/h ramp, the 8-10 °C fade-out, warm air, storms."""
+    from huddle_env.thermal import metabolic_heat_loss, wind_chill, wind_chill_and_heat_loss
+
+    rng = np.random.default_rng(0)
+    t = np.concatenate([rng.uniform(-60, 40, 5000), np.linspace(7.0, 11.0, 400), [-25.0, 10.0, 8.0]])
+    v = np.concatenate([rng.uniform(0, 30, 5000), np.linspace(1.2, 1.5, 400), [0.0, 1.3333333, 1.3888889]])
+    got_wc, got_mr = wind_chill_and_heat_loss(t, v, 37.7, 0.104, 1.0)
+    want_wc = wind_chill(t, v)
+    np.testing.assert_allclose(got_wc, want_wc, rtol=1e-13, atol=1e-12)
+    np.testing.assert_allclose(got_mr, metabolic_heat_loss(want_wc, 37.7, 0.104, 1.0), rtol=1e-12, atol=1e-12)
+    with pytest.raises(ValueError, match="wind_speed"):
+        wind_chill_and_heat_loss(t[:2], np.array([1.0, -0.1]), 37.7, 0.104, 1.0)
+    with pytest.raises(ValueError, match="shape"):
+        wind_chill_and_heat_loss(t[:2], v[:3], 37.7, 0.104, 1.0)
