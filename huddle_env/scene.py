@@ -190,17 +190,19 @@ class Numerics(_Section):
     """Time steps and the multi-rate schedule (DESIGN §1.4)."""
 
     section: ClassVar[str] = "numerics"
-    coupling_dt: float = _p(0.5, "s", "numerics", "coupling step: exposure sampled, heat deposited, drive set (article: 0.02 s)", "positive")
+    coupling_dt: float = _p(1.0, "s", "numerics", "coupling step: exposure sampled, heat lost, drive set (article: 0.02 s); 1 s in the fast preset (benchmarks/results/runtime_vs_error*.md: as accurate as 0.5 s), 0.5 s in 'accurate'", "positive")
     body_dt: float = _p(0.1, "s", "numerics", "penguin integration sub-step (at most coupling_dt)", "positive")
     neighbour_skin: float = _p(0.3, "m", "numerics", "Verlet skin: the contact/overlap neighbour list (radius contact_distance + skin) is reused until a bird has moved skin/2; 0 = search every sub-step (same result, benchmarks/results/runtime_vs_error.md)", "nonneg")
     wind_refresh_interval: float = _p(30.0, "s", "article", "re-solve the wind with the new obstacle mask every this many s; 0 = every coupling step (reference)", "nonneg")
     wind_refresh_tolerance: float = _p(0.05, "m", "numerics", "a scheduled wind refresh is skipped while no penguin has moved more than this since the last one (nothing the wind sees changed); 0 = always refresh", "nonneg")
-    wind_settle_time: float = _p(3.0, "s", "numerics", "simulated time the wind is advanced at each refresh (between refreshes it is frozen)", "nonneg")
+    wind_settle_time: float = _p(1.5, "s", "numerics", "simulated time the wind is advanced at each refresh (between refreshes it is frozen): 1.5 s leaves 0.06–0.08 m/s RMS error in the felt wind against a 12 s settle, the wake's own unsteadiness between 3 and 12 s (0.05–0.07); 3 s (article presets) 0.05–0.07, no refresh 0.3 (docs/calibration.md)", "nonneg")
     wind_spinup_time: float = _p(40.0, "s", "numerics", "wind advanced before t = 0 (two flow-through times of the paper domain)", "nonneg")
     projection_iterations: int = _p(1, "-", "numerics", "penalise/project passes per wind step; 1 suffices with the incremental projection (leak table in benchmarks/results/wind_convergence.md)", "int>=1")
     wind_advection: str = _p("hybrid", "-", "numerics", "momentum advection of the wind: hybrid (central/donor cell; the fast preset) or limited (TVD MUSCL + Heun, ~8x the cost per simulated s, 11x less numerical viscosity: numerics='accurate' / 'reference'); benchmarks/results/wind_advection.md, runtime_vs_error.md", ("limited", "hybrid"))
-    wind_cfl: float = _p(0.5, "-", "numerics", "safety factor on the wind scheme's monotonicity step bound (benchmarks/results/wind_step.md)", "fraction")
+    wind_cfl: float = _p(0.9, "-", "numerics", "safety factor on the wind scheme's monotonicity step bound (benchmarks/results/wind_step.md); 0.9 and 0.5 give the same felt wind to 0.003 m/s RMS after a refresh (docs/calibration.md); 0.5 in the article presets", "fraction")
     heat_cfl: float = _p(0.9, "-", "numerics", "CFL safety factor of the temperature's adaptive steps", "fraction")
+    heat_every: int = _p(5, "-", "numerics", "the air temperature is advanced once every this many coupling steps, with the heat the penguins lost over them (energy exact); 1 = every step (article, reference). The implicit step is stable for any length; 5 (a 5 s step, one per RL decision) chosen in benchmarks/results/runtime_vs_error*.md", "int>=1")
+    heat_tolerance: float = _p(1e-5, "K", "numerics", "implicit temperature step: Gauss–Seidel stops when a round changes no cell by more than this (the flux update keeps the budget exact whatever it is); at a 5 s step of the paper scene 1e-5 K leaves 4e-7 K of error in 5 rounds, 1e-6 K 6e-8 K in 6 (against 1e-14); 1e-8 in the article presets", "positive")
     heat_advection: str = _p("implicit", "-", "numerics", "air-temperature scheme: implicit (backward-Euler donor cell, any step), limited (TVD + SSP-RK2), limited_lw, upwind (explicit, CFL-limited)", ("implicit", "limited", "limited_lw", "upwind"))
     duration: float = _p(7200.0, "s", "article", "episode length (article: 2 h)", "positive")
 
@@ -216,11 +218,12 @@ class Numerics(_Section):
 NUMERICS_PRESETS: dict[str, dict[str, Any]] = {
     "fast": {},
     "accurate": {"grid_spacing": 0.25, "wind_advection": "limited", "coupling_dt": 0.5, "body_dt": 0.1,
-                 "wind_refresh_interval": 30.0},
+                 "wind_refresh_interval": 30.0, "heat_every": 1, "heat_tolerance": 1e-8, "wind_cfl": 0.5, "wind_settle_time": 3.0},
     "article": {"grid_spacing": 0.25, "wind_advection": "limited", "coupling_dt": 0.02, "body_dt": 0.02,
-                "wind_refresh_interval": 30.0},
+                "wind_refresh_interval": 30.0, "heat_every": 1, "heat_tolerance": 1e-8, "wind_cfl": 0.5,
+                "wind_settle_time": 3.0},
     "reference": {"grid_spacing": 0.25, "wind_advection": "limited", "coupling_dt": 0.02, "body_dt": 0.02,
-                  "wind_refresh_interval": 0.0, "neighbour_skin": 0.0},
+                  "wind_refresh_interval": 0.0, "neighbour_skin": 0.0, "heat_every": 1, "heat_tolerance": 1e-8, "wind_cfl": 0.5, "wind_settle_time": 3.0},
 }
 
 SECTIONS = (("domain", Domain), ("air", Air), ("penguins", Penguins), ("behaviour", Behaviour), ("numerics", Numerics))

@@ -10,7 +10,9 @@ One coupling step (``Scene.numerics.coupling_dt``), in the article's order
    ring just outside its body, T_exp,i = T_i, wind chill T_wc,i, heat loss
    MR_i = C (T_b − T_wc,i) A;
 3. heat: MR_i deposited into the air over ``heat_deposition_radius`` and the
-   temperature advanced over the step (adaptive stable sub-steps, frozen wind);
+   temperature advanced (implicit, frozen wind) — every ``heat_every`` coupling
+   steps, with the heat lost over those steps entering at once as their mean power
+   (energy exact: released into the air + :attr:`Simulation.heat_pending` = lost);
 4. behaviour: drive b(T_wc,i) ê_i (or the caller's ``drive``), plus the body
    law, integrated with ``body_dt`` sub-steps.
 
@@ -34,7 +36,8 @@ import numpy as np
 from . import metrics as _metrics
 from . import sph, thermal
 from .boundaries import Inflow, Outflow, Periodic, Wall
-from .coupling import exposure_ring, ring_average, sample_cells, solid_fraction
+from .bodies import BodyIntegrator
+from .coupling import ring_offsets, ring_wind, solid_fraction
 from .errors import check_finite
 from .grid import Grid
 from .heat import HeatSolver, deposit_heat
@@ -160,15 +163,20 @@ class Simulation:
         self.wind_refreshes_skipped = 0
         self.inflow_speed = float(a.wind_speed)  # m/s, the west inflow now (set_wind_speed changes it)
         self._inflow_changed = False
-        self._nl = None  # Verlet neighbour list (i, j, positions at the build), see _neighbour_list
-        self.neighbour_builds = 0
+        r = p.body_radius
+        self._bodies = BodyIntegrator(  # the body sub-steps in one compiled call (Verlet list inside)
+            hard_core_distance=b.hard_core_distance, contact_distance=b.contact_distance,
+            stiffness=b.contact_stiffness, max_speed=b.max_speed, damping_time=b.damping_time,
+            bounds=(r, d.length_x - r, r, d.length_y - r), skin=nm.neighbour_skin)
         self._zero_u = np.zeros((self.grid.nx + 1, self.grid.ny))
         self._zero_v = np.zeros((self.grid.nx, self.grid.ny + 1))
         self.heat = HeatSolver(self.grid, self._boundaries, diffusivity=a.eddy_diffusivity,
                                ambient=a.air_temperature, layer_height=a.layer_height,
                                air_density=a.air_density, air_heat_capacity=a.air_heat_capacity,
                                vertical_exchange_time=a.vertical_exchange_time,
-                               advection=nm.heat_advection, cfl=nm.heat_cfl)
+                               advection=nm.heat_advection, cfl=nm.heat_cfl, implicit_tolerance=nm.heat_tolerance)
+        self._heat_pending = np.zeros(n)  # J lost by each penguin since the last temperature step
+        self._heat_count = 0              # coupling steps since the last temperature step
         if air_temperature is not None:
             if callable(air_temperature):  # T(points (M, 2) m) -> (M,) °C, e.g. another run's heat.sample
                 xc, yc = np.meshgrid(self.grid.x_centres, self.grid.y_centres, indexing="ij")
@@ -183,12 +191,19 @@ class Simulation:
             except ValueError as err:
                 raise ValueError(f"air_temperature: {err}") from None
         self._source = np.zeros(self.grid.shape)
+        self._ring = ring_offsets(p.body_radius, self.grid.spacing, offset_cells=p.exposure_offset_cells)
         self._update_exposure()
 
     # ----------------------------------------------------------------- state
     @property
     def n_penguins(self) -> int:
         return self.scene.penguins.n_penguins
+
+    @property
+    def heat_pending(self) -> float:
+        """Heat the penguins have lost since the air temperature was last advanced, J (0 when
+        ``heat_every`` = 1, or right after a temperature step): released + pending = lost."""
+        return float(self._heat_pending.sum())
 
     @property
     def air_temperature(self) -> np.ndarray:
@@ -223,15 +238,12 @@ class Simulation:
             self.wind_at_penguins = np.zeros_like(x)
             self.exposure_wind_speed = np.zeros(len(x))
         else:
-            ring = exposure_ring(x, p.body_radius, self.grid.spacing, offset_cells=p.exposure_offset_cells)
-            vel = self.wind.sample(ring)
-            chi_ring = sample_cells(self.grid, self._chi, ring)
-            self.wind_at_penguins = np.stack([ring_average(vel[:, 0], chi_ring), ring_average(vel[:, 1], chi_ring)], axis=1)
-            self.exposure_wind_speed = ring_average(np.hypot(vel[:, 0], vel[:, 1]), chi_ring)
+            # the ring of exposure_ring, sampled and averaged as ring_average does, in one compiled pass
+            up, vp = self.wind.padded_faces()
+            self.wind_at_penguins, self.exposure_wind_speed = ring_wind(self.grid, x, self._ring, up, vp, self._chi)
         self.t_exp = self.air_at_penguins.copy()
-        self.t_wc = thermal.wind_chill(self.t_exp, self.exposure_wind_speed)
-        self.heat_loss = thermal.metabolic_heat_loss(self.t_wc, body_temperature=p.body_temperature,
-                                                     conductance=p.conductance, area=p.exposed_area)
+        self.t_wc, self.heat_loss = thermal.wind_chill_and_heat_loss(  # wind_chill + metabolic_heat_loss, compiled
+            self.t_exp, self.exposure_wind_speed, p.body_temperature, p.conductance, p.exposed_area)
         self._density = None
         check_finite("penguin wind chill", self.t_wc, self.time)
 
@@ -280,10 +292,22 @@ class Simulation:
         sc = self.scene
         p, b, nm = sc.penguins, sc.behaviour, sc.numerics
         dt = nm.coupling_dt
-        # heat into the air, then advance the temperature over the step
-        deposit_heat(self.grid, self.positions, self.heat_loss, p.heat_deposition_radius, out=self._source)
-        u, v = self.wind_faces()
-        self.heat.advance(dt, u, v, self._source)
+        # heat into the air, then advance the temperature (every heat_every coupling steps, multi-rate)
+        k = nm.heat_every
+        if k == 1:
+            deposit_heat(self.grid, self.positions, self.heat_loss, p.heat_deposition_radius, out=self._source)
+            u, v = self.wind_faces()
+            self.heat.advance(dt, u, v, self._source)
+        else:  # the heat of the last k steps enters at once, at the positions now, as its mean power
+            self._heat_pending += self.heat_loss * dt
+            self._heat_count += 1
+            if self._heat_count == k:
+                deposit_heat(self.grid, self.positions, self._heat_pending / (k * dt), p.heat_deposition_radius,
+                             out=self._source)
+                u, v = self.wind_faces()
+                self.heat.advance(k * dt, u, v, self._source)
+                self._heat_pending[...] = 0.0
+                self._heat_count = 0
         self.last_step_energy = self.heat_loss * dt
         self.energy_lost += self.last_step_energy
         # bodies
@@ -293,21 +317,10 @@ class Simulation:
                 self.positions, h=b.smoothing_length, stiffness=b.sph_pressure_stiffness,
                 rest_density=b.sph_rest_density)
         n_sub = max(1, int(math.ceil(dt / nm.body_dt - 1e-9)))
-        h_sub = dt / n_sub
-        walked = np.zeros(self.n_penguins)
-        lo = np.array([p.body_radius, p.body_radius])
-        hi = np.array([sc.domain.length_x - p.body_radius, sc.domain.length_y - p.body_radius])
-        for _ in range(n_sub):
-            pairs, cand = self._neighbour_list()
-            acc = acc_drive + sph.contact_acceleration(self.positions, hard_core_distance=b.hard_core_distance,
-                                                       contact_distance=b.contact_distance,
-                                                       stiffness=b.contact_stiffness, pairs=pairs)
-            before = self.positions
-            # the domain edge is a wall for the birds, enforced inside the hard-core projection
-            self.positions, self.velocities = sph.advance_bodies(
-                self.positions, self.velocities, acc, h_sub, max_speed=b.max_speed, damping_time=b.damping_time,
-                min_distance=b.hard_core_distance, bounds=(lo[0], hi[0], lo[1], hi[1]), candidates=cand)
-            walked += np.hypot(*(self.positions - before).T)
+        # n_sub body sub-steps (contact force, semi-implicit step, hard core, walls as a constraint of the
+        # projection): huddle_env.bodies, bit for bit the loop over sph.contact_acceleration/advance_bodies
+        self.positions, self.velocities, walked = self._bodies.advance(self.positions, self.velocities, acc_drive,
+                                                                       dt, n_sub)
         check_finite("penguin positions", self.positions, self.time + dt)
         self.last_step_distance = walked
         self.distance_walked += walked
@@ -338,23 +351,10 @@ class Simulation:
         if self._recording is not None and self.time >= self._recording.next_time - 1e-9:
             self._record_now()
 
-    def _neighbour_list(self):
-        """(pairs for the contact force, candidates for the projection), reused within the Verlet skin.
-
-        Pairs closer than contact_distance + skin, rebuilt once a bird has moved more than skin/2
-        since the build: until then they include every pair within contact_distance (and every
-        pair the hard core can touch). ``neighbour_skin = 0``: (None, None), a search each time.
-        """
-        skin = self.scene.numerics.neighbour_skin
-        if skin <= 0.0:
-            return None, None
-        radius = self.scene.behaviour.contact_distance + skin
-        nl = self._nl
-        if nl is None or float(np.max(np.abs(self.positions - nl[2]), initial=0.0)) > 0.5 * skin:
-            i, j = sph.neighbour_pairs(self.positions, radius)
-            nl = self._nl = (i, j, self.positions.copy())
-            self.neighbour_builds += 1
-        return (nl[0], nl[1]), (nl[0], nl[1], nl[2], radius)
+    @property
+    def neighbour_builds(self) -> int:
+        """Builds of the Verlet neighbour list so far (``neighbour_skin`` > 0; with 0, a search every sub-step)."""
+        return self._bodies.neighbour_builds
 
     def set_wind_speed(self, speed: float) -> None:
         """Change the inflow wind speed from now on (a gust hook): the west inflow blows at ``speed`` m/s.

@@ -80,8 +80,10 @@ def test_different_seeds_differ():
     a = Simulation(tiny(), seed=1)
     b = Simulation(tiny(), seed=2)
     assert not np.array_equal(a.positions, b.positions)
-    a.run(until=4.0)
-    b.run(until=4.0)
+    nm = a.scene.numerics
+    until = 2 * nm.heat_every * nm.coupling_dt  # two temperature steps
+    a.run(until=until)
+    b.run(until=until)
     assert not np.array_equal(a.positions, b.positions)
     assert not np.array_equal(a.heat.temperature, b.heat.temperature)
 

@@ -252,7 +252,10 @@ def test_rule_policy_through_the_env_reproduces_the_simulations_builtin_rule():
     seed), to the float32 round-off of the observation, when a decision is one coupling step."""
     from baselines.rule_policy import RulePolicy
 
-    kw = dict(TINY_ENV, n_penguins=6, decision_interval=0.5, max_cycles=30, air_temperature=-30.0)
+    from huddle_env.scene import Numerics
+
+    dt = Numerics().coupling_dt
+    kw = dict(TINY_ENV, n_penguins=6, decision_interval=dt, max_cycles=int(round(15.0 / dt)), air_temperature=-30.0)
     env = huddle_v0.parallel_env(**kw)
     obs, _ = env.reset(seed=4)
     sim = Simulation(env.scene, seed=env.sim.seed)

@@ -26,8 +26,38 @@ def test_heat_budget_closes_in_a_coupled_run_with_moving_penguins():
     assert b["released"] > 0
     # released = stored change + boundary outflow + vertical loss, to round-off
     assert abs(b["released"] - b["stored_change"] - b["boundary_outflow"] - b["vertical_loss"]) < 1e-9 * b["released"]
-    # and the heat released into the air is the heat the penguins lost
+    # and the heat released into the air is the heat the penguins lost (none pending after 120 steps)
+    assert sim.n_steps % sim.scene.numerics.heat_every == 0 and sim.heat_pending == 0.0
     assert b["released"] == pytest.approx(sim.energy_lost.sum(), rel=1e-9)
+
+
+@pytest.mark.parametrize("every", [1, 3, 4])
+def test_multirate_heat_is_energy_exact_between_temperature_steps(every):
+    """heat_every = k: the air is advanced every k-th coupling step over k·dt; in between the lost
+    heat is pending, and released + pending = lost at every step."""
+    sim = Simulation(small(heat_every=every), seed=1)
+    dt = sim.scene.numerics.coupling_dt
+    for n in range(1, 12):
+        sim.step()
+        b = sim.heat.budget
+        assert b["released"] + sim.heat_pending == pytest.approx(sim.energy_lost.sum(), rel=1e-12)
+        assert sim.heat.time == pytest.approx(dt * every * (n // every), abs=1e-9)
+        assert (sim.heat_pending == 0.0) == (n % every == 0)
+        assert abs(b["released"] - b["stored_change"] - b["boundary_outflow"] - b["vertical_loss"]) <= 1e-9 * b["released"] + 1e-300
+
+
+def test_multirate_heat_matches_every_step_heat_closely():
+    """The heat step's length barely matters for the air the birds feel: the field is quasi-steady
+    on the scale of a few coupling steps (implicit step: same steady state). Same bodies forced."""
+    a = Simulation(small(heat_every=1, heat_tolerance=1e-10), seed=3)
+    b = Simulation(small(heat_every=4, heat_tolerance=1e-10), seed=3)
+    drive = np.zeros((a.n_penguins, 2))
+    for _ in range(120):  # 60 s, bodies still: only the heat differs
+        a.step(drive)
+        b.step(drive)
+    rise = a.t_exp - a.scene.air.air_temperature
+    assert rise.max() > 0.2  # the birds have warmed their air (K)
+    assert np.max(np.abs(a.t_exp - b.t_exp)) < 0.05 * rise.max()
 
 
 def test_heat_budget_with_vertical_exchange():

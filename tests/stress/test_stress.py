@@ -100,8 +100,9 @@ def test_simulation_instability_names_field_place_and_time():
     sim = Simulation(Scene.training(n_penguins=4, **TINY), seed=0)
     sim.run(until=2.0)
     sim.heat.temperature[5, 5] = np.nan
-    with pytest.raises(NumericalInstabilityError) as info:
-        sim.step()
+    with pytest.raises(NumericalInstabilityError) as info:  # at the next temperature step at the latest
+        for _ in range(sim.scene.numerics.heat_every):
+            sim.step()
     assert info.value.field in ("air temperature", "penguin wind chill") and info.value.time >= 2.0
     assert "t = " in str(info.value)
 
