@@ -49,28 +49,33 @@ RESULTS = ROOT / "benchmarks" / "results"
 
 from benchmarks._machine import machine  # noqa: E402
 
-#: name -> (description, scene overrides). The reference first.
+#: name -> (description, scene overrides). The reference first. ``_S2`` pins the settings every
+#: configuration of session 2 ran with (heat every coupling step at 1e-8 K, wind cfl 0.5, 3 s settle),
+#: so those rows stay what they measured; the ``fast*`` rows are the current defaults and variants.
 _ACC = {"grid_spacing": 0.25, "wind_advection": "limited"}
+_S2 = {"heat_every": 1, "heat_tolerance": 1e-8, "wind_cfl": 0.5, "wind_settle_time": 3.0}
+_H05 = {"grid_spacing": 0.5, "wind_advection": "hybrid", "coupling_dt": 0.5, "body_dt": 0.1}
 CONFIGS: dict[str, tuple[str, dict]] = {
     "reference": ("Δ 0.25 m, all fields 0.02 s, wind every step (limited)",
-                  {**_ACC, "coupling_dt": 0.02, "body_dt": 0.02, "wind_refresh_interval": 0.0}),
+                  {**_S2, **_ACC, "coupling_dt": 0.02, "body_dt": 0.02, "wind_refresh_interval": 0.0}),
     "article": ("Δ 0.25 m, 0.02 s, wind re-solved every 30 s (article's scheme)",
-                {**_ACC, "coupling_dt": 0.02, "body_dt": 0.02, "wind_refresh_interval": 30.0}),
+                {**_S2, **_ACC, "coupling_dt": 0.02, "body_dt": 0.02, "wind_refresh_interval": 30.0}),
     "multirate_0.25": ("Δ 0.25 m, coupling 0.5 s / bodies 0.1 s, wind every 30 s (limited; preset accurate)",
-                       {**_ACC, "coupling_dt": 0.5, "body_dt": 0.1}),
+                       {**_S2, **_ACC, "coupling_dt": 0.5, "body_dt": 0.1}),
     "multirate_0.25_hybrid": ("as multirate_0.25, hybrid wind advection",
-                              {"grid_spacing": 0.25, "wind_advection": "hybrid", "coupling_dt": 0.5, "body_dt": 0.1}),
+                              {**_S2, "grid_spacing": 0.25, "wind_advection": "hybrid", "coupling_dt": 0.5, "body_dt": 0.1}),
     "multirate_0.5": ("Δ 0.5 m, coupling 0.5 s / bodies 0.1 s, wind every 30 s (limited)",
-                      {"grid_spacing": 0.5, "wind_advection": "limited", "coupling_dt": 0.5, "body_dt": 0.1}),
-    "multirate_0.5_hybrid": ("Δ 0.5 m, hybrid wind, coupling 0.5 s (preset fast)",
-                             {"grid_spacing": 0.5, "wind_advection": "hybrid", "coupling_dt": 0.5, "body_dt": 0.1}),
-    "multirate_0.5_hybrid_c1": ("Δ 0.5 m, hybrid wind, coupling 1 s",
-                                {"grid_spacing": 0.5, "wind_advection": "hybrid", "coupling_dt": 1.0, "body_dt": 0.1}),
-    "multirate_0.5_hybrid_r60": ("Δ 0.5 m, hybrid wind, wind every 60 s",
-                                 {"grid_spacing": 0.5, "wind_advection": "hybrid", "coupling_dt": 0.5, "body_dt": 0.1,
-                                  "wind_refresh_interval": 60.0}),
+                      {**_S2, "grid_spacing": 0.5, "wind_advection": "limited", "coupling_dt": 0.5, "body_dt": 0.1}),
+    "multirate_0.5_hybrid": ("Δ 0.5 m, hybrid wind, coupling 0.5 s (session 2's fast preset)", {**_S2, **_H05}),
+    "multirate_0.5_hybrid_c1": ("Δ 0.5 m, hybrid wind, coupling 1 s", {**_S2, **_H05, "coupling_dt": 1.0}),
+    "multirate_0.5_hybrid_r60": ("Δ 0.5 m, hybrid wind, wind every 60 s", {**_S2, **_H05, "wind_refresh_interval": 60.0}),
     "multirate_1.0": ("Δ 1 m, coupling 0.5 s (limited)",
-                      {"grid_spacing": 1.0, "wind_advection": "limited", "coupling_dt": 0.5, "body_dt": 0.1}),
+                      {**_S2, "grid_spacing": 1.0, "wind_advection": "limited", "coupling_dt": 0.5, "body_dt": 0.1}),
+    "fast": ("Δ 0.5 m hybrid, coupling 1 s / bodies 0.1 s, heat every 5 s at 1e-5 K, wind cfl 0.9 with a 1.5 s settle "
+             "every 30 s (the fast preset: scene defaults)", {}),
+    "fast_heat1": ("fast with the heat advanced every coupling step (1 s)", {"heat_every": 1}),
+    "fast_c05": ("fast with coupling 0.5 s (heat still every 5 s)", {"coupling_dt": 0.5, "heat_every": 10}),
+    "fast_settle3": ("fast with session 2's wind settings (cfl 0.5, 3 s settle)", {"wind_cfl": 0.5, "wind_settle_time": 3.0}),
 }
 
 #: the cold start pins the pre-calibration drive (0.02 (m/s²)/°C: every bird walks at the cap and the
@@ -97,9 +102,37 @@ def warm_state(task: tuple[int, int]) -> dict:
     return {"seed": seed, "sim": sim, "tnz_fraction": sim.tnz_fraction()}
 
 
+def _cache_path(cache: str | None, name: str, seed: int, n: int, minutes: float, warm) -> Path | None:
+    if not cache or name != "reference":  # only the (expensive, unchanged) reference is kept
+        return None
+    import hashlib
+
+    key = repr((name, sorted(CONFIGS[name][1].items()), seed, n, minutes, "cold" if warm is None else "warm",
+                COLD_BASE, WARM_FROM_MINUTES))
+    return Path(cache) / f"{name}_s{seed}_{hashlib.sha256(key.encode()).hexdigest()[:12]}.pkl"
+
+
 def run_one(task: tuple) -> dict:
-    """One configuration and seed; returns outcomes, the recorded path and the wall time."""
-    name, seed, n, minutes, warm = task
+    """One configuration and seed (read from ``--cache`` if that run is there); returns outcomes, the recorded
+    path and the wall and CPU time."""
+    name, seed, n, minutes, warm, cache = task
+    path = _cache_path(cache, name, seed, n, minutes, warm)
+    if path is not None and path.exists():
+        import pickle
+
+        out = pickle.loads(path.read_bytes())
+        out["cached"] = True
+        return out
+    out = _run_one(name, seed, n, minutes, warm)
+    if path is not None:
+        import pickle
+
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_bytes(pickle.dumps(out))
+    return out
+
+
+def _run_one(name: str, seed: int, n: int, minutes: float, warm) -> dict:
     from huddle_env import Scene, Simulation
 
     overrides = CONFIGS[name][1] if warm is not None else {**COLD_BASE, **CONFIGS[name][1]}
@@ -167,7 +200,8 @@ def summarise(runs: list[dict], names: list[str]) -> list[dict]:
         row = {"config": name, "description": CONFIGS[name][0], "seeds": len(rs),
                "wall_s": float(np.median([r["wall_s"] for r in rs])),
                "cpu_s": float(np.median([r["cpu_s"] for r in rs])),
-               "init_s": float(np.median([r["init_s"] for r in rs]))}
+               "init_s": float(np.median([r["init_s"] for r in rs])),
+               "cached": any(r.get("cached", False) for r in rs)}
         row["speedup"] = ref_cpu / row["cpu_s"]  # CPU time: robust to other load on a shared machine
         for k in ("tnz_fraction", "density", "area", "time_to_form_s"):
             v = np.array([r[k] for r in rs], dtype=float)
@@ -240,7 +274,7 @@ def write(rows: list[dict], args, wall_total: float, load: tuple) -> None:
     for r in rows:
         p = lambda k: " P" if r["config"] in fronts[k] else ""  # noqa: E731
         lines.append(
-            f"| {r['config']} | {r['description']} | {r['wall_s']:.1f} | {r['cpu_s']:.1f} | {r['speedup']:.1f}× | {pm(r, 'tnz_fraction', '%.3f')} "
+            f"| {r['config']} | {r['description']}{' (runs from --cache, same machine)' if r['cached'] else ''} | {r['wall_s']:.1f} | {r['cpu_s']:.1f} | {r['speedup']:.1f}× | {pm(r, 'tnz_fraction', '%.3f')} "
             f"| {r['d_tnz_pp']:+.1f}{p('d_tnz_pp')} | {pm(r, 'density', '%.2f')} | {r['d_density_pct']:+.1f} %{p('d_density_pct')} "
             f"| {pm(r, 'area', '%.1f')} | {r['d_area_pct']:+.1f} % | {pm(r, 'time_to_form_s', '%.0f')} | {r['pos_rms_m']:.3f} "
             f"| {r['twc_rms_c']:.2f}{p('twc_rms_c')} | {r['diverged_s']:.0f} | {'yes' if r['meets_targets'] else 'no'} |")
@@ -299,6 +333,9 @@ def main(argv: list[str] | None = None) -> None:
                     help="cold: random start (huddle forms in the horizon); warm: every configuration continues the "
                          f"state of a fast run after {WARM_FROM_MINUTES:g} min (a formed huddle in warmed air)")
     ap.add_argument("--stem", default=None, help="output file stem under benchmarks/results/")
+    ap.add_argument("--cache", default=None,
+                    help="directory to keep the reference runs in and reuse them from (same machine and settings: "
+                         "their CPU time stands in the speed-up; the table says which rows came from it)")
     args = ap.parse_args(argv)
     if args.stem is None:
         args.stem = "runtime_vs_error" if args.start == "cold" else "runtime_vs_error_warm"
@@ -318,7 +355,7 @@ def main(argv: list[str] | None = None) -> None:
                 print(f"warm state seed {st['seed']}: TNZ {st['tnz_fraction']:.3f} after {WARM_FROM_MINUTES:g} min",
                       flush=True)
         args.warm_tnz = [warm[s]["tnz_fraction"] for s in args.seeds] if args.start == "warm" else None
-        tasks = [(c, s, args.penguins, args.minutes, warm[s]) for c in names for s in args.seeds]
+        tasks = [(c, s, args.penguins, args.minutes, warm[s], args.cache) for c in names for s in args.seeds]
         for r in pool.map(run_one, tasks):
             print(f"{r['config']:28s} seed {r['seed']}  wall {r['wall_s']:7.1f} s  cpu {r['cpu_s']:7.1f} s  TNZ {r['tnz_fraction']:.3f}  "
                   f"density {r['density']:.2f}  form {r['time_to_form_s']:.0f} s", flush=True)

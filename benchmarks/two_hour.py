@@ -1,0 +1,141 @@
+"""Wall time of the article's whole scene: 200 penguins, 2 simulated hours, the default (fast) numerics.
+
+    python benchmarks/two_hour.py                 # 3 repeats, each in a fresh process
+    python benchmarks/two_hour.py --repeats 5 --numerics accurate
+
+Each repeat runs in its own fresh Python process (``Simulation(Scene.paper(), seed)`` then
+``run()``: set-up with the wind spin-up included, numba's on-disk cache warm — one untimed
+run first compiles it) and reports wall and CPU time, the parts of the step (timed by wrapping
+the solvers' entry points: heat, wind, exposure, bodies are the rest) and the outcome (TNZ, hull
+density, interior T_exp) so that a speed-up that changed the answer would show. Medians over
+the repeats; the issue's target is < 30 s of wall time on this project's 2-core machine.
+
+Writes ``benchmarks/results/two_hour.md`` and ``.csv``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+RESULTS = ROOT / "benchmarks" / "results"
+
+from benchmarks._machine import machine  # noqa: E402
+
+TARGET_S = 30.0
+
+
+def child(spec: dict) -> dict:
+    """One timed 2-h run in this process."""
+    from huddle_env import Scene, Simulation
+    from huddle_env import simulation as S
+
+    parts: dict[str, float] = {}
+
+    def wrap(obj, name, key):
+        f = getattr(obj, name)
+
+        def timed(*a, **k):
+            t = time.perf_counter()
+            try:
+                return f(*a, **k)
+            finally:
+                parts[key] = parts.get(key, 0.0) + time.perf_counter() - t
+        setattr(obj, name, timed)
+
+    t0 = time.perf_counter()
+    c0 = time.process_time()
+    scene = Scene.paper(n_penguins=spec["n"], duration=spec["minutes"] * 60.0,
+                        **({"numerics": spec["numerics"]} if spec["numerics"] != "fast" else {}))
+    sim = Simulation(scene, seed=spec["seed"])
+    setup = time.perf_counter() - t0
+    wrap(sim.heat, "advance", "heat")
+    if sim.wind is not None:
+        wrap(sim.wind, "advance", "wind")
+    wrap(sim, "_update_exposure", "exposure")
+    wrap(S, "deposit_heat", "heat")
+    sim.run()
+    wall = time.perf_counter() - t0
+    cpu = time.process_time() - c0
+    m = sim.metrics()
+    return {"seed": spec["seed"], "wall_s": wall, "cpu_s": cpu, "setup_s": setup,
+            "heat_s": parts.get("heat", 0.0), "wind_s": parts.get("wind", 0.0),
+            "exposure_s": parts.get("exposure", 0.0),
+            "rest_s": wall - setup - sum(parts.values()), "tnz_fraction": m["tnz_fraction"],
+            "density": m.get("largest_density_per_m2", float("nan")),
+            "interior_t_exp": m.get("interior_t_exp", float("nan")), "wind_refreshes": sim.wind_refreshes}
+
+
+def run_child(spec: dict) -> dict:
+    out = subprocess.run([sys.executable, __file__, "--child", json.dumps(spec)], capture_output=True, text=True,
+                         cwd=ROOT)
+    if out.returncode != 0:
+        raise RuntimeError(f"run {spec} failed:\n{out.stderr[-2000:]}")
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def main(argv: list[str] | None = None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--penguins", type=int, default=200)
+    ap.add_argument("--minutes", type=float, default=120.0)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--numerics", default="fast", choices=["fast", "accurate", "article", "reference"])
+    ap.add_argument("--child", default=None, help=argparse.SUPPRESS)
+    args = ap.parse_args(argv)
+    if args.child is not None:
+        print(json.dumps(child(json.loads(args.child))))
+        return
+    if args.repeats < 1 or args.penguins < 1 or args.minutes <= 0:
+        ap.error("--repeats and --penguins must be >= 1 and --minutes > 0")
+    spec = {"n": args.penguins, "minutes": args.minutes, "seed": args.seed, "numerics": args.numerics}
+    load0 = os.getloadavg()[0]
+    run_child({**spec, "minutes": 1.0})  # compile numba's on-disk cache (not timed)
+    runs = []
+    for k in range(args.repeats):
+        r = run_child(spec)
+        runs.append(r)
+        print(f"repeat {k}: wall {r['wall_s']:.1f} s, CPU {r['cpu_s']:.1f} s (set-up {r['setup_s']:.1f}, heat "
+              f"{r['heat_s']:.1f}, wind {r['wind_s']:.1f}, exposure {r['exposure_s']:.1f}, rest {r['rest_s']:.1f}); "
+              f"TNZ {r['tnz_fraction']:.3f}, density {r['density']:.2f}", flush=True)
+    load1 = os.getloadavg()[0]
+    RESULTS.mkdir(parents=True, exist_ok=True)
+    keys = list(runs[0])
+    with open(RESULTS / "two_hour.csv", "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=keys)
+        w.writeheader()
+        w.writerows(runs)
+    med = {k: float(np.median([r[k] for r in runs])) for k in keys if k != "seed"}
+    same = len({(r["tnz_fraction"], r["density"]) for r in runs}) == 1
+    lines = ["# The whole scene: 200 penguins, 2 simulated hours (`python benchmarks/two_hour.py`)", "",
+             f"Paper scene, N = {args.penguins}, {args.minutes:g} simulated min, numerics `{args.numerics}`, seed "
+             f"{args.seed}; {args.repeats} repeats, each a fresh process (set-up and wind spin-up included, numba cache "
+             f"warm); NUMBA_NUM_THREADS={os.environ.get('NUMBA_NUM_THREADS', 'default')}; {machine()}; load average "
+             f"before / after {load0:.1f} / {load1:.1f}.", "",
+             "| | wall (s) | CPU (s) | set-up (s) | heat (s) | wind (s) | exposure (s) | bodies, drive, rest (s) | TNZ | density (birds/m²) | interior T_exp (°C) |",
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
+    for k, r in enumerate(runs):
+        lines.append(f"| repeat {k} | {r['wall_s']:.1f} | {r['cpu_s']:.1f} | {r['setup_s']:.1f} | {r['heat_s']:.1f} | "
+                     f"{r['wind_s']:.1f} | {r['exposure_s']:.1f} | {r['rest_s']:.1f} | {r['tnz_fraction']:.3f} | "
+                     f"{r['density']:.2f} | {r['interior_t_exp']:.2f} |")
+    lines.append(f"| **median** | **{med['wall_s']:.1f}** | {med['cpu_s']:.1f} | {med['setup_s']:.1f} | {med['heat_s']:.1f} | "
+                 f"{med['wind_s']:.1f} | {med['exposure_s']:.1f} | {med['rest_s']:.1f} | | | |")
+    lines += ["", f"Target (issue): < {TARGET_S:g} s of wall time — "
+              f"{'met' if med['wall_s'] < TARGET_S else 'not met'} ({med['wall_s']:.1f} s median). "
+              f"Every repeat gave {'the same' if same else 'a DIFFERENT'} outcome (same seed: bit-for-bit reproducible)."]
+    (RESULTS / "two_hour.md").write_text("\n".join(lines) + "\n")
+    print("\n".join(lines))
+
+
+if __name__ == "__main__":
+    main()
