@@ -53,11 +53,12 @@ from benchmarks._machine import machine  # noqa: E402
 #: configuration of session 2 ran with (heat every coupling step at 1e-8 K, wind cfl 0.5, 3 s settle),
 #: so those rows stay what they measured; the ``fast*`` rows are the current defaults and variants.
 _ACC = {"grid_spacing": 0.25, "wind_advection": "limited"}
-_S2 = {"heat_every": 1, "heat_tolerance": 1e-8, "wind_cfl": 0.5, "wind_settle_time": 3.0}
+_S2_REF = {"heat_every": 1, "heat_tolerance": 1e-8, "wind_cfl": 0.5, "wind_settle_time": 3.0}
+_S2 = {**_S2_REF, "wind_settle_passes": 0}  # (the reference re-solves the wind every step: no settle, no passes)
 _H05 = {"grid_spacing": 0.5, "wind_advection": "hybrid", "coupling_dt": 0.5, "body_dt": 0.1}
 CONFIGS: dict[str, tuple[str, dict]] = {
     "reference": ("Δ 0.25 m, all fields 0.02 s, wind every step (limited)",
-                  {**_S2, **_ACC, "coupling_dt": 0.02, "body_dt": 0.02, "wind_refresh_interval": 0.0}),
+                  {**_S2_REF, **_ACC, "coupling_dt": 0.02, "body_dt": 0.02, "wind_refresh_interval": 0.0}),
     "article": ("Δ 0.25 m, 0.02 s, wind re-solved every 30 s (article's scheme)",
                 {**_S2, **_ACC, "coupling_dt": 0.02, "body_dt": 0.02, "wind_refresh_interval": 30.0}),
     "multirate_0.25": ("Δ 0.25 m, coupling 0.5 s / bodies 0.1 s, wind every 30 s (limited; preset accurate)",
@@ -72,16 +73,21 @@ CONFIGS: dict[str, tuple[str, dict]] = {
     "multirate_1.0": ("Δ 1 m, coupling 0.5 s (limited)",
                       {**_S2, "grid_spacing": 1.0, "wind_advection": "limited", "coupling_dt": 0.5, "body_dt": 0.1}),
     "fast": ("Δ 0.5 m hybrid, coupling 1 s / bodies 0.1 s, heat every 5 s at 1e-5 K, wind cfl 0.9 with a 1.5 s settle "
-             "every 30 s (the fast preset: scene defaults)", {}),
+             "+ 2 leak-damping passes every 30 s (the fast preset: scene defaults)", {}),
+    "fast_p0": ("fast without the 2 passes after a refresh", {"wind_settle_passes": 0}),
     "fast_heat1": ("fast with the heat advanced every coupling step (1 s)", {"heat_every": 1}),
     "fast_c05": ("fast with coupling 0.5 s (heat still every 5 s)", {"coupling_dt": 0.5, "heat_every": 10}),
-    "fast_settle3": ("fast with session 2's wind settings (cfl 0.5, 3 s settle)", {"wind_cfl": 0.5, "wind_settle_time": 3.0}),
+    "fast_settle3": ("fast with session 2's wind settings (cfl 0.5, 3 s settle, no passes)",
+                     {"wind_cfl": 0.5, "wind_settle_time": 3.0, "wind_settle_passes": 0}),
 }
 
 #: the cold start pins the pre-calibration drive (0.02 (m/s²)/°C: every bird walks at the cap and the
 #: huddle forms within the first minute, inside the horizon) - the hardest case for the numerics
 COLD_BASE = {"drive_slope": 0.02}
 WARM_FROM_MINUTES = 60.0  # warm start: the state of a fast run from the same seed after this long
+#: the warm state's numerics, pinned (not the moving defaults) so that cached reference runs and new
+#: configurations start from the same state: the fast preset as it stood when the reference ran
+WARM_STATE = {"wind_spinup_time": 40.0, "wind_settle_passes": 0}
 
 RECORD_EVERY = 5.0      # s between recorded positions / T_wc
 TRAJ_WINDOW = 60.0      # s: trajectories compared over [0, TRAJ_WINDOW]
@@ -97,7 +103,7 @@ def warm_state(task: tuple[int, int]) -> dict:
     seed, n = task
     from huddle_env import Scene, Simulation
 
-    sim = Simulation(Scene.paper(n_penguins=n), seed=seed)
+    sim = Simulation(Scene.paper(n_penguins=n, **WARM_STATE), seed=seed)
     sim.run(until=WARM_FROM_MINUTES * 60.0)
     return {"seed": seed, "sim": sim, "tnz_fraction": sim.tnz_fraction()}
 

@@ -196,6 +196,7 @@ class Numerics(_Section):
     wind_refresh_interval: float = _p(30.0, "s", "article", "re-solve the wind with the new obstacle mask every this many s; 0 = every coupling step (reference)", "nonneg")
     wind_refresh_tolerance: float = _p(0.05, "m", "numerics", "a scheduled wind refresh is skipped while no penguin has moved more than this since the last one (nothing the wind sees changed); 0 = always refresh", "nonneg")
     wind_settle_time: float = _p(1.5, "s", "numerics", "simulated time the wind is advanced at each refresh (between refreshes it is frozen): 1.5 s leaves 0.06–0.08 m/s RMS error in the felt wind against a 12 s settle, the wake's own unsteadiness between 3 and 12 s (0.05–0.07); 3 s (article presets) 0.05–0.07, no refresh 0.3 (docs/calibration.md)", "nonneg")
+    wind_settle_passes: int = _p(2, "-", "numerics", "penalise/project passes at fixed time after each refresh's settle (WindSolver.settle): they damp the Brinkman leak through a huddle that the ~50 steps of the short settle leave. Flow 3 m round a formed huddle's centre: 5.0e-4 m/s with none, 1.5e-4 with 2 (the time-marched level: 1.5–2.0e-4 after 3–24 s at cfl 0.5), 0.3e-4 with 5; the 2-h interior T_exp follows it (docs/calibration.md); ~1 ms a pass; 0 in the article presets", "int>=0")
     wind_spinup_time: float = _p(20.0, "s", "numerics", "wind advanced before t = 0: one flow-through time of the paper domain leaves 0.013–0.015 m/s RMS in the felt wind against an 80 s spin-up (40 s: 0.003–0.007; docs/calibration.md)", "nonneg")
     projection_iterations: int = _p(1, "-", "numerics", "penalise/project passes per wind step; 1 suffices with the incremental projection (leak table in benchmarks/results/wind_convergence.md)", "int>=1")
     wind_advection: str = _p("hybrid", "-", "numerics", "momentum advection of the wind: hybrid (central/donor cell; the fast preset) or limited (TVD MUSCL + Heun, ~8x the cost per simulated s, 11x less numerical viscosity: numerics='accurate' / 'reference'); benchmarks/results/wind_advection.md, runtime_vs_error.md", ("limited", "hybrid"))
@@ -218,12 +219,12 @@ class Numerics(_Section):
 NUMERICS_PRESETS: dict[str, dict[str, Any]] = {
     "fast": {},
     "accurate": {"grid_spacing": 0.25, "wind_advection": "limited", "coupling_dt": 0.5, "body_dt": 0.1,
-                 "wind_refresh_interval": 30.0, "heat_every": 1, "heat_tolerance": 1e-8, "wind_cfl": 0.5, "wind_settle_time": 3.0},
+                 "wind_refresh_interval": 30.0, "heat_every": 1, "heat_tolerance": 1e-8, "wind_cfl": 0.5, "wind_settle_time": 3.0, "wind_settle_passes": 0},
     "article": {"grid_spacing": 0.25, "wind_advection": "limited", "coupling_dt": 0.02, "body_dt": 0.02,
                 "wind_refresh_interval": 30.0, "heat_every": 1, "heat_tolerance": 1e-8, "wind_cfl": 0.5,
-                "wind_settle_time": 3.0},
+                "wind_settle_time": 3.0, "wind_settle_passes": 0},
     "reference": {"grid_spacing": 0.25, "wind_advection": "limited", "coupling_dt": 0.02, "body_dt": 0.02,
-                  "wind_refresh_interval": 0.0, "neighbour_skin": 0.0, "heat_every": 1, "heat_tolerance": 1e-8, "wind_cfl": 0.5, "wind_settle_time": 3.0},
+                  "wind_refresh_interval": 0.0, "neighbour_skin": 0.0, "heat_every": 1, "heat_tolerance": 1e-8, "wind_cfl": 0.5, "wind_settle_time": 3.0, "wind_settle_passes": 0},
 }
 
 SECTIONS = (("domain", Domain), ("air", Air), ("penguins", Penguins), ("behaviour", Behaviour), ("numerics", Numerics))

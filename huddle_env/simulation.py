@@ -341,6 +341,8 @@ class Simulation:
                     self.wind.set_solid(self._chi)
                     if nm.wind_settle_time > 0:
                         self.wind.advance(nm.wind_settle_time)
+                    if nm.wind_settle_passes > 0:  # damp the leak through the new obstacles
+                        self.wind.settle(nm.wind_settle_passes)
                     self.wind_refreshes += 1
                     self._refreshed_at[...] = self.positions
                 else:  # nothing the wind sees has changed: keep the field

@@ -93,7 +93,7 @@ def test_numerics_presets_apply_and_fields_beside_them_win():
     assert ref.numerics.heat_every == 1 and ref.numerics.body_dt == 0.02  # every field on the 0.02 s step
     for name in ("accurate", "article"):  # the presets measured in session 2 keep their settings
         nm = Scene.paper(numerics=name).numerics
-        assert (nm.heat_every, nm.heat_tolerance, nm.wind_cfl, nm.wind_settle_time) == (1, 1e-8, 0.5, 3.0)
+        assert (nm.heat_every, nm.heat_tolerance, nm.wind_cfl, nm.wind_settle_time, nm.wind_settle_passes) == (1, 1e-8, 0.5, 3.0, 0)
     assert Scene.paper(numerics="fast") == Scene.paper()  # fast = the field defaults
     mixed = Scene.training(numerics="article", coupling_dt=0.04)
     assert mixed.numerics.coupling_dt == 0.04 and mixed.numerics.body_dt == 0.02
