@@ -1042,6 +1042,10 @@ class WindSolver:
             raise ValueError(f"dt = {dt!r} s exceeds the stable time step {limit!r} s "
                              f"(cfl = {self.cfl}, viscosity = {self.viscosity} m²/s, "
                              f"max |u| = {max(self._umax, self._vmax):.4g} m/s)")
+        self._step(dt)
+
+    def _step(self, dt: float) -> None:
+        """One step of ``dt`` s, already checked against the stable step (:meth:`step`, :meth:`advance`)."""
         h = self.grid.spacing
         if not self.incremental_pressure:
             self._pp[...] = 0.0
@@ -1129,7 +1133,7 @@ class WindSolver:
             left = end - self.time
             limit = self.stable_time_step()
             dt = left / max(1.0, np.ceil(left / limit * (1.0 - 1e-12))) if np.isfinite(limit) else left
-            self.step(min(dt, limit))
+            self._step(float(min(dt, limit)))  # within the limit by construction: step() would recompute it
             n += 1
         return n
 

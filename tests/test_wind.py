@@ -142,20 +142,20 @@ def test_advance_respects_stable_time_step_and_step_rejects_larger():
     s = WindSolver((40, 20), 0.25, 0.02, boundaries=STREAM,
                    solid=solid_fraction(Grid((40, 20), 0.25), np.array([[3.0, 2.5]]), 0.5))
     seen = []
-    original = s.step
+    original = s._step  # the unchecked step that advance() takes (step() checks, then takes it)
 
     def recording_step(dt):
         seen.append((dt, s.stable_time_step()))
         original(dt)
 
-    s.step = recording_step
+    s._step = recording_step
     n = s.advance(1.0)
     assert n == len(seen) and n > 1
     assert all(dt <= lim * (1 + 1e-12) for dt, lim in seen)
     assert np.isclose(s.time, 1.0)
     limit = s.stable_time_step()
     with pytest.raises(ValueError, match=r"dt = .* exceeds the stable time step"):
-        original(2 * limit)
+        s.step(2 * limit)
 
 
 def test_stable_time_step_formula():
