@@ -23,7 +23,7 @@ sys.path.insert(0, str(ROOT))
 from huddle_env import Scene, Simulation  # noqa: E402
 
 GROUPS = {"wind": ("wind.py", "pressure.py", "pocketfft", "_realtransforms", "realtransforms"),
-          "heat": ("heat.py",), "bodies": ("sph.py", "ckdtree", "coupling.py", "placement.py"),
+          "heat": ("heat.py",), "bodies": ("sph.py", "bodies.py", "ckdtree", "coupling.py", "placement.py"),
           "exposure/metrics": ("thermal.py", "metrics.py", "observations.py")}
 
 
