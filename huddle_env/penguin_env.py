@@ -186,8 +186,17 @@ class HuddleParallelEnv(ParallelEnv):
         if missing:
             raise ValueError(f"actions missing for {len(missing)} agent(s), e.g. {missing[0]!r}; every live agent acts")
         drive = np.empty((self.sim.n_penguins, 2))
-        for a in self.agents:
-            drive[self.agent_name_mapping[a]] = self.check_action(a, actions[a])
+        idx = self.agent_name_mapping
+        try:  # fast path: every action a real (2,) array; one finiteness check for all
+            vals = [actions[a] for a in self.agents]
+            if all(type(v) is np.ndarray and v.shape == (2,) and v.dtype.kind in "biuf" for v in vals):
+                drive[[idx[a] for a in self.agents]] = np.stack(vals)
+                if np.isfinite(drive).all():
+                    return np.clip(drive, -1.0, 1.0)
+        except (TypeError, ValueError):
+            pass
+        for a in self.agents:  # the checked path: names the first bad agent
+            drive[idx[a]] = self.check_action(a, actions[a])
         return np.clip(drive, -1.0, 1.0)
 
     def check_action(self, agent: str, action: Any) -> np.ndarray:

@@ -183,6 +183,39 @@ def _pairs_or_search(x: np.ndarray, pairs, radius: float) -> tuple[np.ndarray, n
 
 
 # --------------------------------------------------------------------------- crowd scale
+#: up to this many penguins :func:`density` sums over all pairs directly (compiled, O(N²): 200 birds at
+#: h = 10 m, where nearly every pair is within 2h, in ~0.1 ms instead of ~6 ms through a k-d tree)
+DIRECT_DENSITY_MAX_N = 2000
+
+
+@njit(cache=True)
+def _density_direct(x, m, h, out):  # pragma: no cover - numba
+    """ρ_i = m_i W(0) + Σ_{j<i} + Σ_{j>i} m_j W_ij over pairs closer than 2h, in the sorted (i, j)
+    order of :func:`density`'s pair sums."""
+    n = x.shape[0]
+    c = SIGMA_2D / h ** 2
+    r2 = (2.0 * h) * (2.0 * h)
+    a = np.zeros(n)
+    b = np.zeros(n)
+    for i in range(n):
+        for j in range(i + 1, n):
+            dx = x[i, 0] - x[j, 0]
+            dy = x[i, 1] - x[j, 1]
+            if dx * dx + dy * dy < r2:
+                q = math.hypot(dx, dy) / h
+                if q < 1.0:
+                    w = 1.0 - 1.5 * q * q + 0.75 * q ** 3
+                elif q < 2.0:
+                    w = 0.25 * (2.0 - q) ** 3
+                else:
+                    w = 0.0
+                w = c * w
+                a[i] += m[j] * w
+                b[j] += m[i] * w
+    for k in range(n):
+        out[k] = m[k] * c + a[k] + b[k]
+
+
 def density(
     positions: ArrayLike,
     h: float = SMOOTHING_LENGTH,
@@ -202,6 +235,10 @@ def density(
     h = _positive("h", h, "m")
     n = len(x)
     m = _as_mass(mass, n)
+    if pairs is None and n <= DIRECT_DENSITY_MAX_N:  # every pair once, compiled: no tree, no pair arrays
+        out = np.empty(n)
+        _density_direct(np.ascontiguousarray(x, dtype=np.float64), np.ascontiguousarray(m), h, out)
+        return out
     i, j = _pairs_or_search(x, pairs, 2.0 * h)
     d = x[i] - x[j]
     w = cubic_spline_kernel(np.hypot(d[:, 0], d[:, 1]), h)

@@ -318,3 +318,16 @@ def test_huddle_direction_local_forms_separate_targets():
     k = 5
     w = sph.cubic_spline_kernel(np.hypot(*(x - x[k]).T), 10.0)
     np.testing.assert_allclose(c[k], (w[:, None] * x).sum(axis=0) / w.sum(), atol=1e-12)
+
+
+def test_direct_density_equals_the_pair_sum():
+    """The compiled all-pairs density (N <= DIRECT_DENSITY_MAX_N) = the tree/pair-list path."""
+    from huddle_env.sph import density, neighbour_pairs
+
+    rng = np.random.default_rng(7)
+    for n, spread in ((1, 1.0), (2, 1.0), (200, 20.0), (300, 80.0)):
+        x = rng.uniform(0, spread, size=(n, 2))
+        m = rng.uniform(0.5, 1.5, size=n)
+        for h in (1.0, 10.0):
+            pairs = neighbour_pairs(x, 2.0 * h) if n > 1 else (np.zeros(0, int), np.zeros(0, int))
+            np.testing.assert_allclose(density(x, h, m), density(x, h, m, pairs=pairs), rtol=1e-13, atol=0)
