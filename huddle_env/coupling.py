@@ -139,7 +139,8 @@ def _ring_wind(x, offsets, up, vp, chi, dx, out_vel, out_speed):  # pragma: no c
         for q in range(m):
             px = x[k, 0] + offsets[q, 0]
             py = x[k, 1] + offsets[q, 1]
-            # wind at the point from the padded faces (as WindSolver.sample)
+            # wind at the point from the padded faces: the arithmetic of wind._sample_faces, repeated here
+            # (a helper shared across files would escape numba's per-file cache invalidation)
             xs = px / dx
             ys = py / dx
             s_ = xs + 1.0

@@ -506,34 +506,27 @@ def _lw_time_limit(u, v, dx, diffusion_rate):
     return best
 
 
+@nb.njit(cache=True, inline="always")
+def _centre_weights(f, n, periodic):
+    """(i0, i1, w) of the bilinear weights along one axis at the cell-centre coordinate f (cells):
+    wrapped on a periodic axis, clamped to the outermost centres otherwise."""
+    if periodic:
+        fl = np.floor(f)
+        i0 = int(fl) % n
+        return i0, (i0 + 1) % n, f - fl
+    f = min(max(f, 0.0), n - 1.0)
+    i0 = min(int(np.floor(f)), n - 2)
+    return i0, i0 + 1, f - i0
+
+
 @nb.njit(cache=True)
 def _sample_centres(T, px, py, dx, per_x, per_y, out):
     """Bilinear interpolation of T between cell centres at the points (px, py), m: clamped to the
     outermost centres, wrapped on a periodic side (see :meth:`HeatSolver.sample`)."""
     nx, ny = T.shape
     for k in range(px.shape[0]):
-        f = px[k] / dx - 0.5
-        if per_x:
-            fl = np.floor(f)
-            wx = f - fl
-            i0 = int(fl) % nx
-            i1 = (i0 + 1) % nx
-        else:
-            f = min(max(f, 0.0), nx - 1.0)
-            i0 = min(int(np.floor(f)), nx - 2)
-            wx = f - i0
-            i1 = i0 + 1
-        g = py[k] / dx - 0.5
-        if per_y:
-            gl = np.floor(g)
-            wy = g - gl
-            j0 = int(gl) % ny
-            j1 = (j0 + 1) % ny
-        else:
-            g = min(max(g, 0.0), ny - 1.0)
-            j0 = min(int(np.floor(g)), ny - 2)
-            wy = g - j0
-            j1 = j0 + 1
+        i0, i1, wx = _centre_weights(px[k] / dx - 0.5, nx, per_x)
+        j0, j1, wy = _centre_weights(py[k] / dx - 0.5, ny, per_y)
         out[k] = ((1 - wx) * ((1 - wy) * T[i0, j0] + wy * T[i0, j1])
                   + wx * ((1 - wy) * T[i1, j0] + wy * T[i1, j1]))
 
