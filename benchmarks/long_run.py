@@ -60,7 +60,7 @@ def long_run(hours: float, chunk_s: float = 600.0, scene: Scene | None = None, s
             m = sim.metrics()
             row = {"t_h": sim.time / 3600.0, "wall_s": time.perf_counter() - t0,
                    "budget_rel": abs(b["residual"]) / scale,
-                   "released_vs_lost": abs(b["released"] - sim.energy_lost.sum()) / max(b["released"], 1e-300),
+                   "released_vs_lost": abs(b["released"] + sim.heat_pending - sim.energy_lost.sum()) / max(b["released"], 1e-300),
                    "traced_mb": cur / 2**20, "rss_mb": _rss_bytes() / 2**20,
                    "T_min": float(sim.heat.temperature.min()), "T_max": float(sim.heat.temperature.max()),
                    "tnz_fraction": float(m["tnz_fraction"]), "n_huddles": int(m["n_huddles"]),
