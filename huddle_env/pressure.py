@@ -130,23 +130,20 @@ class PoissonSolver:
         diag = np.full((nx, ny), -2.0) - (lam_y * h2)[None, :]
         diag[0] += 1.0 if lo == "N" else -1.0
         diag[-1] += 1.0 if hi == "N" else -1.0
-        self._pin = None
-        if self.kinds[0] == "NN" and self.kinds[1] == "NN":
-            # the constant mode is singular: pin phi_0 = 0 in the m = 0 line, then remove its mean
-            diag[0, 0] = 1.0
-            self._pin = True
-        cp = np.empty((nx, ny))
-        inv = np.empty((nx, ny))
+        # NN x NN: the constant mode is singular: pin phi_0 = 0 in the m = 0 line (no super-diagonal in
+        # that row), then remove its mean in _solve_lines
+        self._pin = self.kinds[0] == "NN" and self.kinds[1] == "NN"
         sup0 = np.ones(ny)
         if self._pin:
+            diag[0, 0] = 1.0
             sup0[0] = 0.0
+        cp = np.empty((nx, ny))
+        inv = np.empty((nx, ny))
         inv[0] = 1.0 / diag[0]
         cp[0] = sup0 * inv[0]
         for i in range(1, nx):
-            inv[i] = 1.0 / (diag[i] - cp[i - 1])  # the sub-diagonal is 1 (for the pinned row it is used as is)
+            inv[i] = 1.0 / (diag[i] - cp[i - 1])  # sub- and super-diagonal 1
             cp[i] = inv[i]
-        if self._pin:  # row 1 of the m = 0 line has sub-diagonal 1 but phi_0 is pinned to 0: no coupling back
-            pass
         self._cp = cp
         self._inv = inv
         self._h2 = h2

@@ -216,15 +216,18 @@ class Numerics(_Section):
 #: Numerical presets (grid and time steps; the model is the same). ``fast`` is the field defaults,
 #: chosen from the Pareto front of benchmarks/results/runtime_vs_error.md; ``reference`` is the fully
 #: coupled configuration every shortcut is measured against (DESIGN §1.4).
+#: the stepping the article presets keep (session 2's, as measured then): heat every coupling step to
+#: 1e-8 K, wind at 0.5 of its step bound with a 3 s settle and no leak-damping passes
+_ARTICLE_STEPPING: dict[str, Any] = {"heat_every": 1, "heat_tolerance": 1e-8, "wind_cfl": 0.5,
+                                     "wind_settle_time": 3.0, "wind_settle_passes": 0}
 NUMERICS_PRESETS: dict[str, dict[str, Any]] = {
     "fast": {},
     "accurate": {"grid_spacing": 0.25, "wind_advection": "limited", "coupling_dt": 0.5, "body_dt": 0.1,
-                 "wind_refresh_interval": 30.0, "heat_every": 1, "heat_tolerance": 1e-8, "wind_cfl": 0.5, "wind_settle_time": 3.0, "wind_settle_passes": 0},
+                 "wind_refresh_interval": 30.0, **_ARTICLE_STEPPING},
     "article": {"grid_spacing": 0.25, "wind_advection": "limited", "coupling_dt": 0.02, "body_dt": 0.02,
-                "wind_refresh_interval": 30.0, "heat_every": 1, "heat_tolerance": 1e-8, "wind_cfl": 0.5,
-                "wind_settle_time": 3.0, "wind_settle_passes": 0},
+                "wind_refresh_interval": 30.0, **_ARTICLE_STEPPING},
     "reference": {"grid_spacing": 0.25, "wind_advection": "limited", "coupling_dt": 0.02, "body_dt": 0.02,
-                  "wind_refresh_interval": 0.0, "neighbour_skin": 0.0, "heat_every": 1, "heat_tolerance": 1e-8, "wind_cfl": 0.5, "wind_settle_time": 3.0, "wind_settle_passes": 0},
+                  "wind_refresh_interval": 0.0, "neighbour_skin": 0.0, **_ARTICLE_STEPPING},
 }
 
 SECTIONS = (("domain", Domain), ("air", Air), ("penguins", Penguins), ("behaviour", Behaviour), ("numerics", Numerics))

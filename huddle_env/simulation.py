@@ -294,20 +294,17 @@ class Simulation:
         dt = nm.coupling_dt
         # heat into the air, then advance the temperature (every heat_every coupling steps, multi-rate)
         k = nm.heat_every
-        if k == 1:
-            deposit_heat(self.grid, self.positions, self.heat_loss, p.heat_deposition_radius, out=self._source)
-            u, v = self.wind_faces()
-            self.heat.advance(dt, u, v, self._source)
-        else:  # the heat of the last k steps enters at once, at the positions now, as its mean power
+        power = self.heat_loss  # k = 1: this step's heat as is (no round trip through J)
+        if k > 1:  # the heat of the last k steps enters at once, at the positions now, as its mean power
             self._heat_pending += self.heat_loss * dt
             self._heat_count += 1
-            if self._heat_count == k:
-                deposit_heat(self.grid, self.positions, self._heat_pending / (k * dt), p.heat_deposition_radius,
-                             out=self._source)
-                u, v = self.wind_faces()
-                self.heat.advance(k * dt, u, v, self._source)
-                self._heat_pending[...] = 0.0
-                self._heat_count = 0
+            power = self._heat_pending / (k * dt) if self._heat_count == k else None
+        if power is not None:
+            deposit_heat(self.grid, self.positions, power, p.heat_deposition_radius, out=self._source)
+            u, v = self.wind_faces()
+            self.heat.advance(k * dt, u, v, self._source)
+            self._heat_pending[...] = 0.0
+            self._heat_count = 0
         self.last_step_energy = self.heat_loss * dt
         self.energy_lost += self.last_step_energy
         # bodies
