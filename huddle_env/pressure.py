@@ -51,6 +51,39 @@ def axis_kind(low: str, high: str) -> str:
     return kind
 
 
+try:  # scipy.fft's own kernels, called without its dispatch layers (~40 us a call on a 80 x 40 grid)
+    from scipy.fft._pocketfft import pypocketfft as _pocketfft
+except ImportError:  # pragma: no cover - another scipy layout: the public functions are used
+    _pocketfft = None
+
+
+def _direct_transforms(name: str, typ: int):
+    """(forward, inverse) in-place transforms along axis 1 that call pocketfft directly with the
+    arguments ``scipy.fft.{d,id}{ct,st}(x, type=typ, axis=1, overwrite_x=True, workers=1)`` pass it
+    (norm "backward": no scaling forward, 1/(2n) back; an inverse DCT/DST-II is a type III), or None
+    when this scipy has no such module or the result differs from the public function by one bit."""
+    if _pocketfft is None:
+        return None
+    f = _pocketfft.dct if name == "dct" else _pocketfft.dst
+    inv_type = {2: 3, 3: 2}.get(typ, typ)
+
+    def forward(x):
+        return f(x, typ, (1,), 0, x, 1, None)
+
+    def inverse(x):
+        return f(x, inv_type, (1,), 2, x, 1, None)
+
+    pub_f = sfft.dct if name == "dct" else sfft.dst
+    pub_i = sfft.idct if name == "dct" else sfft.idst
+    x = np.random.default_rng(0).standard_normal((5, 7))
+    try:
+        same = (np.array_equal(forward(x.copy()), pub_f(x.copy(), type=typ, axis=1, workers=1))
+                and np.array_equal(inverse(x.copy()), pub_i(x.copy(), type=typ, axis=1, workers=1)))
+    except Exception:  # noqa: BLE001 - a changed private signature: use the public functions
+        return None
+    return (forward, inverse) if same else None
+
+
 @njit(cache=True)
 def _line_solve(x, cp, inv):  # pragma: no cover - numba
     """In place: the tridiagonal solves along axis 0 (sub- and super-diagonal 1) of every column,
@@ -120,6 +153,15 @@ class PoissonSolver:
         self._inverse_eigenvalues = inv
         if self.method == "lines":
             self._factor_lines(lam[1])
+            name, typ, _ = _KINDS[self.kinds[1]]
+            direct = _direct_transforms(name, typ) if self.workers == 1 else None
+            if direct is None:
+                f = sfft.dct if name == "dct" else sfft.dst
+                fi = sfft.idct if name == "dct" else sfft.idst
+                w = self.workers
+                direct = (lambda x: f(x, type=typ, axis=1, overwrite_x=True, workers=w),
+                          lambda x: fi(x, type=typ, axis=1, overwrite_x=True, workers=w))
+            self._line_transforms = direct
 
     def _factor_lines(self, lam_y: np.ndarray) -> None:
         """Thomas factors of (Δ² L_x − Δ² λ_m) for every y-mode m: sub/super-diagonal 1, diagonal −2
@@ -171,10 +213,8 @@ class PoissonSolver:
         return x
 
     def _solve_lines(self, rhs: np.ndarray) -> np.ndarray:
-        name, typ, _ = _KINDS[self.kinds[1]]
-        f = sfft.dct if name == "dct" else sfft.dst
-        fi = sfft.idct if name == "dct" else sfft.idst
-        x = f(rhs, type=typ, axis=1, overwrite_x=True, workers=self.workers)
+        forward, inverse = self._line_transforms
+        x = forward(np.ascontiguousarray(rhs, dtype=np.float64))
         x *= self._h2
         if self._pin:  # compatible data: drop the mean of the m = 0 line (as the transform drops the (0, 0) mode)
             x[:, 0] -= x[:, 0].mean()
@@ -182,4 +222,4 @@ class PoissonSolver:
         _line_solve(x, self._cp, self._inv)
         if self._pin:
             x[:, 0] -= x[:, 0].mean()
-        return fi(x, type=typ, axis=1, overwrite_x=True, workers=self.workers)
+        return inverse(x)

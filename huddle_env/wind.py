@@ -646,6 +646,47 @@ _divergence = njit(cache=True, fastmath=True)(_divergence_py)
 _correct = njit(cache=True, fastmath=True)(_correct_py)
 
 
+# The step's kernels fused around the pressure solve (the only part left to scipy): on a small grid
+# the Python between a dozen compiled calls cost as much as their arithmetic (80 x 40 cells: 355 us a
+# step, of which ~180 us kernels). Each fused kernel calls the same kernels in the same order: the
+# arithmetic, and so the trajectory, is unchanged bit for bit (tests/test_wind.py).
+@njit(cache=True)
+def _penalise_divergence(up, vp, fi_u, fj_u, chi_u, fi_v, fj_v, chi_v, factor, rho_over_dt, force_u, force_v,
+                         px, py, h, rhs):  # pragma: no cover - numba
+    """One projection pass up to the Poisson right-hand side: penalise, synchronise, divergence."""
+    _penalise(up, vp, fi_u, fj_u, chi_u, fi_v, fj_v, chi_v, factor, rho_over_dt, force_u, force_v)
+    _sync_periodic(up, vp, px, py)
+    _divergence(up, vp, h, rhs)
+
+
+@njit(cache=True)
+def _hybrid_to_rhs(up, vp, pp, us, vs, zero_pressure, codes, wall_speed, prof_w, prof_e, prof_s, prof_n,
+                   dt, nu, h, fx, fy, rho, ilo, ihi, jlo, jhi, px, py,
+                   fi_u, fj_u, chi_u, fi_v, fj_v, chi_v, factor, rho_over_dt, force_u, force_v,
+                   rhs):  # pragma: no cover - numba
+    """A hybrid-scheme step up to its first Poisson solve: ghosts, predictor into (us, vs), then the
+    first pass's penalisation and divergence (what ``WindSolver._step`` did call by call)."""
+    if zero_pressure:
+        pp[:, :] = 0.0
+    _fill_ghosts(up, vp, codes, wall_speed, prof_w, prof_e, prof_s, prof_n)
+    force_u[:] = 0.0
+    force_v[:] = 0.0
+    _predictor(up, vp, pp, us, vs, dt, nu, h, fx, fy, rho, ilo, ihi, jlo, jhi)
+    _sync_periodic(us, vs, px, py)
+    _penalise_divergence(us, vs, fi_u, fj_u, chi_u, fi_v, fj_v, chi_v, factor, rho_over_dt, force_u, force_v,
+                         px, py, h, rhs)
+
+
+@njit(cache=True)
+def _finish_pass(up, vp, phi, h, ilo, ihi, jlo, jhi, cw, ce, cs, cn, px, py, pp, scale, codes):  # pragma: no cover
+    """The rest of a projection pass: correct by ∇φ, synchronise, add the pressure; returns
+    (max |u|, max |v|, finiteness probe) as :func:`_correct`."""
+    umax, vmax, probe = _correct(up, vp, phi, h, ilo, ihi, jlo, jhi, cw, ce, cs, cn)
+    _sync_periodic(up, vp, px, py)
+    _add_pressure(pp, phi, scale, codes)
+    return umax, vmax, probe
+
+
 # --------------------------------------------------------------------------- solver
 
 
@@ -728,6 +769,8 @@ class WindSolver:
         b = self.boundaries
         self._codes = np.array([_code(b[s]) for s in SIDES], dtype=np.int64)
         self._wall_speed = np.array([b[s].velocity if isinstance(b[s], Wall) else 0.0 for s in SIDES])
+        self._wall_max = float(np.abs(self._wall_speed).max())
+        self._bound_cache = (None, math.inf)  # (inputs, speed_bound()): the check reads it every step
         along = {"west": g.y_centres, "east": g.y_centres, "south": g.x_centres, "north": g.x_centres}
         self._profiles = {s: (b[s].speed(along[s]) if isinstance(b[s], Inflow) else np.zeros(along[s].shape))
                           for s in SIDES}
@@ -952,6 +995,14 @@ class WindSolver:
         of the longest side L. Each :meth:`step` raises
         :class:`NumericalInstabilityError` when a face exceeds it.
         """
+        key = (self._initial_speed, self._blockage, self.body_force, self.viscosity, *self._profile_max.values())
+        if key == self._bound_cache[0]:
+            return self._bound_cache[1]
+        bound = self._speed_bound()
+        self._bound_cache = (key, bound)
+        return bound
+
+    def _speed_bound(self) -> float:
         pr = self._profile_max
         bx, by = self._blockage
         scale = max(self._initial_speed, float(np.abs(self._wall_speed).max()),
@@ -1018,17 +1069,19 @@ class WindSolver:
         """
         h = self.grid.spacing
         nu = self.viscosity
-        umax = max(self._umax, float(np.abs(self._wall_speed).max()))
-        vmax = max(self._vmax, float(np.abs(self._wall_speed).max()))
+        wall = self._wall_max
+        umax = max(self._umax, wall)
+        vmax = max(self._vmax, wall)
         if self.advection == "hybrid":
             d = max(nu, 0.5 * umax * h) + max(nu, 0.5 * vmax * h)
             limit = np.inf if d == 0 else h * h / (2.0 * d)
         else:
             rate = 2.0 * (umax + vmax) / h + 4.0 * nu / (h * h)
             limit = np.inf if rate == 0 else 1.0 / rate
-        f = np.hypot(*self.body_force)
-        if f > 0:
-            limit = min(limit, np.sqrt(2.0 * h / f))
+        if self.body_force != (0.0, 0.0):
+            f = np.hypot(*self.body_force)
+            if f > 0:
+                limit = min(limit, np.sqrt(2.0 * h / f))
         return self.cfl * limit
 
     def step(self, dt: float) -> None:
@@ -1047,16 +1100,23 @@ class WindSolver:
     def _step(self, dt: float) -> None:
         """One step of ``dt`` s, already checked against the stable step (:meth:`step`, :meth:`advance`)."""
         h = self.grid.spacing
-        if not self.incremental_pressure:
-            self._pp[...] = 0.0
-        self._apply_boundaries(self._up, self._vp)
-        self._force_u[...] = 0.0
-        self._force_v[...] = 0.0
-        args = (float(dt), self.viscosity, h, self.body_force[0], self.body_force[1], self.density,
-                self._ilo, self._ihi, self._jlo, self._jhi)
-        if self.advection == "hybrid":
-            _predictor(self._up, self._vp, self._pp, self._us, self._vs, *args)
+        if self.advection == "hybrid":  # everything up to the first Poisson solve in one compiled call
+            p = self._profiles
+            _hybrid_to_rhs(self._up, self._vp, self._pp, self._us, self._vs, not self.incremental_pressure,
+                           self._codes, self._wall_speed, p["west"], p["east"], p["south"], p["north"],
+                           float(dt), self.viscosity, h, self.body_force[0], self.body_force[1], self.density,
+                           self._ilo, self._ihi, self._jlo, self._jhi, self._px, self._py,
+                           self._fi_u, self._fj_u, self._chi_u, self._fi_v, self._fj_v, self._chi_v,
+                           dt / self.penalty_time, self.density / dt, self._force_u, self._force_v, self._rhs)
+            probe = self._project(self._us, self._vs, dt, penalise=True, prepared=True)
         else:
+            if not self.incremental_pressure:
+                self._pp[...] = 0.0
+            self._apply_boundaries(self._up, self._vp)
+            self._force_u[...] = 0.0
+            self._force_v[...] = 0.0
+            args = (float(dt), self.viscosity, h, self.body_force[0], self.body_force[1], self.density,
+                    self._ilo, self._ihi, self._jlo, self._jhi)
             # Heun (SSP-RK2) on the explicit terms, one projection per step: stage 1 forward Euler into
             # (u1, v1), penalised and given its ghosts; stage 2 u* = ½ u^n + ½ (u1 + dt RHS(u1)). The
             # momentum the stage-1 penalisation removes enters u* with weight ½: counted in the force.
@@ -1070,35 +1130,37 @@ class WindSolver:
             self._apply_boundaries(self._u1, self._v1)
             _predictor_limited(self._u1, self._v1, self._pp, self._us, self._vs, *args, *self._far, base,
                                0.5, 0.5, *lim)
-        _sync_periodic(self._us, self._vs, self._px, self._py)
-        probe = self._project(self._us, self._vs, dt, penalise=True)
+            _sync_periodic(self._us, self._vs, self._px, self._py)
+            probe = self._project(self._us, self._vs, dt, penalise=True)
         self._up, self._us = self._us, self._up
         self._vp, self._vs = self._vs, self._vp
         self._check(probe, self.time + dt)
         self.time += dt
         self._last_dt = dt
 
-    def _project(self, up, vp, dt, penalise=False, passes=None):
+    def _project(self, up, vp, dt, penalise=False, passes=None, prepared=False):
         """``passes`` × (penalise, project) on the padded arrays; sets ``pressure`` (Pa).
 
         Also refreshes max |u|, max |v| (for :meth:`stable_time_step`) and
         returns a finiteness probe: the sum of all u and v (from the last
         correction), NaN or inf as soon as any face is (φ enters every face through ∇φ).
+        ``prepared``: the first pass's penalisation and divergence are already in ``_rhs``.
         """
         passes = self.projection_iterations if passes is None else passes
         h = self.grid.spacing
         cw, ce, cs, cn = self._code_ints
         for m in range(passes):
-            if penalise:
-                _penalise(up, vp, self._fi_u, self._fj_u, self._chi_u, self._fi_v, self._fj_v, self._chi_v,
-                          dt / self.penalty_time, self.density / dt, self._force_u, self._force_v)
-                _sync_periodic(up, vp, self._px, self._py)
-            _divergence(up, vp, h, self._rhs)
+            if not (prepared and m == 0):
+                if penalise:
+                    _penalise_divergence(up, vp, self._fi_u, self._fj_u, self._chi_u, self._fi_v, self._fj_v,
+                                         self._chi_v, dt / self.penalty_time, self.density / dt, self._force_u,
+                                         self._force_v, self._px, self._py, h, self._rhs)
+                else:
+                    _divergence(up, vp, h, self._rhs)
             phi = self._poisson.solve(self._rhs)
-            self._umax, self._vmax, probe = _correct(up, vp, phi, h, self._ilo, self._ihi, self._jlo, self._jhi,
-                                                     cw, ce, cs, cn)
-            _sync_periodic(up, vp, self._px, self._py)
-            _add_pressure(self._pp, phi, self.density / dt, self._codes)
+            self._umax, self._vmax, probe = _finish_pass(up, vp, phi, h, self._ilo, self._ihi, self._jlo, self._jhi,
+                                                         cw, ce, cs, cn, self._px, self._py, self._pp,
+                                                         self.density / dt, self._codes)
         return float(probe)
 
     def _check(self, probe, time):
