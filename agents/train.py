@@ -7,7 +7,8 @@
 Modes:
 
 * ``shared`` (default): ONE policy shared by all penguins. Each penguin is a
-  sub-env of :class:`agents.vec_env.HuddleVecEnv` (``num_envs = n_envs × N``);
+  sub-env of :class:`agents.vec_env.HuddleArrayVecEnv` (``num_envs = n_envs × N``;
+  ``--workers k`` steps the ``n_envs`` episodes in k processes, same numbers);
   every bird acts on its own observation and is rewarded only for its own
   heat loss (parameter sharing, not a team reward).
 * ``focal``: PPO on ``huddle_env/HuddleFocal-v0`` — penguin 0 learns, all the
@@ -74,6 +75,8 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     ap.add_argument("--seed", type=int, default=0, help="seed of everything (torch, numpy, envs)")
     ap.add_argument("--out", type=Path, default=None, help="output folder (default runs/ppo_<mode>_<scene>_<N>_s<seed>)")
     ap.add_argument("--n-envs", type=int, default=1, help="independent env instances (each with N penguins)")
+    ap.add_argument("--workers", type=int, default=1,
+                    help="shared mode: processes stepping the n-envs episodes (<= n-envs; the same numbers as 1)")
     ap.add_argument("--decision-interval", type=float, default=5.0, help="s of simulated time per action")
     ap.add_argument("--max-cycles", type=int, default=None, help="decisions per episode (default: scene duration)")
     ap.add_argument("--walking-cost", type=float, default=None, help="J per metre walked (default: the env's)")
@@ -95,6 +98,10 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         ap.error(f"--timesteps must be >= 1; got {args.timesteps}")
     if args.n_envs < 1:
         ap.error(f"--n-envs must be >= 1; got {args.n_envs}")
+    if not 1 <= args.workers <= args.n_envs:
+        ap.error(f"--workers must be in [1, --n-envs = {args.n_envs}]; got {args.workers}")
+    if args.workers > 1 and args.mode != "shared":
+        ap.error("--workers > 1 needs --mode shared")
     if args.seed < 0:
         ap.error(f"--seed must be >= 0; got {args.seed}")
     if args.max_wall_minutes is not None and not (math.isfinite(args.max_wall_minutes) and args.max_wall_minutes > 0):
@@ -141,15 +148,17 @@ def configure_determinism(seed: int) -> None:
 
 
 def build_vec_env(mode: str, env_kwargs: dict[str, Any], n_envs: int, obs_norm: str, gamma: float,
-                  training: bool = True):
+                  training: bool = True, workers: int = 1):
     """The (normalised, monitored) SB3 VecEnv of a mode; returns (venv, one raw env for its scene)."""
     from stable_baselines3.common.vec_env import DummyVecEnv, VecMonitor, VecNormalize
 
     if mode == "shared":
+        from huddle_env.penguin_env import HuddleParallelEnv
+
         from .vec_env import make_huddle_vec_env
 
-        base = make_huddle_vec_env(n_envs, **env_kwargs)
-        scene_env = base.envs[0]
+        base = make_huddle_vec_env(n_envs, num_workers=workers, **env_kwargs)
+        scene_env = base.envs[0] if workers == 1 else HuddleParallelEnv(**env_kwargs)  # for its scene only
     elif mode == "focal":
         import gymnasium as gym
 
@@ -352,7 +361,7 @@ def train(args: argparse.Namespace) -> dict[str, Any]:
     env_kwargs = env_kwargs_from_args(args)
     gamma = args.gamma if args.gamma is not None else PPO_DEFAULTS[args.mode]["gamma"]
     try:
-        venv, scene_env = build_vec_env(args.mode, env_kwargs, args.n_envs, args.obs_norm, gamma)
+        venv, scene_env = build_vec_env(args.mode, env_kwargs, args.n_envs, args.obs_norm, gamma, workers=args.workers)
     except ValueError as err:
         raise SystemExit(f"train: {err}") from None
     hp = ppo_hyperparameters(args, venv.num_envs)
@@ -361,7 +370,7 @@ def train(args: argparse.Namespace) -> dict[str, Any]:
                 tensorboard_log=str(args.tensorboard) if args.tensorboard else None, **hp)
     scene = scene_env.scene
     config: dict[str, Any] = {
-        "mode": args.mode, "seed": args.seed, "timesteps_requested": args.timesteps, "n_envs": args.n_envs,
+        "mode": args.mode, "seed": args.seed, "timesteps_requested": args.timesteps, "n_envs": args.n_envs, "workers": args.workers,
         "num_envs_total": venv.num_envs, "obs_norm": args.obs_norm,
         "env_kwargs": env_kwargs, "decision_interval_s": scene_env.decision_interval,
         "max_cycles": scene_env.max_cycles, "walking_cost_j_per_m": scene_env.walking_cost,

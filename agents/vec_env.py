@@ -168,8 +168,122 @@ class HuddleVecEnv(VecEnv):
         return [env.render() for env in self.envs]
 
 
-def make_huddle_vec_env(n_envs: int = 1, **env_kwargs: Any) -> HuddleVecEnv:
-    """``n_envs`` independent :class:`HuddleParallelEnv` (same keywords) as one :class:`HuddleVecEnv`."""
+class HuddleArrayVecEnv(VecEnv):
+    """The same SB3 ``VecEnv`` as :class:`HuddleVecEnv` (sub-env ``k`` is penguin ``k % N`` of env
+    ``k // N``; the same seeding, auto-reset and infos, bit for bit), stepped through
+    :class:`~huddle_env.vector.HuddleVectorEnv`: array actions and observations, no per-agent dicts
+    inside the step, and with ``num_workers > 1`` the envs split over worker processes.
+
+    :param n_envs: huddle episodes (>= 1); ``num_envs = n_envs × N``.
+    :param num_workers: processes stepping them (1: this process).
+    :param env_kwargs: keywords of :class:`HuddleParallelEnv`.
+    """
+
+    def __init__(self, n_envs: int, num_workers: int = 1, start_method: str | None = None, **env_kwargs: Any) -> None:
+        from huddle_env.vector import HuddleVectorEnv
+
+        if isinstance(n_envs, bool) or not isinstance(n_envs, (int, np.integer)) or n_envs < 1:
+            raise ValueError(f"n_envs must be an integer >= 1; got {n_envs!r}")
+        self.vector = HuddleVectorEnv(int(n_envs), num_workers=num_workers, start_method=start_method, **env_kwargs)
+        self.n_envs = int(n_envs)
+        self.n_agents = self.vector.n_agents
+        super().__init__(self.n_envs * self.n_agents, self.vector.single_observation_space,
+                         self.vector.single_action_space)
+        self._actions: np.ndarray | None = None
+        self.metadata = dict(HuddleParallelEnv.metadata)
+
+    @property
+    def envs(self) -> list[HuddleParallelEnv]:
+        """The parallel envs (in-process only: ``num_workers`` = 1)."""
+        return self.vector.envs
+
+    def _infos(self, infos: dict, b: int) -> list[dict[str, Any]]:
+        """Per-agent dicts of env ``b`` as :meth:`HuddleParallelEnv.step` gives them."""
+        cols = [infos["heat_loss_w"][b].tolist(), infos["energy_lost_j"][b].tolist(), infos["distance_m"][b].tolist(),
+                infos["t_wc"][b].tolist(), infos["in_tnz"][b].tolist()]
+        return [{"heat_loss_w": h, "energy_lost_j": e, "distance_m": d, "t_wc": t, "in_tnz": z}
+                for h, e, d, t, z in zip(*cols)]
+
+    def reset(self) -> np.ndarray:
+        seeds = [self._seeds[j * self.n_agents] for j in range(self.n_envs)]
+        if any(self._options[j * self.n_agents] for j in range(self.n_envs)):
+            raise ValueError("HuddleArrayVecEnv: reset options are not supported (the huddle env takes none)")
+        obs, infos = self.vector.reset(seed=seeds)
+        for b in range(self.n_envs):
+            for i, info in enumerate(self._infos(infos, b)):
+                self.reset_infos[b * self.n_agents + i] = info
+        self._reset_seeds()
+        self._reset_options()
+        return obs.reshape(self.num_envs, -1)
+
+    def step_async(self, actions: np.ndarray) -> None:
+        acts = np.asarray(actions, dtype=np.float32)
+        if acts.shape != (self.num_envs, *self.action_space.shape):
+            raise ValueError(f"actions must have shape ({self.num_envs}, {', '.join(map(str, self.action_space.shape))}); "
+                             f"got {acts.shape}")
+        self._actions = acts
+
+    def step_wait(self) -> VecEnvStepReturn:
+        if self._actions is None:
+            raise ValueError("step_wait() called without step_async(); call step(actions)")
+        obs, rew, term, trunc, infos = self.vector.step(self._actions.reshape(self.n_envs, self.n_agents, -1))
+        self._actions = None
+        out: list[dict[str, Any]] = []
+        final = infos["final_observation"]
+        for b in range(self.n_envs):
+            ended = bool(infos["_final_observation"][b])
+            for i, info in enumerate(self._infos(infos, b)):
+                info["TimeLimit.truncated"] = ended  # no termination in the huddle env
+                if ended:
+                    info["terminal_observation"] = final[b, i].copy()
+                out.append(info)
+        dones = (term | trunc).reshape(-1)
+        return obs.reshape(self.num_envs, -1), rew.reshape(-1).astype(np.float32), dones, out
+
+    def close(self) -> None:
+        self.vector.close()
+
+    def _env_indices(self, indices: VecEnvIndices) -> list[int]:
+        if indices is None:
+            idx = range(self.num_envs)
+        elif isinstance(indices, (int, np.integer)):
+            idx = [int(indices)]
+        else:
+            idx = list(indices)
+        out = []
+        for k in idx:
+            if not 0 <= k < self.num_envs:
+                raise IndexError(f"sub-env index {k} out of range 0 … {self.num_envs - 1}")
+            out.append(k // self.n_agents)
+        return out
+
+    def get_attr(self, attr_name: str, indices: VecEnvIndices = None) -> list[Any]:
+        """Attribute of the parallel env that each indexed sub-env (penguin) belongs to."""
+        js = self._env_indices(indices)
+        values = {j: self.vector.call(j, attr_name) for j in dict.fromkeys(js)}
+        return [values[j] for j in js]
+
+    def set_attr(self, attr_name: str, value: Any, indices: VecEnvIndices = None) -> None:
+        for j in sorted(set(self._env_indices(indices))):
+            self.vector.set_attr(j, attr_name, value)
+
+    def env_method(self, method_name: str, *method_args, indices: VecEnvIndices = None, **method_kwargs) -> list[Any]:
+        """Calls the method once per distinct parallel env; returns one result per indexed sub-env."""
+        js = self._env_indices(indices)
+        results = {j: self.vector.call(j, method_name, *method_args, **method_kwargs) for j in dict.fromkeys(js)}
+        return [results[j] for j in js]
+
+    def env_is_wrapped(self, wrapper_class: type, indices: VecEnvIndices = None) -> list[bool]:
+        return [False for _ in self._env_indices(indices)]
+
+    def get_images(self) -> Sequence[np.ndarray | None]:
+        raise NotImplementedError("HuddleArrayVecEnv does not render; use HuddleParallelEnv(render_mode='rgb_array')")
+
+
+def make_huddle_vec_env(n_envs: int = 1, num_workers: int = 1, **env_kwargs: Any) -> HuddleArrayVecEnv:
+    """``n_envs`` independent huddle episodes (keywords of :class:`HuddleParallelEnv`) as one SB3
+    ``VecEnv`` with one sub-env per penguin: :class:`HuddleArrayVecEnv` (the array path; the same
+    numbers as :class:`HuddleVecEnv` over the same envs), over ``num_workers`` processes."""
     if isinstance(n_envs, bool) or not isinstance(n_envs, (int, np.integer)) or n_envs < 1:
         raise ValueError(f"n_envs must be an integer >= 1; got {n_envs!r}")
-    return HuddleVecEnv([lambda: HuddleParallelEnv(**env_kwargs) for _ in range(int(n_envs))])
+    return HuddleArrayVecEnv(int(n_envs), num_workers=num_workers, **env_kwargs)

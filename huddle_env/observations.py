@@ -81,10 +81,11 @@ def huddle_target(positions: np.ndarray, behaviour: Behaviour) -> tuple[np.ndarr
     return e, dist
 
 
-def build_observations(sim) -> np.ndarray:
-    """(N, 10) float32 observations of every penguin of a Simulation, clipped into bounds."""
+def build_observations(sim, bounds: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
+    """(N, 10) float32 observations of every penguin of a Simulation, clipped into bounds
+    (``bounds``: :func:`observation_bounds` of its scene, computed if None)."""
     scene = sim.scene
-    low, high = observation_bounds(scene)
+    low, high = observation_bounds(scene) if bounds is None else bounds
     e, dist = huddle_target(sim.positions, scene.behaviour)
     obs = np.empty((sim.n_penguins, OBS_SIZE), dtype=np.float64)
     obs[:, OBS_T_WC] = sim.t_wc

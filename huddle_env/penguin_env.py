@@ -130,7 +130,7 @@ class HuddleParallelEnv(ParallelEnv):
         n = p.n_penguins
         self.possible_agents = [f"penguin_{i}" for i in range(n)]
         self.agent_name_mapping = {a: i for i, a in enumerate(self.possible_agents)}
-        low, high = _obs.observation_bounds(self.scene)
+        low, high = self._bounds = _obs.observation_bounds(self.scene)
         self._observation_space = spaces.Box(low, high, dtype=np.float32)
         self._action_space = spaces.Box(-1.0, 1.0, (2,), dtype=np.float32)
         self.observation_spaces = {a: self._observation_space for a in self.possible_agents}
@@ -170,7 +170,7 @@ class HuddleParallelEnv(ParallelEnv):
         self.sim = Simulation(self.scene, seed=sim_seed)
         self.agents = list(self.possible_agents)
         self._cycles = 0
-        obs = _obs.build_observations(self.sim)
+        obs = _obs.build_observations(self.sim, self._bounds)
         infos = self._infos(np.zeros(self.sim.n_penguins), np.zeros(self.sim.n_penguins))
         return {a: obs[i] for i, a in enumerate(self.agents)}, infos
 
@@ -218,18 +218,8 @@ class HuddleParallelEnv(ParallelEnv):
 
     def step(self, actions: dict):
         drive = self._actions_to_drive(actions)  # validated before anything changes
-        sim = self.sim
-        energy = np.zeros(sim.n_penguins)
-        dist = np.zeros(sim.n_penguins)
-        for _ in range(self.steps_per_decision):
-            sim.step(drive=drive)
-            energy += sim.last_step_energy
-            dist += sim.last_step_distance
-        self._cycles += 1
-        rew = -(energy + self.walking_cost * dist) / self.energy_scale
-        obs = _obs.build_observations(sim)
+        obs, rew, trunc, energy, dist = self._advance(drive)
         agents = self.agents
-        trunc = self._cycles >= self.max_cycles
         observations = {a: obs[self.agent_name_mapping[a]] for a in agents}
         rewards = {a: float(rew[self.agent_name_mapping[a]]) for a in agents}
         terminations = {a: False for a in agents}
@@ -240,6 +230,48 @@ class HuddleParallelEnv(ParallelEnv):
         if self.render_mode == "human":
             self.render()
         return observations, rewards, terminations, truncations, infos
+
+    def _advance(self, drive: np.ndarray):
+        """One decision with a checked (N, 2) drive: (obs (N, 10) float32, rewards (N,), truncated,
+        energy (N,) J, distance (N,) m). The dict API above and the array API below share it."""
+        sim = self.sim
+        energy, dist = sim.steps(self.steps_per_decision, drive)
+        self._cycles += 1
+        rew = -(energy + self.walking_cost * dist) / self.energy_scale
+        obs = _obs.build_observations(sim, self._bounds)
+        return obs, rew, self._cycles >= self.max_cycles, energy, dist
+
+    # ------------------------------------------------------------ array API
+    def reset_arrays(self, seed: int | None = None) -> np.ndarray:
+        """:meth:`reset` without the dicts: the (N, 10) float32 observations, agent i in row i."""
+        self.reset(seed=seed)
+        return _obs.build_observations(self.sim, self._bounds)
+
+    def step_arrays(self, actions: Any) -> tuple[np.ndarray, np.ndarray, bool, np.ndarray, np.ndarray]:
+        """:meth:`step` for every agent at once, without the dicts (what a vectorised env calls).
+
+        :param actions: (N, 2) real array, agent i in row i (clipped as :meth:`step` clips them).
+        :return: observations (N, 10) float32, rewards (N,) float64, truncated (one flag: every
+            agent's episode ends together), heat lost (N,) J and distance walked (N,) m over the step.
+            The same numbers :meth:`step` returns in its dicts, bit for bit. After truncation call
+            :meth:`reset_arrays` (or :meth:`reset`).
+        """
+        if self.sim is None or not self.agents:
+            raise ValueError("step_arrays() called on a finished or un-reset episode; call reset() first")
+        act = np.asarray(actions)
+        n = self.sim.n_penguins
+        if act.dtype.kind not in "biuf":
+            raise TypeError(f"actions must be real numbers, shape ({n}, 2); got dtype {act.dtype}")
+        if act.shape != (n, 2):
+            raise ValueError(f"actions must have shape ({n}, 2) (one row per agent); got {act.shape}")
+        drive = act.astype(np.float64)
+        if not np.isfinite(drive).all():
+            bad = int(np.argwhere(~np.isfinite(drive))[0, 0])
+            raise ValueError(f"action of {self.possible_agents[bad]!r} holds NaN or inf: {act[bad].tolist()}")
+        obs, rew, trunc, energy, dist = self._advance(np.clip(drive, -1.0, 1.0))
+        if trunc:
+            self.agents = []
+        return obs, rew, trunc, energy, dist
 
     def _infos(self, energy: np.ndarray, dist: np.ndarray) -> dict:
         sim, b = self.sim, self.scene.behaviour

@@ -288,7 +288,26 @@ class Simulation:
             the vector clipped to norm 1), in units of ``max_drive``: replaces the
             built-in rule b(T_wc) ê (what the environment's actions use).
         """
-        drive = self.rule_drive() if drive is None else self._validate_drive(drive)
+        self._step(self.rule_drive() if drive is None else self._validate_drive(drive))
+
+    def steps(self, n: int, drive: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """Advance ``n`` coupling steps with one drive (validated once; None: the rule, re-evaluated
+        every step) — what an environment's decision does. Returns the (N,) heat lost, J, and the
+        (N,) distance walked, m, summed over the ``n`` steps (the same sums as adding
+        ``last_step_energy`` / ``last_step_distance`` after each :meth:`step`)."""
+        if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
+            raise ValueError(f"n must be an integer >= 1 (coupling steps); got {n!r}")
+        fixed = None if drive is None else self._validate_drive(drive)
+        energy = np.zeros(self.n_penguins)
+        dist = np.zeros(self.n_penguins)
+        for _ in range(int(n)):
+            self._step(self.rule_drive() if fixed is None else fixed)
+            energy += self.last_step_energy
+            dist += self.last_step_distance
+        return energy, dist
+
+    def _step(self, drive: np.ndarray) -> None:
+        """One coupling step with a validated (N, 2) drive."""
         sc = self.scene
         p, b, nm = sc.penguins, sc.behaviour, sc.numerics
         dt = nm.coupling_dt

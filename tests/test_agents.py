@@ -13,7 +13,7 @@ pytest.importorskip("torch")
 
 from agents import evaluate as ev  # noqa: E402
 from agents import train as tr  # noqa: E402
-from agents.vec_env import HuddleVecEnv, make_huddle_vec_env  # noqa: E402
+from agents.vec_env import HuddleArrayVecEnv, HuddleVecEnv, make_huddle_vec_env  # noqa: E402
 from huddle_env.penguin_env import HuddleParallelEnv  # noqa: E402
 
 from .conftest import TINY_ENV  # noqa: E402
@@ -102,6 +102,34 @@ def test_vec_env_seeding_is_reproducible():
     assert not np.array_equal(a, c)
     # the two envs of one vector get different seeds (seed + k·N): different starts
     assert not np.array_equal(a[0, :N], a[0, N:])
+
+
+def _sb3_run(venv, steps: int = 8):
+    venv.seed(11)
+    out, infos_all = [venv.reset()], [list(venv.reset_infos)]
+    rng = np.random.default_rng(0)
+    for _ in range(steps):  # crosses one auto-reset
+        obs, rew, done, infos = venv.step(rng.uniform(-1.2, 1.2, (venv.num_envs, 2)).astype(np.float32))
+        out += [obs, rew, done]
+        infos_all.append(infos)
+    venv.close()
+    return out, infos_all
+
+
+@pytest.mark.parametrize("workers", [1, 2])
+def test_array_adapter_is_the_dict_adapter_bit_for_bit(workers):
+    ref, ref_infos = _sb3_run(HuddleVecEnv([lambda: HuddleParallelEnv(**TINY_ENV) for _ in range(2)]))
+    got, got_infos = _sb3_run(HuddleArrayVecEnv(2, num_workers=workers, **TINY_ENV))
+    for a, b in zip(ref, got):
+        assert a.dtype == b.dtype
+        np.testing.assert_array_equal(a, b)
+    for step_a, step_b in zip(ref_infos, got_infos):
+        assert len(step_a) == len(step_b)
+        for ia, ib in zip(step_a, step_b):
+            assert ia.keys() == ib.keys()
+            for k in ia:
+                np.testing.assert_array_equal(ia[k], ib[k])
+                assert type(ia[k]) is type(ib[k]), k
 
 
 # ------------------------------------------------------------------ training

@@ -1,0 +1,317 @@
+"""Many huddle episodes stepped together, with arrays instead of per-agent dicts.
+
+:class:`HuddleVectorEnv` holds ``num_envs`` copies of
+:class:`~huddle_env.penguin_env.HuddleParallelEnv` (same scene and keywords)
+and steps them with one ``(num_envs, N, 2)`` action array, returning
+``(num_envs, N, …)`` arrays. It is the fast path for learning: the PettingZoo
+dict API costs ~1.5–2 ms a decision on the training scene (30 agents: dicts of
+observations, rewards, flags and infos), which alone would cap one env at
+15–20 k agent-steps/s; here the per-agent Python work is gone, and with
+``num_workers > 1`` the envs are split over worker processes so that every
+core steps its own share.
+
+Semantics, each checked by a test:
+
+* env ``j`` is exactly ``HuddleParallelEnv(**kwargs)`` reset with
+  ``seed + j`` (Gymnasium's vector convention) — the same observations and
+  rewards, bit for bit, whatever ``num_workers`` is;
+* ``reset(seed=None)`` and the automatic resets continue each env's own
+  seeded stream (as ``HuddleParallelEnv.reset()`` without a seed);
+* an env whose episode ends (all its agents truncate together, after
+  ``max_cycles`` decisions) is reset at once inside :meth:`step` (auto-reset);
+  the returned observation is the new episode's first, the last one of the
+  old episode is in ``infos["final_observation"][j]`` and
+  ``infos["_final_observation"][j]`` is True (Gymnasium 0.29's same-step
+  auto-reset layout).
+
+Worker processes are started with ``forkserver`` by default (safe next to
+torch's threads; like SB3's ``SubprocVecEnv`` it needs the script's entry point
+under ``if __name__ == "__main__":``), daemonic (they cannot outlive the parent) and stopped by
+:meth:`close` or the context manager; an exception inside a worker is raised
+again in the parent with the worker's traceback.
+"""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+import traceback
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from .penguin_env import HuddleParallelEnv
+
+#: per-env arrays reported in ``infos`` by :meth:`HuddleVectorEnv.step` (shape (num_envs, N))
+INFO_KEYS = ("heat_loss_w", "energy_lost_j", "distance_m", "t_wc", "in_tnz")
+
+
+class _Block:
+    """A contiguous block of envs stepped in one process (the parent's or a worker's)."""
+
+    def __init__(self, count: int, env_kwargs: dict) -> None:
+        self.envs = [HuddleParallelEnv(**env_kwargs) for _ in range(count)]
+        e = self.envs[0]
+        self.n = e.sim.n_penguins if e.sim is not None else len(e.possible_agents)
+        b = e.scene.behaviour
+        self._tnz = (b.lower_critical_temperature, b.upper_critical_temperature)
+
+    def reset(self, seeds: list[int | None]) -> tuple[np.ndarray, dict]:
+        obs = np.stack([env.reset_arrays(seed=s) for env, s in zip(self.envs, seeds)])
+        zeros = np.zeros((len(self.envs), self.n))
+        return obs, self._infos(zeros, zeros)
+
+    def step(self, actions: np.ndarray):
+        k, n = len(self.envs), self.n
+        obs = np.empty((k, n, 10), dtype=np.float32)
+        rew = np.empty((k, n))
+        trunc = np.zeros(k, dtype=bool)
+        energy = np.empty((k, n))
+        dist = np.empty((k, n))
+        final: dict[int, np.ndarray] = {}
+        for j, env in enumerate(self.envs):
+            obs[j], rew[j], trunc[j], energy[j], dist[j] = env.step_arrays(actions[j])
+        infos = self._infos(energy, dist)  # the state the step ended in, before any auto-reset
+        for j in np.flatnonzero(trunc):
+            final[int(j)] = obs[j].copy()
+            obs[j] = self.envs[j].reset_arrays()
+        return obs, rew, trunc, infos, final
+
+    def _infos(self, energy: np.ndarray, dist: np.ndarray) -> dict:
+        t_wc = np.stack([env.sim.t_wc for env in self.envs])
+        lo, hi = self._tnz
+        return {"heat_loss_w": np.stack([env.sim.heat_loss for env in self.envs]), "energy_lost_j": energy,
+                "distance_m": dist, "t_wc": t_wc, "in_tnz": (t_wc >= lo) & (t_wc <= hi)}
+
+    def call(self, j: int, name: str, args: tuple, kwargs: dict) -> Any:
+        attr = getattr(self.envs[j], name)
+        return attr(*args, **kwargs) if callable(attr) else attr
+
+    def set(self, j: int, name: str, value: Any) -> None:
+        setattr(self.envs[j], name, value)
+
+
+def _worker(conn, count: int, env_kwargs: dict) -> None:  # pragma: no cover - runs in a child process
+    try:
+        block = _Block(count, env_kwargs)
+        conn.send(("ok", None))
+    except BaseException as err:  # noqa: BLE001 - reported to the parent
+        conn.send(("error", (repr(err), traceback.format_exc())))
+        conn.close()
+        return
+    while True:
+        try:
+            cmd, payload = conn.recv()
+        except EOFError:
+            break
+        if cmd == "close":
+            conn.send(("ok", None))
+            break
+        try:
+            conn.send(("ok", getattr(block, cmd)(*payload)))
+        except BaseException as err:  # noqa: BLE001 - reported to the parent
+            conn.send(("error", (repr(err), traceback.format_exc())))
+    conn.close()
+
+
+class WorkerError(RuntimeError):
+    """An exception inside a worker process (its message and traceback)."""
+
+
+class HuddleVectorEnv:
+    """``num_envs`` huddle episodes stepped with arrays, optionally over worker processes.
+
+    :param num_envs: episodes stepped together (>= 1).
+    :param num_workers: processes that step them (1: in this process; k > 1: k worker processes,
+        each with a contiguous block of about ``num_envs / k`` envs; at most ``num_envs``).
+    :param start_method: multiprocessing start method of the workers (``"forkserver"``, ``"spawn"``
+        or ``"fork"``; None: ``"forkserver"``).
+    :param env_kwargs: every keyword of :class:`~huddle_env.penguin_env.HuddleParallelEnv`
+        (``scene``, ``n_penguins``, ``decision_interval``, ``max_cycles``, ``walking_cost``, scene fields).
+
+    ``single_observation_space`` / ``single_action_space`` are one agent's boxes; observations
+    are ``(num_envs, N, 10)`` float32, actions ``(num_envs, N, 2)``.
+    """
+
+    def __init__(self, num_envs: int, num_workers: int = 1, start_method: str | None = None,
+                 **env_kwargs: Any) -> None:
+        if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
+            raise ValueError(f"num_envs must be an integer >= 1; got {num_envs!r}")
+        if (isinstance(num_workers, bool) or not isinstance(num_workers, (int, np.integer))
+                or not 1 <= num_workers <= num_envs):
+            raise ValueError(f"num_workers must be an integer in [1, num_envs = {num_envs}]; got {num_workers!r}")
+        if "render_mode" in env_kwargs and env_kwargs["render_mode"] is not None:
+            raise ValueError("render_mode: the vector env does not render; use HuddleParallelEnv for frames")
+        self.num_envs = int(num_envs)
+        self.num_workers = int(num_workers)
+        self.env_kwargs = dict(env_kwargs)
+        probe = HuddleParallelEnv(**env_kwargs)  # validates every keyword here, in the parent
+        self.n_agents = len(probe.possible_agents)
+        self.possible_agents = list(probe.possible_agents)
+        self.single_observation_space = probe.observation_space(probe.possible_agents[0])
+        self.single_action_space = probe.action_space(probe.possible_agents[0])
+        self.max_cycles = probe.max_cycles
+        self.decision_interval = probe.decision_interval
+        self.scene = probe.scene
+        sizes = [len(a) for a in np.array_split(np.arange(self.num_envs), self.num_workers)]
+        self._starts = np.cumsum([0] + sizes)
+        self._closed = False
+        self._block: _Block | None = None
+        self._conns: list = []
+        self._procs: list = []
+        if self.num_workers == 1:
+            self._block = _Block(self.num_envs, self.env_kwargs)
+        else:
+            method = "forkserver" if start_method is None else start_method
+            if method not in mp.get_all_start_methods():
+                raise ValueError(f"start_method must be one of {mp.get_all_start_methods()} or None; got {method!r}")
+            ctx = mp.get_context(method)
+            for size in sizes:
+                parent, child = ctx.Pipe()
+                proc = ctx.Process(target=_worker, args=(child, size, self.env_kwargs), daemon=True)
+                proc.start()
+                child.close()
+                self._conns.append(parent)
+                self._procs.append(proc)
+            for w in range(self.num_workers):
+                self._receive(w)
+        self._reset_done = False
+
+    # ------------------------------------------------------------ plumbing
+    def _receive(self, w: int) -> Any:
+        try:
+            status, value = self._conns[w].recv()
+        except EOFError:
+            raise WorkerError(f"worker {w} died (exit code {self._procs[w].exitcode})") from None
+        if status == "error":
+            msg, tb = value
+            raise WorkerError(f"worker {w}: {msg}\n--- worker traceback ---\n{tb}")
+        return value
+
+    def _all(self, cmd: str, payloads: list[tuple]) -> list[Any]:
+        if self._closed:
+            raise ValueError("the vector env is closed")
+        if self._block is not None:
+            return [getattr(self._block, cmd)(*payloads[0])]
+        for conn, payload in zip(self._conns, payloads):
+            conn.send((cmd, payload))
+        return [self._receive(w) for w in range(self.num_workers)]
+
+    def _where(self, j: int) -> tuple[int, int]:
+        if isinstance(j, bool) or not isinstance(j, (int, np.integer)) or not 0 <= j < self.num_envs:
+            raise ValueError(f"env index must be an integer in [0, {self.num_envs - 1}]; got {j!r}")
+        w = int(np.searchsorted(self._starts, j, side="right") - 1)
+        return w, int(j - self._starts[w])
+
+    def _one(self, j: int, cmd: str, payload: tuple) -> Any:
+        if self._closed:
+            raise ValueError("the vector env is closed")
+        w, local = self._where(j)
+        if self._block is not None:
+            return getattr(self._block, cmd)(local, *payload)
+        self._conns[w].send((cmd, (local, *payload)))
+        return self._receive(w)
+
+    # ------------------------------------------------------------ API
+    def reset(self, seed: int | Sequence[int | None] | None = None) -> tuple[np.ndarray, dict]:
+        """Reset every env: env ``j`` with ``seed + j``, or with ``seed[j]`` when ``seed`` is a sequence
+        of one seed (or None) per env; None: each env continues its own stream.
+        Returns observations (num_envs, N, 10) float32 and infos {key: (num_envs, N) array}."""
+        def check(x: Any) -> int | None:
+            if x is not None and (isinstance(x, bool) or not isinstance(x, (int, np.integer)) or x < 0):
+                raise ValueError(f"seed must be a non-negative integer, a sequence of {self.num_envs} of them "
+                                 f"(or None), or None; got {seed!r}")
+            return None if x is None else int(x)
+
+        if isinstance(seed, Sequence) and not isinstance(seed, (str, bytes)):
+            if len(seed) != self.num_envs:
+                raise ValueError(f"seed: a sequence needs one seed per env ({self.num_envs}); got {len(seed)}")
+            seeds = [check(x) for x in seed]
+        else:
+            seeds = [None if check(seed) is None else int(seed) + j for j in range(self.num_envs)]
+        parts = self._all("reset", [(seeds[a:b],) for a, b in zip(self._starts[:-1], self._starts[1:])])
+        self._reset_done = True
+        return np.concatenate([p[0] for p in parts]), {k: np.concatenate([p[1][k] for p in parts]) for k in INFO_KEYS}
+
+    def step(self, actions: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict]:
+        """One decision of every env.
+
+        :param actions: (num_envs, N, 2) real array (clipped to [−1, 1]; NaN/inf raise naming the env
+            and agent, before anything moves).
+        :return: observations (num_envs, N, 10) float32, rewards (num_envs, N) float64, terminations
+            and truncations (num_envs, N) bool, infos {key: (num_envs, N)} plus ``final_observation``
+            (num_envs, N, 10) and ``_final_observation`` (num_envs,) bool for the envs that ended and
+            were reset.
+        """
+        if not self._reset_done:
+            raise ValueError("step() called before reset(); call reset() first")
+        act = np.asarray(actions)
+        shape = (self.num_envs, self.n_agents, 2)
+        if act.dtype.kind not in "biuf":
+            raise TypeError(f"actions must be real numbers, shape {shape}; got dtype {act.dtype}")
+        if act.shape != shape:
+            raise ValueError(f"actions must have shape {shape} (env, agent, xy); got {act.shape}")
+        if not np.isfinite(act).all():
+            j, i = (int(v) for v in np.argwhere(~np.isfinite(act))[0, :2])
+            raise ValueError(f"actions[{j}, {i}] (env {j}, penguin_{i}) holds NaN or inf: {act[j, i].tolist()}")
+        parts = self._all("step", [(act[a:b],) for a, b in zip(self._starts[:-1], self._starts[1:])])
+        obs = np.concatenate([p[0] for p in parts])
+        rew = np.concatenate([p[1] for p in parts])
+        ended = np.concatenate([p[2] for p in parts])
+        infos = {k: np.concatenate([p[3][k] for p in parts]) for k in INFO_KEYS}
+        final = np.zeros_like(obs)
+        mask = np.zeros(self.num_envs, dtype=bool)
+        for w, p in enumerate(parts):
+            for local, o in p[4].items():
+                final[self._starts[w] + local] = o
+                mask[self._starts[w] + local] = True
+        infos["final_observation"] = final
+        infos["_final_observation"] = mask
+        trunc = np.repeat(ended[:, None], self.n_agents, axis=1)
+        return obs, rew, np.zeros_like(trunc), trunc, infos
+
+    def call(self, j: int, name: str, *args: Any, **kwargs: Any) -> Any:
+        """Env ``j``'s attribute ``name`` (called with the arguments if it is a method); the result
+        must be picklable when the env lives in a worker."""
+        return self._one(j, "call", (name, args, kwargs))
+
+    def set_attr(self, j: int, name: str, value: Any) -> None:
+        """Set attribute ``name`` of env ``j``."""
+        self._one(j, "set", (name, value))
+
+    @property
+    def envs(self) -> list[HuddleParallelEnv]:
+        """The env objects themselves (only with ``num_workers`` = 1: otherwise they live in the workers)."""
+        if self._block is None:
+            raise AttributeError("envs: the envs live in worker processes (num_workers > 1); use call()/set_attr()")
+        return self._block.envs
+
+    def close(self) -> None:
+        """Stop the workers (idempotent)."""
+        if self._closed:
+            return
+        self._closed = True
+        for conn, proc in zip(self._conns, self._procs):
+            try:
+                conn.send(("close", ()))
+                conn.recv()
+            except (BrokenPipeError, EOFError, OSError):
+                pass
+            conn.close()
+            proc.join(timeout=5)
+            if proc.is_alive():  # pragma: no cover - a stuck worker
+                proc.terminate()
+                proc.join(timeout=5)
+        self._block = None
+
+    def __enter__(self) -> "HuddleVectorEnv":
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        self.close()
+
+    def __del__(self) -> None:  # pragma: no cover - garbage collection
+        try:
+            self.close()
+        except Exception:  # noqa: BLE001
+            pass

@@ -1,0 +1,195 @@
+"""The array API: HuddleParallelEnv.step_arrays, Simulation.steps, and HuddleVectorEnv (in-process and workers)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from huddle_env.penguin_env import HuddleParallelEnv
+from huddle_env.scene import Scene
+from huddle_env.simulation import Simulation
+from huddle_env.vector import INFO_KEYS, HuddleVectorEnv, WorkerError
+
+from .conftest import TINY_ENV, TINY_SCENE
+
+N = TINY_ENV["n_penguins"]
+CYCLES = TINY_ENV["max_cycles"]
+B = 3
+
+
+def _actions(steps: int, seed: int = 1) -> np.ndarray:
+    # beyond [-1, 1] on purpose: clipping is part of the contract
+    return np.random.default_rng(seed).uniform(-1.3, 1.3, (steps, B, N, 2)).astype(np.float32)
+
+
+def _parallel_reference(actions: np.ndarray, seed: int) -> list[np.ndarray]:
+    """What B HuddleParallelEnv (env j reset with seed + j, reset again when it truncates) return."""
+    envs = [HuddleParallelEnv(**TINY_ENV) for _ in range(B)]
+    first = [e.reset(seed=seed + j)[0] for j, e in enumerate(envs)]
+    out = [np.stack([np.stack([o[a] for a in e.possible_agents]) for o, e in zip(first, envs)])]
+    for act in actions:
+        obs, rew, trunc, final, heat = [], [], [], [], []
+        for j, e in enumerate(envs):
+            o, r, _, t, inf = e.step({a: act[j, i] for i, a in enumerate(e.possible_agents)})
+            ob = np.stack([o[a] for a in e.possible_agents])
+            tr = np.array([t[a] for a in e.possible_agents])
+            heat.append([inf[a]["heat_loss_w"] for a in e.possible_agents])
+            fin = np.zeros_like(ob)
+            if tr.all():
+                fin = ob
+                o, _ = e.reset()
+                ob = np.stack([o[a] for a in e.possible_agents])
+            obs.append(ob)
+            rew.append([r[a] for a in e.possible_agents])
+            trunc.append(tr)
+            final.append(fin)
+        out += [np.stack(obs), np.array(rew), np.stack(trunc), np.stack(final), np.array(heat)]
+    return out
+
+
+def _vector_run(actions: np.ndarray, seed: int, workers: int) -> list[np.ndarray]:
+    with HuddleVectorEnv(B, num_workers=workers, **TINY_ENV) as venv:
+        obs, infos = venv.reset(seed=seed)
+        assert obs.shape == (B, N, 10) and obs.dtype == np.float32
+        assert set(INFO_KEYS) <= set(infos) and infos["heat_loss_w"].shape == (B, N)
+        out = [obs]
+        for k, act in enumerate(actions):
+            obs, rew, term, trunc, infos = venv.step(act)
+            assert rew.shape == (B, N) and term.shape == trunc.shape == (B, N) and not term.any()
+            assert all(venv.single_observation_space.contains(o) for o in obs.reshape(-1, 10))
+            ended = (k + 1) % CYCLES == 0
+            assert trunc.all() == ended and infos["_final_observation"].all() == ended
+            out += [obs, rew, trunc, infos["final_observation"], infos["heat_loss_w"]]
+    return out
+
+
+def test_vector_env_is_the_parallel_env_bit_for_bit_across_an_auto_reset():
+    acts = _actions(CYCLES + 3)
+    ref = _parallel_reference(acts, seed=5)
+    got = _vector_run(acts, seed=5, workers=1)
+    assert len(ref) == len(got)
+    for a, b in zip(ref, got):
+        np.testing.assert_array_equal(a, b)
+
+
+def test_workers_give_the_same_numbers_as_one_process():
+    acts = _actions(CYCLES + 2, seed=2)
+    one = _vector_run(acts, seed=9, workers=1)
+    two = _vector_run(acts, seed=9, workers=2)
+    for a, b in zip(one, two):
+        np.testing.assert_array_equal(a, b)
+
+
+def test_seed_sequence_none_continues_and_per_env_seeds():
+    with HuddleVectorEnv(B, **TINY_ENV) as venv:
+        o1, _ = venv.reset(seed=[4, 4, 7])
+        np.testing.assert_array_equal(o1[0], o1[1])
+        assert not np.array_equal(o1[0], o1[2])
+        o2, _ = venv.reset(seed=4)  # env j gets 4 + j
+        np.testing.assert_array_equal(o2[0], o1[0])
+        assert not np.array_equal(o2[1], o1[1])
+        o3, _ = venv.reset()  # each env's own stream continues: new starts
+        assert not np.array_equal(o3[0], o2[0])
+
+
+def test_worker_errors_and_attribute_calls():
+    with HuddleVectorEnv(2, num_workers=2, **TINY_ENV) as venv:
+        venv.reset(seed=0)
+        assert venv.call(1, "max_cycles") == CYCLES
+        venv.set_attr(1, "walking_cost", 0.0)
+        assert venv.call(1, "walking_cost") == 0.0 and venv.call(0, "walking_cost") != 0.0
+        assert venv.call(0, "state").shape == (5 * N + 1,)
+        with pytest.raises(WorkerError, match="AttributeError"):
+            venv.call(0, "no_such_attribute")
+        with pytest.raises(AttributeError, match="worker processes"):
+            venv.envs  # noqa: B018
+        venv.close()
+        venv.close()  # idempotent
+        with pytest.raises(ValueError, match="closed"):
+            venv.step(np.zeros((2, N, 2)))
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    (dict(num_envs=0), "num_envs"),
+    (dict(num_envs=2.0), "num_envs"),
+    (dict(num_envs=2, num_workers=3), "num_workers"),
+    (dict(num_envs=2, num_workers=0), "num_workers"),
+    (dict(num_envs=2, start_method="threads", num_workers=2), "start_method"),
+    (dict(num_envs=1, render_mode="rgb_array"), "render_mode"),
+    (dict(num_envs=1, no_such_field=1), "no_such_field"),
+])
+def test_bad_construction_names_the_parameter(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        HuddleVectorEnv(**{**TINY_ENV, **kwargs})
+
+
+def test_bad_actions_and_seeds_name_what_is_wrong():
+    with HuddleVectorEnv(2, **TINY_ENV) as venv:
+        with pytest.raises(ValueError, match="before reset"):
+            venv.step(np.zeros((2, N, 2)))
+        with pytest.raises(ValueError, match="one seed per env"):
+            venv.reset(seed=[1, 2, 3])
+        with pytest.raises(ValueError, match="seed"):
+            venv.reset(seed=-1)
+        venv.reset(seed=0)
+        before = venv.envs[1].sim.positions.copy()
+        bad = np.zeros((2, N, 2))
+        bad[1, 2, 0] = np.nan
+        with pytest.raises(ValueError, match=r"env 1, penguin_2"):
+            venv.step(bad)
+        np.testing.assert_array_equal(venv.envs[1].sim.positions, before)  # nothing moved
+        with pytest.raises(ValueError, match="shape"):
+            venv.step(np.zeros((2, N)))
+        with pytest.raises(TypeError, match="real"):
+            venv.step(np.full((2, N, 2), "a"))
+
+
+def test_step_arrays_is_step_without_dicts():
+    a, b = HuddleParallelEnv(**TINY_ENV), HuddleParallelEnv(**TINY_ENV)
+    oa, _ = a.reset(seed=3)
+    ob = b.reset_arrays(seed=3)
+    np.testing.assert_array_equal(np.stack([oa[k] for k in a.possible_agents]), ob)
+    rng = np.random.default_rng(0)
+    for _ in range(CYCLES):
+        act = rng.uniform(-1.5, 1.5, (N, 2)).astype(np.float32)
+        o, r, _, t, inf = a.step({k: act[i] for i, k in enumerate(a.possible_agents)})
+        o2, r2, t2, energy, dist = b.step_arrays(act)
+        np.testing.assert_array_equal(np.stack([o[k] for k in a.possible_agents]), o2)
+        np.testing.assert_array_equal([r[k] for k in a.possible_agents], r2)
+        np.testing.assert_array_equal([inf[k]["energy_lost_j"] for k in a.possible_agents], energy)
+        np.testing.assert_array_equal([inf[k]["distance_m"] for k in a.possible_agents], dist)
+        assert t2 == all(t.values())
+    assert t2 and b.agents == []
+    with pytest.raises(ValueError, match="reset"):
+        b.step_arrays(np.zeros((N, 2)))
+    b.reset_arrays(seed=0)
+    bad = np.zeros((N, 2))
+    bad[3, 1] = np.inf
+    with pytest.raises(ValueError, match="penguin_3"):
+        b.step_arrays(bad)
+    with pytest.raises(ValueError, match=r"shape \(4, 2\)"):
+        b.step_arrays(np.zeros((N + 1, 2)))
+
+
+def test_simulation_steps_sums_what_step_by_step_gives():
+    scene = Scene.training(**{k: v for k, v in TINY_SCENE.items() if k != "scene"})
+    s1, s2 = Simulation(scene, seed=1), Simulation(scene, seed=1)
+    drive = np.array([[0.3, -2.0]] * N)
+    e1, d1 = np.zeros(N), np.zeros(N)
+    for _ in range(4):
+        s1.step(drive)
+        e1 += s1.last_step_energy
+        d1 += s1.last_step_distance
+    e2, d2 = s2.steps(4, drive)
+    np.testing.assert_array_equal(e1, e2)
+    np.testing.assert_array_equal(d1, d2)
+    np.testing.assert_array_equal(s1.positions, s2.positions)
+    # None: the rule, re-evaluated every step
+    r1, r2 = Simulation(scene, seed=2), Simulation(scene, seed=2)
+    for _ in range(3):
+        r1.step()
+    r2.steps(3)
+    np.testing.assert_array_equal(r1.positions, r2.positions)
+    for bad in (0, 1.5, True):
+        with pytest.raises(ValueError, match="n must be"):
+            s2.steps(bad, drive)
