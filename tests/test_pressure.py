@@ -55,3 +55,19 @@ def test_auto_picks_lines_unless_an_axis_is_periodic_and_lines_refuses_periodic(
         PoissonSolver((8, 6), 1.0, ("ND", "P"), method="lines")
     with pytest.raises(ValueError, match="method"):
         PoissonSolver((8, 6), 1.0, ("ND", "NN"), method="fft")
+
+
+@pytest.mark.parametrize("ky", ["NN", "DD", "ND", "DN"])
+def test_direct_pocketfft_path_is_the_public_scipy_path_bit_for_bit(ky, monkeypatch):
+    """The lines solve calls pocketfft without scipy.fft's dispatch; with the module missing it
+    falls back to the public functions, and both give the same bits."""
+    import huddle_env.pressure as pr
+
+    rhs = np.random.default_rng(3).standard_normal((12, 9))
+    rhs -= rhs.mean()
+    fast = PoissonSolver((12, 9), 0.5, ("NN", ky), method="lines")
+    assert fast._line_transforms[0].__name__ == "forward"  # the direct path (this scipy has it)
+    monkeypatch.setattr(pr, "_pocketfft", None)
+    public = PoissonSolver((12, 9), 0.5, ("NN", ky), method="lines")
+    assert pr._direct_transforms("dct", 2) is None
+    np.testing.assert_array_equal(fast.solve(rhs.copy()), public.solve(rhs.copy()))
