@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 
@@ -39,8 +41,10 @@ def check_finite(field: str, array: np.ndarray, time: float, spacing: float | No
     bad entry located. ``spacing`` (m) and ``staggering`` (offset of index 0 in
     cells) turn a grid index into a position.
     """
-    total = float(np.sum(array))
-    if np.isfinite(total):
+    if not isinstance(array, np.ndarray):
+        array = np.asarray(array)
+    total = float(array.sum())
+    if math.isfinite(total):
         return
     bad = np.argwhere(~np.isfinite(array))
     if len(bad) == 0:  # the sum overflowed, the entries are finite
