@@ -16,7 +16,8 @@ that process's ``ru_maxrss``; numba limited to one thread):
    halving).
 3. **env**: agent-steps per second of ``HuddleParallelEnv`` with random actions
    on the training scene (30 penguins) and on the paper scene (200), decision
-   interval 5 s.
+   interval 5 s, after 7 untimed decisions (past the first wind refresh). The
+   vectorised env and worker processes: ``benchmarks/env_throughput.py``.
 
 The growth exponents are least-squares slopes of log(CPU s per simulated s)
 against log N (series 1) and log cells (series 2). Writes
@@ -86,7 +87,8 @@ def one_env(spec: dict) -> dict:
     env.reset(seed=0)
     rng = np.random.default_rng(0)
     steps = spec["steps"]
-    env.step({a: rng.uniform(-1, 1, 2).astype(np.float32) for a in env.agents})  # warm-up (compilation)
+    for _ in range(7):  # warm-up: 35 s, past the first wind refresh (every kernel loaded from numba's cache)
+        env.step({a: rng.uniform(-1, 1, 2).astype(np.float32) for a in env.agents})
     t0 = time.perf_counter()
     c0 = time.process_time()
     for _ in range(steps):
