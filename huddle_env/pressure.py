@@ -84,6 +84,37 @@ def _direct_transforms(name: str, typ: int):
     return (forward, inverse) if same else None
 
 
+class _LineTransforms:
+    """The forward/inverse transform along y of the lines solve: pocketfft called directly where
+    :func:`_direct_transforms` allows it, else scipy.fft's public functions. Pickles as its
+    arguments (the closures are rebuilt), so a solver travels with a simulation's checkpoint."""
+
+    def __init__(self, name: str, typ: int, workers: int) -> None:
+        self.args = (name, typ, workers)
+        self._build()
+
+    def _build(self) -> None:
+        name, typ, workers = self.args
+        direct = _direct_transforms(name, typ) if workers == 1 else None
+        if direct is None:
+            f = sfft.dct if name == "dct" else sfft.dst
+            fi = sfft.idct if name == "dct" else sfft.idst
+            direct = (lambda x: f(x, type=typ, axis=1, overwrite_x=True, workers=workers),
+                      lambda x: fi(x, type=typ, axis=1, overwrite_x=True, workers=workers))
+        self.forward, self.inverse = direct
+
+    @property
+    def direct(self) -> bool:
+        return self.forward.__name__ == "forward"
+
+    def __getstate__(self) -> tuple:
+        return self.args
+
+    def __setstate__(self, state: tuple) -> None:
+        self.args = tuple(state)
+        self._build()
+
+
 @njit(cache=True)
 def _line_solve(x, cp, inv):  # pragma: no cover - numba
     """In place: the tridiagonal solves along axis 0 (sub- and super-diagonal 1) of every column,
@@ -154,14 +185,7 @@ class PoissonSolver:
         if self.method == "lines":
             self._factor_lines(lam[1])
             name, typ, _ = _KINDS[self.kinds[1]]
-            direct = _direct_transforms(name, typ) if self.workers == 1 else None
-            if direct is None:
-                f = sfft.dct if name == "dct" else sfft.dst
-                fi = sfft.idct if name == "dct" else sfft.idst
-                w = self.workers
-                direct = (lambda x: f(x, type=typ, axis=1, overwrite_x=True, workers=w),
-                          lambda x: fi(x, type=typ, axis=1, overwrite_x=True, workers=w))
-            self._line_transforms = direct
+            self._line_transforms = _LineTransforms(name, typ, self.workers)
 
     def _factor_lines(self, lam_y: np.ndarray) -> None:
         """Thomas factors of (Δ² L_x − Δ² λ_m) for every y-mode m: sub/super-diagonal 1, diagonal −2
@@ -213,7 +237,8 @@ class PoissonSolver:
         return x
 
     def _solve_lines(self, rhs: np.ndarray) -> np.ndarray:
-        forward, inverse = self._line_transforms
+        t = self._line_transforms
+        forward, inverse = t.forward, t.inverse
         x = forward(np.ascontiguousarray(rhs, dtype=np.float64))
         x *= self._h2
         if self._pin:  # compatible data: drop the mean of the m = 0 line (as the transform drops the (0, 0) mode)

@@ -1,5 +1,7 @@
 """The exact Poisson solve of the pressure projection: both methods against the discrete operator."""
 
+import pickle
+
 import numpy as np
 import pytest
 
@@ -66,8 +68,13 @@ def test_direct_pocketfft_path_is_the_public_scipy_path_bit_for_bit(ky, monkeypa
     rhs = np.random.default_rng(3).standard_normal((12, 9))
     rhs -= rhs.mean()
     fast = PoissonSolver((12, 9), 0.5, ("NN", ky), method="lines")
-    assert fast._line_transforms[0].__name__ == "forward"  # the direct path (this scipy has it)
+    assert fast._line_transforms.direct  # the direct path (this scipy has it)
     monkeypatch.setattr(pr, "_pocketfft", None)
     public = PoissonSolver((12, 9), 0.5, ("NN", ky), method="lines")
     assert pr._direct_transforms("dct", 2) is None
+    assert not public._line_transforms.direct
     np.testing.assert_array_equal(fast.solve(rhs.copy()), public.solve(rhs.copy()))
+    monkeypatch.undo()
+    copy = pickle.loads(pickle.dumps(fast))  # rebuilt on unpickling
+    assert copy._line_transforms.direct
+    np.testing.assert_array_equal(copy.solve(rhs.copy()), fast.solve(rhs.copy()))
