@@ -20,6 +20,7 @@ class NumericalInstabilityError(RuntimeError):
         self.index = index
         self.position = position
         self.value = value
+        self.hint = hint
         where = ""
         if index is not None:
             where += f" at index {tuple(np.atleast_1d(index).tolist())}"
@@ -31,6 +32,9 @@ class NumericalInstabilityError(RuntimeError):
         if hint:
             msg += f": {hint}"
         super().__init__(msg)
+
+    def __reduce__(self):  # pickles with its fields (a worker process sends it to the parent)
+        return (type(self), (self.field, self.time, self.index, self.position, self.value, self.hint))
 
 
 def check_finite(field: str, array: np.ndarray, time: float, spacing: float | None = None,

@@ -27,13 +27,16 @@ Semantics, each checked by a test:
 Worker processes are started with ``forkserver`` by default (safe next to
 torch's threads; like SB3's ``SubprocVecEnv`` it needs the script's entry point
 under ``if __name__ == "__main__":``), daemonic (they cannot outlive the parent) and stopped by
-:meth:`close` or the context manager; an exception inside a worker is raised
-again in the parent with the worker's traceback.
+:meth:`close` or the context manager; an exception inside a worker (a
+``NumericalInstabilityError`` naming the field, place and time, a bad keyword)
+is raised again in the parent as itself, chained from a :class:`WorkerError`
+holding the worker's traceback.
 """
 
 from __future__ import annotations
 
 import multiprocessing as mp
+import pickle
 import traceback
 from collections.abc import Sequence
 from typing import Any
@@ -91,12 +94,22 @@ class _Block:
         setattr(self.envs[j], name, value)
 
 
+def _error_payload(err: BaseException) -> tuple:
+    """(the exception itself if it survives pickling, else None; its repr; the traceback text)."""
+    try:
+        pickle.loads(pickle.dumps(err))
+        obj = err
+    except Exception:  # noqa: BLE001 - an unpicklable exception travels as text only
+        obj = None
+    return obj, repr(err), traceback.format_exc()
+
+
 def _worker(conn, count: int, env_kwargs: dict) -> None:  # pragma: no cover - runs in a child process
     try:
         block = _Block(count, env_kwargs)
         conn.send(("ok", None))
     except BaseException as err:  # noqa: BLE001 - reported to the parent
-        conn.send(("error", (repr(err), traceback.format_exc())))
+        conn.send(("error", _error_payload(err)))
         conn.close()
         return
     while True:
@@ -110,12 +123,14 @@ def _worker(conn, count: int, env_kwargs: dict) -> None:  # pragma: no cover - r
         try:
             conn.send(("ok", getattr(block, cmd)(*payload)))
         except BaseException as err:  # noqa: BLE001 - reported to the parent
-            conn.send(("error", (repr(err), traceback.format_exc())))
+            conn.send(("error", _error_payload(err)))
     conn.close()
 
 
 class WorkerError(RuntimeError):
-    """An exception inside a worker process (its message and traceback)."""
+    """An exception inside a worker process that could not be sent as itself (its message and
+    traceback); exceptions that pickle (ValueError, NumericalInstabilityError, …) are raised again
+    as themselves, chained from a WorkerError that holds the worker's traceback."""
 
 
 class HuddleVectorEnv:
@@ -184,8 +199,11 @@ class HuddleVectorEnv:
         except EOFError:
             raise WorkerError(f"worker {w} died (exit code {self._procs[w].exitcode})") from None
         if status == "error":
-            msg, tb = value
-            raise WorkerError(f"worker {w}: {msg}\n--- worker traceback ---\n{tb}")
+            err, msg, tb = value
+            cause = WorkerError(f"worker {w}: {msg}\n--- worker traceback ---\n{tb}")
+            if err is None:
+                raise cause
+            raise err from cause
         return value
 
     def _all(self, cmd: str, payloads: list[tuple]) -> list[Any]:

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import pickle
+
 import numpy as np
 import pytest
 
@@ -99,14 +101,34 @@ def test_worker_errors_and_attribute_calls():
         venv.set_attr(1, "walking_cost", 0.0)
         assert venv.call(1, "walking_cost") == 0.0 and venv.call(0, "walking_cost") != 0.0
         assert venv.call(0, "state").shape == (5 * N + 1,)
-        with pytest.raises(WorkerError, match="AttributeError"):
+        with pytest.raises(AttributeError, match="no_such_attribute") as info:
             venv.call(0, "no_such_attribute")
+        assert isinstance(info.value.__cause__, WorkerError) and "worker traceback" in str(info.value.__cause__)
         with pytest.raises(AttributeError, match="worker processes"):
             venv.envs  # noqa: B018
         venv.close()
         venv.close()  # idempotent
         with pytest.raises(ValueError, match="closed"):
             venv.step(np.zeros((2, N, 2)))
+
+
+def test_an_instability_in_a_worker_reaches_the_parent_as_itself():
+    from huddle_env.errors import NumericalInstabilityError
+
+    err = NumericalInstabilityError("wind u", 12.5, index=(3, 4), position=(1.5, 2.0), value=float("nan"), hint="h")
+    copy = pickle.loads(pickle.dumps(err))
+    assert type(copy) is NumericalInstabilityError and str(copy) == str(err)
+    assert (copy.field, copy.time, copy.index, copy.position, copy.hint) == ("wind u", 12.5, (3, 4), (1.5, 2.0), "h")
+    broken = HuddleParallelEnv(**TINY_ENV)
+    broken.reset(seed=0)
+    broken.sim.heat._T[2, 2] = np.nan  # a non-finite air temperature: the next step must stop, naming it
+    with HuddleVectorEnv(2, num_workers=2, **TINY_ENV) as venv:
+        venv.reset(seed=0)
+        venv.set_attr(1, "sim", broken.sim)  # pickled into worker 1
+        with pytest.raises(NumericalInstabilityError, match="became unstable") as info:
+            for _ in range(6):
+                venv.step(np.zeros((2, N, 2)))
+        assert isinstance(info.value.__cause__, WorkerError) and "worker traceback" in str(info.value.__cause__)
 
 
 @pytest.mark.parametrize("kwargs, match", [
