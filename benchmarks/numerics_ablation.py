@@ -27,7 +27,7 @@ RESULTS = ROOT / "benchmarks" / "results"
 #: configuration -> (what it is, scene overrides on top of the defaults)
 CONFIGS = {
     "A_fast": ("the fast preset (scene defaults): cfl 0.9, 1.5 s settle + 2 passes, heat every 5 s, coupling 1 s", {}),
-    "A_p0": ("fast without the 2 leak-damping passes", {"wind_settle_passes": 0}),
+    "A_p0": ("fast without the 3 leak-damping passes", {"wind_settle_passes": 0}),
     "A_p10": ("fast with 10 passes", {"wind_settle_passes": 10}),
     "B_wind_s2": ("fast with session 2's wind (cfl 0.5, 3 s settle, no passes)",
                   {"wind_cfl": 0.5, "wind_settle_time": 3.0, "wind_settle_passes": 0}),

@@ -73,8 +73,9 @@ CONFIGS: dict[str, tuple[str, dict]] = {
     "multirate_1.0": ("Δ 1 m, coupling 0.5 s (limited)",
                       {**_S2, "grid_spacing": 1.0, "wind_advection": "limited", "coupling_dt": 0.5, "body_dt": 0.1}),
     "fast": ("Δ 0.5 m hybrid, coupling 1 s / bodies 0.1 s, heat every 5 s at 1e-5 K, wind cfl 0.9 with a 1.5 s settle "
-             "+ 2 leak-damping passes every 30 s (the fast preset: scene defaults)", {}),
-    "fast_p0": ("fast without the 2 passes after a refresh", {"wind_settle_passes": 0}),
+             "+ 3 leak-damping passes every 30 s (the fast preset: scene defaults)", {}),
+    "fast_p0": ("fast without the 3 passes after a refresh", {"wind_settle_passes": 0}),
+    "fast_p2": ("fast with 2 passes (session 3's default)", {"wind_settle_passes": 2}),
     "fast_heat1": ("fast with the heat advanced every coupling step (1 s)", {"heat_every": 1}),
     "fast_c05": ("fast with coupling 0.5 s (heat still every 5 s)", {"coupling_dt": 0.5, "heat_every": 10}),
     "fast_settle3": ("fast with session 2's wind settings (cfl 0.5, 3 s settle, no passes)",
@@ -217,7 +218,8 @@ def summarise(runs: list[dict], names: list[str]) -> list[dict]:
         row["d_density_pct"] = 100.0 * (row["density"] / ref_mean["density"] - 1.0)
         row["d_area_pct"] = 100.0 * (row["area"] / ref_mean["area"] - 1.0)
         row["d_form_s"] = row["time_to_form_s"] - ref_mean["time_to_form_s"]
-        errs = [trajectory_errors(r, by[("reference", r["seed"])]) for r in rs]
+        errs = [trajectory_errors(r, by[("reference", r["seed"])]) if "positions" in by[("reference", r["seed"])]
+                else (math.nan, math.nan, math.nan) for r in rs]  # a reference read from --reference-runs: outcomes only
         row["pos_rms_m"] = float(np.mean([e[0] for e in errs]))
         row["twc_rms_c"] = float(np.mean([e[1] for e in errs]))
         row["diverged_s"] = float(np.median([e[2] for e in errs]))
@@ -280,7 +282,7 @@ def write(rows: list[dict], args, wall_total: float, load: tuple) -> None:
     for r in rows:
         p = lambda k: " P" if r["config"] in fronts[k] else ""  # noqa: E731
         lines.append(
-            f"| {r['config']} | {r['description']}{' (runs from --cache, same machine)' if r['cached'] else ''} | {r['wall_s']:.1f} | {r['cpu_s']:.1f} | {r['speedup']:.1f}× | {pm(r, 'tnz_fraction', '%.3f')} "
+            f"| {r['config']} | {r['description']}{(' (outcomes and CPU times read from ' + (args.reference_runs or '--cache') + ', same machine)') if r['cached'] else ''} | {r['wall_s']:.1f} | {r['cpu_s']:.1f} | {r['speedup']:.1f}× | {pm(r, 'tnz_fraction', '%.3f')} "
             f"| {r['d_tnz_pp']:+.1f}{p('d_tnz_pp')} | {pm(r, 'density', '%.2f')} | {r['d_density_pct']:+.1f} %{p('d_density_pct')} "
             f"| {pm(r, 'area', '%.1f')} | {r['d_area_pct']:+.1f} % | {pm(r, 'time_to_form_s', '%.0f')} | {r['pos_rms_m']:.3f} "
             f"| {r['twc_rms_c']:.2f}{p('twc_rms_c')} | {r['diverged_s']:.0f} | {'yes' if r['meets_targets'] else 'no'} |")
@@ -342,6 +344,10 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--cache", default=None,
                     help="directory to keep the reference runs in and reuse them from (same machine and settings: "
                          "their CPU time stands in the speed-up; the table says which rows came from it)")
+    ap.add_argument("--reference-runs", default=None, metavar="CSV",
+                    help="read the reference's outcomes and CPU times from a previous run's *_runs.csv (same machine, "
+                         "same start; its numerics do not move with the defaults) instead of running it: outcome errors "
+                         "and speed-ups only, no trajectory errors")
     args = ap.parse_args(argv)
     if args.stem is None:
         args.stem = "runtime_vs_error" if args.start == "cold" else "runtime_vs_error_warm"
@@ -361,7 +367,20 @@ def main(argv: list[str] | None = None) -> None:
                 print(f"warm state seed {st['seed']}: TNZ {st['tnz_fraction']:.3f} after {WARM_FROM_MINUTES:g} min",
                       flush=True)
         args.warm_tnz = [warm[s]["tnz_fraction"] for s in args.seeds] if args.start == "warm" else None
-        tasks = [(c, s, args.penguins, args.minutes, warm[s], args.cache) for c in names for s in args.seeds]
+        run_names = names
+        if args.reference_runs:
+            with open(args.reference_runs, newline="") as fh:
+                ref_rows = {int(r["seed"]): r for r in csv.DictReader(fh) if r["config"] == "reference"}
+            missing = [s for s in args.seeds if s not in ref_rows]
+            if missing:
+                ap.error(f"--reference-runs {args.reference_runs}: no reference row for seed(s) {missing}")
+            for s in args.seeds:
+                r = ref_rows[s]
+                runs.append({"config": "reference", "seed": s, "cached": True,
+                             **{k: float(r[k]) for k in ("wall_s", "cpu_s", "init_s", "tnz_fraction", "density", "area",
+                                                         "time_to_form_s")}, "wind_refreshes": int(r["wind_refreshes"])})
+            run_names = [c for c in names if c != "reference"]
+        tasks = [(c, s, args.penguins, args.minutes, warm[s], args.cache) for c in run_names for s in args.seeds]
         for r in pool.map(run_one, tasks):
             print(f"{r['config']:28s} seed {r['seed']}  wall {r['wall_s']:7.1f} s  cpu {r['cpu_s']:7.1f} s  TNZ {r['tnz_fraction']:.3f}  "
                   f"density {r['density']:.2f}  form {r['time_to_form_s']:.0f} s", flush=True)
