@@ -119,6 +119,22 @@ def _cache_path(cache: str | None, name: str, seed: int, n: int, minutes: float,
     return Path(cache) / f"{name}_s{seed}_{hashlib.sha256(key.encode()).hexdigest()[:12]}.pkl"
 
 
+def _load_kernels() -> None:
+    """Pool initializer: run a tiny scene with each wind scheme past a refresh, so every numba kernel is
+    loaded from its on-disk cache before any timed run (a first call costs ~1 s, as much as a whole
+    3-min run of the fast preset, and would fall on whichever configuration a worker runs first)."""
+    from huddle_env import Scene, Simulation
+
+    for scheme in ("hybrid", "limited"):
+        scene = Scene.training(n_penguins=4, length_x=10.0, length_y=6.0, placement_region=(2.0, 7.0, 1.0, 5.0),
+                               wind_spinup_time=1.0, wind_advection=scheme, wind_refresh_interval=2.0, heat_every=2)
+        sim = Simulation(scene, seed=0)
+        sim.run(until=4.0)
+        ref = Simulation(Scene.training(n_penguins=4, length_x=10.0, length_y=6.0, placement_region=(2.0, 7.0, 1.0, 5.0),
+                                        wind_spinup_time=0.1, numerics="reference", duration=1.0), seed=0)
+        ref.run(until=0.1)
+
+
 def run_one(task: tuple) -> dict:
     """One configuration and seed (read from ``--cache`` if that run is there); returns outcomes, the recorded
     path and the wall and CPU time."""
@@ -359,7 +375,7 @@ def main(argv: list[str] | None = None) -> None:
     load0 = os.getloadavg()[0]
     t0 = time.perf_counter()
     runs = []
-    with ProcessPoolExecutor(max_workers=args.workers) as pool:
+    with ProcessPoolExecutor(max_workers=args.workers, initializer=_load_kernels) as pool:
         warm = {s: None for s in args.seeds}
         if args.start == "warm":
             for st in pool.map(warm_state, [(s, args.penguins) for s in args.seeds]):
