@@ -36,7 +36,38 @@ from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices,
 from huddle_env.penguin_env import HuddleParallelEnv
 
 
-class HuddleVecEnv(VecEnv):
+class _PerPenguinVecEnv(VecEnv):
+    """What both adapters share: one sub-env per penguin (sub-env ``k`` is penguin ``k % n_agents`` of
+    episode ``k // n_agents``), the action check and the sub-env → episode index map."""
+
+    n_agents: int
+
+    def step_async(self, actions: np.ndarray) -> None:
+        acts = np.asarray(actions, dtype=np.float32)
+        if acts.shape != (self.num_envs, *self.action_space.shape):
+            raise ValueError(f"actions must have shape ({self.num_envs}, {', '.join(map(str, self.action_space.shape))}); "
+                             f"got {acts.shape}")
+        self._actions = acts
+
+    def _env_indices(self, indices: VecEnvIndices) -> list[int]:
+        if indices is None:
+            idx = range(self.num_envs)
+        elif isinstance(indices, (int, np.integer)):
+            idx = [int(indices)]
+        else:
+            idx = list(indices)
+        return [self._env_of(i) for i in idx]
+
+    def _env_of(self, k: int) -> int:
+        if not 0 <= k < self.num_envs:
+            raise IndexError(f"sub-env index {k} out of range 0 … {self.num_envs - 1}")
+        return k // self.n_agents
+
+    def env_is_wrapped(self, wrapper_class: type, indices: VecEnvIndices = None) -> list[bool]:
+        return [False for _ in self._env_indices(indices)]
+
+
+class HuddleVecEnv(_PerPenguinVecEnv):
     """SB3 ``VecEnv`` with one sub-env per penguin of ``n_envs`` :class:`HuddleParallelEnv` instances.
 
     :param env_fns: callables, each returning a new :class:`HuddleParallelEnv`
@@ -88,13 +119,6 @@ class HuddleVecEnv(VecEnv):
         self._reset_options()
         return self._buf_obs.copy()
 
-    def step_async(self, actions: np.ndarray) -> None:
-        acts = np.asarray(actions, dtype=np.float32)
-        if acts.shape != (self.num_envs, *self.action_space.shape):
-            raise ValueError(f"actions must have shape ({self.num_envs}, {', '.join(map(str, self.action_space.shape))}); "
-                             f"got {acts.shape}")
-        self._actions = acts
-
     def step_wait(self) -> VecEnvStepReturn:
         if self._actions is None:
             raise ValueError("step_wait() called without step_async(); call step(actions)")
@@ -133,20 +157,6 @@ class HuddleVecEnv(VecEnv):
             env.close()
 
     # ------------------------------------------------------------ attributes
-    def _env_indices(self, indices: VecEnvIndices) -> list[int]:
-        if indices is None:
-            idx = range(self.num_envs)
-        elif isinstance(indices, (int, np.integer)):
-            idx = [int(indices)]
-        else:
-            idx = list(indices)
-        return [self._env_of(i) for i in idx]
-
-    def _env_of(self, k: int) -> int:
-        if not 0 <= k < self.num_envs:
-            raise IndexError(f"sub-env index {k} out of range 0 … {self.num_envs - 1}")
-        return k // self.n_agents
-
     def get_attr(self, attr_name: str, indices: VecEnvIndices = None) -> list[Any]:
         """Attribute of the parallel env that each indexed sub-env (penguin) belongs to."""
         return [getattr(self.envs[j], attr_name) for j in self._env_indices(indices)]
@@ -161,14 +171,11 @@ class HuddleVecEnv(VecEnv):
         results = {j: getattr(self.envs[j], method_name)(*method_args, **method_kwargs) for j in dict.fromkeys(js)}
         return [results[j] for j in js]
 
-    def env_is_wrapped(self, wrapper_class: type, indices: VecEnvIndices = None) -> list[bool]:
-        return [False for _ in self._env_indices(indices)]
-
     def get_images(self) -> Sequence[np.ndarray | None]:
         return [env.render() for env in self.envs]
 
 
-class HuddleArrayVecEnv(VecEnv):
+class HuddleArrayVecEnv(_PerPenguinVecEnv):
     """The same SB3 ``VecEnv`` as :class:`HuddleVecEnv` (sub-env ``k`` is penguin ``k % N`` of env
     ``k // N``; the same seeding, auto-reset and infos, bit for bit), stepped through
     :class:`~huddle_env.vector.HuddleVectorEnv`: array actions and observations, no per-agent dicts
@@ -216,13 +223,6 @@ class HuddleArrayVecEnv(VecEnv):
         self._reset_options()
         return obs.reshape(self.num_envs, -1)
 
-    def step_async(self, actions: np.ndarray) -> None:
-        acts = np.asarray(actions, dtype=np.float32)
-        if acts.shape != (self.num_envs, *self.action_space.shape):
-            raise ValueError(f"actions must have shape ({self.num_envs}, {', '.join(map(str, self.action_space.shape))}); "
-                             f"got {acts.shape}")
-        self._actions = acts
-
     def step_wait(self) -> VecEnvStepReturn:
         if self._actions is None:
             raise ValueError("step_wait() called without step_async(); call step(actions)")
@@ -243,20 +243,6 @@ class HuddleArrayVecEnv(VecEnv):
     def close(self) -> None:
         self.vector.close()
 
-    def _env_indices(self, indices: VecEnvIndices) -> list[int]:
-        if indices is None:
-            idx = range(self.num_envs)
-        elif isinstance(indices, (int, np.integer)):
-            idx = [int(indices)]
-        else:
-            idx = list(indices)
-        out = []
-        for k in idx:
-            if not 0 <= k < self.num_envs:
-                raise IndexError(f"sub-env index {k} out of range 0 … {self.num_envs - 1}")
-            out.append(k // self.n_agents)
-        return out
-
     def get_attr(self, attr_name: str, indices: VecEnvIndices = None) -> list[Any]:
         """Attribute of the parallel env that each indexed sub-env (penguin) belongs to."""
         js = self._env_indices(indices)
@@ -272,9 +258,6 @@ class HuddleArrayVecEnv(VecEnv):
         js = self._env_indices(indices)
         results = {j: self.vector.call(j, method_name, *method_args, **method_kwargs) for j in dict.fromkeys(js)}
         return [results[j] for j in js]
-
-    def env_is_wrapped(self, wrapper_class: type, indices: VecEnvIndices = None) -> list[bool]:
-        return [False for _ in self._env_indices(indices)]
 
     def get_images(self) -> Sequence[np.ndarray | None]:
         raise NotImplementedError("HuddleArrayVecEnv does not render; use HuddleParallelEnv(render_mode='rgb_array')")
