@@ -8,8 +8,8 @@ that process's ``ru_maxrss``; numba limited to one thread):
 
 1. **colony**: the paper scene scaled to the colony — N = 100, 200, 800, 2 000,
    5 000, 10 000 with the domain (100 m × 50 m at N = 200) and the placement
-   region scaled by √(N/200) per side, so the grid cells grow ∝ N at a fixed
-   spacing. Simulated s per wall s over ``--minutes`` after set-up (a wind
+   region scaled by √(N/200) per side (cell counts rounded up to fast FFT
+   lengths), so the grid cells grow ∝ N at a fixed spacing. Simulated s per wall s over ``--minutes`` after set-up (a wind
    refresh every 30 s included), the set-up time (wind spin-up) and the peak
    memory.
 2. **grid**: N = 200 on the paper domain at Δ = 1, 0.5 and 0.25 m (cells ×4 per
@@ -46,11 +46,18 @@ from benchmarks._machine import machine  # noqa: E402
 
 
 def colony_overrides(n: int) -> dict:
-    """The paper scene scaled so that N penguins meet the same initial crowding (√(N/200) per side)."""
+    """The paper scene scaled so that N penguins meet the same initial crowding (√(N/200) per side).
+
+    The cell counts are rounded up to lengths the FFT handles fast (``scipy.fft.next_fast_len``): the
+    pressure solve transforms along y, and a length with a large prime factor costs several times
+    more (measured: 1414 × 707 cells, 707 = 7 · 101: 37 ms a transform against 9.5 ms at 720), which
+    would put the cost of one grid, not of the colony, into the growth exponent."""
+    from scipy.fft import next_fast_len
+
     s = math.sqrt(n / 200.0)
     dx = 0.5
-    lx = max(10.0, round(100.0 * s / dx) * dx)
-    ly = max(5.0, round(50.0 * s / dx) * dx)
+    lx = next_fast_len(max(20, round(100.0 * s / dx)), real=True) * dx
+    ly = next_fast_len(max(10, round(50.0 * s / dx)), real=True) * dx
     return {"length_x": lx, "length_y": ly, "placement_region": (0.2 * lx, 0.6 * lx, 0.2 * ly, 0.8 * ly)}
 
 

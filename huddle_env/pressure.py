@@ -19,6 +19,11 @@ discrete divergence at round-off. Ghost-cell rules matching this operator (use
 them in the gradient): Neumann ``phi[-1] = phi[0]``, Dirichlet
 ``phi[-1] = -phi[0]``, periodic ``phi[-1] = phi[n-1]``.
 
+Cost: the transforms dominate on large grids, and pocketfft is slow on lengths
+with a large prime factor — a transform along y of 707 = 7 · 101 cells took
+37 ms on a 1414-row grid against 9.5 ms for 720 (``benchmarks/scaling.py``);
+``scipy.fft.next_fast_len(n, real=True)`` gives the nearest fast length.
+
 For a pure Neumann/periodic problem the constant mode is singular; its
 coefficient is set to zero (the solution has zero mean), which is exact when
 ``sum(rhs) == 0`` (compatible data).
