@@ -117,6 +117,15 @@ def child(kind: str, spec: dict) -> dict:
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
+def _median_run(rs: list[dict], key: str) -> dict:
+    """The run whose ``key`` is the median of the repeats (the lower middle one of an even count), with
+    the repeats' range of ``key`` as ``<key>_min`` / ``<key>_max``."""
+    ordered = sorted(rs, key=lambda r: r[key])
+    out = dict(ordered[(len(ordered) - 1) // 2])
+    out[key + "_min"], out[key + "_max"], out["repeats"] = ordered[0][key], ordered[-1][key], len(rs)
+    return out
+
+
 def slope(x, y) -> float:
     return float(np.polyfit(np.log(np.asarray(x, float)), np.log(np.asarray(y, float)), 1)[0])
 
@@ -128,6 +137,7 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--minutes", type=float, default=1.0, help="simulated minutes timed per point (default 1)")
     ap.add_argument("--env-steps", type=int, default=40, help="env steps timed per env scene (default 40)")
     ap.add_argument("--numerics", default=None, help="numerics preset of the scenes (default: the scene default)")
+    ap.add_argument("--repeats", type=int, default=3, help="fresh processes per point, interleaved; medians (default 3)")
     ap.add_argument("--child", nargs=2, help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     if args.child:
@@ -137,22 +147,25 @@ def main(argv: list[str] | None = None) -> None:
     base = {} if args.numerics is None else {"numerics": args.numerics}
     t_start = time.perf_counter()
     load0 = os.getloadavg()[0]
-    colony, grid, envs = [], [], []
-    for n in args.penguins:
-        r = child("sim", {"n": n, "overrides": {**base, **colony_overrides(n)}, "minutes": args.minutes})
-        colony.append(r)
-        print(f"colony N={n:6d} cells={r['cells']:8d}  {r['sim_per_cpu']:8.2f} sim-s/cpu-s  set-up {r['init_s']:6.1f} s  "
-              f"peak {r['peak_mb']:7.0f} MB", flush=True)
-    for dx in args.grids:
-        r = child("sim", {"n": 200, "overrides": {**base, "grid_spacing": dx}, "minutes": args.minutes})
-        grid.append(r)
-        print(f"grid dx={dx:5.2f} cells={r['cells']:8d}  {r['sim_per_cpu']:8.2f} sim-s/cpu-s  set-up {r['init_s']:6.1f} s",
-              flush=True)
-    for scene, n in (("training", 30), ("paper", 200)):
-        r = child("env", {"scene": scene, "n": n, "steps": args.env_steps, "overrides": base})
-        envs.append(r)
-        print(f"env {scene} N={n}: {r['agent_steps_per_s']:.0f} agent-steps/CPU-s ({r['env_steps_per_s']:.2f} env steps/s)",
-              flush=True)
+    runs: dict[tuple, list[dict]] = {}
+    for rep in range(args.repeats):  # interleaved: a slow drift of a shared machine hits every point alike
+        for n in args.penguins:
+            r = child("sim", {"n": n, "overrides": {**base, **colony_overrides(n)}, "minutes": args.minutes})
+            runs.setdefault(("colony", n), []).append(r)
+            print(f"[{rep}] colony N={n:6d} cells={r['cells']:8d}  {r['sim_per_cpu']:8.2f} sim-s/cpu-s  "
+                  f"set-up {r['init_s']:6.1f} s  peak {r['peak_mb']:7.0f} MB", flush=True)
+        for dx in args.grids:
+            r = child("sim", {"n": 200, "overrides": {**base, "grid_spacing": dx}, "minutes": args.minutes})
+            runs.setdefault(("grid", dx), []).append(r)
+            print(f"[{rep}] grid dx={dx:5.2f} cells={r['cells']:8d}  {r['sim_per_cpu']:8.2f} sim-s/cpu-s  "
+                  f"set-up {r['init_s']:6.1f} s", flush=True)
+        for scene, n in (("training", 30), ("paper", 200)):
+            r = child("env", {"scene": scene, "n": n, "steps": args.env_steps, "overrides": base})
+            runs.setdefault(("env", scene), []).append(r)
+            print(f"[{rep}] env {scene} N={n}: {r['agent_steps_per_s']:.0f} agent-steps/CPU-s", flush=True)
+    colony = [_median_run(runs[("colony", n)], "sim_per_cpu") for n in args.penguins]
+    grid = [_median_run(runs[("grid", dx)], "sim_per_cpu") for dx in args.grids]
+    envs = [_median_run(runs[("env", sc)], "agent_steps_per_s") for sc in ("training", "paper")]
     wall_total = time.perf_counter() - t_start
     write(colony, grid, envs, args, wall_total, (load0, os.getloadavg()[0]))
 
@@ -178,15 +191,16 @@ def write(colony, grid, envs, args, wall_total, load) -> None:
         for r in envs:
             w.writerow([f"env_{r['scene']}", r["n"], "", "", "", "", "", r["peak_mb"], r["agent_steps_per_s"]])
     lines = ["# Scaling (`python benchmarks/scaling.py`)", "",
-             f"{machine()}; one numba thread per point, each point a fresh process; load average before / after "
+             f"{machine()}; one numba thread per point, each point a fresh process, {args.repeats} repeats interleaved (medians); load average before / after "
              f"{load[0]:.1f} / {load[1]:.1f}; whole benchmark {wall_total / 60:.1f} min; "
              f"numerics: {args.numerics or 'scene default'}; {args.minutes:g} simulated min timed per point after set-up.", "",
              "## Penguins (domain scaled with the colony: cells ∝ N, Δ = 0.5 m)", "",
-             "| N | domain (m) | cells | simulated s / CPU s | CPU s / simulated s | simulated s / wall s | set-up (s) | peak memory (MB) |",
+             "| N | domain (m) | cells | simulated s / CPU s (median, range) | CPU s / simulated s | simulated s / wall s | set-up (s) | peak memory (MB) |",
              "|---|---|---|---|---|---|---|---|"]
     for r in colony:
         lines.append(f"| {r['n']} | {r['shape'][0] * r['spacing']:g} × {r['shape'][1] * r['spacing']:g} | {r['cells']} "
-                     f"| {r['sim_per_cpu']:.2f} | {cost(r):.3f} | {r['sim_per_wall']:.2f} | {r['init_s']:.1f} | {r['peak_mb']:.0f} |")
+                     f"| {r['sim_per_cpu']:.2f} ({r['sim_per_cpu_min']:.2f}–{r['sim_per_cpu_max']:.2f}) | {cost(r):.3f} "
+                     f"| {r['sim_per_wall']:.2f} | {r['init_s']:.1f} | {r['peak_mb']:.0f} |")
     lines += ["", f"Growth of the cost (CPU s per simulated s) with N: exponent **{k_n:.2f}** over all N, "
               f"{k_n_big:.2f} for N ≥ 800 (N log N would read ≈ 1.1 over this range; cells grow ∝ N here, so this is "
               f"the cost of penguins and grid together); peak memory exponent {k_mem:.2f}.", "",
