@@ -33,7 +33,7 @@ from typing import Any
 import numpy as np
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices, VecEnvStepReturn
 
-from huddle_env.penguin_env import HuddleParallelEnv
+from huddle_env.penguin_env import INFO_KEYS, HuddleParallelEnv, agent_infos
 
 
 class _PerPenguinVecEnv(VecEnv):
@@ -206,10 +206,7 @@ class HuddleArrayVecEnv(_PerPenguinVecEnv):
 
     def _infos(self, infos: dict, b: int) -> list[dict[str, Any]]:
         """Per-agent dicts of env ``b`` as :meth:`HuddleParallelEnv.step` gives them."""
-        cols = [infos["heat_loss_w"][b].tolist(), infos["energy_lost_j"][b].tolist(), infos["distance_m"][b].tolist(),
-                infos["t_wc"][b].tolist(), infos["in_tnz"][b].tolist()]
-        return [{"heat_loss_w": h, "energy_lost_j": e, "distance_m": d, "t_wc": t, "in_tnz": z}
-                for h, e, d, t, z in zip(*cols)]
+        return agent_infos({k: infos[k][b] for k in INFO_KEYS})
 
     def reset(self) -> np.ndarray:
         seeds = [self._seeds[j * self.n_agents] for j in range(self.n_envs)]
@@ -260,7 +257,10 @@ class HuddleArrayVecEnv(_PerPenguinVecEnv):
         return [results[j] for j in js]
 
     def get_images(self) -> Sequence[np.ndarray | None]:
-        raise NotImplementedError("HuddleArrayVecEnv does not render; use HuddleParallelEnv(render_mode='rgb_array')")
+        """No frames: the episodes run without a render mode (``HuddleVectorEnv`` takes none), so each
+        gives None, as ``HuddleParallelEnv.render()`` does without one; for frames use
+        ``HuddleParallelEnv(render_mode="rgb_array")``."""
+        return [None] * self.n_envs
 
 
 def make_huddle_vec_env(n_envs: int = 1, num_workers: int = 1, **env_kwargs: Any) -> HuddleArrayVecEnv:

@@ -23,6 +23,16 @@ from .simulation import Simulation
 DEFAULT_WALKING_COST = 2.0
 
 
+INFO_KEYS = ("heat_loss_w", "energy_lost_j", "distance_m", "t_wc", "in_tnz")
+
+
+def agent_infos(arrays: dict[str, np.ndarray]) -> list[dict[str, Any]]:
+    """One ``infos`` dict per agent (Python floats and bools) from the (N,) arrays of
+    :meth:`HuddleParallelEnv.info_arrays`, agent i at i."""
+    cols = [arrays[k].tolist() for k in INFO_KEYS]
+    return [dict(zip(INFO_KEYS, values)) for values in zip(*cols)]
+
+
 class HuddleParallelEnv(ParallelEnv):
     """Emperor penguins in the Antarctic wind, each rewarded only for its own warmth.
 
@@ -159,18 +169,26 @@ class HuddleParallelEnv(ParallelEnv):
             raise ValueError(f"unknown agent {agent!r}; agents are penguin_0 … penguin_{len(self.possible_agents) - 1}")
 
     # ------------------------------------------------------------------ reset
-    def reset(self, seed: int | None = None, options: dict | None = None):
+    @staticmethod
+    def _check_seed(seed: Any) -> None:
         if seed is not None and (isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0):
             raise ValueError(f"seed must be a non-negative integer or None; got {seed!r}")
-        if options is not None and not isinstance(options, dict):
-            raise ValueError(f"options must be a dict or None; got {options!r}")
+
+    def _new_episode(self, seed: int | None) -> np.ndarray:
+        """A new simulation from the env's seeded stream; returns its (N, 10) observations."""
         if seed is not None:
             self._np_random = np.random.default_rng(int(seed))
         sim_seed = int(self._np_random.integers(0, 2**63 - 1))
         self.sim = Simulation(self.scene, seed=sim_seed)
         self.agents = list(self.possible_agents)
         self._cycles = 0
-        obs = _obs.build_observations(self.sim, self._bounds)
+        return _obs.build_observations(self.sim, self._bounds)
+
+    def reset(self, seed: int | None = None, options: dict | None = None):
+        self._check_seed(seed)
+        if options is not None and not isinstance(options, dict):
+            raise ValueError(f"options must be a dict or None; got {options!r}")
+        obs = self._new_episode(seed)
         infos = self._infos(np.zeros(self.sim.n_penguins), np.zeros(self.sim.n_penguins))
         return {a: obs[i] for i, a in enumerate(self.agents)}, infos
 
@@ -244,8 +262,8 @@ class HuddleParallelEnv(ParallelEnv):
     # ------------------------------------------------------------ array API
     def reset_arrays(self, seed: int | None = None) -> np.ndarray:
         """:meth:`reset` without the dicts: the (N, 10) float32 observations, agent i in row i."""
-        self.reset(seed=seed)
-        return _obs.build_observations(self.sim, self._bounds)
+        self._check_seed(seed)
+        return self._new_episode(seed)
 
     def step_arrays(self, actions: Any) -> tuple[np.ndarray, np.ndarray, bool, np.ndarray, np.ndarray]:
         """:meth:`step` for every agent at once, without the dicts (what a vectorised env calls).
@@ -273,12 +291,17 @@ class HuddleParallelEnv(ParallelEnv):
             self.agents = []
         return obs, rew, trunc, energy, dist
 
-    def _infos(self, energy: np.ndarray, dist: np.ndarray) -> dict:
+    def info_arrays(self, energy: np.ndarray, dist: np.ndarray) -> dict[str, np.ndarray]:
+        """What ``infos[agent]`` holds, for every agent as (N,) arrays (agent i at i): heat_loss_w,
+        energy_lost_j and distance_m over the step (the ``energy``/``dist`` given), t_wc, in_tnz."""
         sim, b = self.sim, self.scene.behaviour
         tnz = (sim.t_wc >= b.lower_critical_temperature) & (sim.t_wc <= b.upper_critical_temperature)
-        return {a: {"heat_loss_w": float(sim.heat_loss[i]), "energy_lost_j": float(energy[i]),
-                    "distance_m": float(dist[i]), "t_wc": float(sim.t_wc[i]), "in_tnz": bool(tnz[i])}
-                for a, i in self.agent_name_mapping.items() if a in self.agents}
+        return {"heat_loss_w": sim.heat_loss, "energy_lost_j": energy, "distance_m": dist, "t_wc": sim.t_wc,
+                "in_tnz": tnz}
+
+    def _infos(self, energy: np.ndarray, dist: np.ndarray) -> dict:
+        rows = agent_infos(self.info_arrays(energy, dist))
+        return {a: rows[i] for a, i in self.agent_name_mapping.items() if a in self.agents}
 
     # ------------------------------------------------------------------ state
     def state(self) -> np.ndarray:

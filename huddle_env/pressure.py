@@ -100,17 +100,14 @@ class _LineTransforms:
 
     def _build(self) -> None:
         name, typ, workers = self.args
-        direct = _direct_transforms(name, typ) if workers == 1 else None
-        if direct is None:
+        pair = _direct_transforms(name, typ) if workers == 1 else None
+        self.direct = pair is not None  # pocketfft called directly (else the public scipy.fft functions)
+        if pair is None:
             f = sfft.dct if name == "dct" else sfft.dst
             fi = sfft.idct if name == "dct" else sfft.idst
-            direct = (lambda x: f(x, type=typ, axis=1, overwrite_x=True, workers=workers),
-                      lambda x: fi(x, type=typ, axis=1, overwrite_x=True, workers=workers))
-        self.forward, self.inverse = direct
-
-    @property
-    def direct(self) -> bool:
-        return self.forward.__name__ == "forward"
+            pair = (lambda x: f(x, type=typ, axis=1, overwrite_x=True, workers=workers),
+                    lambda x: fi(x, type=typ, axis=1, overwrite_x=True, workers=workers))
+        self.forward, self.inverse = pair
 
     def __getstate__(self) -> tuple:
         return self.args

@@ -43,10 +43,8 @@ from typing import Any
 
 import numpy as np
 
-from .penguin_env import HuddleParallelEnv
+from .penguin_env import INFO_KEYS, HuddleParallelEnv  # INFO_KEYS: the per-agent info keys, here (num_envs, N) arrays
 
-#: per-env arrays reported in ``infos`` by :meth:`HuddleVectorEnv.step` (shape (num_envs, N))
-INFO_KEYS = ("heat_loss_w", "energy_lost_j", "distance_m", "t_wc", "in_tnz")
 
 
 class _Block:
@@ -54,10 +52,7 @@ class _Block:
 
     def __init__(self, count: int, env_kwargs: dict) -> None:
         self.envs = [HuddleParallelEnv(**env_kwargs) for _ in range(count)]
-        e = self.envs[0]
-        self.n = e.sim.n_penguins if e.sim is not None else len(e.possible_agents)
-        b = e.scene.behaviour
-        self._tnz = (b.lower_critical_temperature, b.upper_critical_temperature)
+        self.n = len(self.envs[0].possible_agents)
 
     def reset(self, seeds: list[int | None]) -> tuple[np.ndarray, dict]:
         obs = np.stack([env.reset_arrays(seed=s) for env, s in zip(self.envs, seeds)])
@@ -81,10 +76,8 @@ class _Block:
         return obs, rew, trunc, infos, final
 
     def _infos(self, energy: np.ndarray, dist: np.ndarray) -> dict:
-        t_wc = np.stack([env.sim.t_wc for env in self.envs])
-        lo, hi = self._tnz
-        return {"heat_loss_w": np.stack([env.sim.heat_loss for env in self.envs]), "energy_lost_j": energy,
-                "distance_m": dist, "t_wc": t_wc, "in_tnz": (t_wc >= lo) & (t_wc <= hi)}
+        per_env = [env.info_arrays(e, d) for env, e, d in zip(self.envs, energy, dist)]
+        return {k: np.stack([p[k] for p in per_env]) for k in INFO_KEYS}
 
     def call(self, j: int, name: str, args: tuple, kwargs: dict) -> Any:
         attr = getattr(self.envs[j], name)
