@@ -26,7 +26,6 @@ Writes ``benchmarks/results/env_throughput.md`` and ``.csv``.
 from __future__ import annotations
 
 import argparse
-import csv
 import json
 import os
 import statistics
@@ -42,6 +41,7 @@ RESULTS = ROOT / "benchmarks" / "results"
 sys.path.insert(0, str(ROOT))
 
 from benchmarks._machine import machine  # noqa: E402
+from benchmarks._timing import time_calls, write_rows  # noqa: E402
 
 #: untimed decisions first (35 s of simulated time: past the first wind refresh at 30 s)
 WARM = 7
@@ -117,26 +117,15 @@ def breakdown(steps: int) -> dict:
 
     spent: dict[str, float] = {}
 
-    def timed(owner, name, label):
-        fn = getattr(owner, name)
-
-        def wrapper(*a, **k):
-            t = time.perf_counter()
-            try:
-                return fn(*a, **k)
-            finally:
-                spent[label] = spent.get(label, 0.0) + time.perf_counter() - t
-        setattr(owner, name, wrapper)
-
-    timed(WindSolver, "advance", "wind: time-marching after a refresh")
-    timed(WindSolver, "settle", "wind: leak-damping passes")
-    timed(WindSolver, "set_solid", "wind: new obstacle mask")
-    timed(HeatSolver, "advance", "heat: air temperature step")
-    timed(simulation, "deposit_heat", "heat: deposit")
-    timed(BodyIntegrator, "advance", "bodies: sub-steps")
-    timed(simulation.Simulation, "_update_exposure", "exposure: sampling, wind chill, heat loss")
-    timed(simulation, "solid_fraction", "solid fraction")
-    timed(observations, "build_observations", "observations")
+    time_calls(spent, WindSolver, "advance", "wind: time-marching after a refresh")
+    time_calls(spent, WindSolver, "settle", "wind: leak-damping passes")
+    time_calls(spent, WindSolver, "set_solid", "wind: new obstacle mask")
+    time_calls(spent, HeatSolver, "advance", "heat: air temperature step")
+    time_calls(spent, simulation, "deposit_heat", "heat: deposit")
+    time_calls(spent, BodyIntegrator, "advance", "bodies: sub-steps")
+    time_calls(spent, simulation.Simulation, "_update_exposure", "exposure: sampling, wind chill, heat loss")
+    time_calls(spent, simulation, "solid_fraction", "solid fraction")
+    time_calls(spent, observations, "build_observations", "observations")
     env = HuddleParallelEnv(scene="training", decision_interval=5.0, max_cycles=10 ** 6)
     env.reset(seed=0)
     rng = np.random.default_rng(0)
@@ -187,10 +176,7 @@ def main(argv: list[str] | None = None) -> None:
 
 def write(rows, parts, args, wall_total, load) -> None:
     RESULTS.mkdir(parents=True, exist_ok=True)
-    with open(RESULTS / "env_throughput.csv", "w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=list(rows[0]))
-        w.writeheader()
-        w.writerows(rows)
+    write_rows(RESULTS / "env_throughput.csv", rows)
     lines = ["# Environment throughput (`python benchmarks/env_throughput.py`)", "",
              f"{machine()}; {args.repeats} fresh processes per configuration (interleaved), {args.steps} decisions "
              f"timed in each (5 s of simulated time each, random actions); one numba thread per process; load average "

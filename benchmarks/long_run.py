@@ -15,7 +15,6 @@ Writes ``benchmarks/results/long_run.md`` / ``.csv``. The slow test
 from __future__ import annotations
 
 import argparse
-import csv
 import gc
 import os
 import sys
@@ -28,6 +27,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from benchmarks._timing import write_rows  # noqa: E402
 from huddle_env import Scene, Simulation  # noqa: E402
 
 RESULTS = ROOT / "benchmarks" / "results"
@@ -87,11 +87,7 @@ def main(argv: list[str] | None = None) -> None:
                                         f"rss {r['rss_mb']:.0f} MB  traced {r['traced_mb']:.1f} MB  TNZ {r['tnz_fraction']:.2f}",
                                         flush=True))
     RESULTS.mkdir(parents=True, exist_ok=True)
-    keys = list(rows[0])
-    with open(RESULTS / "long_run.csv", "w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=keys)
-        w.writeheader()
-        w.writerows(rows)
+    write_rows(RESULTS / "long_run.csv", rows)
     sc = Scene.training()
     later = rows[1:] or rows
     lines = ["# Long run (`python benchmarks/long_run.py`)", "",

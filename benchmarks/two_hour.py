@@ -16,7 +16,6 @@ Writes ``benchmarks/results/two_hour.md`` and ``.csv``.
 from __future__ import annotations
 
 import argparse
-import csv
 import json
 import os
 import subprocess
@@ -31,6 +30,7 @@ sys.path.insert(0, str(ROOT))
 RESULTS = ROOT / "benchmarks" / "results"
 
 from benchmarks._machine import machine  # noqa: E402
+from benchmarks._timing import time_calls, write_rows  # noqa: E402
 
 TARGET_S = 30.0
 
@@ -42,28 +42,17 @@ def child(spec: dict) -> dict:
 
     parts: dict[str, float] = {}
 
-    def wrap(obj, name, key):
-        f = getattr(obj, name)
-
-        def timed(*a, **k):
-            t = time.perf_counter()
-            try:
-                return f(*a, **k)
-            finally:
-                parts[key] = parts.get(key, 0.0) + time.perf_counter() - t
-        setattr(obj, name, timed)
-
     t0 = time.perf_counter()
     c0 = time.process_time()
     scene = Scene.paper(n_penguins=spec["n"], duration=spec["minutes"] * 60.0,
                         **({"numerics": spec["numerics"]} if spec["numerics"] != "fast" else {}))
     sim = Simulation(scene, seed=spec["seed"])
     setup = time.perf_counter() - t0
-    wrap(sim.heat, "advance", "heat")
+    time_calls(parts, sim.heat, "advance", "heat")
     if sim.wind is not None:
-        wrap(sim.wind, "advance", "wind")
-    wrap(sim, "_update_exposure", "exposure")
-    wrap(S, "deposit_heat", "heat")
+        time_calls(parts, sim.wind, "advance", "wind")
+    time_calls(parts, sim, "_update_exposure", "exposure")
+    time_calls(parts, S, "deposit_heat", "heat")
     sim.run()
     wall = time.perf_counter() - t0
     cpu = time.process_time() - c0
@@ -111,10 +100,7 @@ def main(argv: list[str] | None = None) -> None:
     load1 = os.getloadavg()[0]
     RESULTS.mkdir(parents=True, exist_ok=True)
     keys = list(runs[0])
-    with open(RESULTS / "two_hour.csv", "w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=keys)
-        w.writeheader()
-        w.writerows(runs)
+    write_rows(RESULTS / "two_hour.csv", runs)
     med = {k: float(np.median([r[k] for r in runs])) for k in keys if k != "seed"}
     same = len({(r["tnz_fraction"], r["density"]) for r in runs}) == 1
     lines = ["# The whole scene: 200 penguins, 2 simulated hours (`python benchmarks/two_hour.py`)", "",
