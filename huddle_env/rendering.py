@@ -71,11 +71,25 @@ def render_frame(wind_speed: np.ndarray, positions: np.ndarray, t_wc: np.ndarray
     return frame
 
 
+def _wind_arrow(ax, wind_direction: Sequence[float] = (1.0, 0.0)) -> None:
+    """A labelled arrow in the panel's upper-left corner pointing where the wind blows."""
+    w = np.asarray(wind_direction, dtype=float)
+    w = w / (np.hypot(*w) or 1.0)
+    ax.annotate("", xy=(0.06 + 0.12 * w[0], 0.88 + 0.12 * w[1]), xytext=(0.06, 0.88), xycoords="axes fraction",
+                arrowprops=dict(arrowstyle="->", color="tab:orange", lw=1.5))
+    ax.text(0.06 + 0.12 * max(w[0], 0.0) + 0.02, 0.86, "wind", transform=ax.transAxes, fontsize=7,
+            color="tab:orange", va="center")
+
+
 def save_snapshot_strip(path: str | Path, snapshots: Sequence[dict], spacing: float, body_radius: float,
-                        crop: tuple[float, float, float, float] | None = None, title: str = "") -> Path:
+                        crop: tuple[float, float, float, float] | None = None, title: str = "",
+                        wind_direction: Sequence[float] = (1.0, 0.0)) -> Path:
     """Save a row of panels (article Fig. 6): each snapshot a dict with time_s, wind_speed, positions, t_wc.
 
+    Axes in metres, a wind arrow in every panel.
+
     :param crop: (x0, x1, y0, y1) window in m, or None for the whole domain.
+    :param wind_direction: direction the wind blows toward (2-vector); default (1, 0), from the west.
     """
     import matplotlib
 
@@ -98,9 +112,68 @@ def save_snapshot_strip(path: str | Path, snapshots: Sequence[dict], spacing: fl
             ax.set_ylim(crop[2], crop[3])
         ax.set_aspect("equal")
         ax.set_title(f"t = {snap['time_s'] / 60:.0f} min", fontsize=9)
+        ax.set_xlabel("x (m)", fontsize=7)
         ax.tick_params(labelsize=7)
+        _wind_arrow(ax, wind_direction)
+    axes[0, 0].set_ylabel("y (m)", fontsize=7)
     fig.colorbar(im, ax=axes[0, -1], label="wind speed (m/s)", shrink=0.8)
     fig.colorbar(sc, ax=axes[0, -1], label="T_wc (°C)", shrink=0.8)
+    if title:
+        fig.suptitle(title, fontsize=10)
+    fig.savefig(path, dpi=130)
+    plt.close(fig)
+    return path
+
+
+#: colours of the position classes of :func:`huddle_env.metrics.classify_positions` (interior, windward,
+#: leeward, side) and of birds outside the largest huddle
+CLASS_COLOURS = ("tab:red", "tab:blue", "tab:green", "tab:orange")
+OUTSIDE_COLOUR = "0.6"
+
+
+def save_class_map(path: str | Path, panels: Sequence[dict], crop: tuple[float, float, float, float] | None = None,
+                   title: str = "", wind_direction: Sequence[float] = (1.0, 0.0)) -> Path:
+    """Save a row of class maps (article Fig. 8): birds coloured by position class, the huddle's hull outlined.
+
+    :param panels: dicts with ``time_s``, ``positions`` (N, 2) m, ``members`` (indices of the largest huddle),
+        ``codes`` (int codes of the members, :func:`huddle_env.metrics.classify_positions`) and ``hull``
+        ((k, 2) m, the hull's vertices in order, or None).
+    :param crop: (x0, x1, y0, y1) window in m, or None to fit the birds.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+
+    from .metrics import CLASS_NAMES
+
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    n = len(panels)
+    fig, axes = plt.subplots(1, n, figsize=(3.0 * n, 3.0), squeeze=False, constrained_layout=True)
+    for ax, p in zip(axes[0], panels):
+        pos = np.asarray(p["positions"], dtype=float)
+        outside = np.ones(len(pos), dtype=bool)
+        outside[np.asarray(p["members"], dtype=np.int64)] = False
+        ax.scatter(pos[outside, 0], pos[outside, 1], s=5, c=OUTSIDE_COLOUR, linewidths=0)
+        mem = np.asarray(p["members"], dtype=np.int64)
+        codes = np.asarray(p["codes"])
+        for code, (name, colour) in enumerate(zip(CLASS_NAMES, CLASS_COLOURS)):
+            sel = mem[codes == code]
+            ax.scatter(pos[sel, 0], pos[sel, 1], s=7, c=colour, linewidths=0, label=name)
+        if p.get("hull") is not None and len(p["hull"]) > 2:
+            h = np.vstack([p["hull"], p["hull"][:1]])
+            ax.plot(h[:, 0], h[:, 1], "k-", lw=0.8)
+        if crop is not None:
+            ax.set_xlim(crop[0], crop[1])
+            ax.set_ylim(crop[2], crop[3])
+        ax.set_aspect("equal")
+        ax.set_title(f"t = {p['time_s'] / 60:.0f} min", fontsize=9)
+        ax.set_xlabel("x (m)", fontsize=7)
+        ax.tick_params(labelsize=7)
+        _wind_arrow(ax, wind_direction)
+    axes[0, 0].set_ylabel("y (m)", fontsize=7)
+    axes[0, -1].legend(fontsize=6, loc="lower right", markerscale=1.5)
     if title:
         fig.suptitle(title, fontsize=10)
     fig.savefig(path, dpi=130)

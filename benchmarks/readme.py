@@ -1,0 +1,168 @@
+"""Fill the results blocks of README.md and docs/*.md from the committed results files.
+
+Every measured number the README and the docs quote sits in a block whose opening marker names the
+committed file it comes from::
+
+    <!-- results: benchmarks/results/two_hour.md table=1 rows=median -->
+    ... generated ...
+    <!-- /results -->
+
+``table=K`` takes the K-th Markdown table (1-based) of a ``.md`` results file, ``rows=REGEX`` keeps the
+header and the rows whose first cell matches REGEX, ``cols=0,1,4`` keeps those columns;
+``render=NAME`` calls a renderer of this module on the file instead (for JSON or CSV sources).
+
+    python benchmarks/readme.py            # rewrite every block
+    python benchmarks/readme.py --check    # exit 1 if a block differs from its source (the test does this)
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import re
+import sys
+from pathlib import Path
+from typing import Callable
+
+ROOT = Path(__file__).resolve().parents[1]
+DOCUMENTS = ("README.md", "docs/*.md")
+OPEN = re.compile(r"<!-- results: (?P<spec>[^>]*?) -->")
+CLOSE = "<!-- /results -->"
+
+
+def _tables(text: str) -> list[list[str]]:
+    """The Markdown tables of a text, each as its list of lines."""
+    tables: list[list[str]] = []
+    current: list[str] = []
+    for line in text.splitlines():
+        if line.startswith("|"):
+            current.append(line)
+        elif current:
+            tables.append(current)
+            current = []
+    if current:
+        tables.append(current)
+    return tables
+
+
+def _cells(line: str) -> list[str]:
+    return [c.strip() for c in line.strip().strip("|").split("|")]
+
+
+def table(path: Path, index: int = 1, rows: str | None = None, cols: str | None = None) -> str:
+    """The ``index``-th table of a Markdown file, optionally only some rows and columns."""
+    tables = _tables(path.read_text())
+    if not 1 <= index <= len(tables):
+        raise ValueError(f"{path.relative_to(ROOT)}: table={index} but the file has {len(tables)} tables")
+    lines = tables[index - 1]
+    if rows is not None:
+        keep = re.compile(rows)
+        lines = lines[:2] + [ln for ln in lines[2:] if keep.search(_cells(ln)[0])]
+        if len(lines) == 2:
+            raise ValueError(f"{path.relative_to(ROOT)}: rows={rows!r} matches no row of table {index}")
+    if cols is not None:
+        idx = [int(c) for c in cols.split(",")]
+        lines = ["| " + " | ".join(_cells(ln)[i] for i in idx) + " |" for ln in lines]
+        lines[1] = "|" + "---|" * len(idx)
+    return "\n".join(lines)
+
+
+def _fmt(x: float | int | None, digits: int = 3) -> str:
+    if x is None:
+        return "–"
+    if isinstance(x, int) or float(x).is_integer() and abs(x) >= 10:
+        return f"{int(round(x))}"
+    return f"{x:.{digits}g}"
+
+
+def rollout_summary(path: Path) -> str:
+    """The main job's summary (``baselines.rollout --out``'s summary.json) beside the article's targets."""
+    s = json.loads(path.read_text())
+    form = s.get("time_to_form_s")
+    rows = [
+        ("huddles / fraction in the largest", f"{_fmt(s['n_huddles'])} / {s['fraction_in_largest']:.2f}", "1"),
+        ("fraction of birds in the TNZ", f"{s['tnz_fraction']:.2f}", "0.70–0.75"),
+        ("hull density (birds/m²)", f"{s['largest_density_per_m2']:.2f}", "≈ 3.0 (field 2.8)"),
+        ("hull area (m²)", f"{s['largest_area_m2']:.1f}", "≈ 65"),
+        ("second-moment ellipse (m)",
+         f"{s['largest_ellipse_major_m']:.1f} × {s['largest_ellipse_minor_m']:.1f}", "9 × 7.25"),
+        ("interior T_exp (°C)", f"{s['interior_t_exp']:.1f}", "≈ 5"),
+        ("windward / leeward T_wc (°C)", f"{s['windward_t_wc']:.1f} / {s['leeward_t_wc']:.1f}", "windward colder"),
+        ("windward / leeward heat loss (W)",
+         f"{s['windward_heat_loss_w']:.2f} / {s['leeward_heat_loss_w']:.2f}", "windward loses more"),
+        ("time until one huddle holds 90 % (min)", "–" if form is None else f"{form / 60:.0f}", "30–90"),
+        ("wall time of the rollout (s)", f"{s['wall_time_s']:.0f}", "–"),
+    ]
+    out = [f"| after {s['minutes']:g} min, seed {s['seed']}, N = {s['n_penguins']} | this rollout | article |",
+           "|---|---|---|"]
+    out += [f"| {a} | {b} | {c} |" for a, b, c in rows]
+    return "\n".join(out)
+
+
+RENDERERS: dict[str, Callable[[Path], str]] = {"rollout_summary": rollout_summary}
+
+
+def render(spec: str) -> str:
+    """The generated body of one block from its marker's spec (``SOURCE key=value ...``)."""
+    source, *opts = spec.split()
+    kw = dict(o.split("=", 1) for o in opts)
+    path = ROOT / source
+    if not path.is_file():
+        raise ValueError(f"results block names {source!r}, which is not a committed file")
+    if "render" in kw:
+        if kw["render"] not in RENDERERS:
+            raise ValueError(f"results block: render={kw['render']!r}; choose one of {sorted(RENDERERS)}")
+        return RENDERERS[kw["render"]](path)
+    return table(path, int(kw.get("table", 1)), kw.get("rows"), kw.get("cols"))
+
+
+def blocks(text: str) -> list[tuple[str, str]]:
+    """(spec, current body) of every results block of a document."""
+    out = []
+    for m in OPEN.finditer(text):
+        end = text.find(CLOSE, m.end())
+        if end < 0:
+            raise ValueError(f"results block {m.group('spec')!r} has no {CLOSE}")
+        out.append((m.group("spec"), text[m.end():end].strip()))
+    return out
+
+
+def regenerate(text: str) -> str:
+    """The document with every results block rewritten from its source."""
+    def fill(m: re.Match) -> str:
+        return f"{m.group(1)}\n{render(m.group('spec'))}\n{CLOSE}"
+
+    pattern = re.compile(r"(<!-- results: (?P<spec>[^>]*?) -->).*?" + re.escape(CLOSE), re.S)
+    return pattern.sub(fill, text)
+
+
+def documents() -> list[Path]:
+    paths: list[Path] = []
+    for pat in DOCUMENTS:
+        paths += sorted(ROOT.glob(pat))
+    return paths
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--check", action="store_true", help="only report blocks that differ; exit 1 if any")
+    args = ap.parse_args(argv)
+    stale = []
+    for path in documents():
+        text = path.read_text()
+        try:
+            new = regenerate(text)
+        except ValueError as err:
+            print(f"readme: {path.relative_to(ROOT)}: {err}", file=sys.stderr)
+            return 2
+        if new != text:
+            stale.append(path.relative_to(ROOT))
+            if not args.check:
+                path.write_text(new)
+    verb = "out of date" if args.check else "rewritten"
+    print("\n".join(f"{p}: {verb}" for p in stale) or "every results block is up to date")
+    return 1 if (stale and args.check) else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
