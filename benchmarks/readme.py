@@ -99,7 +99,55 @@ def rollout_summary(path: Path) -> str:
     return "\n".join(out)
 
 
-RENDERERS: dict[str, Callable[[Path], str]] = {"rollout_summary": rollout_summary}
+def cell(path: Path, index: int, row: str, column: int) -> str:
+    """One cell of a results table: the first row of table ``index`` whose first cell matches ``row``."""
+    lines = _tables(path.read_text())[index - 1]
+    for line in lines[2:]:
+        cells = _cells(line)
+        if re.search(row, cells[0]):
+            return cells[column]
+    raise ValueError(f"{path.relative_to(ROOT)}: no row {row!r} in table {index}")
+
+
+def verification(path: Path) -> str:
+    """The verification cases, one line each, every figure read from its results file (``path``: the wind's)."""
+    res = path.parent
+    wc, ha, st, lr = path, res / "heat_advection.md", res / "stress.md", res / "long_run.md"
+    stress_rows = _tables(st.read_text())[0][2:]
+    held = sum(1 for ln in stress_rows if _cells(ln)[-1] == "held")
+    stopped = sum(1 for ln in stress_rows if _cells(ln)[-1] == "stopped")
+    budget = re.search(r"heat budget closure: worst ([0-9.e+-]+)", lr.read_text())
+    rows = [
+        ("Taylor–Green vortex, periodic, 16² → 128²",
+         f"observed order {cell(wc, 1, '^128$', 4)} (RMS), {cell(wc, 1, '^128$', 5)} (max)", wc),
+        ("plane Poiseuille flow, 8 → 64 cells",
+         f"observed order {cell(wc, 2, '^64$', 3)}; error {cell(wc, 2, '^32$', 1)} of u_max at 32 cells", wc),
+        ("lid-driven cavity, Re = 100, against Ghia, Ghia & Shin (1982), 64²",
+         f"max deviation u {cell(wc, 3, '^64$', 1)}, v {cell(wc, 3, '^64$', 2)} (lid units)", wc),
+        ("Brinkman leak through 50 touching discs in a 5 m/s stream",
+         f"mean {cell(wc, 5, 'incremental', 3)} m/s, max {cell(wc, 5, 'incremental', 2)} m/s inside (one pass)", wc),
+        ("numerical diffusion of the heat advection, 14 m/s gap wind, Δ = 0.25 m, σ0 = 1 m",
+         f"limited (MC) {_nth_cell(ha, 'limited/mc', 5, 2)} m²/s against upwind {_nth_cell(ha, 'upwind', 5, 2)} m²/s", ha),
+        ("stress suite (storms, gusts, extreme air, clumps, walls, 1–10 000 birds, grids, step limits)",
+         f"{held} of {len(stress_rows)} cases held every invariant; {stopped} stopped with the error they expect "
+         "(a step past its stable limit)", st),
+        ("long run of the training scene",
+         f"heat budget closes to {budget.group(1) if budget else '–'} (relative) over the run", lr),
+    ]
+    out = ["| case | result | results file |", "|---|---|---|"]
+    out += [f"| {a} | {b} | `{c.relative_to(ROOT)}` |" for a, b, c in rows]
+    return "\n".join(out)
+
+
+def _nth_cell(path: Path, row: str, column: int, occurrence: int) -> str:
+    """The ``column`` cell of the ``occurrence``-th (1-based) row of the first table whose first cell is ``row``."""
+    hits = [_cells(ln) for ln in _tables(path.read_text())[0][2:] if _cells(ln)[0] == row]
+    if len(hits) < occurrence:
+        raise ValueError(f"{path.relative_to(ROOT)}: fewer than {occurrence} rows {row!r}")
+    return hits[occurrence - 1][column]
+
+
+RENDERERS: dict[str, Callable[[Path], str]] = {"rollout_summary": rollout_summary, "verification": verification}
 
 
 def render(spec: str) -> str:

@@ -100,3 +100,18 @@ def test_table_selects_rows_and_columns(tmp_path, monkeypatch):
     assert readme.table(md, 1, rows="^y$", cols="0,2") == "| a | c |\n|---|---|\n| y | 4 |"
     with pytest.raises(ValueError, match="matches no row"):
         readme.table(md, 1, rows="^z$")
+
+
+def test_quick_start_prints_what_the_readme_shows():
+    """The README's quick-start block, run as it stands, prints the output shown under it."""
+    import contextlib
+    import io
+
+    text = (readme.ROOT / "README.md").read_text()
+    section = text.split("## Quick start", 1)[1].split("\n## ", 1)[0]
+    code = re.search(r"```python\n(.*?)```", section, re.S).group(1)
+    shown = re.search(r"```text\n(.*?)```", section, re.S).group(1).strip()
+    out = io.StringIO()
+    with contextlib.redirect_stdout(out):
+        exec(compile(code, "README quick start", "exec"), {"__name__": "readme_quick_start"})
+    assert out.getvalue().strip() == shown
