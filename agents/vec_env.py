@@ -6,8 +6,8 @@ shared by all birds (parameter sharing; every bird still gets only its own
 selfish reward). Sub-environment ``k`` is penguin ``k % N`` of env ``k // N``.
 
 Why not SuperSuit's ``pettingzoo_env_to_vec_env_v1`` + ``concat_vec_envs_v1``:
-that stack has known pitfalls (reported in this project's issue; SuperSuit is
-not installed here and they were not re-measured): it breaks
+that stack has known pitfalls (SuperSuit is not installed here, so they were
+not measured here): it breaks
 ``PPO(seed=...)``, it copies an env by pickling it — cloning the env's RNG, so
 the copies replay the same episodes — and with ``num_cpus > 1`` its worker
 processes can hang at exit unless closed explicitly. This adapter is ~150

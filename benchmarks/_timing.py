@@ -21,9 +21,14 @@ def time_calls(spent: dict[str, float], owner: Any, name: str, label: str) -> No
     setattr(owner, name, wrapper)
 
 
-def write_rows(path: Path, rows: list[dict]) -> None:
-    """``rows`` (dicts with the same keys) as a CSV with a header."""
+def write_rows(path: Path | str, rows: list[dict], columns: list[str] | None = None) -> None:
+    """``rows`` (dicts) as a CSV with a header: the benchmarks' one CSV writer.
+
+    :param columns: the columns in order (keys of a row not among them are left out); default every
+        key of the rows in order of first appearance. A row without a column gets an empty cell.
+    """
+    cols = list(dict.fromkeys(k for r in rows for k in r)) if columns is None else list(columns)
     with open(path, "w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=list(rows[0]))
+        w = csv.DictWriter(fh, fieldnames=cols, restval="", extrasaction="ignore")
         w.writeheader()
         w.writerows(rows)

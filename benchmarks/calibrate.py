@@ -4,7 +4,7 @@
     python benchmarks/calibrate.py --param eddy_diffusivity --values 3e-4 5e-4 1e-3 --set drive_slope=0.001
 
 Each value runs the 200-penguin paper scene for ``--minutes`` (default 120)
-from the same seeds and reports, at the end, the DESIGN §5 targets: TNZ
+from the same seeds and reports, at the end, the article's targets (docs/model.md, "Calibration targets"): TNZ
 fraction, hull density and area, ellipse aspect, interior T_exp, windward and
 leeward T_wc, and the time until one huddle holds 90 % of the birds, plus the
 TNZ fraction at 30 and 60 min. Writes
@@ -14,7 +14,6 @@ TNZ fraction at 30 and 60 min. Writes
 from __future__ import annotations
 
 import argparse
-import csv
 import json
 import sys
 import time
@@ -26,6 +25,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from benchmarks._machine import machine  # noqa: E402
+from benchmarks._timing import write_rows  # noqa: E402
 from benchmarks.paper_reproduction import ARTICLE, run_one  # noqa: E402
 
 RESULTS = ROOT / "benchmarks" / "results"
@@ -62,10 +62,7 @@ def main(argv: list[str] | None = None) -> None:
                   flush=True)
     RESULTS.mkdir(parents=True, exist_ok=True)
     stem = RESULTS / f"calibrate_{args.param}{args.tag}"
-    with open(stem.with_suffix(".csv"), "w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=list(rows[0]))
-        w.writeheader()
-        w.writerows(rows)
+    write_rows(stem.with_suffix(".csv"), rows)
     lines = [f"# Calibration sweep of `{args.param}` (`python benchmarks/calibrate.py`)", "",
              f"Paper scene, N = {args.penguins}, {args.minutes:g} simulated min, seeds {args.seeds}, fixed overrides "
              f"{fixed or 'none'}; {machine()}; {(time.perf_counter() - t0) / 60:.1f} min in all. Mean over seeds.", "",

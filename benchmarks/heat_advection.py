@@ -5,7 +5,7 @@ periodic 40 m × 5 m box at U = 5 m/s with κ_eff = 0; the effective numerical
 diffusivity is the growth of the along-wind variance, κ_num = Δσ²/(2t)
 (σ² from the second moment of T − T_a about the exact centre). The time step
 is either the scheme's own stable step at 5 m/s or the one a run would use
-when gaps between penguins accelerate the wind to 14 m/s (DESIGN §6), which is
+when gaps between penguins accelerate the wind to 14 m/s, which is
 what the ambient flow sees in practice. Donor-cell theory: U Δ/2 (1 − ν).
 
 Run: ``python benchmarks/heat_advection.py`` → benchmarks/results/heat_advection.md/.csv
@@ -13,15 +13,18 @@ Run: ``python benchmarks/heat_advection.py`` → benchmarks/results/heat_advecti
 
 from __future__ import annotations
 
-import csv
 import pathlib
-import subprocess
+import sys
 
 import numpy as np
 
-from huddle_env.boundaries import Periodic
-from huddle_env.grid import Grid
-from huddle_env.heat import HeatSolver
+sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1]))
+
+from benchmarks._machine import machine  # noqa: E402
+from benchmarks._timing import write_rows  # noqa: E402
+from huddle_env.boundaries import Periodic  # noqa: E402
+from huddle_env.grid import Grid  # noqa: E402
+from huddle_env.heat import HeatSolver  # noqa: E402
 
 RESULTS = pathlib.Path(__file__).parent / "results"
 U = 5.0
@@ -43,7 +46,7 @@ def measure(scheme: str, limiter: str | None, dx: float, sigma0: float, dt_speed
     x = grid.x_centres
     x0 = 10.0
     theta0 = np.exp(-((x - x0) ** 2) / (2 * sigma0**2))
-    heat = HeatSolver(grid, PERIODIC, advection=scheme, limiter=limiter or "koren", diffusivity=0.0)
+    heat = HeatSolver(grid, PERIODIC, advection=scheme, limiter=limiter or "koren", diffusivity=0.0, implicit_tolerance=1e-8)
     heat.reset(heat.ambient + 10.0 * np.repeat(theta0[:, None], ny, axis=1))
     u = np.full((nx + 1, ny), U)
     v = np.zeros((nx, ny + 1))
@@ -76,7 +79,7 @@ def measure_diagonal(scheme: str, limiter: str | None, dx: float, dt_speed: floa
     theta0 = np.exp(-((X - 10) ** 2 + (Y - 10) ** 2) / (2 * sigma0**2))
     c = U / np.sqrt(2.0)
     u, v = np.full((n + 1, n), c), np.full((n, n + 1), c)
-    heat = HeatSolver(grid, PERIODIC, advection=scheme, limiter=limiter or "mc", diffusivity=0.0)
+    heat = HeatSolver(grid, PERIODIC, advection=scheme, limiter=limiter or "mc", diffusivity=0.0, implicit_tolerance=1e-8)
     heat.reset(heat.ambient + 10.0 * theta0)
     dt = heat.stable_time_step(u * dt_speed / U, v * dt_speed / U)
     t_end = length / c
@@ -121,7 +124,7 @@ def sine_l1_error(n: int, scheme: str, limiter: str | None) -> float:
     def exact(t):
         return -25.0 + 5 * (np.cos(k * (x - dx / 2 - 3 * t)) - np.cos(k * (x + dx / 2 - 3 * t))) / (k * dx)
 
-    heat = HeatSolver(grid, PERIODIC, advection=scheme, limiter=limiter or "mc", diffusivity=0.0)
+    heat = HeatSolver(grid, PERIODIC, advection=scheme, limiter=limiter or "mc", diffusivity=0.0, implicit_tolerance=1e-8)
     heat.reset(exact(0.0))
     heat.advance(10.0 / 3.0, np.full((n + 1, 4), 3.0), np.zeros((n, 5)))
     return float(np.mean(np.abs(heat.temperature - exact(10.0 / 3.0))))
@@ -137,7 +140,7 @@ def gaussian_diffusion_error(n: int) -> float:
         s2 = 0.25 + 2 * 0.05 * t
         return -25.0 + 5.0 * (0.25 / s2) * np.exp(-r2 / (2 * s2))
 
-    heat = HeatSolver(grid, PERIODIC, diffusivity=0.05)
+    heat = HeatSolver(grid, PERIODIC, diffusivity=0.05, advection="limited", implicit_tolerance=1e-8)
     heat.reset(exact(0.0))
     heat.advance(2.0, np.zeros((n + 1, n)), np.zeros((n, n + 1)))
     return float(np.max(np.abs(heat.temperature - exact(2.0))))
@@ -167,12 +170,7 @@ def main() -> None:
     rows = [measure(s, lim, dx, s0, sp) for dx in (0.25, 0.5) for s0 in (1.0, 2.0)
             for sp in (5.0, 14.0) for s, lim in SCHEMES]
     RESULTS.mkdir(parents=True, exist_ok=True)
-    with open(RESULTS / "heat_advection.csv", "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=list(rows[0]))
-        w.writeheader()
-        w.writerows(rows)
-    cpu = subprocess.run("lscpu | grep 'Model name' | sed 's/.*: *//'", shell=True,
-                         capture_output=True, text=True).stdout.strip()
+    write_rows(RESULTS / "heat_advection.csv", rows)
     lines = [
         "# Numerical diffusion of the air-temperature advection (benchmarks/heat_advection.py)",
         "",
@@ -181,11 +179,11 @@ def main() -> None:
         "along-wind second moment; peak = final/initial maximum excess. Time step: the "
         "scheme's stable step (cfl = 0.9) for a wind of `dt set by` m/s (14 m/s = gap "
         "speeds, what the ambient 5 m/s flow sees in a real run). upwind theory: "
-        "U Δ/2 (1 − ν). Compare with κ_eff = 3e-4–1e-3 m²/s (DESIGN §6). `limited` = MUSCL "
+        "U Δ/2 (1 − ν). Compare with κ_eff = 5e-4 m²/s (the scene's `eddy_diffusivity`). `limited` = MUSCL "
         "face values + SSP-RK2 (default); `limited_lw` = single-stage Lax–Wendroff-type limited "
         "fluxes (see the diagonal-wind table below before using it).",
         "",
-        f"Machine: {cpu}",
+        f"Machine: {machine()}",
         "",
         "| scheme | Δ (m) | σ0 (m) | dt set by (m/s) | Courant ν | κ_num (m²/s) | peak | upwind theory (m²/s) |",
         "|---|---|---|---|---|---|---|---|",

@@ -14,17 +14,19 @@ Run: ``NUMBA_THREADING_LAYER=workqueue python benchmarks/heat_step.py``
 
 from __future__ import annotations
 
-import csv
 import os
 import pathlib
-import subprocess
+import sys
 import time
 
 os.environ.setdefault("NUMBA_THREADING_LAYER", "workqueue")
+sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1]))
 
 import numba  # noqa: E402
 import numpy as np  # noqa: E402
 
+from benchmarks._machine import machine  # noqa: E402
+from benchmarks._timing import write_rows  # noqa: E402
 from huddle_env.boundaries import Inflow, Outflow, Wall  # noqa: E402
 from huddle_env.grid import Grid  # noqa: E402
 from huddle_env.heat import HeatSolver, deposit_heat  # noqa: E402
@@ -48,7 +50,7 @@ def time_steps(shape, scheme: str, threads: int, repeats: int) -> tuple[float, f
     numba.set_num_threads(threads)
     grid = Grid(shape, DX)
     u, v = realistic_flow(grid)
-    heat = HeatSolver(grid, CHANNEL, advection=scheme)
+    heat = HeatSolver(grid, CHANNEL, advection=scheme, implicit_tolerance=1e-8)
     rng = np.random.default_rng(0)
     lx, ly = grid.lengths
     pos = rng.normal([lx / 3, ly / 2], 4.0, size=(200, 2))
@@ -97,20 +99,15 @@ def main() -> None:
         for speed in (5.0, 14.0):
             u = np.full((41, 20), speed)
             for scheme in ("limited", "limited_lw", "upwind"):
-                heat = HeatSolver(grid, CHANNEL, advection=scheme)
+                heat = HeatSolver(grid, CHANNEL, advection=scheme, implicit_tolerance=1e-8)
                 stable.append({"dx_m": dx, "speed_m_s": speed, "scheme": scheme,
                                "stable_dt_s": heat.stable_time_step(u, v)})
     RESULTS.mkdir(parents=True, exist_ok=True)
-    with open(RESULTS / "heat_step.csv", "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=list(rows[0]))
-        w.writeheader()
-        w.writerows(rows)
-    cpu = subprocess.run("lscpu | grep 'Model name' | sed 's/.*: *//'", shell=True,
-                         capture_output=True, text=True).stdout.strip()
+    write_rows(RESULTS / "heat_step.csv", rows)
     lines = [
         "# Air-temperature step cost (benchmarks/heat_step.py)",
         "",
-        f"Machine: {cpu}, {os.cpu_count()} CPUs; numba {numba.__version__}, threading layer "
+        f"Machine: {machine()}; numba {numba.__version__}, threading layer "
         f"{os.environ.get('NUMBA_THREADING_LAYER')}; Δ = {DX} m; flow: 5 m/s inflow/outflow "
         "plus a divergence-free perturbation (peak ≈ 7 m/s); 200 penguins' source. "
         "Median of repeated `step` calls after warm-up (JIT excluded), best of 5 rounds (the shared 2-core VM is noisy: other jobs run beside it; expect ±30 %). `limited` = MC-limited "

@@ -7,8 +7,8 @@ runtime-vs-error benchmark, whose reference can only run minutes).
 Each run is the paper scene (N = 200 unless ``--penguins``), 2 simulated hours, the Simulation's
 built-in rule; it prints one JSON line: TNZ fraction, hull density and area of the largest huddle,
 interior T_exp and the minute at which one huddle first held 90 % of the birds. ``table`` writes
-``benchmarks/results/numerics_ablation.md`` beside session 2's reproduction (the same seeds start
-from the same positions), whose numerics every row here departs from.
+``benchmarks/results/numerics_ablation.md`` (the same seeds start from the same positions as
+benchmarks/paper_reproduction.py's).
 """
 
 from __future__ import annotations
@@ -29,15 +29,11 @@ CONFIGS = {
     "A_fast": ("the fast preset (scene defaults): cfl 0.9, 1.5 s settle + 2 passes, heat every 5 s, coupling 1 s", {}),
     "A_p0": ("fast without the 3 leak-damping passes", {"wind_settle_passes": 0}),
     "A_p10": ("fast with 10 passes", {"wind_settle_passes": 10}),
-    "B_wind_s2": ("fast with session 2's wind (cfl 0.5, 3 s settle, no passes)",
+    "B_wind_s2": ("fast with the article presets' wind stepping (cfl 0.5, 3 s settle, no passes)",
                   {"wind_cfl": 0.5, "wind_settle_time": 3.0, "wind_settle_passes": 0}),
     "C_heat1": ("fast with the heat every coupling step", {"heat_every": 1}),
     "D_c05": ("fast with coupling 0.5 s", {"coupling_dt": 0.5, "heat_every": 10}),
 }
-#: session 2's reproduction at N = 200 (benchmarks/results/paper_reproduction.md: its fast preset = coupling
-#: 0.5 s, heat every step at 1e-8 K, wind cfl 0.5, 3 s settle, 40 s spin-up; seeds 0 1 2)
-SESSION2_N200 = {"tnz": (0.79, 0.02), "density": (2.79, 0.04), "area": (71.6, 1.0), "interior": (2.9, 0.2),
-                 "formed_min": (33.0, 1.0)}
 
 
 def run(name: str, seed: int, n: int = 200) -> dict:
@@ -64,11 +60,9 @@ def table(path: str) -> str:
     keys = ("tnz", "density", "area", "interior", "formed_min")
     lines = ["# Two-hour outcomes with one shortcut undone (`python benchmarks/numerics_ablation.py`)", "",
              "Paper scene, N = 200, 2 h, the built-in rule; mean ± sd over the seeds listed (the same seeds start from "
-             "the same positions as session 2's reproduction). Runs on this project's 2-core machine, several at once.", "",
+             "the same positions as benchmarks/paper_reproduction.py's). Runs on a shared 2-core machine, several at once.", "",
              "| configuration | what | seeds | TNZ | hull density (birds/m²) | hull area (m²) | interior T_exp (°C) | 90 % in one huddle (min) |",
-             "|---|---|---|---|---|---|---|---|",
-             "| session 2 | its fast preset (paper_reproduction.md) | 0 1 2 | " +
-             " | ".join(f"{SESSION2_N200[k][0]:g} ± {SESSION2_N200[k][1]:g}" for k in keys) + " |"]
+             "|---|---|---|---|---|---|---|---|"]
     for name, (what, _) in CONFIGS.items():
         rs = [r for r in rows if r["cfg"] == name]
         if not rs:

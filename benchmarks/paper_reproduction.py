@@ -19,7 +19,6 @@ Writes to ``benchmarks/results/``:
 from __future__ import annotations
 
 import argparse
-import csv
 import json
 import math
 import sys
@@ -32,13 +31,14 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from benchmarks._machine import machine  # noqa: E402
+from benchmarks._timing import write_rows  # noqa: E402
 from huddle_env import Scene, Simulation  # noqa: E402
 from huddle_env import metrics as M  # noqa: E402
 from huddle_env.rendering import save_snapshot_strip  # noqa: E402
 
 RESULTS = ROOT / "benchmarks" / "results"
 
-#: the article's values (DESIGN §5), for 200 penguins after 2 h
+#: the article's values (docs/model.md, "Calibration targets"), for 200 penguins after 2 h
 ARTICLE = {"tnz_fraction": "0.70–0.75", "largest_density_per_m2": "≈ 3.0 (field 2.8)", "largest_area_m2": "≈ 65 (hull)",
            "largest_ellipse_major_m": "≈ 9", "largest_ellipse_minor_m": "≈ 7.25", "largest_ellipse_area_m2": "≈ 51",
            "largest_aspect_ratio": "≈ 1.24", "interior_t_exp": "≈ 5", "time_to_form_min": "30–90",
@@ -169,13 +169,9 @@ def main(argv: list[str] | None = None) -> None:
                   f"area {f['largest_area_m2']:.1f} interior {f['interior_t_exp']:.1f} °C wall {f['wall_s']:.0f} s",
                   flush=True)
             runs.append(r)
-        with open(RESULTS / f"paper_timeseries_N{n}{args.tag}.csv", "w", newline="") as fh:
-            cols = sorted({k for r in runs for row in r["rows"] for k in row})
-            w = csv.writer(fh)
-            w.writerow(["seed"] + cols)
-            for seed, r in zip(args.seeds, runs):
-                for row in r["rows"]:
-                    w.writerow([seed] + [row.get(c, "") for c in cols])
+        cols = sorted({k for r in runs for row in r["rows"] for k in row})
+        write_rows(RESULTS / f"paper_timeseries_N{n}{args.tag}.csv",
+                   [{"seed": seed, **row} for seed, r in zip(args.seeds, runs) for row in r["rows"]], ["seed"] + cols)
         figures(n, runs)
         table.append((n, runs))
     lines = ["# Paper reproduction (benchmarks/paper_reproduction.py)", "",
@@ -188,12 +184,9 @@ def main(argv: list[str] | None = None) -> None:
         cells = [mean_sd([r["final"].get(key) for r in runs]) for _, runs in table]
         lines.append(f"| {label} | {ARTICLE.get(key, '')} | " + " | ".join(cells) + " |")
     (RESULTS / f"paper_reproduction{args.tag}.md").write_text("\n".join(lines) + "\n")
-    with open(RESULTS / f"paper_reproduction{args.tag}.csv", "w", newline="") as fh:
-        w = csv.writer(fh)
-        w.writerow(["n_penguins", "seed"] + [k for k, _ in COLUMNS])
-        for n, runs in table:
-            for seed, r in zip(args.seeds, runs):
-                w.writerow([n, seed] + [r["final"].get(k, "") for k, _ in COLUMNS])
+    write_rows(RESULTS / f"paper_reproduction{args.tag}.csv",
+               [{"n_penguins": n, "seed": seed, **r["final"]} for n, runs in table for seed, r in zip(args.seeds, runs)],
+               ["n_penguins", "seed"] + [k for k, _ in COLUMNS])
     print("\n".join(lines))
 
 

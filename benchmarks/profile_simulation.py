@@ -2,8 +2,8 @@
 
     python benchmarks/profile_simulation.py --penguins 200 --minutes 5 --grid 0.5
 
-Writes ``benchmarks/results/profile_<scene>_N<N>_grid<dx>.md``: the top
-functions by own time (cProfile), grouped into wind / heat / bodies / other.
+Prints (and with ``--out FILE.md`` writes) the top functions by own time (cProfile), grouped into
+wind / heat / bodies / other: a diagnostic, not a kept result.
 """
 
 from __future__ import annotations
@@ -11,7 +11,6 @@ from __future__ import annotations
 import argparse
 import cProfile
 import io
-import platform
 import pstats
 import sys
 import time
@@ -20,6 +19,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from benchmarks._machine import machine  # noqa: E402
 from huddle_env import Scene, Simulation  # noqa: E402
 
 GROUPS = {"wind": ("wind.py", "pressure.py", "pocketfft", "_realtransforms", "realtransforms"),
@@ -33,6 +33,7 @@ def main(argv=None) -> None:
     ap.add_argument("--minutes", type=float, default=5.0)
     ap.add_argument("--grid", type=float, default=0.5)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--out", type=Path, default=None, help="also write the Markdown here")
     args = ap.parse_args(argv)
     scene = Scene.paper(n_penguins=args.penguins, grid_spacing=args.grid)
     sim = Simulation(scene, seed=args.seed)
@@ -56,7 +57,7 @@ def main(argv=None) -> None:
     out.write("# Profile of the coupled simulation (benchmarks/profile_simulation.py)\n\n")
     out.write(f"Paper scene, N = {args.penguins}, Δ = {args.grid} m, {args.minutes:g} simulated minutes after a 1-min "
               f"warm-up, seed {args.seed}; {wall:.1f} s wall ({args.minutes * 60 / wall:.1f} simulated s per wall s); "
-              f"{platform.processor() or 'x86_64'}, Python {platform.python_version()}; cProfile own time "
+              f"{machine()}; cProfile own time "
               f"(numba kernels count as one call each).\n\n")
     out.write("| part | own time (s) | share |\n|---|---|---|\n")
     for g, t in groups.items():
@@ -64,8 +65,8 @@ def main(argv=None) -> None:
     out.write("\n| own time (s) | calls | function |\n|---|---|---|\n")
     for tt, nc, name in rows[:20]:
         out.write(f"| {tt:.3f} | {nc} | `{name}` |\n")
-    path = ROOT / "benchmarks" / "results" / f"profile_{scene.name}_N{args.penguins}_grid{args.grid}.md"
-    path.write_text(out.getvalue())
+    if args.out is not None:
+        args.out.write_text(out.getvalue())
     print(out.getvalue())
 
 

@@ -48,41 +48,42 @@ sys.path.insert(0, str(ROOT))
 RESULTS = ROOT / "benchmarks" / "results"
 
 from benchmarks._machine import machine  # noqa: E402
+from benchmarks._timing import write_rows  # noqa: E402
 
-#: name -> (description, scene overrides). The reference first. ``_S2`` pins the settings every
-#: configuration of session 2 ran with (heat every coupling step at 1e-8 K, wind cfl 0.5, 3 s settle),
-#: so those rows stay what they measured; the ``fast*`` rows are the current defaults and variants.
+#: name -> (description, scene overrides). The reference first. ``_SLOW_STEP`` pins the article presets'
+#: stepping (heat every coupling step at 1e-8 K, wind cfl 0.5, 3 s settle, no passes) for the rows that
+#: vary the grid and the coupling step; the ``fast*`` rows are the defaults and variants of them.
 _ACC = {"grid_spacing": 0.25, "wind_advection": "limited"}
-_S2_REF = {"heat_every": 1, "heat_tolerance": 1e-8, "wind_cfl": 0.5, "wind_settle_time": 3.0}
-_S2 = {**_S2_REF, "wind_settle_passes": 0}  # (the reference re-solves the wind every step: no settle, no passes)
+_SLOW_STEP_REF = {"heat_every": 1, "heat_tolerance": 1e-8, "wind_cfl": 0.5, "wind_settle_time": 3.0}
+_SLOW_STEP = {**_SLOW_STEP_REF, "wind_settle_passes": 0}  # (the reference re-solves the wind every step: no settle, no passes)
 _H05 = {"grid_spacing": 0.5, "wind_advection": "hybrid", "coupling_dt": 0.5, "body_dt": 0.1}
 CONFIGS: dict[str, tuple[str, dict]] = {
     "reference": ("Δ 0.25 m, all fields 0.02 s, wind every step (limited)",
-                  {**_S2_REF, **_ACC, "coupling_dt": 0.02, "body_dt": 0.02, "wind_refresh_interval": 0.0}),
+                  {**_SLOW_STEP_REF, **_ACC, "coupling_dt": 0.02, "body_dt": 0.02, "wind_refresh_interval": 0.0}),
     "article": ("Δ 0.25 m, 0.02 s, wind re-solved every 30 s (article's scheme)",
-                {**_S2, **_ACC, "coupling_dt": 0.02, "body_dt": 0.02, "wind_refresh_interval": 30.0}),
+                {**_SLOW_STEP, **_ACC, "coupling_dt": 0.02, "body_dt": 0.02, "wind_refresh_interval": 30.0}),
     "multirate_0.25": ("Δ 0.25 m, coupling 0.5 s / bodies 0.1 s, wind every 30 s (limited; preset accurate)",
-                       {**_S2, **_ACC, "coupling_dt": 0.5, "body_dt": 0.1}),
+                       {**_SLOW_STEP, **_ACC, "coupling_dt": 0.5, "body_dt": 0.1}),
     "multirate_0.25_hybrid": ("as multirate_0.25, hybrid wind advection",
-                              {**_S2, "grid_spacing": 0.25, "wind_advection": "hybrid", "coupling_dt": 0.5, "body_dt": 0.1}),
+                              {**_SLOW_STEP, "grid_spacing": 0.25, "wind_advection": "hybrid", "coupling_dt": 0.5, "body_dt": 0.1}),
     "multirate_0.5": ("Δ 0.5 m, coupling 0.5 s / bodies 0.1 s, wind every 30 s (limited)",
-                      {**_S2, "grid_spacing": 0.5, "wind_advection": "limited", "coupling_dt": 0.5, "body_dt": 0.1}),
-    "multirate_0.5_hybrid": ("Δ 0.5 m, hybrid wind, coupling 0.5 s (session 2's fast preset)", {**_S2, **_H05}),
-    "multirate_0.5_hybrid_c1": ("Δ 0.5 m, hybrid wind, coupling 1 s", {**_S2, **_H05, "coupling_dt": 1.0}),
-    "multirate_0.5_hybrid_r60": ("Δ 0.5 m, hybrid wind, wind every 60 s", {**_S2, **_H05, "wind_refresh_interval": 60.0}),
+                      {**_SLOW_STEP, "grid_spacing": 0.5, "wind_advection": "limited", "coupling_dt": 0.5, "body_dt": 0.1}),
+    "multirate_0.5_hybrid": ("Δ 0.5 m, hybrid wind, coupling 0.5 s (article-preset stepping: heat every step, wind cfl 0.5, 3 s settle)", {**_SLOW_STEP, **_H05}),
+    "multirate_0.5_hybrid_c1": ("Δ 0.5 m, hybrid wind, coupling 1 s", {**_SLOW_STEP, **_H05, "coupling_dt": 1.0}),
+    "multirate_0.5_hybrid_r60": ("Δ 0.5 m, hybrid wind, wind every 60 s", {**_SLOW_STEP, **_H05, "wind_refresh_interval": 60.0}),
     "multirate_1.0": ("Δ 1 m, coupling 0.5 s (limited)",
-                      {**_S2, "grid_spacing": 1.0, "wind_advection": "limited", "coupling_dt": 0.5, "body_dt": 0.1}),
+                      {**_SLOW_STEP, "grid_spacing": 1.0, "wind_advection": "limited", "coupling_dt": 0.5, "body_dt": 0.1}),
     "fast": ("Δ 0.5 m hybrid, coupling 1 s / bodies 0.1 s, heat every 5 s at 1e-5 K, wind cfl 0.9 with a 1.5 s settle "
              "+ 3 leak-damping passes every 30 s (the fast preset: scene defaults)", {}),
     "fast_p0": ("fast without the 3 passes after a refresh", {"wind_settle_passes": 0}),
-    "fast_p2": ("fast with 2 passes (session 3's default)", {"wind_settle_passes": 2}),
+    "fast_p2": ("fast with 2 passes", {"wind_settle_passes": 2}),
     "fast_heat1": ("fast with the heat advanced every coupling step (1 s)", {"heat_every": 1}),
     "fast_c05": ("fast with coupling 0.5 s (heat still every 5 s)", {"coupling_dt": 0.5, "heat_every": 10}),
-    "fast_settle3": ("fast with session 2's wind settings (cfl 0.5, 3 s settle, no passes)",
+    "fast_settle3": ("fast with the article presets' wind stepping (cfl 0.5, 3 s settle, no passes)",
                      {"wind_cfl": 0.5, "wind_settle_time": 3.0, "wind_settle_passes": 0}),
 }
 
-#: the cold start pins the pre-calibration drive (0.02 (m/s²)/°C: every bird walks at the cap and the
+#: the cold start pins a strong drive (0.02, 50x the calibrated slope (m/s²)/°C: every bird walks at the cap and the
 #: huddle forms within the first minute, inside the horizon) - the hardest case for the numerics
 COLD_BASE = {"drive_slope": 0.02}
 WARM_FROM_MINUTES = 60.0  # warm start: the state of a fast run from the same seed after this long
@@ -93,7 +94,7 @@ WARM_STATE = {"wind_spinup_time": 40.0, "wind_settle_passes": 0}
 RECORD_EVERY = 5.0      # s between recorded positions / T_wc
 TRAJ_WINDOW = 60.0      # s: trajectories compared over [0, TRAJ_WINDOW]
 DIVERGED_AT = 0.5       # m: RMS position error of one body diameter
-TARGET_TNZ_PP = 2.0     # issue targets: TNZ within 2 percentage points ...
+TARGET_TNZ_PP = 2.0     # targets: TNZ within 2 percentage points ...
 TARGET_DENSITY = 0.05   # ... and hull density within 5 %
 TARGET_SPEEDUP = 50.0   # ... at >= 50x the reference's speed
 
@@ -262,17 +263,13 @@ def write(rows: list[dict], args, wall_total: float, load: tuple) -> None:
     cols = ["config", "description", "seeds", "wall_s", "cpu_s", "init_s", "speedup", "tnz_fraction", "tnz_fraction_sd",
             "d_tnz_pp", "density", "density_sd", "d_density_pct", "area", "area_sd", "d_area_pct", "time_to_form_s",
             "time_to_form_s_sd", "d_form_s", "pos_rms_m", "twc_rms_c", "diverged_s", "meets_targets"]
-    with open(stem.with_suffix(".csv"), "w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=cols)
-        w.writeheader()
-        for r in rows:
-            w.writerow({c: r[c] for c in cols})
+    write_rows(stem.with_suffix(".csv"), rows, cols)
     fronts = {k: pareto(rows, k) for k in ("d_tnz_pp", "d_density_pct", "twc_rms_c")}
     ok = [r for r in rows if r["meets_targets"] and r["config"] != "reference"]
     fast = max(ok, key=lambda r: r["speedup"]) if ok else None
     lines = ["# Run time against error (`python benchmarks/runtime_vs_error.py`)", "",
              (f"**Cold start**: random placement, drive_slope pinned at {COLD_BASE['drive_slope']} (m/s²)/°C (the "
-              "pre-calibration drive: the huddle forms inside the horizon). " if args.start == "cold" else
+              "a strong drive, 50x the calibrated slope: the huddle forms inside the horizon). " if args.start == "cold" else
               f"**Warm start**: every configuration continues, on its own grid, the bodies and the (regridded) air "
               f"temperature of a fast-preset run of the same seed after {WARM_FROM_MINUTES:g} min (TNZ there "
               f"{', '.join(f'{t:.3f}' for t in args.warm_tnz)}), wind spun up on its grid; scene defaults. ") +
@@ -302,7 +299,7 @@ def write(rows: list[dict], args, wall_total: float, load: tuple) -> None:
             f"| {r['d_tnz_pp']:+.1f}{p('d_tnz_pp')} | {pm(r, 'density', '%.2f')} | {r['d_density_pct']:+.1f} %{p('d_density_pct')} "
             f"| {pm(r, 'area', '%.1f')} | {r['d_area_pct']:+.1f} % | {pm(r, 'time_to_form_s', '%.0f')} | {r['pos_rms_m']:.3f} "
             f"| {r['twc_rms_c']:.2f}{p('twc_rms_c')} | {r['diverged_s']:.0f} | {'yes' if r['meets_targets'] else 'no'} |")
-    lines += ["", f"Targets (issue): ≥ {TARGET_SPEEDUP:g}× the reference's speed with |ΔTNZ| ≤ {TARGET_TNZ_PP:g} pp and "
+    lines += ["", f"Targets: ≥ {TARGET_SPEEDUP:g}× the reference's speed with |ΔTNZ| ≤ {TARGET_TNZ_PP:g} pp and "
               f"|Δdensity| ≤ {100 * TARGET_DENSITY:g} %."]
     if fast is not None:
         lines.append(f"Fastest configuration within the targets: **{fast['config']}** ({fast['speedup']:.0f}×, "
@@ -361,7 +358,7 @@ def main(argv: list[str] | None = None) -> None:
                     help="directory to keep the reference runs in and reuse them from (same machine and settings: "
                          "their CPU time stands in the speed-up; the table says which rows came from it)")
     ap.add_argument("--reference-runs", default=None, metavar="CSV",
-                    help="read the reference's outcomes and CPU times from a previous run's *_runs.csv (same machine, "
+                    help="read the reference's outcomes and CPU times from another run's *_runs.csv (same machine, "
                          "same start; its numerics do not move with the defaults) instead of running it: outcome errors "
                          "and speed-ups only, no trajectory errors")
     args = ap.parse_args(argv)
@@ -404,11 +401,7 @@ def main(argv: list[str] | None = None) -> None:
     RESULTS.mkdir(parents=True, exist_ok=True)
     keys = ["config", "seed", "wall_s", "cpu_s", "init_s", "tnz_fraction", "density", "area", "time_to_form_s",
             "wind_refreshes"]
-    with open(RESULTS / f"{args.stem}_runs.csv", "w", newline="") as fh:  # one row per run
-        w = csv.writer(fh)
-        w.writerow(keys)
-        for r in runs:
-            w.writerow([r[k] for k in keys])
+    write_rows(RESULTS / f"{args.stem}_runs.csv", runs, keys)  # one row per run
     write(summarise(runs, names), args, time.perf_counter() - t0, (load0, os.getloadavg()[0]))
 
 

@@ -27,7 +27,6 @@ against log N (series 1) and log cells (series 2). Writes
 from __future__ import annotations
 
 import argparse
-import csv
 import json
 import math
 import os
@@ -43,6 +42,7 @@ RESULTS = ROOT / "benchmarks" / "results"
 sys.path.insert(0, str(ROOT))
 
 from benchmarks._machine import machine  # noqa: E402
+from benchmarks._timing import write_rows  # noqa: E402
 
 
 def colony_overrides(n: int) -> dict:
@@ -178,18 +178,14 @@ def write(colony, grid, envs, args, wall_total, load) -> None:
                if sum(r["n"] >= 800 for r in colony) > 1 else math.nan)
     k_c = slope([r["cells"] for r in grid], [cost(r) for r in grid]) if len(grid) > 1 else math.nan
     k_mem = slope([r["n"] for r in colony], [r["peak_mb"] for r in colony]) if len(colony) > 1 else math.nan
-    with open(RESULTS / "scaling.csv", "w", newline="") as fh:
-        w = csv.writer(fh)
-        w.writerow(["series", "n_penguins", "cells", "spacing_m", "sim_s_per_cpu_s", "sim_s_per_wall_s", "init_s",
-                    "peak_mb", "agent_steps_per_cpu_s"])
-        for r in colony:
-            w.writerow(["colony", r["n"], r["cells"], r["spacing"], r["sim_per_cpu"], r["sim_per_wall"], r["init_s"],
-                        r["peak_mb"], ""])
-        for r in grid:
-            w.writerow(["grid", r["n"], r["cells"], r["spacing"], r["sim_per_cpu"], r["sim_per_wall"], r["init_s"],
-                        r["peak_mb"], ""])
-        for r in envs:
-            w.writerow([f"env_{r['scene']}", r["n"], "", "", "", "", "", r["peak_mb"], r["agent_steps_per_s"]])
+    cols = ["series", "n_penguins", "cells", "spacing_m", "sim_s_per_cpu_s", "sim_s_per_wall_s", "init_s",
+            "peak_mb", "agent_steps_per_cpu_s"]
+    write_rows(RESULTS / "scaling.csv",
+               [{"series": s, "n_penguins": r["n"], "cells": r["cells"], "spacing_m": r["spacing"],
+                 "sim_s_per_cpu_s": r["sim_per_cpu"], "sim_s_per_wall_s": r["sim_per_wall"], "init_s": r["init_s"],
+                 "peak_mb": r["peak_mb"]} for s, series in (("colony", colony), ("grid", grid)) for r in series]
+               + [{"series": f"env_{r['scene']}", "n_penguins": r["n"], "peak_mb": r["peak_mb"],
+                   "agent_steps_per_cpu_s": r["agent_steps_per_s"]} for r in envs], cols)
     lines = ["# Scaling (`python benchmarks/scaling.py`)", "",
              f"{machine()}; one numba thread per point, each point a fresh process, {args.repeats} repeats interleaved (medians); load average before / after "
              f"{load[0]:.1f} / {load[1]:.1f}; whole benchmark {wall_total / 60:.1f} min; "

@@ -8,7 +8,7 @@ Each repeat runs in its own fresh Python process (``Simulation(Scene.paper(), se
 run first compiles it) and reports wall and CPU time, the parts of the step (timed by wrapping
 the solvers' entry points: heat, wind, exposure, bodies are the rest) and the outcome (TNZ, hull
 density, interior T_exp) so that a speed-up that changed the answer would show. Medians over
-the repeats; the issue's target is < 30 s of wall time on this project's 2-core machine.
+the repeats; the target is < 30 s of wall time on this project's 2-core machine.
 
 Writes ``benchmarks/results/two_hour.md`` and ``.csv``.
 """
@@ -116,7 +116,7 @@ def main(argv: list[str] | None = None) -> None:
                      f"{r['density']:.2f} | {r['interior_t_exp']:.2f} |")
     lines.append(f"| **median** | **{med['wall_s']:.1f}** | {med['cpu_s']:.1f} | {med['setup_s']:.1f} | {med['heat_s']:.1f} | "
                  f"{med['wind_s']:.1f} | {med['exposure_s']:.1f} | {med['rest_s']:.1f} | | | |")
-    lines += ["", f"Target (issue): < {TARGET_S:g} s of wall time — "
+    lines += ["", f"Target: < {TARGET_S:g} s of wall time — "
               f"{'met' if med['wall_s'] < TARGET_S else 'not met'} ({med['wall_s']:.1f} s median). "
               f"Every repeat gave {'the same' if same else 'a DIFFERENT'} outcome (same seed: bit-for-bit reproducible)."]
     (RESULTS / "two_hour.md").write_text("\n".join(lines) + "\n")

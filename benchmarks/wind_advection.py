@@ -32,19 +32,25 @@ from __future__ import annotations
 import argparse
 import csv
 import json
+import sys
 import os
 import time
 from pathlib import Path
 
 import numpy as np
 
-from benchmarks.wind_convergence import cavity, hex_cluster, poiseuille, taylor_green
-from huddle_env.coupling import exposure_ring, ring_average, sample_cells, solid_fraction
-from huddle_env.wind import DEFAULT_LIMITER, Inflow, Outflow, Periodic, Wall, WindSolver
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from benchmarks._machine import machine  # noqa: E402
+from benchmarks._timing import write_rows  # noqa: E402
+from benchmarks.wind_convergence import cavity, poiseuille, taylor_green  # noqa: E402
+from huddle_env.coupling import exposure_ring, ring_average, sample_cells, solid_fraction  # noqa: E402
+from huddle_env.placement import hex_lattice  # noqa: E402
+from huddle_env.wind import DEFAULT_LIMITER, Inflow, Outflow, Periodic, Wall, WindSolver  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
 SCHEMES = (("hybrid", "koren"), ("limited", "koren"), ("limited", "mc"))
-CALM = 1.33  # m/s, wind-chill calm threshold (DESIGN §1.3)
+CALM = 1.33  # m/s, wind-chill calm threshold (docs/model.md, "Exposure and heat loss")
 
 
 def _name(adv, lim):
@@ -82,7 +88,7 @@ def numerical_viscosity(advection: str, spacing: float, cells_per_wave: int, dir
     per = {s: Periodic() for s in ("west", "east", "south", "north")}
     s = WindSolver((n, n), spacing, viscosity, boundaries=per, advection=advection, limiter=limiter,
                    velocity=lambda x, y: (ux + amplitude * np.sin(k * x) * np.cos(k * y),
-                                          uy - amplitude * np.cos(k * x) * np.sin(k * y)))
+                                          uy - amplitude * np.cos(k * x) * np.sin(k * y)), cfl=0.5)
 
     def energy():
         return float(np.mean((s.u[:-1] - ux) ** 2) + np.mean((s.v[:, :-1] - uy) ** 2))
@@ -98,7 +104,7 @@ def numerical_viscosity(advection: str, spacing: float, cells_per_wave: int, dir
 def huddle_scene(advection: str, positions: np.ndarray, spacing: float = 0.25, viscosity: float = 0.02,
                  speed: float = 5.0, limiter: str = DEFAULT_LIMITER, cfl: float | None = None) -> WindSolver:
     nx, ny = int(round(100.0 / spacing)), int(round(50.0 / spacing))
-    kw = {} if cfl is None else {"cfl": cfl}
+    kw = {"cfl": 0.5 if cfl is None else cfl}
     s = WindSolver((nx, ny), spacing, viscosity, density=1.4224, advection=advection, limiter=limiter,
                    boundaries={"west": Inflow(speed), "east": Outflow(), "south": Wall(slip=True),
                                "north": Wall(slip=True)}, **kw)
@@ -109,14 +115,14 @@ def huddle_scene(advection: str, positions: np.ndarray, spacing: float = 0.25, v
 def exposure_speed(s: WindSolver, positions: np.ndarray, radius: float = 0.25) -> np.ndarray:
     """Per bird: wind speed averaged on the ring one cell outside its body, weighted by the open fraction
     (exposure_ring + ring_average, the solid fraction sampled at the ring points, as in coupling.py)."""
-    pts = exposure_ring(positions, radius, s.grid.spacing)
+    pts = exposure_ring(positions, radius, s.grid.spacing, offset_cells=1.0)
     speed = np.linalg.norm(s.sample(pts), axis=1)
     chi = sample_cells(s.grid, s.solid, pts)
     return ring_average(speed, chi)
 
 
 def huddle(advection: str, limiter: str = DEFAULT_LIMITER, t_end: float = 30.0, spacing: float = 0.25) -> dict:
-    pos = hex_cluster(200, 0.55, (30.0, 25.0))
+    pos = hex_lattice(0.55, (30.0, 25.0), n=200)
     s = huddle_scene(advection, pos, spacing, limiter=limiter)
     t0 = time.perf_counter()
     steps = s.advance(t_end)
@@ -157,7 +163,7 @@ def single_disc(advection: str, limiter: str = DEFAULT_LIMITER, t_end: float = 2
     nx, ny = int(round(domain[0] / spacing)), int(round(domain[1] / spacing))
     s = WindSolver((nx, ny), spacing, 0.02, density=1.4224, advection=advection, limiter=limiter,
                    boundaries={"west": Inflow(speed), "east": Outflow(), "south": Wall(slip=True),
-                               "north": Wall(slip=True)})
+                               "north": Wall(slip=True)}, cfl=0.5)
     pos = np.array([[10.0, 10.0]])
     s.set_solid(solid_fraction(s.grid, pos, radius))
     s.advance(t_end)
@@ -243,7 +249,7 @@ def write_markdown(out: Path) -> None:
           "this file assembled from them). `hybrid`: central blended with donor cell where the cell Péclet "
           "number |a|Δ/ν > 2, forward Euler. `limited`: the same blend with the donor-cell face value replaced "
           "by a TVD-limited MUSCL face value (Koren κ = 1/3 or MC limiter), Heun (SSP-RK2), one projection per "
-          "step. Shared 2-core machine under heavy load (load average ~10): wall times are noisy.", ""]
+          f"step. Machine: {machine()}, shared with other jobs: wall times are noisy.", ""]
     v = load("1")
     if v:
         md += ["## 1. Verification (exact / published solutions)", "",
@@ -344,10 +350,7 @@ def main() -> None:
     for sec in args.sections.split(","):
         if sec.strip():
             rows = run_section(sec.strip())
-            with open(f"{out}_{sec.strip()}.csv", "w", newline="") as f:  # cells JSON-encoded
-                w = csv.DictWriter(f, fieldnames=list(dict.fromkeys(k for r in rows for k in r)))
-                w.writeheader()
-                w.writerows({k: json.dumps(v) for k, v in r.items()} for r in rows)
+            write_rows(f"{out}_{sec.strip()}.csv", [{k: json.dumps(v) for k, v in r.items()} for r in rows])  # cells JSON-encoded
     write_markdown(out)
     print(f"load average {os.getloadavg()}")
 

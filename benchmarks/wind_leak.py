@@ -37,7 +37,6 @@ from __future__ import annotations
 
 import argparse
 import copy
-import csv
 import math
 import os
 import sys
@@ -51,6 +50,7 @@ sys.path.insert(0, str(ROOT))
 RESULTS = ROOT / "benchmarks" / "results"
 
 from benchmarks._machine import machine  # noqa: E402
+from benchmarks._timing import write_rows  # noqa: E402
 
 #: leak-region radius (m) round the largest huddle's centroid, per colony size (the scene's wind_settle_passes note)
 RADIUS = {100: 2.0, 200: 3.0, 800: 6.0}
@@ -247,10 +247,7 @@ def main(argv: list[str] | None = None) -> None:
     keys = (["n_penguins", "seed", "time_min", "radius_m", "cells", "fraction_in_largest", "centroid_x_m",
              "centroid_y_m"] + [f"leak_p{k}" for k in args.passes] +
             ["leak_march", "march_steps", "leak_main", "main_vs_copy_max_abs"])
-    with open(out.with_suffix(".csv"), "w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=keys)
-        w.writeheader()
-        w.writerows(rows)
+    write_rows(out.with_suffix(".csv"), rows, keys)
     cmd = "python benchmarks/wind_leak.py" + (" " + " ".join(argv if argv is not None else sys.argv[1:])).rstrip()
     lines = [f"# Brinkman leak through a formed huddle after each wind refresh (`{cmd}`)", "",
              f"Paper scene, every scene default (fast numerics, wind cfl 0.9, settle "

@@ -19,33 +19,24 @@ of a simulated second (step / dt) beside the step time.
 from __future__ import annotations
 
 import argparse
-import csv
 import os
-import platform
-import subprocess
+import sys
 import time
 from pathlib import Path
 
 os.environ.setdefault("NUMBA_THREADING_LAYER", "workqueue")
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import numpy as np  # noqa: E402
 
+from benchmarks._machine import machine  # noqa: E402
+from benchmarks._timing import write_rows  # noqa: E402
 from huddle_env.coupling import solid_fraction  # noqa: E402
+from huddle_env.placement import hex_lattice  # noqa: E402
 from huddle_env.wind import Inflow, Outflow, Wall, WindSolver  # noqa: E402
 
 LENGTHS = (100.0, 50.0)
 RADIUS = 0.25
-
-
-def cluster(n: int = 200, spacing: float = 0.9, centre=(30.0, 25.0)) -> np.ndarray:
-    """n disc centres on a hex lattice of the given spacing, nearest to centre first (m)."""
-    k = int(np.sqrt(n)) + 6
-    a, b = np.meshgrid(np.arange(-k, k + 1), np.arange(-k, k + 1), indexing="ij")
-    x = spacing * (a + 0.5 * (b % 2))
-    y = spacing * b * np.sqrt(3) / 2
-    r = np.hypot(x, y).ravel()
-    order = np.argsort(r, kind="stable")[:n]
-    return np.column_stack([x.ravel()[order] + centre[0], y.ravel()[order] + centre[1]])
 
 
 def scene(dx: float, **kw) -> WindSolver:
@@ -53,7 +44,7 @@ def scene(dx: float, **kw) -> WindSolver:
     s = WindSolver((nx, ny), dx, viscosity=kw.pop("viscosity", 0.02), density=1.4224,
                    boundaries={"west": Inflow(5.0), "east": Outflow(), "south": Wall(slip=True),
                                "north": Wall(slip=True)}, **kw)
-    s.set_solid(solid_fraction(s.grid, cluster(), RADIUS))
+    s.set_solid(solid_fraction(s.grid, hex_lattice(0.9, (30.0, 25.0), n=200), RADIUS))
     return s
 
 
@@ -67,15 +58,6 @@ def median_time(fn, repeats: int, inner: int = 1, clock=time.perf_counter) -> fl
     return float(np.median(ts))
 
 
-def machine() -> str:
-    try:
-        out = subprocess.run(["lscpu"], capture_output=True, text=True).stdout
-        model = next((ln.split(":", 1)[1].strip() for ln in out.splitlines() if ln.startswith("Model name")), "?")
-    except OSError:
-        model = platform.processor() or "?"
-    return f"{model}, {os.cpu_count()} cores"
-
-
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=30)
@@ -87,7 +69,7 @@ def main() -> None:
     workers = None
     cases = [(float(x), a) for x in args.sizes.split(",") for a in args.advection.split(",")]
     for dx, advection in cases:
-        s = scene(dx, advection=advection)
+        s = scene(dx, advection=advection, cfl=0.5)
         workers = s._poisson.workers
         s.advance(2.0)  # warm-up: JIT compile and a developed flow round the cluster
         dt = s.stable_time_step()
@@ -126,11 +108,8 @@ def main() -> None:
               f"stream10 {1e3*t_stream:.3f} ms, ratio {ratio:.2f} (CPU-time ratio {cpu_ratio:.2f})", flush=True)
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    with open(out.with_suffix(".csv"), "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=list(rows[0]))
-        w.writeheader()
-        for r in rows:
-            w.writerow({k: (f"{v:.4f}" if isinstance(v, float) else v) for k, v in r.items()})
+    write_rows(out.with_suffix(".csv"), [{k: (f"{v:.4f}" if isinstance(v, float) else v) for k, v in r.items()}
+                                         for r in rows])
     lines = ["# WindSolver.step speed", "",
              f"Machine: {machine()}; NUMBA_THREADING_LAYER={os.environ.get('NUMBA_THREADING_LAYER')}; "
              "numba kernels serial (a prange version measured slower on this shared 2-core machine); "
@@ -144,7 +123,7 @@ def main() -> None:
              "(numpy `a = b + s*c` with `out=`: two ufunc passes = 5 arrays of traffic, scaled to 10 arrays). "
              "ratio = step / (solve + stream10), wall-clock medians; target <= 1.5 at 200x400. The same ratio from "
              "process CPU time (all threads of the process; less sensitive to other jobs on the machine) beside it.",
-             "dt: the stable step (default cfl 0.5) after the warm-up; ms per simulated second = step / dt. The limited "
+             "dt: the stable step (cfl 0.5) after the warm-up; ms per simulated second = step / dt. The limited "
              "scheme (TVD MUSCL + Heun) does two explicit stages per step (one pressure solve) at about half the "
              "hybrid's step (module docstring of huddle_env.wind).",
              "", "| cells | dx (m) | advection | dt (s) | step (ms) | ms per simulated s | pressure solve (ms) | "

@@ -1,4 +1,4 @@
-"""Compiled sub-step loop of the penguins' bodies: contact force, semi-implicit step, hard core, walls.
+"""The penguins' bodies: contact force, semi-implicit step, hard core, walls, in one compiled call.
 
 :class:`BodyIntegrator` runs the ``n_sub`` body sub-steps of one coupling step
 of :meth:`huddle_env.simulation.Simulation.step` in one numba call. Per
@@ -6,15 +6,22 @@ sub-step of h = dt / n_sub, s::
 
     pairs   Verlet list within contact_distance + skin (rebuilt once a bird has
             moved more than skin/2 since the build; skin = 0: a search every sub-step)
-    a       = a_drive + contact acceleration (sph.contact_acceleration)
-    x, v    = sph.advance_bodies(x, v, a, h, bounds=walls, candidates=Verlet list)
-    walked += |x_new - x_old|
+    a       = a_drive + Σ_j k (d_c − max(r_ij, d_hc)) e_ij   soft contact, pairs with 0 < r_ij < d_c
+    v*      = (v + h a) / (1 + h/τ)                         velocity relaxation, implicit
+    v*     <- v* · min(1, v_max/|v*|)                        walking-speed cap
+    x*      = clip(x + h v*, walls)                          move (symplectic Euler)
+    x'      = hard-core projection of x* (sph._project_pairs, walls as a constraint)
+    v'      = (x' − x)/h, capped again                       velocity of the realised move
+    walked += |x' − x|
 
-with results bit-for-bit equal to that Python loop (same operations in the same
-order: the contact forces are summed per bird in sorted pair order as
-``np.bincount`` does, the hard core is the same ``sph._project_pairs``, the
-neighbour search returns exactly the pair set of :func:`sph.neighbour_pairs`).
-Only the Python/numpy overhead per sub-step goes (tests/test_bodies.py).
+(the model's body law: docs/model.md, section "Bodies"). The relaxation makes penguins stop
+within a few τ when nothing drives them and gives a terminal speed a·τ; taking v' from the
+corrected positions removes the velocity a bird pressed against its neighbours cannot realise.
+The results are bit-for-bit those of the same loop written with numpy (same operations in the
+same order: the contact forces are summed per bird in sorted pair order as ``np.bincount`` does,
+the hard core is the same ``sph._project_pairs``, the neighbour search returns exactly the pair
+set of :func:`sph.neighbour_pairs`), which tests/reference_bodies.py keeps as the reference
+(tests/test_bodies.py).
 
 Units: positions m, velocities m/s, accelerations m/s², times s, distances m.
 Pair lists are two int64 arrays ``(i, j)`` with ``i < j``, sorted by (i, j).
@@ -158,7 +165,7 @@ def neighbour_pairs(positions: ArrayLike, radius: float) -> tuple[np.ndarray, np
 # --------------------------------------------------------------------------- one sub-step's pieces
 @njit(cache=True)
 def _cap_speed(v, max_speed):  # pragma: no cover - numba
-    """In place: v_p <- v_p · (max_speed/|v_p|) where |v_p| > max_speed (as sph._cap_speed)."""
+    """In place: v_p <- v_p · (max_speed/|v_p|) where |v_p| > max_speed ."""
     for p in range(v.shape[0]):
         speed = math.hypot(v[p, 0], v[p, 1])
         if speed > max_speed:
@@ -169,7 +176,7 @@ def _cap_speed(v, max_speed):  # pragma: no cover - numba
 
 @njit(cache=True)
 def _contact(x, acc_drive, pi, pj, d_hc, d_c, k, acc):  # pragma: no cover - numba
-    """acc = acc_drive + soft contact acceleration over the pairs (pi, pj), m/s² (as sph.contact_acceleration).
+    """acc = acc_drive + soft contact acceleration over the pairs (pi, pj), m/s².
 
     Per pair with 0 < r < d_c: f = k (d_c - max(r, d_hc)) · (x_i - x_j)/r; the forces are summed per
     bird in pair order into a_i (pairs' first members) and a_j (second members), as ``np.bincount``
@@ -272,7 +279,7 @@ def _advance(x0, v0, acc_drive, h, n_sub, d_hc, d_c, k, vmax, tau, box, skin, it
         else:
             pi, pj = _neighbour_pairs(x, d_c)
         _contact(x, acc_drive, pi, pj, d_hc, d_c, k, acc)
-        # sph.advance_bodies: relaxation, cap, move, clip into the walls, hard core, v from the move, cap
+        # relaxation, cap, move, clip into the walls, hard core, v from the move, cap
         for p in range(n):
             v_new[p, 0] = (v[p, 0] + h * acc[p, 0]) / relax
             v_new[p, 1] = (v[p, 1] + h * acc[p, 1]) / relax
@@ -393,7 +400,7 @@ class BodyIntegrator:
         """``n_sub`` body sub-steps of dt / n_sub, s, under the constant acceleration ``acc_drive``.
 
         Per sub-step: a = acc_drive + contact acceleration (pairs from the Verlet list),
-        then the semi-implicit step of :func:`sph.advance_bodies` with the hard core and the walls.
+        then the semi-implicit step with the hard core and the walls (the module docstring).
         The Verlet list carries over between calls (a list built for another number of birds is dropped).
 
         :param positions: (N, 2), m; not modified.

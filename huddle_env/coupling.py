@@ -1,10 +1,10 @@
 """Grid ↔ penguin coupling: the obstacle mask the wind sees, and what a penguin senses.
 
 - :func:`solid_fraction` rasterises the penguins' body discs onto cell centres
-  (the Brinkman solid fraction χ of DESIGN §1.1);
+  (the Brinkman solid fraction χ, docs/model.md, "Wind");
 - :func:`exposure_ring` gives, per penguin, sample points just outside its
-  body, where the wind it feels is measured (DESIGN §1.3 step 1: "averaged over
-  the grid points adjacent to the penguin's body, not inside it").
+  body, where the wind it feels is measured (docs/model.md, "Exposure and heat loss"; the
+  article: "averaged over the grid points adjacent to the penguin's body, not inside it").
 """
 
 from __future__ import annotations
@@ -15,6 +15,7 @@ import numpy as np
 from numba import njit
 
 from .grid import Grid
+from .scene import default as _scene_default
 
 
 @njit(cache=True)
@@ -69,7 +70,7 @@ RING_POINTS = 8
 
 
 def exposure_ring(positions: np.ndarray, radius: float, spacing: float, n_points: int = RING_POINTS,
-                  offset_cells: float = 1.0) -> np.ndarray:
+                  offset_cells: float = _scene_default("exposure_offset_cells")) -> np.ndarray:
     """Sample points just outside each body: (N·n_points, 2), m.
 
     ``n_points`` points on a circle of radius ``r_p + offset_cells·Δ`` round each
@@ -77,7 +78,7 @@ def exposure_ring(positions: np.ndarray, radius: float, spacing: float, n_points
     χ > 0 at cell centres out to ``r_p + Δ/2`` (the one-cell ramp of
     :func:`solid_fraction`), and the faces next to those cells are damped too
     (out to ``r_p + Δ``); a bilinear sample reaches one more cell. The
-    simulation uses ``offset_cells = 2`` (``Penguins.exposure_offset_cells``):
+    default is the scene's ``exposure_offset_cells`` (2):
     the first grid points outside that halo (at 1 cell every bird of a huddle
     read ~0 m/s, measured, docs/calibration.md).
     """
@@ -115,7 +116,8 @@ def sample_cells(grid: Grid, field: np.ndarray, points: np.ndarray) -> np.ndarra
             + (1 - tx) * ty * f[i0, j0 + 1] + tx * ty * f[i0 + 1, j0 + 1])
 
 
-def ring_offsets(radius: float, spacing: float, n_points: int = RING_POINTS, offset_cells: float = 1.0) -> np.ndarray:
+def ring_offsets(radius: float, spacing: float, n_points: int = RING_POINTS,
+                 offset_cells: float = _scene_default("exposure_offset_cells")) -> np.ndarray:
     """(n_points, 2) offsets of the exposure ring from a body centre, m (the ring of :func:`exposure_ring`)."""
     ang = 2.0 * np.pi * (np.arange(n_points) + 0.5) / n_points
     return np.ascontiguousarray((radius + offset_cells * spacing) * np.stack([np.cos(ang), np.sin(ang)], axis=1))

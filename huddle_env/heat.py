@@ -1,4 +1,4 @@
-"""Air temperature of the layer the penguins stand in (DESIGN §1.2).
+"""Air temperature of the layer the penguins stand in (docs/model.md, "Air temperature").
 
     ∂T/∂t + ∇·(u (T − T_a)) = κ_eff ∇²T + q / (ρ_air c_air H) − (T − T_a) / τ_v
 
@@ -36,7 +36,7 @@ Boundaries (ghost faces, non-periodic sides)::
     Wall     zero flux (whatever the face velocity says).
     Periodic wrap (face 0 and face nx are the same face).
 
-Time stepping. ``advection="limited"`` (default) uses Heun's method (SSP-RK2:
+Time stepping. ``advection="limited"`` uses Heun's method (SSP-RK2:
 second order in time, each stage a convex combination, so the maximum
 principle carries over); ``"upwind"`` uses forward Euler (the classic donor
 cell scheme); ``"limited_lw"`` is a single-stage Lax–Wendroff-type limited
@@ -58,7 +58,7 @@ step (per cell, minimum over cells)::
 numbers u Δt/Δ of 0.45 (limited) and 0.9 (upwind, limited_lw). The vertical exchange
 is integrated exactly, after the transport step (stable for any τ_v).
 
-``advection="implicit"``: backward Euler with donor-cell advection and
+``advection="implicit"`` (default, the scene's ``heat_advection``): backward Euler with donor-cell advection and
 central diffusion, ``θ/decay + Δt/Δ div F(θ) = θ_old + Δt S`` (θ = T − T_a).
 Its matrix is an M-matrix for any Δt, so it is unconditionally stable and
 monotone (no new extrema): the step is set by accuracy, not by the gap jets
@@ -91,26 +91,36 @@ import numpy as np
 from .boundaries import Boundary, Inflow, Outflow, Periodic, Wall, validate_boundaries
 from .errors import NumericalInstabilityError, check_finite
 from .grid import Grid
+from .scene import default as _scene_default
 
 __all__ = ["HeatSolver", "deposit_heat", "parameter_table", "ADVECTION_SCHEMES", "LIMITERS", "HEAT_DEFAULTS"]
 
-#: Parameter defaults: name -> (default, unit, meaning and source). The one home of each
-#: default; HeatSolver's signature reads them from here.
+#: Parameter defaults: name -> (default, unit, meaning). The model's values have their home in
+#: :mod:`huddle_env.scene` and are read from there; HeatSolver's signature reads them from here.
 HEAT_DEFAULTS = {
-    "diffusivity": (5e-4, "m²/s", "effective (eddy) diffusivity κ_eff; calibration pending; DESIGN §6: "
-                    "3e-4–1e-3 retained heat in a huddle, ≥ 2e-3 did not"),
-    "ambient": (-25.0, "°C", "ambient air and default inflow temperature; project assumption (DESIGN §1.5)"),
-    "layer_height": (1.2, "m", "air layer the heat mixes into = penguin height H (article)"),
-    "air_density": (1.4224, "kg/m³", "dry air at −25 °C (article)"),
-    "air_heat_capacity": (1000.0, "J/(kg·°C)", "c_air (article)"),
-    "vertical_exchange_time": (math.inf, "s", "τ_v, exchange with the air above; inf = off (article)"),
-    "advection": ("limited", "-", "TVD limited upwind-biased fluxes + SSP-RK2 (isotropic, least diffusive "
+    "diffusivity": (_scene_default("eddy_diffusivity"), "m²/s",
+                    "effective (eddy) diffusivity κ_eff (the scene's `eddy_diffusivity`)"),
+    "ambient": (_scene_default("air_temperature"), "°C",
+                "ambient air and default inflow temperature (the scene's `air_temperature`)"),
+    "layer_height": (_scene_default("layer_height"), "m",
+                     "air layer the heat mixes into = penguin height H (the scene's `layer_height`)"),
+    "air_density": (_scene_default("air_density"), "kg/m³", "ρ_air (the scene's `air_density`)"),
+    "air_heat_capacity": (_scene_default("air_heat_capacity"), "J/(kg·°C)",
+                          "c_air (the scene's `air_heat_capacity`)"),
+    "vertical_exchange_time": (_scene_default("vertical_exchange_time"), "s",
+                               "τ_v, exchange with the air above; inf = off (the scene's `vertical_exchange_time`)"),
+    "advection": (_scene_default("heat_advection"), "-",
+                  "'implicit' = backward-Euler donor cell, stable for any step (the scene's `heat_advection`); "
+                  "'limited' = TVD limited upwind-biased fluxes + SSP-RK2 (isotropic, least diffusive "
                   "in an oblique wind); 'upwind' = donor cell + Euler; 'limited_lw' = single-stage "
-                  "Lax–Wendroff-type limited (cheaper, anisotropic); 'implicit' = backward-Euler donor "
-                  "cell, stable for any step (the coupled simulation's default)"),
-    "limiter": ("mc", "-", "face-value limiter of the limited scheme: 'mc', 'koren', 'van_leer' "
+                  "Lax–Wendroff-type limited (cheaper, anisotropic)"),
+    "limiter": ("mc", "-", "face-value limiter of the limited schemes: 'mc', 'koren', 'van_leer' "
                 "(mc is the least diffusive in benchmarks/results/heat_advection.md)"),
-    "cfl": (0.9, "-", "fraction of the convex-combination (maximum principle) step limit"),
+    "cfl": (_scene_default("heat_cfl"), "-",
+            "fraction of the convex-combination (maximum principle) step limit (the scene's `heat_cfl`)"),
+    "implicit_tolerance": (_scene_default("heat_tolerance"), "K",
+                           "implicit scheme: Gauss–Seidel stops when a round changes no cell by more than this "
+                           "(the scene's `heat_tolerance`)"),
 }
 
 def parameter_table() -> str:
@@ -646,19 +656,22 @@ class HeatSolver:
 
     :param grid: the MAC grid (:class:`huddle_env.grid.Grid`).
     :param boundaries: per-side specs (see :mod:`huddle_env.boundaries`); missing sides are walls.
-    :param diffusivity: κ_eff, m²/s (default 5e-4, calibration pending; DESIGN §6).
-    :param ambient: T_a, °C (default −25; also the inflow temperature unless Inflow.temperature).
-    :param layer_height: H, m (default 1.2, penguin height).
-    :param air_density: ρ_air, kg/m³ (default 1.4224, −25 °C).
-    :param air_heat_capacity: c_air, J/(kg·°C) (default 1000).
-    :param vertical_exchange_time: τ_v, s (default inf = off, article).
-    :param advection: ``"limited"`` (TVD fluxes + SSP-RK2, default), ``"upwind"`` (donor cell +
-        Euler) or ``"limited_lw"`` (single-stage Lax–Wendroff-type limited fluxes).
-    :param limiter: ``"mc"`` (monotonised central, default), ``"koren"`` or ``"van_leer"`` (limited scheme only).
-    :param cfl: fraction of the maximum-principle step limit, in (0, 1] (default 0.9); not used by
+    The defaults are :data:`HEAT_DEFAULTS` (the scene's values, ``huddle_env.scene``).
+
+    :param diffusivity: κ_eff, m²/s.
+    :param ambient: T_a, °C (also the inflow temperature unless Inflow.temperature).
+    :param layer_height: H, m (penguin height).
+    :param air_density: ρ_air, kg/m³.
+    :param air_heat_capacity: c_air, J/(kg·°C).
+    :param vertical_exchange_time: τ_v, s (inf = off).
+    :param advection: ``"implicit"`` (backward-Euler donor cell, any step; default), ``"limited"``
+        (TVD fluxes + SSP-RK2), ``"upwind"`` (donor cell + Euler) or ``"limited_lw"`` (single-stage
+        Lax–Wendroff-type limited fluxes).
+    :param limiter: ``"mc"`` (monotonised central, default), ``"koren"`` or ``"van_leer"`` (limited schemes only).
+    :param cfl: fraction of the maximum-principle step limit, in (0, 1]; not used by
         ``"implicit"``, which is stable for any step.
     :param implicit_tolerance: ``"implicit"`` only: Gauss–Seidel stops when a round changes no
-        cell by more than this, K (default 1e-8).
+        cell by more than this, K.
     """
 
     def __init__(self, grid: Grid, boundaries: Mapping[str, Boundary] | None = None, *,
@@ -671,7 +684,7 @@ class HeatSolver:
                  advection: str = HEAT_DEFAULTS["advection"][0],
                  limiter: str = HEAT_DEFAULTS["limiter"][0],
                  cfl: float = HEAT_DEFAULTS["cfl"][0],
-                 implicit_tolerance: float = 1e-8) -> None:
+                 implicit_tolerance: float = HEAT_DEFAULTS["implicit_tolerance"][0]) -> None:
         if not isinstance(grid, Grid):
             raise ValueError(f"grid must be a huddle_env.grid.Grid; got {type(grid).__name__}")
         self.grid = grid

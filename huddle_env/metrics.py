@@ -1,6 +1,6 @@
 """Huddle metrics: clusters, their shape and density, perimeter classes, radial profiles, run summaries.
 
-Definitions (DESIGN §5):
+Definitions (docs/model.md, "Metrics"):
 
 * a **huddle** is a connected group of penguins in which each bird is within
   ``contact_distance`` of at least one other (single linkage), with at least
@@ -37,7 +37,7 @@ from huddle_env.thermal import (
 HUDDLE_CONTACT_DISTANCE = 4.0 * BODY_RADIUS
 """Centre distance that links two birds into one huddle, m: 1.0 m = 4 body radii, i.e. a gap of at
 most one body diameter between bodies (this package). Birds in a huddle sit 0.55-0.65 m apart
-(hard core to soft contact, DESIGN §6), so the link has a ~50 % margin; groups separated by a
+(hard core to soft contact, docs/model.md, "Bodies"), so the link has a ~50 % margin; groups separated by a
 body-wide gap are distinct huddles."""
 
 MIN_HUDDLE_MEMBERS = 3

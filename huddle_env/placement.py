@@ -9,15 +9,40 @@ import numpy as np
 from .scene import Scene
 
 
-def _hex_lattice(n: int, spacing: float, centre: tuple[float, float]) -> np.ndarray:
-    """The n lattice points of a hexagonal lattice nearest to ``centre``."""
-    side = int(math.ceil(math.sqrt(n))) + 4
+def hex_lattice(spacing: float, centre: tuple[float, float] = (0.0, 0.0), *, n: int | None = None,
+                radius: float | None = None) -> np.ndarray:
+    """Points of a hexagonal (triangular) lattice round ``centre``, nearest first, m.
+
+    Lattice: x = spacing·(i + (j mod 2)/2), y = spacing·(√3/2)·j about the centre (a lattice point
+    sits on it); each point has six neighbours at ``spacing``. Points come sorted by distance from
+    the centre (rounded to 1e-9 m), ties by x, then y. Give exactly one of
+
+    :param spacing: nearest-neighbour distance, m (> 0).
+    :param centre: (x, y), m.
+    :param n: the n points nearest to the centre (integer >= 0); or
+    :param radius: every point within this distance of the centre, m (>= 0).
+    :return: (k, 2) positions, m.
+    """
+    if not (isinstance(spacing, (int, float, np.integer, np.floating)) and math.isfinite(spacing) and spacing > 0):
+        raise ValueError(f"spacing must be a finite length > 0 in m; got {spacing!r}")
+    if (n is None) == (radius is None):
+        raise ValueError(f"give exactly one of n and radius; got n={n!r}, radius={radius!r}")
+    if n is not None:
+        if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 0:
+            raise ValueError(f"n must be an integer >= 0; got {n!r}")
+        side = int(math.ceil(math.sqrt(n))) + 4
+    else:
+        if not (isinstance(radius, (int, float, np.integer, np.floating)) and math.isfinite(radius) and radius >= 0):
+            raise ValueError(f"radius must be a finite length >= 0 in m; got {radius!r}")
+        side = int(radius / (spacing * math.sqrt(3) / 2)) + 2
     ii, jj = np.meshgrid(np.arange(-side, side + 1), np.arange(-side, side + 1), indexing="ij")
     x = spacing * (ii + 0.5 * (jj % 2))
     y = spacing * (math.sqrt(3) / 2) * jj
     pts = np.stack([x.ravel(), y.ravel()], axis=1)
-    order = np.lexsort((pts[:, 1], pts[:, 0], np.round(np.hypot(pts[:, 0], pts[:, 1]), 9)))
-    return pts[order[:n]] + np.asarray(centre)
+    dist = np.round(np.hypot(pts[:, 0], pts[:, 1]), 9)
+    order = np.lexsort((pts[:, 1], pts[:, 0], dist))
+    order = order[:n] if n is not None else order[dist[order] <= radius]
+    return pts[order] + np.asarray(centre, dtype=float)
 
 
 def _random_separated(n: int, region: tuple[float, float, float, float], min_distance: float,
@@ -80,7 +105,7 @@ def initial_positions(scene: Scene, rng: np.random.Generator) -> np.ndarray:
     if p.placement == "random":
         pts = _random_separated(n, (x0 + r, x1 - r, y0 + r, y1 - r), 1.5 * b.contact_distance, rng)
     elif p.placement == "clump":
-        pts = _hex_lattice(n, b.hard_core_distance, (0.5 * (x0 + x1), 0.5 * (y0 + y1)))
+        pts = hex_lattice(b.hard_core_distance, (0.5 * (x0 + x1), 0.5 * (y0 + y1)), n=n)
     else:
         s = b.contact_distance
         if p.placement == "line":

@@ -2,14 +2,15 @@
 
 Every model parameter has exactly one home here, with its unit, its default and
 its source beside it (``field(metadata=...)``); :func:`parameter_table`
-renders them as the Markdown table quoted in README and docs/calibration.md.
+renders them as the Markdown table of docs/model.md (and README); :func:`default` gives a
+field's default to the modules whose functions take the parameter as a keyword.
 Sources are one of:
 
 - ``article``: Gu, Christian & Woodson (2018), PLoS ONE 13(8): e0203231;
 - ``field data``: published field observations of emperor penguins;
 - ``assumption``: the article does not state it; this project's choice;
-- ``calibration``: chosen by measurement against DESIGN §5 (see
-  docs/calibration.md for the value, the reason and the outcome);
+- ``calibration``: chosen by measurement against the article's targets (docs/model.md,
+  "Calibration targets"; docs/calibration.md has the value, the reason and the outcome);
 - ``numerics``: a numerical setting, not a model parameter.
 
 Build a scene with a preset and override any field by name::
@@ -134,7 +135,7 @@ class Air(_Section):
     air_heat_capacity: float = _p(1000.0, "J/(kg·°C)", "article", "c_air", "positive")
     layer_height: float = _p(1.2, "m", "article", "H, penguin height: the air layer the heat mixes into", "positive")
     eddy_viscosity: float = _p(0.02, "m²/s", "calibration", "ν_eff, effective (eddy) viscosity of the wind; the real Re ~1e6 is not resolved", "nonneg")
-    eddy_diffusivity: float = _p(5e-4, "m²/s", "calibration", "κ_eff, effective diffusivity of air temperature (DESIGN §6: 3e-4–1e-3 retains heat)", "nonneg")
+    eddy_diffusivity: float = _p(5e-4, "m²/s", "calibration", "κ_eff, effective diffusivity of air temperature (docs/calibration.md)", "nonneg")
     vertical_exchange_time: float = _p(math.inf, "s", "article", "τ_v, relaxation of the layer to T_a by exchange with the air above; inf = off (article)", "positive_or_inf")
 
 
@@ -152,7 +153,7 @@ class Penguins(_Section):
     conductance: float = _p(0.104, "W/°C", "article", "C in MR = C (T_b − T_wc) A", "positive")
     exposed_area: float = _p(1.0, "-", "article", "A in MR = C (T_b − T_wc) A (article: 1)", "positive")
     exposure_offset_cells: float = _p(2.0, "cells", "calibration", "wind felt = mean speed on a ring this many grid cells outside the body edge: the first points outside the penalised halo (1 cell read ~0 m/s for every bird)", "positive")
-    heat_deposition_radius: float = _p(0.25, "m", "calibration", "radius of the disc over which a penguin's heat enters the air (DESIGN §6: body scale beats a 5 m disc)", "positive")
+    heat_deposition_radius: float = _p(0.25, "m", "calibration", "radius of the disc over which a penguin's heat enters the air: body scale, not the article's 10 m cylinder (docs/model.md, Departures; docs/calibration.md)", "positive")
 
 
 @dataclass(frozen=True)
@@ -168,10 +169,10 @@ class Behaviour(_Section):
     smoothing_length: float = _p(10.0, "m", "article", "SPH h: what a penguin perceives (density, local crowd); kernel support 2h", "positive")
     max_speed: float = _p(0.5, "m/s", "field data", "walking-speed cap (observed ~0.5 m/s)", "positive")
     damping_time: float = _p(1.0, "s", "calibration", "velocity relaxation time (penguins stop within ~1 s when undriven)", "positive")
-    sph_pressure_stiffness: float = _p(0.0, "m⁴/s²", "calibration", "K of the crowd-scale SPH pressure p = K max(ρ − ρ0, 0); 0 = off (DESIGN §6: it cannot hold bodies apart at h = 10 m)", "nonneg")
+    sph_pressure_stiffness: float = _p(0.0, "birds/s²", "calibration", "K of the crowd-scale SPH pressure p = K max(ρ/ρ0 − 1, 0) (article Eq. 20); 0 = off: at h = 10 m it cannot hold bodies apart (docs/model.md, Bodies)", "nonneg")
     sph_rest_density: float = _p(3.0, "birds/m²", "field data", "ρ0 of the SPH pressure law (field density ~2.8–3.0)", "positive")
-    hard_core_distance: float = _p(0.55, "m", "calibration", "centre distance below which bodies are pushed apart by position projection (DESIGN §6)", "positive")
-    contact_distance: float = _p(0.65, "m", "calibration", "centre distance below which a soft contact repels (DESIGN §6)", "positive")
+    hard_core_distance: float = _p(0.55, "m", "calibration", "centre distance below which bodies are pushed apart by position projection (docs/model.md, Bodies; docs/calibration.md)", "positive")
+    contact_distance: float = _p(0.65, "m", "calibration", "centre distance below which a soft contact repels (docs/model.md, Bodies; docs/calibration.md)", "positive")
     contact_stiffness: float = _p(20.0, "1/s²", "calibration", "soft-contact acceleration per metre of overlap with the contact distance", "nonneg")
 
     def __post_init__(self) -> None:
@@ -187,7 +188,7 @@ class Behaviour(_Section):
 
 @dataclass(frozen=True)
 class Numerics(_Section):
-    """Time steps and the multi-rate schedule (DESIGN §1.4)."""
+    """Time steps and the multi-rate schedule (docs/model.md, "Coupling and time stepping")."""
 
     section: ClassVar[str] = "numerics"
     coupling_dt: float = _p(1.0, "s", "numerics", "coupling step: exposure sampled, heat lost, drive set (article: 0.02 s); 1 s in the fast preset (benchmarks/results/runtime_vs_error*.md: as accurate as 0.5 s), 0.5 s in 'accurate'", "positive")
@@ -196,7 +197,7 @@ class Numerics(_Section):
     wind_refresh_interval: float = _p(30.0, "s", "article", "re-solve the wind with the new obstacle mask every this many s; 0 = every coupling step (reference)", "nonneg")
     wind_refresh_tolerance: float = _p(0.05, "m", "numerics", "a scheduled wind refresh is skipped while no penguin has moved more than this since the last one (nothing the wind sees changed); 0 = always refresh", "nonneg")
     wind_settle_time: float = _p(1.5, "s", "numerics", "simulated time the wind is advanced at each refresh (between refreshes it is frozen): 1.5 s leaves 0.06–0.08 m/s RMS error in the felt wind against a 12 s settle, the wake's own unsteadiness between 3 and 12 s (0.05–0.07); 3 s (article presets) 0.05–0.07, no refresh 0.3 (docs/calibration.md)", "nonneg")
-    wind_settle_passes: int = _p(3, "-", "numerics", "penalise/project passes at fixed time after each refresh's settle (WindSolver.settle): the wind at cfl 0.9 leaks 3.4-4.5x the cfl-0.5 flow through a formed huddle, whatever the settle length (12-24 s of marching keep it); each pass cuts it by 0.60-0.65 at N = 100, 200 and 800 alike. Flow round the centre (2/3/6 m, N = 100/200/800, 1e-4 m/s, benchmarks/results/wind_leak.md): none 8.4/3.9/2.1, 2 passes 2.7/1.4/0.9, 3 passes 1.6/0.9/0.6, cfl-0.5 marching 2.4/1.3/0.7; 2-h TNZ and interior T_exp at session 2's values with 3 (N = 100: 0.67, -1.7 °C; 2 passes: 0.64, -2.7 °C; docs/calibration.md); ~0.6-0.9 ms a pass; 0 in the article presets", "int>=0")
+    wind_settle_passes: int = _p(3, "-", "numerics", "penalise/project passes at fixed time after each refresh's settle (WindSolver.settle): the wind at cfl 0.9 leaks 3.4-4.5x the cfl-0.5 flow through a formed huddle, whatever the settle length (12-24 s of marching keep it); each pass cuts it by 0.60-0.65 at N = 100, 200 and 800 alike. Flow round the centre (2/3/6 m, N = 100/200/800, 1e-4 m/s, benchmarks/results/wind_leak.md): none 8.4/3.9/2.1, 2 passes 2.7/1.4/0.9, 3 passes 1.6/0.9/0.6, cfl-0.5 marching 2.4/1.3/0.7; 2-h TNZ and interior T_exp with 3 passes at N = 100: 0.67, -1.7 °C (benchmarks/results/paper_reproduction.md, docs/calibration.md); ~0.6-0.9 ms a pass; 0 in the article presets", "int>=0")
     wind_spinup_time: float = _p(20.0, "s", "numerics", "wind advanced before t = 0: one flow-through time of the paper domain leaves 0.013–0.015 m/s RMS in the felt wind against an 80 s spin-up (40 s: 0.003–0.007; docs/calibration.md)", "nonneg")
     projection_iterations: int = _p(1, "-", "numerics", "penalise/project passes per wind step; 1 suffices with the incremental projection (leak table in benchmarks/results/wind_convergence.md)", "int>=1")
     wind_advection: str = _p("hybrid", "-", "numerics", "momentum advection of the wind: hybrid (central/donor cell; the fast preset) or limited (TVD MUSCL + Heun, ~8x the cost per simulated s, 11x less numerical viscosity: numerics='accurate' / 'reference'); benchmarks/results/wind_advection.md, runtime_vs_error.md", ("limited", "hybrid"))
@@ -215,9 +216,9 @@ class Numerics(_Section):
 
 #: Numerical presets (grid and time steps; the model is the same). ``fast`` is the field defaults,
 #: chosen from the Pareto front of benchmarks/results/runtime_vs_error.md; ``reference`` is the fully
-#: coupled configuration every shortcut is measured against (DESIGN §1.4).
-#: the stepping the article presets keep (session 2's, as measured then): heat every coupling step to
-#: 1e-8 K, wind at 0.5 of its step bound with a 3 s settle and no leak-damping passes
+#: coupled configuration every shortcut is measured against (docs/model.md, "Coupling and time stepping").
+#: the stepping the article presets keep: heat every coupling step to 1e-8 K, wind at 0.5 of its step
+#: bound with a 3 s settle and no leak-damping passes
 _ARTICLE_STEPPING: dict[str, Any] = {"heat_every": 1, "heat_tolerance": 1e-8, "wind_cfl": 0.5,
                                      "wind_settle_time": 3.0, "wind_settle_passes": 0}
 NUMERICS_PRESETS: dict[str, dict[str, Any]] = {
@@ -316,6 +317,19 @@ class Scene:
         return presets[name](**overrides)
 
 
+def default(name: str) -> Any:
+    """The default of a scene parameter by its flat name (the field default of its section).
+
+    The one source of the model's defaults: modules whose functions take a parameter as a keyword
+    (``sph.density(h=...)``, ``thermal.huddle_drive(slope=...)``, ``WindSolver(cfl=...)``) read their
+    default from here, so a function called without it uses the scene's value.
+    """
+    if name not in _FIELD_SECTION:
+        raise ValueError(f"unknown scene parameter {name!r}; allowed: {', '.join(sorted(_FIELD_SECTION))}")
+    cls = dict(SECTIONS)[_FIELD_SECTION[name]]
+    return next(f.default for f in dataclasses.fields(cls) if f.name == name)
+
+
 def parameter_table() -> str:
     """Markdown table of every scene parameter: section, name, default, unit, source, meaning."""
     rows = ["| section | parameter | default | unit | source | meaning |", "|---|---|---|---|---|---|"]
@@ -328,10 +342,12 @@ def parameter_table() -> str:
 
 README_BEGIN = "<!-- scene-parameters:begin (generated by `python -m huddle_env.scene --readme`) -->"
 README_END = "<!-- scene-parameters:end -->"
+#: the files that carry the generated parameter table between the markers (relative to the repository)
+TABLE_FILES = ("docs/model.md", "README.md")
 
 
 def update_readme(path: str = "README.md") -> bool:
-    """Rewrite the parameter table between the markers in README; returns True if it changed."""
+    """Rewrite the parameter table between the markers of a file; returns True if it changed."""
     from ._readme import replace_between
 
     return replace_between(path, README_BEGIN, README_END, parameter_table())
@@ -339,8 +355,11 @@ def update_readme(path: str = "README.md") -> bool:
 
 if __name__ == "__main__":  # pragma: no cover
     import sys
+    from pathlib import Path
 
     if "--readme" in sys.argv:
-        print("README updated" if update_readme() else "README already up to date")
+        for name in TABLE_FILES:
+            if Path(name).exists() and README_BEGIN in Path(name).read_text():
+                print(f"{name} updated" if update_readme(name) else f"{name} already up to date")
     else:
         print(parameter_table())

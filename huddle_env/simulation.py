@@ -1,4 +1,4 @@
-"""The coupled simulation: wind ↔ air temperature ↔ penguins (DESIGN §1.4).
+"""The coupled simulation: wind ↔ air temperature ↔ penguins (docs/model.md, "Coupling and time stepping").
 
 One coupling step (``Scene.numerics.coupling_dt``), in the article's order
 (Fig. 5):
@@ -53,9 +53,9 @@ class CheckpointError(ValueError):
     """A checkpoint file is not one, is truncated, corrupted, or of another version."""
 
 
-#: Overrides that turn any scene into the fully coupled reference of DESIGN §1.4: the article's
-#: 0.25 m grid with the limited wind scheme, every field on the article's 0.02 s step and the wind
-#: time-marched every step (``Scene.replace(numerics="reference")`` does the same).
+#: Overrides that turn any scene into the fully coupled reference (docs/model.md, "Coupling and time
+#: stepping"): the article's 0.25 m grid with the limited wind scheme, every field on the article's
+#: 0.02 s step and the wind time-marched every step (``Scene.replace(numerics="reference")`` does the same).
 REFERENCE_NUMERICS: dict[str, Any] = dict(NUMERICS_PRESETS["reference"])
 
 
@@ -230,7 +230,7 @@ class Simulation:
 
     # -------------------------------------------------------------- exposure
     def _update_exposure(self) -> None:
-        """Sample T and V at the penguins; set t_exp, t_wc, heat_loss (DESIGN §1.3, steps 1–4)."""
+        """Sample T and V at the penguins; set t_exp, t_wc, heat_loss (docs/model.md, "Exposure and heat loss")."""
         p = self.scene.penguins
         x = self.positions
         self.air_at_penguins = self.heat.sample(x)
@@ -334,7 +334,7 @@ class Simulation:
                 rest_density=b.sph_rest_density)
         n_sub = max(1, int(math.ceil(dt / nm.body_dt - 1e-9)))
         # n_sub body sub-steps (contact force, semi-implicit step, hard core, walls as a constraint of the
-        # projection): huddle_env.bodies, bit for bit the loop over sph.contact_acceleration/advance_bodies
+        # projection) in one compiled call: huddle_env.bodies
         self.positions, self.velocities, walked = self._bodies.advance(self.positions, self.velocities, acc_drive,
                                                                        dt, n_sub)
         check_finite("penguin positions", self.positions, self.time + dt)
@@ -480,7 +480,7 @@ class Simulation:
                                                            upper=b.upper_critical_temperature)))
 
     def metrics(self) -> dict[str, Any]:
-        """Huddle and thermal metrics now (DESIGN §5): see :func:`huddle_env.metrics.huddle_summary`."""
+        """Huddle and thermal metrics now (docs/model.md, "Metrics"): see :func:`huddle_env.metrics.huddle_summary`."""
         b = self.scene.behaviour
         out = _metrics.huddle_summary(self.positions, self.t_wc, self.t_exp, self.heat_loss,
                                       wind_direction=(1.0, 0.0), lower=b.lower_critical_temperature,

@@ -1,6 +1,6 @@
 """Penguins as SPH particles: kernel, neighbours, density, pressure, body contact and time stepping.
 
-Two length scales (DESIGN §1.3, §6):
+Two length scales (docs/model.md, "Bodies"):
 
 * the **crowd scale**, h = 10 m (article): the kernel a penguin uses to
   perceive the crowd (density, SPH pressure of article Eq. 20, the local
@@ -9,8 +9,7 @@ Two length scales (DESIGN §1.3, §6):
 * the **body scale**: discs of radius r_p = 0.25 m (touching at 0.5 m), a soft
   contact repulsion between the hard-core distance 0.55 m and the contact
   distance 0.65 m, and a position-level hard-core projection that keeps every
-  pair at least 0.55 m apart (DESIGN §6 measured this combination giving
-  3.1 birds/m² without overlap).
+  pair at least 0.55 m apart (the values: docs/calibration.md).
 
 Arrays: positions and velocities are (N, 2) in m and m/s; accelerations
 (N, 2) in m/s²; density in birds/m² (mass m = 1 bird). Pair lists are two
@@ -29,45 +28,42 @@ from scipy.spatial import cKDTree
 from ._validate import as_positions as _as_positions
 from ._validate import non_negative as _non_negative
 from ._validate import positive as _positive
+from .scene import default as _scene_default
 
 SIGMA_2D = 10.0 / (7.0 * math.pi)
 """Normalisation of the 2-D M4 cubic spline (dimensionless)."""
 
-SMOOTHING_LENGTH = 10.0
-"""Crowd-scale smoothing length h, m (article); kernel support 2h."""
+# The model's parameters have their home in huddle_env.scene; these defaults are read from there.
+SMOOTHING_LENGTH = _scene_default("smoothing_length")
+"""Crowd-scale smoothing length h, m (``Behaviour.smoothing_length``); kernel support 2h."""
 
-BODY_RADIUS = 0.25
-"""Penguin body radius r_p, m (article); bodies touch at 2 r_p = 0.5 m."""
+BODY_RADIUS = _scene_default("body_radius")
+"""Penguin body radius r_p, m (``Penguins.body_radius``); bodies touch at 2 r_p."""
 
-HARD_CORE_DISTANCE = 0.55
-"""Centre distance below which pairs are projected apart, m (DESIGN §6 prototype)."""
+HARD_CORE_DISTANCE = _scene_default("hard_core_distance")
+"""Centre distance below which pairs are projected apart, m (``Behaviour.hard_core_distance``)."""
 
-CONTACT_DISTANCE = 0.65
-"""Centre distance below which the soft contact repulsion acts, m (DESIGN §6 prototype)."""
+CONTACT_DISTANCE = _scene_default("contact_distance")
+"""Centre distance below which the soft contact repulsion acts, m (``Behaviour.contact_distance``)."""
 
-CONTACT_STIFFNESS = 20.0
-"""Soft-contact stiffness k, s⁻² (acceleration per metre of compression). *Calibration pending*:
-at the hard core one contact gives k·0.1 m = 2 m/s², above the huddle drive at -50 °C wind chill."""
+CONTACT_STIFFNESS = _scene_default("contact_stiffness")
+"""Soft-contact stiffness k, s⁻² (acceleration per metre of compression; ``Behaviour.contact_stiffness``):
+at the hard core one contact gives k·0.1 m = 2 m/s², four times the largest drive (``max_drive``)."""
 
 CONTACT_DAMPING = 0.0
-"""Normal dashpot of a contact, s⁻¹ (this package: off; the velocity relaxation already damps)."""
+"""Normal dashpot of a contact, s⁻¹ (off in the model: the velocity relaxation already damps)."""
 
-MAX_SPEED = 0.5
-"""Walking speed cap, m/s (article: observed walking speed)."""
+MAX_SPEED = _scene_default("max_speed")
+"""Walking speed cap, m/s (``Behaviour.max_speed``)."""
 
-DAMPING_TIME = 2.0
-"""Velocity relaxation time τ of dv/dt = a - v/τ, s. *Calibration pending*: penguins do not
-glide; with the default drive slope a penguin at -30 °C wind chill reaches 0.5 m/s in ~2 s
-and stops within a few τ when the drive ends."""
+DAMPING_TIME = _scene_default("damping_time")
+"""Velocity relaxation time τ of dv/dt = a - v/τ, s (``Behaviour.damping_time``): penguins do not glide."""
 
-REST_DENSITY = 1.0
-"""Reference density ρ0 of the equation of state, birds/m². *Calibration pending*: with h = 10 m
-the kernel-smoothed density of a 200-bird disc at 3 birds/m² (radius 4.6 m) is 0.79 birds/m²
-at its centre and 0.63 at its rim, well below its hull density, so ρ0 is a crowd-scale, not a body-scale, number."""
+REST_DENSITY = _scene_default("sph_rest_density")
+"""Reference density ρ0 of the equation of state, birds/m² (``Behaviour.sph_rest_density``)."""
 
-PRESSURE_STIFFNESS = 0.1
-"""Stiffness K of the equation of state, birds/s² (pressure = ρ·speed² in 2-D with m in birds).
-*Calibration pending*."""
+PRESSURE_STIFFNESS = _scene_default("sph_pressure_stiffness")
+"""Stiffness K of the equation of state, birds/s² (``Behaviour.sph_pressure_stiffness``; 0 = off)."""
 
 PRESSURE_EXPONENT = 1.0
 """Exponent γ of the equation of state (this package: 1, linear; Tait would be 7)."""
@@ -293,8 +289,8 @@ def equation_of_state(
     the huddle drive's job.
 
     :param rho: densities, birds/m².
-    :param rest_density: ρ0, birds/m²; default 1.0 (*calibration pending*).
-    :param stiffness: K, birds/s²; default 0.1 (*calibration pending*).
+    :param rest_density: ρ0, birds/m²; default :data:`REST_DENSITY` (the scene's ``sph_rest_density``).
+    :param stiffness: K, birds/s²; default :data:`PRESSURE_STIFFNESS` (the scene's ``sph_pressure_stiffness``).
     :param exponent: γ (dimensionless, >= 1); default 1 (this package).
     :return: pressure, birds/s², shape of ``rho``.
     """
@@ -331,8 +327,9 @@ def pressure_acceleration(
     :param h: smoothing length, m; default 10 (article).
     :param mass: birds per particle, scalar or (N,); default 1.
     :param pairs: pairs within 2h, searched if ``None``.
-    :param rest_density: ρ0 of the equation of state (used only if ``pressure`` is None), birds/m²; default 1.0.
-    :param stiffness: K (used only if ``pressure`` is None), birds/s²; default 0.1.
+    :param rest_density: ρ0 of the equation of state (used only if ``pressure`` is None), birds/m²;
+        default :data:`REST_DENSITY`.
+    :param stiffness: K (used only if ``pressure`` is None), birds/s²; default :data:`PRESSURE_STIFFNESS`.
     :param exponent: γ (used only if ``pressure`` is None); default 1.
     :return: (N, 2) accelerations, m/s².
     """
@@ -362,64 +359,6 @@ def pressure_acceleration(
 
 
 # --------------------------------------------------------------------------- body scale
-def contact_acceleration(
-    positions: ArrayLike,
-    velocities: ArrayLike | None = None,
-    hard_core_distance: float = HARD_CORE_DISTANCE,
-    contact_distance: float = CONTACT_DISTANCE,
-    stiffness: float = CONTACT_STIFFNESS,
-    damping: float = CONTACT_DAMPING,
-    pairs: tuple[ArrayLike, ArrayLike] | None = None,
-) -> np.ndarray:
-    """Soft body repulsion (a linear spring, capped at the hard core), plus an optional normal dashpot.
-
-    For a pair at centre distance r < contact_distance, along e_ij = (x_i - x_j)/r::
-
-        a_i = +k (d_c - max(r, d_hc)) e_ij - c ((v_i - v_j)·e_ij) e_ij,   a_j = -(same)
-
-    The spring force rises from 0 at d_c to k (d_c - d_hc) at the hard core
-    and stays there inside it (the hard core itself is the projection of
-    :func:`resolve_overlaps`). Pairwise equal and opposite: Σ a = 0.
-
-    :param positions: (N, 2), m.
-    :param velocities: (N, 2), m/s; needed only if ``damping > 0``.
-    :param hard_core_distance: d_hc, m; default 0.55 (DESIGN §6).
-    :param contact_distance: d_c > d_hc, m; default 0.65 (DESIGN §6).
-    :param stiffness: k, s⁻²; default 20 (*calibration pending*).
-    :param damping: c, s⁻¹; default 0 (this package).
-    :param pairs: pairs within ``contact_distance``, searched if ``None``.
-    :return: (N, 2) accelerations, m/s².
-    """
-    x = _as_positions("positions", positions)
-    d_hc = _positive("hard_core_distance", hard_core_distance, "m")
-    d_c = _positive("contact_distance", contact_distance, "m")
-    if d_c <= d_hc:
-        raise ValueError(f"contact_distance must be > hard_core_distance = {d_hc!r} m; got {contact_distance!r}")
-    k = _non_negative("stiffness", stiffness, "s⁻²")
-    c = _non_negative("damping", damping, "s⁻¹")
-    n = len(x)
-    i, j = _pairs_or_search(x, pairs, d_c)
-    d = x[i] - x[j]
-    r = np.hypot(d[:, 0], d[:, 1])
-    inside = (r < d_c) & (r > 0.0)
-    i, j, d, r = i[inside], j[inside], d[inside], r[inside]
-    e = d / r[:, None]
-    mag = k * (d_c - np.maximum(r, d_hc))
-    f = mag[:, None] * e
-    if c > 0:
-        if velocities is None:
-            raise ValueError("velocities are required when damping > 0")
-        v = np.asarray(velocities, dtype=float)
-        if v.shape != x.shape:
-            raise ValueError(f"velocities must have shape {x.shape}; got {v.shape}")
-        vn = np.einsum("ij,ij->i", v[i] - v[j], e)
-        f = f - (c * vn)[:, None] * e
-    acc = np.zeros((n, 2))
-    for axis in range(2):
-        acc[:, axis] = np.bincount(i, weights=f[:, axis], minlength=n) - np.bincount(j, weights=f[:, axis], minlength=n)
-    return acc
-
-
 @njit(cache=True)
 def _project_pairs(x, x_ref, pi, pj, dmin, max_sweeps, tol, max_shift, box):  # pragma: no cover - numba
     """Gauss–Seidel sweeps over candidate pairs; each pair closer than dmin is pushed apart symmetrically.
@@ -520,7 +459,7 @@ def resolve_overlaps(
     never overlap once converged.
 
     :param positions: (N, 2), m; not modified.
-    :param min_distance: hard-core distance, m; default 0.55 (DESIGN §6).
+    :param min_distance: hard-core distance, m; default the scene's ``hard_core_distance``.
     :param iterations: most Gauss–Seidel sweeps in all; default 200 (this package).
     :param tolerance: largest overlap left, m; default 1e-4 (this package).
     :param return_info: also return ``(sweeps, residual)``, residual = largest
@@ -586,7 +525,7 @@ def max_overlap(positions: ArrayLike, min_distance: float = HARD_CORE_DISTANCE) 
     """Largest ``min_distance - |x_i - x_j|`` over all pairs, m (0 if no pair is closer than min_distance).
 
     :param positions: (N, 2), m.
-    :param min_distance: m; default 0.55 (DESIGN §6). Use 2 r_p = 0.5 m for body overlap.
+    :param min_distance: m; default the scene's ``hard_core_distance``. Use 2 r_p for body overlap.
     """
     x = _as_positions("positions", positions)
     dmin = _positive("min_distance", min_distance, "m")
@@ -595,96 +534,6 @@ def max_overlap(positions: ArrayLike, min_distance: float = HARD_CORE_DISTANCE) 
         return 0.0
     d = x[i] - x[j]
     return float(dmin - np.min(np.hypot(d[:, 0], d[:, 1])))
-
-
-def _cap_speed(v: np.ndarray, max_speed: float) -> None:
-    speed = np.hypot(v[:, 0], v[:, 1])
-    fast = speed > max_speed
-    if np.any(fast):
-        v[fast] *= (max_speed / speed[fast])[:, None]
-
-
-def advance_bodies(
-    positions: ArrayLike,
-    velocities: ArrayLike,
-    acceleration: ArrayLike,
-    dt: float,
-    max_speed: float = MAX_SPEED,
-    damping_time: float = DAMPING_TIME,
-    min_distance: float | None = HARD_CORE_DISTANCE,
-    overlap_iterations: int = OVERLAP_ITERATIONS,
-    overlap_tolerance: float = OVERLAP_TOLERANCE,
-    out: tuple[np.ndarray, np.ndarray] | None = None,
-    bounds: tuple[float, float, float, float] | None = None,
-    candidates: tuple | None = None,
-) -> tuple[np.ndarray, np.ndarray]:
-    """One semi-implicit (symplectic) Euler step of the penguins' bodies.
-
-    Law of motion ``dv/dt = a - v/τ``, ``dx/dt = v``, |v| <= max_speed::
-
-        v* = (v + dt a) / (1 + dt/τ)      velocity relaxation, implicit: stable for any dt
-        v* <- v* · min(1, max_speed/|v*|)  walking-speed cap
-        x* = x + dt v*                     positions with the new velocity (symplectic)
-        x' = resolve_overlaps(x*)          hard core
-        v' = (x' - x)/dt, capped again     velocity consistent with the corrected move
-
-    The relaxation makes penguins stop within a few τ when nothing drives
-    them (they do not glide), and gives a terminal speed a·τ under a steady
-    drive. Taking v' from the corrected positions removes the velocity a
-    penguin pressed against its neighbours cannot realise, so it does not
-    keep pushing at full speed. The second cap keeps |v'| <= max_speed even
-    where the projection moved a bird farther than max_speed·dt (e.g. from
-    an overlapping start); positions then differ from x + dt v'.
-
-    :param positions: (N, 2), m.
-    :param velocities: (N, 2), m/s.
-    :param acceleration: (N, 2) total acceleration a (drive + SPH + contact), m/s².
-    :param dt: time step, s (> 0); see :func:`stable_body_time_step`.
-    :param max_speed: speed cap, m/s; default 0.5 (article: walking speed).
-    :param damping_time: τ, s (> 0, ``inf`` = no relaxation); default 2 (*calibration pending*).
-    :param min_distance: hard-core distance for the projection, m; default
-        0.55 (DESIGN §6); ``None`` skips the projection.
-    :param overlap_iterations: most projection sweeps; default 200.
-    :param overlap_tolerance: projection tolerance, m; default 1e-4.
-    :param out: optional ``(positions_out, velocities_out)`` arrays written in place.
-    :param bounds: optional (x_lo, x_hi, y_lo, y_hi) walls for the centres, m,
-        enforced together with the hard core (see :func:`resolve_overlaps`).
-    :param candidates: optional reusable neighbour list for the projection (see :func:`resolve_overlaps`).
-    :return: ``(new_positions, new_velocities)``.
-    """
-    x = _as_positions("positions", positions)
-    v = np.asarray(velocities, dtype=float)
-    a = np.asarray(acceleration, dtype=float)
-    if v.shape != x.shape:
-        raise ValueError(f"velocities must have shape {x.shape}; got {v.shape}")
-    if a.shape != x.shape:
-        raise ValueError(f"acceleration must have shape {x.shape}; got {a.shape}")
-    if not (np.all(np.isfinite(v)) and np.all(np.isfinite(a))):
-        raise ValueError("velocities and acceleration must be finite")
-    dt = _positive("dt", dt, "s")
-    vmax = _positive("max_speed", max_speed, "m/s")
-    tau = _non_negative("damping_time", damping_time, "s", allow_inf=True)
-    if tau == 0:
-        raise ValueError(f"damping_time must be > 0 s (inf for none); got {damping_time!r}")
-    v_new = (v + dt * a) / (1.0 + dt / tau)
-    _cap_speed(v_new, vmax)
-    x_new = x + dt * v_new
-    if min_distance is None and bounds is not None:
-        box = _as_box(bounds)
-        np.clip(x_new[:, 0], box[0], box[1], out=x_new[:, 0])
-        np.clip(x_new[:, 1], box[2], box[3], out=x_new[:, 1])
-        v_new = (x_new - x) / dt
-    if min_distance is not None:
-        x_new = resolve_overlaps(x_new, min_distance, overlap_iterations, overlap_tolerance, bounds=bounds,
-                                 candidates=candidates)
-        v_new = (x_new - x) / dt
-        _cap_speed(v_new, vmax)
-    if out is not None:
-        xo, vo = out
-        xo[...] = x_new
-        vo[...] = v_new
-        return xo, vo
-    return x_new, v_new
 
 
 def stable_body_time_step(
@@ -697,7 +546,7 @@ def stable_body_time_step(
     safety: float = 1.0,
     damping_time: float = DAMPING_TIME,
 ) -> float:
-    """Largest stable time step of :func:`advance_bodies` with :func:`contact_acceleration`, s.
+    """Largest stable time step of the body sub-step (:class:`huddle_env.bodies.BodyIntegrator`), s.
 
     The smaller of two limits:
 
@@ -726,7 +575,7 @@ def stable_body_time_step(
     :param max_contacts: z, contacts per bird; default 6 (hexagonal packing).
     :param safety: factor in (0, 1] on the contact limit; default 1 (the bound is already conservative).
     :param damping_time: τ of the velocity relaxation, s (> 0 or inf); checked
-        but sets no limit (it is implicit in :func:`advance_bodies`); default 2.
+        but sets no limit (the relaxation is implicit in the body step); default the scene's ``damping_time``.
     :return: dt, s.
     """
     k = _non_negative("contact_stiffness", contact_stiffness, "s⁻²")

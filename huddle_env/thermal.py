@@ -7,12 +7,14 @@ Sources
 -------
 * Wind-chill index: JAG/TI (2001) North American / UK index, as used by the
   article (Gu, Christian & Woodson 2018), checked against the Environment
-  Canada chart (DESIGN §4).
+  Canada chart (docs/model.md, "Verification references").
 * ``MR = C (T_b - T_wc) A`` with C = 0.104, T_b = 37.7 °C, A = 1: article.
 * Thermo-neutral zone LCT = -10 °C, UCT = 20 °C: article.
 * Huddle drive b(T_wc): article Fig. 4 gives the shape (linear, zero in the
-  TNZ); its slope is not published, so the default here is *calibration
-  pending* (DESIGN §5).
+  TNZ); its slope is not published and is calibrated (``Behaviour.drive_slope``).
+
+The model's parameters (T_b, C, A, LCT, UCT, the drive slope) have their home in
+:mod:`huddle_env.scene`; the defaults below are read from there.
 """
 
 from __future__ import annotations
@@ -22,6 +24,8 @@ import math
 import numpy as np
 from numba import njit
 from numpy.typing import ArrayLike
+
+from .scene import default as _scene_default
 
 # --- wind-chill constants (JAG/TI 2001; V in km/h, T in °C) -----------------
 _WC_A = 13.12
@@ -45,26 +49,23 @@ MAX_CHILL_TEMPERATURE = 10.0
 TEMPERATURE_BLEND = 2.0
 """Width of the temperature band below 10 °C over which the chill fades out, °C (this package)."""
 
-BODY_TEMPERATURE = 37.7
-"""Penguin core body temperature T_b, °C (article)."""
+BODY_TEMPERATURE = _scene_default("body_temperature")
+"""Penguin core body temperature T_b, °C (``Penguins.body_temperature``)."""
 
-CONDUCTANCE = 0.104
-"""Thermal conductance C in MR = C (T_b - T_wc) A, W/(°C·m²) with A in m² (article: C·A = 0.104 W/°C)."""
+CONDUCTANCE = _scene_default("conductance")
+"""Thermal conductance C in MR = C (T_b - T_wc) A, W/°C per unit A (``Penguins.conductance``)."""
 
-EXPOSED_AREA = 1.0
-"""Area A in MR = C (T_b - T_wc) A, m² (article: A = 1)."""
+EXPOSED_AREA = _scene_default("exposed_area")
+"""Area A in MR = C (T_b - T_wc) A, dimensionless (``Penguins.exposed_area``)."""
 
-LOWER_CRITICAL_TEMPERATURE = -10.0
-"""Lower critical temperature (LCT) of the thermo-neutral zone, °C (article)."""
+LOWER_CRITICAL_TEMPERATURE = _scene_default("lower_critical_temperature")
+"""Lower critical temperature (LCT) of the thermo-neutral zone, °C (``Behaviour.lower_critical_temperature``)."""
 
-UPPER_CRITICAL_TEMPERATURE = 20.0
-"""Upper critical temperature (UCT) of the thermo-neutral zone, °C (article)."""
+UPPER_CRITICAL_TEMPERATURE = _scene_default("upper_critical_temperature")
+"""Upper critical temperature (UCT) of the thermo-neutral zone, °C (``Behaviour.upper_critical_temperature``)."""
 
-DRIVE_SLOPE = 0.02
-"""Slope of the huddle drive, (m/s²)/°C. *Calibration pending*: chosen so that at a
-wind chill of -30 °C (20 °C below LCT) the drive is 0.4 m/s², which takes a
-penguin from rest to its 0.5 m/s walking speed in 1.25 s without damping, and in
-about 2 s with the 2 s velocity relaxation of :func:`huddle_env.sph.advance_bodies`."""
+DRIVE_SLOPE = _scene_default("drive_slope")
+"""Slope of the huddle drive, (m/s²)/°C (``Behaviour.drive_slope``, calibrated)."""
 
 
 def _check_finite_real(name: str, value: float) -> float:
@@ -119,7 +120,7 @@ def wind_chill(
         w_V = smoothstep((V - 4.8 km/h) / (5.0 - 4.8 km/h))
         w_T = smoothstep((max_temperature - T) / temperature_blend)
 
-    Why this blend: the Environment Canada chart (DESIGN §4) starts at 5 km/h
+    Why this blend: the Environment Canada chart (docs/model.md) starts at 5 km/h
     with the full formula, and the index has no chill at or below 4.8 km/h, so
     the ramp must lie in (4.8, 5.0] km/h; smoothstep makes T_wc C¹ there
     (a linear ramp would leave kinks) at the price of a 1.5× steeper maximum
@@ -172,19 +173,18 @@ def metabolic_heat_loss(
 
     :param t_wc: wind-chill temperature, °C.
     :param body_temperature: T_b, °C; default 37.7 (article).
-    :param conductance: C, W/(°C·m²); default 0.104 (article; with A = 1 m² the
-        product is 0.104 W/°C). Must be >= 0.
-    :param area: exposed area A, m², scalar or per penguin (broadcast); default
+    :param conductance: C, W/°C per unit A; default 0.104 (article). Must be >= 0.
+    :param area: exposed area A (dimensionless), scalar or per penguin (broadcast); default
         1 (article). Must be >= 0.
     :return: heat loss, W (negative where T_wc > T_b).
     """
     tb = _check_finite_real("body_temperature", body_temperature)
     c = _check_finite_real("conductance", conductance)
     if c < 0:
-        raise ValueError(f"conductance must be >= 0 W/(°C·m²); got {conductance!r}")
+        raise ValueError(f"conductance must be >= 0 W/°C; got {conductance!r}")
     a = np.asarray(area, dtype=float)
     if not np.all(np.isfinite(a)) or np.any(a < 0):
-        raise ValueError(f"area must be finite and >= 0 m²; got {area!r}")
+        raise ValueError(f"area must be finite and >= 0; got {area!r}")
     return np.asarray(c * (tb - np.asarray(t_wc, dtype=float)) * a)[()]
 
 
@@ -271,8 +271,7 @@ def huddle_drive(
     :param t_wc: wind-chill temperature, °C.
     :param lower: LCT, °C; default -10 (article).
     :param upper: UCT, °C; default 20 (article).
-    :param slope: (m/s²)/°C, >= 0; default 0.02 (*calibration pending*, see
-        :data:`DRIVE_SLOPE`).
+    :param slope: (m/s²)/°C, >= 0; default :data:`DRIVE_SLOPE` (the scene's ``drive_slope``).
     :param max_drive: cap on |b|, m/s², > 0, or ``None`` for no cap (default).
     :return: b, m/s² (0-d for scalar input).
     """

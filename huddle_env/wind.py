@@ -1,4 +1,4 @@
-"""2-D incompressible Navier–Stokes wind on the staggered (MAC) grid (DESIGN §1.1).
+"""2-D incompressible Navier–Stokes wind on the staggered (MAC) grid (docs/model.md, "Wind").
 
     ∂u/∂t + ∇·(u u) = −∇p/ρ + ν ∇²u + f − (χ/η) u,      ∇·u = 0
 
@@ -17,7 +17,7 @@ One step of :class:`WindSolver` (projection method, first order in time):
    cases) and weighs q_up more as it grows. Two choices of q_up
    (``advection=``):
 
-   - ``"limited"`` (default): the TVD-limited MUSCL face value from the
+   - ``"limited"``: the TVD-limited MUSCL face value from the
      upwind side, ``q_up = q_L + ½ ψ(r) (q_R − q_L)``, r = (q_L − q_LL)/(q_R − q_L)
      (mirrored for a < 0), with the Koren limiter
      ψ = max(0, min(2r, (2 + r)/3, 2)) (the κ = 1/3 third-order upwind-biased
@@ -30,7 +30,7 @@ One step of :class:`WindSolver` (projection method, first order in time):
      in both stages). Forward Euler would add the anti-diffusion −a² dt/2 of
      a centred-in-space explicit scheme (≈ 0.05 m²/s at a = 5 m/s and the
      huddle's step 0.004 s, more than ν_eff = 0.02); Heun cancels it;
-   - ``"hybrid"``: q_up = donor cell, forward Euler: the numerical diffusion
+   - ``"hybrid"`` (default, the scene's ``wind_advection``): q_up = donor cell, forward Euler: the numerical diffusion
      added is ``max(0, |a| Δ/2 − ν)``, first-order donor cell at high cell
      Reynolds number (~0.6 m²/s at the huddle, 30 x ν_eff: boundary layers of
      the scheme, not of ν_eff; benchmarks/results/wind_advection.md).
@@ -43,7 +43,7 @@ One step of :class:`WindSolver` (projection method, first order in time):
    carried (classical Chorin: ``p = ρ φ/dt``).
 
 Why incremental: classical penalise-then-project leaves a flow of ~dt·∇p/ρ
-inside a dense cluster of obstacles (the "Brinkman leak", DESIGN §6) at every
+inside a dense cluster of obstacles (the "Brinkman leak") at every
 step, because the projection re-fills the penalised cells. With the last
 pressure gradient in the predictor, the increment φ → 0 in a steady flow and
 the steady state is the discrete Brinkman balance ``(χ/η) u = R − ∇p/ρ``:
@@ -124,6 +124,7 @@ from .boundaries import SIDES, Inflow, Outflow, Periodic, Wall, validate_boundar
 from .errors import NumericalInstabilityError, check_finite
 from .grid import Grid
 from .pressure import PoissonSolver, axis_kind
+from .scene import default as _scene_default
 
 __all__ = ["WindSolver", "Inflow", "Outflow", "Wall", "Periodic", "ADVECTION_SCHEMES", "LIMITERS",
            "DEFAULT_ADVECTION", "DEFAULT_LIMITER", "DEFAULT_PENALTY_TIME", "DEFAULT_CFL",
@@ -134,24 +135,23 @@ __all__ = ["WindSolver", "Inflow", "Outflow", "Wall", "Periodic", "ADVECTION_SCH
 #: η ∇p/(ρ χ): measured in a dense huddle of 50 touching discs at Δ = 0.25 m,
 #: 5 m/s (mean / max speed inside, m/s): η = 1e-3: 1.1e-2 / 7.2e-2;
 #: 1e-4: 1.0e-3 / 7.8e-3; 1e-5: 1.1e-4 / 7.9e-4; 1e-6: 4.4e-5 / 1.5e-4, with the
-#: drag unchanged (114.2 N/m) from 1e-4 down. 1e-5 s: the leak ~1e-4 m/s that
-#: DESIGN §6 found acceptable, at one pressure solve per step; below it the
+#: drag unchanged (114.2 N/m) from 1e-4 down. 1e-5 s: a leak of ~1e-4 m/s
+#: at one pressure solve per step; below it the
 #: leak stops falling ∝ η (the transient dominates).
 DEFAULT_PENALTY_TIME = 1e-5
 #: Safety factor on the monotonicity bound (<= 1 is stable for the linearised
-#: scheme). 0.5 leaves room for the wind to speed up within a step; the
-#: paper scene (200 discs, Δ = 0.25 m, 30 s) was also measured stable at 0.8 and 1.0.
-DEFAULT_CFL = 0.5
-#: Penalise/project passes per step. 1 (one pressure solve per step) is
-#: enough with the incremental projection (leak table in
+#: scheme): the scene's ``wind_cfl`` (benchmarks/results/wind_step.md).
+DEFAULT_CFL = _scene_default("wind_cfl")
+#: Penalise/project passes per step: the scene's ``projection_iterations``. 1 (one pressure solve
+#: per step) is enough with the incremental projection (leak table in
 #: benchmarks/results/wind_convergence.md); more passes cut the transient
 #: leak after the obstacles move, at one pressure solve each.
-DEFAULT_PROJECTION_ITERATIONS = 1
+DEFAULT_PROJECTION_ITERATIONS = _scene_default("projection_iterations")
 #: Momentum advection schemes: "limited" (TVD-limited MUSCL face values + Heun / SSP-RK2) and
 #: "hybrid" (central blended with donor cell at cell Péclet number > 2, forward Euler).
 ADVECTION_SCHEMES = ("limited", "hybrid")
-#: Default advection scheme (benchmarks/results/wind_advection.md).
-DEFAULT_ADVECTION = "limited"
+#: Default advection scheme: the scene's ``wind_advection`` (benchmarks/results/wind_advection.md).
+DEFAULT_ADVECTION = _scene_default("wind_advection")
 #: Face-value limiters of the limited scheme.
 LIMITERS = ("koren", "mc")
 #: Default limiter (benchmarks/results/wind_advection.md).
@@ -636,7 +636,7 @@ def _sample_faces(up, vp, h, px, py, out):
 
 
 # Serial kernels: parallel=True (prange over columns of the divergence, and an
-# earlier column-parallel predictor) measured slower on the 2-core test machine
+# a column-parallel predictor) measured slower on the 2-core test machine
 # (benchmarks/results/wind_step.md). fastmath=True is safe for the instability
 # check: NaN/inf still propagate through the arithmetic into the probe sum, which
 # is tested in Python.
@@ -710,12 +710,15 @@ class WindSolver:
     :param boundaries: ``{side: spec}`` for west/east/south/north (missing sides: no-slip wall).
     :param solid: solid fraction χ at cell centres, (nx, ny) in [0, 1], or None.
     :param penalty_time: Brinkman relaxation time η, s (> 0); default :data:`DEFAULT_PENALTY_TIME`.
-    :param projection_iterations: penalise/project passes per step (>= 1).
-    :param cfl: safety factor in (0, 1] on the stable step used by :meth:`advance`.
+    :param projection_iterations: penalise/project passes per step (>= 1); default the scene's
+        ``projection_iterations``.
+    :param cfl: safety factor in (0, 1] on the stable step used by :meth:`advance`; default the
+        scene's ``wind_cfl``.
     :param body_force: uniform acceleration (fx, fy), m/s² (e.g. a pressure gradient driving a periodic channel).
     :param velocity: initial field passed to :meth:`reset`.
-    :param advection: momentum advection scheme, ``"limited"`` (default, TVD-limited MUSCL face values
-        + Heun) or ``"hybrid"`` (central / donor-cell blend, forward Euler); module docstring.
+    :param advection: momentum advection scheme, ``"limited"`` (TVD-limited MUSCL face values
+        + Heun) or ``"hybrid"`` (central / donor-cell blend, forward Euler); module docstring;
+        default the scene's ``wind_advection``.
     :param limiter: limiter of the limited scheme, ``"koren"`` (default) or ``"mc"``.
     :param incremental_pressure: True (default): the predictor carries the last
         step's pressure gradient and the projection solves for the increment

@@ -7,7 +7,7 @@ import os
 os.environ.setdefault("NUMBA_THREADING_LAYER", "workqueue")
 
 #: a tiny training scene: 4 penguins in a 10 m x 6 m box at 0.5 m
-#: (with the pre-calibration drive slope 0.02 (m/s²)/°C: birds walk at the cap, so seconds of simulated
+#: (with the strong drive slope 0.02 (m/s²)/°C: birds walk at the cap, so seconds of simulated
 #: time exercise motion, contacts and the moving obstacle mask; the calibrated 4e-4 takes minutes)
 TINY_SCENE = dict(scene="training", n_penguins=4, length_x=10.0, length_y=6.0,
                   placement_region=(2.0, 7.0, 1.0, 5.0), wind_spinup_time=2.0, drive_slope=0.02)

@@ -240,7 +240,7 @@ def test_wind_solver_net_inflow_without_outflow_refused():
 
 @pytest.fixture(scope="module")
 def wind_template():
-    w = WindSolver((12, 8), 0.5, 0.02, boundaries={"west": Inflow(5.0), "east": Outflow()})
+    w = WindSolver((12, 8), 0.5, 0.02, boundaries={"west": Inflow(5.0), "east": Outflow()}, advection="limited", cfl=0.5)
     w.advance(1.0)
     return w
 
@@ -344,7 +344,7 @@ def test_heat_solver_refuses_non_grid(grid):
 
 @pytest.fixture(scope="module")
 def heat_template():
-    h = HeatSolver(GRID, {"west": Inflow(2.0), "east": Outflow()})
+    h = HeatSolver(GRID, {"west": Inflow(2.0), "east": Outflow()}, advection="limited", implicit_tolerance=1e-8)
     u = np.full((9, 6), 2.0)
     v = np.zeros((8, 7))
     q = np.zeros((8, 6))

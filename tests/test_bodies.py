@@ -9,7 +9,9 @@ import numpy as np
 import pytest
 
 from huddle_env import sph
+from tests import reference_bodies as ref
 from huddle_env.bodies import BodyIntegrator, neighbour_pairs
+from huddle_env.placement import hex_lattice
 from huddle_env.scene import Scene
 
 B = Scene.paper().behaviour
@@ -52,25 +54,16 @@ class ReferenceLoop:
         lo0, hi0, lo1, hi1 = self.bounds
         for _ in range(n_sub):
             pairs, cand = self._neighbour_list()
-            acc = acc_drive + sph.contact_acceleration(self.positions, hard_core_distance=b["hard_core_distance"],
+            acc = acc_drive + ref.contact_acceleration(self.positions, hard_core_distance=b["hard_core_distance"],
                                                        contact_distance=b["contact_distance"],
                                                        stiffness=b["stiffness"], pairs=pairs)
             before = self.positions
-            self.positions, self.velocities = sph.advance_bodies(
+            self.positions, self.velocities = ref.advance_bodies(
                 self.positions, self.velocities, acc, h_sub, max_speed=b["max_speed"],
                 damping_time=b["damping_time"], min_distance=b["hard_core_distance"],
                 bounds=(lo0, hi0, lo1, hi1), candidates=cand)
             walked += np.hypot(*(self.positions - before).T)
         return self.positions, self.velocities, walked
-
-
-def hex_clump(n, spacing, centre):
-    """n points of a hexagonal lattice of the given spacing, m, nearest ``centre`` first."""
-    k = math.ceil(math.sqrt(n)) + 4
-    pts = np.array([(a * spacing + 0.5 * spacing * (b % 2), b * spacing * math.sqrt(3) / 2)
-                    for a in range(-k, k + 1) for b in range(-k, k + 1)])
-    order = np.argsort(np.hypot(*pts.T), kind="stable")
-    return pts[order[:n]] + np.asarray(centre, dtype=float)
 
 
 def toward_centre(x, strength=0.5):
@@ -87,13 +80,13 @@ def start(case, rng):
         x = np.column_stack([rng.uniform(*BOUNDS[:2], 200), rng.uniform(*BOUNDS[2:], 200)])
         return x, toward_centre
     if case == "clump":
-        return hex_clump(200, 0.4, (50.0, 25.0)), toward_centre
+        return hex_lattice(0.4, (50.0, 25.0), n=200), toward_centre
     if case == "wall":  # an overlapping clump pushed into the west wall
-        x = hex_clump(120, 0.45, (2.0, 25.0))
+        x = hex_lattice(0.45, (2.0, 25.0), n=120)
         x[:, 0] = np.maximum(x[:, 0], BOUNDS[0])
         return x, toward_west
     if case == "coincident":  # duplicates: zero-distance pairs for the contact filter and the projection
-        x = hex_clump(60, 0.6, (30.0, 20.0))
+        x = hex_lattice(0.6, (30.0, 20.0), n=60)
         x[10:20] = x[0]
         return x, toward_centre
     if case == "n1":
@@ -163,7 +156,7 @@ def _compare(case, skin, law, n_sub):
 
 
 def test_inputs_not_modified_and_outputs_fresh():
-    x = hex_clump(50, 0.4, (20.0, 20.0))
+    x = hex_lattice(0.4, (20.0, 20.0), n=50)
     v = np.zeros_like(x)
     a = toward_centre(x)
     xc, vc, ac = x.copy(), v.copy(), a.copy()
@@ -239,7 +232,7 @@ def test_neighbour_search_on_lattices_and_far_flung_points():
 # --------------------------------------------------------------------------- physics
 def test_free_crowd_keeps_its_centre_of_mass_and_projects_overlaps():
     """No walls, no drive, no cap active: contact forces and projection are symmetric, so the centre stays."""
-    x0 = hex_clump(200, 0.4, (10.0, 10.0))
+    x0 = hex_lattice(0.4, (10.0, 10.0), n=200)
     inf = math.inf
     # projection only (no soft force): one sub-step from rest moves the birds by the projection alone
     proj = BodyIntegrator(**dict(LAW, stiffness=0.0), bounds=(-inf, inf, -inf, inf), skin=0.3)

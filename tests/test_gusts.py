@@ -18,7 +18,7 @@ from .stress import TINY  # a tiny training scene with the strong drive
 
 def _channel(u0=2.0):
     b = {"west": Inflow(u0, temperature=-20.0), "east": Outflow(), "south": Wall(slip=True), "north": Wall(slip=True)}
-    return WindSolver((24, 12), 0.5, 0.02, boundaries=b)
+    return WindSolver((24, 12), 0.5, 0.02, boundaries=b, advection="limited", cfl=0.5)
 
 
 def test_set_inflow_sets_the_boundary_speed_and_the_field_follows():

@@ -11,6 +11,7 @@ from hypothesis import given, settings, strategies as st
 from huddle_env.boundaries import Inflow, Outflow, Periodic, Wall
 from huddle_env.errors import NumericalInstabilityError
 from huddle_env.grid import Grid
+from huddle_env.scene import Scene
 from huddle_env.heat import HEAT_DEFAULTS, LIMITERS, HeatSolver, deposit_heat
 
 AMBIENT = -25.0
@@ -63,7 +64,7 @@ def test_budget_closes_swirl_closed_box(advection):
     grid = Grid((40, 30), 0.25)
     u, v = swirl(grid, 8.0)
     assert np.max(np.abs(divergence(grid, u, v))) < 1e-12
-    heat = HeatSolver(grid, CLOSED, advection=advection, vertical_exchange_time=50.0)
+    heat = HeatSolver(grid, CLOSED, advection=advection, vertical_exchange_time=50.0, implicit_tolerance=1e-8)
     run_moving_source(heat, u, v, 300)
     b = heat.budget
     assert b["released"] > 0 and b["vertical_loss"] > 0
@@ -76,7 +77,7 @@ def test_budget_closes_inflow_outflow(advection):
     grid = Grid((48, 24), 0.25)
     u, v = swirl(grid, 3.0, uniform=5.0)
     heat = HeatSolver(grid, CHANNEL, advection=advection, vertical_exchange_time=200.0,
-                      diffusivity=1e-2)
+                      diffusivity=1e-2, implicit_tolerance=1e-8)
     run_moving_source(heat, u, v, 400, seed=1)
     b = heat.budget
     assert b["boundary_outflow"] > 0.1 * b["released"]  # heat has left through the east side
@@ -89,7 +90,7 @@ def test_budget_closes_even_for_a_divergent_flow():
     u = rng.uniform(-2, 2, (21, 16))
     v = rng.uniform(-2, 2, (20, 17))
     heat = HeatSolver(grid, {"west": Inflow(1.0), "east": Outflow(), "south": Outflow(),
-                             "north": Inflow(1.0, temperature=-20.0)})
+                             "north": Inflow(1.0, temperature=-20.0)}, advection="limited", implicit_tolerance=1e-8)
     run_moving_source(heat, u, v, 200, seed=2)
     b = heat.budget
     assert abs(b["residual"]) < 1e-9 * b["released"]
@@ -98,7 +99,7 @@ def test_budget_closes_even_for_a_divergent_flow():
 def test_warm_inflow_fills_the_channel_and_budget_counts_it():
     grid = Grid((20, 8), 0.5)
     bc = dict(CHANNEL, west=Inflow(5.0, temperature=-15.0))
-    heat = HeatSolver(grid, bc)
+    heat = HeatSolver(grid, bc, advection="limited", implicit_tolerance=1e-8)
     u = np.full((21, 8), 5.0)
     v = np.zeros((20, 9))
     heat.advance(10.0, u, v)  # 5 domain transits
@@ -112,7 +113,7 @@ def test_warm_inflow_fills_the_channel_and_budget_counts_it():
 def test_reversed_outflow_brings_in_ambient_air():
     grid = Grid((10, 6), 0.5)
     heat = HeatSolver(grid, {"west": Outflow(), "east": Outflow(), "south": Wall(), "north": Wall()},
-                      diffusivity=0.0)
+                      diffusivity=0.0, advection="limited", implicit_tolerance=1e-8)
     heat.reset(np.full(grid.shape, 0.0))
     u = np.full((11, 6), 2.0)  # enters at the west outflow side, leaves at the east
     v = np.zeros((10, 7))
@@ -127,7 +128,7 @@ def test_reversed_outflow_brings_in_ambient_air():
 def test_uniform_ambient_stays_uniform(advection):
     grid = Grid((32, 24), 0.25)
     u, v = swirl(grid, 6.0, uniform=5.0)
-    heat = HeatSolver(grid, CHANNEL, advection=advection)
+    heat = HeatSolver(grid, CHANNEL, advection=advection, implicit_tolerance=1e-8)
     heat.advance(3.0, u, v)
     assert np.max(np.abs(heat.temperature - AMBIENT)) <= 1e-12
 
@@ -136,7 +137,7 @@ def test_uniform_ambient_stays_uniform(advection):
 def test_periodic_box_conserves_heat(advection):
     grid = Grid((32, 32), 0.25)
     X, Y = grid.cell_centres()
-    heat = HeatSolver(grid, PERIODIC, advection=advection)
+    heat = HeatSolver(grid, PERIODIC, advection=advection, implicit_tolerance=1e-8)
     heat.reset(AMBIENT + 10.0 * np.exp(-((X - 3) ** 2 + (Y - 4) ** 2)))
     u = np.full((33, 32), 5.0)
     v = np.full((32, 33), -3.0)
@@ -163,7 +164,7 @@ def test_limited_scheme_maximum_principle(advection, limiter, boundaries):
     else:
         bc = CLOSED if boundaries == "closed" else CHANNEL
         u, v = swirl(grid, 7.0, uniform=0.0 if boundaries == "closed" else 5.0)
-    heat = HeatSolver(grid, bc, advection=advection, limiter=limiter, diffusivity=1e-3, cfl=1.0)
+    heat = HeatSolver(grid, bc, advection=advection, limiter=limiter, diffusivity=1e-3, cfl=1.0, implicit_tolerance=1e-8)
     heat.reset(t0)
     lo, hi = t0.min(), t0.max()
     dt = heat.stable_time_step(u, v)
@@ -183,7 +184,7 @@ def test_maximum_principle_property(seed, amplitude, limiter, advection, uniform
     u, v = faces_from_stream_function(
         grid, lambda x, y: amplitude * np.sin(np.pi * x / 6.0) * np.sin(2 * np.pi * y / 5.0) + uniform * y)
     bc = CHANNEL if uniform > 0 else CLOSED
-    heat = HeatSolver(grid, bc, advection=advection, limiter=limiter, cfl=1.0, diffusivity=0.0)
+    heat = HeatSolver(grid, bc, advection=advection, limiter=limiter, cfl=1.0, diffusivity=0.0, implicit_tolerance=1e-8)
     heat.reset(t0)
     dt = heat.stable_time_step(u, v)
     for _ in range(30):
@@ -201,9 +202,9 @@ def test_limited_scheme_is_less_diffusive_than_upwind():
     v = np.zeros((80, 21))
     peaks = {}
     for scheme in ("limited", "limited_lw", "upwind"):
-        heat = HeatSolver(grid, PERIODIC, advection=scheme, diffusivity=0.0)
+        heat = HeatSolver(grid, PERIODIC, advection=scheme, diffusivity=0.0, implicit_tolerance=1e-8)
         heat.reset(blob)
-        dt = HeatSolver(grid, PERIODIC, diffusivity=0.0).stable_time_step(np.full((81, 20), 14.0), v)
+        dt = HeatSolver(grid, PERIODIC, diffusivity=0.0, advection="limited", implicit_tolerance=1e-8).stable_time_step(np.full((81, 20), 14.0), v)
         n = int(math.ceil(4.0 / dt))
         for _ in range(n):  # one transit of the 20 m box
             heat.step(4.0 / n, u, v)
@@ -222,7 +223,7 @@ def sine_advection_l1_error(n: int, advection: str, limiter: str) -> float:
     def exact(t):
         return AMBIENT + 5 * (np.cos(k * (X - dx / 2 - 3 * t)) - np.cos(k * (X + dx / 2 - 3 * t))) / (k * dx)
 
-    heat = HeatSolver(grid, PERIODIC, advection=advection, limiter=limiter, diffusivity=0.0)
+    heat = HeatSolver(grid, PERIODIC, advection=advection, limiter=limiter, diffusivity=0.0, implicit_tolerance=1e-8)
     heat.reset(exact(0.0))
     heat.advance(10.0 / 3.0, np.full((n + 1, 4), 3.0), np.zeros((n, 5)))
     return float(np.mean(np.abs(heat.temperature - exact(10.0 / 3.0))))
@@ -251,7 +252,7 @@ def gaussian_diffusion_error(n: int) -> float:
         s2 = s0**2 + 2 * kappa * t
         return AMBIENT + 5.0 * (s0**2 / s2) * np.exp(-r2 / (2 * s2))
 
-    heat = HeatSolver(grid, PERIODIC, diffusivity=kappa)
+    heat = HeatSolver(grid, PERIODIC, diffusivity=kappa, advection="limited", implicit_tolerance=1e-8)
     heat.reset(exact(0.0))
     zero_u, zero_v = np.zeros((n + 1, n)), np.zeros((n, n + 1))
     heat.advance(t_end, zero_u, zero_v)
@@ -271,7 +272,7 @@ def test_pure_diffusion_gaussian_second_order():
 def test_vertical_exchange_exact_exponential_decay():
     grid = Grid((10, 8), 0.25)
     tau = 30.0
-    heat = HeatSolver(grid, CLOSED, vertical_exchange_time=tau, diffusivity=0.0)
+    heat = HeatSolver(grid, CLOSED, vertical_exchange_time=tau, diffusivity=0.0, advection="limited", implicit_tolerance=1e-8)
     heat.reset(np.full(grid.shape, AMBIENT + 10.0))
     zero_u, zero_v = np.zeros((11, 8)), np.zeros((10, 9))
     h0 = heat.heat_content()
@@ -331,7 +332,7 @@ def test_deposit_heat_outside_domain_is_clamped():
 
 def test_sample_bilinear_and_clamped():
     grid = Grid((10, 8), 0.5)
-    heat = HeatSolver(grid, CLOSED)
+    heat = HeatSolver(grid, CLOSED, advection="limited", implicit_tolerance=1e-8)
     X, Y = grid.cell_centres()
     heat.reset(2.0 * X - 3.0 * Y + 1.0)
     pts = np.array([[1.1, 2.3], [0.25, 0.25], [4.75, 3.75], [2.0, 1.0]])
@@ -343,7 +344,7 @@ def test_sample_bilinear_and_clamped():
 
 def test_sample_wraps_on_periodic_sides():
     grid = Grid((8, 8), 0.5)
-    heat = HeatSolver(grid, PERIODIC)
+    heat = HeatSolver(grid, PERIODIC, advection="limited", implicit_tolerance=1e-8)
     t = np.zeros(grid.shape)
     t[0, 0], t[-1, 0] = 1.0, 3.0
     heat.reset(t)
@@ -355,27 +356,27 @@ def test_sample_wraps_on_periodic_sides():
 
 def test_stable_time_step_is_enforced_and_advance_substeps():
     grid = Grid((20, 10), 0.25)
-    heat = HeatSolver(grid, CHANNEL, diffusivity=5e-4)
+    heat = HeatSolver(grid, CHANNEL, diffusivity=5e-4, advection="limited", implicit_tolerance=1e-8)
     u = np.full((21, 10), 5.0)
     v = np.zeros((20, 11))
     dt = heat.stable_time_step(u, v)
     assert dt == pytest.approx(0.9 / (10.0 / 0.25 + 5e-4 * 5 / 0.0625))
-    up = HeatSolver(grid, CHANNEL, advection="upwind")
+    up = HeatSolver(grid, CHANNEL, advection="upwind", implicit_tolerance=1e-8)
     assert up.stable_time_step(u, v) == pytest.approx(2 * dt, rel=2e-3)
-    lw = HeatSolver(grid, CHANNEL, advection="limited_lw", diffusivity=0.0)
+    lw = HeatSolver(grid, CHANNEL, advection="limited_lw", diffusivity=0.0, implicit_tolerance=1e-8)
     assert lw.stable_time_step(u, v) == pytest.approx(0.9 * 0.25 / 5.0)  # Courant 0.9 in 1-D
     heat.step(dt, u, v)
     with pytest.raises(ValueError, match=r"dt = .*stable time step"):
         heat.step(1.01 * dt, u, v)
     assert heat.advance(1.0, u, v) == math.ceil(1.0 / dt)
     assert heat.advance(0.0, u, v) == 0
-    calm = HeatSolver(grid, CLOSED, diffusivity=0.0)
+    calm = HeatSolver(grid, CLOSED, diffusivity=0.0, advection="limited", implicit_tolerance=1e-8)
     assert calm.stable_time_step(np.zeros((21, 10)), np.zeros((20, 11))) == math.inf
 
 
 def test_nan_raises_numerical_instability_with_field_and_place():
     grid = Grid((10, 8), 0.25)
-    heat = HeatSolver(grid, CLOSED)
+    heat = HeatSolver(grid, CLOSED, advection="limited", implicit_tolerance=1e-8)
     heat.temperature[3, 4] = np.nan
     with pytest.raises(NumericalInstabilityError, match="air temperature") as info:
         heat.step(0.01, np.zeros((11, 8)), np.zeros((10, 9)))
@@ -403,7 +404,7 @@ def test_bad_parameters_name_themselves(kwargs, name):
 
 def test_bad_arrays_name_themselves():
     grid = Grid((6, 4), 0.25)
-    heat = HeatSolver(grid, CLOSED)
+    heat = HeatSolver(grid, CLOSED, advection="limited", implicit_tolerance=1e-8)
     u, v, q = np.zeros((7, 4)), np.zeros((6, 5)), np.zeros((6, 4))
     with pytest.raises(ValueError, match="u must"):
         heat.step(0.01, np.zeros((6, 4)), v, q)
@@ -456,9 +457,11 @@ def test_defaults_have_one_home():
 
     table = parameter_table()
     assert all(f"`{name}`" in table for name in HEAT_DEFAULTS)
+    air = Scene().air
     heat = HeatSolver(Grid((4, 4), 0.25))
-    assert heat.diffusivity == 5e-4 and heat.layer_height == 1.2 and heat.limiter == "mc"
-    assert heat.energy_per_kelvin == pytest.approx(1.4224 * 1000.0 * 1.2 * 0.0625)
+    assert heat.diffusivity == air.eddy_diffusivity and heat.layer_height == air.layer_height
+    assert heat.limiter == "mc"
+    assert heat.energy_per_kelvin == pytest.approx(air.air_density * air.air_heat_capacity * air.layer_height * 0.0625)
 
 
 # --------------------------------------------------------------------------- implicit scheme
@@ -487,7 +490,7 @@ def test_implicit_budget_closes_at_large_courant_numbers(boundaries):
     else:
         bc = CLOSED if boundaries == "closed" else CHANNEL
         u, v = swirl(grid, 8.0, uniform=0.0 if boundaries == "closed" else 5.0)
-    heat = HeatSolver(grid, bc, advection="implicit", vertical_exchange_time=600.0)
+    heat = HeatSolver(grid, bc, advection="implicit", vertical_exchange_time=600.0, implicit_tolerance=1e-8)
     assert heat.stable_time_step(u, v) == math.inf
     dt = 1.0  # Courant number ~ 40
     _moving_source_fixed_dt(heat, u, v, 30, dt)

@@ -20,14 +20,7 @@ from huddle_env.metrics import (
     second_moment_ellipse,
     tnz_fraction,
 )
-
-
-def hex_lattice(spacing: float, radius: float, centre=(0.0, 0.0)) -> np.ndarray:
-    n = int(radius / spacing) + 2
-    r, c = np.meshgrid(np.arange(-2 * n, 2 * n + 1), np.arange(-n - 1, n + 2), indexing="ij")
-    pts = np.stack([(c + 0.5 * (r % 2)) * spacing, r * spacing * math.sqrt(3) / 2], axis=-1).reshape(-1, 2)
-    pts = pts[np.hypot(pts[:, 0], pts[:, 1]) <= radius]
-    return pts + np.asarray(centre)
+from huddle_env.placement import hex_lattice
 
 
 def hex_patch(spacing: float, ncols: int, nrows: int) -> np.ndarray:
@@ -36,8 +29,8 @@ def hex_patch(spacing: float, ncols: int, nrows: int) -> np.ndarray:
 
 
 def test_two_separated_lattices_are_two_huddles():
-    a = hex_lattice(0.6, 3.0)
-    b = hex_lattice(0.6, 2.0, centre=(12.0, 1.0))
+    a = hex_lattice(0.6, radius=3.0)
+    b = hex_lattice(0.6, radius=2.0, centre=(12.0, 1.0))
     stray = np.array([[40.0, 40.0], [40.5, 40.0]])  # a pair: below min_members
     x = np.vstack([b, a, stray])
     huddles = find_huddles(x)
@@ -77,7 +70,7 @@ def test_density_of_hexagonal_patch():
     a = 0.62
     number_density = 2 / (math.sqrt(3) * a**2)
     for radius in (4.0, 8.0):
-        disc = hex_lattice(a, radius)
+        disc = hex_lattice(a, radius=radius)
         h = find_huddles(disc)[0]
         # the hull runs through the rim centres, excluding about half a spacing
         # of rim: density exceeds the number density by ~ a/R
@@ -100,7 +93,7 @@ def test_ellipse_axes_of_filled_ellipse():
     assert abs(angle - theta) < 0.05
     # and on a lattice filling the ellipse (at 0.6 m spacing the rows cut the
     # minor axis 3.6 % short; at 0.3 m 1.6 %)
-    g = hex_lattice(0.3, 10.0)
+    g = hex_lattice(0.3, radius=10.0)
     g = g[(g[:, 0] / a) ** 2 + (g[:, 1] / b) ** 2 <= 1]
     h = metrics.huddle_stats(g, np.arange(len(g)))
     np.testing.assert_allclose(h["ellipse_axes_m"], [2 * a, 2 * b], rtol=0.03)
@@ -110,7 +103,7 @@ def test_ellipse_axes_of_filled_ellipse():
 
 def test_classification_of_disc_in_wind():
     a = 0.6
-    disc = hex_lattice(a, 4.0, centre=(10.0, 5.0))
+    disc = hex_lattice(a, radius=4.0, centre=(10.0, 5.0))
     members = np.arange(len(disc))
     codes, names = classify_positions(disc, members, wind_direction=(1.0, 0.0))
     assert names == CLASS_NAMES == ("interior", "windward", "leeward", "side")
@@ -135,7 +128,7 @@ def test_classification_of_disc_in_wind():
 
 
 def test_perimeter_rule_details():
-    g = hex_lattice(0.6, 3.0)
+    g = hex_lattice(0.6, radius=3.0)
     centre = int(np.argmin(np.hypot(*g.T)))
     holey = np.delete(g, centre + 1, axis=0)  # a vacancy next to the centre
     mask = perimeter_mask(holey, np.arange(len(holey)))
@@ -159,7 +152,7 @@ def test_tnz_fraction():
 
 
 def test_radial_profile_of_linear_function():
-    g = hex_lattice(0.3, 5.0, centre=(2.0, -1.0))
+    g = hex_lattice(0.3, radius=5.0, centre=(2.0, -1.0))
     rr = np.hypot(*(g - (2.0, -1.0)).T)
     values = 3.0 + 2.0 * rr  # linear in r
     R = 5.0
@@ -179,7 +172,7 @@ def test_radial_profile_of_linear_function():
 
 
 def test_huddle_radius():
-    disc = hex_lattice(0.6, 4.0)
+    disc = hex_lattice(0.6, radius=4.0)
     assert huddle_radius(disc, np.arange(len(disc)), "max") == pytest.approx(np.hypot(*disc.T).max())
     assert 3.4 < huddle_radius(disc, np.arange(len(disc))) < 4.0
     with pytest.raises(ValueError, match="method"):
@@ -187,7 +180,7 @@ def test_huddle_radius():
 
 
 def test_huddle_summary_values():
-    disc = hex_lattice(0.6, 4.0)
+    disc = hex_lattice(0.6, radius=4.0)
     loner = np.array([[30.0, 0.0]])
     x = np.vstack([disc, loner])
     n = len(x)

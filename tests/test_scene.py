@@ -74,14 +74,86 @@ def test_unknown_keyword_raises():
         Scene.preset("arctic")
 
 
-def test_readme_parameter_table_is_generated_from_the_code():
+def test_parameter_tables_are_generated_from_the_code():
+    """docs/model.md always carries the generated table; README does where it has the markers."""
     from pathlib import Path
 
-    from huddle_env.scene import README_BEGIN, README_END
+    from huddle_env.scene import README_BEGIN, README_END, TABLE_FILES
 
-    text = (Path(__file__).resolve().parents[1] / "README.md").read_text()
-    table = text.split(README_BEGIN, 1)[1].split(README_END, 1)[0].strip()
-    assert table == parameter_table().strip(), "run `python -m huddle_env.scene --readme`"
+    root = Path(__file__).resolve().parents[1]
+    assert "docs/model.md" in TABLE_FILES and README_BEGIN in (root / "docs" / "model.md").read_text()
+    for name in TABLE_FILES:
+        text = (root / name).read_text()
+        if README_BEGIN not in text:
+            continue
+        table = text.split(README_BEGIN, 1)[1].split(README_END, 1)[0].strip()
+        assert table == parameter_table().strip(), f"{name}: run `python -m huddle_env.scene --readme`"
+
+
+def _keyword_defaults(fn) -> dict:
+    import inspect
+
+    return {k: v.default for k, v in inspect.signature(fn).parameters.items() if v.default is not inspect._empty}
+
+
+def test_module_defaults_are_the_scene_defaults():
+    """One home per parameter: every module constant and keyword default that stands for a scene
+    parameter equals that parameter's default in the Scene (the modules read them from there)."""
+    from huddle_env import coupling, heat, metrics, sph, thermal, wind
+    from huddle_env.scene import default
+
+    s = Scene()
+    get = s.get
+    assert all(default(k) == get(k) for k in Scene.field_names())
+    with pytest.raises(ValueError, match="unknown scene parameter"):
+        default("drive")
+    constants = {
+        (thermal, "BODY_TEMPERATURE"): "body_temperature", (thermal, "CONDUCTANCE"): "conductance",
+        (thermal, "EXPOSED_AREA"): "exposed_area", (thermal, "DRIVE_SLOPE"): "drive_slope",
+        (thermal, "LOWER_CRITICAL_TEMPERATURE"): "lower_critical_temperature",
+        (thermal, "UPPER_CRITICAL_TEMPERATURE"): "upper_critical_temperature",
+        (sph, "SMOOTHING_LENGTH"): "smoothing_length", (sph, "BODY_RADIUS"): "body_radius",
+        (sph, "HARD_CORE_DISTANCE"): "hard_core_distance", (sph, "CONTACT_DISTANCE"): "contact_distance",
+        (sph, "CONTACT_STIFFNESS"): "contact_stiffness", (sph, "MAX_SPEED"): "max_speed",
+        (sph, "DAMPING_TIME"): "damping_time", (sph, "REST_DENSITY"): "sph_rest_density",
+        (sph, "PRESSURE_STIFFNESS"): "sph_pressure_stiffness",
+        (wind, "DEFAULT_CFL"): "wind_cfl", (wind, "DEFAULT_ADVECTION"): "wind_advection",
+        (wind, "DEFAULT_PROJECTION_ITERATIONS"): "projection_iterations",
+    }
+    for (module, name), field in constants.items():
+        assert getattr(module, name) == get(field), f"{module.__name__}.{name} != Scene {field}"
+    keywords = {
+        thermal.metabolic_heat_loss: {"body_temperature": "body_temperature", "conductance": "conductance",
+                                      "area": "exposed_area"},
+        thermal.in_thermoneutral_zone: {"lower": "lower_critical_temperature", "upper": "upper_critical_temperature"},
+        thermal.huddle_drive: {"lower": "lower_critical_temperature", "upper": "upper_critical_temperature",
+                               "slope": "drive_slope"},
+        metrics.tnz_fraction: {"lower": "lower_critical_temperature", "upper": "upper_critical_temperature"},
+        sph.cubic_spline_kernel: {"h": "smoothing_length"},
+        sph.density: {"h": "smoothing_length"},
+        sph.equation_of_state: {"rest_density": "sph_rest_density", "stiffness": "sph_pressure_stiffness"},
+        sph.pressure_acceleration: {"h": "smoothing_length", "rest_density": "sph_rest_density",
+                                    "stiffness": "sph_pressure_stiffness"},
+        sph.resolve_overlaps: {"min_distance": "hard_core_distance"},
+        sph.stable_body_time_step: {"contact_stiffness": "contact_stiffness", "hard_core_distance": "hard_core_distance",
+                                    "contact_distance": "contact_distance", "max_speed": "max_speed",
+                                    "damping_time": "damping_time"},
+        sph.local_crowd_centre: {"h": "smoothing_length"},
+        sph.huddle_direction: {"mode": "direction", "h": "smoothing_length"},
+        coupling.exposure_ring: {"offset_cells": "exposure_offset_cells"},
+        coupling.ring_offsets: {"offset_cells": "exposure_offset_cells"},
+        wind.WindSolver: {"cfl": "wind_cfl", "advection": "wind_advection",
+                          "projection_iterations": "projection_iterations"},
+        heat.HeatSolver: {"diffusivity": "eddy_diffusivity", "ambient": "air_temperature",
+                          "layer_height": "layer_height", "air_density": "air_density",
+                          "air_heat_capacity": "air_heat_capacity",
+                          "vertical_exchange_time": "vertical_exchange_time", "advection": "heat_advection",
+                          "cfl": "heat_cfl", "implicit_tolerance": "heat_tolerance"},
+    }
+    for fn, fields in keywords.items():
+        got = _keyword_defaults(fn)
+        for kw, field in fields.items():
+            assert got[kw] == get(field), f"{fn.__qualname__}({kw}=...) default {got[kw]!r} != Scene {field} {get(field)!r}"
 
 
 def test_numerics_presets_apply_and_fields_beside_them_win():
@@ -91,7 +163,7 @@ def test_numerics_presets_apply_and_fields_beside_them_win():
     assert ref.domain.grid_spacing == 0.25 and ref.numerics.coupling_dt == 0.02
     assert ref.numerics.wind_refresh_interval == 0.0 and ref.numerics.wind_advection == "limited"
     assert ref.numerics.heat_every == 1 and ref.numerics.body_dt == 0.02  # every field on the 0.02 s step
-    for name in ("accurate", "article"):  # the presets measured in session 2 keep their settings
+    for name in ("accurate", "article"):  # the article presets keep the article's stepping
         nm = Scene.paper(numerics=name).numerics
         assert (nm.heat_every, nm.heat_tolerance, nm.wind_cfl, nm.wind_settle_time, nm.wind_settle_passes) == (1, 1e-8, 0.5, 3.0, 0)
     assert Scene.paper(numerics="fast") == Scene.paper()  # fast = the field defaults

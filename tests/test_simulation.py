@@ -10,7 +10,7 @@ from huddle_env.simulation import CheckpointError
 from huddle_env.sph import max_overlap
 
 SMALL = dict(n_penguins=12, length_x=16.0, length_y=10.0, placement_region=(3.0, 12.0, 2.0, 8.0),
-             wind_spinup_time=4.0, drive_slope=0.02)  # the strong pre-calibration drive: motion within seconds
+             wind_spinup_time=4.0, drive_slope=0.02)  # a strong drive (50x the calibrated slope): motion within seconds
 
 
 def small(**kw) -> Scene:

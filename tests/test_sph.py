@@ -10,18 +10,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.integrate import quad
 
+from huddle_env.placement import hex_lattice
 from huddle_env import sph
-
-
-def hex_lattice(spacing: float, radius: float, centre=(0.0, 0.0)) -> np.ndarray:
-    """Hexagonal lattice points of the given spacing (m) inside a disc (m)."""
-    n = int(radius / spacing) + 2
-    rows = np.arange(-2 * n, 2 * n + 1)
-    cols = np.arange(-n - 1, n + 2)
-    r, c = np.meshgrid(rows, cols, indexing="ij")
-    pts = np.stack([(c + 0.5 * (r % 2)) * spacing, r * spacing * math.sqrt(3) / 2], axis=-1).reshape(-1, 2)
-    pts = pts[np.hypot(pts[:, 0], pts[:, 1]) <= radius]
-    return pts + np.asarray(centre)
+from tests import reference_bodies as ref
 
 
 def brute_pairs(x: np.ndarray, radius: float):
@@ -101,7 +92,7 @@ def test_neighbour_pairs_large_set_is_fast_and_sorted():
 # --------------------------------------------------------------------------- density
 @pytest.mark.parametrize("spacing,h", [(0.6, 10.0), (0.6, 0.9), (0.6, 1.2), (1.0, 1.0)])
 def test_density_of_hexagonal_lattice(spacing, h):
-    lattice = hex_lattice(spacing, 2 * h + 4 * spacing)
+    lattice = hex_lattice(spacing, radius=2 * h + 4 * spacing)
     number_density = 2 / (math.sqrt(3) * spacing**2)
     interior = lattice[np.hypot(lattice[:, 0], lattice[:, 1]) < 2 * spacing]
     rho = sph.density_at(interior, lattice, h)
@@ -156,19 +147,19 @@ def test_pressure_acceleration_conserves_momentum_and_repels():
 
 def test_contact_acceleration_law_and_momentum():
     x = np.array([[0.0, 0.0], [0.6, 0.0], [10.0, 0.0], [10.5, 0.0]])
-    a = sph.contact_acceleration(x, stiffness=20.0)
+    a = ref.contact_acceleration(x, stiffness=20.0)
     np.testing.assert_allclose(a[0], [-20.0 * 0.05, 0.0])
     np.testing.assert_allclose(a[1], [20.0 * 0.05, 0.0])
     np.testing.assert_allclose(a[3], [20.0 * 0.1, 0.0])  # capped at the hard core
     rng = np.random.default_rng(5)
     y = rng.uniform(0, 5, (200, 2))
     v = rng.normal(0, 0.3, (200, 2))
-    b = sph.contact_acceleration(y, v, damping=3.0)
+    b = ref.contact_acceleration(y, v, damping=3.0)
     assert np.abs(b.sum(axis=0)).max() < 1e-12 * max(np.abs(b).sum(), 1.0)
     with pytest.raises(ValueError, match="contact_distance"):
-        sph.contact_acceleration(y, contact_distance=0.5, hard_core_distance=0.55)
+        ref.contact_acceleration(y, contact_distance=0.5, hard_core_distance=0.55)
     with pytest.raises(ValueError, match="velocities"):
-        sph.contact_acceleration(y, damping=1.0)
+        ref.contact_acceleration(y, damping=1.0)
 
 
 # --------------------------------------------------------------------------- hard core
@@ -182,7 +173,7 @@ def test_resolve_overlaps_separates_and_is_deterministic():
     np.testing.assert_allclose(y.mean(axis=0), x.mean(axis=0), atol=1e-12)
     np.testing.assert_array_equal(sph.resolve_overlaps(x, 0.55), y)
     # no overlap, nothing moves
-    z = hex_lattice(0.6, 3.0)
+    z = hex_lattice(0.6, radius=3.0)
     np.testing.assert_array_equal(sph.resolve_overlaps(z, 0.55), z)
 
 
@@ -199,8 +190,8 @@ def test_dense_run_never_overlaps_and_respects_speed_cap(dt):
     assert dt <= sph.stable_body_time_step()
     worst_core = 0.0
     for _ in range(300):
-        a = 3.0 * sph.huddle_direction(x) + sph.contact_acceleration(x)
-        x, v = sph.advance_bodies(x, v, a, dt)
+        a = 3.0 * sph.huddle_direction(x) + ref.contact_acceleration(x)
+        x, v = ref.advance_bodies(x, v, a, dt)
         worst_core = max(worst_core, sph.max_overlap(x, sph.HARD_CORE_DISTANCE))
         assert np.hypot(v[:, 0], v[:, 1]).max() <= sph.MAX_SPEED * (1 + 1e-12)
     assert worst_core <= sph.OVERLAP_TOLERANCE
@@ -214,26 +205,26 @@ def test_advance_bodies_relaxation_cap_and_out():
     x = np.array([[0.0, 0.0], [5.0, 0.0]])
     v = np.array([[0.4, 0.0], [0.0, -0.3]])
     a = np.zeros_like(x)
-    x1, v1 = sph.advance_bodies(x, v, a, 0.1, damping_time=2.0, min_distance=None)
+    x1, v1 = ref.advance_bodies(x, v, a, 0.1, damping_time=2.0, min_distance=None)
     np.testing.assert_allclose(v1, v / (1 + 0.1 / 2.0))
     np.testing.assert_allclose(x1, x + 0.1 * v1)
     # a huge acceleration is capped at the walking speed, also after the projection
     big = np.array([[100.0, 0.0], [0.0, 100.0]])
-    x2, v2 = sph.advance_bodies(x, v, big, 0.1)
+    x2, v2 = ref.advance_bodies(x, v, big, 0.1)
     np.testing.assert_allclose(np.hypot(*v2.T), sph.MAX_SPEED)
     # velocities follow the corrected positions
     np.testing.assert_allclose(v2, (x2 - x) / 0.1)
     xo, vo = np.empty_like(x), np.empty_like(v)
-    r = sph.advance_bodies(x, v, big, 0.1, out=(xo, vo))
+    r = ref.advance_bodies(x, v, big, 0.1, out=(xo, vo))
     assert r[0] is xo and r[1] is vo
     np.testing.assert_array_equal(xo, x2)
     # no damping
-    _, v3 = sph.advance_bodies(x, v, a, 0.1, damping_time=np.inf, min_distance=None)
+    _, v3 = ref.advance_bodies(x, v, a, 0.1, damping_time=np.inf, min_distance=None)
     np.testing.assert_array_equal(v3, v)
     with pytest.raises(ValueError, match="dt"):
-        sph.advance_bodies(x, v, a, 0.0)
+        ref.advance_bodies(x, v, a, 0.0)
     with pytest.raises(ValueError, match="damping_time"):
-        sph.advance_bodies(x, v, a, 0.1, damping_time=0.0)
+        ref.advance_bodies(x, v, a, 0.1, damping_time=0.0)
 
 
 def test_advance_bodies_pressed_penguins_stop():
@@ -242,7 +233,7 @@ def test_advance_bodies_pressed_penguins_stop():
     v = np.zeros_like(x)
     a = np.array([[1.0, 0.0], [-1.0, 0.0]])
     for _ in range(20):
-        x, v = sph.advance_bodies(x, v, a, 0.05)
+        x, v = ref.advance_bodies(x, v, a, 0.05)
     np.testing.assert_allclose(np.hypot(*(x[1] - x[0])), 0.55, atol=sph.OVERLAP_TOLERANCE)
     np.testing.assert_allclose(v, 0.0, atol=1e-2)
 
@@ -265,7 +256,7 @@ def test_stable_body_time_step():
     # energy it started with (symplectic Euler, modified-energy bound)
     k, d_hc, d_c = 200.0, 0.3, 0.65
     dt = sph.stable_body_time_step(contact_stiffness=k, hard_core_distance=d_hc, contact_distance=d_c, max_speed=1e3, safety=1.0)
-    x = hex_lattice(0.6, 3.0) + np.random.default_rng(8).normal(0, 0.02, (len(hex_lattice(0.6, 3.0)), 2))
+    x = hex_lattice(0.6, radius=3.0) + np.random.default_rng(8).normal(0, 0.02, (len(hex_lattice(0.6, radius=3.0)), 2))
 
     def spring_energy(y):
         i, j = sph.neighbour_pairs(y, d_c)
@@ -275,8 +266,8 @@ def test_stable_body_time_step():
     u0 = spring_energy(x)
     v = np.zeros_like(x)
     for _ in range(300):
-        a = sph.contact_acceleration(x, stiffness=k, hard_core_distance=d_hc, contact_distance=d_c)
-        x, v = sph.advance_bodies(x, v, a, dt, damping_time=np.inf, min_distance=None, max_speed=1e3)
+        a = ref.contact_acceleration(x, stiffness=k, hard_core_distance=d_hc, contact_distance=d_c)
+        x, v = ref.advance_bodies(x, v, a, dt, damping_time=np.inf, min_distance=None, max_speed=1e3)
         assert 0.5 * np.sum(v * v) <= 1.5 * u0
 
 
@@ -295,8 +286,8 @@ def test_huddle_direction_global():
 
 
 def test_huddle_direction_local_forms_separate_targets():
-    a = hex_lattice(0.6, 3.0, centre=(0.0, 0.0))
-    b = hex_lattice(0.6, 3.0, centre=(60.0, 0.0))
+    a = hex_lattice(0.6, radius=3.0, centre=(0.0, 0.0))
+    b = hex_lattice(0.6, radius=3.0, centre=(60.0, 0.0))
     lone = np.array([[30.0, 30.0]])
     x = np.vstack([a, b, lone])
     e = sph.huddle_direction(x, mode="local", h=10.0)

@@ -16,7 +16,7 @@ from huddle_env.thermal import (
 
 KMH = 1.0 / 3.6  # m/s per km/h
 
-# Environment Canada chart (DESIGN §4), rounded to 1 °C.
+# Environment Canada chart (docs/model.md, "Verification references"), rounded to 1 °C.
 CHART_SPEEDS_KMH = [5.0, 10.0, 20.0, 40.0]
 CHART = {
     -10.0: [-13, -15, -18, -21],
@@ -50,7 +50,7 @@ def test_full_formula_from_five_kmh_and_below_blend_band():
 
 
 def test_raw_formula_jumps_at_threshold():
-    # The reason for the blend (DESIGN §6): ~5 °C at -25 °C.
+    # The reason for the blend (docs/model.md, "Exposure and heat loss"): ~5 °C at -25 °C.
     jump = -25.0 - wind_chill_formula(-25.0, 4.8 * KMH)
     assert 4.0 < jump < 6.0
 
@@ -137,7 +137,7 @@ def test_huddle_drive_zones():
     assert huddle_drive(-30.0) > huddle_drive(-20.0) > 0.0  # toward, growing as T_wc falls
     np.testing.assert_array_equal(huddle_drive(np.linspace(-10.0, 20.0, 31)), 0.0)
     assert huddle_drive(30.0) < huddle_drive(25.0) < 0.0  # away
-    np.testing.assert_allclose(huddle_drive(-30.0), 0.02 * 20.0)
+    np.testing.assert_allclose(huddle_drive(-30.0, slope=0.02), 0.02 * 20.0)
     np.testing.assert_allclose(huddle_drive(-30.0, slope=0.1, max_drive=1.5), 1.5)
     np.testing.assert_allclose(huddle_drive(40.0, slope=0.1, max_drive=1.5), -1.5)
 
@@ -147,11 +147,6 @@ def test_huddle_drive_continuous_and_linear():
     b = huddle_drive(t, slope=0.05)
     assert _max_adjacent_jump(b) <= 0.05 * (t[1] - t[0]) * (1 + 1e-9)
     assert np.all(np.diff(b) <= 0)  # non-increasing in T_wc
-
-
-def test_default_drive_reaches_walking_speed_in_seconds():
-    # The "calibration pending" default: at -30 °C, 0.5 m/s within ~ a few s.
-    assert 0.5 / huddle_drive(-30.0) < 3.0
 
 
 def test_huddle_drive_rejects_bad_parameters():

@@ -12,12 +12,13 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from benchmarks.wind_advection import numerical_viscosity
-from benchmarks.wind_convergence import (cavity, dense_huddle_leak, hex_cluster, poiseuille, reference_dir,
+from benchmarks.wind_convergence import (cavity, dense_huddle_leak, poiseuille, reference_dir,
                                          taylor_green)
 from huddle_env.coupling import solid_fraction
 from huddle_env.errors import NumericalInstabilityError
 from huddle_env.grid import Grid
-from huddle_env.wind import DEFAULT_ADVECTION, Inflow, Outflow, Periodic, Wall, WindSolver
+from huddle_env.placement import hex_lattice
+from huddle_env.wind import Inflow, Outflow, Periodic, Wall, WindSolver
 
 STREAM = {"west": Inflow(5.0), "east": Outflow(), "south": Wall(slip=True), "north": Wall(slip=True)}
 
@@ -78,7 +79,7 @@ def _translating_taylor_green(n, advection, box=4.0, nu=0.01, speed=5.0, amplitu
                              uy - d * np.cos(k * (x - ux * t)) * np.sin(k * (y - uy * t)))
 
     periodic = {side: Periodic() for side in ("west", "east", "south", "north")}
-    s = WindSolver((n, n), box / n, nu, boundaries=periodic, advection=advection, velocity=exact(0.0))
+    s = WindSolver((n, n), box / n, nu, boundaries=periodic, advection=advection, velocity=exact(0.0), cfl=0.5)
     s.advance(t_end)
     xu, yu = np.meshgrid(s.grid.x_faces, s.grid.y_centres, indexing="ij")
     return float(np.sqrt(np.mean((s.u - exact(s.time)(xu, yu)[0]) ** 2)))
@@ -115,7 +116,7 @@ def test_reference_dir_found():
 def test_divergence_round_off_with_moving_obstacles():
     nx, ny, dx, U = 96, 48, 0.25, 5.0
     s = WindSolver((nx, ny), dx, 0.02, boundaries={"west": Inflow(lambda y: U * (1 + 0.2 * np.sin(y))),
-                                                    "east": Outflow(), "south": Wall(), "north": Wall(slip=True)})
+                                                    "east": Outflow(), "south": Wall(), "north": Wall(slip=True)}, advection="limited", cfl=0.5)
     rng = np.random.default_rng(3)
     pos = np.column_stack([rng.uniform(4, 20, 40), rng.uniform(2, 10, 40)])
     worst = 0.0
@@ -130,7 +131,7 @@ def test_divergence_round_off_with_moving_obstacles():
 
 
 def test_outflow_takes_the_inflow_flux():
-    s = WindSolver((40, 20), 0.25, 0.02, boundaries=STREAM)
+    s = WindSolver((40, 20), 0.25, 0.02, boundaries=STREAM, advection="limited", cfl=0.5)
     s.advance(0.5)
     assert np.isclose(s.u[-1].sum(), s.u[0].sum(), rtol=1e-12)
 
@@ -140,7 +141,7 @@ def test_outflow_takes_the_inflow_flux():
 
 def test_advance_respects_stable_time_step_and_step_rejects_larger():
     s = WindSolver((40, 20), 0.25, 0.02, boundaries=STREAM,
-                   solid=solid_fraction(Grid((40, 20), 0.25), np.array([[3.0, 2.5]]), 0.5))
+                   solid=solid_fraction(Grid((40, 20), 0.25), np.array([[3.0, 2.5]]), 0.5), advection="limited", cfl=0.5)
     seen = []
     original = s._step  # the unchecked step that advance() takes (step() checks, then takes it)
 
@@ -160,13 +161,13 @@ def test_advance_respects_stable_time_step_and_step_rejects_larger():
 
 def test_stable_time_step_formula():
     for advection in ("hybrid", "limited"):
-        s = WindSolver((10, 10), 0.1, 0.5, advection=advection)  # no flow: explicit diffusion limit cfl Δ²/(4ν)
+        s = WindSolver((10, 10), 0.1, 0.5, advection=advection, cfl=0.5)  # no flow: explicit diffusion limit cfl Δ²/(4ν)
         assert np.isclose(s.stable_time_step(), 0.5 * 0.01 / (4 * 0.5))
-    s = WindSolver((10, 10), 0.1, 0.0, boundaries={"west": Inflow(2.0), "east": Outflow()}, advection="hybrid")
+    s = WindSolver((10, 10), 0.1, 0.0, boundaries={"west": Inflow(2.0), "east": Outflow()}, advection="hybrid", cfl=0.5)
     assert np.isclose(s.stable_time_step(), 0.5 * 0.1 / 2.0)  # advective: cfl Δ/|u| for max(ν, |u|Δ/2) = |u|Δ/2
-    s = WindSolver((10, 10), 0.1, 0.01, boundaries={"west": Inflow(2.0), "east": Outflow()}, advection="limited")
+    s = WindSolver((10, 10), 0.1, 0.01, boundaries={"west": Inflow(2.0), "east": Outflow()}, advection="limited", cfl=0.5)
     assert np.isclose(s.stable_time_step(), 0.5 / (2 * 2.0 / 0.1 + 4 * 0.01 / 0.01))  # cfl/(2(|u|+|v|)/Δ + 4ν/Δ²)
-    still = WindSolver((8, 8), 0.25, 0.0)  # no flow, no viscosity: no limit, one step
+    still = WindSolver((8, 8), 0.25, 0.0, advection="limited", cfl=0.5)  # no flow, no viscosity: no limit, one step
     assert still.stable_time_step() == np.inf and still.advance(1.0) == 1 and still.time == 1.0
 
 
@@ -174,13 +175,13 @@ def test_stable_time_step_formula():
 def test_high_cell_reynolds_number_stays_bounded(advection):
     """ν = 0 at cell Re = ∞: donor cell (hybrid) or the limiter keeps the flow round a body bounded."""
     s = WindSolver((80, 40), 0.25, 0.0, boundaries=STREAM, advection=advection,
-                   solid=solid_fraction(Grid((80, 40), 0.25), np.array([[5.0, 5.0]]), 1.0))
+                   solid=solid_fraction(Grid((80, 40), 0.25), np.array([[5.0, 5.0]]), 1.0), cfl=0.5)
     s.advance(10.0)
     assert np.abs(s.u).max() < 3 * 5.0
 
 
 def test_non_finite_field_raises_instability_error():
-    s = WindSolver((20, 10), 0.25, 0.02, boundaries=STREAM)
+    s = WindSolver((20, 10), 0.25, 0.02, boundaries=STREAM, advection="limited", cfl=0.5)
     s.u[7, 4] = np.nan
     with pytest.raises(NumericalInstabilityError) as info:
         s.step(0.5 * s.stable_time_step() if np.isfinite(s.stable_time_step()) else 1e-3)
@@ -194,7 +195,7 @@ def test_non_finite_field_raises_instability_error():
 def test_disc_in_uniform_stream_blocks_flow_and_drags_downstream():
     s = WindSolver((120, 60), 0.1, 0.02, density=1.4224, boundaries={"west": Inflow(1.0), "east": Outflow(),
                                                                        "south": Wall(slip=True),
-                                                                       "north": Wall(slip=True)})
+                                                                       "north": Wall(slip=True)}, advection="limited", cfl=0.5)
     chi = solid_fraction(s.grid, np.array([[3.0, 3.0]]), 0.5)
     s.set_solid(chi)
     s.advance(6.0)
@@ -216,14 +217,14 @@ def test_disc_in_uniform_stream_blocks_flow_and_drags_downstream():
 def test_dense_huddle_interior_is_calm():
     """50 touching discs at Δ = 0.25 m: the defaults (incremental projection, 1 pass, η = 1e-5 s) keep the
     interior below 1e-3 x U at most and 2e-4 x U on average (measured ~8e-4 and ~1.1e-4 m/s at U = 5 m/s)."""
-    r = dense_huddle_leak(iterations=1, incremental=True, advection=DEFAULT_ADVECTION)
+    r = dense_huddle_leak(iterations=1, incremental=True, advection="limited")
     print("dense huddle, incremental, 1 pass:", r)
     assert r["max"] < 5e-3 and r["mean"] < 1e-3
     assert r["drag_x"] > 0
 
 
 def test_classical_chorin_leaks_and_iterations_cut_it():
-    """DESIGN §6: penalise-then-project (Chorin) leaks ~dt·∇p through a huddle; repeated passes cut it."""
+    """Penalise-then-project (Chorin) leaks ~dt·∇p through a huddle; repeated passes cut it."""
     one = dense_huddle_leak(iterations=1, incremental=False, t_end=4.0)
     ten = dense_huddle_leak(iterations=10, incremental=False, t_end=4.0)
     print("Chorin leak mean: 1 pass", one["mean"], "10 passes", ten["mean"])
@@ -232,8 +233,8 @@ def test_classical_chorin_leaks_and_iterations_cut_it():
 
 
 def test_settle_reduces_leak():
-    s = WindSolver((160, 80), 0.25, 0.02, boundaries=STREAM, incremental_pressure=False)
-    chi = solid_fraction(s.grid, hex_cluster(50, 0.5, (10.0, 10.0)), 0.25)
+    s = WindSolver((160, 80), 0.25, 0.02, boundaries=STREAM, incremental_pressure=False, advection="limited", cfl=0.5)
+    chi = solid_fraction(s.grid, hex_lattice(0.5, (10.0, 10.0), n=50), 0.25)
     s.set_solid(chi)
     s.advance(2.0)
     inside = chi > 0.5
@@ -248,7 +249,7 @@ def test_settle_reduces_leak():
 
 
 def test_api_shapes_sample_and_reset():
-    s = WindSolver((30, 20), 0.5, 0.02, boundaries=STREAM)
+    s = WindSolver((30, 20), 0.5, 0.02, boundaries=STREAM, advection="limited", cfl=0.5)
     assert s.u.shape == (31, 20) and s.v.shape == (30, 21) and s.pressure.shape == (30, 20)
     assert np.allclose(s.u, 5.0) and np.allclose(s.v, 0.0)  # default: uniform field matching the inflow
     assert s.velocity_at_cells().shape == (30, 20, 2)
@@ -257,7 +258,7 @@ def test_api_shapes_sample_and_reset():
     # bilinear sampling reproduces a linear field exactly away from the walls
     periodic = {side: Periodic() for side in ("west", "east", "south", "north")}
     t = WindSolver((16, 16), 1.0, 0.1, boundaries=periodic,
-                   velocity=lambda x, y: (np.sin(2 * np.pi * x / 16), np.cos(2 * np.pi * y / 16)))
+                   velocity=lambda x, y: (np.sin(2 * np.pi * x / 16), np.cos(2 * np.pi * y / 16)), advection="limited", cfl=0.5)
     xf = t.grid.x_faces[3]
     yc = t.grid.y_centres[5]
     assert np.isclose(t.sample(np.array([[xf, yc]]))[0, 0], t.u[3, 5])
@@ -271,7 +272,7 @@ def test_api_shapes_sample_and_reset():
 
 def test_moving_lid_and_profile_inflow():
     s = WindSolver((20, 10), 0.1, 0.1, boundaries={"west": Inflow(lambda y: 4 * y * (1 - y)), "east": Outflow(),
-                                                   "south": Wall(), "north": Wall()})
+                                                   "south": Wall(), "north": Wall()}, advection="limited", cfl=0.5)
     assert np.allclose(s.u[0], 4 * s.grid.y_centres * (1 - s.grid.y_centres))
     s.advance(0.1)
     assert np.allclose(s.u[0], 4 * s.grid.y_centres * (1 - s.grid.y_centres))
@@ -304,7 +305,7 @@ def test_bad_input_names_the_parameter(kwargs, name):
 
 
 def test_set_solid_validates():
-    s = WindSolver((10, 8), 0.25, 0.01)
+    s = WindSolver((10, 8), 0.25, 0.01, advection="limited", cfl=0.5)
     with pytest.raises(ValueError, match="solid"):
         s.set_solid(np.zeros((8, 10)))
     with pytest.raises(ValueError, match="solid"):
@@ -320,7 +321,7 @@ def test_stream_from_every_side_is_exactly_uniform_and_solenoidal(inflow_side):
     b = {side: Wall(slip=True) for side in ("west", "east", "south", "north")}
     b[inflow_side] = Inflow(3.0)
     b[OPPOSITE[inflow_side]] = Outflow()
-    s = WindSolver((24, 16), 0.5, 0.05, boundaries=b)
+    s = WindSolver((24, 16), 0.5, 0.05, boundaries=b, advection="limited", cfl=0.5)
     s.advance(1.0)
     sign = 1.0 if inflow_side in ("west", "south") else -1.0
     along_x = inflow_side in ("west", "east")
@@ -332,7 +333,7 @@ def test_stream_from_every_side_is_exactly_uniform_and_solenoidal(inflow_side):
 def test_outflow_on_two_sides_with_obstacle():
     """Dirichlet pressure at both ends of an axis (DST-II): inflow south, outflow north, west and east."""
     s = WindSolver((32, 32), 0.25, 0.02, boundaries={"south": Inflow(2.0), "north": Outflow(), "west": Outflow(),
-                                                     "east": Outflow()})
+                                                     "east": Outflow()}, advection="limited", cfl=0.5)
     s.set_solid(solid_fraction(s.grid, np.array([[4.0, 3.0]]), 0.75))
     s.advance(2.0)
     assert np.abs(s.divergence()).max() * 0.25 / 2.0 < 1e-10
@@ -343,7 +344,7 @@ def test_outflow_on_two_sides_with_obstacle():
 @given(seed=st.integers(0, 10_000), n_discs=st.integers(1, 60))
 def test_random_obstacles_keep_divergence_at_round_off(seed, n_discs):
     rng = np.random.default_rng(seed)
-    s = WindSolver((48, 24), 0.25, 0.02, boundaries=STREAM)
+    s = WindSolver((48, 24), 0.25, 0.02, boundaries=STREAM, advection="limited", cfl=0.5)
     pos = np.column_stack([rng.uniform(0, 12, n_discs), rng.uniform(0, 6, n_discs)])
     s.set_solid(solid_fraction(s.grid, pos, 0.25))
     for _ in range(3):

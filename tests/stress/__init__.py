@@ -50,7 +50,7 @@ T_TOL = 1e-9
 
 #: a tiny box for the fast subset: 10 m x 6 m at 0.5 m
 TINY = dict(length_x=10.0, length_y=6.0, placement_region=(2.0, 7.0, 1.0, 5.0), wind_spinup_time=2.0,
-            drive_slope=0.02)  # the strong pre-calibration drive: birds move within seconds
+            drive_slope=0.02)  # a strong drive (50x the calibrated slope): birds move within seconds
 
 
 @dataclass
@@ -245,8 +245,8 @@ def run_gust_case(case: Case) -> dict:
     pos = sph.resolve_overlaps(pos, 0.55)
     chi = solid_fraction(grid, pos, 0.25)
     bnd = gust_boundaries(u0)
-    wind = WindSolver(shape, h, 0.02, density=1.4224, boundaries=bnd, solid=chi, cfl=0.5)
-    heat = HeatSolver(grid, bnd, ambient=-25.0)
+    wind = WindSolver(shape, h, 0.02, density=1.4224, boundaries=bnd, solid=chi, cfl=0.5, advection="limited")
+    heat = HeatSolver(grid, bnd, ambient=-25.0, advection="limited", implicit_tolerance=1e-8)
     q = deposit_heat(grid, pos, 6.5, 0.25)
     t_b = 37.7
     coupling = 0.5
@@ -284,9 +284,9 @@ def _edge_solvers(u0: float = 10.0):
     rng = np.random.default_rng(0)
     pos = sph.resolve_overlaps(np.column_stack([rng.uniform(8, 20, 20), rng.uniform(5, 10, 20)]), 0.55)
     chi = solid_fraction(grid, pos, 0.25)
-    wind = WindSolver(grid.shape, grid.spacing, 0.02, density=1.4224, boundaries=bnd, solid=chi)
+    wind = WindSolver(grid.shape, grid.spacing, 0.02, density=1.4224, boundaries=bnd, solid=chi, advection="limited", cfl=0.5)
     wind.advance(10.0)
-    heat = HeatSolver(grid, bnd, ambient=-25.0)
+    heat = HeatSolver(grid, bnd, ambient=-25.0, advection="limited", implicit_tolerance=1e-8)
     q = deposit_heat(grid, pos, 6.5, 0.25)
     heat.advance(5.0, wind.u, wind.v, q)
     return grid, bnd, wind, heat, q

@@ -87,7 +87,7 @@ def test_wind_instability_names_field_place_and_time():
 
 def test_heat_instability_names_field_place_and_time():
     grid = Grid((10, 6), 0.5)
-    heat = HeatSolver(grid, {})
+    heat = HeatSolver(grid, {}, advection="limited", implicit_tolerance=1e-8)
     heat.temperature[4, 2] = np.inf
     with pytest.raises(NumericalInstabilityError) as info:
         heat.step(0.1, np.zeros((11, 6)), np.zeros((10, 7)))
