@@ -1,4 +1,4 @@
-"""Penguins as SPH particles: kernel, neighbours, density, pressure, body contact and time stepping.
+"""Penguins as SPH particles: kernel, neighbours, density, pressure, hard core, stable body step, direction.
 
 Two length scales (docs/model.md, "Bodies"):
 
@@ -9,7 +9,8 @@ Two length scales (docs/model.md, "Bodies"):
 * the **body scale**: discs of radius r_p = 0.25 m (touching at 0.5 m), a soft
   contact repulsion between the hard-core distance 0.55 m and the contact
   distance 0.65 m, and a position-level hard-core projection that keeps every
-  pair at least 0.55 m apart (the values: docs/calibration.md).
+  pair at least 0.55 m apart (the values: docs/calibration.md; the body sub-step that applies
+  them: :mod:`huddle_env.bodies`).
 
 Arrays: positions and velocities are (N, 2) in m and m/s; accelerations
 (N, 2) in m/s²; density in birds/m² (mass m = 1 bird). Pair lists are two
