@@ -642,7 +642,7 @@ def local_crowd_centre(
 
 def huddle_direction(
     positions: ArrayLike,
-    mode: str = "global",
+    mode: str = _scene_default("direction"),
     h: float = SMOOTHING_LENGTH,
     pairs: tuple[ArrayLike, ArrayLike] | None = None,
     tolerance: float = 1e-9,
