@@ -27,6 +27,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from benchmarks._machine import machine  # noqa: E402
 from benchmarks._timing import write_rows  # noqa: E402
 from huddle_env import Scene, Simulation  # noqa: E402
 
@@ -93,7 +94,7 @@ def main(argv: list[str] | None = None) -> None:
     lines = ["# Long run (`python benchmarks/long_run.py`)", "",
              f"Training scene ({sc.penguins.n_penguins} penguins, {sc.domain.length_x:g} m × {sc.domain.length_y:g} m at "
              f"Δ = {sc.domain.grid_spacing:g} m, scene-default numerics), seed {args.seed}, {args.hours:g} simulated h "
-             f"in {rows[-1]['wall_s'] / 60:.1f} min wall (load average at the start {load0:.1f}).", "",
+             f"in {rows[-1]['wall_s'] / 60:.1f} min wall (load average at the start {load0:.1f}); {machine()}.", "",
              f"- heat budget closure: worst {max(r['budget_rel'] for r in rows):.1e} (relative), "
              f"released vs lost by the penguins: worst {max(r['released_vs_lost'] for r in rows):.1e};",
              f"- air temperature within [{min(r['T_min'] for r in rows):.3f}, {max(r['T_max'] for r in rows):.3f}] °C "

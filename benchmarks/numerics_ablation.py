@@ -50,7 +50,9 @@ def run(name: str, seed: int, n: int = 200) -> dict:
             if h and h[0]["n_members"] >= 0.9 * n:
                 formed = sim.time / 60.0
     m = sim.metrics()
-    return {"cfg": name, "seed": seed, "n": n, "tnz": round(m["tnz_fraction"], 3),
+    from benchmarks._machine import machine
+
+    return {"cfg": name, "seed": seed, "n": n, "machine": machine(), "tnz": round(m["tnz_fraction"], 3),
             "density": round(m["largest_density_per_m2"], 2), "area": round(m["largest_area_m2"], 1),
             "interior": round(m["interior_t_exp"], 2), "formed_min": formed, "wall": round(time.perf_counter() - t0, 1)}
 
@@ -60,7 +62,8 @@ def table(path: str) -> str:
     keys = ("tnz", "density", "area", "interior", "formed_min")
     lines = ["# Two-hour outcomes with one shortcut undone (`python benchmarks/numerics_ablation.py`)", "",
              "Paper scene, N = 200, 2 h, the built-in rule; mean ± sd over the seeds listed (the same seeds start from "
-             "the same positions as benchmarks/paper_reproduction.py's). Runs on a shared 2-core machine, several at once.", "",
+             "the same positions as benchmarks/paper_reproduction.py's), several runs at once on a shared machine: "
+             + ("; ".join(sorted({r["machine"] for r in rows if "machine" in r})) or "machine not recorded") + ".", "",
              "| configuration | what | seeds | TNZ | hull density (birds/m²) | hull area (m²) | interior T_exp (°C) | 90 % in one huddle (min) |",
              "|---|---|---|---|---|---|---|---|"]
     for name, (what, _) in CONFIGS.items():
