@@ -23,10 +23,7 @@ steps. The fully coupled reference is one call away:
 
 from __future__ import annotations
 
-import hashlib
-import io
 import math
-import pickle
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -37,6 +34,7 @@ from . import metrics as _metrics
 from . import sph, thermal
 from .boundaries import Inflow, Outflow, Periodic, Wall
 from .bodies import BodyIntegrator
+from .checkpoint import CHECKPOINT_MAGIC, CHECKPOINT_VERSION, CheckpointError  # noqa: F401  (re-exported)
 from .coupling import ring_offsets, ring_wind, solid_fraction
 from .errors import check_finite
 from .grid import Grid
@@ -44,19 +42,25 @@ from .heat import HeatSolver, deposit_heat
 from .placement import initial_positions
 from .scene import NUMERICS_PRESETS, Scene
 
-#: First bytes of a checkpoint file, then the format version.
-CHECKPOINT_MAGIC = b"HUDDLECK"
-CHECKPOINT_VERSION = 1
-
-
-class CheckpointError(ValueError):
-    """A checkpoint file is not one, is truncated, corrupted, or of another version."""
-
-
 #: Overrides that turn any scene into the fully coupled reference of DESIGN §1.4: the article's
 #: 0.25 m grid with the limited wind scheme, every field on the article's 0.02 s step and the wind
 #: time-marched every step (``Scene.replace(numerics="reference")`` does the same).
 REFERENCE_NUMERICS: dict[str, Any] = dict(NUMERICS_PRESETS["reference"])
+
+
+def check_positions(scene: Scene, x: np.ndarray, name: str = "positions") -> np.ndarray:
+    """``x``: (N, 2) float64 body centres, m, checked: the scene's N, finite, every body inside the
+    domain (the walls of the body integrator). Returns ``x``."""
+    d, p = scene.domain, scene.penguins
+    if x.shape != (p.n_penguins, 2):
+        raise ValueError(f"{name} must have shape ({p.n_penguins}, 2) (m); got {x.shape}")
+    if not np.all(np.isfinite(x)):
+        raise ValueError(f"{name} must be finite (m)")
+    r = p.body_radius
+    if x[:, 0].min() < r or x[:, 0].max() > d.length_x - r or x[:, 1].min() < r or x[:, 1].max() > d.length_y - r:
+        raise ValueError(f"{name} must keep every body inside the domain: centres within "
+                         f"[{r}, {d.length_x - r}] x [{r}, {d.length_y - r}] m")
+    return x
 
 
 def boundaries_for(scene: Scene) -> dict:
@@ -115,27 +119,14 @@ class Simulation:
             raise ValueError(f"seed must be a non-negative integer or None; got {seed!r}")
         self.scene = scene
         self.seed = seed
-        d, a, p, b, nm = scene.domain, scene.air, scene.penguins, scene.behaviour, scene.numerics
-        self.grid = Grid(d.shape, d.grid_spacing)
-        limit = sph.stable_body_time_step(contact_stiffness=b.contact_stiffness, damping_time=b.damping_time)
-        if nm.body_dt > limit:
-            raise ValueError(f"body_dt = {nm.body_dt} s exceeds the stable body step {limit:.4g} s "
-                             f"(contact_stiffness = {b.contact_stiffness} 1/s², damping_time = {b.damping_time} s)")
-        self._boundaries = boundaries_for(scene)
+        d, a, p = scene.domain, scene.air, scene.penguins
+        nm = scene.numerics
+        self._assemble()
         self.rng = np.random.default_rng(seed)
         if positions is None:
             self.positions = initial_positions(scene, self.rng)
         else:  # a warm start: bodies where the caller says (e.g. another run's state)
-            x = np.array(positions, dtype=np.float64)
-            if x.shape != (p.n_penguins, 2):
-                raise ValueError(f"positions must have shape ({p.n_penguins}, 2) (m); got {x.shape}")
-            if not np.all(np.isfinite(x)):
-                raise ValueError("positions must be finite (m)")
-            r = p.body_radius
-            if x[:, 0].min() < r or x[:, 0].max() > d.length_x - r or x[:, 1].min() < r or x[:, 1].max() > d.length_y - r:
-                raise ValueError(f"positions must keep every body inside the domain: centres within "
-                                 f"[{r}, {d.length_x - r}] x [{r}, {d.length_y - r}] m")
-            self.positions = x
+            self.positions = check_positions(scene, np.array(positions, dtype=np.float64), "positions")
         self.velocities = np.zeros_like(self.positions)
         n = p.n_penguins
         self.time = 0.0
@@ -146,16 +137,11 @@ class Simulation:
         self.last_step_distance = np.zeros(n)  # m walked over the last coupling step
         self.wind_refreshes = 0
         self._recording: Recording | None = None
-        self._chi = np.zeros(self.grid.shape)
         solid_fraction(self.grid, self.positions, p.body_radius, out=self._chi)
         # the wind: only when there is some
         self.wind = None
         if a.wind_speed > 0.0:
-            from .wind import WindSolver  # imported here: a calm scene never builds a wind solver
-            self.wind = WindSolver(shape=self.grid.shape, spacing=self.grid.spacing, viscosity=a.eddy_viscosity,
-                                   density=a.air_density, boundaries=self._boundaries, solid=self._chi,
-                                   projection_iterations=nm.projection_iterations, cfl=nm.wind_cfl,
-                                   advection=nm.wind_advection)
+            self.wind = self._make_wind(self._chi)
             if nm.wind_spinup_time > 0:
                 self.wind.advance(nm.wind_spinup_time)
             self._next_refresh = nm.wind_refresh_interval
@@ -163,18 +149,6 @@ class Simulation:
         self.wind_refreshes_skipped = 0
         self.inflow_speed = float(a.wind_speed)  # m/s, the west inflow now (set_wind_speed changes it)
         self._inflow_changed = False
-        r = p.body_radius
-        self._bodies = BodyIntegrator(  # the body sub-steps in one compiled call (Verlet list inside)
-            hard_core_distance=b.hard_core_distance, contact_distance=b.contact_distance,
-            stiffness=b.contact_stiffness, max_speed=b.max_speed, damping_time=b.damping_time,
-            bounds=(r, d.length_x - r, r, d.length_y - r), skin=nm.neighbour_skin)
-        self._zero_u = np.zeros((self.grid.nx + 1, self.grid.ny))
-        self._zero_v = np.zeros((self.grid.nx, self.grid.ny + 1))
-        self.heat = HeatSolver(self.grid, self._boundaries, diffusivity=a.eddy_diffusivity,
-                               ambient=a.air_temperature, layer_height=a.layer_height,
-                               air_density=a.air_density, air_heat_capacity=a.air_heat_capacity,
-                               vertical_exchange_time=a.vertical_exchange_time,
-                               advection=nm.heat_advection, cfl=nm.heat_cfl, implicit_tolerance=nm.heat_tolerance)
         self._heat_pending = np.zeros(n)  # J lost by each penguin since the last temperature step
         self._heat_count = 0              # coupling steps since the last temperature step
         if air_temperature is not None:
@@ -190,9 +164,45 @@ class Simulation:
                 self.heat.reset(field_)  # validates shape and finiteness; the budget starts here
             except ValueError as err:
                 raise ValueError(f"air_temperature: {err}") from None
+        self._update_exposure()
+
+    def _assemble(self) -> None:
+        """Build what follows from the scene alone: grid, boundaries, body integrator (no Verlet list yet),
+        temperature solver (ambient air), buffers and the exposure ring. The wind solver needs an obstacle
+        mask: :meth:`_make_wind`. (:meth:`__init__` and :func:`huddle_env.checkpoint.read` both start here.)"""
+        scene = self.scene
+        d, a, p, b, nm = scene.domain, scene.air, scene.penguins, scene.behaviour, scene.numerics
+        self.grid = Grid(d.shape, d.grid_spacing)
+        limit = sph.stable_body_time_step(contact_stiffness=b.contact_stiffness, damping_time=b.damping_time)
+        if nm.body_dt > limit:
+            raise ValueError(f"body_dt = {nm.body_dt} s exceeds the stable body step {limit:.4g} s "
+                             f"(contact_stiffness = {b.contact_stiffness} 1/s², damping_time = {b.damping_time} s)")
+        self._boundaries = boundaries_for(scene)
+        self._chi = np.zeros(self.grid.shape)  # solid fraction of the bodies now (solid_fraction fills it)
+        r = p.body_radius
+        self._bodies = BodyIntegrator(  # the body sub-steps in one compiled call (Verlet list inside)
+            hard_core_distance=b.hard_core_distance, contact_distance=b.contact_distance,
+            stiffness=b.contact_stiffness, max_speed=b.max_speed, damping_time=b.damping_time,
+            bounds=(r, d.length_x - r, r, d.length_y - r), skin=nm.neighbour_skin)
+        self._zero_u = np.zeros((self.grid.nx + 1, self.grid.ny))
+        self._zero_v = np.zeros((self.grid.nx, self.grid.ny + 1))
+        self.heat = HeatSolver(self.grid, self._boundaries, diffusivity=a.eddy_diffusivity,
+                               ambient=a.air_temperature, layer_height=a.layer_height,
+                               air_density=a.air_density, air_heat_capacity=a.air_heat_capacity,
+                               vertical_exchange_time=a.vertical_exchange_time,
+                               advection=nm.heat_advection, cfl=nm.heat_cfl, implicit_tolerance=nm.heat_tolerance)
         self._source = np.zeros(self.grid.shape)
         self._ring = ring_offsets(p.body_radius, self.grid.spacing, offset_cells=p.exposure_offset_cells)
-        self._update_exposure()
+
+    def _make_wind(self, solid: np.ndarray):
+        """A new wind solver of the scene (the mean inflow, projected; not spun up) around the obstacle mask ``solid``."""
+        from .wind import WindSolver  # imported here: a calm scene never builds a wind solver
+
+        a, nm = self.scene.air, self.scene.numerics
+        return WindSolver(shape=self.grid.shape, spacing=self.grid.spacing, viscosity=a.eddy_viscosity,
+                          density=a.air_density, boundaries=self._boundaries, solid=solid,
+                          projection_iterations=nm.projection_iterations, cfl=nm.wind_cfl,
+                          advection=nm.wind_advection)
 
     # ----------------------------------------------------------------- state
     @property
@@ -424,54 +434,30 @@ class Simulation:
 
     # ------------------------------------------------------------ checkpoint
     def save(self, path: str | Path) -> Path:
-        """Write a checkpoint: the whole state (fields, bodies, clocks, random stream).
+        """Write a checkpoint: the whole state (fields, bodies, clocks, random stream) as data.
 
-        Format: ``HUDDLECK`` magic, version (1 byte), payload length (8 bytes),
-        SHA-256 of the payload (32 bytes), payload (a pickle). Restoring with
-        :meth:`load` continues the run bit for bit.
+        Format (:mod:`huddle_env.checkpoint`): ``HUDDLECK`` magic, version (1 byte), payload length
+        (8 bytes), SHA-256 of the payload (32 bytes), payload: an ``.npz`` archive of the arrays and
+        ``state.json`` (the scene, the scalar state, the random generator's state). A recording in
+        progress is not included (:meth:`Recording.save` writes it). Restoring with :meth:`load`
+        continues the run bit for bit. The file is replaced atomically: a failed save leaves the
+        previous one intact.
         """
-        path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        rec, self._recording = self._recording, None  # recordings are written separately (Recording.save)
-        try:
-            payload = pickle.dumps(self, protocol=pickle.HIGHEST_PROTOCOL)
-        finally:
-            self._recording = rec
-        header = CHECKPOINT_MAGIC + bytes([CHECKPOINT_VERSION]) + len(payload).to_bytes(8, "little")
-        tmp = path.with_name(path.name + ".tmp")
-        with open(tmp, "wb") as fh:
-            fh.write(header + hashlib.sha256(payload).digest() + payload)
-        tmp.replace(path)
-        return path
+        from .checkpoint import write
+
+        return write(self, path)
 
     @classmethod
     def load(cls, path: str | Path) -> "Simulation":
-        """Restore a checkpoint written by :meth:`save`; refuses anything truncated or corrupted."""
-        path = Path(path)
-        data = path.read_bytes()
-        n_head = len(CHECKPOINT_MAGIC) + 1 + 8 + 32
-        if len(data) < n_head or not data.startswith(CHECKPOINT_MAGIC):
-            raise CheckpointError(f"{path}: not a huddle_env checkpoint (bad magic or too short)")
-        version = data[len(CHECKPOINT_MAGIC)]
-        if version != CHECKPOINT_VERSION:
-            raise CheckpointError(f"{path}: checkpoint version {version}; this huddle_env reads version {CHECKPOINT_VERSION}")
-        off = len(CHECKPOINT_MAGIC) + 1
-        length = int.from_bytes(data[off:off + 8], "little")
-        digest = data[off + 8:off + 40]
-        payload = data[n_head:]
-        if len(payload) != length:
-            raise CheckpointError(f"{path}: truncated checkpoint ({len(payload)} of {length} payload bytes)")
-        if hashlib.sha256(payload).digest() != digest:
-            raise CheckpointError(f"{path}: corrupted checkpoint (SHA-256 mismatch)")
-        try:
-            sim = _RestrictedUnpickler(io.BytesIO(payload)).load()
-        except CheckpointError:
-            raise
-        except Exception as err:  # a well-framed payload that is not a Simulation pickle
-            raise CheckpointError(f"{path}: checkpoint payload does not unpickle ({type(err).__name__}: {err})") from None
-        if not isinstance(sim, cls):
-            raise CheckpointError(f"{path}: checkpoint holds a {type(sim).__name__}, not a Simulation")
-        return sim
+        """Restore a checkpoint written by :meth:`save`; nothing in the file is executed (no pickle).
+
+        Raises :class:`CheckpointError` for anything else: truncated or corrupted files, another
+        version (the pickle checkpoints of version 1 included), members missing or unexpected,
+        arrays of the wrong dtype or shape, JSON of the wrong types or with unknown keys.
+        """
+        from .checkpoint import read
+
+        return read(cls, path)
 
     # --------------------------------------------------------------- metrics
     def tnz_fraction(self) -> float:
@@ -512,16 +498,3 @@ class Simulation:
         rec.air_temperature.append(self.heat.temperature[::s, ::s].astype(np.float32))
         while rec.next_time <= self.time + 1e-9:
             rec.next_time += rec.every
-
-
-class _RestrictedUnpickler(pickle.Unpickler):
-    """Unpickle only numpy, numba-free builtins and huddle_env classes (a checkpoint is data, not code)."""
-
-    _ALLOWED_PREFIXES = ("huddle_env.", "numpy", "builtins", "collections", "copyreg", "functools", "math")
-
-    def find_class(self, module: str, name: str):
-        if module == "builtins" and name in ("eval", "exec", "compile", "open", "__import__", "getattr"):
-            raise CheckpointError(f"checkpoint refers to forbidden builtins.{name}")
-        if not (module.startswith(self._ALLOWED_PREFIXES) or module == "huddle_env"):
-            raise CheckpointError(f"checkpoint refers to {module}.{name}, outside huddle_env/numpy")
-        return super().find_class(module, name)

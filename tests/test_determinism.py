@@ -125,16 +125,26 @@ def test_checkpoint_keeps_the_random_stream(tmp_path):
     assert sim.rng.random() == resumed.rng.random()
 
 
-def test_a_failed_save_leaves_the_previous_checkpoint_intact(tmp_path):
+def test_a_failed_save_leaves_the_previous_checkpoint_intact(tmp_path, monkeypatch):
     sim = Simulation(tiny(), seed=4)
     path = sim.save(tmp_path / "s.ck")
     good = path.read_bytes()
-    sim.unpicklable = lambda: None  # pickling now fails
-    with pytest.raises(Exception):
+    sim.velocities[0, 0] = np.nan  # a state no checkpoint may hold: refused before anything is written
+    with pytest.raises(ValueError, match="velocities holds NaN"):
         sim.save(path)
     assert path.read_bytes() == good
     assert not (tmp_path / "s.ck.tmp").exists()
-    del sim.unpicklable
+    sim.velocities[0, 0] = 0.0
+
+    def no_rename(src, dst):  # the write itself fails (e.g. a full disk) after the temporary file
+        raise OSError("no space left")
+
+    monkeypatch.setattr("huddle_env.checkpoint.os.replace", no_rename)
+    with pytest.raises(OSError, match="no space"):
+        sim.save(path)
+    assert path.read_bytes() == good
+    assert not (tmp_path / "s.ck.tmp").exists()
+    monkeypatch.undo()
     Simulation.load(path)
 
 
@@ -183,26 +193,9 @@ def test_checkpoint_with_trailing_bytes_is_refused(checkpoint_bytes, extra, tmp_
 
 
 def _forge(payload: bytes, version: int = CHECKPOINT_VERSION) -> bytes:
-    """A well-formed header (magic, version, length, digest) around any payload."""
+    """A well-formed header (magic, version, length, digest) around any payload (attacks: tests/test_checkpoint.py)."""
     return (CHECKPOINT_MAGIC + bytes([version]) + len(payload).to_bytes(8, "little")
             + hashlib.sha256(payload).digest() + payload)
-
-
-class _Evil:
-    def __reduce__(self):
-        return (os.system, ("echo pwned > /dev/null",))
-
-
-@pytest.mark.parametrize("payload, match", [
-    (pickle.dumps({"not": "a simulation"}), "not a Simulation"),
-    (pickle.dumps(_Evil()), "outside huddle_env"),
-    (pickle.dumps(eval), "forbidden|outside"),
-])
-def test_forged_checkpoints_are_refused(tmp_path, payload, match):
-    p = tmp_path / "forged.ck"
-    p.write_bytes(_forge(payload))
-    with pytest.raises(CheckpointError, match=match):
-        Simulation.load(p)
 
 
 def test_garbage_payload_raises_checkpoint_error(tmp_path):

@@ -1,0 +1,461 @@
+"""Checkpoints of a :class:`~huddle_env.simulation.Simulation` as data: arrays and JSON, no pickle.
+
+A checkpoint file is a frame around an ``.npz`` archive::
+
+    b"HUDDLECK" | version (1 byte) | payload length (8 bytes, little-endian) | SHA-256 of the payload (32 bytes) | payload
+
+The payload is a zip archive in NumPy's ``.npz`` layout, its members stored uncompressed:
+``state.json`` (the scene as :meth:`Scene.as_dict`, the scalar state, the random generator's
+``bit_generator.state``) and one ``<name>.npy`` per array (float64, C order). ``numpy.load``
+opens the payload as it is. The digest only detects damage (anyone can compute it); what keeps
+a crafted file from running code is that nothing on the load path can: JSON is parsed with
+:func:`json.loads`, each array's header (dtype, shape, byte count) is checked against what the
+scene implies before the array is read with ``allow_pickle=False``, and every value is checked
+(types, ranges, finiteness, bodies inside the walls) before a solver sees it.
+
+What is stored is what evolves: positions, velocities, counters, the temperature field and its
+budget, the wind's faces, pressure, predictor buffers, last obstacle mask and forces, the Verlet
+list's build positions, the random stream, and the exposure (T_wc, heat loss, ...) the next step
+starts from. What follows from the scene is rebuilt: grid, boundaries, Poisson solver, the wind's
+face masks, the Verlet pairs (found again from their build positions), the current solid fraction
+(from the positions), and the work arrays every step rewrites before reading them. The
+continuation is bit for bit (tests/test_checkpoint.py).
+
+Version 1 files (a pickle inside the same frame) are refused: unpickling can run code from the file.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import io
+import json
+import math
+import os
+import zipfile
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+#: First bytes of a checkpoint file, then the format version.
+CHECKPOINT_MAGIC = b"HUDDLECK"
+#: Version 2: the ``.npz`` + JSON payload described above (version 1 was a pickle; refused).
+CHECKPOINT_VERSION = 2
+#: ``state.json`` must declare this format name.
+FORMAT = "huddle_env.Simulation"
+#: Largest ``state.json`` read, bytes (a checkpoint's is ~3 kB).
+MAX_JSON_BYTES = 1 << 20
+#: Largest ``.npy`` header accepted, bytes (NumPy writes 128).
+MAX_NPY_HEADER = 4096
+
+_HEAD = len(CHECKPOINT_MAGIC) + 1 + 8 + 32
+_F8 = np.dtype("<f8")
+
+
+class CheckpointError(ValueError):
+    """A checkpoint file is not one, is truncated, corrupted, of another version, or holds
+    something other than a simulation's state (wrong members, dtypes, shapes, JSON types or keys)."""
+
+
+# --------------------------------------------------------------------------- what is stored
+#: per-penguin arrays of the Simulation: attribute -> trailing shape
+_SIM_ARRAYS = {"positions": (2,), "velocities": (2,), "energy_lost": (), "distance_walked": (),
+               "last_step_energy": (), "last_step_distance": (), "_heat_pending": (),
+               "air_at_penguins": (), "wind_at_penguins": (2,), "exposure_wind_speed": (), "t_exp": (),
+               "t_wc": (), "heat_loss": ()}
+#: WindSolver arrays: padded faces and pressure, the obstacle mask the wind last saw, the last step's forces
+#: on it, and the predictor's buffers (_us, _vs: they swap with the faces every step and entries of them
+#: are read again before being rewritten, so they are state). Heun's stage (_u1, _v1) and the Poisson
+#: right-hand side are rewritten before every read: rebuilt, like the temperature solver's work arrays.
+_WIND_ARRAYS = ("_up", "_vp", "_us", "_vs", "_pp", "_chi", "_force_u", "_force_v")
+
+#: JSON value kinds: "float" (finite), "float>=0", "int>=0", "bool", "str"; "?..." also allows null
+_SIM_KEYS = {"time": "float>=0", "n_steps": "int>=0", "wind_refreshes": "int>=0",
+             "wind_refreshes_skipped": "int>=0", "inflow_speed": "float>=0", "inflow_changed": "bool",
+             "heat_count": "int>=0", "next_refresh": "?float"}
+_HEAT_KEYS = {"time": "float>=0", "released": "float", "outflow": "float", "vertical": "float",
+              "content0": "float", "floor": "float", "floor_active": "bool", "implicit_rounds": "int>=0"}
+_WIND_KEYS = {"time": "float", "last_dt": "?float>=0", "umax": "float>=0", "vmax": "float>=0",
+              "initial_speed": "float>=0"}
+_BODY_KEYS = {"has_list": "bool", "neighbour_builds": "int>=0"}
+_RNG_KEYS = {"bit_generator": "str", "state": {"state": "int>=0", "inc": "int>=0"}, "has_uint32": "int>=0",
+             "uinteger": "int>=0"}
+_TOP_KEYS = {"format": "str", "version": "int>=0", "scene": None, "seed": "?int>=0", "rng": _RNG_KEYS,
+             "simulation": _SIM_KEYS, "heat": _HEAT_KEYS, "wind": None, "bodies": _BODY_KEYS}
+
+
+def _state(sim) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
+    """(state.json, arrays) of a simulation."""
+    bg = sim.rng.bit_generator
+    if type(bg) is not np.random.PCG64:
+        raise ValueError(f"sim.rng must be a numpy Generator on PCG64 (np.random.default_rng) to be "
+                         f"checkpointed; got {type(bg).__name__}")
+    heat, bodies, wind = sim.heat, sim._bodies, sim.wind
+    meta: dict[str, Any] = {
+        "format": FORMAT, "version": CHECKPOINT_VERSION, "scene": sim.scene.as_dict(),
+        "seed": None if sim.seed is None else int(sim.seed), "rng": bg.state,
+        "simulation": {"time": float(sim.time), "n_steps": int(sim.n_steps),
+                       "wind_refreshes": int(sim.wind_refreshes),
+                       "wind_refreshes_skipped": int(sim.wind_refreshes_skipped),
+                       "inflow_speed": float(sim.inflow_speed), "inflow_changed": bool(sim._inflow_changed),
+                       "heat_count": int(sim._heat_count),
+                       "next_refresh": None if wind is None else float(sim._next_refresh)},
+        "heat": {"time": float(heat.time), "released": float(heat._released), "outflow": float(heat._outflow),
+                 "vertical": float(heat._vertical), "content0": float(heat._content0),
+                 "floor": float(heat._floor), "floor_active": bool(heat._floor_active),
+                 "implicit_rounds": int(heat.implicit_rounds)},
+        "wind": None if wind is None else {
+            "time": float(wind.time), "last_dt": None if wind._last_dt is None else float(wind._last_dt),
+            "umax": float(wind._umax), "vmax": float(wind._vmax), "initial_speed": float(wind._initial_speed)},
+        "bodies": {"has_list": bool(bodies._has_list), "neighbour_builds": int(bodies.neighbour_builds)},
+    }
+    arrays = {name.lstrip("_"): getattr(sim, name) for name in _SIM_ARRAYS}
+    arrays["heat_temperature"] = heat._T
+    arrays["verlet_origin"] = bodies._nl_origin if bodies._has_list else np.zeros((0, 2))
+    if wind is not None:
+        arrays["refreshed_at"] = sim._refreshed_at
+        arrays.update({"wind" + name: getattr(wind, name) for name in _WIND_ARRAYS})
+    return meta, arrays
+
+
+def _expected_arrays(scene, meta: dict[str, Any]) -> dict[str, tuple[int, ...]]:
+    """Member name -> shape every array must have (all float64) for this scene and state."""
+    n = scene.penguins.n_penguins
+    nx, ny = scene.domain.shape
+    out = {name.lstrip("_"): (n, *tail) for name, tail in _SIM_ARRAYS.items()}
+    out["heat_temperature"] = (nx, ny)
+    out["verlet_origin"] = (n, 2) if meta["bodies"]["has_list"] else (0, 2)
+    if meta["wind"] is not None:
+        out["refreshed_at"] = (n, 2)
+        out.update({"wind_up": (nx + 3, ny + 2), "wind_vp": (nx + 2, ny + 3), "wind_us": (nx + 3, ny + 2),
+                    "wind_vs": (nx + 2, ny + 3), "wind_pp": (nx + 2, ny + 2), "wind_chi": (nx, ny),
+                    # one entry per penalised face: at most every face (checked exactly once the mask is set)
+                    "wind_force_u": None, "wind_force_v": None})
+    return out
+
+
+# --------------------------------------------------------------------------- writing
+def write(sim, path: str | Path) -> Path:
+    """Write ``sim``'s checkpoint to ``path`` (atomically: a temporary file, then a rename)."""
+    meta, arrays = _state(sim)
+    expected = _expected_arrays(sim.scene, meta)
+    assert expected.keys() == arrays.keys()
+    buf = io.BytesIO()
+    with zipfile.ZipFile(buf, "w", compression=zipfile.ZIP_STORED) as zf:
+        zf.writestr("state.json", json.dumps(meta, indent=1, sort_keys=True))
+        for name, arr in arrays.items():
+            a = np.asarray(arr)
+            if a.dtype != np.float64 or (expected[name] is not None and a.shape != expected[name]):
+                raise ValueError(f"checkpoint: {name} is a {a.dtype} array of shape {a.shape}; "
+                                 f"expected float64 {expected[name]}")
+            if not np.all(np.isfinite(a)):
+                raise ValueError(f"checkpoint: {name} holds NaN or inf; a simulation's state is finite")
+            member = io.BytesIO()
+            np.lib.format.write_array(member, np.ascontiguousarray(a, dtype=_F8), allow_pickle=False)
+            zf.writestr(name + ".npy", member.getvalue())
+    payload = buf.getvalue()
+    header = CHECKPOINT_MAGIC + bytes([CHECKPOINT_VERSION]) + len(payload).to_bytes(8, "little")
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".tmp")
+    try:
+        with open(tmp, "wb") as fh:
+            fh.write(header + hashlib.sha256(payload).digest() + payload)
+        os.replace(tmp, path)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
+    return path
+
+
+# --------------------------------------------------------------------------- reading
+def read(cls, path: str | Path):
+    """Restore the :class:`Simulation` (``cls``) checkpointed in ``path``; :class:`CheckpointError` otherwise."""
+    path = Path(path)
+    data = path.read_bytes()
+    payload = _unframe(path, data)
+    try:
+        meta, arrays = _read_payload(payload)
+        return _restore(cls, meta, arrays)
+    except CheckpointError as err:
+        raise CheckpointError(f"{path}: {err}") from None
+    except Exception as err:  # anything the checks above did not foresee is still a bad checkpoint
+        raise CheckpointError(f"{path}: not a valid checkpoint ({type(err).__name__}: {err})") from None
+
+
+def _unframe(path: Path, data: bytes) -> bytes:
+    if len(data) < _HEAD or not data.startswith(CHECKPOINT_MAGIC):
+        hint = " (it looks like a bare pickle, which huddle_env does not load)" if data[:1] == b"\x80" else ""
+        raise CheckpointError(f"{path}: not a huddle_env checkpoint (bad magic or too short){hint}")
+    version = data[len(CHECKPOINT_MAGIC)]
+    if version == 1:
+        raise CheckpointError(
+            f"{path}: checkpoint version 1 is a pickle, which huddle_env no longer loads (unpickling can run "
+            "code from the file); re-create it: run the simulation again from its scene and seed with this "
+            "huddle_env and call Simulation.save")
+    if version != CHECKPOINT_VERSION:
+        raise CheckpointError(f"{path}: checkpoint version {version}; this huddle_env reads version {CHECKPOINT_VERSION}")
+    off = len(CHECKPOINT_MAGIC) + 1
+    length = int.from_bytes(data[off:off + 8], "little")
+    payload = data[_HEAD:]
+    if len(payload) != length:
+        raise CheckpointError(f"{path}: truncated checkpoint ({len(payload)} of {length} payload bytes)"
+                              if len(payload) < length else
+                              f"{path}: corrupted checkpoint ({len(payload) - length} bytes past the payload)")
+    if hashlib.sha256(payload).digest() != data[off + 8:_HEAD]:
+        raise CheckpointError(f"{path}: corrupted checkpoint (SHA-256 mismatch)")
+    return payload
+
+
+def _read_payload(payload: bytes) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
+    """Parse and check the archive: state.json, then every array against what the scene implies."""
+    try:
+        zf = zipfile.ZipFile(io.BytesIO(payload))
+    except zipfile.BadZipFile as err:
+        raise CheckpointError(f"payload is not an .npz archive ({err})") from None
+    with zf:
+        infos = zf.infolist()
+        names = [i.filename for i in infos]
+        if len(set(names)) != len(names):
+            raise CheckpointError("archive holds a member twice")
+        for info in infos:
+            if info.flag_bits & 0x1 or info.compress_type != zipfile.ZIP_STORED or info.compress_size != info.file_size:
+                raise CheckpointError(f"member {info.filename!r} is compressed or encrypted; checkpoint members are stored")
+        if "state.json" not in names:
+            raise CheckpointError("missing member 'state.json'")
+        info = zf.getinfo("state.json")
+        if info.file_size > MAX_JSON_BYTES:
+            raise CheckpointError(f"state.json is {info.file_size} bytes; at most {MAX_JSON_BYTES} are read")
+        meta = _parse_json(zf.read(info))
+        scene = _scene_from(meta["scene"])
+        _check_meta(meta, scene)
+        expected = _expected_arrays(scene, meta)
+        members = {n[:-4] for n in names if n.endswith(".npy")}
+        unexpected = sorted(set(names) - {"state.json"} - {n + ".npy" for n in members} | (members - expected.keys()))
+        if unexpected:
+            raise CheckpointError(f"unexpected member(s) {', '.join(map(repr, unexpected))}")
+        missing = sorted(expected.keys() - members)
+        if missing:
+            raise CheckpointError(f"missing member(s) {', '.join(repr(m + '.npy') for m in missing)}")
+        n_faces = (scene.domain.shape[0] + 1) * scene.domain.shape[1] + scene.domain.shape[0] * (scene.domain.shape[1] + 1)
+        arrays = {name: _read_array(zf, name, shape, n_faces) for name, shape in expected.items()}
+    meta["_scene"] = scene
+    return meta, arrays
+
+
+def _read_array(zf: zipfile.ZipFile, name: str, shape: tuple[int, ...] | None, max_len: int) -> np.ndarray:
+    """One ``.npy`` member: header checked (float64, C order, ``shape`` or, for None, 1-D of at most
+    ``max_len``; exact byte count) before the data is read with ``allow_pickle=False``."""
+    member = name + ".npy"
+    info = zf.getinfo(member)
+    with zf.open(info) as fh:
+        try:
+            major, minor = np.lib.format.read_magic(fh)
+            if (major, minor) == (1, 0):
+                got_shape, fortran, dtype = np.lib.format.read_array_header_1_0(fh, max_header_size=MAX_NPY_HEADER)
+            elif (major, minor) == (2, 0):
+                got_shape, fortran, dtype = np.lib.format.read_array_header_2_0(fh, max_header_size=MAX_NPY_HEADER)
+            else:
+                raise CheckpointError(f"{member}: .npy format version {major}.{minor}; 1.0 or 2.0 expected")
+        except CheckpointError:
+            raise
+        except Exception as err:
+            raise CheckpointError(f"{member}: not a .npy array ({type(err).__name__}: {err})") from None
+        header_len = fh.tell()
+    if dtype != _F8:
+        raise CheckpointError(f"{member}: dtype {dtype}; checkpoint arrays are float64 ('<f8')")
+    if fortran:
+        raise CheckpointError(f"{member}: Fortran order; checkpoint arrays are stored in C order")
+    if shape is None:
+        if len(got_shape) != 1 or got_shape[0] > max_len:
+            raise CheckpointError(f"{member}: shape {got_shape}; expected one value per penalised face (1-D, "
+                                  f"at most {max_len})")
+    elif tuple(got_shape) != shape:
+        raise CheckpointError(f"{member}: shape {tuple(got_shape)}; this scene needs {shape}")
+    size = header_len + math.prod(got_shape) * _F8.itemsize
+    if info.file_size != size:
+        raise CheckpointError(f"{member}: {info.file_size} bytes; its header implies {size} "
+                              f"({'oversized' if info.file_size > size else 'truncated'} member)")
+    with zf.open(info) as fh:
+        arr = np.lib.format.read_array(fh, allow_pickle=False, max_header_size=MAX_NPY_HEADER)
+        if fh.read(1):
+            raise CheckpointError(f"{member}: bytes past the array (oversized member)")
+    if not np.all(np.isfinite(arr)):
+        raise CheckpointError(f"{member}: holds NaN or inf; a simulation's state is finite")
+    return arr
+
+
+def _no_duplicates(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
+    out = dict(pairs)
+    if len(out) != len(pairs):
+        keys = [k for k, _ in pairs]
+        raise CheckpointError(f"state.json repeats the key {next(k for k in keys if keys.count(k) > 1)!r}")
+    return out
+
+
+def _parse_json(raw: bytes) -> dict[str, Any]:
+    try:
+        meta = json.loads(raw.decode("utf-8"), object_pairs_hook=_no_duplicates)
+    except CheckpointError:
+        raise
+    except (UnicodeDecodeError, ValueError, RecursionError) as err:
+        raise CheckpointError(f"state.json is not JSON ({type(err).__name__}: {err})") from None
+    _check_object(meta, _TOP_KEYS, "state.json")
+    if meta["format"] != FORMAT or meta["version"] != CHECKPOINT_VERSION:
+        raise CheckpointError(f"state.json declares format {meta['format']!r} version {meta['version']!r}; "
+                              f"expected {FORMAT!r} version {CHECKPOINT_VERSION}")
+    if meta["wind"] is not None:
+        _check_object(meta["wind"], _WIND_KEYS, "state.json wind")
+    return meta
+
+
+def _check_object(obj: Any, spec: dict[str, Any], where: str) -> None:
+    """``obj`` is a JSON object with exactly the keys of ``spec``, each of its kind (None: checked elsewhere)."""
+    if not isinstance(obj, dict):
+        raise CheckpointError(f"{where} must be a JSON object; got {type(obj).__name__}")
+    extra = sorted(obj.keys() - spec.keys())
+    if extra:
+        raise CheckpointError(f"{where}: unknown key(s) {', '.join(map(repr, extra))}")
+    missing = sorted(spec.keys() - obj.keys())
+    if missing:
+        raise CheckpointError(f"{where}: missing key(s) {', '.join(map(repr, missing))}")
+    for key, kind in spec.items():
+        value = obj[key]
+        if isinstance(kind, dict):
+            _check_object(value, kind, f"{where} {key}")
+        elif kind is not None:
+            _check_value(value, kind, f"{where} {key}")
+
+
+def _check_value(value: Any, kind: str, where: str) -> None:
+    optional = kind.startswith("?")
+    if optional:
+        if value is None:
+            return
+        kind = kind[1:]
+    if kind == "bool":
+        ok = isinstance(value, bool)
+    elif kind == "str":
+        ok = isinstance(value, str)
+    elif kind == "int>=0":
+        ok = isinstance(value, int) and not isinstance(value, bool) and value >= 0
+    else:  # "float", "float>=0": a JSON number with a fraction or exponent, finite
+        ok = isinstance(value, float) and math.isfinite(value) and (kind == "float" or value >= 0.0)
+    if not ok:
+        allowed = {"bool": "true or false", "str": "a string", "int>=0": "an integer >= 0",
+                   "float": "a finite number", "float>=0": "a finite number >= 0"}[kind]
+        shown = repr(value) if len(repr(value)) <= 80 else repr(value)[:77] + "..."
+        raise CheckpointError(f"{where} must be {allowed}{' or null' if optional else ''}; got {shown}")
+
+
+def _scene_from(values: Any):
+    from .scene import Scene
+
+    if not isinstance(values, dict):
+        raise CheckpointError(f"state.json scene must be a JSON object; got {type(values).__name__}")
+    keys = {"name", *Scene.field_names()}
+    extra, missing = sorted(values.keys() - keys), sorted(keys - values.keys())
+    if extra or missing:
+        raise CheckpointError("state.json scene: " + "; ".join(
+            s for s in (f"unknown key(s) {', '.join(map(repr, extra))}" if extra else "",
+                        f"missing key(s) {', '.join(map(repr, missing))}" if missing else "") if s))
+    if not isinstance(values["name"], str):
+        raise CheckpointError(f"state.json scene name must be a string; got {values['name']!r}")
+    for key, value in values.items():  # JSON scalars only (placement_region: a list of 4 numbers)
+        if key == "placement_region":
+            ok = isinstance(value, list) and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value)
+        else:
+            ok = isinstance(value, (str, int, float))
+        if not ok:
+            raise CheckpointError(f"state.json scene {key}: {value!r} is not a scene value")
+    try:
+        return Scene.from_dict(values)
+    except ValueError as err:
+        raise CheckpointError(f"state.json scene: {err}") from None
+
+
+def _check_meta(meta: dict[str, Any], scene) -> None:
+    """Checks of the JSON state that need the scene."""
+    sim, rng = meta["simulation"], meta["rng"]
+    if rng["bit_generator"] != "PCG64":
+        raise CheckpointError(f"state.json rng bit_generator {rng['bit_generator']!r}; only 'PCG64' is read")
+    for key, top in (("state", 1 << 128), ("inc", 1 << 128)):
+        if rng["state"][key] >= top:
+            raise CheckpointError(f"state.json rng state {key} must be below 2**128")
+    if rng["has_uint32"] > 1 or rng["uinteger"] >= 1 << 32:
+        raise CheckpointError("state.json rng has_uint32 must be 0 or 1 and uinteger below 2**32")
+    if (meta["wind"] is None) != (scene.air.wind_speed == 0.0):
+        raise CheckpointError("state.json wind must be null exactly when the scene is calm (wind_speed = 0)")
+    if (sim["next_refresh"] is None) != (meta["wind"] is None):
+        raise CheckpointError("state.json simulation next_refresh must be null exactly when there is no wind")
+    if sim["heat_count"] >= scene.numerics.heat_every:
+        raise CheckpointError(f"state.json simulation heat_count {sim['heat_count']} must be below heat_every = "
+                              f"{scene.numerics.heat_every}")
+    if meta["bodies"]["has_list"] and scene.numerics.neighbour_skin == 0.0:
+        raise CheckpointError("state.json bodies has_list is true but the scene keeps no Verlet list (neighbour_skin = 0)")
+
+
+# --------------------------------------------------------------------------- restoring
+def _restore(cls, meta: dict[str, Any], arrays: dict[str, np.ndarray]):
+    """A Simulation rebuilt from its scene, then given the stored state."""
+    from .bodies import neighbour_pairs
+    from .coupling import solid_fraction
+    from .simulation import check_positions
+
+    scene = meta["_scene"]
+    sim = cls.__new__(cls)
+    sim.scene = scene
+    sim.seed = meta["seed"]
+    sim._assemble()
+    for name in ("positions", "refreshed_at", "verlet_origin"):
+        if name in arrays and len(arrays[name]):
+            try:
+                check_positions(scene, arrays[name], name)
+            except ValueError as err:
+                raise CheckpointError(str(err)) from None
+    sim.rng = np.random.default_rng()
+    sim.rng.bit_generator.state = meta["rng"]
+    for name in _SIM_ARRAYS:
+        setattr(sim, name, arrays[name.lstrip("_")])
+    s = meta["simulation"]
+    sim.time, sim.n_steps = s["time"], s["n_steps"]
+    sim.wind_refreshes, sim.wind_refreshes_skipped = s["wind_refreshes"], s["wind_refreshes_skipped"]
+    sim.inflow_speed, sim._inflow_changed = s["inflow_speed"], s["inflow_changed"]
+    sim._heat_count = s["heat_count"]
+    sim._recording = None
+    sim._density = None
+    solid_fraction(sim.grid, sim.positions, scene.penguins.body_radius, out=sim._chi)
+    sim.wind = None
+    if meta["wind"] is not None:
+        w = meta["wind"]
+        try:
+            wind = sim._make_wind(arrays["wind_chi"])  # the mask the wind last saw (validated in [0, 1] there)
+            if sim.inflow_speed != scene.air.wind_speed:  # set_wind_speed since the start
+                wind.set_inflow("west", sim.inflow_speed)
+        except ValueError as err:
+            raise CheckpointError(f"wind: {err}") from None
+        for name in ("_force_u", "_force_v"):
+            want = getattr(wind, name).shape
+            if arrays["wind" + name].shape != want:
+                raise CheckpointError(f"wind{name}.npy: shape {arrays['wind' + name].shape}; the stored obstacle "
+                                      f"mask has {want[0]} penalised faces")
+        for name in _WIND_ARRAYS:
+            setattr(wind, name, arrays["wind" + name])
+        wind.time, wind._last_dt = w["time"], w["last_dt"]
+        wind._umax, wind._vmax, wind._initial_speed = w["umax"], w["vmax"], w["initial_speed"]
+        sim.wind = wind
+        sim._next_refresh = s["next_refresh"]
+        sim._refreshed_at = arrays["refreshed_at"]
+    heat, h = sim.heat, meta["heat"]
+    heat._T[...] = arrays["heat_temperature"]
+    heat.time, heat._released, heat._outflow, heat._vertical = h["time"], h["released"], h["outflow"], h["vertical"]
+    heat._content0, heat._floor, heat._floor_active = h["content0"], h["floor"], h["floor_active"]
+    heat.implicit_rounds = h["implicit_rounds"]
+    bodies = sim._bodies
+    bodies.neighbour_builds = meta["bodies"]["neighbour_builds"]
+    if meta["bodies"]["has_list"]:  # the pairs follow from the build positions: found again, not read
+        origin = arrays["verlet_origin"]
+        bodies._nl_i, bodies._nl_j = neighbour_pairs(origin, bodies.contact_distance + bodies.skin)
+        bodies._nl_origin = origin
+        bodies._has_list = True
+    return sim
