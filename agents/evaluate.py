@@ -7,7 +7,11 @@
 Every policy acts for every penguin (a ``focal``-mode model acts for
 penguin 0 only; the others follow the rule). Actions of the learned policy
 are deterministic (the Gaussian's mean), after the saved observation
-normaliser (``vecnormalize.pkl`` beside ``model.zip``).
+normaliser (``vecnormalize.npz`` + ``vecnormalize.json`` beside ``model.zip``, read as data;
+a pickled ``vecnormalize.pkl`` is refused: :mod:`agents.normaliser`).
+
+A model (SB3's ``model.zip``) holds pickled objects that SB3 unpickles when it loads them,
+which can run code: load only models you trust.
 
 Per episode (policy × seed) it records: per-agent mean heat loss (W, energy
 lost over the episode / time), fraction of agent-steps inside the TNZ, mean
@@ -34,6 +38,7 @@ import argparse
 import csv
 import json
 import math
+import sys
 import time
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
@@ -65,13 +70,18 @@ def gini(values: np.ndarray) -> float:
 
 
 class LearnedPolicy:
-    """A saved SB3 PPO model (+ its VecNormalize statistics) as ``policy(obs (n, 10)) -> actions (n, 2)``."""
+    """A saved SB3 PPO model (+ its VecNormalize statistics) as ``policy(obs (n, 10)) -> actions (n, 2)``.
+
+    The statistics are read as data (:class:`agents.normaliser.NormaliserStats`; a ``.pkl`` is refused
+    with :class:`agents.normaliser.NormaliserError`). The model is an SB3 ``.zip``, which SB3 unpickles:
+    load only models you trust.
+    """
 
     def __init__(self, model_path: str | Path) -> None:
-        import pickle
-
         import torch
         from stable_baselines3 import PPO
+
+        from .normaliser import NormaliserError, NormaliserStats
 
         torch.set_num_threads(1)
         model_path = Path(model_path)
@@ -80,16 +90,18 @@ class LearnedPolicy:
         if not model_path.exists():
             raise FileNotFoundError(f"--model: no such file {model_path}")
         self.path = model_path
-        self.model = PPO.load(model_path, device="cpu")
-        # model.zip ↔ vecnormalize.pkl, model_best.zip ↔ vecnormalize_best.pkl
-        norm_path = model_path.with_name(model_path.stem.replace("model", "vecnormalize", 1) + ".pkl")
-        if not norm_path.exists():
-            norm_path = model_path.parent / "vecnormalize.pkl"
+        # model.zip ↔ vecnormalize.npz/.json, model_best.zip ↔ vecnormalize_best.npz/.json (else the folder's)
         self.normaliser = None
-        if norm_path.exists():
-            with open(norm_path, "rb") as fh:
-                self.normaliser = pickle.load(fh)  # VecNormalize without its venv: only its statistics are used
-            self.normaliser.training = False
+        for stem in (model_path.with_name(model_path.stem.replace("model", "vecnormalize", 1)),
+                     model_path.parent / "vecnormalize"):
+            if any(stem.with_name(stem.name + ext).exists() for ext in (".npz", ".json", ".pkl")):
+                self.normaliser = NormaliserStats.load(stem)  # NormaliserError for a .pkl or damaged statistics
+                break
+        self.model = PPO.load(model_path, device="cpu")
+        n_obs = self.model.observation_space.shape
+        if self.normaliser is not None and self.normaliser.obs_mean.shape != n_obs:
+            raise NormaliserError(f"{model_path}: the normaliser has {self.normaliser.obs_mean.shape} observation "
+                                  f"statistics; the model observes {n_obs}")
         cfg_path = model_path.parent / "config.json"
         self.config = json.loads(cfg_path.read_text()) if cfg_path.exists() else {}
         self.mode = self.config.get("mode", "shared")
@@ -308,7 +320,9 @@ def plot_final_snapshots(results: list[dict[str, Any]], path: Path, title: str =
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     ap = argparse.ArgumentParser(prog="python -m agents.evaluate", description=__doc__.split("\n\n")[0],
                                  formatter_class=argparse.RawDescriptionHelpFormatter, epilog=__doc__)
-    ap.add_argument("--model", type=Path, default=None, help="model.zip (or its run folder) of agents.train")
+    ap.add_argument("--model", type=Path, default=None,
+                    help="model.zip (or its run folder) of agents.train; SB3 models are pickles inside a zip, "
+                         "so load only models you trust")
     ap.add_argument("--policies", nargs="+", default=None, choices=list(POLICIES),
                     help="policies to run (default: learned if --model, rule, random, still)")
     ap.add_argument("--scene", default="training", choices=["paper", "training"], help="scene preset")
@@ -373,6 +387,14 @@ def evaluate(args: argparse.Namespace) -> list[dict[str, Any]]:
         raise SystemExit(f"evaluate: {err}") from None
     scene = probe.scene
     model_path = str(args.model) if args.model is not None else None
+    if model_path is not None and "learned" in args.policies:
+        from .normaliser import NormaliserError
+
+        try:  # fail here, in one line, rather than in every episode
+            LearnedPolicy(model_path)
+        except (NormaliserError, FileNotFoundError) as err:
+            print(f"evaluate: {err}", file=sys.stderr)
+            raise SystemExit(2) from None
     jobs = [(p, s, env_kwargs, model_path, args.record_every) for p in args.policies for s in args.seeds]
     t0 = time.perf_counter()
     if args.workers > 1:

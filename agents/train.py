@@ -14,13 +14,14 @@ Modes:
 * ``focal``: PPO on ``huddle_env/HuddleFocal-v0`` — penguin 0 learns, all the
   others follow the article's rule. Does a selfish deviant beat the rule?
 
-Writes to ``--out``: ``model.zip`` (SB3 PPO), ``vecnormalize.pkl`` (the
-observation/reward normaliser, needed to run the policy), ``config.json``
+Writes to ``--out``: ``model.zip`` (SB3 PPO; a zip of pickled objects: load only models you
+trust), ``vecnormalize.npz`` + ``vecnormalize.json`` (the observation/reward normaliser's
+statistics, needed to run the policy, as data: :mod:`agents.normaliser`), ``config.json``
 (arguments, PPO hyper-parameters, env keywords, every scene parameter via
 ``env.scene.as_dict()``, versions, machine, wall time), ``learning_curve.csv``
 and ``learning_curve.png`` (one row per PPO rollout: timesteps, mean reward
 per agent-step, mean episode return per agent, mean heat loss, TNZ fraction),
-and ``model_best.zip`` + ``vecnormalize_best.pkl``: the policy after the
+and ``model_best.zip`` + ``vecnormalize_best.npz/.json``: the policy after the
 rollout with the best mean training-episode return so far (stochastic actions,
 so a noisy choice; evaluate both).
 
@@ -355,6 +356,8 @@ def train(args: argparse.Namespace) -> dict[str, Any]:
     import torch
     from stable_baselines3 import PPO
 
+    from .normaliser import NormaliserStats
+
     out = args.out
     out.mkdir(parents=True, exist_ok=True)
     configure_determinism(args.seed)
@@ -387,7 +390,7 @@ def train(args: argparse.Namespace) -> dict[str, Any]:
     def save(rows: list[dict[str, float]], final: bool) -> None:
         model.save(out / "model.zip")
         if args.obs_norm == "running":
-            venv.save(str(out / "vecnormalize.pkl"))
+            NormaliserStats.from_vecnormalize(venv).save(out / "vecnormalize")
         write_curve(rows, out, title=title)
         config["timesteps_done"] = int(model.num_timesteps)
         config["rollouts"] = len(rows)
@@ -398,7 +401,7 @@ def train(args: argparse.Namespace) -> dict[str, Any]:
     def save_best(row: dict[str, float]) -> None:
         model.save(out / "model_best.zip")
         if args.obs_norm == "running":
-            venv.save(str(out / "vecnormalize_best.pkl"))
+            NormaliserStats.from_vecnormalize(venv).save(out / "vecnormalize_best")
         config["best"] = {"timesteps": int(row["timesteps"]), "mean_episode_reward": row["mean_episode_reward"]}
 
     t0 = time.perf_counter()
@@ -412,7 +415,7 @@ def train(args: argparse.Namespace) -> dict[str, Any]:
     venv.close()
     print(f"train: {model.num_timesteps} agent-steps in {wall:.1f} s ({config['agent_steps_per_s']:.0f} agent-steps/s); "
           f"wrote {out}/model.zip, config.json, learning_curve.csv/.png"
-          + (", vecnormalize.pkl" if args.obs_norm == "running" else ""))
+          + (", vecnormalize.npz/.json" if args.obs_norm == "running" else ""))
     return config
 
 

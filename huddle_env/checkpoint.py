@@ -175,8 +175,8 @@ def read(cls, path: str | Path):
     data = path.read_bytes()
     payload = _unframe(path, data)
     try:
-        meta, arrays = _read_payload(payload)
-        return _restore(cls, meta, arrays)
+        meta, scene, arrays = _read_payload(payload)
+        return _restore(cls, meta, scene, arrays)
     except CheckpointError as err:
         raise CheckpointError(f"{path}: {err}") from None
     except Exception as err:  # anything the checks above did not foresee is still a bad checkpoint
@@ -207,7 +207,7 @@ def _unframe(path: Path, data: bytes) -> bytes:
     return payload
 
 
-def _read_payload(payload: bytes) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
+def _read_payload(payload: bytes) -> tuple[dict[str, Any], Any, dict[str, np.ndarray]]:
     """Parse and check the archive: state.json, then every array against what the scene implies."""
     try:
         zf = zipfile.ZipFile(io.BytesIO(payload))
@@ -239,8 +239,7 @@ def _read_payload(payload: bytes) -> tuple[dict[str, Any], dict[str, np.ndarray]
             raise CheckpointError(f"missing member(s) {', '.join(repr(m + '.npy') for m in missing)}")
         n_faces = (scene.domain.shape[0] + 1) * scene.domain.shape[1] + scene.domain.shape[0] * (scene.domain.shape[1] + 1)
         arrays = {name: _read_array(zf, name, shape, n_faces) for name, shape in expected.items()}
-    meta["_scene"] = scene
-    return meta, arrays
+    return meta, scene, arrays
 
 
 def _read_array(zf: zipfile.ZipFile, name: str, shape: tuple[int, ...] | None, max_len: int) -> np.ndarray:
@@ -396,13 +395,12 @@ def _check_meta(meta: dict[str, Any], scene) -> None:
 
 
 # --------------------------------------------------------------------------- restoring
-def _restore(cls, meta: dict[str, Any], arrays: dict[str, np.ndarray]):
+def _restore(cls, meta: dict[str, Any], scene, arrays: dict[str, np.ndarray]):
     """A Simulation rebuilt from its scene, then given the stored state."""
     from .bodies import neighbour_pairs
     from .coupling import solid_fraction
     from .simulation import check_positions
 
-    scene = meta["_scene"]
     sim = cls.__new__(cls)
     sim.scene = scene
     sim.seed = meta["seed"]

@@ -142,9 +142,10 @@ def smoke_run(tmp_path_factory):
 
 def test_smoke_training_saves_everything(smoke_run):
     run, cfg = smoke_run
-    for name in ("model.zip", "vecnormalize.pkl", "config.json", "learning_curve.csv", "learning_curve.png",
-                 "model_best.zip", "vecnormalize_best.pkl"):
+    for name in ("model.zip", "vecnormalize.npz", "vecnormalize.json", "config.json", "learning_curve.csv",
+                 "learning_curve.png", "model_best.zip", "vecnormalize_best.npz", "vecnormalize_best.json"):
         assert (run / name).exists(), name
+    assert not list(run.glob("*.pkl"))
     saved = json.loads((run / "config.json").read_text())
     assert saved["finished"] is True and saved["timesteps_done"] >= 2048
     assert saved["scene"]["n_penguins"] == N and saved["scene"]["length_x"] == TINY_ENV["length_x"]
@@ -207,6 +208,143 @@ def test_focal_mode_trains_and_evaluates(tmp_path):
     assert pol.mode == "focal"
     res = ev.run_episode("learned", 0, dict(TINY_ENV), str(tmp_path / "focal" / "model.zip"), record_every=1.0)
     assert set(ev.EPISODE_COLUMNS) <= set(res["row"])
+
+
+# ------------------------------------------------------------------ normaliser statistics as data
+def test_saved_statistics_normalise_as_vecnormalize_bit_for_bit(tmp_path):
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    from agents.normaliser import NormaliserStats
+
+    venv, _ = tr.build_vec_env("shared", dict(TINY_ENV), 1, "running", gamma=0.97)
+    venv.seed(1)
+    venv.reset()
+    rng = np.random.default_rng(2)
+    for _ in range(5):  # statistics that are not the initial zeros and ones
+        venv.step(rng.uniform(-1, 1, (venv.num_envs, 2)).astype(np.float32))
+    assert isinstance(venv, VecNormalize) and venv.obs_rms.count > 1
+    back = NormaliserStats.load(NormaliserStats.from_vecnormalize(venv).save(tmp_path / "vn")[0].with_suffix(""))
+    obs = rng.normal(0.0, 20.0, (64, 10)).astype(np.float32)
+    want = venv.normalize_obs(obs)
+    got = back.normalize_obs(obs)
+    assert got.dtype == want.dtype and got.tobytes() == want.tobytes()
+    assert (back.obs_count, back.ret_count, back.gamma, back.clip_obs, back.epsilon) == (
+        venv.obs_rms.count, venv.ret_rms.count, 0.97, venv.clip_obs, venv.epsilon)
+    assert back.ret_var == float(venv.ret_rms.var) and back.norm_reward is True
+    venv.close()
+
+
+@pytest.mark.parametrize("folder", ["experiment_v2_shared_model", "experiment_pilot_shared_model"])
+def test_committed_models_load_with_their_statistics(folder):
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "benchmarks" / "results" / folder
+    pol = ev.LearnedPolicy(path)
+    assert pol.normaliser is not None and pol.normaliser.obs_mean.shape == (10,)
+    assert not list(path.glob("*.pkl"))
+    act = pol(np.zeros((3, 10), np.float32))
+    assert act.shape == (3, 2) and np.all(np.abs(act) <= 1.0)
+
+
+class _System:
+    def __init__(self, command):
+        self.command = command
+
+    def __reduce__(self):
+        import os
+
+        return (os.system, (self.command,))
+
+
+@pytest.fixture()
+def model_folder(smoke_run, tmp_path):
+    """A copy of the smoke run's model folder to tamper with."""
+    import shutil
+
+    run, _ = smoke_run
+    dst = tmp_path / "model"
+    shutil.copytree(run, dst)
+    return dst
+
+
+def test_a_pickled_normaliser_is_refused_unread(model_folder, tmp_path, capsys):
+    import pickle
+
+    from agents.normaliser import NormaliserError
+
+    marker = tmp_path / "marker"
+    for f in model_folder.glob("vecnormalize*"):
+        f.unlink()
+    (model_folder / "vecnormalize.pkl").write_bytes(pickle.dumps(_System(f"touch {marker}")))
+    with pytest.raises(NormaliserError, match="pickle format.*re-create them as vecnormalize.npz"):
+        ev.LearnedPolicy(model_folder / "model.zip")
+    with pytest.raises(SystemExit) as exit_:
+        ev.main(["--model", str(model_folder / "model.zip"), *tiny_argv(tmp_path, "eval", "--seeds", "0")])
+    assert exit_.value.code == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("evaluate: ") and "pickle" in err and "\n" not in err and "Traceback" not in err
+    assert not marker.exists()
+
+
+def _tamper(folder, npz=None, meta=None):
+    import json as _json
+
+    if npz is not None:
+        with open(folder / "vecnormalize.npz", "wb") as fh:
+            np.savez(fh, **npz)
+    if meta is not None:
+        (folder / "vecnormalize.json").write_text(_json.dumps(meta))
+
+
+def test_damaged_or_crafted_statistics_are_refused(model_folder, tmp_path):
+    from agents.normaliser import NormaliserError, NormaliserStats
+
+    marker = tmp_path / "marker"
+    good_meta = json.loads((model_folder / "vecnormalize.json").read_text())
+    good = NormaliserStats.load(model_folder / "vecnormalize")
+    arrays = dict(obs_mean=good.obs_mean, obs_var=good.obs_var, ret_mean=np.float64(good.ret_mean),
+                  ret_var=np.float64(good.ret_var))
+    evil = np.empty(10, dtype=object)
+    evil[:] = _System(f"touch {marker}")
+    cases = [
+        (dict(npz={**arrays, "obs_mean": evil}), "unreadable|float64"),
+        (dict(npz={**arrays, "extra": np.zeros(2)}), "members"),
+        (dict(npz={k: v for k, v in arrays.items() if k != "ret_var"}), "members"),
+        (dict(npz={**arrays, "obs_var": -np.ones(10)}), "variances"),
+        (dict(npz={**arrays, "obs_mean": np.zeros(10, np.float32)}), "float64"),
+        (dict(npz={**arrays, "obs_mean": np.full(10, np.nan)}), "finite"),
+        (dict(npz={**arrays, "obs_mean": np.zeros(4), "obs_var": np.ones(4)}), "model observes"),
+        (dict(meta={**good_meta, "clip_obs": "10"}), "clip_obs must be a finite number > 0"),
+        (dict(meta={**good_meta, "gamma": 1.5}), "gamma must be a number in"),
+        (dict(meta={**good_meta, "norm_obs": 1}), "norm_obs must be true or false"),
+        (dict(meta={**good_meta, "obs_count": True}), "obs_count must be"),
+        (dict(meta={**good_meta, "__reduce__": "os.system"}), "unknown keys"),
+        (dict(meta={k: v for k, v in good_meta.items() if k != "epsilon"}), "missing keys"),
+        (dict(meta={**good_meta, "format": "pickle"}), "format 'pickle'"),
+        (dict(meta=[1, 2]), "JSON object"),
+    ]
+    import shutil
+
+    for k, (change, match) in enumerate(cases):
+        folder = tmp_path / f"case{k}"
+        shutil.copytree(model_folder, folder)
+        _tamper(folder, **change)
+        with pytest.raises(NormaliserError, match=match):
+            ev.LearnedPolicy(folder / "model.zip")
+    (model_folder / "vecnormalize.json").write_bytes(b"\xff not json")
+    with pytest.raises(NormaliserError, match="not JSON"):
+        ev.LearnedPolicy(model_folder)
+    (model_folder / "vecnormalize.npz").write_bytes(b"PK garbage")
+    with pytest.raises(NormaliserError, match="not an .npz|not JSON"):
+        ev.LearnedPolicy(model_folder)
+    assert not marker.exists()
+
+
+def test_evaluate_help_says_load_only_models_you_trust(capsys):
+    with pytest.raises(SystemExit):
+        ev.parse_args(["--help"])
+    out = " ".join(capsys.readouterr().out.split())
+    assert "load only models you trust" in out
 
 
 def test_gini():
