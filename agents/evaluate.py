@@ -102,8 +102,7 @@ class LearnedPolicy:
         if self.normaliser is not None and self.normaliser.obs_mean.shape != n_obs:
             raise NormaliserError(f"{model_path}: the normaliser has {self.normaliser.obs_mean.shape} observation "
                                   f"statistics; the model observes {n_obs}")
-        cfg_path = model_path.parent / "config.json"
-        self.config = json.loads(cfg_path.read_text()) if cfg_path.exists() else {}
+        self.config = read_config(model_path.parent / "config.json")
         self.mode = self.config.get("mode", "shared")
 
     def __call__(self, obs: np.ndarray) -> np.ndarray:
@@ -112,6 +111,24 @@ class LearnedPolicy:
             obs = self.normaliser.normalize_obs(obs)
         act, _ = self.model.predict(obs, deterministic=True)
         return np.clip(act, -1.0, 1.0).astype(np.float32)
+
+
+def read_config(path: Path) -> dict[str, Any]:
+    """A run's ``config.json`` (JSON, data only; ``{}`` when absent), with the fields evaluation reads checked:
+    ``mode`` 'shared' or 'focal', ``env_kwargs`` an object (its values are validated by the env)."""
+    if not path.exists():
+        return {}
+    try:
+        config = json.loads(path.read_text())
+    except (UnicodeDecodeError, ValueError, RecursionError) as err:
+        raise ValueError(f"{path}: not JSON ({type(err).__name__}: {err})") from None
+    if not isinstance(config, dict):
+        raise ValueError(f"{path}: must hold a JSON object; got {type(config).__name__}")
+    if config.get("mode", "shared") not in ("shared", "focal"):
+        raise ValueError(f"{path}: mode must be 'shared' or 'focal'; got {config['mode']!r}")
+    if not isinstance(config.get("env_kwargs", {}), dict):
+        raise ValueError(f"{path}: env_kwargs must be a JSON object; got {config['env_kwargs']!r}")
+    return config
 
 
 def _policy_fn(name: str, env, seed: int, model_path: str | None):
@@ -375,9 +392,11 @@ def evaluate(args: argparse.Namespace) -> list[dict[str, Any]]:
     git = git_state()  # the code this evaluation loads (read before any episode)
     config: dict[str, Any] = {}
     if args.model is not None:
-        cfg = (args.model if args.model.is_dir() else args.model.parent) / "config.json"
-        if cfg.exists():
-            config = json.loads(cfg.read_text())
+        try:
+            config = read_config((args.model if args.model.is_dir() else args.model.parent) / "config.json")
+        except ValueError as err:
+            print(f"evaluate: {err}", file=sys.stderr)
+            raise SystemExit(2) from None
     env_kwargs = env_kwargs_for(args, config)
     from huddle_env.penguin_env import HuddleParallelEnv
 
@@ -388,11 +407,9 @@ def evaluate(args: argparse.Namespace) -> list[dict[str, Any]]:
     scene = probe.scene
     model_path = str(args.model) if args.model is not None else None
     if model_path is not None and "learned" in args.policies:
-        from .normaliser import NormaliserError
-
-        try:  # fail here, in one line, rather than in every episode
+        try:  # fail here, in one line, rather than in every episode (NormaliserError is a ValueError)
             LearnedPolicy(model_path)
-        except (NormaliserError, FileNotFoundError) as err:
+        except (ValueError, FileNotFoundError) as err:
             print(f"evaluate: {err}", file=sys.stderr)
             raise SystemExit(2) from None
     jobs = [(p, s, env_kwargs, model_path, args.record_every) for p in args.policies for s in args.seeds]

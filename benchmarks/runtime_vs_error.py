@@ -116,7 +116,53 @@ def _cache_path(cache: str | None, name: str, seed: int, n: int, minutes: float,
 
     key = repr((name, sorted(CONFIGS[name][1].items()), seed, n, minutes, "cold" if warm is None else "warm",
                 COLD_BASE, WARM_FROM_MINUTES))
-    return Path(cache) / f"{name}_s{seed}_{hashlib.sha256(key.encode()).hexdigest()[:12]}.pkl"
+    return Path(cache) / f"{name}_s{seed}_{hashlib.sha256(key.encode()).hexdigest()[:12]}.npz"
+
+
+#: a cached run: its recorded path as arrays, its outcomes as JSON (member ``meta``); read without pickle
+_CACHE_ARRAYS = ("times", "positions", "t_wc")
+_CACHE_SCALARS = {"config": str, "seed": int, "wall_s": float, "cpu_s": float, "init_s": float, "tnz_fraction": float,
+                  "density": float, "area": float, "time_to_form_s": float, "wind_refreshes": int}
+
+
+def _write_cached(path: Path, out: dict) -> None:
+    import json
+
+    path.parent.mkdir(parents=True, exist_ok=True)
+    meta = json.dumps({k: kind(out[k]) for k, kind in _CACHE_SCALARS.items()})
+    tmp = path.with_name(path.name + ".tmp")
+    with open(tmp, "wb") as fh:
+        np.savez(fh, meta=np.array(meta), **{k: np.asarray(out[k], dtype=np.float64) for k in _CACHE_ARRAYS})
+    os.replace(tmp, path)
+
+
+def _read_cached(path: Path) -> dict:
+    """A run written by :func:`_write_cached`: ``np.load(allow_pickle=False)``, names, types and shapes checked."""
+    import json
+
+    def bad(why: str) -> ValueError:
+        return ValueError(f"--cache: {path} is not a cached run ({why}); delete it to run it again")
+
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            members = {k: z[k] for k in z.files}
+        meta = json.loads(str(members.pop("meta")[()])) if "meta" in members else None
+    except (ValueError, OSError, EOFError) as err:  # an object array, a damaged archive, ...
+        raise bad(f"{type(err).__name__}: {err}") from None
+    if sorted(members) != sorted(_CACHE_ARRAYS):
+        raise bad(f"members {sorted(members)}")
+    arrays = members
+    if not isinstance(meta, dict) or meta.keys() != _CACHE_SCALARS.keys():
+        raise bad("its meta is not the outcome record")
+    for k, kind in _CACHE_SCALARS.items():
+        v = meta[k]
+        if not isinstance(v, kind) or isinstance(v, bool) or (kind is float and not isinstance(v, float)):
+            raise bad(f"{k} = {v!r} is not a {kind.__name__}")
+    t, x, twc = (arrays[k] for k in _CACHE_ARRAYS)
+    if any(a.dtype != np.float64 for a in (t, x, twc)) or t.ndim != 1 or x.ndim != 3 or x.shape[0] != t.size \
+            or x.shape[2] != 2 or twc.shape != x.shape[:2]:
+        raise bad(f"array shapes {t.shape}, {x.shape}, {twc.shape}")
+    return {**meta, **arrays}
 
 
 def _load_kernels() -> None:
@@ -141,17 +187,12 @@ def run_one(task: tuple) -> dict:
     name, seed, n, minutes, warm, cache = task
     path = _cache_path(cache, name, seed, n, minutes, warm)
     if path is not None and path.exists():
-        import pickle
-
-        out = pickle.loads(path.read_bytes())
+        out = _read_cached(path)
         out["cached"] = True
         return out
     out = _run_one(name, seed, n, minutes, warm)
     if path is not None:
-        import pickle
-
-        path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_bytes(pickle.dumps(out))
+        _write_cached(path, out)
     return out
 
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import json
+import re
 
 import numpy as np
 import pytest
@@ -351,3 +352,15 @@ def test_gini():
     assert ev.gini(np.ones(5)) == pytest.approx(0.0)
     assert ev.gini(np.array([0.0, 0.0, 0.0, 1.0])) == pytest.approx(0.75)
     assert ev.gini(np.array([1.0, 2.0, 3.0])) == pytest.approx(2.0 / 9.0)
+
+
+@pytest.mark.parametrize("text, match", [("[1, 2]", "JSON object"), ('{"mode": "evil"}', "mode must be"),
+                                         ('{"env_kwargs": [1]}', "env_kwargs must be"), ("{nope", "not JSON")])
+def test_a_damaged_run_config_is_one_line_exit_2(model_folder, tmp_path, capsys, text, match):
+    (model_folder / "config.json").write_text(text)
+    with pytest.raises(SystemExit) as exit_:
+        ev.main(["--model", str(model_folder / "model.zip"), *tiny_argv(tmp_path, "eval", "--seeds", "0")])
+    assert exit_.value.code == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("evaluate: ") and "\n" not in err
+    assert re.search(match, err)
