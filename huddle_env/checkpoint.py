@@ -75,7 +75,7 @@ _SIM_KEYS = {"time": "float>=0", "n_steps": "int>=0", "wind_refreshes": "int>=0"
              "heat_count": "int>=0", "next_refresh": "?float"}
 _HEAT_KEYS = {"time": "float>=0", "released": "float", "outflow": "float", "vertical": "float",
               "content0": "float", "floor": "float", "floor_active": "bool", "implicit_rounds": "int>=0"}
-_WIND_KEYS = {"time": "float", "last_dt": "?float>=0", "umax": "float>=0", "vmax": "float>=0",
+_WIND_KEYS = {"time": "float>=0", "last_dt": "?float>=0", "umax": "float>=0", "vmax": "float>=0",
               "initial_speed": "float>=0"}
 _BODY_KEYS = {"has_list": "bool", "neighbour_builds": "int>=0"}
 _RNG_KEYS = {"bit_generator": "str", "state": {"state": "int>=0", "inc": "int>=0"}, "has_uint32": "int>=0",
@@ -217,7 +217,7 @@ def _read_payload(payload: bytes) -> tuple[dict[str, Any], Any, dict[str, np.nda
         infos = zf.infolist()
         names = [i.filename for i in infos]
         if len(set(names)) != len(names):
-            raise CheckpointError("archive holds a member twice")
+            raise CheckpointError(f"archive holds {next(n for n in names if names.count(n) > 1)!r} twice")
         for info in infos:
             if info.flag_bits & 0x1 or info.compress_type != zipfile.ZIP_STORED or info.compress_size != info.file_size:
                 raise CheckpointError(f"member {info.filename!r} is compressed or encrypted; checkpoint members are stored")
@@ -231,7 +231,8 @@ def _read_payload(payload: bytes) -> tuple[dict[str, Any], Any, dict[str, np.nda
         _check_meta(meta, scene)
         expected = _expected_arrays(scene, meta)
         members = {n[:-4] for n in names if n.endswith(".npy")}
-        unexpected = sorted(set(names) - {"state.json"} - {n + ".npy" for n in members} | (members - expected.keys()))
+        unexpected = sorted(n for n in names if n != "state.json" and not n.endswith(".npy"))
+        unexpected += sorted(n + ".npy" for n in members - expected.keys())
         if unexpected:
             raise CheckpointError(f"unexpected member(s) {', '.join(map(repr, unexpected))}")
         missing = sorted(expected.keys() - members)

@@ -237,11 +237,11 @@ def test_missing_extra_repeated_and_compressed_members_are_refused(tmp_path, goo
         load_bytes(tmp_path, pack({k: v for k, v in members.items() if k != "wind_up.npy"}))
     with pytest.raises(CheckpointError, match="missing member 'state.json'"):
         load_bytes(tmp_path, pack({k: v for k, v in members.items() if k != "state.json"}))
-    with pytest.raises(CheckpointError, match="unexpected member.*'extra'"):
+    with pytest.raises(CheckpointError, match="unexpected member.*'extra.npy'"):
         load_bytes(tmp_path, pack(members, extra=[("extra.npy", npy(np.zeros(3)))]))
     with pytest.raises(CheckpointError, match="unexpected member.*'notes.txt'"):
         load_bytes(tmp_path, pack(members, extra=[("notes.txt", b"hi")]))
-    with pytest.raises(CheckpointError, match="twice"):
+    with pytest.raises(CheckpointError, match="'t_wc.npy' twice"):
         import warnings
 
         with warnings.catch_warnings():
@@ -253,7 +253,7 @@ def test_missing_extra_repeated_and_compressed_members_are_refused(tmp_path, goo
     # a calm checkpoint holds no wind members; the windy scene needs them
     calm = Simulation(tiny(wind_speed=0.0), seed=2).save(tmp_path / "calm.ck").read_bytes()
     cmeta, cmembers = unpack(calm)
-    with pytest.raises(CheckpointError, match="unexpected member.*'wind_chi'"):
+    with pytest.raises(CheckpointError, match="unexpected member.*'wind_chi.npy'"):
         load_bytes(tmp_path, pack({**cmembers, **{k: v for k, v in members.items() if k.startswith("wind_")}}))
 
 
