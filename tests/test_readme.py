@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import re
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -20,6 +21,8 @@ def test_every_results_block_equals_its_source(path):
 def _strip(text: str) -> str:
     """The text outside fenced code, inline code, HTML comments and generated blocks."""
     text = re.sub(r"```.*?```", "", text, flags=re.S)
+    text = re.sub(r"(?m)^(?: {4,}|\t).*$", "", text)  # indented code
+    text = re.sub(r"\bdoi[: ]\s*\S+", "", text)
     text = re.sub(r"<!-- results: .*?<!-- /results -->", "", text, flags=re.S)
     text = re.sub(r"<!-- [a-z-]+:begin.*?<!-- [a-z-]+:end -->", "", text, flags=re.S)
     text = re.sub(r"<!--.*?-->", "", text, flags=re.S)
@@ -33,10 +36,19 @@ NUMBER = re.compile(r"-?\d+(?:\.\d+)?(?:e[-+]?\d+)?")
 RESULTS = readme.ROOT / "benchmarks" / "results"
 
 
-def _cited_numbers(section: str) -> list[float]:
-    """Every number in the results files a section names (by path or by file name)."""
+def _citable() -> dict[str, Path]:
+    """Committed files a section may cite, by file name: results, reference data and the package's modules."""
     names = {p.name: p for p in RESULTS.iterdir() if p.is_file() and p.suffix in (".md", ".csv", ".json", ".jsonl")}
-    cited = {names[n] for n in re.findall(r"[\w.-]+\.(?:md|csv|jsonl?)", section) if n in names}
+    names.update({p.name: p for p in (readme.ROOT / "tests" / "data").glob("*") if p.is_file()})
+    names.update({p.name: p for p in (readme.ROOT / "huddle_env").glob("*.py")})
+    return names
+
+
+def _cited_numbers(section: str) -> list[float]:
+    """Every number in the files a section names (by path or by file name): a value quoted from the code
+    (an equation's constant) or from a results file (a measurement)."""
+    names = _citable()
+    cited = {names[n] for n in re.findall(r"[\w.-]+\.(?:md|csv|jsonl?|py)", section) if n in names}
     values: list[float] = []
     for path in cited:
         values += [float(v) for v in NUMBER.findall(path.read_text().replace("\u2212", "-"))]
