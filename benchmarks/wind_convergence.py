@@ -22,7 +22,6 @@ from __future__ import annotations
 
 import argparse
 import csv
-import os
 import time
 from pathlib import Path
 
@@ -33,16 +32,13 @@ from huddle_env.wind import DEFAULT_PENALTY_TIME, Inflow, Outflow, Periodic, Wal
 HERE = Path(__file__).resolve().parent
 
 
+#: Ghia, Ghia & Shin (1982), Tables I–II, shipped with the tests (tests/data/README.md gives the citation)
+REFERENCE_DIR = HERE.parent / "tests" / "data"
+
+
 def reference_dir() -> Path:
-    """The shared reference data: ``<repo>/../shared/reference``, else ``$HUDDLE_REFERENCE_DIR``."""
-    cands = [Path(__file__).resolve().parents[2] / "shared" / "reference"]
-    if os.environ.get("HUDDLE_REFERENCE_DIR"):
-        cands.append(Path(os.environ["HUDDLE_REFERENCE_DIR"]))
-    for c in cands:
-        if (c / "ghia1982_re100_u.csv").exists():
-            return c
-    raise FileNotFoundError(f"Ghia reference data not found in {[str(c) for c in cands]}; "
-                            "set HUDDLE_REFERENCE_DIR")
+    """The folder of the published reference tables (``tests/data`` of this repository)."""
+    return REFERENCE_DIR
 
 
 def load_reference(path: Path) -> np.ndarray:

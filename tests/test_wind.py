@@ -6,14 +6,16 @@ benchmarks/wind_convergence.py, which also writes the convergence tables.
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from benchmarks.wind_advection import numerical_viscosity
-from benchmarks.wind_convergence import (cavity, dense_huddle_leak, hex_cluster, poiseuille, reference_dir,
-                                         taylor_green)
+from benchmarks.wind_convergence import (cavity, dense_huddle_leak, hex_cluster, load_reference, poiseuille,
+                                         reference_dir, taylor_green)
 from huddle_env.coupling import solid_fraction
 from huddle_env.errors import NumericalInstabilityError
 from huddle_env.grid import Grid
@@ -108,8 +110,16 @@ def test_limited_numerical_viscosity_below_bound(direction):
     assert hyb > 0.15
 
 
-def test_reference_dir_found():
-    assert (reference_dir() / "ghia1982_re100_v.csv").exists()
+def test_ghia_tables_ship_with_the_tests():
+    """The published tables live inside the repository (tests/data), whole: Ghia et al.'s 17 points per
+    centreline, the walls' no-slip values at both ends, the lid's u = 1 and the centre values of Tables I–II."""
+    assert reference_dir().resolve().is_relative_to(Path(__file__).resolve().parent)
+    u = load_reference(reference_dir() / "ghia1982_re100_u.csv")
+    v = load_reference(reference_dir() / "ghia1982_re100_v.csv")
+    assert u.shape == v.shape == (17, 2)
+    assert tuple(u[0]) == (1.0, 1.0) and tuple(u[-1]) == (0.0, 0.0)
+    assert tuple(v[0]) == (1.0, 0.0) and tuple(v[-1]) == (0.0, 0.0)
+    assert u[u[:, 0] == 0.5, 1].tolist() == [-0.20581] and v[v[:, 0] == 0.5, 1].tolist() == [0.05454]
 
 
 def test_divergence_round_off_with_moving_obstacles():
