@@ -306,20 +306,23 @@ def plot_final_snapshots(results: list[dict[str, Any]], path: Path, title: str =
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
-    ap = argparse.ArgumentParser(prog="python -m agents.evaluate", description=__doc__.split("\n\n")[0],
-                                 formatter_class=argparse.RawDescriptionHelpFormatter, epilog=__doc__)
+    from huddle_env._cli import SET_FORMAT, Parser, non_negative_int, prog_name
+
+    ap = Parser(prog=prog_name("python -m agents.evaluate"), description=__doc__.split("\n\n")[0],
+                formatter_class=argparse.RawDescriptionHelpFormatter, epilog=__doc__)
     ap.add_argument("--model", type=Path, default=None, help="model.zip (or its run folder) of agents.train")
     ap.add_argument("--policies", nargs="+", default=None, choices=list(POLICIES),
                     help="policies to run (default: learned if --model, rule, random, still)")
     ap.add_argument("--scene", default="training", choices=["paper", "training"], help="scene preset")
     ap.add_argument("--penguins", type=int, default=None, help="number of penguins (default: the preset's)")
-    ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2], help="env reset seeds")
+    ap.add_argument("--seeds", type=non_negative_int, nargs="+", default=[0, 1, 2],
+                    help="env reset seeds (integers >= 0)")
     ap.add_argument("--out", type=Path, default=Path("runs/eval"), help="output folder")
     ap.add_argument("--decision-interval", type=float, default=None,
                     help="s per action (default: the model's config, else 5)")
     ap.add_argument("--max-cycles", type=int, default=None, help="decisions per episode (default: scene duration)")
     ap.add_argument("--walking-cost", type=float, default=None, help="J per metre (default: the model's config)")
-    ap.add_argument("--set", nargs="*", default=[], metavar="FIELD=VALUE", help="override scene fields")
+    ap.add_argument("--set", nargs="*", default=[], metavar="FIELD=VALUE", help=f"override scene fields: {SET_FORMAT}")
     ap.add_argument("--record-every", type=float, default=60.0, help="s between recorded huddle metrics")
     ap.add_argument("--workers", type=int, default=1, help="episodes run in parallel processes")
     args = ap.parse_args(argv)
@@ -329,6 +332,13 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         ap.error("policy 'learned' needs --model")
     if args.workers < 1:
         ap.error(f"--workers must be >= 1; got {args.workers}")
+    if not (math.isfinite(args.record_every) and args.record_every > 0):
+        ap.error(f"--record-every must be a positive number of seconds; got {args.record_every}")
+    if args.model is not None:
+        found = args.model / "model.zip" if args.model.is_dir() else args.model
+        if not found.is_file():
+            ap.error(f"--model: no such file {str(found)!r} (a model.zip of agents.train, or its run folder)")
+    args.prog = ap.prog
     return args
 
 
@@ -346,7 +356,7 @@ def env_kwargs_for(args: argparse.Namespace, config: dict[str, Any]) -> dict[str
     wc = args.walking_cost if args.walking_cost is not None else trained.get("walking_cost")
     if wc is not None:
         kw["walking_cost"] = wc
-    kw.update(parse_overrides(args.set))
+    kw.update(parse_overrides(args.set, getattr(args, "prog", "python -m agents.evaluate")))
     return kw
 
 
@@ -367,10 +377,20 @@ def evaluate(args: argparse.Namespace) -> list[dict[str, Any]]:
     env_kwargs = env_kwargs_for(args, config)
     from huddle_env.penguin_env import HuddleParallelEnv
 
+    from huddle_env._cli import fail
+    from huddle_env.placement import initial_positions
+
+    prog = getattr(args, "prog", "python -m agents.evaluate")
     try:
         probe = HuddleParallelEnv(**env_kwargs)
+        initial_positions(probe.scene, np.random.default_rng(args.seeds[0]))  # birds that do not fit: bad input
     except ValueError as err:
-        raise SystemExit(f"evaluate: {err}") from None
+        fail(prog, str(err))
+    out = args.out
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        fail(prog, f"--out {str(out)!r} cannot be created: {err.strerror or err}")
     scene = probe.scene
     model_path = str(args.model) if args.model is not None else None
     jobs = [(p, s, env_kwargs, model_path, args.record_every) for p in args.policies for s in args.seeds]
@@ -388,8 +408,6 @@ def evaluate(args: argparse.Namespace) -> list[dict[str, Any]]:
                   f"TNZ {res['row']['tnz_fraction']:.2f}, wall {res['row']['wall_s']:.0f} s", flush=True)
             results.append(res)
     rows = [r["row"] for r in results]
-    out = args.out
-    out.mkdir(parents=True, exist_ok=True)
     _write_csv(out / "episodes.csv", rows, EPISODE_COLUMNS)
     summary = summarise(rows, list(args.policies))
     scols = ["policy", "seeds", "formed_seeds"] + [c + s for c in METRIC_COLUMNS for s in ("_mean", "_std")]
@@ -423,6 +441,12 @@ def evaluate(args: argparse.Namespace) -> list[dict[str, Any]]:
 
 def main(argv: list[str] | None = None) -> list[dict[str, Any]]:
     return evaluate(parse_args(argv))
+
+
+def cli() -> int:
+    """Console-script entry point (``huddle-evaluate``): run :func:`main` on ``sys.argv``, exit status 0."""
+    main()
+    return 0
 
 
 if __name__ == "__main__":

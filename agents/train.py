@@ -64,8 +64,10 @@ CURVE_COLUMNS = ["rollout", "timesteps", "wall_s", "mean_reward_per_step", "mean
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
-    ap = argparse.ArgumentParser(prog="python -m agents.train", description=__doc__.split("\n\n")[0],
-                                 formatter_class=argparse.RawDescriptionHelpFormatter, epilog=__doc__)
+    from huddle_env._cli import SET_FORMAT, Parser, prog_name
+
+    ap = Parser(prog=prog_name("python -m agents.train"), description=__doc__.split("\n\n")[0],
+                formatter_class=argparse.RawDescriptionHelpFormatter, epilog=__doc__)
     ap.add_argument("--mode", choices=["shared", "focal"], default="shared",
                     help="shared: one policy for every penguin; focal: penguin 0 learns among rule followers")
     ap.add_argument("--scene", default="training", choices=["paper", "training"], help="scene preset")
@@ -80,7 +82,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     ap.add_argument("--decision-interval", type=float, default=5.0, help="s of simulated time per action")
     ap.add_argument("--max-cycles", type=int, default=None, help="decisions per episode (default: scene duration)")
     ap.add_argument("--walking-cost", type=float, default=None, help="J per metre walked (default: the env's)")
-    ap.add_argument("--set", nargs="*", default=[], metavar="FIELD=VALUE", help="override scene fields")
+    ap.add_argument("--set", nargs="*", default=[], metavar="FIELD=VALUE", help=f"override scene fields: {SET_FORMAT}")
     ap.add_argument("--obs-norm", choices=["running", "none"], default="running",
                     help="running: VecNormalize (obs and reward, saved beside the model); none: raw")
     for key in ("n_steps", "n_epochs", "learning_rate", "gamma", "gae_lambda", "clip_range", "ent_coef"):
@@ -106,22 +108,33 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         ap.error(f"--seed must be >= 0; got {args.seed}")
     if args.max_wall_minutes is not None and not (math.isfinite(args.max_wall_minutes) and args.max_wall_minutes > 0):
         ap.error(f"--max-wall-minutes must be a positive number; got {args.max_wall_minutes}")
+    for flag, val, ok, allowed in (
+            ("--n-steps", args.n_steps, lambda v: v >= 1, "an integer >= 1"),
+            ("--n-epochs", args.n_epochs, lambda v: v >= 1, "an integer >= 1"),
+            ("--batch-size", args.batch_size, lambda v: v >= 1, "an integer >= 1"),
+            ("--checkpoint-every", args.checkpoint_every, lambda v: v >= 1, "an integer >= 1"),
+            ("--learning-rate", args.learning_rate, lambda v: math.isfinite(v) and v > 0, "a positive number"),
+            ("--gamma", args.gamma, lambda v: 0 < v <= 1, "in (0, 1]"),
+            ("--gae-lambda", args.gae_lambda, lambda v: 0 <= v <= 1, "in [0, 1]"),
+            ("--clip-range", args.clip_range, lambda v: math.isfinite(v) and v > 0, "a positive number"),
+            ("--ent-coef", args.ent_coef, lambda v: math.isfinite(v) and v >= 0, "a number >= 0")):
+        if val is not None and not ok(val):
+            ap.error(f"{flag} must be {allowed}; got {val}")
+    if args.tensorboard is not None:
+        try:
+            import tensorboard  # noqa: F401
+        except ImportError:
+            ap.error("--tensorboard needs the tensorboard package (pip install tensorboard)")
+    args.prog = ap.prog
     return args
 
 
-def parse_overrides(items: list[str]) -> dict[str, Any]:
-    """``["air_temperature=-40", "placement=clump"]`` → ``{"air_temperature": -40, "placement": "clump"}``."""
-    out: dict[str, Any] = {}
-    for item in items:
-        if "=" not in item:
-            raise SystemExit(f"--set: expected FIELD=VALUE, got {item!r}")
-        k, v = item.split("=", 1)
-        try:
-            val = json.loads(v)
-        except json.JSONDecodeError:
-            val = v
-        out[k] = tuple(val) if isinstance(val, list) else val
-    return out
+def parse_overrides(items: list[str], prog: str = "python -m agents.train") -> dict[str, Any]:
+    """``["air_temperature=-40", "placement_region=(10,40,5,15)"]`` → ``{"air_temperature": -40,
+    "placement_region": (10, 40, 5, 15)}`` (:func:`huddle_env._cli.parse_set`)."""
+    from huddle_env._cli import parse_set
+
+    return parse_set(items, prog)
 
 
 def env_kwargs_from_args(args: argparse.Namespace) -> dict[str, Any]:
@@ -133,7 +146,7 @@ def env_kwargs_from_args(args: argparse.Namespace) -> dict[str, Any]:
         kw["max_cycles"] = args.max_cycles
     if args.walking_cost is not None:
         kw["walking_cost"] = args.walking_cost
-    kw.update(parse_overrides(args.set))
+    kw.update(parse_overrides(args.set, getattr(args, "prog", "python -m agents.train")))
     return kw
 
 
@@ -355,15 +368,27 @@ def train(args: argparse.Namespace) -> dict[str, Any]:
     import torch
     from stable_baselines3 import PPO
 
+    from huddle_env._cli import fail
+    from huddle_env.placement import initial_positions
+
+    prog = getattr(args, "prog", "python -m agents.train")
     out = args.out
-    out.mkdir(parents=True, exist_ok=True)
     configure_determinism(args.seed)
     env_kwargs = env_kwargs_from_args(args)
     gamma = args.gamma if args.gamma is not None else PPO_DEFAULTS[args.mode]["gamma"]
     try:
         venv, scene_env = build_vec_env(args.mode, env_kwargs, args.n_envs, args.obs_norm, gamma, workers=args.workers)
     except ValueError as err:
-        raise SystemExit(f"train: {err}") from None
+        fail(prog, str(err))
+    try:
+        initial_positions(scene_env.scene, np.random.default_rng(args.seed))  # birds that do not fit: bad input
+    except ValueError as err:
+        venv.close()
+        fail(prog, str(err))
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        fail(prog, f"--out {str(out)!r} cannot be created: {err.strerror or err}")
     hp = ppo_hyperparameters(args, venv.num_envs)
     model = PPO("MlpPolicy", venv, seed=args.seed, device="cpu", verbose=0,
                 policy_kwargs=dict(net_arch=NET_ARCH, log_std_init=LOG_STD_INIT),
@@ -422,6 +447,12 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         n = args.penguins if args.penguins is not None else "default"
         args.out = Path("runs") / f"ppo_{args.mode}_{args.scene}_{n}_s{args.seed}"
     return train(args)
+
+
+def cli() -> int:
+    """Console-script entry point (``huddle-train``): run :func:`main` on ``sys.argv``, exit status 0."""
+    main()
+    return 0
 
 
 if __name__ == "__main__":

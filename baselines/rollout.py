@@ -1,20 +1,16 @@
 """Roll out the article's rule through the PettingZoo env and write what happened.
 
-    python -m baselines.rollout                      # the paper scene, 200 penguins, 2 h, fast numerics
-    python -m baselines.rollout --full               # the same on the article's grid (numerics "accurate", Δ = 0.25 m)
-    python -m baselines.rollout --numerics reference --minutes 5   # the fully coupled reference
-    python -m baselines.rollout --penguins 200 --minutes 120 --seed 0 --out runs/paper200
+    huddle-rollout                                   # the paper scene, 200 penguins, 2 h, fast numerics (~20 s)
+    huddle-rollout --full                            # the same on the article's grid (numerics "accurate", Δ = 0.25 m)
+    huddle-rollout --numerics reference --minutes 5  # the fully coupled reference
+    huddle-rollout --penguins 200 --minutes 120 --seed 0 --out runs/paper200
 
-Writes to ``--out``: ``metrics.csv`` and ``metrics.json`` (time series),
-``summary.json`` (final metrics and run facts), ``snapshots.png`` (article
-Fig. 6-style strip) and, with ``--gif``, ``rollout.gif``; prints the summary.
+(``python -m baselines.rollout`` from the repository root is the same job.)
 """
-
 from __future__ import annotations
 
 import argparse
 import csv
-import json
 import math
 import sys
 import time
@@ -22,10 +18,30 @@ from pathlib import Path
 
 import numpy as np
 
+from huddle_env._cli import (SET_FORMAT, Parser, fail, json_ready, non_negative_int, parse_set, prog_name,
+                             write_json)
 from huddle_env.huddle_v0 import parallel_env
 from huddle_env.scene import NUMERICS_PRESETS
 
-from .rule_policy import RulePolicy
+from huddle_env.policies import RulePolicy
+
+EPILOG = """\
+run time:
+  The default (numerics "fast", grid 0.5 m) simulates the 2 h in about 20 s on one core
+  (benchmarks/results/two_hour.md). --full runs the article's 0.25 m grid (numerics "accurate"),
+  about 30x the CPU time per simulated minute (benchmarks/results/runtime_vs_error_warm.md):
+  roughly an hour for the 2 h.
+
+output (--out, default runs/rollout_<scene>_<N>_s<seed>/):
+  metrics.csv, metrics.json  huddle metrics every --record-every s (one row per record, t = 0 first)
+  summary.json               the last record plus the run's facts (scene, n_penguins, seed, grid_spacing_m,
+                             minutes, wall_time_s, time_to_form_s, mean_reward_per_step) and every scene
+                             parameter (scene_parameters); strict JSON: a value that is not defined
+                             (no huddle yet, never formed, an infinite parameter) is null, counts are integers
+  snapshots.png              the whole domain at 0, 1/4, 1/2, 3/4 and the end of the run (article Fig. 6)
+  snapshots_zoom.png         the same five panels, cropped to the final huddle
+  rollout.gif                with --gif: the wind speed and the birds, 60 frames
+"""
 
 SUMMARY_KEYS = [
     ("time_s", "simulated time (s)"),
@@ -48,8 +64,8 @@ SUMMARY_KEYS = [
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
-    ap = argparse.ArgumentParser(prog="python -m baselines.rollout", description=__doc__.split("\n\n")[0],
-                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap = Parser(prog=prog_name("python -m baselines.rollout"), description=__doc__.split("\n\n")[0],
+                formatter_class=argparse.RawDescriptionHelpFormatter, epilog=EPILOG)
     ap.add_argument("--full", action="store_true",
                     help="the paper scene: 200 penguins, 120 min, on the article's grid (numerics 'accurate')")
     ap.add_argument("--numerics", default=None, choices=list(NUMERICS_PRESETS),
@@ -58,14 +74,14 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     ap.add_argument("--penguins", type=int, default=None, help="number of penguins (default 200; training 30)")
     ap.add_argument("--minutes", type=float, default=None, help="simulated minutes (default 120)")
     ap.add_argument("--grid", type=float, default=None, help="grid spacing, m (default: the numerics preset's)")
-    ap.add_argument("--seed", type=int, default=0, help="seed of the run")
+    ap.add_argument("--seed", type=non_negative_int, default=0, help="seed of the run (integer >= 0)")
     ap.add_argument("--decision-interval", type=float, default=5.0, help="s between actions")
     ap.add_argument("--record-every", type=float, default=60.0, help="s between recorded metrics")
     ap.add_argument("--out", type=Path, default=None, help="output folder (default runs/rollout_<scene>_<N>_s<seed>)")
     ap.add_argument("--gif", action="store_true", help="also write an animated GIF (needs pillow)")
     ap.add_argument("--no-progress", action="store_true", help="no progress bar")
     ap.add_argument("--set", nargs="*", default=[], metavar="FIELD=VALUE",
-                    help="override any scene field, e.g. --set air_temperature=-40 wind_speed=8")
+                    help=f"override any scene field: {SET_FORMAT}")
     args = ap.parse_args(argv)
     if args.full:
         args.scene = "paper"
@@ -85,32 +101,21 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
             ap.error(f"{name} must be positive; got {val}")
     if args.out is None:
         args.out = Path("runs") / f"rollout_{args.scene}_{args.penguins}_s{args.seed}"
+    args.prog = ap.prog
     return args
-
-
-def _parse_overrides(items: list[str]) -> dict:
-    out = {}
-    for item in items:
-        if "=" not in item:
-            raise SystemExit(f"--set: expected FIELD=VALUE, got {item!r}")
-        k, v = item.split("=", 1)
-        try:
-            out[k] = json.loads(v)
-        except json.JSONDecodeError:
-            out[k] = v
-    return out
 
 
 def main(argv: list[str] | None = None) -> dict:
     args = parse_args(argv)
-    overrides = _parse_overrides(args.set)
+    prog = args.prog
+    overrides = parse_set(args.set, prog)
     if "n_penguins" in overrides:  # --set n_penguins=… is --penguins
         args.penguins = overrides.pop("n_penguins")
         if isinstance(args.penguins, bool) or not isinstance(args.penguins, int) or args.penguins < 1:
-            raise SystemExit(f"rollout: n_penguins must be an integer >= 1; got {args.penguins!r}")
+            fail(prog, f"n_penguins must be an integer >= 1; got {args.penguins!r}")
     for key in ("decision_interval", "scene", "render_mode", "max_cycles", "walking_cost"):
         if key in overrides:
-            raise SystemExit(f"rollout: --set {key}=… is not a scene field; use the command-line option")
+            fail(prog, f"--set {key}=… is not a scene field; use the command-line option")
     if args.numerics is not None:
         overrides["numerics"] = args.numerics
     if args.grid is not None:
@@ -120,11 +125,16 @@ def main(argv: list[str] | None = None) -> dict:
     try:
         env = parallel_env(scene=args.scene, n_penguins=args.penguins, decision_interval=args.decision_interval,
                            render_mode=None, **overrides)
+        policy = RulePolicy(env.scene)
+        t0 = time.perf_counter()
+        obs, _ = env.reset(seed=args.seed)  # places the birds: a region too small for them is bad input
     except ValueError as err:
-        raise SystemExit(f"rollout: {err}") from None
-    policy = RulePolicy(env.scene)
-    t0 = time.perf_counter()
-    obs, _ = env.reset(seed=args.seed)
+        fail(prog, str(err))
+    out = Path(args.out)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        fail(prog, f"--out {str(out)!r} cannot be created: {err.strerror or err}")
     sim = env.sim
     rows = [sim.metrics()]
     snaps = []
@@ -164,17 +174,14 @@ def main(argv: list[str] | None = None) -> dict:
     wall = time.perf_counter() - t0
     if rows[-1]["time_s"] < sim.time:
         rows.append(sim.metrics())
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
     cols = [k for k, v in rows[-1].items() if np.isscalar(v)]
     with open(out / "metrics.csv", "w", newline="") as fh:
         w = csv.writer(fh)
         w.writerow(cols)
         for r in rows:
             w.writerow([r.get(c, "") for c in cols])
-    clean = [{k: (None if isinstance(v, float) and not math.isfinite(v) else v) for k, v in r.items()
-              if np.isscalar(v)} for r in rows]
-    (out / "metrics.json").write_text(json.dumps(clean, indent=1))
+    clean = [json_ready({k: v for k, v in r.items() if np.isscalar(v)}) for r in rows]
+    write_json(out / "metrics.json", clean)
     formed = next((r["time_s"] for r in rows if r.get("fraction_in_largest", 0) >= 0.9), None)
     summary = dict(clean[-1])
     summary.update({"scene": env.scene.name, "n_penguins": args.penguins, "seed": args.seed,
@@ -182,7 +189,7 @@ def main(argv: list[str] | None = None) -> dict:
                     "wall_time_s": wall, "time_to_form_s": formed,
                     "mean_reward_per_step": float(total_reward.mean() / max(1, env.max_cycles)),
                     "scene_parameters": env.scene.as_dict()})
-    (out / "summary.json").write_text(json.dumps(summary, indent=1, default=str))
+    write_json(out / "summary.json", summary)
     from huddle_env.rendering import save_snapshot_strip
 
     title = (f"rule rollout: N = {args.penguins}, T_a = {env.scene.air.air_temperature} °C, "
@@ -210,9 +217,16 @@ def main(argv: list[str] | None = None) -> dict:
         v = summary.get(key)
         print(f"| {label} | {'n/a' if v is None else f'{v:.3g}'} |")
     print(f"| time until one huddle holds 90 % (s) | {'not reached' if formed is None else f'{formed:.0f}'} |")
-    print(f"\nwrote {out}/metrics.csv, metrics.json, summary.json, snapshots.png, snapshots_zoom.png")
+    print(f"\nwrote {out}/metrics.csv, metrics.json, summary.json, snapshots.png, snapshots_zoom.png"
+          + (", rollout.gif" if args.gif and frames else ""))
     env.close()
     return summary
+
+
+def cli() -> int:
+    """Console-script entry point (``huddle-rollout``): run :func:`main` on ``sys.argv``, exit status 0."""
+    main()
+    return 0
 
 
 if __name__ == "__main__":

@@ -32,10 +32,7 @@ def _random_separated(n: int, region: tuple[float, float, float, float], min_dis
     max_tries = 200 * n + 1000
     while k < n:
         if tries > max_tries:
-            area = (x1 - x0) * (y1 - y0)
-            raise ValueError(
-                f"placement_region {region} ({area:.0f} m²) is too small for n_penguins = {n} at a minimum "
-                f"spacing of {min_distance} m")
+            raise ValueError(f"region {region} is too small for {n} points at least {min_distance:.3g} m apart")
         batch = rng.random((64, 2))
         for bx, by in batch:
             tries += 1
@@ -61,6 +58,26 @@ def _random_separated(n: int, region: tuple[float, float, float, float], min_dis
     return pts
 
 
+#: fraction of a region that sequential random placement covers with discs of diameter = the minimum spacing
+#: before it gives up (measured on the paper scene's region: 800 birds fit, 900 do not, against 1561 discs)
+RANDOM_FILL = 0.5
+
+
+def _region_too_small(n: int, region: tuple, inset: float, min_distance: float) -> ValueError:
+    """The placement error a user can act on: how many fit, how large the region would have to be."""
+    x0, x1, y0, y1 = region
+    area = (x1 - x0) * (y1 - y0)
+    inner = max(0.0, x1 - x0 - 2 * inset) * max(0.0, y1 - y0 - 2 * inset)  # where body centres may go
+    disc = math.pi * min_distance**2 / 4
+    fits = int(RANDOM_FILL * inner / disc)
+    bigger = (f"to about {n * disc / RANDOM_FILL * area / inner:.0f} m²" if inner > 0 else
+              f"(each side longer than 2 × body_radius = {2 * inset:.3g} m)")
+    return ValueError(
+        f"placement_region {tuple(float(v) for v in region)} ({area:.0f} m²) is too small for n_penguins = {n} "
+        f"placed at random at least {min_distance:.3g} m apart (1.5 × contact_distance): it holds about {fits}; "
+        f"enlarge placement_region {bigger}, lower n_penguins or use placement='clump'")
+
+
 def initial_positions(scene: Scene, rng: np.random.Generator) -> np.ndarray:
     """Body centres at t = 0, (N, 2) m, for the scene's ``placement``.
 
@@ -78,7 +95,14 @@ def initial_positions(scene: Scene, rng: np.random.Generator) -> np.ndarray:
     n, r = p.n_penguins, p.body_radius
     x0, x1, y0, y1 = p.placement_region
     if p.placement == "random":
-        pts = _random_separated(n, (x0 + r, x1 - r, y0 + r, y1 - r), 1.5 * b.contact_distance, rng)
+        d_min, w, h = 1.5 * b.contact_distance, x1 - x0 - 2 * r, y1 - y0 - 2 * r
+        # Groemer's bound: no more than 2A/(√3 d²) + P/(2d) + 1 points d apart fit in a convex region
+        if w > 0 and h > 0 and n > 2 * w * h / (math.sqrt(3) * d_min**2) + (w + h) / d_min + 1:
+            raise _region_too_small(n, p.placement_region, r, d_min)
+        try:
+            pts = _random_separated(n, (x0 + r, x1 - r, y0 + r, y1 - r), d_min, rng)
+        except ValueError:
+            raise _region_too_small(n, p.placement_region, r, d_min) from None
     elif p.placement == "clump":
         pts = _hex_lattice(n, b.hard_core_distance, (0.5 * (x0 + x1), 0.5 * (y0 + y1)))
     else:

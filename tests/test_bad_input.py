@@ -583,13 +583,15 @@ def test_env_space_lookup_names_the_agent(env_template):
 # ------------------------------------------------------------------ CLIs
 
 
-def _cli_refuses(main, argv, word, capsys):
-    """The CLI exits (SystemExit, non-zero) before doing any work, naming ``word``."""
+def _cli_refuses(main, argv, word, capsys) -> str:
+    """The CLI exits with status 2 before doing any work, with one line on stderr naming ``word``."""
     with pytest.raises(SystemExit) as info:
         main(argv)
-    err = capsys.readouterr().err + str(info.value.code)
-    assert info.value.code not in (0, None), argv
+    err = capsys.readouterr().err
+    assert info.value.code == 2, (argv, info.value.code, err)
+    assert len(err.strip().splitlines()) == 1 and "Traceback" not in err, (argv, err)
     assert word in err, (argv, err)
+    return err
 
 
 ROLLOUT_BAD = [
@@ -623,15 +625,83 @@ def test_rollout_cli_set_n_penguins_is_handled(capsys, tmp_path):
                         str(tmp_path / "r")], "n_penguins", capsys)
 
 
-def test_rollout_cli_refuses_negative_seed(capsys, tmp_path):
+@pytest.mark.parametrize("seed", ["-1", "1.5", "x"])
+def test_rollout_cli_refuses_bad_seed(seed, capsys, tmp_path):
     from baselines.rollout import main
 
-    with pytest.raises((SystemExit, ValueError)) as info:
-        main(["--seed", "-1", "--scene", "training", "--penguins", "2", "--minutes", "0.1", "--no-progress",
-              "--out", str(tmp_path / "r")])
-    text = str(info.value) + capsys.readouterr().err
-    assert "seed" in text
+    _cli_refuses(main, ["--seed", seed, "--scene", "training", "--penguins", "2", "--minutes", "0.1", "--no-progress",
+                        "--out", str(tmp_path / "r")], "--seed", capsys)
     assert not (tmp_path / "r").exists()
+
+
+def test_rollout_cli_too_many_birds_for_the_region_says_what_to_change(capsys, tmp_path):
+    """The paper scene holds about 780 randomly placed birds: 1200 is refused in one line that rounds the
+    spacing and names the remedies (the message comes from huddle_env.placement, so the API gets it too)."""
+    from baselines.rollout import main
+
+    err = _cli_refuses(main, ["--penguins", "1200", "--minutes", "1", "--no-progress", "--out", str(tmp_path / "r")],
+                       "n_penguins = 1200", capsys)
+    assert "0.975 m apart" in err and "0.9750000" not in err
+    assert "enlarge placement_region to about" in err and "lower n_penguins" in err and "placement='clump'" in err
+    assert not (tmp_path / "r").exists()
+
+
+def test_random_placement_error_is_actionable_and_its_estimate_holds():
+    """What the message says is true: the paper region takes the number of birds it quotes, a region of the
+    area it asks for takes the refused number, and a count beyond any packing is refused at once."""
+    import re
+
+    from huddle_env.placement import initial_positions
+
+    with pytest.raises(ValueError, match=r"placement_region \(20\.0, 60\.0, 10\.0, 40\.0\)") as info:
+        Simulation(Scene.paper(n_penguins=1200), seed=0)
+    msg = str(info.value)
+    fits = int(re.search(r"holds about (\d+)", msg).group(1))
+    need = float(re.search(r"to about (\d+) m²", msg).group(1))
+    assert 700 <= fits < 1200
+    initial_positions(Scene.paper(n_penguins=fits), np.random.default_rng(0))  # fits: placed
+    side = math.sqrt(need)  # a square region of the asked-for area, inside a domain large enough for it
+    big = Scene.paper(n_penguins=1200, length_x=float(math.ceil(2 * side + 20)), length_y=float(math.ceil(side + 20)),
+                      placement_region=(10.0, 10.0 + side, 10.0, 10.0 + side))
+    assert initial_positions(big, np.random.default_rng(0)).shape == (1200, 2)
+    with pytest.raises(ValueError, match="n_penguins = 100000"):
+        initial_positions(Scene.paper(n_penguins=100_000), np.random.default_rng(0))
+
+
+@pytest.mark.parametrize("job", ["rollout", "evaluate"])
+def test_cli_unwritable_out_is_one_line(job, capsys, tmp_path):
+    blocker = tmp_path / "a_file"
+    blocker.write_text("")
+    if job == "rollout":
+        from baselines.rollout import main
+        argv = ["--scene", "training", "--penguins", "2", "--minutes", "0.05", "--no-progress"]
+    else:
+        pytest.importorskip("agents.evaluate")
+        from agents.evaluate import main
+        argv = ["--policies", "rule", "--penguins", "2", "--max-cycles", "1"]
+    _cli_refuses(main, argv + ["--out", str(blocker / "run")], "--out", capsys)
+
+
+@pytest.mark.parametrize("text, value", [("(10,90,5,45)", (10, 90, 5, 45)), ("[10, 90, 5, 45]", (10, 90, 5, 45)),
+                                         ("(10.5, 90, 5, 45)", (10.5, 90, 5, 45)), ("-40", -40), ("1e-3", 1e-3),
+                                         ("true", True), ("True", True), ("clump", "clump"), ("'clump'", "clump"),
+                                         ("(1,", "(1,")])
+def test_set_values_accept_json_python_tuples_and_words(text, value):
+    from huddle_env._cli import parse_set
+
+    got = parse_set([f"field={text}"], "prog")["field"]
+    assert got == value and type(got) is type(value)
+
+
+@pytest.mark.parametrize("item", ["air_temperature", "=3", " =3"])
+def test_set_items_without_a_field_are_refused_stating_the_format(item, capsys):
+    from huddle_env._cli import SET_FORMAT, parse_set
+
+    with pytest.raises(SystemExit) as info:
+        parse_set([item], "prog")
+    assert info.value.code == 2
+    err = capsys.readouterr().err
+    assert SET_FORMAT in err and repr(item) in err and len(err.strip().splitlines()) == 1
 
 
 try:
@@ -646,9 +716,18 @@ TRAIN_BAD = [
     (["--seed", "-1"], "--seed"), (["--max-wall-minutes", "-1"], "--max-wall-minutes"),
     (["--mode", "team"], "--mode"), (["--scene", "moon"], "--scene"), (["--set", "n_penguins=0"], "n_penguins"),
     (["--set", "bogus=1"], "bogus"), (["--decision-interval", "0.3"], "decision_interval"),
+    (["--penguins", "300"], "n_penguins = 300"), (["--checkpoint-every", "0"], "--checkpoint-every"),
+    (["--batch-size", "0"], "--batch-size"), (["--n-steps", "0"], "--n-steps"), (["--n-epochs", "0"], "--n-epochs"),
+    (["--gamma", "1.5"], "--gamma"), (["--gae-lambda", "-0.1"], "--gae-lambda"),
+    (["--learning-rate", "0"], "--learning-rate"), (["--clip-range", "nan"], "--clip-range"),
+    (["--ent-coef", "-1"], "--ent-coef"), (["--max-cycles", "0"], "max_cycles"),
+    (["--walking-cost", "-1"], "walking_cost"), (["--set", "air_temperature"], "FIELD=VALUE"),
 ]
 EVAL_BAD = [
     (["--policies", "learned"], "--model"), (["--workers", "0"], "--workers"), (["--scene", "moon"], "--scene"),
+    (["--model", "no_such_run/model.zip"], "no_such_run/model.zip"), (["--model", "."], "model.zip"),
+    (["--seeds", "0", "-1"], "--seeds"), (["--record-every", "0", "--policies", "rule"], "--record-every"),
+    (["--penguins", "300", "--policies", "rule"], "n_penguins = 300"), (["--set", "=1"], "FIELD=VALUE"),
     (["--policies", "telepathy"], "--policies"), (["--set", "n_penguins=0", "--policies", "rule"], "n_penguins"),
     (["--set", "bogus=1", "--policies", "rule"], "bogus"),
 ]

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import copy
+import math
 import pickle
 import types
 from functools import partial
@@ -226,7 +227,7 @@ def test_rule_beats_random_and_standing_still_in_a_cold_wind():
     """At T_a = −11 °C in a 4 m/s wind a lone bird is below the TNZ (T_wc ≈ −16 °C); the
     article's rule gathers the birds, their shared heat lifts them into the TNZ, and they
     lose less heat than birds that wander at random or stand where they started."""
-    from baselines.rule_policy import RandomPolicy, RulePolicy, StandStillPolicy
+    from huddle_env.policies import RandomPolicy, RulePolicy, StandStillPolicy
 
     kw = dict(scene="training", n_penguins=16, length_x=20.0, length_y=12.0,
               placement_region=(4.0, 14.0, 2.0, 10.0), wind_spinup_time=8.0, air_temperature=-11.0,
@@ -250,8 +251,7 @@ def test_rule_beats_random_and_standing_still_in_a_cold_wind():
 def test_rule_policy_through_the_env_reproduces_the_simulations_builtin_rule():
     """Observation → rule action → env.step equals Simulation.step() with its own rule (same
     seed), to the float32 round-off of the observation, when a decision is one coupling step."""
-    from baselines.rule_policy import RulePolicy
-
+    from huddle_env.policies import RulePolicy
     from huddle_env.scene import Numerics
 
     dt = Numerics().coupling_dt
@@ -287,10 +287,24 @@ def test_rollout_cli_writes_its_outputs(tmp_path, capsys):
     out = tmp_path / "ro"
     summary = main(["--scene", "training", "--penguins", "6", "--minutes", "1", "--record-every", "20",
                     "--no-progress", "--out", str(out), "--set", "length_x=16.0", "length_y=10.0",
-                    "placement_region=[3, 12, 2, 8]", "wind_spinup_time=4.0"])
+                    "placement_region=(3, 12, 2, 8)", "wind_spinup_time=4.0"])
     for name in ("metrics.csv", "metrics.json", "summary.json", "snapshots.png", "snapshots_zoom.png"):
         assert (out / name).stat().st_size > 0, name
-    rows = json.loads((out / "metrics.json").read_text())
+
+    def strict(text):  # RFC 8259: no NaN / Infinity
+        return json.loads(text, parse_constant=lambda c: pytest.fail(f"non-standard JSON constant {c}"))
+
+    rows = strict((out / "metrics.json").read_text())
     assert [r["time_s"] for r in rows] == [0.0, 20.0, 40.0, 60.0]
-    assert summary["n_penguins"] == 6 and 0.0 <= summary["tnz_fraction"] <= 1.0
+    written = strict((out / "summary.json").read_text())
+    assert written["scene_parameters"]["placement_region"] == [3, 12, 2, 8]  # the tuple syntax of --set
+    for key, value in summary["scene_parameters"].items():  # inf (e.g. no vertical exchange) is null in JSON
+        assert (written["scene_parameters"][key] is None) == (isinstance(value, float) and math.isinf(value)), key
+    for r in rows + [written]:
+        for key in ("n_penguins", "n_huddles", "n_interior", "n_windward", "n_leeward", "n_side"):
+            assert type(r[key]) is int, (key, r[key])
+        assert r["largest_n_members"] is None or type(r["largest_n_members"]) is int
+        assert (r["largest_n_members"] is None) == (r["n_huddles"] == 0) == (r["largest_area_m2"] is None)
+    assert written["n_penguins"] == 6 and 0.0 <= written["tnz_fraction"] <= 1.0
+    assert summary["n_penguins"] == 6
     assert "| fraction in TNZ |" in capsys.readouterr().out

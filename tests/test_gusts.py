@@ -141,7 +141,7 @@ def test_birds_pressed_against_the_inflow_keep_the_wind_physical():
 def test_random_birds_against_the_inflow_corner_keep_the_wind_physical():
     """Random drives over a whole training episode: at 1290 s birds had trapped a fluid pocket in the
     inflow corner (~3e4 Pa); once opened it kicked |u| to ~140 m/s before the pocket refill."""
-    from baselines.rule_policy import RandomPolicy
+    from huddle_env.policies import RandomPolicy
     from huddle_env.penguin_env import HuddleParallelEnv
 
     env = HuddleParallelEnv(scene="training", n_penguins=30)

@@ -1,0 +1,109 @@
+"""Command-line plumbing shared by the three jobs (``huddle-rollout``, ``huddle-train``, ``huddle-evaluate``).
+
+Bad input ends a job with one line on stderr, ``<prog>: error: <what is wrong and what is allowed>``, and exit
+status 2 (argparse's convention), before anything is written.
+"""
+
+from __future__ import annotations
+
+import argparse
+import ast
+import json
+import math
+import os
+import sys
+from typing import Any, NoReturn
+
+#: the accepted form of ``--set`` items, quoted in its help and in its error messages
+SET_FORMAT = ("FIELD=VALUE, VALUE a number, true/false, a word or a tuple "
+              "(e.g. air_temperature=-40 placement=clump \"placement_region=(10,90,5,45)\")")
+
+
+def prog_name(module_form: str) -> str:
+    """The name the job was started by: the console script's (``huddle-…``) or ``python -m <module>``."""
+    base = os.path.basename(sys.argv[0]) if sys.argv and sys.argv[0] else ""
+    return base if base.startswith("huddle-") else module_form
+
+
+def fail(prog: str, message: str) -> NoReturn:
+    """One line on stderr and exit status 2."""
+    sys.stderr.write(f"{prog}: error: {message}\n")
+    raise SystemExit(2)
+
+
+class Parser(argparse.ArgumentParser):
+    """An ``ArgumentParser`` whose errors are one line (no usage block), exit status 2."""
+
+    def error(self, message: str) -> NoReturn:
+        fail(self.prog, f"{message} (see {self.prog} --help)")
+
+
+def parse_value(text: str) -> Any:
+    """A ``--set`` value: JSON (``-40``, ``true``, ``[10, 90, 5, 45]``), a Python literal (``(10,90,5,45)``,
+    ``True``), else the word itself (``clump``). Lists become tuples."""
+    try:
+        val = json.loads(text)
+    except json.JSONDecodeError:
+        try:
+            val = ast.literal_eval(text.strip())
+        except (ValueError, SyntaxError, TypeError, MemoryError, RecursionError):
+            val = text
+    return tuple(val) if isinstance(val, list) else val
+
+
+def parse_set(items: list[str], prog: str) -> dict[str, Any]:
+    """``["air_temperature=-40", "placement_region=(10,90,5,45)"]`` → ``{"air_temperature": -40,
+    "placement_region": (10, 90, 5, 45)}``; an item without ``=`` or without a field name ends the job."""
+    out: dict[str, Any] = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep or not key.strip():
+            fail(prog, f"--set: expected {SET_FORMAT}; got {item!r}")
+        out[key.strip()] = parse_value(value)
+    return out
+
+
+def non_negative_int(text: str) -> int:
+    """argparse type: an integer >= 0 (seeds)."""
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 0; got {text!r}") from None
+    if v < 0:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 0; got {v}")
+    return v
+
+
+#: keys of the metric records that count something (whole numbers, written as JSON integers)
+COUNT_KEYS = ("n_penguins", "n_huddles", "largest_n_members", "n_interior", "n_windward", "n_leeward", "n_side",
+              "wind_refreshes", "seed")
+
+
+def json_ready(value: Any, key: str = "") -> Any:
+    """``value`` as strict JSON (RFC 8259) holds it: non-finite numbers → ``None`` (null: not defined, e.g. no
+    huddle yet, or an infinite time scale), counts (:data:`COUNT_KEYS`) → ``int``, numpy scalars and arrays →
+    Python numbers and lists, tuples and paths → lists and strings."""
+    if isinstance(value, dict):
+        return {str(k): json_ready(v, str(k)) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [json_ready(v) for v in value]
+    if hasattr(value, "tolist") and not isinstance(value, (str, bytes)):  # numpy scalar or array
+        return json_ready(value.tolist(), key)
+    if isinstance(value, bool) or value is None or isinstance(value, str):
+        return value
+    if isinstance(value, float):
+        if not math.isfinite(value):
+            return None
+        if key in COUNT_KEYS and value.is_integer():
+            return int(value)
+        return value
+    if isinstance(value, int):
+        return value
+    return str(value)
+
+
+def write_json(path, obj: Any) -> None:
+    """Write ``obj`` as strict JSON (:func:`json_ready`; ``allow_nan=False`` proves it)."""
+    from pathlib import Path
+
+    Path(path).write_text(json.dumps(json_ready(obj), indent=1, allow_nan=False) + "\n")

@@ -1,0 +1,66 @@
+"""Reference policies for the environments: observation → action, importable from the installed package.
+
+* :class:`RulePolicy` — the article's hand-coded rule b(T_wc) ê. Uses only what the
+  observation holds (index 0, the bird's wind chill, and 6–7, its heading to the
+  huddle); the scene's behaviour parameters (LCT, UCT, drive slope, max drive) are
+  the policy's own constants. The implementation lives in
+  :func:`huddle_env.observations.rule_action` (one home, shared with the focal
+  env's rule followers).
+* :class:`StandStillPolicy` — never walks.
+* :class:`RandomPolicy` — uniform random drives from its own seeded stream.
+
+    from huddle_env.huddle_v0 import parallel_env
+    from huddle_env.policies import RulePolicy
+
+    env = parallel_env(scene="training", n_penguins=30)
+    obs, infos = env.reset(seed=0)
+    policy = RulePolicy(env.scene)
+    while env.agents:
+        obs, rewards, terminations, truncations, infos = env.step(policy.act(obs))
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from huddle_env.observations import rule_action
+from huddle_env.scene import Behaviour, Scene
+
+__all__ = ["RandomPolicy", "RulePolicy", "StandStillPolicy"]
+
+
+class RulePolicy:
+    """``policy(obs) -> action`` for one observation (10,) or a batch (n, 10)."""
+
+    def __init__(self, behaviour: Behaviour | Scene | None = None) -> None:
+        if isinstance(behaviour, Scene):
+            behaviour = behaviour.behaviour
+        self.behaviour = behaviour if behaviour is not None else Behaviour()
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        return rule_action(obs, self.behaviour)
+
+    def act(self, observations: dict) -> dict:
+        """Parallel-API helper: {agent: obs} → {agent: action}."""
+        agents = list(observations)
+        if not agents:
+            return {}
+        acts = rule_action(np.stack([observations[a] for a in agents]), self.behaviour)
+        return {a: acts[i] for i, a in enumerate(agents)}
+
+
+class StandStillPolicy:
+    """Never walks (drive 0)."""
+
+    def act(self, observations: dict) -> dict:
+        return {a: np.zeros(2, dtype=np.float32) for a in observations}
+
+
+class RandomPolicy:
+    """Uniform random drives in [−1, 1]², from its own seeded stream."""
+
+    def __init__(self, seed: int | None = None) -> None:
+        self.rng = np.random.default_rng(seed)
+
+    def act(self, observations: dict) -> dict:
+        return {a: self.rng.uniform(-1.0, 1.0, 2).astype(np.float32) for a in observations}
