@@ -40,7 +40,7 @@ output (--out, default runs/rollout_<scene>_<N>_s<seed>/):
                              (no huddle yet, never formed, an infinite parameter) is null, counts are integers
   snapshots.png              the whole domain at 0, 1/4, 1/2, 3/4 and the end of the run (article Fig. 6)
   snapshots_zoom.png         the same five panels, cropped to the final huddle
-  rollout.gif                with --gif: the wind speed and the birds, 60 frames
+  rollout.gif                with --gif: the wind speed and the birds, about 60 frames
 """
 
 SUMMARY_KEYS = [
