@@ -236,7 +236,13 @@ _FIELD_SECTION = {f.name: name for name, cls in SECTIONS for f in dataclasses.fi
 
 @dataclass(frozen=True)
 class Scene:
-    """A frozen, validated description of one run. Build with a preset, override by field name."""
+    """A frozen, validated description of one run. Build with a preset, override by field name.
+
+    The parameters live in five sections, ``scene.domain``, ``scene.air``, ``scene.penguins``,
+    ``scene.behaviour`` and ``scene.numerics`` (the ``section`` column of :func:`parameter_table`), and every
+    one is also read by its flat name, the name it is built and replaced by: ``scene.duration`` is
+    ``scene.domain.duration``, ``scene.n_penguins`` is ``scene.penguins.n_penguins`` (``scene.get(name)`` too).
+    """
 
     domain: Domain = field(default_factory=Domain)
     air: Air = field(default_factory=Air)
@@ -253,6 +259,16 @@ class Scene:
         lx, ly = self.domain.length_x, self.domain.length_y
         if x0 < 0 or y0 < 0 or x1 > lx or y1 > ly:
             raise ValueError(f"placement_region {self.penguins.placement_region} must lie inside the domain [0, {lx}] x [0, {ly}] m")
+
+    def __getattr__(self, name: str) -> Any:
+        # only called when ordinary lookup fails: a flat parameter name reads its section's field
+        section = _FIELD_SECTION.get(name)
+        if section is None:
+            raise AttributeError(f"'Scene' has no attribute {name!r}; its parameters: {', '.join(sorted(_FIELD_SECTION))}")
+        return getattr(getattr(self, section), name)
+
+    def __dir__(self) -> list[str]:
+        return sorted(set(super().__dir__()) | set(_FIELD_SECTION))
 
     # ------------------------------------------------------------------ building
     @staticmethod

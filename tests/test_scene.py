@@ -106,3 +106,22 @@ def test_numerics_presets_apply_and_fields_beside_them_win():
 def test_unknown_numerics_preset_is_refused(bad):
     with pytest.raises(ValueError, match="numerics"):
         Scene.paper(numerics=bad)
+
+
+def test_every_parameter_reads_by_its_flat_name_as_it_is_built():
+    """``Scene.paper(duration=…)`` builds by flat name, so ``scene.duration`` reads by it: the same value as
+    its section's field and as ``scene.get``; names that are no parameter raise AttributeError naming them."""
+    import copy
+    import pickle
+
+    scene = Scene.training(n_penguins=7, duration=600.0, air_temperature=-31.0)
+    assert (scene.duration, scene.n_penguins, scene.air_temperature) == (600.0, 7, -31.0)
+    for name in Scene.field_names():
+        assert getattr(scene, name) == scene.get(name), name
+        assert name in dir(scene)
+    with pytest.raises(AttributeError, match="no_such_parameter"):
+        scene.no_such_parameter  # noqa: B018
+    assert not hasattr(scene, "__array__")
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        scene.duration = 5.0
+    assert pickle.loads(pickle.dumps(scene)) == scene == copy.deepcopy(scene)
