@@ -16,8 +16,12 @@ index  quantity                    unit       bounds
 6      heading to the huddle, x    -          [-1, 1]   (unit vector ê of the drive)
 7      heading to the huddle, y    -          [-1, 1]
 8      distance to the huddle      m          [0, domain diagonal]
-9      local density               birds/m²   [0, N·W(0, h)] (SPH density, h = smoothing_length)
+9      local density               birds/m²   [0, ρ_max] (SPH density, h = smoothing_length)
 =====  ==========================  =========  ======================================
+
+ρ_max (:func:`density_bound`) bounds the SPH density of birds whose centres are at
+least the hard-core distance apart, whatever their number: the bounds, and so a
+policy's normalisation, are the same for every colony size.
 
 "The huddle" is what the drive direction points at: the centre of mass of all
 penguins (``direction = "global"``, article) or the kernel-weighted local
@@ -42,12 +46,35 @@ class ObservationEntry(NamedTuple):
     high: float
 
 
+#: the spacing :func:`density_bound` assumes, as a fraction of the hard-core distance: the hard core holds to
+#: sph.OVERLAP_TOLERANCE (1e-4 m) and the start's 1 mm jitter moves a pair by < 1.5 mm, both < 1 % of 0.55 m
+DENSITY_BOUND_SPACING = 0.99
+
+
+def density_bound(behaviour: Behaviour) -> float:
+    """ρ_max, birds/m²: an upper bound of the SPH density Σ_j W(|x_i − x_j|, h) of any number of birds whose
+    centres are at least s = 0.99 × hard_core_distance apart (independent of N).
+
+    With N(R) the birds within R of bird i, Σ_j W(r_j) = ∫_0^{2h} N(R) (−W'(R)) dR, and Groemer's packing
+    bound for a disc of radius R, N(R) ≤ 2πR²/(√3 s²) + πR/s + 1, integrates in closed form (∫W dA = 1,
+    ∫_0^{2h} W dR = 0.75 σ/h, W(0) = σ/h² for the 2-D cubic spline):
+
+        ρ_max = 2/(√3 s²) + 0.75 π σ/(s h) + σ/h²
+
+    (4.10 birds/m² at h = 10 m, hard core 0.55 m; the densest packing, a hexagonal lattice at the hard-core
+    distance, reaches 3.82).
+    """
+    s = DENSITY_BOUND_SPACING * behaviour.hard_core_distance
+    h = behaviour.smoothing_length
+    sigma = sph.SIGMA_2D
+    return 2.0 / (math.sqrt(3.0) * s * s) + 0.75 * math.pi * sigma / (s * h) + sigma / (h * h)
+
+
 def observation_table(scene: Scene) -> list[ObservationEntry]:
     """The index table above with the scene's numeric bounds."""
     vmax = scene.behaviour.max_speed
     diag = math.hypot(scene.domain.length_x, scene.domain.length_y)
-    h = scene.behaviour.smoothing_length
-    rho_max = scene.penguins.n_penguins * float(sph.cubic_spline_kernel(np.array([0.0]), h)[0]) * 1.0001
+    rho_max = density_bound(scene.behaviour)
     return [
         ObservationEntry("wind chill T_wc", "°C", -100.0, 60.0),
         ObservationEntry("exposed temperature T_exp", "°C", -100.0, 60.0),
@@ -122,7 +149,7 @@ OBS_README_END = "<!-- observation-table:end -->"
 def observation_markdown(scene: Scene | None = None) -> str:
     """The observation table as Markdown (bounds symbolic where they depend on the scene)."""
     sym = {4: "[-max_speed, max_speed]", 5: "[-max_speed, max_speed]", 8: "[0, domain diagonal]",
-           9: "[0, N·W(0, h)]"}
+           9: "[0, ρ_max] for every N (`density_bound`: from h and the hard core)"}
     rows = ["| index | observation | unit | bounds |", "|---|---|---|---|"]
     for i, e in enumerate(observation_table(scene or Scene.training())):
         bounds = sym.get(i, f"[{e.low:g}, {e.high:g}]")

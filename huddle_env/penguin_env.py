@@ -66,7 +66,7 @@ class HuddleParallelEnv(ParallelEnv):
     | 6 | heading to the huddle, x | - | [-1, 1] |
     | 7 | heading to the huddle, y | - | [-1, 1] |
     | 8 | distance to the huddle | m | [0, domain diagonal] |
-    | 9 | local density | birds/m² | [0, N·W(0, h)] |
+    | 9 | local density | birds/m² | [0, ρ_max] for every N (``observations.density_bound``: from h and the hard core) |
 
     ## Rewards
     Selfish: ``r_i = −(E_i + walking_cost · d_i) / E_ref`` with E_i the

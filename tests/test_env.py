@@ -308,3 +308,32 @@ def test_rollout_cli_writes_its_outputs(tmp_path, capsys):
     assert written["n_penguins"] == 6 and 0.0 <= written["tnz_fraction"] <= 1.0
     assert summary["n_penguins"] == 6
     assert "| fraction in TNZ |" in capsys.readouterr().out
+
+
+def test_density_observation_bound_is_independent_of_colony_size_and_holds():
+    """The local-density bound is one number for every N (a policy's normalisation does not change with the
+    colony size); it bounds the densest packing at the hard-core distance (a hexagonal lattice, far larger than
+    the kernel's support) and that packing comes within 20 % of it; random hard-core configurations stay below."""
+    from huddle_env import sph
+    from huddle_env.observations import OBS_DENSITY, density_bound, observation_bounds
+    from huddle_env.placement import _random_separated
+
+    highs = {n: HuddleParallelEnv(**{**TINY_ENV, "n_penguins": n}).observation_space("penguin_0").high[OBS_DENSITY]
+             for n in (2, 12, 30)}
+    highs[800] = observation_bounds(Scene.paper(n_penguins=800))[1][OBS_DENSITY]
+    assert len(set(map(float, highs.values()))) == 1, highs
+    for scene in (Scene.training(), Scene.training(hard_core_distance=0.4, contact_distance=0.65),
+                  Scene.training(smoothing_length=3.0)):
+        b = scene.behaviour
+        bound = density_bound(b)
+        assert observation_table(scene)[OBS_DENSITY].high == bound
+        d, h = b.hard_core_distance, b.smoothing_length
+        k = int(2 * h / d) + 3
+        ii, jj = np.meshgrid(np.arange(-k, k + 1), np.arange(-k, k + 1), indexing="ij")
+        lattice = np.column_stack([(d * (ii + 0.5 * (jj % 2))).ravel(), (d * np.sqrt(3) / 2 * jj).ravel()])
+        centre = float(sph.density_at(np.zeros((1, 2)), lattice, h)[0])
+        assert 0.8 * bound < centre <= bound, (centre, bound)  # the bound's edge term grows as d/h: 7 % at h = 10 m
+        rng = np.random.default_rng(0)
+        n_random = int(0.4 * (2 * h) ** 2 / (np.pi * d * d / 4))  # a crowded square of the kernel's size
+        pts = _random_separated(n_random, (0.0, 2 * h, 0.0, 2 * h), d, rng)
+        assert sph.density(pts, h).max() <= bound
