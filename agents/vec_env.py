@@ -194,8 +194,8 @@ class HuddleArrayVecEnv(_PerPenguinVecEnv):
         self.vector = HuddleVectorEnv(int(n_envs), num_workers=num_workers, start_method=start_method, **env_kwargs)
         self.n_envs = int(n_envs)
         self.n_agents = self.vector.n_agents
-        super().__init__(self.n_envs * self.n_agents, self.vector.single_observation_space,
-                         self.vector.single_action_space)
+        super().__init__(self.n_envs * self.n_agents, self.vector.agent_observation_space,
+                         self.vector.agent_action_space)
         self._actions: np.ndarray | None = None
         self.metadata = dict(HuddleParallelEnv.metadata)
 

@@ -18,11 +18,43 @@ Semantics, each checked by a test:
 * ``reset(seed=None)`` and the automatic resets continue each env's own
   seeded stream (as ``HuddleParallelEnv.reset()`` without a seed);
 * an env whose episode ends (all its agents truncate together, after
-  ``max_cycles`` decisions) is reset at once inside :meth:`step` (auto-reset);
-  the returned observation is the new episode's first, the last one of the
-  old episode is in ``infos["final_observation"][j]`` and
-  ``infos["_final_observation"][j]`` is True (Gymnasium 0.29's same-step
-  auto-reset layout).
+  ``max_cycles`` decisions) is reset at once inside :meth:`step`: Gymnasium's
+  same-step auto-reset, ``metadata["autoreset_mode"] = AutoresetMode.SAME_STEP``.
+  The returned observation is the new episode's first; the last one of the old
+  episode is in ``infos["final_obs"][j]`` (an object array, None for the envs
+  that go on, as Gymnasium 1.x's ``SyncVectorEnv`` gives it; mask
+  ``infos["_final_obs"]``) and, as one dense array, in
+  ``infos["final_observation"][j]`` (mask ``infos["_final_observation"]``). The
+  per-agent infos of that step describe the step that ended the episode (they
+  are also under ``infos["final_info"]``, mask ``infos["_final_info"]``); the
+  new episode's reset infos are all zeros.
+
+It is a :class:`gymnasium.vector.VectorEnv` whose sub-environment is one
+episode of N agents, so that every array carries the agent axis:
+
+=========================  ===========================================
+observation_space          Box (num_envs, N, 10) float32
+single_observation_space   Box (N, 10): one episode, every agent
+agent_observation_space    Box (10,): one agent (what a shared policy sees)
+action_space               Box (num_envs, N, 2) in [-1, 1]
+single_action_space        Box (N, 2)
+agent_action_space         Box (2,)
+rewards                    (num_envs, N) float64, each agent its own
+terminations, truncations  (num_envs, N) bool (never terminates; all
+                           agents of an episode truncate together)
+infos                      {key: (num_envs, N) array} per-agent keys
+=========================  ===========================================
+
+Gymnasium's vector wrappers that work elementwise apply as they are
+(``TransformObservation``, ``ClipAction``, ``RescaleAction``, ``ClipReward``,
+``TransformReward``, ``DictInfoToList``); those that keep one number per
+sub-environment (``RecordEpisodeStatistics``, ``NormalizeReward``) apply over
+:class:`ColonyMean`, which gives each episode the mean reward of its agents and
+one termination / truncation flag. ``NormalizeObservation`` accepts next-step
+auto-reset only, so it refuses this env.
+For a vector env with one sub-environment per *agent* (``num_envs = n_envs × N``)
+use :class:`agents.vec_env.HuddleArrayVecEnv` (Stable-Baselines3), which keeps
+truncation apart from termination (``TimeLimit.truncated``, ``terminal_observation``).
 
 Worker processes are started with ``forkserver`` by default (safe next to
 torch's threads; like SB3's ``SubprocVecEnv`` it needs the script's entry point
@@ -42,6 +74,9 @@ from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
+from gymnasium import spaces
+from gymnasium.vector import AutoresetMode, VectorEnv, VectorWrapper
+from gymnasium.vector.utils import batch_space
 
 from .penguin_env import INFO_KEYS, HuddleParallelEnv  # INFO_KEYS: the per-agent info keys, here (num_envs, N) arrays
 
@@ -126,38 +161,47 @@ class WorkerError(RuntimeError):
     as themselves, chained from a WorkerError that holds the worker's traceback."""
 
 
-class HuddleVectorEnv:
-    """``num_envs`` huddle episodes stepped with arrays, optionally over worker processes.
+class HuddleVectorEnv(VectorEnv):
+    """``num_envs`` huddle episodes stepped with arrays, optionally over worker processes; a Gymnasium
+    ``VectorEnv`` with same-step auto-reset (shapes: the module's table).
 
     :param num_envs: episodes stepped together (>= 1).
-    :param num_workers: processes that step them (1: in this process; k > 1: k worker processes,
+    :param num_workers: processes that step them (0 or 1: in this process; k > 1: k worker processes,
         each with a contiguous block of about ``num_envs / k`` envs; at most ``num_envs``).
     :param start_method: multiprocessing start method of the workers (``"forkserver"``, ``"spawn"``
         or ``"fork"``; None: ``"forkserver"``).
     :param env_kwargs: every keyword of :class:`~huddle_env.penguin_env.HuddleParallelEnv`
         (``scene``, ``n_penguins``, ``decision_interval``, ``max_cycles``, ``walking_cost``, scene fields).
 
-    ``single_observation_space`` / ``single_action_space`` are one agent's boxes; observations
-    are ``(num_envs, N, 10)`` float32, actions ``(num_envs, N, 2)``.
+    Observations are ``(num_envs, N, 10)`` float32, actions ``(num_envs, N, 2)``.
     """
+
+    metadata: dict[str, Any] = {"autoreset_mode": AutoresetMode.SAME_STEP, "render_modes": []}
 
     def __init__(self, num_envs: int, num_workers: int = 1, start_method: str | None = None,
                  **env_kwargs: Any) -> None:
         if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
             raise ValueError(f"num_envs must be an integer >= 1; got {num_envs!r}")
         if (isinstance(num_workers, bool) or not isinstance(num_workers, (int, np.integer))
-                or not 1 <= num_workers <= num_envs):
-            raise ValueError(f"num_workers must be an integer in [1, num_envs = {num_envs}]; got {num_workers!r}")
+                or not 0 <= num_workers <= num_envs):
+            raise ValueError(f"num_workers must be an integer in [0, num_envs = {num_envs}] (0 or 1: this process); "
+                             f"got {num_workers!r}")
         if "render_mode" in env_kwargs and env_kwargs["render_mode"] is not None:
             raise ValueError("render_mode: the vector env does not render; use HuddleParallelEnv for frames")
         self.num_envs = int(num_envs)
-        self.num_workers = int(num_workers)
+        self.num_workers = max(1, int(num_workers))
         self.env_kwargs = dict(env_kwargs)
         probe = HuddleParallelEnv(**env_kwargs)  # validates every keyword here, in the parent
         self.n_agents = len(probe.possible_agents)
         self.possible_agents = list(probe.possible_agents)
-        self.single_observation_space = probe.observation_space(probe.possible_agents[0])
-        self.single_action_space = probe.action_space(probe.possible_agents[0])
+        self.agent_observation_space = probe.observation_space(probe.possible_agents[0])
+        self.agent_action_space = probe.action_space(probe.possible_agents[0])
+        self.single_observation_space = batch_space(self.agent_observation_space, self.n_agents)
+        self.single_action_space = batch_space(self.agent_action_space, self.n_agents)
+        self.observation_space = batch_space(self.single_observation_space, self.num_envs)
+        self.action_space = batch_space(self.single_action_space, self.num_envs)
+        self.metadata = dict(type(self).metadata)
+        self.render_mode = None
         self.max_cycles = probe.max_cycles
         self.decision_interval = probe.decision_interval
         self.scene = probe.scene
@@ -224,10 +268,14 @@ class HuddleVectorEnv:
         return self._receive(w)
 
     # ------------------------------------------------------------ API
-    def reset(self, seed: int | Sequence[int | None] | None = None) -> tuple[np.ndarray, dict]:
+    def reset(self, *, seed: int | Sequence[int | None] | None = None,
+              options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict]:
         """Reset every env: env ``j`` with ``seed + j``, or with ``seed[j]`` when ``seed`` is a sequence
-        of one seed (or None) per env; None: each env continues its own stream.
+        of one seed (or None) per env; None: each env continues its own stream. ``options``: None or
+        empty (the huddle env takes none; partial resets are not supported).
         Returns observations (num_envs, N, 10) float32 and infos {key: (num_envs, N) array}."""
+        if options:
+            raise ValueError(f"options: the huddle vector env takes none (no partial reset); got {options!r}")
         def check(x: Any) -> int | None:
             if x is not None and (isinstance(x, bool) or not isinstance(x, (int, np.integer)) or x < 0):
                 raise ValueError(f"seed must be a non-negative integer, a sequence of {self.num_envs} of them "
@@ -241,6 +289,8 @@ class HuddleVectorEnv:
         else:
             seeds = [None if check(seed) is None else int(seed) + j for j in range(self.num_envs)]
         parts = self._all("reset", [(seeds[a:b],) for a, b in zip(self._starts[:-1], self._starts[1:])])
+        if seed is not None and not isinstance(seed, Sequence):
+            super().reset(seed=int(seed))  # the VectorEnv's own np_random, as Gymnasium seeds it
         self._reset_done = True
         return np.concatenate([p[0] for p in parts]), {k: np.concatenate([p[1][k] for p in parts]) for k in INFO_KEYS}
 
@@ -252,7 +302,8 @@ class HuddleVectorEnv:
         :return: observations (num_envs, N, 10) float32, rewards (num_envs, N) float64, terminations
             and truncations (num_envs, N) bool, infos {key: (num_envs, N)} plus ``final_observation``
             (num_envs, N, 10) and ``_final_observation`` (num_envs,) bool for the envs that ended and
-            were reset.
+            were reset, and Gymnasium 1.x's same-step keys ``final_obs`` (object array: (N, 10) or None),
+            ``final_info`` ({key: (num_envs, N)}) with their masks ``_final_obs``, ``_final_info``.
         """
         if not self._reset_done:
             raise ValueError("step() called before reset(); call reset() first")
@@ -278,6 +329,12 @@ class HuddleVectorEnv:
                 mask[self._starts[w] + local] = True
         infos["final_observation"] = final
         infos["_final_observation"] = mask
+        final_obs = np.full(self.num_envs, None, dtype=object)
+        for j in np.flatnonzero(mask):
+            final_obs[j] = final[j]
+        infos["final_obs"], infos["_final_obs"] = final_obs, mask.copy()
+        infos["final_info"] = {k: np.where(mask[:, None], infos[k], np.zeros_like(infos[k])) for k in INFO_KEYS}
+        infos["_final_info"] = mask.copy()
         trunc = np.repeat(ended[:, None], self.n_agents, axis=1)
         return obs, rew, np.zeros_like(trunc), trunc, infos
 
@@ -297,8 +354,11 @@ class HuddleVectorEnv:
             raise AttributeError("envs: the envs live in worker processes (num_workers > 1); use call()/set_attr()")
         return self._block.envs
 
-    def close(self) -> None:
+    def close(self, **kwargs: Any) -> None:
         """Stop the workers (idempotent)."""
+        super().close(**kwargs)
+
+    def close_extras(self, **kwargs: Any) -> None:
         if self._closed:
             return
         self._closed = True
@@ -326,3 +386,16 @@ class HuddleVectorEnv:
             self.close()
         except Exception:  # noqa: BLE001
             pass
+
+
+class ColonyMean(VectorWrapper):
+    """One number per episode for Gymnasium's per-sub-environment wrappers: rewards (num_envs,) = the mean
+    over the episode's agents, terminations / truncations (num_envs,) = its agents' flags (they end
+    together); observations, actions and infos are passed through with their agent axis.
+
+        env = RecordEpisodeStatistics(ColonyMean(HuddleVectorEnv(8, scene="training")))
+    """
+
+    def step(self, actions: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict]:
+        obs, rew, term, trunc, infos = self.env.step(actions)
+        return obs, rew.mean(axis=1), term.all(axis=1), trunc.all(axis=1), infos

@@ -58,7 +58,8 @@ def _vector_run(actions: np.ndarray, seed: int, workers: int) -> list[np.ndarray
         for k, act in enumerate(actions):
             obs, rew, term, trunc, infos = venv.step(act)
             assert rew.shape == (B, N) and term.shape == trunc.shape == (B, N) and not term.any()
-            assert all(venv.single_observation_space.contains(o) for o in obs.reshape(-1, 10))
+            assert venv.observation_space.contains(obs)  # (num_envs, N, 10): every agent's box
+            assert all(venv.agent_observation_space.contains(o) for o in obs.reshape(-1, 10))
             ended = (k + 1) % CYCLES == 0
             assert trunc.all() == ended and infos["_final_observation"].all() == ended
             out += [obs, rew, trunc, infos["final_observation"], infos["heat_loss_w"]]
@@ -135,7 +136,7 @@ def test_an_instability_in_a_worker_reaches_the_parent_as_itself():
     (dict(num_envs=0), "num_envs"),
     (dict(num_envs=2.0), "num_envs"),
     (dict(num_envs=2, num_workers=3), "num_workers"),
-    (dict(num_envs=2, num_workers=0), "num_workers"),
+    (dict(num_envs=2, num_workers=-1), "num_workers"),
     (dict(num_envs=2, start_method="threads", num_workers=2), "start_method"),
     (dict(num_envs=1, render_mode="rgb_array"), "render_mode"),
     (dict(num_envs=1, no_such_field=1), "no_such_field"),
@@ -215,3 +216,75 @@ def test_simulation_steps_sums_what_step_by_step_gives():
     for bad in (0, 1.5, True):
         with pytest.raises(ValueError, match="n must be"):
             s2.steps(bad, drive)
+
+
+def test_vector_env_is_a_gymnasium_vector_env_with_same_step_autoreset():
+    import gymnasium
+    from gymnasium.vector import AutoresetMode
+
+    with HuddleVectorEnv(B, num_workers=0, **TINY_ENV) as venv:
+        assert isinstance(venv, gymnasium.vector.VectorEnv) and venv.unwrapped is venv
+        assert venv.metadata["autoreset_mode"] is AutoresetMode.SAME_STEP
+        assert venv.num_envs == B
+        assert venv.single_observation_space.shape == (N, 10) and venv.observation_space.shape == (B, N, 10)
+        assert venv.single_action_space.shape == (N, 2) and venv.action_space.shape == (B, N, 2)
+        assert venv.agent_observation_space.shape == (10,) and venv.agent_action_space.shape == (2,)
+        obs, _ = venv.reset(seed=0)
+        assert venv.observation_space.contains(obs)
+        venv.action_space.seed(0)
+        for k in range(CYCLES):
+            obs, rew, term, trunc, infos = venv.step(venv.action_space.sample())
+        # the last step ended every episode: Gymnasium 1.x's same-step keys hold the old episodes' ends
+        assert trunc.all() and infos["_final_obs"].all() and infos["_final_info"].all()
+        assert infos["final_obs"].dtype == object and infos["final_obs"][1].shape == (N, 10)
+        np.testing.assert_array_equal(infos["final_obs"][1], infos["final_observation"][1])
+        np.testing.assert_array_equal(infos["final_info"]["heat_loss_w"], infos["heat_loss_w"])
+        assert not np.array_equal(infos["final_obs"][1], obs[1])  # obs: the new episode's first
+        obs, rew, term, trunc, infos = venv.step(venv.action_space.sample())
+        assert not trunc.any() and not infos["_final_obs"].any() and set(infos["final_obs"]) == {None}
+        with pytest.raises(ValueError, match="options"):
+            venv.reset(options={"reset_mask": np.ones(B, bool)})
+    assert venv.closed
+
+
+def test_num_workers_zero_is_in_process_and_the_same_numbers():
+    acts = _actions(CYCLES + 1, seed=4)
+    with HuddleVectorEnv(B, num_workers=0, **TINY_ENV) as venv:
+        assert len(venv.envs) == B  # in this process
+    zero = _vector_run(acts, seed=3, workers=0)
+    one = _vector_run(acts, seed=3, workers=1)
+    for a, b in zip(zero, one):
+        np.testing.assert_array_equal(a, b)
+
+
+def test_gymnasium_vector_wrappers_run_on_it():
+    """RecordEpisodeStatistics (over ColonyMean: one reward and one flag per sub-environment) counts every
+    episode's length and return as the env gives them, same-step auto-reset included; ClipAction clips
+    into the action space and changes nothing (the env clips the same way); DictInfoToList lists the infos."""
+    from gymnasium.wrappers.vector import ClipAction, DictInfoToList, RecordEpisodeStatistics
+
+    from huddle_env.vector import ColonyMean
+
+    acts = _actions(2 * CYCLES, seed=6)
+    with HuddleVectorEnv(B, **TINY_ENV) as raw:
+        raw.reset(seed=1)
+        raw_rewards = np.array([raw.step(a)[1] for a in acts])
+    with HuddleVectorEnv(B, **TINY_ENV) as venv:
+        env = RecordEpisodeStatistics(ColonyMean(ClipAction(venv)))
+        env.reset(seed=1)
+        ends = []
+        for k, a in enumerate(acts):
+            _, rew, term, trunc, infos = env.step(a)
+            np.testing.assert_array_equal(rew, raw_rewards[k].mean(axis=1))
+            assert term.shape == trunc.shape == (B,) and trunc.all() == ((k + 1) % CYCLES == 0)
+            if "episode" in infos:
+                ends.append((k, infos["episode"]["l"].copy(), infos["episode"]["r"].copy()))
+        assert [k for k, _, _ in ends] == [CYCLES - 1, 2 * CYCLES - 1]
+        for k, lengths, returns in ends:
+            assert (lengths == CYCLES).all()
+            np.testing.assert_allclose(returns, raw_rewards[k + 1 - CYCLES:k + 1].mean(axis=2).sum(axis=0), rtol=1e-12)
+        assert env.episode_count == 2 * B
+        listed = DictInfoToList(venv)
+        listed.reset(seed=1)
+        _, _, _, _, info_list = listed.step(acts[0])
+        assert len(info_list) == B and info_list[0]["heat_loss_w"].shape == (N,)
