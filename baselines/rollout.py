@@ -1,6 +1,6 @@
 """Roll out the article's rule through the PettingZoo env and write what happened.
 
-    huddle-rollout                                   # the paper scene, 200 penguins, 2 h, fast numerics (~20 s)
+    huddle-rollout                                   # the paper scene, 200 penguins, 2 h, fast numerics
     huddle-rollout --full                            # the same on the article's grid (numerics "accurate", Δ = 0.25 m)
     huddle-rollout --numerics reference --minutes 5  # the fully coupled reference
     huddle-rollout --penguins 200 --minutes 120 --seed 0 --out runs/paper200
@@ -27,10 +27,10 @@ from huddle_env.policies import RulePolicy
 
 EPILOG = """\
 run time:
-  The default (numerics "fast", grid 0.5 m) simulates the 2 h in about 20 s on one core
-  (benchmarks/results/two_hour.md). --full runs the article's 0.25 m grid (numerics "accurate"),
-  about 30x the CPU time per simulated minute (benchmarks/results/runtime_vs_error_warm.md):
-  roughly an hour for the 2 h.
+  The default (numerics "fast", grid 0.5 m) simulates the 2 h in well under a minute on one core
+  (benchmarks/results/two_hour.md). --full runs the article's 0.25 m grid (numerics "accurate":
+  4x the cells, limited wind advection, 0.5 s coupling steps): the 2 h take tens of minutes;
+  try --full --minutes 5 first.
 
 output (--out, default runs/rollout_<scene>_<N>_s<seed>/):
   metrics.csv, metrics.json  huddle metrics every --record-every s (one row per record, t = 0 first)
