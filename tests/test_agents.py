@@ -283,7 +283,7 @@ def test_a_pickled_normaliser_is_refused_unread(model_folder, tmp_path, capsys):
         ev.main(["--model", str(model_folder / "model.zip"), *tiny_argv(tmp_path, "eval", "--seeds", "0")])
     assert exit_.value.code == 2
     err = capsys.readouterr().err.strip()
-    assert err.startswith("evaluate: ") and "pickle" in err and "\n" not in err and "Traceback" not in err
+    assert err.startswith("python -m agents.evaluate: error: ") and "pickle" in err and "\n" not in err and "Traceback" not in err
     assert not marker.exists()
 
 
@@ -362,5 +362,5 @@ def test_a_damaged_run_config_is_one_line_exit_2(model_folder, tmp_path, capsys,
         ev.main(["--model", str(model_folder / "model.zip"), *tiny_argv(tmp_path, "eval", "--seeds", "0")])
     assert exit_.value.code == 2
     err = capsys.readouterr().err.strip()
-    assert err.startswith("evaluate: ") and "\n" not in err
+    assert err.startswith("python -m agents.evaluate: error: ") and "\n" not in err
     assert re.search(match, err)
