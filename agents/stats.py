@@ -1,0 +1,95 @@
+"""Interval estimates for the selfish-huddle experiment: percentile bootstrap over independent units.
+
+The unit of replication is the training seed (a trained condition) or the test start seed (a
+condition with nothing trained: the rule, random, standing still); a unit's value is its mean over
+the test start seeds. Paired differences pair two conditions unit by unit (the same training seed
+and the same test start seeds) before the bootstrap, so the start-to-start variation common to both
+cancels.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from typing import Any
+
+import numpy as np
+
+#: resamples of the percentile bootstrap and its fixed RNG seed (the same data give the same interval)
+N_BOOT = 10_000
+BOOT_SEED = 12345
+
+
+def bootstrap_ci(values: Any, level: float = 0.95, n_boot: int = N_BOOT, seed: int = BOOT_SEED,
+                 statistic: Callable[[np.ndarray], np.ndarray] | None = None) -> tuple[float, float, float]:
+    """(estimate, low, high): the statistic of ``values`` and its percentile-bootstrap interval.
+
+    ``n_boot`` resamples of the units with replacement (``numpy.random.default_rng(seed)``), the
+    statistic (default: the mean) of each, and the (1 − level)/2 and (1 + level)/2 quantiles of those.
+    NaN values are dropped; no values give (nan, nan, nan); one value gives a zero-width interval.
+
+    :param values: 1-D numbers, one per independent unit.
+    :param level: confidence level in (0, 1).
+    :param statistic: maps a (n_boot, n) array to (n_boot,) along axis 1 (default ``mean(axis=1)``).
+    """
+    if not (isinstance(level, float) and 0.0 < level < 1.0):
+        raise ValueError(f"level must be a float in (0, 1); got {level!r}")
+    if isinstance(n_boot, bool) or not isinstance(n_boot, (int, np.integer)) or n_boot < 1:
+        raise ValueError(f"n_boot must be an integer >= 1; got {n_boot!r}")
+    x = np.asarray(values, dtype=float).reshape(-1)
+    x = x[np.isfinite(x)]
+    stat = statistic if statistic is not None else (lambda a: a.mean(axis=1))
+    if x.size == 0:
+        return float("nan"), float("nan"), float("nan")
+    est = float(stat(x[None, :])[0])
+    if x.size == 1:
+        return est, est, est
+    rng = np.random.default_rng(seed)
+    idx = rng.integers(0, x.size, size=(int(n_boot), x.size))
+    boots = stat(x[idx])
+    lo, hi = np.quantile(boots, [(1.0 - level) / 2.0, (1.0 + level) / 2.0])
+    return est, float(lo), float(hi)
+
+
+def unit_means(rows: list[Mapping[str, Any]], key: str, unit: str = "train_seed",
+               within: str = "eval_seed") -> dict[Any, float]:
+    """{unit: mean of ``key`` over its rows} (rows of one condition; NaN values skipped)."""
+    acc: dict[Any, list[float]] = {}
+    for r in rows:
+        acc.setdefault(r[unit], []).append(float(r[key]))
+    out = {}
+    for u, vals in acc.items():
+        v = np.asarray(vals, dtype=float)
+        v = v[np.isfinite(v)]
+        out[u] = float(v.mean()) if v.size else float("nan")
+    return out
+
+
+def paired_differences(a: list[Mapping[str, Any]], b: list[Mapping[str, Any]], key_a: str,
+                       key_b: str | None = None) -> dict[Any, float]:
+    """Per-unit mean of (a − b) over the test start seeds both hold.
+
+    ``a`` and ``b`` are rows (``train_seed``, ``eval_seed``, metrics) of two conditions. When both are
+    trained on the same training seeds the pairs are (train seed, test seed) and the units are the
+    training seeds; when ``b`` has nothing trained (one row per test seed, ``train_seed`` −1) every
+    row of ``a`` is paired with ``b``'s row of the same test seed; when neither is trained the units
+    are the test seeds. Returns {unit: mean difference}.
+    """
+    key_b = key_a if key_b is None else key_b
+    b_trained = any(r["train_seed"] >= 0 for r in b)
+    a_trained = any(r["train_seed"] >= 0 for r in a)
+    if a_trained != b_trained and not a_trained:
+        raise ValueError("paired_differences: pass the trained condition as a (a − b with b untrained)")
+    index = {(r["train_seed"] if b_trained else -1, r["eval_seed"]): float(r[key_b]) for r in b}
+    acc: dict[Any, list[float]] = {}
+    for r in a:
+        k = (r["train_seed"] if b_trained else -1, r["eval_seed"])
+        if k not in index:
+            continue
+        unit = r["train_seed"] if a_trained else r["eval_seed"]
+        acc.setdefault(unit, []).append(float(r[key_a]) - index[k])
+    out = {}
+    for u, v in acc.items():
+        arr = np.asarray(v, dtype=float)
+        arr = arr[np.isfinite(arr)]
+        out[u] = float(arr.mean()) if arr.size else float("nan")
+    return out

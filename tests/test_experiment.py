@@ -1,0 +1,208 @@
+"""The experiment protocol (agents.experiment) on a micro config, and its statistics (agents.stats)."""
+
+from __future__ import annotations
+
+import csv
+import json
+
+import numpy as np
+import pytest
+
+from agents import stats
+
+from .conftest import TINY_SCENE
+
+pytest.importorskip("stable_baselines3")
+pytest.importorskip("torch")
+
+from agents import experiment as ex  # noqa: E402
+
+OVERRIDES = {k: v for k, v in TINY_SCENE.items() if k not in ("scene", "n_penguins")}
+
+
+def micro_config(tmp_path) -> dict:
+    return {
+        "out": str(tmp_path / "runs"), "results_dir": str(tmp_path / "results"),
+        "scene": {"preset": "training", "n_penguins": 4, "decision_interval": 1.0, "max_cycles": 6,
+                  "overrides": {k: list(v) if isinstance(v, tuple) else v for k, v in OVERRIDES.items()}},
+        "train": {"shared": {"timesteps": 64, "n_envs": 1, "workers": 1, "ppo": {"n_steps": 16, "n_epochs": 1}},
+                  "focal": {"timesteps": 32, "n_envs": 1, "ppo": {"n_steps": 16, "n_epochs": 1}},
+                  "obs_norm": "running", "checkpoint_every": 1},
+        "train_seeds": [0, 1], "focal_seeds": [10, 11], "validation_seeds": [1000], "test_seeds": [2000, 2001],
+        "jobs": 1, "record_every": 2.0, "last_window_s": 3.0, "speed_match_iterations": 2,
+    }
+
+
+@pytest.fixture(scope="module")
+def protocol(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("experiment")
+    path = tmp / "config.json"
+    path.write_text(json.dumps(micro_config(tmp)))
+    cfg = ex.load_config(path)
+    p = ex.Protocol(cfg)
+    rows = p.run()
+    return p, rows, path
+
+
+# ------------------------------------------------------------------ statistics
+def test_bootstrap_two_points_is_exact():
+    # resampling {0, 1} twice: mean 0 (p 1/4), 0.5 (1/2), 1 (1/4) -> the 95 % percentile interval is [0, 1]
+    assert stats.bootstrap_ci([0.0, 1.0]) == (0.5, 0.0, 1.0)
+
+
+def test_bootstrap_degenerate_cases():
+    assert stats.bootstrap_ci([2.5] * 7) == (2.5, 2.5, 2.5)
+    assert stats.bootstrap_ci([3.0]) == (3.0, 3.0, 3.0)
+    assert all(np.isnan(stats.bootstrap_ci([])))
+    assert stats.bootstrap_ci([1.0, float("nan"), 1.0]) == (1.0, 1.0, 1.0)
+    with pytest.raises(ValueError, match="level"):
+        stats.bootstrap_ci([1.0, 2.0], level=95)
+
+
+def test_bootstrap_matches_the_normal_interval_of_a_mean():
+    x = np.random.default_rng(3).normal(10.0, 2.0, 400)
+    est, lo, hi = stats.bootstrap_ci(x)
+    half = 1.959964 * x.std(ddof=1) / np.sqrt(x.size)
+    assert est == pytest.approx(x.mean())
+    assert lo == pytest.approx(x.mean() - half, abs=0.1 * half)
+    assert hi == pytest.approx(x.mean() + half, abs=0.1 * half)
+    assert stats.bootstrap_ci(x) == (est, lo, hi)  # fixed RNG seed
+
+
+def test_paired_differences_pair_by_seed():
+    a = [{"train_seed": s, "eval_seed": e, "v": 10.0 * s + e} for s in (0, 1) for e in (5, 6)]
+    b = [{"train_seed": -1, "eval_seed": e, "v": float(e)} for e in (5, 6)]
+    assert stats.paired_differences(a, b, "v") == {0: 0.0, 1: 10.0}
+    c = [{"train_seed": s, "eval_seed": e, "v": 1.0 * s} for s in (0, 1) for e in (5, 6)]
+    assert stats.paired_differences(a, c, "v") == {0: 5.5, 1: 14.5}
+    assert stats.unit_means(a, "v") == {0: 5.5, 1: 15.5}
+    with pytest.raises(ValueError, match="trained"):
+        stats.paired_differences(b, a, "v")
+
+
+# ------------------------------------------------------------------ seeds
+def test_seed_splits_must_be_disjoint(tmp_path):
+    cfg = ex.load_config(None, **micro_config(tmp_path))
+    splits = ex.check_seed_splits(cfg)
+    assert splits["train"] == [0, 1, 2, 3, 4, 10, 11]  # shared: s … s + N − 1 (N = 4); focal: s
+    bad = ex.load_config(None, **{**micro_config(tmp_path), "train_seeds": [997]})
+    with pytest.raises(ValueError, match="overlap the validation"):  # 997 … 1000 reaches validation seed 1000
+        ex.check_seed_splits(bad)
+    with pytest.raises(ValueError, match="validation and test seeds overlap"):
+        ex.check_seed_splits(ex.load_config(None, **{**micro_config(tmp_path), "test_seeds": [1000, 2000]}))
+    with pytest.raises(ValueError, match="test"):
+        ex.check_seed_splits(ex.load_config(None, **{**micro_config(tmp_path), "focal_seeds": [2001]}))
+
+
+def test_cli_rejects_overlapping_seeds_in_one_line(tmp_path, capsys):
+    path = tmp_path / "c.json"
+    path.write_text(json.dumps({**micro_config(tmp_path), "validation_seeds": [2]}))
+    with pytest.raises(SystemExit) as exc:
+        ex.main(["--config", str(path)])
+    assert exc.value.code == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("experiment:") and "overlap" in err and "\n" not in err
+    assert not (tmp_path / "runs").exists()  # nothing ran
+
+
+# ------------------------------------------------------------------ the protocol
+def test_csv_schema_and_one_row_per_condition_training_seed_test_seed(protocol):
+    p, rows, _ = protocol
+    with open(p.results / "selfish_experiment.csv") as fh:
+        reader = csv.reader(fh)
+        header = next(reader)
+        body = list(reader)
+    assert header == ex.CSV_COLUMNS
+    trained = {"learned", "learned_capped", "learned_in_rule", "rule_in_learned"}
+    expected = sum((2 if c in trained else 1) * 2 for c in ex.CONDITIONS)
+    assert len(body) == len(rows) == expected
+    keys = {(r["condition"], r["train_seed"], r["eval_seed"]) for r in rows}
+    assert len(keys) == expected
+    assert {r["eval_seed"] for r in rows} == {2000, 2001}
+    assert {r["train_seed"] for r in rows if r["condition"] == "learned_in_rule"} == {10, 11}
+    assert {r["train_seed"] for r in rows if r["condition"] == "rule"} == {-1}
+    for r in rows:
+        assert r["deviant_minus_resident_w"] == pytest.approx(r["deviant_heat_loss_w"] - r["resident_heat_loss_w"])
+        assert 0.0 <= r["boundary_share"] <= 1.0 and 0.0 <= r["tnz_fraction"] <= 1.0
+    md = (p.results / "selfish_experiment.md").read_text()
+    assert "learned − rule" in md and "invasion: rule deviant" in md and "[" in md
+    for fig in ("learning_curves", "outcomes", "snapshots"):
+        assert (p.results / f"selfish_experiment_{fig}.png").stat().st_size > 0
+    assert (p.results / "selfish_experiment_models" / "learned_s0" / "model.zip").exists()
+
+
+def test_checkpoints_chosen_on_validation_and_speeds_recorded(protocol):
+    p, rows, _ = protocol
+    m = p.measurements()
+    sel = json.loads((p.run_dir("learned", 0) / "selection.json").read_text())
+    assert sel["validation_seeds"] == [1000]
+    assert sel["checkpoint"] == max(sel["validation_scores"], key=sel["validation_scores"].get)
+    assert {r["checkpoint"] for r in rows if r["condition"] == "learned" and r["train_seed"] == 0} == {sel["checkpoint"]}
+    # the capped runs train (and test) with max_speed = the rule's measured walking speed
+    cfg = json.loads((p.run_dir("learned_capped", 1) / "config.json").read_text())
+    assert cfg["scene"]["max_speed"] == m["rule_speed_m_s"] > 0
+    # the fast rule uses the recorded trial closest to the learned birds' speed
+    trials = m["rule_fast_trials"]
+    best = min(trials, key=lambda t: abs(np.log(t["walking_speed_m_s"] / m["learned_speed_m_s"])))
+    assert m["rule_fast_drive_slope"] == best["drive_slope"]
+    spec = json.loads((p.out / "episodes" / "test" / "rule_fast_t-1_e2000.json").read_text())["spec"]
+    assert spec["env_kw"]["drive_slope"] == m["rule_fast_drive_slope"]
+
+
+def test_a_second_call_trains_and_simulates_nothing(protocol, monkeypatch):
+    p, rows, path = protocol
+    before = (p.results / "selfish_experiment.csv").read_text()
+
+    def forbidden(*a, **k):
+        raise AssertionError("a finished cell ran again")
+
+    monkeypatch.setattr("agents.train.main", forbidden)
+    monkeypatch.setattr(ex, "run_episode", forbidden)
+    rows2 = ex.Protocol(ex.load_config(path)).run()
+    assert rows2 == rows
+    assert (p.results / "selfish_experiment.csv").read_text() == before
+
+
+def test_an_unfinished_training_run_is_trained_again(protocol, monkeypatch):
+    p, _, path = protocol
+    calls = []
+    monkeypatch.setattr(ex, "train_task", lambda spec, _orig=ex.train_task: calls.append(spec["out"]) or _orig(spec))
+    done = p.run_dir("learned_capped", 1) / "done.json"
+    done.unlink()
+    (p.run_dir("learned_capped", 1) / "selection.json").unlink()
+    q = ex.Protocol(ex.load_config(path))
+    q.train()
+    assert calls == [str(p.run_dir("learned_capped", 1))]
+    assert done.exists()
+
+
+def test_invasion_wiring_bird_zero_follows_the_deviant_policy(protocol):
+    from huddle_env.observations import rule_action
+    from huddle_env.penguin_env import HuddleParallelEnv
+
+    from agents.evaluate import LearnedPolicy
+
+    p, _, _ = protocol
+    env = HuddleParallelEnv(**ex.env_kwargs(p.scene))
+    obs = env.reset_arrays(seed=7)
+    rule = rule_action(obs, env.scene.behaviour)
+    assert np.abs(rule).sum() > 0
+    act = ex.make_policy(env, 7, "still", "rule")(obs)
+    assert np.array_equal(act[0], rule[0]) and not act[1:].any()
+    model = str(p.run_dir("learned", 0) / "model.zip")
+    learned = LearnedPolicy(model)(obs)
+    act = ex.make_policy(env, 7, "learned", "rule", model)(obs)
+    assert np.array_equal(act[0], rule[0]) and np.array_equal(act[1:], learned[1:])
+    focal = str(p.run_dir("focal", 10) / "model.zip")
+    act = ex.make_policy(env, 7, "rule", "learned", focal)(obs)
+    assert np.array_equal(act[1:], rule[1:]) and np.array_equal(act[0], LearnedPolicy(focal)(obs[:1])[0])
+
+
+def test_boundary_share_counts_birds_near_an_edge():
+    kw = dict(scene="training", n_penguins=4, length_x=20.0, length_y=10.0, placement_region=(8.0, 12.0, 3.0, 7.0),
+              wind_spinup_time=2.0, decision_interval=1.0, max_cycles=3)
+    along_wall = ex.run_episode({**kw, "placement": "wall"}, 0, "still", record_every=1.0)["row"]
+    assert along_wall["boundary_share"] == 1.0  # one row touching the south wall
+    clump = ex.run_episode({**kw, "placement": "clump"}, 0, "still", record_every=1.0)["row"]
+    assert clump["boundary_share"] == 0.0  # a clump at (10, 5): > 2 m from every edge
+    assert np.isfinite(clump["heat_loss_w"]) and clump["simulated_s"] == 3.0
