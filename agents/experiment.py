@@ -428,6 +428,11 @@ class Protocol:
         self.conditions = list(cfg["conditions"])
         self.log: list[str] = []
 
+    def say(self, msg: str) -> None:
+        """Progress line (printed now, kept in ``log``)."""
+        self.log.append(msg)
+        print(f"experiment: {msg}", flush=True)
+
     # paths
     def measurements_path(self) -> Path:
         return self.out / "measurements.json"
@@ -460,6 +465,7 @@ class Protocol:
         v = float(np.median([_load_row(p)["walking_speed_median"] for p in paths]))
         self._measure("rule_speed_m_s", v)
         self._measure("rule_speed_episodes", [_load_row(p)["walking_speed_median"] for p in paths])
+        self.say(f"rule walking speed {v:.4g} m/s (median, validation starts)")
         return v
 
     # stage 2: training
@@ -507,7 +513,7 @@ class Protocol:
         jobs = [("train", {"out": str(self.run_dir(k, s)), "argv": self.train_argv(k, s)})
                 for k, seeds in self.train_runs().items() for s in seeds]
         todo = [j for j in jobs if not (Path(j[1]["out"]) / "done.json").exists()]
-        self.log.append(f"training: {len(jobs) - len(todo)} of {len(jobs)} runs done before, {len(todo)} to run")
+        self.say(f"training: {len(jobs) - len(todo)} of {len(jobs)} runs done before, {len(todo)} to run")
         self._run(todo)
 
     # stage 3: checkpoints chosen on validation starts
@@ -532,6 +538,7 @@ class Protocol:
         sel = {"checkpoint": best, "score_key": key, "validation_scores": scores,
                "validation_walking_speed": speeds[best], "validation_seeds": self.cfg["validation_seeds"]}
         _atomic_write(sel_path, json.dumps(sel, indent=1))
+        self.say(f"{kind} s{seed}: {best} chosen on the validation starts ({key} {scores[best]:.4f})")
         return sel
 
     def selections(self) -> dict[tuple[str, int], dict[str, Any]]:
@@ -569,6 +576,8 @@ class Protocol:
         self._measure("rule_fast_trials", trials)
         self._measure("rule_fast_walking_speed_m_s", best["walking_speed_m_s"])
         self._measure("rule_fast_drive_slope", best["drive_slope"])
+        self.say(f"rule_fast: drive_slope {best['drive_slope']:.4g} walks at {best['walking_speed_m_s']:.4g} m/s "
+                 f"(learned {target:.4g} m/s)")
         return best["drive_slope"]
 
     # stage 5: test episodes
@@ -616,11 +625,11 @@ class Protocol:
         sels = self.selections()
         jobs = self.test_jobs(sels)
         todo = [j for j in jobs if not Path(j[1]["path"]).exists()]
-        self.log.append(f"test episodes: {len(jobs) - len(todo)} of {len(jobs)} done before, {len(todo)} to run")
+        self.say(f"test episodes: {len(jobs) - len(todo)} of {len(jobs)} done before, {len(todo)} to run")
         self._run(todo)
         rows = self.rows(sels)
         write_results(self, rows, sels)
-        self.log.append(f"wall {time.perf_counter() - t0:.0f} s")
+        self.say(f"wall {time.perf_counter() - t0:.0f} s")
         return rows
 
 
@@ -952,49 +961,75 @@ def scene_pilot(cfg: dict[str, Any]) -> list[dict[str, Any]]:
     return rows
 
 
+def episode_count(cfg: dict[str, Any]) -> dict[str, int]:
+    """Episodes the protocol simulates besides training: checkpoint choice, speed matching, test."""
+    p = Protocol(cfg)
+    runs = p.train_runs()
+    n_runs = sum(len(v) for v in runs.values())
+    nv, nt = len(cfg["validation_seeds"]), len(cfg["test_seeds"])
+    test = 0
+    for c in p.conditions:
+        kind = TRAIN_RUN_OF.get(c)
+        test += nt * (len(runs[kind]) if kind else 1)
+    speed = nv * (("learned_capped" in p.conditions) + int(cfg["speed_match_iterations"]) * ("rule_fast" in p.conditions))
+    return {"validation": 2 * nv * n_runs, "speed_matching_at_most": speed, "test": test}
+
+
 def cost(cfg: dict[str, Any]) -> dict[str, Any]:
-    """Train each mode briefly on the configured scene; the measured rate × the configured timesteps."""
+    """Train each mode briefly on the configured scene and time one test episode; the measured rates ×
+    the configured timesteps and episode counts."""
     import tempfile
 
-    p = Protocol(cfg)
-    out = {}
-    with tempfile.TemporaryDirectory() as tmp:
-        for mode in ("shared", "focal"):
-            p.out = Path(tmp)
-            argv = p.train_argv("focal" if mode == "focal" else "learned", 0)
-            i = argv.index("--timesteps")
-            argv[i + 1] = str(int(cfg["cost_timesteps"][mode]))
-            t0 = time.perf_counter()
-            from . import train
+    from . import train
 
+    out: dict[str, dict[str, Any]] = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        p = Protocol({**cfg, "out": tmp})
+        for mode in ("shared", "focal"):
+            argv = p.train_argv("focal" if mode == "focal" else "learned", 0)
+            argv[argv.index("--timesteps") + 1] = str(int(cfg["cost_timesteps"][mode]))
+            t0 = time.perf_counter()
             c = train.main(argv)
             wall = time.perf_counter() - t0
-            rate = c["timesteps_done"] / wall
-            out[mode] = {"timesteps_measured": c["timesteps_done"], "wall_s": wall, "agent_steps_per_s": rate,
-                         "timesteps_per_run": cfg["train"][mode]["timesteps"],
-                         "hours_per_run": cfg["train"][mode]["timesteps"] / rate / 3600.0}
+            rate = float(c["agent_steps_per_s"])  # PPO's learn(): env steps and updates
+            out[mode] = {"timesteps_measured": c["timesteps_done"], "wall_s": wall, "learn_s": c["timesteps_done"] / rate,
+                         "agent_steps_per_s": rate, "timesteps_per_run": cfg["train"][mode]["timesteps"],
+                         "hours_per_run": (cfg["train"][mode]["timesteps"] / rate + wall - c["timesteps_done"] / rate) / 3600.0}
+        model = str(p.run_dir("learned", 0) / "model.zip")
+        episode = {name: run_episode(env_kwargs(cfg["scene"]), 1000, res, None, model if res == "learned" else None,
+                                     **p.options)["row"]["wall_s"] for name, res in (("learned", "learned"), ("rule", "rule"))}
     runs = {"shared": 0, "focal": 0}
-    p = Protocol(cfg)
-    for kind, seeds in p.train_runs().items():
+    for kind, seeds in Protocol(cfg).train_runs().items():
         runs["focal" if kind == "focal" else "shared"] += len(seeds)
-    total = sum(out[m]["hours_per_run"] * runs[m] for m in runs)
+    train_h = sum(out[m]["hours_per_run"] * runs[m] for m in runs)
+    counts = episode_count(cfg)
+    ep_s = max(episode.values())
+    eval_h = sum(counts.values()) * ep_s / 3600.0
     res = Path(cfg["results_dir"])
     res.mkdir(parents=True, exist_ok=True)
     rows = [{"mode": m, "runs": runs[m], **out[m]} for m in ("shared", "focal")]
-    cols = ["mode", "runs", "timesteps_measured", "wall_s", "agent_steps_per_s", "timesteps_per_run", "hours_per_run"]
+    cols = ["mode", "runs", "timesteps_measured", "wall_s", "learn_s", "agent_steps_per_s", "timesteps_per_run",
+            "hours_per_run"]
     write_csv(res / "selfish_compute.csv", rows, cols)
-    lines = ["# Cost of the experiment's training runs", "",
-             f"Written by `python -m agents.experiment cost` on the configured scene (N = {cfg['scene'].get('n_penguins')}, "
-             f"overrides `{json.dumps(cfg['scene'].get('overrides', {}))}`), one process, a shared 2-core machine; "
-             "PPO updates included.", "",
-             "| mode | runs | agent-steps measured | wall (s) | agent-steps/s | timesteps per run | hours per run |",
-             "|---|---|---|---|---|---|---|"]
+    sc = cfg["scene"]
+    lines = ["# Cost of the experiment", "",
+             f"Written by `python -m agents.experiment cost` on the configured scene (N = {sc.get('n_penguins')}, "
+             f"overrides `{json.dumps(sc.get('overrides', {}))}`), one process on a shared 2-core machine. "
+             "Rate: agent-steps per wall s of PPO's learn() (env steps and updates) over the first rollouts of a run; "
+             "hours per run add the measured start-up (imports, compilation, model set-up).", "",
+             "| mode | runs | agent-steps measured | wall (s) | of which learn() (s) | agent-steps/s | timesteps per run | "
+             "hours per run |", "|---|---|---|---|---|---|---|---|"]
     for r in rows:
-        lines.append(f"| {r['mode']} | {r['runs']} | {r['timesteps_measured']} | {r['wall_s']:.1f} | "
+        lines.append(f"| {r['mode']} | {r['runs']} | {r['timesteps_measured']} | {r['wall_s']:.1f} | {r['learn_s']:.1f} | "
                      f"{r['agent_steps_per_s']:.0f} | {r['timesteps_per_run']} | {r['hours_per_run']:.2f} |")
-    lines += ["", f"Training, all runs, one process at a time: {total:.1f} h."]
+    lines += ["", f"One test episode: learned policy {episode['learned']:.1f} s, rule {episode['rule']:.1f} s of wall. "
+              f"Episodes besides training: {counts['validation']} for checkpoint choice, at most "
+              f"{counts['speed_matching_at_most']} for speed matching, {counts['test']} test.", "",
+              f"Total, one process: training {train_h:.1f} h, episodes {eval_h:.1f} h (each at the slower "
+              f"{ep_s:.1f} s), {train_h + eval_h:.1f} h in all; with `jobs` = {cfg['jobs']} on free cores about "
+              f"{(train_h + eval_h) / max(1, int(cfg['jobs'])):.1f} h."]
     _atomic_write(res / "selfish_compute.md", "\n".join(lines) + "\n")
-    return {"rows": rows, "total_hours": total}
+    return {"rows": rows, "train_hours": train_h, "episode_hours": eval_h}
 
 
 # ------------------------------------------------------------------ CLI
@@ -1030,8 +1065,6 @@ def main(argv: list[str] | None = None) -> Any:
     except (ValueError, json.JSONDecodeError) as err:
         print(f"experiment: {err}", file=sys.stderr)
         raise SystemExit(2) from None
-    for line in p.log:
-        print("experiment:", line)
     print(f"experiment: wrote {p.results}/selfish_experiment.csv ({len(rows)} rows), selfish_experiment.md, figures")
     return rows
 
