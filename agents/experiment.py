@@ -98,8 +98,8 @@ DEFAULTS: dict[str, Any] = {
     "boundary_margin_m": 2.0,
     "last_window_s": 1800.0,
     "moving_speed_m_s": 0.001,
-    "speed_match_tolerance": 0.1,
-    "speed_match_iterations": 4,
+    "speed_statistic": "walking_speed_median",
+    "speed_match_slopes": 6,
     "copy_models_max_bytes": 5_000_000,
     "scene_candidates": {},
     "scene_pilot_seeds": [3000, 3001],
@@ -127,6 +127,10 @@ def load_config(path: str | Path | None = None, **overrides: Any) -> dict[str, A
         raise ValueError(f"conditions: {bad} not known; choose from {list(CONDITIONS)}")
     if cfg["focal_seeds"] is None:
         cfg["focal_seeds"] = list(cfg["train_seeds"])
+    if cfg["speed_statistic"] not in ("walking_speed_median", "walking_speed_p90"):
+        raise ValueError(f"speed_statistic must be walking_speed_median or walking_speed_p90; got {cfg['speed_statistic']!r}")
+    if not isinstance(cfg["speed_match_slopes"], int) or cfg["speed_match_slopes"] < 2:
+        raise ValueError(f"speed_match_slopes must be an integer >= 2; got {cfg['speed_match_slopes']!r}")
     if not isinstance(cfg["jobs"], int) or cfg["jobs"] < 1:
         raise ValueError(f"jobs must be an integer >= 1; got {cfg['jobs']!r}")
     return cfg
@@ -462,9 +466,9 @@ class Protocol:
         if "rule_speed_m_s" in m:
             return float(m["rule_speed_m_s"])
         paths = self._run([self._episode("validation", "rule", s, "rule") for s in self.cfg["validation_seeds"]])
-        v = float(np.median([_load_row(p)["walking_speed_median"] for p in paths]))
+        v = self._speed(paths)
         self._measure("rule_speed_m_s", v)
-        self._measure("rule_speed_episodes", [_load_row(p)["walking_speed_median"] for p in paths])
+        self._measure("rule_speed_episodes", [_load_row(p)[self.cfg["speed_statistic"]] for p in paths])
         self.say(f"rule walking speed {v:.4g} m/s (median, validation starts)")
         return v
 
@@ -533,7 +537,8 @@ class Protocol:
         paths = self._run(jobs)
         nv = len(self.cfg["validation_seeds"])
         scores = {c: float(np.mean([_load_row(p)[key] for p in paths[i * nv:(i + 1) * nv]])) for i, c in enumerate(cands)}
-        speeds = {c: [_load_row(p)["walking_speed_median"] for p in paths[i * nv:(i + 1) * nv]] for i, c in enumerate(cands)}
+        speeds = {c: [_load_row(p)[self.cfg["speed_statistic"]] for p in paths[i * nv:(i + 1) * nv]]
+                  for i, c in enumerate(cands)}
         best = max(cands, key=lambda c: scores[c])
         sel = {"checkpoint": best, "score_key": key, "validation_scores": scores,
                "validation_walking_speed": speeds[best], "validation_seeds": self.cfg["validation_seeds"]}
@@ -549,28 +554,41 @@ class Protocol:
         v = [float(np.median(sel["validation_walking_speed"])) for (k, _), sel in sels.items() if k == "learned"]
         return float(np.median(v)) if v else float("nan")
 
+    def _speed(self, paths: list[str]) -> float:
+        """The matched walking-speed statistic (config ``speed_statistic``), median over episodes."""
+        return float(np.median([_load_row(p)[self.cfg["speed_statistic"]] for p in paths]))
+
     def fast_rule_slope(self, sels: dict) -> float:
+        """The rule's drive_slope whose birds walk closest to the learned birds' speed (validation starts):
+        a geometric grid of ``speed_match_slopes`` slopes from the scene's to one that saturates the drive
+        1 °C below the LCT, then one slope interpolated (log-log) between the two trials that bracket the
+        target. Every trial is recorded; the speed need not rise monotonically with the slope."""
         m = self.measurements()
         if "rule_fast_drive_slope" in m:
             return float(m["rule_fast_drive_slope"])
         from huddle_env.penguin_env import HuddleParallelEnv
 
         target = self.learned_speed(sels)
-        if not math.isfinite(target):
-            raise ValueError("rule_fast needs the learned condition (its walking speed is the target)")
-        v_rule = self.rule_speed()
-        slope0 = HuddleParallelEnv(**env_kwargs(self.scene)).scene.behaviour.drive_slope
-        tol, iters = float(self.cfg["speed_match_tolerance"]), int(self.cfg["speed_match_iterations"])
-        trials = []
-        slope = slope0 * target / max(v_rule, 1e-6)
-        for it in range(iters):
-            paths = self._run([self._episode("validation", f"rule_slope{slope:.6g}", s, "rule", drive_slope=slope)
-                               for s in self.cfg["validation_seeds"]])
-            v = float(np.median([_load_row(p)["walking_speed_median"] for p in paths]))
-            trials.append({"drive_slope": slope, "walking_speed_m_s": v})
-            if abs(v / target - 1.0) <= tol or v <= 0:
+        if not (math.isfinite(target) and target > 0):
+            raise ValueError(f"rule_fast needs the learned condition's walking speed > 0; got {target}")
+        b = HuddleParallelEnv(**env_kwargs(self.scene)).scene.behaviour
+        slopes = list(np.geomspace(b.drive_slope, b.max_drive / 1.0, int(self.cfg["speed_match_slopes"])))
+        vs = self.cfg["validation_seeds"]
+
+        def trial(slopes_: list[float]) -> list[dict[str, float]]:
+            jobs = [self._episode("validation", f"rule_slope{x:.6g}", v, "rule", drive_slope=float(x))
+                    for x in slopes_ for v in vs]
+            paths = self._run(jobs)
+            return [{"drive_slope": float(x), "walking_speed_m_s": self._speed(paths[i * len(vs):(i + 1) * len(vs)])}
+                    for i, x in enumerate(slopes_)]
+
+        trials = trial(slopes)
+        for lo, hi in zip(trials, trials[1:]):
+            v0, v1 = lo["walking_speed_m_s"], hi["walking_speed_m_s"]
+            if min(v0, v1) < target < max(v0, v1) and min(v0, v1) > 0:
+                f = math.log(target / v0) / math.log(v1 / v0)
+                trials += trial([math.exp(math.log(lo["drive_slope"]) + f * math.log(hi["drive_slope"] / lo["drive_slope"]))])
                 break
-            slope = slope * target / v
         best = min(trials, key=lambda t: abs(math.log(max(t["walking_speed_m_s"], 1e-9) / target)))
         self._measure("learned_speed_m_s", target)
         self._measure("rule_fast_trials", trials)
@@ -749,7 +767,8 @@ def write_results(p: Protocol, rows: list[dict[str, Any]], sels: dict) -> None:
     git = git_state()
     speed_lines = []
     if "rule_speed_m_s" in m:
-        speed_lines.append(f"- rule walking speed (median of moving bird-decisions, validation starts): "
+        speed_lines.append(f"- rule walking speed (`{cfg['speed_statistic']}` over bird-decisions faster than "
+                           f"{cfg['moving_speed_m_s']:g} m/s, median of the validation starts): "
                            f"{m['rule_speed_m_s']:.4g} m/s; `learned_capped` trains and tests with max_speed = that")
     if "learned_speed_m_s" in m:
         speed_lines.append(f"- learned walking speed (chosen checkpoints, validation starts): {m['learned_speed_m_s']:.4g} m/s; "
@@ -971,7 +990,7 @@ def episode_count(cfg: dict[str, Any]) -> dict[str, int]:
     for c in p.conditions:
         kind = TRAIN_RUN_OF.get(c)
         test += nt * (len(runs[kind]) if kind else 1)
-    speed = nv * (("learned_capped" in p.conditions) + int(cfg["speed_match_iterations"]) * ("rule_fast" in p.conditions))
+    speed = nv * (("learned_capped" in p.conditions) + (int(cfg["speed_match_slopes"]) + 1) * ("rule_fast" in p.conditions))
     return {"validation": 2 * nv * n_runs, "speed_matching_at_most": speed, "test": test}
 
 

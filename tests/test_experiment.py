@@ -27,9 +27,9 @@ def micro_config(tmp_path) -> dict:
                   "overrides": {k: list(v) if isinstance(v, tuple) else v for k, v in OVERRIDES.items()}},
         "train": {"shared": {"timesteps": 64, "n_envs": 1, "workers": 1, "ppo": {"n_steps": 16, "n_epochs": 1}},
                   "focal": {"timesteps": 32, "n_envs": 1, "ppo": {"n_steps": 16, "n_epochs": 1}},
-                  "obs_norm": "running", "checkpoint_every": 1},
+                  "obs_norm": "running", "checkpoint_every": 0},
         "train_seeds": [0, 1], "focal_seeds": [10, 11], "validation_seeds": [1000], "test_seeds": [2000, 2001],
-        "jobs": 1, "record_every": 2.0, "last_window_s": 3.0, "speed_match_iterations": 2,
+        "jobs": 1, "record_every": 2.0, "last_window_s": 3.0, "speed_match_slopes": 2,
     }
 
 
