@@ -78,6 +78,8 @@ METRICS = ["heat_loss_w", "deviant_heat_loss_w", "resident_heat_loss_w", "devian
            "walking_speed_median", "walking_speed_p90", "moving_fraction", "heat_loss_gini", "boundary_share",
            *DYNAMICS_COLUMNS, "simulated_s", "wall_s"]
 CSV_COLUMNS = ["condition", "train_seed", "eval_seed", "checkpoint", *METRICS]
+#: config keys a resumed run may change (where things run and go, not what is computed)
+RESUME_FREE = ("out", "results_dir", "jobs", "comment", "scene_candidates", "scene_pilot_seeds", "cost_timesteps")
 #: fraction of the birds in the largest huddle that counts as formed
 FORMED_FRACTION = 0.9
 
@@ -98,7 +100,7 @@ DEFAULTS: dict[str, Any] = {
     "boundary_margin_m": 2.0,
     "last_window_s": 1800.0,
     "moving_speed_m_s": 0.001,
-    "speed_statistic": "walking_speed_median",
+    "speed_statistic": "walking_speed_p90",
     "speed_match_slopes": 6,
     "copy_models_max_bytes": 5_000_000,
     "scene_candidates": {},
@@ -636,7 +638,15 @@ class Protocol:
         t0 = time.perf_counter()
         check_seed_splits(self.cfg)
         self.out.mkdir(parents=True, exist_ok=True)
-        _atomic_write(self.out / "config.json", json.dumps(_jsonable(self.cfg), indent=1))
+        stored = self.out / "config.json"
+        mine = {k: v for k, v in _jsonable(self.cfg).items() if k not in RESUME_FREE}
+        if stored.exists():
+            theirs = {k: v for k, v in json.loads(stored.read_text()).items() if k not in RESUME_FREE}
+            diff = sorted(k for k in set(mine) | set(theirs) if mine.get(k) != theirs.get(k))
+            if diff:
+                raise ValueError(f"--out {self.out} holds a run of another config (differs in {diff}); "
+                                 "resume it with that config or choose another --out")
+        _atomic_write(stored, json.dumps(_jsonable(self.cfg), indent=1))
         if "learned_capped" in self.conditions:
             self.rule_speed()
         self.train()
@@ -857,7 +867,7 @@ def plot_learning_curves(p: Protocol, path: Path) -> None:
         for t, y in curves:
             ax.plot(t, y, lw=0.6, alpha=0.4, color="C0")
         bands = np.array([bootstrap_ci(ys[:, j], n_boot=1000) for j in range(grid.size)])
-        ax.plot(grid, bands[:, 0], color="C0", lw=1.5, label=f"mean of {len(curves)} seeds")
+        ax.plot(grid, bands[:, 0], "o-", ms=2, color="C0", lw=1.5, label=f"mean of {len(curves)} seeds")
         ax.fill_between(grid, bands[:, 1], bands[:, 2], color="C0", alpha=0.25, label="95 % bootstrap band")
         ax.set_title(kind, fontsize=9)
         ax.set_xlabel("timesteps (agent-steps)")
@@ -904,8 +914,12 @@ def plot_snapshots(p: Protocol, rows: list[dict[str, Any]], path: Path) -> None:
     n = len(firsts)
     if not n:
         return
-    fig, axes = plt.subplots(1, n, figsize=(3.4 * n, 2.4), squeeze=False, constrained_layout=True)
-    for ax, (c, r) in zip(axes[0], firsts.items()):
+    ncol = min(4, n)
+    nrow = int(math.ceil(n / ncol))
+    fig, axes = plt.subplots(nrow, ncol, figsize=(3.6 * ncol, 2.3 * nrow), squeeze=False, constrained_layout=True)
+    for ax in axes.ravel()[n:]:
+        ax.set_axis_off()
+    for ax, (c, r) in zip(axes.ravel(), firsts.items()):
         f = p.out / "episodes" / "test" / f"{c}_t{r['train_seed']}_e{r['eval_seed']}.npz"
         a = np.load(f)
         lx, ly, _ = a["extent"]

@@ -176,6 +176,15 @@ def test_an_unfinished_training_run_is_trained_again(protocol, monkeypatch):
     assert done.exists()
 
 
+def test_resuming_with_another_config_is_refused(protocol, tmp_path):
+    p, _, path = protocol
+    assert ex.Protocol(ex.load_config(path, jobs=2)).run()  # where things run may change
+    other = ex.load_config(path)
+    other["test_seeds"] = [2000, 2002]
+    with pytest.raises(ValueError, match="another config.*test_seeds"):
+        ex.Protocol(other).run()
+
+
 def test_invasion_wiring_bird_zero_follows_the_deviant_policy(protocol):
     from huddle_env.observations import rule_action
     from huddle_env.penguin_env import HuddleParallelEnv
