@@ -354,11 +354,17 @@ def _atomic_write(path: Path, text: str) -> None:
     os.replace(tmp, path)
 
 
+def episode_done(spec: dict[str, Any]) -> bool:
+    """The episode's JSON exists and was made with the same model file (a retrained run's episodes run again)."""
+    path = Path(spec["path"])
+    return path.exists() and json.loads(path.read_text())["spec"].get("model_sha1") == spec.get("model_sha1")
+
+
 def episode_task(spec: dict[str, Any]) -> str:
     """Run one episode unless its JSON exists; ``spec``: path, env_kw, seed, residents, deviant, model,
     options. Returns the path."""
     path = Path(spec["path"])
-    if path.exists():
+    if episode_done(spec):
         return str(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     res = run_episode(spec["env_kw"], spec["seed"], spec["residents"], spec.get("deviant"), spec.get("model"),
@@ -416,6 +422,12 @@ def _jsonable(obj: Any) -> Any:
     return obj
 
 
+def _sha1(path: str | Path) -> str:
+    import hashlib
+
+    return hashlib.sha1(Path(path).read_bytes()).hexdigest()
+
+
 def _load_row(path: str | Path) -> dict[str, Any]:
     return json.loads(Path(path).read_text())["row"]
 
@@ -457,7 +469,8 @@ class Protocol:
                  model: str | None = None, **scene_extra: Any) -> tuple[str, dict[str, Any]]:
         return ("episode", {"path": str(self.out / "episodes" / split / f"{name}_e{seed}.json"),
                             "env_kw": env_kwargs(self.scene, **scene_extra), "seed": int(seed),
-                            "residents": residents, "deviant": deviant, "model": model, "options": self.options})
+                            "residents": residents, "deviant": deviant, "model": model, "options": self.options,
+                            "model_sha1": _sha1(model) if model else None})
 
     def _run(self, jobs: list) -> list[str]:
         return run_tasks(jobs, int(self.cfg["jobs"]))
@@ -471,7 +484,7 @@ class Protocol:
         v = self._speed(paths)
         self._measure("rule_speed_m_s", v)
         self._measure("rule_speed_episodes", [_load_row(p)[self.cfg["speed_statistic"]] for p in paths])
-        self.say(f"rule walking speed {v:.4g} m/s (median, validation starts)")
+        self.say(f"rule walking speed {v:.4g} m/s ({self.cfg['speed_statistic']}, median of the validation starts)")
         return v
 
     # stage 2: training
@@ -652,7 +665,7 @@ class Protocol:
         self.train()
         sels = self.selections()
         jobs = self.test_jobs(sels)
-        todo = [j for j in jobs if not Path(j[1]["path"]).exists()]
+        todo = [j for j in jobs if not episode_done(j[1])]
         self.say(f"test episodes: {len(jobs) - len(todo)} of {len(jobs)} done before, {len(todo)} to run")
         self._run(todo)
         rows = self.rows(sels)

@@ -174,11 +174,16 @@ def test_an_unfinished_training_run_is_trained_again(protocol, monkeypatch):
     q.train()
     assert calls == [str(p.run_dir("learned_capped", 1))]
     assert done.exists()
+    # its test episodes were made with the old model file: they run again, the others do not
+    jobs = q.test_jobs(q.selections())
+    stale = [j for j in jobs if json.loads(open(j[1]["path"]).read())["spec"]["model_sha1"] != j[1]["model_sha1"]]
+    assert {(j[1]["condition"], j[1]["train_seed"]) for j in stale} == {("learned_capped", 1)}
 
 
 def test_resuming_with_another_config_is_refused(protocol, tmp_path):
     p, _, path = protocol
-    assert ex.Protocol(ex.load_config(path, jobs=2)).run()  # where things run may change
+    rows = ex.Protocol(ex.load_config(path, results_dir=str(tmp_path / "elsewhere"))).run()  # where results go may change
+    assert (tmp_path / "elsewhere" / "selfish_experiment.csv").exists() and rows
     other = ex.load_config(path)
     other["test_seeds"] = [2000, 2002]
     with pytest.raises(ValueError, match="another config.*test_seeds"):
