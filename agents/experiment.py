@@ -681,6 +681,7 @@ SUMMARY_METRICS = [("heat_loss_w", "heat loss per bird (W)", "{:.3f}"), ("tnz_fr
                    ("density_last_window", "density (birds/m², last window)", "{:.2f}"),
                    ("distance_m", "distance walked (m)", "{:.1f}"),
                    ("walking_speed_median", "walking speed (m/s, median)", "{:.4f}"),
+                   ("walking_speed_p90", "walking speed (m/s, 90th percentile)", "{:.4f}"),
                    ("heat_loss_gini", "Gini of heat loss", "{:.3f}"), ("boundary_share", "within 2 m of a boundary", "{:.3f}"),
                    *[(c, c.replace("_", " "), "{:.2f}") for c in DYNAMICS_COLUMNS]]
 #: (label, condition a, key a, condition b or None, key b): a − b paired by test seed (b None: a's key alone)
@@ -895,7 +896,7 @@ def plot_outcomes(rows: list[dict[str, Any]], conditions: list[str], path: Path)
     """Per-unit values (dots) and their mean with its 95 % interval (bar) per condition."""
     plt = _plt()
     keys = [("heat_loss_w", "heat loss per bird (W)"), ("tnz_last_window", "TNZ, last window"),
-            ("walking_speed_median", "walking speed (m/s)"), ("boundary_share", "within 2 m of a boundary"),
+            ("walking_speed_p90", "walking speed (m/s, 90th pct)"), ("boundary_share", "within 2 m of a boundary"),
             ("deviant_minus_resident_w", "bird 0 − others (W)")]
     conds = [c for c in conditions if any(r["condition"] == c for r in rows)]
     fig, axes = plt.subplots(1, len(keys), figsize=(3.3 * len(keys), 3.4), constrained_layout=True)
