@@ -91,7 +91,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
                         help=f"PPO {key} (default shared {PPO_DEFAULTS['shared'][key]}, focal {PPO_DEFAULTS['focal'][key]})")
     ap.add_argument("--batch-size", type=int, default=None, help="PPO minibatch (default: rollout size / 4)")
     ap.add_argument("--max-wall-minutes", type=float, default=None, help="stop after this wall time (checkpointed)")
-    ap.add_argument("--checkpoint-every", type=int, default=10, help="save model and curve every this many rollouts")
+    ap.add_argument("--checkpoint-every", type=int, default=10, help="save model and curve every this many rollouts (0: only at the end)")
     ap.add_argument("--tensorboard", type=Path, default=None, help="TensorBoard log folder (optional)")
     ap.add_argument("--no-progress", action="store_true", help="no tqdm progress bar")
     args = ap.parse_args(argv)
@@ -113,7 +113,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
             ("--n-steps", args.n_steps, lambda v: v >= 1, "an integer >= 1"),
             ("--n-epochs", args.n_epochs, lambda v: v >= 1, "an integer >= 1"),
             ("--batch-size", args.batch_size, lambda v: v >= 1, "an integer >= 1"),
-            ("--checkpoint-every", args.checkpoint_every, lambda v: v >= 1, "an integer >= 1"),
+            ("--checkpoint-every", args.checkpoint_every, lambda v: v >= 0, "an integer >= 0 (0: only at the end)"),
             ("--learning-rate", args.learning_rate, lambda v: math.isfinite(v) and v > 0, "a positive number"),
             ("--gamma", args.gamma, lambda v: 0 < v <= 1, "in (0, 1]"),
             ("--gae-lambda", args.gae_lambda, lambda v: 0 <= v <= 1, "in [0, 1]"),

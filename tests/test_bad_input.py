@@ -716,7 +716,7 @@ TRAIN_BAD = [
     (["--seed", "-1"], "--seed"), (["--max-wall-minutes", "-1"], "--max-wall-minutes"),
     (["--mode", "team"], "--mode"), (["--scene", "moon"], "--scene"), (["--set", "n_penguins=0"], "n_penguins"),
     (["--set", "bogus=1"], "bogus"), (["--decision-interval", "0.3"], "decision_interval"),
-    (["--penguins", "300"], "n_penguins = 300"), (["--checkpoint-every", "0"], "--checkpoint-every"),
+    (["--penguins", "300"], "n_penguins = 300"), (["--checkpoint-every", "-1"], "--checkpoint-every"),
     (["--batch-size", "0"], "--batch-size"), (["--n-steps", "0"], "--n-steps"), (["--n-epochs", "0"], "--n-epochs"),
     (["--gamma", "1.5"], "--gamma"), (["--gae-lambda", "-0.1"], "--gae-lambda"),
     (["--learning-rate", "0"], "--learning-rate"), (["--clip-range", "nan"], "--clip-range"),
