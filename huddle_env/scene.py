@@ -173,6 +173,12 @@ class Behaviour(_Section):
     hard_core_distance: float = _p(0.55, "m", "calibration", "centre distance below which bodies are pushed apart by position projection (DESIGN §6)", "positive")
     contact_distance: float = _p(0.65, "m", "calibration", "centre distance below which a soft contact repels (DESIGN §6)", "positive")
     contact_stiffness: float = _p(20.0, "1/s²", "calibration", "soft-contact acceleration per metre of overlap with the contact distance", "nonneg")
+    relocation_drive: float = _p(0.0, "m/s²", "assumption", "drive of a bird relocating round the huddle to its leeward side (huddle_env.relocation, after Waters et al. 2012); 0 = off: the article's rule alone (docs/calibration.md, the dynamic huddle)", "nonneg")
+    relocation_margin: float = _p(1.0, "°C", "assumption", "a huddle bird below LCT relocates when its T_wc is this much below the mean T_wc of the cold birds on the huddle's downwind half", "nonneg")
+    relocation_wait: float = _p(600.0, "s", "assumption", "mean waiting time of a cold edge bird before it leaves (a Poisson decision; Gilbert et al. 2006: huddling bouts of 1.6 ± 1.7 h, interior stays ~50 min)", "positive")
+    relocation_push: bool = _p(False, "-", "assumption", "a relocated bird that reached the leeward sector pushes in toward the centre of mass (at relocation_drive) until it is in the TNZ or back on the upwind half; False: it stops at the edge", "bool")
+    relocation_reach: float = _p(1.5, "m", "assumption", "birds within sqrt(N / (π sph_rest_density)) + this of the centre of mass belong to the huddle (relocate; farther ones follow the rule)", "positive")
+    relocation_inward: float = _p(0.5, "-", "assumption", "weight of the inward component of a relocating bird's walk round the edge (0: along the tangent)", "nonneg")
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -180,6 +186,8 @@ class Behaviour(_Section):
             raise ValueError(
                 f"upper_critical_temperature ({self.upper_critical_temperature}) must exceed "
                 f"lower_critical_temperature ({self.lower_critical_temperature})")
+        if self.relocation_drive > self.max_drive:
+            raise ValueError(f"relocation_drive ({self.relocation_drive} m/s²) must be <= max_drive ({self.max_drive} m/s²)")
         if self.contact_distance < self.hard_core_distance:
             raise ValueError(
                 f"contact_distance ({self.contact_distance} m) must be >= hard_core_distance ({self.hard_core_distance} m)")

@@ -42,6 +42,7 @@ from .errors import check_finite
 from .grid import Grid
 from .heat import HeatSolver, deposit_heat
 from .placement import initial_positions
+from .relocation import relocation_directions
 from .scene import NUMERICS_PRESETS, Scene
 
 #: First bytes of a checkpoint file, then the format version.
@@ -192,7 +193,10 @@ class Simulation:
                 raise ValueError(f"air_temperature: {err}") from None
         self._source = np.zeros(self.grid.shape)
         self._ring = ring_offsets(p.body_radius, self.grid.spacing, offset_cells=p.exposure_offset_cells)
+        self.relocating = np.zeros(n, dtype=np.int8)  # relocation state per bird (huddle_env.relocation)
+        self._relocation_dir = np.zeros((n, 2))
         self._update_exposure()
+        self._update_relocation()
 
     # ----------------------------------------------------------------- state
     @property
@@ -247,6 +251,18 @@ class Simulation:
         self._density = None
         check_finite("penguin wind chill", self.t_wc, self.time)
 
+    def _update_relocation(self) -> None:
+        """Advance who is relocating from this step's exposure (huddle_env.relocation); off at relocation_drive 0."""
+        b = self.scene.behaviour
+        if b.relocation_drive > 0.0:
+            radius = math.sqrt(self.n_penguins / (math.pi * b.sph_rest_density)) + b.relocation_reach
+            draws = self.rng.random(self.n_penguins)  # one per bird and step: the decision to leave
+            p_start = -math.expm1(-self.scene.numerics.coupling_dt / b.relocation_wait)
+            self._relocation_dir = relocation_directions(
+                self.positions, self.t_wc, self.relocating, draws, start_probability=p_start,
+                lower=b.lower_critical_temperature,
+                margin=b.relocation_margin, radius=radius, inward=b.relocation_inward, push=b.relocation_push)
+
     @property
     def local_density(self) -> np.ndarray:
         """(N,) SPH density with the perception smoothing length h, birds/m²."""
@@ -255,12 +271,17 @@ class Simulation:
         return self._density
 
     def rule_drive(self) -> np.ndarray:
-        """The article's rule b(T_wc) ê as a drive in [−1, 1]² (units of ``max_drive``), (N, 2)."""
+        """The article's rule b(T_wc) ê as a drive in [−1, 1]² (units of ``max_drive``), (N, 2); relocating birds
+        (``relocation_drive`` > 0, huddle_env.relocation) walk round the huddle instead."""
         b = self.scene.behaviour
         mag = thermal.huddle_drive(self.t_wc, lower=b.lower_critical_temperature, upper=b.upper_critical_temperature,
                                    slope=b.drive_slope, max_drive=b.max_drive)
         e = sph.huddle_direction(self.positions, mode=b.direction, h=b.smoothing_length)
-        return (np.asarray(mag)[:, None] / b.max_drive) * e
+        drive = (np.asarray(mag)[:, None] / b.max_drive) * e
+        if b.relocation_drive > 0.0 and self.relocating.any():  # walking round the huddle (or pushing in) instead
+            moving = self.relocating != 0
+            drive[moving] = (b.relocation_drive / b.max_drive) * self._relocation_dir[moving]
+        return drive
 
     def _validate_drive(self, drive: Any) -> np.ndarray:
         n = self.n_penguins
@@ -366,6 +387,7 @@ class Simulation:
                 while self._next_refresh <= self.time + 1e-9:
                     self._next_refresh += nm.wind_refresh_interval
         self._update_exposure()
+        self._update_relocation()
         if self._recording is not None and self.time >= self._recording.next_time - 1e-9:
             self._record_now()
 
