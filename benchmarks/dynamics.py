@@ -1,6 +1,6 @@
 """The huddle's dynamics: turnover, flow round the edge, drift and waves, for models side by side.
 
-    python benchmarks/dynamics.py                                   # the two models below, seeds 0 1 2, 2 h
+    python benchmarks/dynamics.py                                   # the three models below, seeds 0 1 2, 2 h
     python benchmarks/dynamics.py --model rule relocation_drive=0 --model walk relocation_drive=0.05 relocation_wait=300
     python benchmarks/dynamics.py --seeds 0 --minutes 120 --tag _quick
 
@@ -22,7 +22,10 @@ Writes to ``benchmarks/results/``:
 - ``dynamics_spacetime<tag>.png``: the along-wind speed inside the huddle against time and the
   along-wind offset from the centroid (seed 0);
 - ``dynamics_flow<tag>.png``: the mean velocity of the perimeter birds relative to the centroid,
-  by angular sector round the huddle, as arrows on the huddle at the end (seed 0).
+  by angular sector round the huddle, as arrows on the huddle at the end (seed 0);
+- with ``--many``, instead: ``dynamics_many<tag>.md`` / ``.csv`` / ``.png``, the number and sizes of
+  the huddles every minute on a scene with the local drive direction and the birds spread over the
+  whole field, per model.
 """
 
 from __future__ import annotations
@@ -46,10 +49,13 @@ from huddle_env import metrics as M  # noqa: E402
 
 RESULTS = ROOT / "benchmarks" / "results"
 
-#: the models compared by default: the article's rule alone, and the rule with relocation
+#: the models compared by default: the article's rule alone, the rule with relocation, and with cohesion too
+RELOCATION = {"relocation_drive": 0.05, "relocation_wait": 300.0, "relocation_push": True, "relocation_inward": 1.0,
+              "relocation_margin": 1.0, "relocation_cohesion": 0.0}
 DEFAULT_MODELS = [
     ("rule", {"relocation_drive": 0.0}),
-    ("relocation", {"relocation_drive": 0.05, "relocation_wait": 300.0, "relocation_push": True}),
+    ("relocation", RELOCATION),
+    ("relocation+cohesion", {**RELOCATION, "relocation_cohesion": 0.01}),
 ]
 
 #: targets (DESIGN §5 and the dynamic huddle's targets), second hour and 2-h outcome
@@ -257,6 +263,62 @@ def figures(by_model: dict, start: float, end: float, tag: str) -> None:
     plt.close(fig)
 
 
+#: the many-huddle scene: the local drive direction, birds spread over the whole field
+MANY_OVERRIDES = {"direction": "local", "placement_region": (1.0, 99.0, 1.0, 49.0)}
+
+
+def many_huddles(models: list[tuple[str, dict]], seeds: list[int], minutes: float, tag: str) -> None:
+    """Number and sizes of the huddles over time on the many-huddle scene, per model."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    rows, series = [], {}
+    for label, over in models:
+        for seed in seeds:
+            run = run_one(label, {**over, **MANY_OVERRIDES}, seed, minutes, 60.0)
+            counts, sizes = M.huddle_count_history(run["positions"])
+            series.setdefault(label, []).append((run["times"], counts, sizes))
+            for tk, ck, sk in zip(run["times"], counts, sizes):
+                rows.append({"model": label, "seed": seed, "time_min": tk / 60.0, "n_huddles": int(ck),
+                             "largest": int(sk[0]) if sk.size else 0,
+                             "in_huddles": int(sk.sum()), "sizes": " ".join(str(int(v)) for v in sk)})
+            print(f"many huddles, {label} seed {seed}: {counts[-1]} huddles at the end, sizes {sizes[-1].tolist()}",
+                  flush=True)
+    write_rows(RESULTS / f"dynamics_many{tag}.csv", rows)
+    fig, axes = plt.subplots(1, 2, figsize=(10, 3.4), constrained_layout=True)
+    for label, runs in series.items():
+        for i, (t, counts, sizes) in enumerate(runs):
+            kw = {"label": label} if i == 0 else {}
+            line = axes[0].plot(t / 60, counts, lw=1.2, **kw)[0]
+            axes[1].plot(t / 60, [s[0] if s.size else 0 for s in sizes], lw=1.2, color=line.get_color())
+    axes[0].set_ylabel("huddles (>= 3 birds)")
+    axes[1].set_ylabel("birds in the largest huddle")
+    for ax in axes:
+        ax.set_xlabel("time (min)")
+    axes[0].legend(fontsize=8)
+    fig.suptitle("many huddles: local drive direction, 200 birds spread over the field; one line per seed", fontsize=10)
+    fig.savefig(RESULTS / f"dynamics_many{tag}.png", dpi=110)
+    plt.close(fig)
+    marks = [m for m in (10, 30, 60, 90, 120) if m <= minutes + 1e-9]
+    lines = ["# Many huddles (benchmarks/dynamics.py --many)", "",
+             f"Machine: {machine()}. Paper scene, 200 birds, overrides {json.dumps(MANY_OVERRIDES)} on each model, "
+             f"seeds {seeds}. Huddles: single-linkage groups of >= 3 birds within 1 m (huddle_env.metrics).", "",
+             "| model | seed | " + " | ".join(f"{m} min: huddles (largest)" for m in marks) + " | sizes at the end |",
+             "|---|---|" + "---|" * (len(marks) + 1)]
+    for label, runs in series.items():
+        for seed, (t, counts, sizes) in zip(seeds, runs):
+            cells = []
+            for m in marks:
+                k = int(np.argmin(np.abs(t - 60.0 * m)))
+                cells.append(f"{counts[k]} ({sizes[k][0] if sizes[k].size else 0})")
+            lines.append(f"| {label} | {seed} | " + " | ".join(cells) + f" | {' '.join(map(str, sizes[-1].tolist()))} |")
+    lines += ["", f"Figure: `dynamics_many{tag}.png`."]
+    (RESULTS / f"dynamics_many{tag}.md").write_text("\n".join(lines) + "\n")
+    print("\n".join(lines))
+
+
 def _parse_model(items: list[str]) -> tuple[str, dict]:
     label, over = items[0], {}
     for item in items[1:]:
@@ -273,13 +335,15 @@ def _parse_model(items: list[str]) -> tuple[str, dict]:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--model", action="append", nargs="+", metavar="LABEL [FIELD=VALUE ...]",
-                    help="a model: a label and scene overrides; repeat for several (default: rule and relocation)")
+                    help="a model: a label and scene overrides; repeat for several (default: rule, relocation, relocation+cohesion)")
     ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     ap.add_argument("--minutes", type=float, default=120.0)
     ap.add_argument("--window", type=float, nargs=2, default=None, metavar=("START", "END"),
                     help="window of the measures, min (default: the second half of the run)")
     ap.add_argument("--record-every", type=float, default=10.0, help="s between recorded frames")
     ap.add_argument("--tag", default="", help="suffix of the output file names")
+    ap.add_argument("--many", action="store_true",
+                    help="instead: the many-huddle scene (local drive direction, birds over the whole field)")
     args = ap.parse_args(argv)
     try:
         models = [_parse_model(m) for m in args.model] if args.model else DEFAULT_MODELS
@@ -297,6 +361,9 @@ def main(argv: list[str] | None = None) -> int:
         print(f"dynamics: {err}", file=sys.stderr)
         return 2
     RESULTS.mkdir(parents=True, exist_ok=True)
+    if args.many:
+        many_huddles(models, args.seeds, args.minutes, args.tag)
+        return 0
     by_model: dict[str, list[dict]] = {}
     rows = []
     for label, over in models:

@@ -251,11 +251,16 @@ class Simulation:
         self._density = None
         check_finite("penguin wind chill", self.t_wc, self.time)
 
+    def _relocation_radius(self) -> float:
+        """Distance from the centre of mass within which birds belong to the huddle, m (huddle_env.relocation)."""
+        b = self.scene.behaviour
+        return math.sqrt(self.n_penguins / (math.pi * b.sph_rest_density)) + b.relocation_reach
+
     def _update_relocation(self) -> None:
         """Advance who is relocating from this step's exposure (huddle_env.relocation); off at relocation_drive 0."""
         b = self.scene.behaviour
         if b.relocation_drive > 0.0:
-            radius = math.sqrt(self.n_penguins / (math.pi * b.sph_rest_density)) + b.relocation_reach
+            radius = self._relocation_radius()
             draws = self.rng.random(self.n_penguins)  # one per bird and step: the decision to leave
             p_start = -math.expm1(-self.scene.numerics.coupling_dt / b.relocation_wait)
             self._relocation_dir = relocation_directions(
@@ -276,8 +281,14 @@ class Simulation:
         b = self.scene.behaviour
         mag = thermal.huddle_drive(self.t_wc, lower=b.lower_critical_temperature, upper=b.upper_critical_temperature,
                                    slope=b.drive_slope, max_drive=b.max_drive)
+        mag = np.asarray(mag)
+        if b.relocation_drive > 0.0 and b.relocation_cohesion > 0.0:  # huddle birds close ranks
+            rel = self.positions - self.positions.mean(axis=0)
+            near = rel[:, 0] ** 2 + rel[:, 1] ** 2 <= self._relocation_radius() ** 2
+            mag = np.where(near & (self.t_wc <= b.upper_critical_temperature),
+                           np.maximum(mag, b.relocation_cohesion), mag)
         e = sph.huddle_direction(self.positions, mode=b.direction, h=b.smoothing_length)
-        drive = (np.asarray(mag)[:, None] / b.max_drive) * e
+        drive = (mag[:, None] / b.max_drive) * e
         if b.relocation_drive > 0.0 and self.relocating.any():  # walking round the huddle (or pushing in) instead
             moving = self.relocating != 0
             drive[moving] = (b.relocation_drive / b.max_drive) * self._relocation_dir[moving]
