@@ -8,7 +8,8 @@ settings of ``--set``), built with seed 0 and advanced 60 min untimed on the rul
 formed huddle, every kernel compiled). Then, interleaved off/on, ``--repeats`` times:
 ``--decisions`` environment decisions (``Simulation.steps(5, drive)`` with a fixed random drive:
 what an env step does) and as many rule decisions (``Simulation.steps(5)``). Reported: the median
-wall time per decision, ms, and the on/off ratio.
+wall time per decision, ms, the on/off ratio, and the wind refreshes done while timing (a
+scheduled refresh is skipped while no bird has moved more than ``wind_refresh_tolerance``).
 
 Writes ``benchmarks/results/relocation_cost.md`` and ``.csv``.
 """
@@ -55,16 +56,20 @@ def main(argv: list[str] | None = None) -> int:
         rng = np.random.default_rng(0)
         drive = rng.uniform(-1, 1, (scene.penguins.n_penguins, 2))
         times = {(m, k): [] for m in sims for k in ("env", "rule")}
+        refreshes = {(m, k): 0 for m in sims for k in ("env", "rule")}
         for _ in range(args.repeats):
             for mode, sim in sims.items():
                 for kind in ("env", "rule"):
+                    before = sim.wind_refreshes
                     t0 = time.perf_counter()
                     for _ in range(args.decisions):
                         sim.steps(5, drive if kind == "env" else None)
                     times[(mode, kind)].append((time.perf_counter() - t0) / args.decisions * 1e3)
+                    refreshes[(mode, kind)] += sim.wind_refreshes - before
         for kind in ("env", "rule"):
             off, onv = float(np.median(times[("off", kind)])), float(np.median(times[("on", kind)]))
-            rows.append({"scene": name, "decision": kind, "off_ms": off, "on_ms": onv, "ratio": onv / off})
+            rows.append({"scene": name, "decision": kind, "off_ms": off, "on_ms": onv, "ratio": onv / off,
+                         "off_refreshes": refreshes[("off", kind)], "on_refreshes": refreshes[("on", kind)]})
             print(rows[-1], flush=True)
     write_rows(RESULTS / "relocation_cost.csv", rows)
     lines = ["# What relocation costs (benchmarks/relocation_cost.py)", "",
@@ -72,8 +77,10 @@ def main(argv: list[str] | None = None) -> int:
              f"Relocation on: {json.dumps(on)}. A decision is 5 coupling steps (5 s); env: a fixed random drive "
              f"(the caller's actions), rule: the built-in rule. Median over {args.repeats} repeats of "
              f"{args.decisions} decisions, after 60 simulated min untimed (a formed huddle).", "",
-             "| scene | decision | off (ms) | on (ms) | on / off |", "|---|---|---|---|---|"]
-    lines += [f"| {r['scene']} | {r['decision']} | {r['off_ms']:.2f} | {r['on_ms']:.2f} | {r['ratio']:.2f} |" for r in rows]
+             "| scene | decision | off (ms) | on (ms) | on / off | wind refreshes done, off / on |",
+             "|---|---|---|---|---|---|"]
+    lines += [f"| {r['scene']} | {r['decision']} | {r['off_ms']:.2f} | {r['on_ms']:.2f} | {r['ratio']:.2f} | "
+              f"{r['off_refreshes']} / {r['on_refreshes']} |" for r in rows]
     (RESULTS / "relocation_cost.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
     return 0

@@ -45,7 +45,8 @@ def child(spec: dict) -> dict:
     t0 = time.perf_counter()
     c0 = time.process_time()
     scene = Scene.paper(n_penguins=spec["n"], duration=spec["minutes"] * 60.0,
-                        **({"numerics": spec["numerics"]} if spec["numerics"] != "fast" else {}))
+                        **({"numerics": spec["numerics"]} if spec["numerics"] != "fast" else {}),
+                        **spec.get("overrides", {}))
     sim = Simulation(scene, seed=spec["seed"])
     setup = time.perf_counter() - t0
     time_calls(parts, sim.heat, "advance", "heat")
@@ -80,6 +81,8 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--minutes", type=float, default=120.0)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--numerics", default="fast", choices=["fast", "accurate", "article", "reference"])
+    ap.add_argument("--set", nargs="*", default=[], metavar="FIELD=VALUE", help="scene overrides (JSON values)")
+    ap.add_argument("--tag", default="", help="suffix of the output file names")
     ap.add_argument("--child", default=None, help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     if args.child is not None:
@@ -87,7 +90,8 @@ def main(argv: list[str] | None = None) -> None:
         return
     if args.repeats < 1 or args.penguins < 1 or args.minutes <= 0:
         ap.error("--repeats and --penguins must be >= 1 and --minutes > 0")
-    spec = {"n": args.penguins, "minutes": args.minutes, "seed": args.seed, "numerics": args.numerics}
+    spec = {"n": args.penguins, "minutes": args.minutes, "seed": args.seed, "numerics": args.numerics,
+            "overrides": {k: json.loads(v) for k, v in (item.split("=", 1) for item in args.set)}}
     load0 = os.getloadavg()[0]
     run_child({**spec, "minutes": 1.0})  # compile numba's on-disk cache (not timed)
     runs = []
@@ -100,12 +104,12 @@ def main(argv: list[str] | None = None) -> None:
     load1 = os.getloadavg()[0]
     RESULTS.mkdir(parents=True, exist_ok=True)
     keys = list(runs[0])
-    write_rows(RESULTS / "two_hour.csv", runs)
+    write_rows(RESULTS / f"two_hour{args.tag}.csv", runs)
     med = {k: float(np.median([r[k] for r in runs])) for k in keys if k != "seed"}
     same = len({(r["tnz_fraction"], r["density"]) for r in runs}) == 1
     lines = ["# The whole scene: 200 penguins, 2 simulated hours (`python benchmarks/two_hour.py`)", "",
              f"Paper scene, N = {args.penguins}, {args.minutes:g} simulated min, numerics `{args.numerics}`, seed "
-             f"{args.seed}; {args.repeats} repeats, each a fresh process (set-up and wind spin-up included, numba cache "
+             f"{args.seed}, overrides {json.dumps(spec['overrides']) if args.set else 'none'}; {args.repeats} repeats, each a fresh process (set-up and wind spin-up included, numba cache "
              f"warm); NUMBA_NUM_THREADS={os.environ.get('NUMBA_NUM_THREADS', 'default')}; {machine()}; load average "
              f"before / after {load0:.1f} / {load1:.1f}.", "",
              "| | wall (s) | CPU (s) | set-up (s) | heat (s) | wind (s) | exposure (s) | bodies, drive, rest (s) | TNZ | density (birds/m²) | interior T_exp (°C) |",
@@ -119,7 +123,7 @@ def main(argv: list[str] | None = None) -> None:
     lines += ["", f"Target (issue): < {TARGET_S:g} s of wall time — "
               f"{'met' if med['wall_s'] < TARGET_S else 'not met'} ({med['wall_s']:.1f} s median). "
               f"Every repeat gave {'the same' if same else 'a DIFFERENT'} outcome (same seed: bit-for-bit reproducible)."]
-    (RESULTS / "two_hour.md").write_text("\n".join(lines) + "\n")
+    (RESULTS / f"two_hour{args.tag}.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
 
 

@@ -11,21 +11,27 @@ Per coupling step, with c the centre of mass of all birds, ŵ the direction the
 wind blows toward, R = sqrt(N / (π ρ0)) the radius of a disc holding the birds
 at the rest density ρ0, and the *huddle's birds* those within R + ``reach`` of c:
 
+* nothing starts while no huddle bird is in the TNZ (there is no warm place to
+  seek yet: the huddle forms on the rule alone);
 * the *leeward edge's wind chill* T_lee is the mean T_wc of the huddle's birds
   below LCT on the downwind half ((x - c)·ŵ > 0);
 * a huddle bird below LCT and colder than T_lee - ``margin`` decides to relocate at a rate
-  1/``wait``: in each step of length dt it starts with probability 1 - exp(-dt/wait) (one
-  uniform draw per bird and step from the run's random stream);
-* a relocating bird stops when it reaches the leeward sector (the angle between
-  x - c and ŵ at most 45°), warms into the TNZ (T_wc >= LCT) or strays beyond
-  R + ``reach``;
-* a relocating bird's drive is the unit vector t̂ + k (-r̂), normalised, where t̂
-  is the tangent of the circle round c pointing round toward the leeward point
+  1/``wait``: in each step of length dt it starts WALKING with probability 1 - exp(-dt/wait)
+  (one uniform draw per bird and step from the run's random stream);
+* a WALKING bird's drive direction is t̂ + k (-r̂), normalised, where t̂ is the
+  tangent of the circle round c pointing round toward the leeward point
   (counter-clockwise on the wind axis) and k = ``inward`` keeps it on the edge;
-  its magnitude is the scene's ``relocation_drive``. Others follow the rule.
+  it stops (STAYING) when it warms into the TNZ (T_wc >= LCT) or strays beyond
+  R + ``reach``, and on reaching the leeward sector (the angle between x - c and
+  ŵ at most 45°) it stops or, with ``push``, starts PUSHING;
+* a PUSHING bird's drive direction is -r̂, toward c (it seeks a warmer place
+  inside, shoving the undriven birds of the TNZ aside) until it is in the TNZ,
+  back on the upwind half, or no huddle bird is in the TNZ.
 
-The state (who is relocating) is one bool per bird, advanced once per coupling
-step from the exposure of that step.
+The state is one int8 per bird (:data:`STAYING`, :data:`WALKING`, :data:`PUSHING`),
+advanced once per coupling step from the exposure of that step; the drive's
+magnitude (the scene's ``relocation_drive``) and the rule for the others are
+applied by :meth:`huddle_env.simulation.Simulation.rule_drive`.
 """
 
 from __future__ import annotations
@@ -118,7 +124,7 @@ def relocation_directions(positions: np.ndarray, t_wc: np.ndarray, relocating: n
 
     :param positions: (N, 2) body centres, m.
     :param t_wc: (N,) wind chill, °C.
-    :param relocating: (N,) bool state, updated in place.
+    :param relocating: (N,) int8 state (STAYING, WALKING, PUSHING), updated in place.
     :param draws: (N,) uniform draws in [0, 1): a bird that may leave does if its draw is below
         ``start_probability``.
     :param start_probability: probability of leaving in this step, in [0, 1].
@@ -126,8 +132,9 @@ def relocation_directions(positions: np.ndarray, t_wc: np.ndarray, relocating: n
     :param margin: how much colder than the leeward edge a bird must be to leave, °C (>= 0).
     :param radius: distance from the centre of mass within which birds belong to the huddle, m (> 0).
     :param inward: weight of the inward component of the walk round the edge (>= 0).
+    :param push: whether a walker that reached the leeward sector pushes in (else it stops).
     :param wind_direction: direction the wind blows toward (unit 2-vector).
-    :return: (N, 2) unit directions for the relocating birds, zeros for the others.
+    :return: (N, 2) unit directions for the walking and pushing birds, zeros for the others.
     """
     x = np.ascontiguousarray(positions, dtype=np.float64)
     w = np.ascontiguousarray(t_wc, dtype=np.float64)

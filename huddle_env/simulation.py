@@ -196,7 +196,6 @@ class Simulation:
         self.relocating = np.zeros(n, dtype=np.int8)  # relocation state per bird (huddle_env.relocation)
         self._relocation_dir = np.zeros((n, 2))
         self._update_exposure()
-        self._update_relocation()
 
     # ----------------------------------------------------------------- state
     @property
@@ -257,7 +256,8 @@ class Simulation:
         return math.sqrt(self.n_penguins / (math.pi * b.sph_rest_density)) + b.relocation_reach
 
     def _update_relocation(self) -> None:
-        """Advance who is relocating from this step's exposure (huddle_env.relocation); off at relocation_drive 0."""
+        """Advance who is relocating from the exposure now (huddle_env.relocation); off at relocation_drive 0.
+        Called before each step that follows the rule (a caller's drive leaves the state alone)."""
         b = self.scene.behaviour
         if b.relocation_drive > 0.0:
             radius = self._relocation_radius()
@@ -294,6 +294,11 @@ class Simulation:
             drive[moving] = (b.relocation_drive / b.max_drive) * self._relocation_dir[moving]
         return drive
 
+    def _next_rule_drive(self) -> np.ndarray:
+        """The rule's drive for the coming step: the relocation state advanced first, then :meth:`rule_drive`."""
+        self._update_relocation()
+        return self.rule_drive()
+
     def _validate_drive(self, drive: Any) -> np.ndarray:
         n = self.n_penguins
         raw = np.asarray(drive)
@@ -320,7 +325,7 @@ class Simulation:
             the vector clipped to norm 1), in units of ``max_drive``: replaces the
             built-in rule b(T_wc) ê (what the environment's actions use).
         """
-        self._step(self.rule_drive() if drive is None else self._validate_drive(drive))
+        self._step(self._next_rule_drive() if drive is None else self._validate_drive(drive))
 
     def steps(self, n: int, drive: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Advance ``n`` coupling steps with one drive (validated once; None: the rule, re-evaluated
@@ -333,7 +338,7 @@ class Simulation:
         energy = np.zeros(self.n_penguins)
         dist = np.zeros(self.n_penguins)
         for _ in range(int(n)):
-            self._step(self.rule_drive() if fixed is None else fixed)
+            self._step(self._next_rule_drive() if fixed is None else fixed)
             energy += self.last_step_energy
             dist += self.last_step_distance
         return energy, dist
@@ -398,7 +403,6 @@ class Simulation:
                 while self._next_refresh <= self.time + 1e-9:
                     self._next_refresh += nm.wind_refresh_interval
         self._update_exposure()
-        self._update_relocation()
         if self._recording is not None and self.time >= self._recording.next_time - 1e-9:
             self._record_now()
 
