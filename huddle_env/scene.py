@@ -175,10 +175,10 @@ class Behaviour(_Section):
     contact_stiffness: float = _p(20.0, "1/s²", "calibration", "soft-contact acceleration per metre of overlap with the contact distance", "nonneg")
     relocation_drive: float = _p(0.0, "m/s²", "calibration", "drive of a bird relocating round the huddle to its leeward side and pushing in (huddle_env.relocation, after Waters et al. 2012); 0 = off: the article's rule alone; 0.05 (a 5 cm/s walk) turns the huddle over: benchmarks/results/dynamics.md, docs/calibration.md (the dynamic huddle)", "nonneg")
     relocation_margin: float = _p(1.0, "°C", "calibration", "a huddle bird below LCT relocates when its T_wc is this much below the mean T_wc of the cold birds on the huddle's downwind half", "nonneg")
-    relocation_wait: float = _p(300.0, "s", "calibration", "mean waiting time of a cold edge bird before it leaves (a Poisson decision): 300 s gives >= 10 min in the TNZ to 97 % of birds in the second hour, 600 s to 92 % (docs/calibration.md)", "positive")
+    relocation_wait: float = _p(300.0, "s", "calibration", "mean waiting time of a cold edge bird before it leaves (a Poisson decision): 300 s gives >= 10 min in the TNZ to 0.975 ± 0.018 of the birds in the second hour (3 seeds), 600 s to 0.915 (seed 0, without cohesion; docs/calibration.md)", "positive")
     relocation_push: bool = _p(True, "-", "calibration", "a relocated bird that reached the leeward sector pushes in toward the centre of mass (at relocation_drive) until it is in the TNZ or back on the upwind half; False: it stops at the edge", "bool")
     relocation_cohesion: float = _p(0.01, "m/s²", "calibration", "with relocation on, the least inward drive of a huddle bird below UCT that is not relocating: birds close the gaps the leavers open (0.01: 2-h interior T_exp 2.3 vs 1.6 °C without; docs/calibration.md)", "nonneg")
-    relocation_reach: float = _p(1.5, "m", "assumption", "birds within sqrt(N / (π sph_rest_density)) + this of the centre of mass belong to the huddle (relocate; farther ones follow the rule)", "positive")
+    relocation_reach: float = _p(1.5, "m", "assumption", "birds within sqrt(N / (π sph_rest_density)) + this of the centre of mass of all birds belong to the huddle (relocate; farther ones follow the rule): relocation assumes one huddle", "positive")
     relocation_inward: float = _p(1.0, "-", "calibration", "weight of the inward component of a relocating bird's walk round the edge (0: along the tangent)", "nonneg")
 
     def __post_init__(self) -> None:
