@@ -1,4 +1,6 @@
-"""Huddle metrics: clusters, their shape and density, perimeter classes, radial profiles, run summaries.
+"""Huddle metrics: clusters, their shape and density, perimeter classes, radial profiles, run summaries,
+and measures of the dynamics from recorded trajectories (class history, turnover, residence times,
+TNZ time per period, perimeter flow, huddle drift, along-wind speed field and wave speed, huddle counts).
 
 Definitions (DESIGN §5):
 
