@@ -62,7 +62,7 @@ class CheckpointError(ValueError):
 _SIM_ARRAYS = {"positions": (2,), "velocities": (2,), "energy_lost": (), "distance_walked": (),
                "last_step_energy": (), "last_step_distance": (), "_heat_pending": (),
                "air_at_penguins": (), "wind_at_penguins": (2,), "exposure_wind_speed": (), "t_exp": (),
-               "t_wc": (), "heat_loss": ()}
+               "t_wc": (), "heat_loss": (), "_relocation_dir": (2,)}
 #: WindSolver arrays: padded faces and pressure, the obstacle mask the wind last saw, the last step's forces
 #: on it, and the predictor's buffers (_us, _vs: they swap with the faces every step and entries of them
 #: are read again before being rewritten, so they are state). Heun's stage (_u1, _v1) and the Poisson
@@ -110,6 +110,7 @@ def _state(sim) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
         "bodies": {"has_list": bool(bodies._has_list), "neighbour_builds": int(bodies.neighbour_builds)},
     }
     arrays = {name.lstrip("_"): getattr(sim, name) for name in _SIM_ARRAYS}
+    arrays["relocating"] = sim.relocating.astype(np.float64)  # STAYING / WALKING / PUSHING (huddle_env.relocation)
     arrays["heat_temperature"] = heat._T
     arrays["verlet_origin"] = bodies._nl_origin if bodies._has_list else np.zeros((0, 2))
     if wind is not None:
@@ -123,6 +124,7 @@ def _expected_arrays(scene, meta: dict[str, Any]) -> dict[str, tuple[int, ...]]:
     n = scene.penguins.n_penguins
     nx, ny = scene.domain.shape
     out = {name.lstrip("_"): (n, *tail) for name, tail in _SIM_ARRAYS.items()}
+    out["relocating"] = (n,)
     out["heat_temperature"] = (nx, ny)
     out["verlet_origin"] = (n, 2) if meta["bodies"]["has_list"] else (0, 2)
     if meta["wind"] is not None:
@@ -416,6 +418,13 @@ def _restore(cls, meta: dict[str, Any], scene, arrays: dict[str, np.ndarray]):
     sim.rng.bit_generator.state = meta["rng"]
     for name in _SIM_ARRAYS:
         setattr(sim, name, arrays[name.lstrip("_")])
+    from .relocation import PUSHING, STAYING, WALKING
+
+    states = arrays["relocating"]
+    if not np.all(np.isin(states, (STAYING, WALKING, PUSHING))):
+        raise CheckpointError(f"relocating.npy: every entry must be {STAYING}, {WALKING} or {PUSHING} "
+                              "(staying, walking, pushing)")
+    sim.relocating = states.astype(np.int8)
     s = meta["simulation"]
     sim.time, sim.n_steps = s["time"], s["n_steps"]
     sim.wind_refreshes, sim.wind_refreshes_skipped = s["wind_refreshes"], s["wind_refreshes_skipped"]

@@ -40,6 +40,7 @@ from .errors import check_finite
 from .grid import Grid
 from .heat import HeatSolver, deposit_heat
 from .placement import initial_positions
+from .relocation import relocation_directions
 from .scene import NUMERICS_PRESETS, Scene
 
 #: Overrides that turn any scene into the fully coupled reference (docs/model.md, "Coupling and time
@@ -164,6 +165,8 @@ class Simulation:
                 self.heat.reset(field_)  # validates shape and finiteness; the budget starts here
             except ValueError as err:
                 raise ValueError(f"air_temperature: {err}") from None
+        self.relocating = np.zeros(n, dtype=np.int8)  # relocation state per bird (huddle_env.relocation)
+        self._relocation_dir = np.zeros((n, 2))
         self._update_exposure()
 
     def _assemble(self) -> None:
@@ -257,6 +260,24 @@ class Simulation:
         self._density = None
         check_finite("penguin wind chill", self.t_wc, self.time)
 
+    def _relocation_radius(self) -> float:
+        """Distance from the centre of mass within which birds belong to the huddle, m (huddle_env.relocation)."""
+        b = self.scene.behaviour
+        return math.sqrt(self.n_penguins / (math.pi * b.sph_rest_density)) + b.relocation_reach
+
+    def _update_relocation(self) -> None:
+        """Advance who is relocating from the exposure now (huddle_env.relocation); off at relocation_drive 0.
+        Called before each step that follows the rule (a caller's drive leaves the state alone)."""
+        b = self.scene.behaviour
+        if b.relocation_drive > 0.0:
+            radius = self._relocation_radius()
+            draws = self.rng.random(self.n_penguins)  # one per bird and step: the decision to leave
+            p_start = -math.expm1(-self.scene.numerics.coupling_dt / b.relocation_wait)
+            self._relocation_dir = relocation_directions(
+                self.positions, self.t_wc, self.relocating, draws, start_probability=p_start,
+                lower=b.lower_critical_temperature,
+                margin=b.relocation_margin, radius=radius, inward=b.relocation_inward, push=b.relocation_push)
+
     @property
     def local_density(self) -> np.ndarray:
         """(N,) SPH density with the perception smoothing length h, birds/m²."""
@@ -265,12 +286,28 @@ class Simulation:
         return self._density
 
     def rule_drive(self) -> np.ndarray:
-        """The article's rule b(T_wc) ê as a drive in [−1, 1]² (units of ``max_drive``), (N, 2)."""
+        """The article's rule b(T_wc) ê as a drive in [−1, 1]² (units of ``max_drive``), (N, 2); relocating birds
+        (``relocation_drive`` > 0, huddle_env.relocation) walk round the huddle instead."""
         b = self.scene.behaviour
         mag = thermal.huddle_drive(self.t_wc, lower=b.lower_critical_temperature, upper=b.upper_critical_temperature,
                                    slope=b.drive_slope, max_drive=b.max_drive)
+        mag = np.asarray(mag)
+        if b.relocation_drive > 0.0 and b.relocation_cohesion > 0.0:  # huddle birds close ranks
+            rel = self.positions - self.positions.mean(axis=0)
+            near = rel[:, 0] ** 2 + rel[:, 1] ** 2 <= self._relocation_radius() ** 2
+            mag = np.where(near & (self.t_wc <= b.upper_critical_temperature),
+                           np.maximum(mag, b.relocation_cohesion), mag)
         e = sph.huddle_direction(self.positions, mode=b.direction, h=b.smoothing_length)
-        return (np.asarray(mag)[:, None] / b.max_drive) * e
+        drive = (mag[:, None] / b.max_drive) * e
+        if b.relocation_drive > 0.0 and self.relocating.any():  # walking round the huddle (or pushing in) instead
+            moving = self.relocating != 0
+            drive[moving] = (b.relocation_drive / b.max_drive) * self._relocation_dir[moving]
+        return drive
+
+    def _next_rule_drive(self) -> np.ndarray:
+        """The rule's drive for the coming step: the relocation state advanced first, then :meth:`rule_drive`."""
+        self._update_relocation()
+        return self.rule_drive()
 
     def _validate_drive(self, drive: Any) -> np.ndarray:
         n = self.n_penguins
@@ -298,7 +335,7 @@ class Simulation:
             the vector clipped to norm 1), in units of ``max_drive``: replaces the
             built-in rule b(T_wc) ê (what the environment's actions use).
         """
-        self._step(self.rule_drive() if drive is None else self._validate_drive(drive))
+        self._step(self._next_rule_drive() if drive is None else self._validate_drive(drive))
 
     def steps(self, n: int, drive: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Advance ``n`` coupling steps with one drive (validated once; None: the rule, re-evaluated
@@ -311,7 +348,7 @@ class Simulation:
         energy = np.zeros(self.n_penguins)
         dist = np.zeros(self.n_penguins)
         for _ in range(int(n)):
-            self._step(self.rule_drive() if fixed is None else fixed)
+            self._step(self._next_rule_drive() if fixed is None else fixed)
             energy += self.last_step_energy
             dist += self.last_step_distance
         return energy, dist

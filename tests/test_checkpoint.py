@@ -429,7 +429,8 @@ def assert_same_state(a, b, where: str = "sim") -> None:
 
 
 def _fingerprint(sim: Simulation) -> bytes:
-    parts = [sim.positions, sim.velocities, sim.heat.temperature, sim.t_wc, sim.energy_lost,
+    parts = [sim.positions, sim.velocities, sim.heat.temperature, sim.t_wc, sim.energy_lost, sim.relocating,
+             sim._relocation_dir,
              np.array([sim.time, sim.heat.budget["released"], sim.wind_refreshes, sim.neighbour_builds])]
     if sim.wind is not None:
         parts += [sim.wind.u, sim.wind.v, sim.wind.pressure, np.array([sim.wind.time])]
@@ -440,6 +441,12 @@ def _gust(sim):
     sim.set_wind_speed(sim.inflow_speed * 1.5)
 
 
+def _relocating(sim):
+    """Two birds mid-relocation (walking, pushing), with their directions: state the continuation reads."""
+    sim.relocating[:2] = (1, 2)
+    sim._relocation_dir[:2] = ((0.6, 0.8), (-1.0, 0.0))
+
+
 RESUMES = {
     "wind, refreshes": (dict(wind_refresh_interval=2.0), 3.0, None),
     "calm": (dict(wind_speed=0.0), 3.0, None),
@@ -448,6 +455,7 @@ RESUMES = {
                                      heat_advection="limited"), 2.0, _gust),
     "no-slip, upwind heat, every step": (dict(side_walls="noslip", heat_advection="upwind", heat_every=1,
                                               wind_refresh_interval=0.0), 2.0, None),
+    "relocation on, birds relocating": (dict(relocation_drive=0.05, wind_refresh_interval=2.0), 2.0, _relocating),
 }
 
 
