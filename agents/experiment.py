@@ -67,8 +67,7 @@ CONDITION_SPEC: dict[str, tuple[str | None, str, str | None]] = {
 TRAIN_RUN_OF = {"learned": "learned", "learned_capped": "learned_capped", "learned_in_rule": "focal",
                 "rule_in_learned": "learned"}
 
-#: hook for the dynamics measures (turnover, residence times): filled by
-#: ``huddle_env.metrics.dynamics_summary(times, positions, wind_direction)`` when that exists, else NaN
+#: dynamics measures (huddle_env.metrics: turnover, residence_times) over the recorded positions
 DYNAMICS_COLUMNS = ["turnover_per_bird_hour", "interior_residence_median_s"]
 
 METRICS = ["heat_loss_w", "deviant_heat_loss_w", "resident_heat_loss_w", "deviant_minus_resident_w",
@@ -237,15 +236,19 @@ def make_policy(env, seed: int, residents: str, deviant: str | None = None, mode
 
 
 def dynamics_outcomes(times: np.ndarray, positions: np.ndarray) -> dict[str, float]:
-    """The hook for turnover and residence times (:data:`DYNAMICS_COLUMNS`), from the recorded
-    positions (T, N, 2) at ``times`` (T,): ``huddle_env.metrics.dynamics_summary`` when it exists."""
+    """Turnover and interior residence (:data:`DYNAMICS_COLUMNS`) from the recorded positions (T, N, 2) at
+    ``times`` (T,), over the whole record (``huddle_env.metrics.class_history``, ``turnover``,
+    ``residence_times``; the median counts censored stays at their recorded length). NaN with fewer than
+    two frames."""
     from huddle_env import metrics
 
-    fn = getattr(metrics, "dynamics_summary", None)
-    if fn is None:
+    if len(times) < 2:
         return {c: float("nan") for c in DYNAMICS_COLUMNS}
-    out = fn(times, positions, (1.0, 0.0))
-    return {c: float(out.get(c, float("nan"))) for c in DYNAMICS_COLUMNS}
+    classes, _ = metrics.class_history(positions, (1.0, 0.0))
+    turn = metrics.turnover(classes, times)
+    stays, _censored = metrics.residence_times(classes, times, [metrics.INTERIOR])
+    return {"turnover_per_bird_hour": float(turn["transitions_per_bird_hour"]),
+            "interior_residence_median_s": float(np.median(stays)) if len(stays) else float("nan")}
 
 
 def run_episode(env_kw: dict[str, Any], seed: int, residents: str, deviant: str | None = None,

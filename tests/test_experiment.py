@@ -220,3 +220,15 @@ def test_boundary_share_counts_birds_near_an_edge():
     clump = ex.run_episode({**kw, "placement": "clump"}, 0, "still", record_every=1.0)["row"]
     assert clump["boundary_share"] == 0.0  # a clump at (10, 5): > 2 m from every edge
     assert np.isfinite(clump["heat_loss_w"]) and clump["simulated_s"] == 3.0
+
+
+def test_dynamics_outcomes_of_a_still_huddle():
+    """A huddle that never moves: no transitions, and every interior stay lasts the whole record."""
+    from agents.experiment import dynamics_outcomes
+    from huddle_env.placement import hex_lattice
+
+    x = hex_lattice(0.7, (20.0, 10.0), n=37)
+    times = np.arange(0.0, 601.0, 60.0)
+    out = dynamics_outcomes(times, np.repeat(x[None], len(times), axis=0))
+    assert out["turnover_per_bird_hour"] == 0.0
+    assert out["interior_residence_median_s"] == pytest.approx(600.0)
