@@ -19,9 +19,9 @@ from .grid import Grid
 
 @njit(cache=True)
 def _rasterise_discs(x: np.ndarray, y: np.ndarray, radius: float, dx: float, nx: int, ny: int,
-                     out: np.ndarray) -> None:
+                     out: np.ndarray, width: float) -> None:
     out[:, :] = 0.0
-    reach = radius + dx
+    reach = radius + max(dx, width)
     for k in range(x.shape[0]):
         i0 = max(int(np.floor((x[k] - reach) / dx)), 0)
         i1 = min(int(np.floor((x[k] + reach) / dx)), nx - 1)
@@ -32,7 +32,7 @@ def _rasterise_discs(x: np.ndarray, y: np.ndarray, radius: float, dx: float, nx:
             for j in range(j0, j1 + 1):
                 cy = (j + 0.5) * dx - y[k]
                 d = np.sqrt(cx * cx + cy * cy)
-                phi = 0.5 + (radius - d) / dx
+                phi = 0.5 + (radius - d) / width
                 if phi > 0.0:
                     if phi > 1.0:
                         phi = 1.0
@@ -43,25 +43,32 @@ def _rasterise_discs(x: np.ndarray, y: np.ndarray, radius: float, dx: float, nx:
                 out[i, j] = 1.0
 
 
-def solid_fraction(grid: Grid, positions: np.ndarray, radius: float, out: np.ndarray | None = None) -> np.ndarray:
+def solid_fraction(grid: Grid, positions: np.ndarray, radius: float, out: np.ndarray | None = None,
+                   ramp_width: float = 0.0) -> np.ndarray:
     """Solid fraction χ ∈ [0, 1] of the body discs at cell centres, (nx, ny).
 
-    Each disc contributes ``clip(1/2 + (r − d)/Δ, 0, 1)`` at a cell centre a
-    distance d from the penguin: a one-cell-wide linear ramp across the body
-    edge, so χ moves continuously with the penguins (no on/off flicker as a
-    disc crosses a cell centre) and a disc's integral is π r² to O(Δ²/r²)
+    Each disc contributes ``clip(1/2 + (r − d)/w, 0, 1)`` at a cell centre a
+    distance d from the penguin: a linear ramp of width w = max(``ramp_width``,
+    Δ) across the body edge — the same in metres on every grid finer than it,
+    one cell on a coarser one (a narrower ramp could miss every cell centre) —
+    so χ moves continuously with the penguins (no on/off flicker as a disc
+    crosses a cell centre) and a disc's integral is π r² to O(w²/r²)
     relative. Overlapping contributions are summed and clipped at 1.
 
     :param grid: the grid.
     :param positions: (N, 2) body centres, m.
     :param radius: body radius r_p, m.
     :param out: optional (nx, ny) float64 buffer to fill.
+    :param ramp_width: the ramp's width in metres (>= 0; 0 = one grid cell on every grid).
     """
     positions = np.asarray(positions, dtype=np.float64)
+    if not (math.isfinite(ramp_width) and ramp_width >= 0.0):
+        raise ValueError(f"ramp_width must be a finite width >= 0 in m (0 = one grid cell); got {ramp_width!r}")
     if out is None:
         out = np.empty(grid.shape, dtype=np.float64)
     _rasterise_discs(np.ascontiguousarray(positions[:, 0]), np.ascontiguousarray(positions[:, 1]),
-                     float(radius), grid.spacing, grid.nx, grid.ny, out)
+                     float(radius), grid.spacing, grid.nx, grid.ny, out,
+                     max(float(ramp_width), grid.spacing))
     return out
 
 
@@ -76,10 +83,11 @@ def exposure_ring(positions: np.ndarray, radius: float, spacing: float, n_points
     penguin. The penalised region of a body reaches beyond its geometric edge:
     χ > 0 at cell centres out to ``r_p + Δ/2`` (the one-cell ramp of
     :func:`solid_fraction`), and the faces next to those cells are damped too
-    (out to ``r_p + Δ``); a bilinear sample reaches one more cell. The
-    simulation uses ``offset_cells = 2`` (``Penguins.exposure_offset_cells``):
-    the first grid points outside that halo (at 1 cell every bird of a huddle
-    read ~0 m/s, measured, docs/calibration.md).
+    (out to ``r_p + Δ``); a bilinear sample reaches one more cell. So the
+    first ring outside that halo is 2 cells out (at 1 cell every bird of a
+    huddle read ~0 m/s, measured, docs/calibration.md); the simulation places
+    it ``Penguins.exposure_offset`` m out, never closer than that
+    (:func:`ring_offset_cells`).
     """
     ang = 2.0 * np.pi * (np.arange(n_points) + 0.5) / n_points
     ring = (radius + offset_cells * spacing) * np.stack([np.cos(ang), np.sin(ang)], axis=1)
@@ -113,6 +121,16 @@ def sample_cells(grid: Grid, field: np.ndarray, points: np.ndarray) -> np.ndarra
     f = field
     return ((1 - tx) * (1 - ty) * f[i0, j0] + tx * (1 - ty) * f[i0 + 1, j0]
             + (1 - tx) * ty * f[i0, j0 + 1] + tx * ty * f[i0 + 1, j0 + 1])
+
+
+def ring_offset_cells(offset: float, spacing: float) -> float:
+    """Cells between a body's edge and its exposure ring for a ring ``offset`` m outside the edge:
+    ``max(offset, 2Δ)/Δ`` — the distance in metres on every grid fine enough, and never closer than
+    2 cells, the first grid points outside the penalised halo of a one-cell χ ramp
+    (:func:`exposure_ring`); ``offset`` = 0 gives those 2 cells on every grid."""
+    if not (math.isfinite(offset) and offset >= 0.0):
+        raise ValueError(f"offset must be a finite distance >= 0 in m (0 = 2 grid cells); got {offset!r}")
+    return max(float(offset), 2.0 * spacing) / spacing
 
 
 def ring_offsets(radius: float, spacing: float, n_points: int = RING_POINTS, offset_cells: float = 1.0) -> np.ndarray:

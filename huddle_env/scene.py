@@ -145,13 +145,14 @@ class Penguins(_Section):
     section: ClassVar[str] = "penguins"
     n_penguins: int = _p(200, "-", "article", "number of penguins N (article runs 100, 200, 800)", "int>=1")
     body_radius: float = _p(0.25, "m", "article", "r_p, radius of a penguin's body disc (obstacle for the wind)", "positive")
+    solid_ramp_width: float = _p(0.5, "m", "calibration", "width of the solid fraction χ's linear ramp across a body's edge (the Brinkman obstacle the wind sees, coupling.solid_fraction), never narrower than one grid cell: it sets how close to the bodies the wind sweeps, hence the huddle's heat loss (benchmarks/results/edge_budget.md); 0.5 m = one cell at Δ = 0.5 m, where the model was fitted; 0 = one cell on every grid", "nonneg")
     placement: str = _p("random", "-", "assumption", "initial placement: uniform random in the region, one dense clump, a line, along the south wall, at the inflow",
                         ("random", "clump", "line", "wall", "inflow"))
     placement_region: tuple = _p((20.0, 60.0, 10.0, 40.0), "m", "assumption", "(x0, x1, y0, y1) region of the random start", "region")
     body_temperature: float = _p(37.7, "°C", "article", "T_b, core body temperature", "finite")
     conductance: float = _p(0.104, "W/°C", "article", "C in MR = C (T_b − T_wc) A", "positive")
     exposed_area: float = _p(1.0, "-", "article", "A in MR = C (T_b − T_wc) A (article: 1)", "positive")
-    exposure_offset_cells: float = _p(2.0, "cells", "calibration", "wind felt = mean speed on a ring this many grid cells outside the body edge: the first points outside the penalised halo (1 cell read ~0 m/s for every bird)", "positive")
+    exposure_offset: float = _p(1.0, "m", "calibration", "wind felt = mean speed on a ring this far outside the body edge (never closer than 2 grid cells, the first points outside the penalised halo of a one-cell χ ramp: at 1 cell every bird of a huddle read ~0 m/s); 1 m = 2 cells at Δ = 0.5 m, where it was fitted (docs/calibration.md); 0 = 2 cells on every grid", "nonneg")
     heat_deposition_radius: float = _p(0.25, "m", "calibration", "radius of the disc over which a penguin's heat enters the air (DESIGN §6: body scale beats a 5 m disc)", "positive")
 
 

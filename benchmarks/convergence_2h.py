@@ -1,0 +1,337 @@
+"""Grid convergence of the 2-h outcome: the paper scene on Δ = 1, 0.5, 0.25, 0.125 m.
+
+    python benchmarks/convergence_2h.py                                  # N = 200, seeds 0 1 2, all grids
+    python benchmarks/convergence_2h.py --grids 0.125 --seeds 0          # one cell (resumable)
+    python benchmarks/convergence_2h.py --model metric --set solid_ramp_width=0.5
+    python benchmarks/convergence_2h.py --report                         # only rewrite the .md and figure
+
+Each cell (model, N, Δ, seed) is one 2-h run of ``Scene.paper(n_penguins=N, grid_spacing=Δ, **overrides)``
+in a fresh process; every 15 simulated minutes it records the TNZ fraction, the largest huddle's hull
+density and area, the interior birds' mean T_exp, the mean heat loss per bird, the fraction in the
+largest huddle and the heat budget (released, stored, carried out through the domain's sides); the
+formation time is the first minute at which one huddle holds 90 % of the birds (sampled every minute).
+Rows go to ``benchmarks/results/convergence_2h.csv`` as each cell finishes; a cell already there is
+skipped, so an interrupted sweep resumes. ``--model NAME`` labels a configuration given by ``--set``
+overrides (scene field names), so the same script measures a model change on the same footing.
+``--state-dir`` keeps each run's 60-min state (positions, air temperature) for warm restarts.
+
+The report (``convergence_2h.md`` and ``convergence_2h.png``) gives per model, N and time the
+seed mean of each outcome on each grid, the change per halving of Δ, the observed order
+p = log2(|f(2Δ) − f(Δ)| / |f(Δ) − f(Δ/2)|) on the three finest grids and, where the changes shrink
+(p > 0), the Richardson estimate of the limit f(Δ/2) + (f(Δ/2) − f(Δ)) / (2^p − 1).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import math
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+RESULTS = ROOT / "benchmarks" / "results"
+CSV = RESULTS / "convergence_2h.csv"
+
+#: outcomes reported: CSV column -> (label, unit)
+OUTCOMES = {"tnz_fraction": ("TNZ fraction", "-"), "largest_density_per_m2": ("hull density", "birds/m²"),
+            "largest_area_m2": ("hull area", "m²"), "interior_t_exp": ("interior T_exp", "°C"),
+            "mean_heat_loss_w": ("heat loss per bird", "W"), "formation_min": ("formation time", "min")}
+FIELDS = ["model", "overrides", "n", "grid", "seed", "time_min", "tnz_fraction", "largest_density_per_m2",
+          "largest_area_m2", "interior_t_exp", "mean_heat_loss_w", "fraction_in_largest", "formation_min",
+          "released_mj", "stored_mj", "outflow_mj", "excess_6m_kkm2", "wall_s"]
+RECORD_EVERY_MIN = 15
+
+
+def parse_value(text: str):
+    for conv in (int, float):
+        try:
+            return conv(text)
+        except ValueError:
+            pass
+    return {"true": True, "false": False, "inf": math.inf}.get(text.lower(), text)
+
+
+def parse_sets(items: list[str]) -> dict:
+    out = {}
+    for item in items:
+        if "=" not in item:
+            raise ValueError(f"--set: {item!r} is not key=value")
+        k, v = item.split("=", 1)
+        out[k.strip()] = parse_value(v.strip())
+    return out
+
+
+def excess_near(sim, centre, radius: float = 6.0) -> float:
+    """∫ (T − T_a) dA within ``radius`` of ``centre``, K·m²."""
+    g = sim.grid
+    xc, yc = np.meshgrid(g.x_centres, g.y_centres, indexing="ij")
+    near = (xc - centre[0]) ** 2 + (yc - centre[1]) ** 2 <= radius ** 2
+    return float(np.sum(sim.heat.temperature[near] - sim.scene.air.air_temperature) * g.spacing ** 2)
+
+
+def child(spec: dict) -> list[dict]:
+    """One 2-h run in this process: the rows of its 15-min records."""
+    from huddle_env import Scene, Simulation
+
+    t0 = time.perf_counter()
+    scene = Scene.paper(n_penguins=spec["n"], grid_spacing=spec["grid"], duration=spec["minutes"] * 60.0,
+                        **spec["overrides"])
+    sim = Simulation(scene, seed=spec["seed"])
+    rows, formation = [], math.nan
+    per_joule = 1e-6
+    budget0 = dict(sim.heat.budget)
+    for minute in range(0, int(round(spec["minutes"])) + 1):
+        sim.run(until=minute * 60.0)
+        m = sim.metrics()
+        if math.isnan(formation) and m.get("fraction_in_largest", 0.0) >= 0.9:
+            formation = float(minute)
+        if minute % RECORD_EVERY_MIN == 0:
+            b = dict(sim.heat.budget)
+            centre = (m["largest_centroid_x_m"], m["largest_centroid_y_m"])
+            rows.append({"time_min": minute, **{k: float(m.get(k, math.nan)) for k in
+                                                ("tnz_fraction", "largest_density_per_m2", "largest_area_m2",
+                                                 "interior_t_exp", "mean_heat_loss_w", "fraction_in_largest")},
+                         "released_mj": (b["released"] - budget0["released"]) * per_joule,
+                         "stored_mj": (b["stored_change"] - budget0["stored_change"]) * per_joule,
+                         "outflow_mj": (b["boundary_outflow"] - budget0["boundary_outflow"]) * per_joule,
+                         "excess_6m_kkm2": excess_near(sim, centre) * 1e-3 if np.isfinite(centre[0]) else math.nan,
+                         "wall_s": time.perf_counter() - t0})
+        if spec.get("state_dir") and minute == 60:
+            d = Path(spec["state_dir"])
+            d.mkdir(parents=True, exist_ok=True)
+            np.savez_compressed(d / state_name(spec), positions=sim.positions, air_temperature=sim.heat.temperature,
+                                grid=spec["grid"])
+    for r in rows:
+        r["formation_min"] = formation if r["time_min"] >= (formation if np.isfinite(formation) else math.inf) else math.nan
+    return rows
+
+
+def state_name(spec: dict) -> str:
+    return f"{spec['model']}_N{spec['n']}_d{spec['grid']:g}_s{spec['seed']}_60min.npz"
+
+
+def run_child(spec: dict) -> list[dict]:
+    out = subprocess.run([sys.executable, __file__, "--child", json.dumps(spec)], capture_output=True, text=True,
+                         cwd=ROOT)
+    if out.returncode != 0:
+        raise RuntimeError(f"run {spec} failed:\n{out.stderr[-2000:]}")
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def read_rows(path: Path = CSV) -> list[dict]:
+    if not path.exists():
+        return []
+    with open(path, newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    for r in rows:
+        for k in FIELDS:
+            if k in ("model", "overrides"):
+                continue
+            r[k] = float(r[k]) if r.get(k, "") not in ("", None) else math.nan
+    return rows
+
+
+def append_rows(rows: list[dict], path: Path = CSV) -> None:
+    new = not path.exists()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with open(path, "a", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=FIELDS)
+        if new:
+            w.writeheader()
+        for r in rows:
+            w.writerow({k: (f"{r[k]:.6g}" if isinstance(r[k], float) else r[k]) for k in FIELDS})
+
+
+# ------------------------------------------------------------------ report
+def cell_means(rows: list[dict]) -> dict:
+    """(model, n, time) -> {grid: {outcome: (mean, sd, count)}}."""
+    acc: dict = {}
+    for r in rows:
+        key = (r["model"], int(r["n"]), int(r["time_min"]))
+        acc.setdefault(key, {}).setdefault(r["grid"], []).append(r)
+    out = {}
+    for key, grids in acc.items():
+        out[key] = {}
+        for g, rs in grids.items():
+            out[key][g] = {}
+            for k in OUTCOMES:
+                vals = np.array([x[k] for x in rs], dtype=float)
+                vals = vals[np.isfinite(vals)]
+                out[key][g][k] = ((float(vals.mean()), float(vals.std(ddof=1)) if vals.size > 1 else math.nan, len(rs))
+                                  if vals.size else (math.nan, math.nan, len(rs)))
+    return out
+
+
+def observed_order(f_coarse: float, f_mid: float, f_fine: float) -> tuple[float, float]:
+    """(p, Richardson limit) from three grids halving Δ; (nan, nan) unless the changes shrink."""
+    d1, d2 = f_coarse - f_mid, f_mid - f_fine
+    if not (np.isfinite(d1) and np.isfinite(d2)) or d2 == 0 or d1 == 0 or d1 * d2 < 0:
+        return math.nan, math.nan
+    ratio = abs(d1 / d2)
+    if ratio <= 1.0:
+        return math.log2(ratio), math.nan
+    p = math.log2(ratio)
+    return p, f_fine - d2 / (2.0 ** p - 1.0)
+
+
+def fmt(v: float, k: str) -> str:
+    if not np.isfinite(v):
+        return "–"
+    return f"{v:.3f}" if k in ("tnz_fraction",) else f"{v:.2f}" if k != "largest_area_m2" else f"{v:.1f}"
+
+
+def report(rows: list[dict]) -> str:
+    means = cell_means(rows)
+    models = sorted({r["model"] for r in rows}, key=lambda m: (m != "default", m))
+    over = {r["model"]: r["overrides"] for r in rows}
+    lines = ["# Grid convergence of the 2-h outcome (`python benchmarks/convergence_2h.py`)", "",
+             "Paper scene (100 m × 50 m, T_a = −25 °C, U = 5 m/s), the default numerics except the grid spacing Δ; "
+             "each value the mean over the seeds run (count in brackets where fewer than 3). Per model, outcome "
+             "and time: the value on each grid, the change per halving of Δ, the observed order p on the three "
+             "finest grids run and, where the changes shrink, the Richardson limit. Formation time: first minute "
+             "at which one huddle holds 90 % of the birds. Rows of every run: `convergence_2h.csv`.", ""]
+    for model in models:
+        lines += [f"## model `{model}`" + (f" (`{over[model]}`)" if over[model] else " (the default)"), ""]
+        for n in sorted({int(r["n"]) for r in rows if r["model"] == model}):
+            times = sorted({t for (m, nn, t) in means if m == model and nn == n})
+            grids = sorted({g for (m, nn, t) in means if m == model and nn == n for g in means[(m, nn, t)]},
+                           reverse=True)
+            lines += [f"### N = {n}", "",
+                      "| outcome | t (min) | " + " | ".join(f"Δ = {g:g} m" for g in grids) + " | changes per halving | p | limit |",
+                      "|---|---|" + "---|" * len(grids) + "---|---|---|"]
+            for k, (label, unit) in OUTCOMES.items():
+                for t in times:
+                    if t == 0 or (t % 30 and t != 45 and t != 105 and t != 75 and t != 15):
+                        pass
+                    if t == 0:
+                        continue
+                    cell = means[(model, n, t)]
+                    vals = [cell.get(g, {}).get(k, (math.nan, math.nan, 0)) for g in grids]
+                    if k == "formation_min" and t != times[-1]:
+                        continue
+                    txt = []
+                    for (mu, sd, cnt) in vals:
+                        s = fmt(mu, k)
+                        if cnt and cnt < 3 and s != "–":
+                            s += f" ({cnt})"
+                        txt.append(s)
+                    f = [v[0] for v in vals]
+                    steps = [f[i + 1] - f[i] for i in range(len(f) - 1)]
+                    p, lim = (observed_order(*f[-3:]) if len(f) >= 3 else (math.nan, math.nan))
+                    st = ", ".join(("–" if not np.isfinite(s) else f"{s:+.3f}" if k == "tnz_fraction" else f"{s:+.2f}")
+                                   for s in steps)
+                    lines.append(f"| {label} ({unit}) | {t} | " + " | ".join(txt) + f" | {st} | "
+                                 f"{'–' if not np.isfinite(p) else f'{p:.2f}'} | {fmt(lim, k)} |")
+            lines.append("")
+    return "\n".join(lines) + "\n"
+
+
+def figure(rows: list[dict], path: Path) -> None:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    means = cell_means(rows)
+    fig, axes = plt.subplots(2, 3, figsize=(13, 7.5))
+    models = sorted({r["model"] for r in rows}, key=lambda m: (m != "default", m))
+    styles = ["-", "--", ":", "-."]
+    colours = {60: "tab:blue", 90: "tab:orange", 120: "tab:red"}
+    for ax, (k, (label, unit)) in zip(axes.ravel(), OUTCOMES.items()):
+        for mi, model in enumerate(models):
+            for n in sorted({int(r["n"]) for r in rows if r["model"] == model}):
+                for t, c in colours.items():
+                    if (model, n, t) not in means or (k == "formation_min" and t != 120):
+                        continue
+                    cell = means[(model, n, t)]
+                    gs = sorted(cell)
+                    mu = [cell[g][k][0] for g in gs]
+                    sd = [cell[g][k][1] for g in gs]
+                    ax.errorbar(gs, mu, yerr=[0 if not np.isfinite(s) else s for s in sd], ls=styles[mi % 4],
+                                marker="o", color=c, alpha=1.0 if n == 200 else 0.45, capsize=2,
+                                label=f"{model} N={n} t={t} min")
+        ax.set_xscale("log", base=2)
+        ax.set_xlabel("grid spacing Δ (m)")
+        ax.set_ylabel(f"{label} ({unit})")
+        ax.grid(alpha=0.3)
+    axes[0, 0].legend(fontsize=6)
+    fig.suptitle("Paper scene: outcome against grid spacing (mean ± sd over seeds)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def write_report(rows: list[dict]) -> None:
+    text = report(rows)
+    (RESULTS / "convergence_2h.md").write_text(text)
+    figure(rows, RESULTS / "convergence_2h.png")
+
+
+def main(argv: list[str] | None = None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--grids", type=float, nargs="+", default=[1.0, 0.5, 0.25, 0.125])
+    ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
+    ap.add_argument("--penguins", type=int, nargs="+", default=[200])
+    ap.add_argument("--minutes", type=float, default=120.0)
+    ap.add_argument("--model", default="default", help="label of the configuration given by --set")
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="scene override (repeatable)")
+    ap.add_argument("--state-dir", default="", help="keep each run's 60-min state here (npz)")
+    ap.add_argument("--csv", default=str(CSV), help="rows file (default benchmarks/results/convergence_2h.csv)")
+    ap.add_argument("--report", action="store_true", help="only rewrite the report from the CSV")
+    ap.add_argument("--child", default=None, help=argparse.SUPPRESS)
+    args = ap.parse_args(argv)
+    if args.child is not None:
+        print(json.dumps(child(json.loads(args.child))))
+        return
+    try:
+        overrides = parse_sets(args.set)
+        from huddle_env import Scene
+        for g in args.grids:
+            Scene.paper(grid_spacing=g, **overrides)
+    except ValueError as err:
+        print(f"convergence_2h: {err}", file=sys.stderr)
+        raise SystemExit(2)
+    if args.model == "default" and overrides:
+        print("convergence_2h: --set needs a --model name other than 'default'", file=sys.stderr)
+        raise SystemExit(2)
+    path = Path(args.csv)
+    rows = read_rows(path)
+    if not args.report:
+        over_txt = " ".join(f"{k}={v}" for k, v in sorted(overrides.items()))
+        for other in {r["overrides"] for r in rows if r["model"] == args.model}:
+            if other != over_txt:
+                print(f"convergence_2h: model {args.model!r} was run with '{other}', not '{over_txt}'", file=sys.stderr)
+                raise SystemExit(2)
+        done = {(r["model"], int(r["n"]), r["grid"], int(r["seed"])) for r in rows}
+        for n in args.penguins:
+            for g in args.grids:
+                for s in args.seeds:
+                    if (args.model, n, g, s) in done:
+                        continue
+                    spec = {"model": args.model, "overrides": overrides, "n": n, "grid": g, "seed": s,
+                            "minutes": args.minutes, "state_dir": args.state_dir}
+                    t0 = time.perf_counter()
+                    new = run_child(spec)
+                    for r in new:
+                        r.update(model=args.model, overrides=over_txt, n=n, grid=g, seed=s)
+                    append_rows(new, path)
+                    last = new[-1]
+                    print(f"{args.model} N={n} Δ={g:g} seed {s}: TNZ {last['tnz_fraction']:.3f}, interior "
+                          f"{last['interior_t_exp']:.2f} °C, density {last['largest_density_per_m2']:.2f} "
+                          f"({time.perf_counter() - t0:.0f} s, load {os.getloadavg()[0]:.1f})", flush=True)
+        rows = read_rows(path)
+    if path == CSV:
+        write_report(rows)
+    else:
+        print(report(rows))
+
+
+if __name__ == "__main__":
+    main()
