@@ -35,20 +35,23 @@ RESULTS = ROOT / "benchmarks" / "results"
 CSV = RESULTS / "edge_budget.csv"
 STATE = Path("/tmp/edge_budget_state_d0.5_s0_60min.npz")
 
-#: the model with its lengths in grid cells: χ ramp one cell, exposure ring 2 cells out (on Δ = 0.5 m the same
-#: as the default's 0.5 m ramp and 1 m ring)
-CELLS = {"solid_ramp_width": 0.0, "exposure_offset": 0.0}
-#: variant -> (what changes, scene overrides): each changes one thing of the cell model, but `default`
+#: the model with its lengths in grid cells: χ ramp one cell (faces penalised Δ past the body's edge), exposure
+#: ring 2 cells out (on Δ = 0.5 m the same as the default's 0.5 m reach and 1 m ring)
+CELLS = {"solid_reach": 0.0, "exposure_offset": 0.0}
+#: variant -> (what changes, scene overrides): each changes one thing of the cell model (the last two: two things)
 VARIANTS = {
-    "base": ("the cell model (χ ramp 1 cell, ring 2 cells)", dict(CELLS)),
+    "base": ("the cell model (faces penalised 1 cell past the edge, ring 2 cells out)", dict(CELLS)),
     "kappa0": ("κ_eff = 0 (only the scheme's numerical diffusion)", {**CELLS, "eddy_diffusivity": 0.0}),
-    "kappa2x": ("κ_eff = 1e-3", {**CELLS, "eddy_diffusivity": 1e-3}),
-    "ramp_0.5m": ("χ ramp 0.5 m wide on every grid", {**CELLS, "solid_ramp_width": 0.5}),
-    "ring_1m": ("exposure ring 1 m outside the body on every grid", {**CELLS, "exposure_offset": 1.0}),
     "heat_every1": ("heat advanced every coupling step (1 s)", {**CELLS, "heat_every": 1}),
     "deposit_0.5m": ("heat deposited over 0.5 m radius", {**CELLS, "heat_deposition_radius": 0.5}),
-    "default": ("the default: χ ramp 0.5 m and ring 1 m on every grid", {}),
+    "ring_1m": ("exposure ring 1 m outside the body on every grid", {**CELLS, "exposure_offset": 1.0}),  # 0.5 m: base
+    "reach_0.375m": ("faces penalised 0.375 m past the edge (χ ramp 0.5 m at Δ = 0.25 m)",
+                     {**CELLS, "solid_reach": 0.375}),
+    "reach_0.375m_ring_1m": ("both of the two above", {"solid_reach": 0.375, "exposure_offset": 1.0}),  # 0.5 m: base
+    "default": ("the default: faces penalised 0.5 m past the edge, ring 1 m out, on every grid", {}),  # 0.5 m: base
 }
+#: variants that on Δ = 0.5 m are the cell model itself (0.5 m reach = one cell's ramp, 1 m = 2 cells): run on 0.25 m only
+SAME_AS_BASE_AT_HALF = ("ring_1m", "reach_0.375m_ring_1m", "default")
 GRIDS = (0.5, 0.25)
 RECORD_S = 300.0
 HOUR_S = 3600.0
@@ -176,7 +179,9 @@ def report(rows: list[dict]) -> str:
              "centroid, R_h = √(hull area/π)) and the heat flux (W) out of four regions — cells within 0.5, 1 and "
              "2 m of a body centre, and the core — split as the implicit scheme forms it: advection by the "
              "central face value u_f (T̄_f − T_a), the donor cell's numerical diffusion −|u_f| (T_R − T_L)/2 (their "
-             "sum is the scheme's upwind flux), and the physical diffusion −κ_eff (T_R − T_L)/Δ, each × ρ c H.", "",
+             "sum is the scheme's upwind flux), and the physical diffusion −κ_eff (T_R − T_L)/Δ, each × ρ c H. "
+             "On Δ = 0.5 m `ring_1m`, `reach_0.375m_ring_1m` and `default` are the cell model itself (a 0.5 m reach "
+             "is that grid's one-cell ramp, 1 m its 2 cells; bit for bit): their row there is `base`'s.", "",
              "| variant | change | Δ (m) | TNZ end | interior T_exp end (°C) | excess 6 m (K·m²) | released (W) | "
              "core wind (mm/s) | core: adv / num / κ (W) | 0.5 m: adv / num / κ | 1 m: adv / num / κ | 2 m: adv / num / κ |",
              "|---|---|---|---|---|---|---|---|---|---|---|---|"]
@@ -214,7 +219,7 @@ def main(argv: list[str] | None = None) -> None:
         new = not CSV.exists()
         for var in args.variant or list(VARIANTS):
             for g in args.grids:
-                if (var, g) in done:
+                if (var, g) in done or (g == 0.5 and var in SAME_AS_BASE_AT_HALF):
                     continue
                 out = run_child({"grid": g, "overrides": overrides_for(var, g)})
                 with open(CSV, "a", newline="") as fh:

@@ -123,6 +123,16 @@ def sample_cells(grid: Grid, field: np.ndarray, points: np.ndarray) -> np.ndarra
             + (1 - tx) * ty * f[i0, j0 + 1] + tx * ty * f[i0 + 1, j0 + 1])
 
 
+def ramp_width_for_reach(reach: float, spacing: float) -> float:
+    """Width (m) of the χ ramp of :func:`solid_fraction` whose penalised faces reach ``reach`` m beyond
+    a body's edge: ``max(2·reach − Δ, Δ)``. A face's χ is the mean of its two cells' (the wind solver),
+    so faces are penalised out to r + w/2 + Δ/2; this keeps that distance the same in metres on every
+    grid fine enough, never a ramp narrower than a cell. ``reach`` = 0 gives a one-cell ramp on every grid."""
+    if not (math.isfinite(reach) and reach >= 0.0):
+        raise ValueError(f"reach must be a finite distance >= 0 in m (0 = a one-cell ramp); got {reach!r}")
+    return max(2.0 * float(reach) - spacing, spacing)
+
+
 def ring_offset_cells(offset: float, spacing: float) -> float:
     """Cells between a body's edge and its exposure ring for a ring ``offset`` m outside the edge:
     ``max(offset, 2Δ)/Δ`` — the distance in metres on every grid fine enough, and never closer than

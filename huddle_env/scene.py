@@ -145,7 +145,7 @@ class Penguins(_Section):
     section: ClassVar[str] = "penguins"
     n_penguins: int = _p(200, "-", "article", "number of penguins N (article runs 100, 200, 800)", "int>=1")
     body_radius: float = _p(0.25, "m", "article", "r_p, radius of a penguin's body disc (obstacle for the wind)", "positive")
-    solid_ramp_width: float = _p(0.5, "m", "calibration", "width of the solid fraction χ's linear ramp across a body's edge (the Brinkman obstacle the wind sees, coupling.solid_fraction), never narrower than one grid cell: it sets how close to the bodies the wind sweeps, hence the huddle's heat loss (benchmarks/results/edge_budget.md); 0.5 m = one cell at Δ = 0.5 m, where the model was fitted; 0 = one cell on every grid", "nonneg")
+    solid_reach: float = _p(0.5, "m", "calibration", "how far beyond a body's edge the wind is penalised (the Brinkman obstacle's faces with χ > 0; the χ ramp across the edge is then max(2·reach − Δ, Δ) wide, coupling.ramp_width_for_reach): the still air round the bodies, which sets how much of the huddle's heat the wind takes (benchmarks/results/edge_budget.md); 0.5 m is the one-cell ramp of Δ = 0.5 m, where the model was fitted; 0 = a one-cell ramp on every grid", "nonneg")
     placement: str = _p("random", "-", "assumption", "initial placement: uniform random in the region, one dense clump, a line, along the south wall, at the inflow",
                         ("random", "clump", "line", "wall", "inflow"))
     placement_region: tuple = _p((20.0, 60.0, 10.0, 40.0), "m", "assumption", "(x0, x1, y0, y1) region of the random start", "region")

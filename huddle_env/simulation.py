@@ -37,7 +37,7 @@ from . import metrics as _metrics
 from . import sph, thermal
 from .boundaries import Inflow, Outflow, Periodic, Wall
 from .bodies import BodyIntegrator
-from .coupling import ring_offset_cells, ring_offsets, ring_wind, solid_fraction
+from .coupling import ramp_width_for_reach, ring_offset_cells, ring_offsets, ring_wind, solid_fraction
 from .errors import check_finite
 from .grid import Grid
 from .heat import HeatSolver, deposit_heat
@@ -147,7 +147,8 @@ class Simulation:
         self.wind_refreshes = 0
         self._recording: Recording | None = None
         self._chi = np.zeros(self.grid.shape)
-        solid_fraction(self.grid, self.positions, p.body_radius, out=self._chi, ramp_width=p.solid_ramp_width)
+        self._ramp_width = ramp_width_for_reach(p.solid_reach, self.grid.spacing)
+        solid_fraction(self.grid, self.positions, p.body_radius, out=self._chi, ramp_width=self._ramp_width)
         # the wind: only when there is some
         self.wind = None
         if a.wind_speed > 0.0:
@@ -344,7 +345,7 @@ class Simulation:
         self.time += dt
         self.n_steps += 1
         # wind refresh with the new obstacle mask
-        solid_fraction(self.grid, self.positions, p.body_radius, out=self._chi, ramp_width=p.solid_ramp_width)
+        solid_fraction(self.grid, self.positions, p.body_radius, out=self._chi, ramp_width=self._ramp_width)
         if self.wind is not None:
             if nm.wind_refresh_interval == 0.0:
                 self.wind.set_solid(self._chi)

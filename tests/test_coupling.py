@@ -67,3 +67,25 @@ def test_ring_offset_in_metres_with_a_two_cell_floor():
     assert ring_offset_cells(0.0, 0.25) == 2.0
     with pytest.raises(ValueError, match="offset"):
         ring_offset_cells(-1.0, 0.5)
+
+
+@pytest.mark.parametrize("spacing", [0.5, 0.25, 0.125, 0.0625])
+def test_penalised_faces_reach_the_same_distance_on_every_grid(spacing):
+    """With the ramp of ramp_width_for_reach, the faces the wind penalises (χ_face = mean of its two cells)
+    end within one cell inside r + reach, r + reach itself never crossed, on every grid with 2·reach ≥ 2Δ."""
+    from huddle_env.coupling import ramp_width_for_reach, solid_fraction
+    from huddle_env.grid import Grid
+
+    r, reach = 0.25, 0.5
+    n = int(round(4.0 / spacing))
+    g = Grid((n, n), spacing)
+    centre = np.array([[2.0 + 0.3 * spacing, 2.0 - 0.2 * spacing]])
+    chi = solid_fraction(g, centre, r, ramp_width=ramp_width_for_reach(reach, spacing))
+    cu = 0.5 * (chi[:-1, :] + chi[1:, :])  # interior x faces at (i Δ, (j + 1/2) Δ), i = 1 .. n-1
+    fx, fy = np.meshgrid(np.arange(1, n) * spacing, (np.arange(n) + 0.5) * spacing, indexing="ij")
+    d = np.hypot(fx - centre[0, 0], fy - centre[0, 1])[cu > 0]
+    assert d.max() < r + reach
+    assert d.max() > r + reach - spacing
+    assert ramp_width_for_reach(0.0, spacing) == spacing  # 0: the one-cell ramp
+    with pytest.raises(ValueError, match="reach"):
+        ramp_width_for_reach(-0.5, spacing)
