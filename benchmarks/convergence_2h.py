@@ -185,7 +185,30 @@ def observed_order(f_coarse: float, f_mid: float, f_fine: float) -> tuple[float,
 def fmt(v: float, k: str) -> str:
     if not np.isfinite(v):
         return "–"
-    return f"{v:.3f}" if k in ("tnz_fraction",) else f"{v:.2f}" if k != "largest_area_m2" else f"{v:.1f}"
+    if k == "tnz_fraction":
+        return f"{v:.3f}"
+    return f"{v:.1f}" if k in ("largest_area_m2", "formation_min") else f"{v:.2f}"
+
+
+def _row(label_cells: list[str], f: list[float], k: str) -> str:
+    steps = [f[i + 1] - f[i] for i in range(len(f) - 1)]
+    p, lim = observed_order(*f[-3:]) if len(f) >= 3 else (math.nan, math.nan)
+    st = ", ".join("–" if not np.isfinite(x) else (f"{x:+.3f}" if k == "tnz_fraction" else f"{x:+.2f}") for x in steps)
+    return " | ".join(label_cells) + f" | {st} | {'–' if not np.isfinite(p) else f'{p:.2f}'} | {fmt(lim, k)} |"
+
+
+def _cell_text(cell: dict, grids: list[float], k: str) -> tuple[list[str], list[float]]:
+    txt, f = [], []
+    for g in grids:
+        mu, sd, cnt = cell.get(g, {}).get(k, (math.nan, math.nan, 0))
+        s = fmt(mu, k)
+        if np.isfinite(sd) and s != "–":
+            s += f" ± {fmt(sd, k)}"
+        if cnt and cnt < 3 and s != "–":
+            s += f" ({cnt})"
+        txt.append(s)
+        f.append(mu)
+    return txt, f
 
 
 def report(rows: list[dict]) -> str:
@@ -193,43 +216,43 @@ def report(rows: list[dict]) -> str:
     models = sorted({r["model"] for r in rows}, key=lambda m: (m != "default", m))
     over = {r["model"]: r["overrides"] for r in rows}
     lines = ["# Grid convergence of the 2-h outcome (`python benchmarks/convergence_2h.py`)", "",
-             "Paper scene (100 m × 50 m, T_a = −25 °C, U = 5 m/s), the default numerics except the grid spacing Δ; "
-             "each value the mean over the seeds run (count in brackets where fewer than 3). Per model, outcome "
-             "and time: the value on each grid, the change per halving of Δ, the observed order p on the three "
-             "finest grids run and, where the changes shrink, the Richardson limit. Formation time: first minute "
-             "at which one huddle holds 90 % of the birds. Rows of every run: `convergence_2h.csv`.", ""]
+             "Paper scene (100 m × 50 m, T_a = −25 °C, U = 5 m/s, random start), the default numerics except the "
+             "grid spacing Δ; each value the mean ± sd over the seeds run (their count in brackets where fewer "
+             "than 3). Per model and outcome: the value on each grid, the change per halving of Δ, the observed "
+             "order p on the three finest grids run and, where the changes shrink (p > 0), the Richardson limit. "
+             "Formation time: first minute at which one huddle holds 90 % of the birds. Rows of every run "
+             "(every 15 min, with the heat budget): `convergence_2h.csv`; figure: `convergence_2h.png`.", ""]
     for model in models:
-        lines += [f"## model `{model}`" + (f" (`{over[model]}`)" if over[model] else " (the default)"), ""]
+        lines += [f"## model `{model}`" + (f" (`{over[model]}`)" if over[model] else " (the scene defaults)"), ""]
         for n in sorted({int(r["n"]) for r in rows if r["model"] == model}):
-            times = sorted({t for (m, nn, t) in means if m == model and nn == n})
+            times = sorted({t for (m, nn, t) in means if m == model and nn == n and t > 0})
             grids = sorted({g for (m, nn, t) in means if m == model and nn == n for g in means[(m, nn, t)]},
                            reverse=True)
-            lines += [f"### N = {n}", "",
-                      "| outcome | t (min) | " + " | ".join(f"Δ = {g:g} m" for g in grids) + " | changes per halving | p | limit |",
+            head = " | ".join(f"Δ = {g:g} m" for g in grids)
+            sep = "|---|" + "---|" * len(grids) + "---|---|---|"
+            last = times[-1]
+            lines += [f"### N = {n}: at {last} min", "", f"| outcome | {head} | changes per halving | p | limit |", sep]
+            for k, (label, unit) in OUTCOMES.items():
+                txt, f = _cell_text(means[(model, n, last)], grids, k)
+                lines.append(_row([f"| {label} ({unit})"] + txt, f, k))
+            seeds = sorted({int(r["seed"]) for r in rows if r["model"] == model and int(r["n"]) == n})
+            lines += ["", f"### N = {n}: at {last} min, each seed on every grid (paired: the same start)", "",
+                      f"| outcome | seed | {head} | changes per halving | p | limit |",
                       "|---|---|" + "---|" * len(grids) + "---|---|---|"]
             for k, (label, unit) in OUTCOMES.items():
+                for sd in seeds:
+                    by_grid = {r["grid"]: r[k] for r in rows if r["model"] == model and int(r["n"]) == n
+                               and int(r["seed"]) == sd and int(r["time_min"]) == last}
+                    f = [by_grid.get(g, math.nan) for g in grids]
+                    lines.append(_row([f"| {label} ({unit})", str(sd)] + [fmt(x, k) for x in f], f, k))
+            lines += ["", f"### N = {n}: over time", "", f"| outcome | t (min) | {head} | changes per halving | p | limit |",
+                      "|---|---|" + "---|" * len(grids) + "---|---|---|"]
+            for k, (label, unit) in OUTCOMES.items():
+                if k == "formation_min":
+                    continue
                 for t in times:
-                    if t == 0 or (t % 30 and t != 45 and t != 105 and t != 75 and t != 15):
-                        pass
-                    if t == 0:
-                        continue
-                    cell = means[(model, n, t)]
-                    vals = [cell.get(g, {}).get(k, (math.nan, math.nan, 0)) for g in grids]
-                    if k == "formation_min" and t != times[-1]:
-                        continue
-                    txt = []
-                    for (mu, sd, cnt) in vals:
-                        s = fmt(mu, k)
-                        if cnt and cnt < 3 and s != "–":
-                            s += f" ({cnt})"
-                        txt.append(s)
-                    f = [v[0] for v in vals]
-                    steps = [f[i + 1] - f[i] for i in range(len(f) - 1)]
-                    p, lim = (observed_order(*f[-3:]) if len(f) >= 3 else (math.nan, math.nan))
-                    st = ", ".join(("–" if not np.isfinite(s) else f"{s:+.3f}" if k == "tnz_fraction" else f"{s:+.2f}")
-                                   for s in steps)
-                    lines.append(f"| {label} ({unit}) | {t} | " + " | ".join(txt) + f" | {st} | "
-                                 f"{'–' if not np.isfinite(p) else f'{p:.2f}'} | {fmt(lim, k)} |")
+                    txt, f = _cell_text(means[(model, n, t)], grids, k)
+                    lines.append(_row([f"| {label} ({unit})", str(t)] + txt, f, k))
             lines.append("")
     return "\n".join(lines) + "\n"
 
@@ -242,27 +265,26 @@ def figure(rows: list[dict], path: Path) -> None:
     means = cell_means(rows)
     fig, axes = plt.subplots(2, 3, figsize=(13, 7.5))
     models = sorted({r["model"] for r in rows}, key=lambda m: (m != "default", m))
-    styles = ["-", "--", ":", "-."]
-    colours = {60: "tab:blue", 90: "tab:orange", 120: "tab:red"}
+    colours = ["tab:red", "tab:blue", "tab:green", "tab:purple", "tab:orange"]
     for ax, (k, (label, unit)) in zip(axes.ravel(), OUTCOMES.items()):
         for mi, model in enumerate(models):
             for n in sorted({int(r["n"]) for r in rows if r["model"] == model}):
-                for t, c in colours.items():
+                for t, ls in ((120, "-"), (60, ":")):
                     if (model, n, t) not in means or (k == "formation_min" and t != 120):
                         continue
                     cell = means[(model, n, t)]
                     gs = sorted(cell)
                     mu = [cell[g][k][0] for g in gs]
                     sd = [cell[g][k][1] for g in gs]
-                    ax.errorbar(gs, mu, yerr=[0 if not np.isfinite(s) else s for s in sd], ls=styles[mi % 4],
-                                marker="o", color=c, alpha=1.0 if n == 200 else 0.45, capsize=2,
-                                label=f"{model} N={n} t={t} min")
+                    ax.errorbar(gs, mu, yerr=[0 if not np.isfinite(x) else x for x in sd], ls=ls, marker="o",
+                                color=colours[mi % len(colours)], alpha=1.0 if n == 200 else 0.4, capsize=2,
+                                label=f"{model}, N = {n}, {t} min")
         ax.set_xscale("log", base=2)
         ax.set_xlabel("grid spacing Δ (m)")
         ax.set_ylabel(f"{label} ({unit})")
         ax.grid(alpha=0.3)
     axes[0, 0].legend(fontsize=6)
-    fig.suptitle("Paper scene: outcome against grid spacing (mean ± sd over seeds)")
+    fig.suptitle("Paper scene: outcome against grid spacing (mean ± sd over seeds; solid 2 h, dotted 1 h)")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
