@@ -192,7 +192,7 @@ class Simulation:
             except ValueError as err:
                 raise ValueError(f"air_temperature: {err}") from None
         self._source = np.zeros(self.grid.shape)
-        self._ring = ring_offsets(p.body_radius, self.grid.spacing, 
+        self._ring = ring_offsets(p.body_radius, self.grid.spacing,
                                   offset_cells=ring_offset_cells(p.exposure_offset, self.grid.spacing))
         self._update_exposure()
 
