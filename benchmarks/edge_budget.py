@@ -38,7 +38,8 @@ STATE = Path("/tmp/edge_budget_state_d0.5_s0_60min.npz")
 #: the model with its lengths in grid cells: χ ramp one cell (faces penalised Δ past the body's edge), exposure
 #: ring 2 cells out (on Δ = 0.5 m the same as the default's 0.5 m reach and 1 m ring)
 CELLS = {"solid_reach": 0.0, "exposure_offset": 0.0}
-#: variant -> (what changes, scene overrides): each changes one thing of the cell model (the last two: two things)
+#: variant -> (what changes, scene overrides): one change of the cell model each (then both reach and ring, the default
+#: itself, then one thing of the default)
 VARIANTS = {
     "base": ("the cell model (faces penalised 1 cell past the edge, ring 2 cells out)", dict(CELLS)),
     "kappa0": ("κ_eff = 0 (only the scheme's numerical diffusion)", {**CELLS, "eddy_diffusivity": 0.0}),
@@ -49,6 +50,8 @@ VARIANTS = {
                      {**CELLS, "solid_reach": 0.375}),
     "reach_0.375m_ring_1m": ("both of the two above", {"solid_reach": 0.375, "exposure_offset": 1.0}),  # 0.5 m: base
     "default": ("the default: faces penalised 0.5 m past the edge, ring 1 m out, on every grid", {}),  # 0.5 m: base
+    "default_limited_wind": ("the default with the limited (TVD) wind scheme: ~11x less numerical viscosity",
+                             {"wind_advection": "limited"}),
 }
 #: variants that on Δ = 0.5 m are the cell model itself (0.5 m reach = one cell's ramp, 1 m = 2 cells): run on 0.25 m only
 SAME_AS_BASE_AT_HALF = ("ring_1m", "reach_0.375m_ring_1m", "default")
@@ -173,7 +176,7 @@ def read_rows() -> list[dict]:
 def report(rows: list[dict]) -> str:
     lines = ["# Heat budget across the huddle's edge (`python benchmarks/edge_budget.py`)", "",
              "Warm restart from the paper scene's 60-min state (N = 200, seed 0, Δ = 0.5 m), "
-             "one change per variant of the cell model (but `default`), one more hour on Δ = 0.5 and 0.25 m. At the end: TNZ fraction, interior "
+             "one change per variant (of the cell model; `default_limited_wind`: of the default), one more hour on Δ = 0.5 and 0.25 m. At the end: TNZ fraction, interior "
              "T_exp, the excess heat ∫(T − T_a) dA within 6 m of the centroid (start → end). Means of the 5-min "
              "records over the hour: the birds' release, the mean wind speed in the core (within R_h − 1.5 m of the "
              "centroid, R_h = √(hull area/π)) and the heat flux (W) out of four regions — cells within 0.5, 1 and "
