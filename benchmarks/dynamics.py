@@ -58,7 +58,7 @@ DEFAULT_MODELS = [
     ("relocation+cohesion", {**RELOCATION, "relocation_cohesion": 0.01}),
 ]
 
-#: targets (DESIGN §5 and the dynamic huddle's targets), second hour and 2-h outcome
+#: targets (docs/model.md, "Calibration targets", and the dynamic huddle's), second hour and 2-h outcome
 TARGETS = {"tnz10_share": ">= 0.95", "perimeter_renewed": ">= 0.25", "leeward_flow_mm_s": "> 0",
            "tnz_fraction": "0.70–0.75", "density_per_m2": "2.5–3.5 (≈ 3.0)", "interior_t_exp": "≈ 5",
            "n_huddles": "1", "time_to_form_min": "30–90", "interior_stay_median_min": "~50 (Gilbert et al. 2006)",

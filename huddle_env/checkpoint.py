@@ -432,7 +432,7 @@ def _restore(cls, meta: dict[str, Any], scene, arrays: dict[str, np.ndarray]):
     sim._heat_count = s["heat_count"]
     sim._recording = None
     sim._density = None
-    solid_fraction(sim.grid, sim.positions, scene.penguins.body_radius, out=sim._chi)
+    solid_fraction(sim.grid, sim.positions, scene.penguins.body_radius, out=sim._chi, ramp_width=sim._ramp_width)
     sim.wind = None
     if meta["wind"] is not None:
         w = meta["wind"]

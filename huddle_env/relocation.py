@@ -5,7 +5,7 @@ al. 2006): birds on the windward edge, colder than those on the leeward edge,
 leave their place, walk round the flank and join the leeward side, so the
 huddle creeps downwind and birds of the interior surface at the windward edge
 in turn. The article's rule b(T_wc) ê only pushes birds inward, which jams a
-packed huddle (DESIGN §6, "The jam").
+packed huddle (docs/calibration.md, "The dynamic huddle").
 
 Per coupling step, with c the centre of mass of all birds, ŵ the direction the
 wind blows toward, R = sqrt(N / (π ρ0)) the radius of a disc holding the birds

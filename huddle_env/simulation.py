@@ -35,7 +35,7 @@ from . import sph, thermal
 from .boundaries import Inflow, Outflow, Periodic, Wall
 from .bodies import BodyIntegrator
 from .checkpoint import CHECKPOINT_MAGIC, CHECKPOINT_VERSION, CheckpointError  # noqa: F401  (re-exported)
-from .coupling import ring_offsets, ring_wind, solid_fraction
+from .coupling import ramp_width_for_reach, ring_offset_cells, ring_offsets, ring_wind, solid_fraction
 from .errors import check_finite
 from .grid import Grid
 from .heat import HeatSolver, deposit_heat
@@ -138,7 +138,7 @@ class Simulation:
         self.last_step_distance = np.zeros(n)  # m walked over the last coupling step
         self.wind_refreshes = 0
         self._recording: Recording | None = None
-        solid_fraction(self.grid, self.positions, p.body_radius, out=self._chi)
+        solid_fraction(self.grid, self.positions, p.body_radius, out=self._chi, ramp_width=self._ramp_width)
         # the wind: only when there is some
         self.wind = None
         if a.wind_speed > 0.0:
@@ -182,6 +182,7 @@ class Simulation:
                              f"(contact_stiffness = {b.contact_stiffness} 1/s², damping_time = {b.damping_time} s)")
         self._boundaries = boundaries_for(scene)
         self._chi = np.zeros(self.grid.shape)  # solid fraction of the bodies now (solid_fraction fills it)
+        self._ramp_width = ramp_width_for_reach(p.solid_reach, self.grid.spacing)  # m, the χ ramp (solid_reach)
         r = p.body_radius
         self._bodies = BodyIntegrator(  # the body sub-steps in one compiled call (Verlet list inside)
             hard_core_distance=b.hard_core_distance, contact_distance=b.contact_distance,
@@ -195,7 +196,8 @@ class Simulation:
                                vertical_exchange_time=a.vertical_exchange_time,
                                advection=nm.heat_advection, cfl=nm.heat_cfl, implicit_tolerance=nm.heat_tolerance)
         self._source = np.zeros(self.grid.shape)
-        self._ring = ring_offsets(p.body_radius, self.grid.spacing, offset_cells=p.exposure_offset_cells)
+        self._ring = ring_offsets(p.body_radius, self.grid.spacing,
+                                  offset_cells=ring_offset_cells(p.exposure_offset, self.grid.spacing))
 
     def _make_wind(self, solid: np.ndarray):
         """A new wind solver of the scene (the mean inflow, projected; not spun up) around the obstacle mask ``solid``."""
@@ -390,7 +392,7 @@ class Simulation:
         self.time += dt
         self.n_steps += 1
         # wind refresh with the new obstacle mask
-        solid_fraction(self.grid, self.positions, p.body_radius, out=self._chi)
+        solid_fraction(self.grid, self.positions, p.body_radius, out=self._chi, ramp_width=self._ramp_width)
         if self.wind is not None:
             if nm.wind_refresh_interval == 0.0:
                 self.wind.set_solid(self._chi)

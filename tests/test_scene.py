@@ -140,8 +140,6 @@ def test_module_defaults_are_the_scene_defaults():
                                     "damping_time": "damping_time"},
         sph.local_crowd_centre: {"h": "smoothing_length"},
         sph.huddle_direction: {"mode": "direction", "h": "smoothing_length"},
-        coupling.exposure_ring: {"offset_cells": "exposure_offset_cells"},
-        coupling.ring_offsets: {"offset_cells": "exposure_offset_cells"},
         wind.WindSolver: {"cfl": "wind_cfl", "advection": "wind_advection",
                           "projection_iterations": "projection_iterations"},
         heat.HeatSolver: {"diffusivity": "eddy_diffusivity", "ambient": "air_temperature",
@@ -150,6 +148,9 @@ def test_module_defaults_are_the_scene_defaults():
                           "vertical_exchange_time": "vertical_exchange_time", "advection": "heat_advection",
                           "cfl": "heat_cfl", "implicit_tolerance": "heat_tolerance"},
     }
+    cells = coupling.ring_offset_cells(get("exposure_offset"), get("grid_spacing"))
+    for fn in (coupling.exposure_ring, coupling.ring_offsets):  # the scene's metres on the scene's grid
+        assert _keyword_defaults(fn)["offset_cells"] == cells, f"{fn.__qualname__}(offset_cells=...) != Scene"
     for fn, fields in keywords.items():
         got = _keyword_defaults(fn)
         for kw, field in fields.items():
