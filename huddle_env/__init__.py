@@ -13,6 +13,11 @@ import os as _os
 # machine; the workqueue layer does not. Users may still override it.
 _os.environ.setdefault("NUMBA_THREADING_LAYER", "workqueue")
 
+# compiled kernels in one per-user cache shared by every process (huddle_env/_numba_cache.py)
+from . import _numba_cache
+
+_numba_cache.configure()
+
 __version__ = "0.1.0"
 
 

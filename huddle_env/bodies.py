@@ -29,7 +29,7 @@ from numba import njit
 from numpy.typing import ArrayLike
 
 from . import sph  # NB: numba's on-disk cache of _advance tracks this file only: after editing
-#     sph._project_pairs, touch this file (or clear __pycache__) so that _advance is recompiled
+#     sph._project_pairs, touch this file (or clear numba's cache, huddle_env._numba_cache) so that _advance is recompiled
 from ._validate import as_positions as _as_positions
 from ._validate import non_negative as _non_negative
 from ._validate import positive as _positive

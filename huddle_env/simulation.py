@@ -33,6 +33,7 @@ from typing import Any
 
 import numpy as np
 
+from . import _numba_cache
 from . import metrics as _metrics
 from . import sph, thermal
 from .boundaries import Inflow, Outflow, Periodic, Wall
@@ -113,6 +114,7 @@ class Simulation:
             raise TypeError(f"scene must be a huddle_env.Scene; got {type(scene).__name__}")
         if seed is not None and (isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0):
             raise ValueError(f"seed must be a non-negative integer or None; got {seed!r}")
+        _numba_cache.announce_if_cold()  # one line on stderr while the kernels compile the first time
         self.scene = scene
         self.seed = seed
         d, a, p, b, nm = scene.domain, scene.air, scene.penguins, scene.behaviour, scene.numerics
