@@ -92,3 +92,22 @@ def announce_if_cold() -> bool:
         return False
     print(f"huddle_env: compiling kernels, once, ~20 s (cache {package_cache_dir()})", file=sys.stderr, flush=True)
     return True
+
+
+#: a scene small enough to run in a fraction of a second once compiled (4 birds, 10 m × 6 m)
+_WARM_FIELDS = dict(n_penguins=4, length_x=10.0, length_y=6.0, placement_region=(2.0, 7.0, 1.0, 5.0),
+                    wind_spinup_time=2.0)
+
+
+def warm(scene: str = "paper", **fields) -> float:
+    """Compile (or load) the kernels a ``scene`` preset runs, in this process, on a tiny copy of it: 35 simulated s,
+    past the first wind refresh. Called by a driver before it starts workers, so that they all load the kernels
+    from the cache instead of each compiling them. Returns the wall time, s."""
+    import time
+
+    from .scene import Scene
+    from .simulation import Simulation
+
+    t0 = time.perf_counter()
+    Simulation(Scene.preset(scene, **{**_WARM_FIELDS, **fields}), seed=0).run(until=35.0)
+    return time.perf_counter() - t0
