@@ -102,6 +102,13 @@ class LearnedPolicy:
         return np.clip(act, -1.0, 1.0).astype(np.float32)
 
 
+def load_learned(model_path: str | Path):
+    """A saved policy: an RLlib run folder of ``agents.train_rllib`` or an SB3 model of ``agents.train``."""
+    from .train_rllib import RLlibPolicy, is_rllib_run
+
+    return RLlibPolicy(model_path) if is_rllib_run(model_path) else LearnedPolicy(model_path)
+
+
 def _policy_fn(name: str, env, seed: int, model_path: str | None):
     """``obs (N, 10) -> actions (N, 2)`` for a policy name."""
     from huddle_env.observations import rule_action
@@ -117,7 +124,7 @@ def _policy_fn(name: str, env, seed: int, model_path: str | None):
     if name == "learned":
         if model_path is None:
             raise ValueError("policy 'learned' needs --model")
-        learned = LearnedPolicy(model_path)
+        learned = load_learned(model_path)
         if learned.mode == "focal":
             def focal(obs):
                 act = rule_action(obs, behaviour)
