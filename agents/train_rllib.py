@@ -1,7 +1,7 @@
-"""Train selfish penguins with RLlib (Ray): PPO or APPO, one policy shared by every penguin.
+"""Train selfish penguins with RLlib (Ray): PPO, one policy shared by every penguin.
 
     python -m agents.train_rllib --scene training --penguins 30 --iterations 20 --env-runners 1 --out runs/rllib_ppo_s0
-    python -m agents.train_rllib --algo APPO --env-runners 2 --iterations 20 --out runs/rllib_appo_s0
+    python -m agents.train_rllib --env-runners 2 --iterations 20 --out runs/rllib_ppo_2runners_s0
     python -m agents.train_rllib --resume runs/rllib_ppo_s0 --iterations 40     # on from its last checkpoint
     python -m agents.evaluate --model runs/rllib_ppo_s0 --scene training --penguins 30 --seeds 0 1 2 --out runs/eval_rllib
     RAY_ADDRESS=auto python -m agents.train_rllib ...                            # on a running Ray cluster
@@ -45,7 +45,8 @@ from typing import Any
 
 import numpy as np
 
-ALGOS = ("PPO", "APPO")
+#: APPO is not offered: with 0 learners and 1 env runner its iterations receive no episodes (ray 2.61)
+ALGOS = ("PPO",)
 ENV_NAME = "huddle_env_parallel"
 MODULE_ID = "shared"
 CURVE_COLUMNS = ["iteration", "env_steps", "agent_steps", "wall_s", "episodes", "episode_return_mean_sum_agents",
@@ -102,12 +103,10 @@ def build_config(algo: str, env_kwargs: dict[str, Any], env_runners: int, batch:
     from ray.rllib.core.rl_module.multi_rl_module import MultiRLModuleSpec
     from ray.rllib.core.rl_module.rl_module import RLModuleSpec
 
-    if algo == "PPO":
-        from ray.rllib.algorithms.ppo import PPOConfig as Config
-    elif algo == "APPO":
-        from ray.rllib.algorithms.appo import APPOConfig as Config
-    else:
+    if algo not in ALGOS:
         raise ValueError(f"algo must be one of {ALGOS}; got {algo!r}")
+    from ray.rllib.algorithms.ppo import PPOConfig as Config
+
     cfg = (Config()
            .environment(ENV_NAME, env_config=env_kwargs)
            .framework("torch")
@@ -117,13 +116,12 @@ def build_config(algo: str, env_kwargs: dict[str, Any], env_runners: int, batch:
            .rl_module(rl_module_spec=MultiRLModuleSpec(rl_module_specs={MODULE_ID: RLModuleSpec(
                model_config={"fcnet_hiddens": [64, 64], "fcnet_activation": "tanh", "vf_share_layers": False})}))
            .training(train_batch_size_per_learner=batch, lr=lr, gamma=0.99)
-           .debugging(seed=seed))
-    if algo == "PPO":
-        cfg = cfg.training(minibatch_size=minibatch, num_epochs=epochs, lambda_=0.95, clip_param=0.2)
-        if minibatch > batch:
-            # a minibatch takes ``minibatch`` rows per module (agent-steps of the shared module) while the batch
-            # counts env steps (x N rows); RLlib's config check compares the two numbers as if one unit
-            cfg = cfg.experimental(_validate_config=False)
+           .debugging(seed=seed)
+           .training(minibatch_size=minibatch, num_epochs=epochs, lambda_=0.95, clip_param=0.2))
+    if minibatch > batch:
+        # a minibatch takes ``minibatch`` rows per module (agent-steps of the shared module) while the batch
+        # counts env steps (x N rows); RLlib's config check compares the two numbers as if one unit
+        cfg = cfg.experimental(_validate_config=False)
     return cfg
 
 
@@ -278,10 +276,6 @@ def train(args: argparse.Namespace) -> dict[str, Any]:
     start = int(rows[-1]["iteration"]) if rows else 0
     for it in range(start + 1, args.iterations + 1):
         res = algo.train()
-        if os.environ.get("HUDDLE_RLLIB_DUMP"):
-            print(json.dumps({k: (v if not isinstance(v, dict) else {kk: str(vv)[:80] for kk, vv in v.items()})
-                              for k, v in res.items() if k in ("env_runners", "learners") or "steps" in k},
-                             indent=1, default=str)[:4000])
         env_steps = int(_get(res, "num_env_steps_sampled_lifetime", default=0) or
                         _get(res, "env_runners", "num_env_steps_sampled_lifetime", default=0))
         agent_steps = int(_get(res, "num_agent_steps_sampled_lifetime", default=0) or
