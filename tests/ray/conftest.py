@@ -13,6 +13,15 @@ import pytest
 ROOT = Path(__file__).resolve().parents[2]
 
 
+def pytest_ignore_collect(collection_path, config):
+    """Not collected at all (Ray not even imported) unless the run selects ``-m ray``."""
+    expr = config.getoption("markexpr") or ""
+    if collection_path.suffix == ".py" and collection_path.name.startswith("test_") and \
+            ("ray" not in expr or "not ray" in expr):
+        return True
+    return None
+
+
 def pytest_collection_modifyitems(config, items):
     here = Path(__file__).parent
     for item in items:
