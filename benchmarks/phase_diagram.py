@@ -69,8 +69,18 @@ def aggregate(rows: list[dict]) -> dict:
     return out
 
 
-def markdown(rows: list[dict], header: str) -> str:
+def load_failed(path: Path = CSV.with_name(CSV.stem + ".failed.csv")) -> list[dict]:
+    """The cells the last sweep reported as failed after their retries (``huddle_env.sweep``)."""
+    if not path.exists():
+        return []
+    with open(path, newline="") as fh:
+        return list(csv.DictReader(fh))
+
+
+def markdown(rows: list[dict], header: str, failed: list[dict] | None = None) -> str:
     agg = aggregate(rows)
+    failed = failed or []
+    bad = {(int(f["n_penguins"]), float(f["air_temperature"]), float(f["wind_speed"])) for f in failed}
     lines = [header, ""]
     for n in sorted({k[0] for k in agg}):
         temps = sorted({k[1] for k in agg if k[0] == n})
@@ -85,13 +95,21 @@ def markdown(rows: list[dict], header: str) -> str:
             for u in winds:
                 a = agg.get((n, t, u))
                 if a is None:
-                    cells.append("(not run)")
+                    cells.append("failed (below)" if (n, t, u) in bad else "(not run)")
                     continue
                 one = round(a["one_huddle"] * a["seeds"])
                 form = "–" if a["formed"] == 0 else f"{a['time_to_form_s'] / 60:.0f}"
                 dens = "–" if not math.isfinite(a["largest_density_per_m2"]) else f"{a['largest_density_per_m2']:.2f}"
                 cells.append(f"{one}/{a['seeds']} · {a['tnz_fraction']:.2f} · {dens} · {form}")
             lines.append(f"| {t:g} | " + " | ".join(cells) + " |")
+        lines.append("")
+    if failed:
+        lines += ["## Failed cells", "", "Cells the sweep ran, retried and reported as failed "
+                  "(`phase_diagram.failed.csv`; not in the table above):", "",
+                  "| N | T_a (°C) | U (m/s) | seed | error |", "|---|---|---|---|---|"]
+        for f in failed:
+            lines.append(f"| {f['n_penguins']} | {f['air_temperature']} | {f['wind_speed']} | {f['seed']} | "
+                         f"{f['error'][:300]} |")
         lines.append("")
     return "\n".join(lines)
 
@@ -174,7 +192,7 @@ def main(argv: list[str] | None = None) -> int:
               f"{len(rows)} cells in `phase_diagram.csv` (N = {ns}); each cell one Ray task "
               f"(`huddle_env.sweep`), summed cell wall time {cpu / 60:.0f} min on {machine()} "
               f"(shared machine, load average {load0:.1f} at the last run).")
-    (RESULTS / "phase_diagram.md").write_text(markdown(rows, header))
+    (RESULTS / "phase_diagram.md").write_text(markdown(rows, header, load_failed()))
     paths = plot(rows)
     print(f"phase_diagram: wrote {RESULTS / 'phase_diagram.md'}, " + ", ".join(p.name for p in paths))
     return 0

@@ -171,7 +171,7 @@ def run_sweep(cells: list[dict[str, Any]], out: Path, workers: int = 1, retries:
     """Run the cells not yet in ``out`` as Ray tasks, ``workers`` at a time; append each row as it finishes.
 
     Returns ``{"ran", "skipped", "failed": [(cell, error)], "wall_s"}``; failed cells are also written to
-    ``<out stem>.failed.csv``. Uses the running Ray if one is initialised, else ``ray.init`` (``RAY_ADDRESS``
+    ``<out stem>.failed.csv`` (which keeps earlier failures of cells this run did not cover). Uses the running Ray if one is initialised, else ``ray.init`` (``RAY_ADDRESS``
     if set, else a local node with ``num_cpus=workers``) and shuts it down at the end.
     """
     import ray
@@ -244,14 +244,23 @@ def run_sweep(cells: list[dict[str, Any]], out: Path, workers: int = 1, retries:
             fh.close()
             if started:
                 ray.shutdown()
-    if result["failed"]:
+    # the failure record: this run's failures, and earlier ones of cells this run did not cover
+    ran_keys = {cell_key(c["fields"], c["seed"]) for c in todo}
+    kept = []
+    if failed_path.exists():
+        with open(failed_path, newline="") as fh:
+            for r in csv.DictReader(fh):
+                if None not in r and all(n in r for n in names) and \
+                        cell_key({n: r[n] for n in names}, r["seed"]) not in ran_keys:
+                    kept.append([r[n] for n in names] + [r["seed"], r["error"]])
+    fresh = [[_csv_fields(c["fields"])[n] for n in names] + [c["seed"], msg] for c, msg in result["failed"]]
+    if kept or fresh:
         with open(failed_path, "w", newline="") as fh:
             w = csv.writer(fh)
             w.writerow(names + ["seed", "error"])
-            for c, msg in result["failed"]:
-                w.writerow([_csv_fields(c["fields"])[n] for n in names] + [c["seed"], msg])
+            w.writerows(kept + fresh)
     elif failed_path.exists():
-        failed_path.unlink()  # every cell is in the table now
+        failed_path.unlink()  # every failed cell has run since
     result["wall_s"] = time.perf_counter() - t0
     return result
 

@@ -102,11 +102,15 @@ def test_a_cell_that_keeps_failing_is_reported_not_lost(ray_local, tmp_path):
     assert [(float(r["air_temperature"]), int(r["seed"])) for r in failed] == [(0.0, 0)]
     assert "bad cell" in failed[0]["error"]
     assert _keys(_rows(out)) == [(-40.0, 5.0, 0)]
+    # a sweep of other cells keeps the record of the failed one
+    other = _cells([-20.0], [5.0], [0])
+    assert sweep.run_sweep(other, out, workers=2, progress=False)["failed"] == []
+    assert len(_rows(out.with_name("sweep.failed.csv"))) == 1
     # fixed and resumed: only the failed cell runs, and the failure record goes
     res = sweep.run_sweep(cells, out, workers=2, cell_fn=sweep.rule_cell, progress=False)
     assert (res["ran"], res["skipped"], res["failed"]) == (1, 1, [])
     assert not out.with_name("sweep.failed.csv").exists()
-    assert _keys(_rows(out)) == [(-40.0, 5.0, 0), (0.0, 5.0, 0)]
+    assert _keys(_rows(out)) == [(-40.0, 5.0, 0), (-20.0, 5.0, 0), (0.0, 5.0, 0)]
 
 
 def test_a_worker_killed_mid_sweep_is_retried(ray_local, tmp_path):
