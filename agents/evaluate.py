@@ -131,6 +131,13 @@ def read_config(path: Path) -> dict[str, Any]:
     return config
 
 
+def load_learned(model_path: str | Path):
+    """A saved policy: an RLlib run folder of ``agents.train_rllib`` or an SB3 model of ``agents.train``."""
+    from .train_rllib import RLlibPolicy, is_rllib_run
+
+    return RLlibPolicy(model_path) if is_rllib_run(model_path) else LearnedPolicy(model_path)
+
+
 def _policy_fn(name: str, env, seed: int, model_path: str | None):
     """``obs (N, 10) -> actions (N, 2)`` for a policy name."""
     from huddle_env.observations import rule_action
@@ -146,7 +153,7 @@ def _policy_fn(name: str, env, seed: int, model_path: str | None):
     if name == "learned":
         if model_path is None:
             raise ValueError("policy 'learned' needs --model")
-        learned = LearnedPolicy(model_path)
+        learned = load_learned(model_path)
         if learned.mode == "focal":
             def focal(obs):
                 act = rule_action(obs, behaviour)
