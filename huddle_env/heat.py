@@ -806,12 +806,25 @@ class HeatSolver:
             raise ValueError(f"v must have shape {(nx, ny + 1)} (south/north faces, m/s); got {v.shape}")
         return np.ascontiguousarray(u), np.ascontiguousarray(v)
 
+    @property
+    def floor_slack(self) -> float:
+        """How far (K) T may fall below its physical floor before :meth:`_check_bounds` raises: round-off
+        (1e-6 of the floor's magnitude) for the explicit schemes; for the implicit scheme also 1000 times
+        ``implicit_tolerance``, since its Gauss–Seidel solve stops when a round changes T by less than the
+        tolerance, and the conservative flux update built on that approximate solution can undershoot the
+        floor by a few times the tolerance per step, accumulating over the steps (an undershoot of 1e-4 K was
+        measured after 600 steps at 1e-5 K in a 20 m/s wind). An instability grows far past it."""
+        slack = 1e-6 * max(1.0, abs(self._floor))
+        if self.advection == "implicit":
+            slack = max(slack, 1e3 * self.implicit_tolerance)
+        return slack
+
     def _check_bounds(self) -> None:
         """Raise NumericalInstabilityError if T fell below its physical floor (see reset)."""
         if not self._floor_active:
             return
         tmin = float(self._T.min())
-        if tmin < self._floor - 1e-6 * max(1.0, abs(self._floor)):
+        if tmin < self._floor - self.floor_slack:
             idx = np.unravel_index(int(np.argmin(self._T)), self._T.shape)
             dx = self.grid.spacing
             raise NumericalInstabilityError(

@@ -552,3 +552,19 @@ def test_implicit_pure_diffusion_matches_the_exact_gaussian():
     s2 = s0**2 + 2 * kappa * t_end
     exact = AMBIENT + 5.0 * (s0**2 / s2) * np.exp(-r2 / (2 * s2))
     assert np.max(np.abs(heat.temperature - exact)) < 0.02  # °C of a 5 °C peak (first order in time)
+
+
+def test_the_floor_check_allows_the_implicit_solves_error_and_no_more():
+    """Below the physical floor (the coldest initial/ambient air, heat sources only) by less than the
+    implicit solve's slack: the step goes on; by an instability's amount: NumericalInstabilityError."""
+    grid = Grid((10, 8), 0.25)
+    zero_u, zero_v = np.zeros((11, 8)), np.zeros((10, 9))
+    heat = HeatSolver(grid, CLOSED, advection="implicit", implicit_tolerance=1e-5, diffusivity=0.0)
+    assert heat.floor_slack == pytest.approx(1e-2)
+    heat.temperature[3, 4] -= 0.5 * heat.floor_slack
+    heat.step(1.0, zero_u, zero_v)
+    heat.temperature[3, 4] -= 2.0 * heat.floor_slack
+    with pytest.raises(NumericalInstabilityError, match="fell below"):
+        heat.step(1.0, zero_u, zero_v)
+    explicit = HeatSolver(grid, CLOSED, advection="limited", implicit_tolerance=1e-5)
+    assert explicit.floor_slack == pytest.approx(1e-6 * abs(explicit.ambient))
