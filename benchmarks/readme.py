@@ -8,7 +8,7 @@ committed file it comes from::
     <!-- /results -->
 
 ``table=K`` takes the K-th Markdown table (1-based) of a ``.md`` results file, ``rows=REGEX`` keeps the
-header and the rows whose first cell matches REGEX, ``cols=0,1,4`` keeps those columns;
+header and the rows whose first cell matches REGEX (quoted if it holds spaces: ``rows="^(a b|c)"``), ``cols=0,1,4`` keeps those columns;
 ``render=NAME`` calls a renderer of this module on the file instead (for JSON or CSV sources).
 
     python benchmarks/readme.py            # rewrite every block
@@ -20,6 +20,7 @@ from __future__ import annotations
 import argparse
 import json
 import re
+import shlex
 import sys
 from pathlib import Path
 from typing import Callable
@@ -152,7 +153,7 @@ RENDERERS: dict[str, Callable[[Path], str]] = {"rollout_summary": rollout_summar
 
 def render(spec: str) -> str:
     """The generated body of one block from its marker's spec (``SOURCE key=value ...``)."""
-    source, *opts = spec.split()
+    source, *opts = shlex.split(spec)
     kw = dict(o.split("=", 1) for o in opts)
     path = ROOT / source
     if not path.is_file():
