@@ -436,9 +436,12 @@ def evaluate(args: argparse.Namespace) -> list[dict[str, Any]]:
     model_path = str(args.model) if args.model is not None else None
     if model_path is not None and "learned" in args.policies:
         try:  # fail here, in one line, rather than in every episode (NormaliserError is a ValueError)
-            LearnedPolicy(model_path)
+            load_learned(model_path)
         except (ValueError, FileNotFoundError) as err:
             fail(prog, str(err))
+        except Exception as err:  # a damaged or foreign model file: SB3, zipfile and torch raise many kinds
+            detail = " ".join(str(err).split())
+            fail(prog, f"--model {model_path}: cannot be loaded as a model of agents.train ({type(err).__name__}: {detail})")
     jobs = [(p, s, env_kwargs, model_path, args.record_every) for p in args.policies for s in args.seeds]
     t0 = time.perf_counter()
     if args.workers > 1:

@@ -364,3 +364,15 @@ def test_a_damaged_run_config_is_one_line_exit_2(model_folder, tmp_path, capsys,
     err = capsys.readouterr().err.strip()
     assert err.startswith("python -m agents.evaluate: error: ") and "\n" not in err
     assert re.search(match, err)
+
+
+@pytest.mark.parametrize("damage", ["garbage", "truncated"])
+def test_a_damaged_model_file_is_one_line_exit_2(model_folder, tmp_path, capsys, damage):
+    model = model_folder / "model.zip"
+    data = model.read_bytes()
+    model.write_bytes(bytes(range(256)) * 8 if damage == "garbage" else data[: len(data) // 2])
+    with pytest.raises(SystemExit) as exit_:
+        ev.main(["--model", str(model), *tiny_argv(tmp_path, "eval", "--seeds", "0", "--policies", "learned")])
+    assert exit_.value.code == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("python -m agents.evaluate: error: ") and "\n" not in err and "Traceback" not in err
