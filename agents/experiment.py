@@ -48,6 +48,7 @@ from typing import Any
 
 import numpy as np
 
+from .train import _jsonable
 from .stats import BOOT_SEED, N_BOOT, bootstrap_ci, paired_differences, unit_means
 
 CONDITIONS = ("learned", "learned_capped", "rule", "rule_fast", "random", "still", "learned_in_rule",
@@ -411,18 +412,6 @@ def run_tasks(jobs: list[tuple[str, dict[str, Any]]], n_jobs: int) -> list[str]:
 
     with ProcessPoolExecutor(max_workers=min(n_jobs, len(jobs)), mp_context=mp.get_context("spawn")) as ex:
         return list(ex.map(_call, jobs))
-
-
-def _jsonable(obj: Any) -> Any:
-    if isinstance(obj, dict):
-        return {str(k): _jsonable(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_jsonable(v) for v in obj]
-    if isinstance(obj, Path):
-        return str(obj)
-    if isinstance(obj, np.generic):
-        return obj.item()
-    return obj
 
 
 def _sha1(path: str | Path) -> str:

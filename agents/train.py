@@ -321,8 +321,9 @@ def plot_curve(rows: list[dict[str, float]], path: Path, title: str = "",
 
 
 def _jsonable(obj: Any) -> Any:
+    """``obj`` with numpy scalars as Python numbers, paths as strings, tuples as lists, keys as strings."""
     if isinstance(obj, dict):
-        return {k: _jsonable(v) for k, v in obj.items()}
+        return {str(k): _jsonable(v) for k, v in obj.items()}
     if isinstance(obj, (list, tuple)):
         return [_jsonable(v) for v in obj]
     if isinstance(obj, Path):

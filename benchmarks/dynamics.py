@@ -44,6 +44,7 @@ sys.path.insert(0, str(ROOT))
 
 from benchmarks._machine import machine  # noqa: E402
 from benchmarks._timing import write_rows  # noqa: E402
+from benchmarks.paper_reproduction import mean_sd  # noqa: E402
 from huddle_env import Scene, Simulation  # noqa: E402
 from huddle_env import metrics as M  # noqa: E402
 
@@ -146,15 +147,6 @@ def measure(run: dict, start: float, end: float) -> dict:
         "interior_t_exp": f["interior_t_exp"], "n_huddles": f["n_huddles"],
         "time_to_form_min": float("nan") if formed is None else formed / 60.0, "wall_s": run["wall_s"],
     }
-
-
-def mean_sd(values: list[float]) -> str:
-    v = np.array([x for x in values if x is not None and np.isfinite(x)], dtype=float)
-    if v.size == 0:
-        return "n/a"
-    if v.size == 1:
-        return f"{v[0]:.3g}"
-    return f"{v.mean():.3g} ± {v.std(ddof=1):.2g}"
 
 
 def _hull_line(p: np.ndarray) -> np.ndarray:
