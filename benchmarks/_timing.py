@@ -32,3 +32,18 @@ def write_rows(path: Path | str, rows: list[dict], columns: list[str] | None = N
         w = csv.DictWriter(fh, fieldnames=cols, restval="", extrasaction="ignore")
         w.writeheader()
         w.writerows(rows)
+
+
+def run_child(script: str, spec: dict, cwd=None):
+    """Run ``python script --child JSON(spec)`` in a fresh process and return the JSON its last stdout line
+    holds (the benchmarks' one-run-per-process pattern); raise with the child's stderr tail if it failed."""
+    import json
+    import subprocess
+    import sys
+
+    out = subprocess.run([sys.executable, script, "--child", json.dumps(spec)], capture_output=True, text=True,
+                         cwd=cwd)
+    if out.returncode != 0:
+        raise RuntimeError(f"run {spec} failed:\n{out.stderr[-2000:]}")
+    return json.loads(out.stdout.strip().splitlines()[-1])
+

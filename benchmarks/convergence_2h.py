@@ -28,7 +28,6 @@ import csv
 import json
 import math
 import os
-import subprocess
 import sys
 import time
 from pathlib import Path
@@ -119,11 +118,9 @@ def state_name(spec: dict) -> str:
 
 
 def run_child(spec: dict) -> list[dict]:
-    out = subprocess.run([sys.executable, __file__, "--child", json.dumps(spec)], capture_output=True, text=True,
-                         cwd=ROOT)
-    if out.returncode != 0:
-        raise RuntimeError(f"run {spec} failed:\n{out.stderr[-2000:]}")
-    return json.loads(out.stdout.strip().splitlines()[-1])
+    from benchmarks._timing import run_child as child
+
+    return child(__file__, spec, cwd=ROOT)
 
 
 def read_rows(path: Path = CSV) -> list[dict]:

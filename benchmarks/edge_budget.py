@@ -23,7 +23,6 @@ import argparse
 import csv
 import json
 import math
-import subprocess
 import sys
 from pathlib import Path
 
@@ -155,11 +154,9 @@ def child(spec: dict) -> list[dict]:
 
 
 def run_child(spec: dict) -> list[dict]:
-    out = subprocess.run([sys.executable, __file__, "--child", json.dumps(spec)], capture_output=True, text=True,
-                         cwd=ROOT)
-    if out.returncode != 0:
-        raise RuntimeError(f"run {spec} failed:\n{out.stderr[-2000:]}")
-    return json.loads(out.stdout.strip().splitlines()[-1])
+    from benchmarks._timing import run_child as child
+
+    return child(__file__, spec, cwd=ROOT)
 
 
 def read_rows() -> list[dict]:
