@@ -38,7 +38,6 @@ import argparse
 import csv
 import json
 import math
-import sys
 import time
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
@@ -276,12 +275,13 @@ def markdown_table(summary: list[dict[str, Any]]) -> str:
     return "\n".join(lines)
 
 
-def _write_csv(path: Path, rows: list[dict[str, Any]], cols: list[str]) -> None:
+def write_csv(path: Path, rows: list[dict[str, Any]], cols: list[str]) -> None:
+    """One row per dict in ``cols`` order; floats written exactly (``repr``), a missing key as ''."""
     with open(path, "w", newline="") as fh:
         w = csv.writer(fh)
         w.writerow(cols)
         for r in rows:
-            w.writerow([repr(r[c]) if isinstance(r[c], float) else r[c] for c in cols])
+            w.writerow([repr(r[c]) if isinstance(r.get(c), float) else r.get(c, "") for c in cols])
 
 
 def plot_timeseries(results: list[dict[str, Any]], path: Path) -> None:
@@ -457,12 +457,12 @@ def evaluate(args: argparse.Namespace) -> list[dict[str, Any]]:
                   f"TNZ {res['row']['tnz_fraction']:.2f}, wall {res['row']['wall_s']:.0f} s", flush=True)
             results.append(res)
     rows = [r["row"] for r in results]
-    _write_csv(out / "episodes.csv", rows, EPISODE_COLUMNS)
+    write_csv(out / "episodes.csv", rows, EPISODE_COLUMNS)
     summary = summarise(rows, list(args.policies))
     scols = ["policy", "seeds", "formed_seeds"] + [c + s for c in METRIC_COLUMNS for s in ("_mean", "_std")]
-    _write_csv(out / "summary.csv", summary, scols)
+    write_csv(out / "summary.csv", summary, scols)
     ts_rows = [{"policy": r["row"]["policy"], "seed": r["row"]["seed"], **s} for r in results for s in r["series"]]
-    _write_csv(out / "timeseries.csv", ts_rows,
+    write_csv(out / "timeseries.csv", ts_rows,
                ["policy", "seed", "time_s", "fraction_in_largest", "tnz_fraction", "n_huddles", "mean_heat_loss_w"])
     table = markdown_table(summary)
     header = (f"Evaluation: {scene.name} scene, N = {scene.penguins.n_penguins}, "

@@ -35,7 +35,6 @@ chosen models with their configs under ``selfish_experiment_models/``.
 from __future__ import annotations
 
 import argparse
-import csv
 import json
 import math
 import os
@@ -48,6 +47,7 @@ from typing import Any
 
 import numpy as np
 
+from .evaluate import write_csv
 from .train import _jsonable
 from .stats import BOOT_SEED, N_BOOT, bootstrap_ci, paired_differences, unit_means
 
@@ -755,14 +755,6 @@ def plateau_table(p: Protocol) -> str:
                 diffs[s] = float(last.mean() - prev.mean())
         lines.append(f"| {kind} | {len(diffs)} | {_ci_cell(diffs, '{:.2f}')} |")
     return "\n".join(lines)
-
-
-def write_csv(path: Path, rows: list[dict[str, Any]], cols: list[str]) -> None:
-    with open(path, "w", newline="") as fh:
-        w = csv.writer(fh)
-        w.writerow(cols)
-        for r in rows:
-            w.writerow([repr(r[c]) if isinstance(r.get(c), float) else r.get(c, "") for c in cols])
 
 
 def write_results(p: Protocol, rows: list[dict[str, Any]], sels: dict) -> None:

@@ -50,18 +50,23 @@ def bootstrap_ci(values: Any, level: float = 0.95, n_boot: int = N_BOOT, seed: i
     return est, float(lo), float(hi)
 
 
+def _finite_means(groups: dict[Any, list[float]]) -> dict[Any, float]:
+    """{unit: mean of its finite values} (NaN for a unit with none)."""
+    out = {}
+    for u, vals in groups.items():
+        v = np.asarray(vals, dtype=float)
+        v = v[np.isfinite(v)]
+        out[u] = float(v.mean()) if v.size else float("nan")
+    return out
+
+
 def unit_means(rows: list[Mapping[str, Any]], key: str, unit: str = "train_seed",
                within: str = "eval_seed") -> dict[Any, float]:
     """{unit: mean of ``key`` over its rows} (rows of one condition; NaN values skipped)."""
     acc: dict[Any, list[float]] = {}
     for r in rows:
         acc.setdefault(r[unit], []).append(float(r[key]))
-    out = {}
-    for u, vals in acc.items():
-        v = np.asarray(vals, dtype=float)
-        v = v[np.isfinite(v)]
-        out[u] = float(v.mean()) if v.size else float("nan")
-    return out
+    return _finite_means(acc)
 
 
 def paired_differences(a: list[Mapping[str, Any]], b: list[Mapping[str, Any]], key_a: str,
@@ -87,9 +92,4 @@ def paired_differences(a: list[Mapping[str, Any]], b: list[Mapping[str, Any]], k
             continue
         unit = r["train_seed"] if a_trained else r["eval_seed"]
         acc.setdefault(unit, []).append(float(r[key_a]) - index[k])
-    out = {}
-    for u, v in acc.items():
-        arr = np.asarray(v, dtype=float)
-        arr = arr[np.isfinite(arr)]
-        out[u] = float(arr.mean()) if arr.size else float("nan")
-    return out
+    return _finite_means(acc)

@@ -530,6 +530,13 @@ def _as_classes(classes: ArrayLike, shape: tuple[int, ...] | None = None) -> np.
     return c.astype(np.int8)
 
 
+def _as_centroids(centroids: ArrayLike, n_frames: int) -> np.ndarray:
+    cen = np.asarray(centroids, dtype=float)
+    if cen.shape != (n_frames, 2):
+        raise ValueError(f"centroids must have shape ({n_frames}, 2) in m; got {cen.shape}")
+    return cen
+
+
 def class_history(
     positions: ArrayLike,
     wind_direction: ArrayLike = (1.0, 0.0),
@@ -757,9 +764,7 @@ def perimeter_flow(
     x = _as_trajectory(positions)
     t = _as_times(times, x.shape[0])
     c = _as_classes(classes, x.shape[:2])
-    cen = np.asarray(centroids, dtype=float)
-    if cen.shape != (x.shape[0], 2):
-        raise ValueError(f"centroids must have shape ({x.shape[0]}, 2) in m; got {cen.shape}")
+    cen = _as_centroids(centroids, x.shape[0])
     w = _unit_vector("wind_direction", wind_direction)
     sel = _window(t, start, end)
     x, t, c, cen = x[sel], t[sel], c[sel], cen[sel]
@@ -851,9 +856,7 @@ def along_wind_speed_field(
     x = _as_trajectory(positions)
     t = _as_times(times, x.shape[0])
     c = _as_classes(classes, x.shape[:2])
-    cen = np.asarray(centroids, dtype=float)
-    if cen.shape != (x.shape[0], 2):
-        raise ValueError(f"centroids must have shape ({x.shape[0]}, 2) in m; got {cen.shape}")
+    cen = _as_centroids(centroids, x.shape[0])
     w = _unit_vector("wind_direction", wind_direction)
     dx = _positive("bin_width", bin_width, "m")
     ext = _positive("extent", extent, "m")

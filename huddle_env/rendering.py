@@ -81,6 +81,40 @@ def _wind_arrow(ax, wind_direction: Sequence[float] = (1.0, 0.0)) -> None:
             color="tab:orange", va="center")
 
 
+def _panel_row(path: str | Path, n: int, panel_size: tuple[float, float]):
+    """(pyplot, figure, axes (1, n), path) for a row of ``n`` panels, the folder of ``path`` made."""
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig, axes = plt.subplots(1, n, figsize=(panel_size[0] * n, panel_size[1]), squeeze=False,
+                             constrained_layout=True)
+    return plt, fig, axes, path
+
+
+def _finish_panel(ax, time_s: float, crop, wind_direction: Sequence[float]) -> None:
+    """A field panel's window (``crop`` or as drawn), equal axes in metres, its time and a wind arrow."""
+    if crop is not None:
+        ax.set_xlim(crop[0], crop[1])
+        ax.set_ylim(crop[2], crop[3])
+    ax.set_aspect("equal")
+    ax.set_title(f"t = {time_s / 60:.0f} min", fontsize=9)
+    ax.set_xlabel("x (m)", fontsize=7)
+    ax.tick_params(labelsize=7)
+    _wind_arrow(ax, wind_direction)
+
+
+def _save(plt, fig, path: Path, title: str) -> Path:
+    if title:
+        fig.suptitle(title, fontsize=10)
+    fig.savefig(path, dpi=130)
+    plt.close(fig)
+    return path
+
+
 def save_snapshot_strip(path: str | Path, snapshots: Sequence[dict], spacing: float, body_radius: float,
                         crop: tuple[float, float, float, float] | None = None, title: str = "",
                         wind_direction: Sequence[float] = (1.0, 0.0)) -> Path:
@@ -91,15 +125,7 @@ def save_snapshot_strip(path: str | Path, snapshots: Sequence[dict], spacing: fl
     :param crop: (x0, x1, y0, y1) window in m, or None for the whole domain.
     :param wind_direction: direction the wind blows toward (2-vector); default (1, 0), from the west.
     """
-    import matplotlib
-
-    matplotlib.use("Agg", force=False)
-    import matplotlib.pyplot as plt
-
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    n = len(snapshots)
-    fig, axes = plt.subplots(1, n, figsize=(3.2 * n, 2.8), squeeze=False, constrained_layout=True)
+    plt, fig, axes, path = _panel_row(path, len(snapshots), (3.2, 2.8))
     for ax, snap in zip(axes[0], snapshots):
         ws = snap["wind_speed"]
         nx, ny = ws.shape
@@ -107,22 +133,11 @@ def save_snapshot_strip(path: str | Path, snapshots: Sequence[dict], spacing: fl
                        vmin=WIND_RANGE[0], vmax=WIND_RANGE[1])
         sc = ax.scatter(snap["positions"][:, 0], snap["positions"][:, 1], c=snap["t_wc"], cmap="coolwarm",
                         vmin=T_WC_RANGE[0], vmax=T_WC_RANGE[1], s=4, linewidths=0)
-        if crop is not None:
-            ax.set_xlim(crop[0], crop[1])
-            ax.set_ylim(crop[2], crop[3])
-        ax.set_aspect("equal")
-        ax.set_title(f"t = {snap['time_s'] / 60:.0f} min", fontsize=9)
-        ax.set_xlabel("x (m)", fontsize=7)
-        ax.tick_params(labelsize=7)
-        _wind_arrow(ax, wind_direction)
+        _finish_panel(ax, snap["time_s"], crop, wind_direction)
     axes[0, 0].set_ylabel("y (m)", fontsize=7)
     fig.colorbar(im, ax=axes[0, -1], label="wind speed (m/s)", shrink=0.8)
     fig.colorbar(sc, ax=axes[0, -1], label="T_wc (°C)", shrink=0.8)
-    if title:
-        fig.suptitle(title, fontsize=10)
-    fig.savefig(path, dpi=130)
-    plt.close(fig)
-    return path
+    return _save(plt, fig, path, title)
 
 
 #: colours of the position classes of :func:`huddle_env.metrics.classify_positions` (interior, windward,
@@ -140,17 +155,9 @@ def save_class_map(path: str | Path, panels: Sequence[dict], crop: tuple[float, 
         ((k, 2) m, the hull's vertices in order, or None).
     :param crop: (x0, x1, y0, y1) window in m, or None to fit the birds.
     """
-    import matplotlib
-
-    matplotlib.use("Agg", force=False)
-    import matplotlib.pyplot as plt
-
     from .metrics import CLASS_NAMES
 
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    n = len(panels)
-    fig, axes = plt.subplots(1, n, figsize=(3.0 * n, 3.0), squeeze=False, constrained_layout=True)
+    plt, fig, axes, path = _panel_row(path, len(panels), (3.0, 3.0))
     for ax, p in zip(axes[0], panels):
         pos = np.asarray(p["positions"], dtype=float)
         outside = np.ones(len(pos), dtype=bool)
@@ -164,18 +171,7 @@ def save_class_map(path: str | Path, panels: Sequence[dict], crop: tuple[float, 
         if p.get("hull") is not None and len(p["hull"]) > 2:
             h = np.vstack([p["hull"], p["hull"][:1]])
             ax.plot(h[:, 0], h[:, 1], "k-", lw=0.8)
-        if crop is not None:
-            ax.set_xlim(crop[0], crop[1])
-            ax.set_ylim(crop[2], crop[3])
-        ax.set_aspect("equal")
-        ax.set_title(f"t = {p['time_s'] / 60:.0f} min", fontsize=9)
-        ax.set_xlabel("x (m)", fontsize=7)
-        ax.tick_params(labelsize=7)
-        _wind_arrow(ax, wind_direction)
+        _finish_panel(ax, p["time_s"], crop, wind_direction)
     axes[0, 0].set_ylabel("y (m)", fontsize=7)
     axes[0, -1].legend(fontsize=6, loc="lower right", markerscale=1.5)
-    if title:
-        fig.suptitle(title, fontsize=10)
-    fig.savefig(path, dpi=130)
-    plt.close(fig)
-    return path
+    return _save(plt, fig, path, title)
