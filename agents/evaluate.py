@@ -138,17 +138,21 @@ def load_learned(model_path: str | Path):
 
 
 def _policy_fn(name: str, env, seed: int, model_path: str | None):
-    """``obs (N, 10) -> actions (N, 2)`` for a policy name."""
+    """``(obs (N, 10) -> actions (N, 2), follow_rule)`` for a policy name. ``follow_rule`` (N,) marks the
+    birds that follow the scene's built-in rule (relocation included, re-evaluated every coupling step
+    by the simulation, as in a rollout); their action rows are the rule's b(T_wc) ê at the decision
+    (what ``mean_drive`` and ``drive_toward_huddle`` count), not what moves them."""
     from huddle_env.observations import rule_action
 
     behaviour = env.scene.behaviour
+    n = len(env.possible_agents)
     if name == "rule":
-        return lambda obs: rule_action(obs, behaviour)
+        return (lambda obs: rule_action(obs, behaviour)), np.ones(n, dtype=bool)
     if name == "still":
-        return lambda obs: np.zeros((obs.shape[0], 2), dtype=np.float32)
+        return (lambda obs: np.zeros((obs.shape[0], 2), dtype=np.float32)), None
     if name == "random":
         rng = np.random.default_rng(10_000 + seed)  # its own stream, same per seed for every run
-        return lambda obs: rng.uniform(-1.0, 1.0, (obs.shape[0], 2)).astype(np.float32)
+        return (lambda obs: rng.uniform(-1.0, 1.0, (obs.shape[0], 2)).astype(np.float32)), None
     if name == "learned":
         if model_path is None:
             raise ValueError("policy 'learned' needs --model")
@@ -158,8 +162,10 @@ def _policy_fn(name: str, env, seed: int, model_path: str | None):
                 act = rule_action(obs, behaviour)
                 act[0] = learned(obs[:1])[0]
                 return act
-            return focal
-        return learned
+            follow = np.ones(n, dtype=bool)
+            follow[0] = False
+            return focal, follow
+        return learned, None
     raise ValueError(f"unknown policy {name!r}; choose from {POLICIES}")
 
 
@@ -170,9 +176,9 @@ def run_episode(policy: str, seed: int, env_kwargs: dict[str, Any], model_path: 
     from huddle_env.penguin_env import HuddleParallelEnv
 
     env = HuddleParallelEnv(**env_kwargs)
-    act_fn = _policy_fn(policy, env, seed, model_path)
+    act_fn, follow = _policy_fn(policy, env, seed, model_path)
     t0 = time.perf_counter()
-    obs_d, _ = env.reset(seed=seed)
+    obs = env.reset_arrays(seed=seed)
     agents = list(env.possible_agents)
     n = len(agents)
     sim = env.sim
@@ -185,7 +191,6 @@ def run_episode(policy: str, seed: int, env_kwargs: dict[str, Any], model_path: 
     drive_toward = 0.0  # Σ action · (heading to the huddle) over agent-steps
     series = [_series_row(sim)]
     next_record = record_every
-    obs = np.stack([obs_d[a] for a in agents])
     while env.agents:
         acts = act_fn(obs)
         eff = np.clip(acts, -1.0, 1.0)  # the drive the env applies: clipped, then capped at norm 1
@@ -193,12 +198,11 @@ def run_episode(policy: str, seed: int, env_kwargs: dict[str, Any], model_path: 
         eff = eff / np.maximum(norm, 1.0)[:, None]
         drive_norm += float(np.minimum(norm, 1.0).sum())
         drive_toward += float(np.sum(eff * obs[:, OBS_HEAD_X:OBS_HEAD_Y + 1]))
-        obs_d, rew, _, _, infos = env.step({a: acts[i] for i, a in enumerate(agents)})
-        obs = np.stack([obs_d[a] for a in agents])
-        reward += np.fromiter((rew[a] for a in agents), float, n)
-        energy += np.fromiter((infos[a]["energy_lost_j"] for a in agents), float, n)
-        dist += np.fromiter((infos[a]["distance_m"] for a in agents), float, n)
-        tnz_steps += sum(infos[a]["in_tnz"] for a in agents)
+        obs, rew, _, e, d = env.step_arrays(acts, follow_rule=follow)
+        reward += rew
+        energy += e
+        dist += d
+        tnz_steps += int(env.info_arrays(e, d)["in_tnz"].sum())
         steps += 1
         if sim.time >= next_record - 1e-9:
             series.append(_series_row(sim))

@@ -78,8 +78,10 @@ METRICS = ["heat_loss_w", "deviant_heat_loss_w", "resident_heat_loss_w", "devian
            "walking_speed_median", "walking_speed_p90", "moving_fraction", "heat_loss_gini", "boundary_share",
            *DYNAMICS_COLUMNS, "simulated_s", "wall_s"]
 CSV_COLUMNS = ["condition", "train_seed", "eval_seed", "checkpoint", *METRICS]
-#: config keys a resumed run may change (where things run and go, not what is computed)
-RESUME_FREE = ("out", "results_dir", "jobs", "comment", "scene_candidates", "scene_pilot_seeds", "cost_timesteps")
+#: config keys a resumed run may change: where things go, how many processes, and which conditions (each
+#: training run and episode is keyed by its condition and seeds, so adding one reuses the others)
+RESUME_FREE = ("out", "results_dir", "jobs", "comment", "scene_candidates", "scene_pilot_seeds", "cost_timesteps",
+               "conditions")
 #: fraction of the birds in the largest huddle that counts as formed
 FORMED_FRACTION = 0.9
 
@@ -203,17 +205,13 @@ def _learned(model: str):
 def make_policy(env, seed: int, residents: str, deviant: str | None = None, model: str | None = None):
     """``obs (N, 10) -> actions (N, 2)``: every bird follows ``residents``, bird 0 ``deviant`` if given.
 
-    Policies: ``learned`` (the saved model at ``model``, deterministic), ``rule`` (b(T_wc) ê with the env's
-    scene), ``random`` (uniform, its own stream seeded 10 000 + seed), ``still``.
+    Policies: ``learned`` (the saved model at ``model``, deterministic), ``rule`` (the scene's built-in
+    rule: its rows are placeholders, :func:`follow_rule_mask` hands those birds to the simulation, which
+    re-evaluates the rule every coupling step, relocation included), ``random`` (uniform, its own stream
+    seeded 10 000 + seed), ``still``.
     """
-    from huddle_env.observations import rule_action
-
-    behaviour = env.scene.behaviour
-
     def one(name: str):
-        if name == "rule":
-            return lambda obs: rule_action(obs, behaviour)
-        if name == "still":
+        if name in ("rule", "still"):
             return lambda obs: np.zeros((obs.shape[0], 2), dtype=np.float32)
         if name == "random":
             rng = np.random.default_rng(10_000 + seed)
@@ -234,6 +232,14 @@ def make_policy(env, seed: int, residents: str, deviant: str | None = None, mode
         act[0] = dev(obs[:1])[0]
         return act
     return mixed
+
+
+def follow_rule_mask(n: int, residents: str, deviant: str | None = None) -> np.ndarray | None:
+    """(n,) booleans: the birds that follow the built-in rule (bird 0 is the deviant); None if none do."""
+    mask = np.full(n, residents == "rule")
+    if deviant is not None:
+        mask[0] = deviant == "rule"
+    return mask if mask.any() else None
 
 
 def dynamics_outcomes(times: np.ndarray, positions: np.ndarray) -> dict[str, float]:
@@ -287,9 +293,10 @@ def run_episode(env_kw: dict[str, Any], seed: int, residents: str, deviant: str 
     series = [_series_row(sim)]
     times, pos = [sim.time], [sim.positions.copy()]
     next_record = record_every
+    follow = follow_rule_mask(n, residents, deviant)
     while True:
         act = policy(obs)
-        obs, rew, trunc, e, d = env.step_arrays(act)
+        obs, rew, trunc, e, d = env.step_arrays(act, follow_rule=follow)
         steps += 1
         energy += e
         reward += rew

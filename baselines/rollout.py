@@ -1,4 +1,9 @@
-"""Roll out the article's rule through the PettingZoo env and write what happened.
+"""Roll out the scene's built-in rule through the PettingZoo env and write what happened.
+
+Every bird follows the simulation's rule, re-evaluated every coupling step (``step_arrays(...,
+follow_rule=...)``): the article's b(T_wc) ê and, with the default ``relocation_drive`` > 0, cold edge
+birds relocating round the huddle (``huddle_env.relocation``); ``--set relocation_drive=0`` gives the
+article's rule alone.
 
     huddle-rollout                                   # the paper scene, 200 penguins, 2 h, fast numerics
     huddle-rollout --full                            # the same on the article's grid (numerics "accurate", Δ = 0.25 m)
@@ -22,8 +27,6 @@ from huddle_env._cli import (SET_FORMAT, Parser, fail, json_ready, non_negative_
                              write_json)
 from huddle_env.huddle_v0 import parallel_env
 from huddle_env.scene import NUMERICS_PRESETS
-
-from huddle_env.policies import RulePolicy
 
 EPILOG = """\
 run time:
@@ -125,9 +128,8 @@ def main(argv: list[str] | None = None) -> dict:
     try:
         env = parallel_env(scene=args.scene, n_penguins=args.penguins, decision_interval=args.decision_interval,
                            render_mode=None, **overrides)
-        policy = RulePolicy(env.scene)
         t0 = time.perf_counter()
-        obs, _ = env.reset(seed=args.seed)  # places the birds: a region too small for them is bad input
+        env.reset(seed=args.seed)  # places the birds: a region too small for them is bad input
     except ValueError as err:
         fail(prog, str(err))
     out = Path(args.out)
@@ -153,9 +155,11 @@ def main(argv: list[str] | None = None) -> dict:
         bar = tqdm(total=env.max_cycles, unit="step", desc=f"rule rollout N={args.penguins}", mininterval=0.5)
     next_record = args.record_every
     total_reward = np.zeros(env.scene.penguins.n_penguins)
+    idle = np.zeros((env.scene.penguins.n_penguins, 2))  # placeholders: every bird follows the built-in rule
+    everyone = np.ones(env.scene.penguins.n_penguins, dtype=bool)
     while env.agents:
-        obs, rew, term, trunc, infos = env.step(policy.act(obs))
-        total_reward += np.array([rew[a] for a in env.possible_agents if a in rew])
+        _, rew, _, _, _ = env.step_arrays(idle, follow_rule=everyone)
+        total_reward += rew
         if sim.time >= next_record - 1e-9:
             rows.append(sim.metrics())
             next_record += args.record_every

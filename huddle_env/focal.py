@@ -1,7 +1,8 @@
 """``HuddleFocal-v0``: one learning penguin among rule followers (Gymnasium).
 
-Penguin 0 is the agent; every other penguin follows the article's rule
-b(T_wc) ê, computed from its own observation (:func:`observations.rule_action`).
+Penguin 0 is the agent; every other penguin follows the scene's built-in rule
+(the article's b(T_wc) ê and, with ``relocation_drive`` > 0, relocation round
+the huddle), re-evaluated every coupling step as in a rollout.
 The question it serves: does a selfish deviant do better than the rule?
 Observation, action and reward are penguin 0's, as in
 :class:`~huddle_env.penguin_env.HuddleParallelEnv` (whose documentation holds
@@ -15,7 +16,6 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from . import observations as _obs
 from .penguin_env import HuddleParallelEnv
 
 
@@ -72,14 +72,26 @@ class HuddleFocalEnv(gym.Env):
     def step(self, action):
         if self._last_obs is None or not self._penv.agents:
             raise ValueError("step() called on a finished or un-reset episode; call reset() first")
-        behaviour = self._penv.scene.behaviour
-        stacked = np.stack([self._last_obs[a] for a in self._penv.agents])
-        rule = _obs.rule_action(stacked, behaviour)
-        actions = {a: rule[i] for i, a in enumerate(self._penv.agents)}
+        penv = self._penv
+        n = penv.sim.n_penguins
+        actions = {a: np.zeros(2, dtype=np.float32) for a in penv.agents}
         actions[self.focal] = action
-        obs, rew, term, trunc, infos = self._penv.step(actions)
-        self._last_obs = obs
-        return obs[self.focal], rew[self.focal], term[self.focal], trunc[self.focal], infos[self.focal]
+        drive = penv._actions_to_drive(actions)  # the focal action validated as the dict API does
+        obs_arr, rew, trunc, energy, dist = penv._advance(drive, self._followers(n))
+        i = penv.agent_name_mapping[self.focal]
+        info = penv._infos(energy, dist)[self.focal]
+        if trunc:
+            penv.agents = []
+        if penv.render_mode == "human":
+            penv.render()
+        obs = obs_arr[i]
+        self._last_obs = {self.focal: obs}
+        return obs, float(rew[i]), False, bool(trunc), info
+
+    def _followers(self, n: int) -> np.ndarray:
+        mask = np.ones(n, dtype=bool)
+        mask[self._penv.agent_name_mapping[self.focal]] = False
+        return mask
 
     def render(self):
         return self._penv.render()

@@ -249,11 +249,11 @@ class HuddleParallelEnv(ParallelEnv):
             self.render()
         return observations, rewards, terminations, truncations, infos
 
-    def _advance(self, drive: np.ndarray):
+    def _advance(self, drive: np.ndarray, follow_rule: np.ndarray | None = None):
         """One decision with a checked (N, 2) drive: (obs (N, 10) float32, rewards (N,), truncated,
         energy (N,) J, distance (N,) m). The dict API above and the array API below share it."""
         sim = self.sim
-        energy, dist = sim.steps(self.steps_per_decision, drive)
+        energy, dist = sim.steps(self.steps_per_decision, drive, follow_rule)
         self._cycles += 1
         rew = -(energy + self.walking_cost * dist) / self.energy_scale
         obs = _obs.build_observations(sim, self._bounds)
@@ -265,10 +265,14 @@ class HuddleParallelEnv(ParallelEnv):
         self._check_seed(seed)
         return self._new_episode(seed)
 
-    def step_arrays(self, actions: Any) -> tuple[np.ndarray, np.ndarray, bool, np.ndarray, np.ndarray]:
+    def step_arrays(self, actions: Any, follow_rule: Any = None
+                    ) -> tuple[np.ndarray, np.ndarray, bool, np.ndarray, np.ndarray]:
         """:meth:`step` for every agent at once, without the dicts (what a vectorised env calls).
 
         :param actions: (N, 2) real array, agent i in row i (clipped as :meth:`step` clips them).
+        :param follow_rule: optional (N,) booleans: agents that follow the scene's built-in rule (the
+            article's b(T_wc) ê and, with ``relocation_drive`` > 0, relocation round the huddle),
+            re-evaluated every coupling step as in a rollout; their rows of ``actions`` are ignored.
         :return: observations (N, 10) float32, rewards (N,) float64, truncated (one flag: every
             agent's episode ends together), heat lost (N,) J and distance walked (N,) m over the step.
             The same numbers :meth:`step` returns in its dicts, bit for bit. After truncation call
@@ -286,7 +290,12 @@ class HuddleParallelEnv(ParallelEnv):
         if not np.isfinite(drive).all():
             bad = int(np.argwhere(~np.isfinite(drive))[0, 0])
             raise ValueError(f"action of {self.possible_agents[bad]!r} holds NaN or inf: {act[bad].tolist()}")
-        obs, rew, trunc, energy, dist = self._advance(np.clip(drive, -1.0, 1.0))
+        if follow_rule is not None:
+            follow_rule = np.asarray(follow_rule)
+            if follow_rule.dtype != np.bool_ or follow_rule.shape != (n,):
+                raise ValueError(f"follow_rule must be a boolean array of shape ({n},) (one per agent); "
+                                 f"got dtype {follow_rule.dtype}, shape {follow_rule.shape}")
+        obs, rew, trunc, energy, dist = self._advance(np.clip(drive, -1.0, 1.0), follow_rule)
         if trunc:
             self.agents = []
         return obs, rew, trunc, energy, dist

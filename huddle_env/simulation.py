@@ -341,18 +341,36 @@ class Simulation:
         """
         self._step(self._next_rule_drive() if drive is None else self._validate_drive(drive))
 
-    def steps(self, n: int, drive: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    def steps(self, n: int, drive: np.ndarray | None = None,
+              follow_rule: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Advance ``n`` coupling steps with one drive (validated once; None: the rule, re-evaluated
-        every step) — what an environment's decision does. Returns the (N,) heat lost, J, and the
+        every step) — what an environment's decision does. ``follow_rule``: optional (N,) booleans, the
+        birds that follow the built-in rule (relocation included), re-evaluated every step, whatever
+        their row of ``drive`` holds; the others keep ``drive``. Returns the (N,) heat lost, J, and the
         (N,) distance walked, m, summed over the ``n`` steps (the same sums as adding
         ``last_step_energy`` / ``last_step_distance`` after each :meth:`step`)."""
         if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
             raise ValueError(f"n must be an integer >= 1 (coupling steps); got {n!r}")
         fixed = None if drive is None else self._validate_drive(drive)
+        mask = None
+        if follow_rule is not None and fixed is not None:
+            mask = np.asarray(follow_rule)
+            if mask.dtype != np.bool_ or mask.shape != (self.n_penguins,):
+                raise ValueError(f"follow_rule must be a boolean array of shape ({self.n_penguins},); "
+                                 f"got dtype {mask.dtype}, shape {mask.shape}")
+            if mask.all():
+                fixed, mask = None, None
+            elif not mask.any():
+                mask = None
         energy = np.zeros(self.n_penguins)
         dist = np.zeros(self.n_penguins)
         for _ in range(int(n)):
-            self._step(self._next_rule_drive() if fixed is None else fixed)
+            if mask is not None:
+                step_drive = fixed.copy()
+                step_drive[mask] = self._next_rule_drive()[mask]
+                self._step(step_drive)
+            else:
+                self._step(self._next_rule_drive() if fixed is None else fixed)
             energy += self.last_step_energy
             dist += self.last_step_distance
         return energy, dist

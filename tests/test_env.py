@@ -337,3 +337,36 @@ def test_density_observation_bound_is_independent_of_colony_size_and_holds():
         n_random = int(0.4 * (2 * h) ** 2 / (np.pi * d * d / 4))  # a crowded square of the kernel's size
         pts = _random_separated(n_random, (0.0, 2 * h, 0.0, 2 * h), d, rng)
         assert sph.density(pts, h).max() <= bound
+
+
+def test_follow_rule_birds_move_as_in_a_rollout():
+    """Agents handed to the built-in rule (``follow_rule``) move bit for bit as the simulation's own rollout
+    moves them (relocation on, the rule re-evaluated every coupling step); the others keep their action."""
+    kw = dict(scene="training", n_penguins=12, relocation_drive=0.05)
+    env = HuddleParallelEnv(**kw)
+    env.reset_arrays(seed=3)
+    n = env.sim.n_penguins
+    ref = HuddleParallelEnv(**kw)
+    ref.reset_arrays(seed=3)
+    for _ in range(4):
+        env.step_arrays(np.full((n, 2), 0.7), follow_rule=np.ones(n, dtype=bool))
+        ref.sim.steps(ref.steps_per_decision)
+    assert np.array_equal(env.sim.positions, ref.sim.positions)
+    assert np.array_equal(env.sim.heat.temperature, ref.sim.heat.temperature)
+    # one bird keeps its action: it walks where it is driven, the rest as the rule moves them
+    mask = np.ones(n, dtype=bool)
+    mask[0] = False
+    a = HuddleParallelEnv(**kw)
+    a.reset_arrays(seed=3)
+    b = HuddleParallelEnv(**kw)
+    b.reset_arrays(seed=3)
+    act = np.zeros((n, 2))
+    act[0] = (1.0, 0.0)
+    a.step_arrays(act, follow_rule=mask)
+    act[0] = (-1.0, 0.0)
+    b.step_arrays(act, follow_rule=mask)
+    assert a.sim.positions[0, 0] > b.sim.positions[0, 0]
+    with pytest.raises(ValueError, match="follow_rule"):
+        a.step_arrays(act, follow_rule=np.ones(n + 1, dtype=bool))
+    with pytest.raises(ValueError, match="follow_rule"):
+        a.step_arrays(act, follow_rule=np.ones(n))

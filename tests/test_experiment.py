@@ -191,7 +191,6 @@ def test_resuming_with_another_config_is_refused(protocol, tmp_path):
 
 
 def test_invasion_wiring_bird_zero_follows_the_deviant_policy(protocol):
-    from huddle_env.observations import rule_action
     from huddle_env.penguin_env import HuddleParallelEnv
 
     from agents.evaluate import LearnedPolicy
@@ -199,17 +198,22 @@ def test_invasion_wiring_bird_zero_follows_the_deviant_policy(protocol):
     p, _, _ = protocol
     env = HuddleParallelEnv(**ex.env_kwargs(p.scene))
     obs = env.reset_arrays(seed=7)
-    rule = rule_action(obs, env.scene.behaviour)
-    assert np.abs(rule).sum() > 0
-    act = ex.make_policy(env, 7, "still", "rule")(obs)
-    assert np.array_equal(act[0], rule[0]) and not act[1:].any()
+    n = obs.shape[0]
+    # rule birds are handed to the simulation's built-in rule; the others act
+    assert ex.follow_rule_mask(n, "still", None) is None
+    assert ex.follow_rule_mask(n, "rule", None).all()
+    m = ex.follow_rule_mask(n, "still", "rule")
+    assert m[0] and not m[1:].any()
+    m = ex.follow_rule_mask(n, "rule", "learned")
+    assert not m[0] and m[1:].all()
+    assert not ex.make_policy(env, 7, "still", "rule")(obs).any()
     model = str(p.run_dir("learned", 0) / "model.zip")
     learned = LearnedPolicy(model)(obs)
     act = ex.make_policy(env, 7, "learned", "rule", model)(obs)
-    assert np.array_equal(act[0], rule[0]) and np.array_equal(act[1:], learned[1:])
+    assert np.array_equal(act[1:], learned[1:])
     focal = str(p.run_dir("focal", 10) / "model.zip")
     act = ex.make_policy(env, 7, "rule", "learned", focal)(obs)
-    assert np.array_equal(act[1:], rule[1:]) and np.array_equal(act[0], LearnedPolicy(focal)(obs[:1])[0])
+    assert np.array_equal(act[0], LearnedPolicy(focal)(obs[:1])[0])
 
 
 def test_boundary_share_counts_birds_near_an_edge():

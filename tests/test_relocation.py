@@ -108,7 +108,8 @@ def test_relocation_runs_are_reproducible_and_off_leaves_the_rule_alone():
     np.testing.assert_array_equal(a.relocating, b.relocating)
     off = Simulation(scene.replace(relocation_drive=0.0), seed=3)
     np.testing.assert_array_equal(off.rule_drive(), Simulation(Scene.training(
-        n_penguins=20, duration=30.0, placement="clump"), seed=3).rule_drive())
+        n_penguins=20, duration=30.0, placement="clump", relocation_drive=0.0, relocation_cohesion=0.0),
+        seed=3).rule_drive())
     assert not off.relocating.any()
 
 
@@ -124,3 +125,21 @@ def test_cohesion_is_the_least_inward_drive_of_huddle_birds_and_only_with_reloca
     off = Simulation(scene.replace(relocation_drive=0.0), seed=1)
     off.t_wc = np.zeros(off.n_penguins)
     assert not off.rule_drive().any()
+
+
+def test_relocation_leaves_birds_that_act_alone():
+    """Relocation is part of the built-in rule: an episode in which every bird acts (the caller's drive)
+    is bit for bit the same with it on or off."""
+    from huddle_env.penguin_env import HuddleParallelEnv
+
+    rng = np.random.default_rng(5)
+    acts = rng.uniform(-1.0, 1.0, (8, 16, 2))
+    out = []
+    for drive in (0.0, 0.05):
+        env = HuddleParallelEnv(scene="training", n_penguins=16, relocation_drive=drive, placement="clump")
+        env.reset_arrays(seed=2)
+        for a in acts:
+            env.step_arrays(a)
+        out.append((env.sim.positions.copy(), env.sim.heat.temperature.copy()))
+    np.testing.assert_array_equal(out[0][0], out[1][0])
+    np.testing.assert_array_equal(out[0][1], out[1][1])

@@ -82,7 +82,8 @@ def test_bodies_never_overlap_and_speed_is_capped_in_a_dense_run():
 
 
 def test_calm_warm_scene_nobody_moves():
-    sim = Simulation(small(wind_speed=0.0, air_temperature=5.0), seed=3)
+    # the article's rule alone (relocation's cohesion closes ranks even in the TNZ)
+    sim = Simulation(small(wind_speed=0.0, air_temperature=5.0, relocation_drive=0.0), seed=3)
     assert sim.wind is None  # a calm scene builds no wind solver
     start = sim.positions.copy()
     sim.run(until=30.0)
@@ -213,7 +214,7 @@ def test_birds_pressed_against_a_wall_stay_inside_and_apart():
 
 def test_wind_is_not_re_solved_while_nothing_moves():
     # warm air (inside the TNZ): nobody walks, so every scheduled refresh is skipped
-    sim = Simulation(small(air_temperature=0.0, wind_refresh_interval=5.0), seed=0)
+    sim = Simulation(small(air_temperature=0.0, wind_refresh_interval=5.0, relocation_drive=0.0), seed=0)
     u0 = sim.wind.u.copy()
     sim.run(until=30.0)
     assert sim.wind_refreshes == 0 and sim.wind_refreshes_skipped == 6
