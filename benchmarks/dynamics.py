@@ -256,7 +256,7 @@ def figures(by_model: dict, start: float, end: float, tag: str) -> None:
 
 
 #: the many-huddle scene: the local drive direction, birds spread over the whole field
-MANY_OVERRIDES = {"direction": "local", "placement_region": (1.0, 99.0, 1.0, 49.0)}
+MANY_OVERRIDES = {"direction": "local", "placement_region": (2.0, 98.0, 1.0, 49.0)}
 
 
 def many_huddles(models: list[tuple[str, dict]], seeds: list[int], minutes: float, tag: str) -> None:

@@ -108,9 +108,13 @@ class Domain(_Section):
     grid_spacing: float = _p(0.5, "m", "numerics", "grid spacing Δ of the wind and temperature grids: the fast preset's 0.5 m (benchmarks/results/runtime_vs_error.md); the article's 0.25 m (a penguin's size) is numerics='accurate' / 'reference'", "positive")
     side_walls: str = _p("slip", "-", "assumption", "south/north boundaries: free-slip walls, no-slip walls or periodic",
                          ("slip", "noslip", "periodic"))
+    open_boundary_margin: float = _p(2.0, "m", "numerics", "the birds' centres stay at least this far from the inflow (west) and outflow (east) boundaries, where the wind is prescribed: a bird standing on the inflow blocks the prescribed flow, and with periodic sides the wind solver blew up there (|v| = 157 m/s at the inflow corner, birds at x = 0.25 m, a training episode of the selfish experiment; tests/test_simulation.py); never below the body radius", "nonneg")
 
     def __post_init__(self) -> None:
         super().__post_init__()
+        if not self.open_boundary_margin < 0.5 * self.length_x:
+            raise ValueError(f"open_boundary_margin must be < length_x / 2 = {0.5 * self.length_x} m; "
+                             f"got {self.open_boundary_margin} m")
         for name, length in (("length_x", self.length_x), ("length_y", self.length_y)):
             n = length / self.grid_spacing
             if abs(n - round(n)) > 1e-9 * max(1.0, n):
@@ -270,6 +274,10 @@ class Scene:
         lx, ly = self.domain.length_x, self.domain.length_y
         if x0 < 0 or y0 < 0 or x1 > lx or y1 > ly:
             raise ValueError(f"placement_region {self.penguins.placement_region} must lie inside the domain [0, {lx}] x [0, {ly}] m")
+        m = self.domain.open_boundary_margin
+        if x0 < m or x1 > lx - m:
+            raise ValueError(f"placement_region {self.penguins.placement_region} must keep x within [{m}, {lx - m}] m "
+                             f"(open_boundary_margin = {m} m from the inflow and outflow)")
 
     def __getattr__(self, name: str) -> Any:
         # only called when ordinary lookup fails: a flat parameter name reads its section's field

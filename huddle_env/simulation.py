@@ -59,9 +59,10 @@ def check_positions(scene: Scene, x: np.ndarray, name: str = "positions") -> np.
     if not np.all(np.isfinite(x)):
         raise ValueError(f"{name} must be finite (m)")
     r = p.body_radius
-    if x[:, 0].min() < r or x[:, 0].max() > d.length_x - r or x[:, 1].min() < r or x[:, 1].max() > d.length_y - r:
-        raise ValueError(f"{name} must keep every body inside the domain: centres within "
-                         f"[{r}, {d.length_x - r}] x [{r}, {d.length_y - r}] m")
+    mx = max(r, d.open_boundary_margin)
+    if x[:, 0].min() < mx or x[:, 0].max() > d.length_x - mx or x[:, 1].min() < r or x[:, 1].max() > d.length_y - r:
+        raise ValueError(f"{name} must keep every body inside the domain and off its open boundaries: centres "
+                         f"within [{mx}, {d.length_x - mx}] x [{r}, {d.length_y - r}] m")
     return x
 
 
@@ -186,10 +187,11 @@ class Simulation:
         self._chi = np.zeros(self.grid.shape)  # solid fraction of the bodies now (solid_fraction fills it)
         self._ramp_width = ramp_width_for_reach(p.solid_reach, self.grid.spacing)  # m, the χ ramp (solid_reach)
         r = p.body_radius
+        mx = max(r, d.open_boundary_margin)  # centres kept off the inflow and outflow
         self._bodies = BodyIntegrator(  # the body sub-steps in one compiled call (Verlet list inside)
             hard_core_distance=b.hard_core_distance, contact_distance=b.contact_distance,
             stiffness=b.contact_stiffness, max_speed=b.max_speed, damping_time=b.damping_time,
-            bounds=(r, d.length_x - r, r, d.length_y - r), skin=nm.neighbour_skin)
+            bounds=(mx, d.length_x - mx, r, d.length_y - r), skin=nm.neighbour_skin)
         self._zero_u = np.zeros((self.grid.nx + 1, self.grid.ny))
         self._zero_v = np.zeros((self.grid.nx, self.grid.ny + 1))
         self.heat = HeatSolver(self.grid, self._boundaries, diffusivity=a.eddy_diffusivity,

@@ -127,7 +127,8 @@ def test_birds_pressed_against_the_inflow_keep_the_wind_physical():
     NumericalInstabilityError; ``PENALTY_PRESSURE_FACTOR = inf`` shows it)."""
     from huddle_env.penguin_env import HuddleParallelEnv
 
-    env = HuddleParallelEnv(scene="training", n_penguins=30, decision_interval=5.0)
+    # open_boundary_margin 0: the bodies may reach the inflow face (the solver's refill is what is tested)
+    env = HuddleParallelEnv(scene="training", n_penguins=30, decision_interval=5.0, open_boundary_margin=0.0)
     env.reset(seed=0)
     peak = 0.0
     for _ in range(24):
@@ -144,7 +145,7 @@ def test_random_birds_against_the_inflow_corner_keep_the_wind_physical():
     from huddle_env.policies import RandomPolicy
     from huddle_env.penguin_env import HuddleParallelEnv
 
-    env = HuddleParallelEnv(scene="training", n_penguins=30)
+    env = HuddleParallelEnv(scene="training", n_penguins=30, open_boundary_margin=0.0)
     obs, _ = env.reset(seed=0)
     pol = RandomPolicy(0)
     peak = 0.0

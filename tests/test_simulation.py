@@ -262,3 +262,25 @@ def test_neighbour_list_reuse_gives_the_same_trajectory():
     np.testing.assert_array_equal(runs[1].positions, runs[0].positions)
     np.testing.assert_array_equal(runs[1].t_wc, runs[0].t_wc)
     assert 0 < runs[1].neighbour_builds < 0.5 * runs[1].n_steps * 5  # most sub-steps reuse the list
+
+
+def test_birds_stay_off_the_open_boundaries():
+    """Driven into the inflow or the outflow, the birds stop open_boundary_margin from it (a bird on the
+    inflow blocks the prescribed wind); the side walls keep only the body radius."""
+    for drive, side in (((-1.0, 0.0), "west"), ((1.0, 0.0), "east"), ((0.0, 1.0), "north")):
+        scene = small(n_penguins=12, side_walls="periodic")
+        sim = Simulation(scene, seed=0)
+        sim.steps(90, np.tile(drive, (12, 1)))
+        x, y = sim.positions[:, 0], sim.positions[:, 1]
+        m, r = scene.domain.open_boundary_margin, scene.penguins.body_radius
+        assert x.min() >= m - 1e-12 and x.max() <= scene.domain.length_x - m + 1e-12
+        if side == "west":
+            assert x.min() < m + 0.5  # they did reach it
+        elif side == "east":
+            assert x.max() > scene.domain.length_x - m - 0.5
+        else:
+            assert y.max() > scene.domain.length_y - r - 0.5
+    with pytest.raises(ValueError, match="open_boundary_margin"):
+        small(placement_region=(1.0, 10.0, 2.0, 8.0))
+    with pytest.raises(ValueError, match="open_boundary_margin"):
+        small(open_boundary_margin=25.0)
