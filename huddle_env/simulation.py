@@ -286,7 +286,12 @@ class Simulation:
     def local_density(self) -> np.ndarray:
         """(N,) SPH density with the perception smoothing length h, birds/m²."""
         if self._density is None:
-            self._density = sph.density(self.positions, self.scene.behaviour.smoothing_length)
+            if self.n_penguins <= sph.DIRECT_DENSITY_MAX_N:  # sph.density's compiled path, without its checks
+                self._density = np.empty(self.n_penguins)
+                sph._density_direct(np.ascontiguousarray(self.positions), np.ones(self.n_penguins), self.scene.behaviour.smoothing_length,
+                                    self._density)
+            else:
+                self._density = sph.density(self.positions, self.scene.behaviour.smoothing_length)
         return self._density
 
     def rule_drive(self) -> np.ndarray:
@@ -402,23 +407,47 @@ class Simulation:
                 self.wind_refreshes += 1
                 self._inflow_changed = False  # re-solved every step anyway
             elif self.time >= self._next_refresh - 1e-9 or self._inflow_changed:
-                moved = float(np.max(np.abs(self.positions - self._refreshed_at))) if self.n_penguins else 0.0
-                if moved > nm.wind_refresh_tolerance or nm.wind_refresh_tolerance == 0.0 or self._inflow_changed:
-                    self._inflow_changed = False
-                    self.wind.set_solid(self._chi)
-                    if nm.wind_settle_time > 0:
-                        self.wind.advance(nm.wind_settle_time)
-                    if nm.wind_settle_passes > 0:  # damp the leak through the new obstacles
-                        self.wind.settle(nm.wind_settle_passes)
-                    self.wind_refreshes += 1
-                    self._refreshed_at[...] = self.positions
-                else:  # nothing the wind sees has changed: keep the field
+                if self._inflow_changed or self._wind_sees_a_change():
+                    self._refresh_wind()
+                else:  # nothing the wind sees has changed (to the tolerances): keep the field
                     self.wind_refreshes_skipped += 1
                 while self._next_refresh <= self.time + 1e-9:
                     self._next_refresh += nm.wind_refresh_interval
         self._update_exposure()
         if self._recording is not None and self.time >= self._recording.next_time - 1e-9:
             self._record_now()
+
+    def solid_change(self) -> float:
+        """Relative L1 change of the solid fraction since the wind last saw it: Σ|χ − χ_wind| / Σ χ_wind
+        (0 in a calm scene or with no solid; what ``wind_refresh_solid_tolerance`` is compared with)."""
+        if self.wind is None:
+            return 0.0
+        seen = self.wind.solid
+        total = float(seen.sum())
+        return float(np.abs(self._chi - seen).sum()) / total if total > 0.0 else 0.0
+
+    def _wind_sees_a_change(self) -> bool:
+        """Whether a scheduled refresh is needed: some bird moved more than ``wind_refresh_tolerance`` since
+        the last one and (with ``wind_refresh_solid_tolerance`` > 0) the solid fraction changed by more than
+        that fraction (:meth:`solid_change`); a tolerance of 0 does not skip."""
+        nm = self.scene.numerics
+        moved = float(np.max(np.abs(self.positions - self._refreshed_at))) if self.n_penguins else 0.0
+        if not (moved > nm.wind_refresh_tolerance or nm.wind_refresh_tolerance == 0.0):
+            return False
+        return nm.wind_refresh_solid_tolerance == 0.0 or self.solid_change() > nm.wind_refresh_solid_tolerance
+
+    def _refresh_wind(self) -> None:
+        """Re-solve the wind round the bodies now: the new obstacle mask, ``wind_settle_time`` of marching and
+        ``wind_settle_passes`` leak-damping passes (a scheduled refresh, or a forced one)."""
+        nm = self.scene.numerics
+        self._inflow_changed = False
+        self.wind.set_solid(self._chi)
+        if nm.wind_settle_time > 0:
+            self.wind.advance(nm.wind_settle_time)
+        if nm.wind_settle_passes > 0:  # damp the leak through the new obstacles
+            self.wind.settle(nm.wind_settle_passes)
+        self.wind_refreshes += 1
+        self._refreshed_at[...] = self.positions
 
     @property
     def neighbour_builds(self) -> int:

@@ -337,3 +337,25 @@ def test_density_observation_bound_is_independent_of_colony_size_and_holds():
         n_random = int(0.4 * (2 * h) ** 2 / (np.pi * d * d / 4))  # a crowded square of the kernel's size
         pts = _random_separated(n_random, (0.0, 2 * h, 0.0, 2 * h), d, rng)
         assert sph.density(pts, h).max() <= bound
+
+
+@pytest.mark.parametrize("direction", ["global", "local"])
+def test_observations_are_the_checked_functions_values_bit_for_bit(direction):
+    """build_observations reads the heading, the distance and the density from the Simulation's own state
+    without the public functions' checks: the same numbers as huddle_target and sph.density give."""
+    from huddle_env import sph
+    from huddle_env.observations import build_observations, huddle_target, observation_bounds
+
+    env = HuddleParallelEnv(**TINY_ENV, direction=direction)
+    env.reset(seed=3)
+    for _ in range(3):
+        env.step_arrays(np.full((env.sim.n_penguins, 2), 0.5))
+    sim = env.sim
+    low, high = observation_bounds(sim.scene)
+    e, dist = huddle_target(sim.positions, sim.scene.behaviour)
+    rho = sph.density(sim.positions, sim.scene.behaviour.smoothing_length)
+    obs = build_observations(sim)
+    np.testing.assert_array_equal(obs[:, 6:8], np.clip(e, low[6:8], high[6:8]).astype(np.float32))
+    np.testing.assert_array_equal(obs[:, 8], np.clip(dist, low[8], high[8]).astype(np.float32))
+    np.testing.assert_array_equal(sim.local_density, rho)
+    np.testing.assert_array_equal(obs[:, 9], np.clip(rho, low[9], high[9]).astype(np.float32))

@@ -26,6 +26,24 @@ def test_training_preset_is_smaller():
     assert t.name == "training"
 
 
+def test_training_scene_takes_the_training_numerics_and_fast_gives_the_field_defaults_back():
+    """Scene.training's default is numerics="training"; numerics="fast" (built with it, or replaced onto it)
+    gives the scene with every numerical field at its default, the same as built before that preset existed;
+    any preset applied over another leaves none of the other's fields behind."""
+    from huddle_env.penguin_env import HuddleParallelEnv
+    from huddle_env.scene import NUMERICS_PRESETS
+
+    t = Scene.training()
+    assert NUMERICS_PRESETS["training"] and all(t.get(k) == v for k, v in NUMERICS_PRESETS["training"].items())
+    fast = Scene(name="training").replace(length_x=40.0, length_y=20.0, placement_region=(8.0, 26.0, 4.0, 16.0),
+                                          duration=1800.0, wind_spinup_time=16.0, n_penguins=30)
+    assert Scene.training(numerics="fast") == fast == t.replace(numerics="fast") != t
+    assert HuddleParallelEnv(scene="training", numerics="fast").scene == fast
+    for name in NUMERICS_PRESETS:
+        assert t.replace(numerics=name) == fast.replace(numerics=name) == Scene.training(numerics=name)
+    assert Scene.training(numerics="fast", heat_every=3).numerics.heat_every == 3  # fields beside a preset win
+
+
 def test_every_field_has_unit_source_and_doc():
     allowed = {"article", "field data", "assumption", "calibration", "numerics"}
     for _, cls in SECTIONS:

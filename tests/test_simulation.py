@@ -224,6 +224,76 @@ def test_wind_is_not_re_solved_while_nothing_moves():
     assert cold.wind_refreshes >= 5
 
 
+#: m/s: the worst felt-wind miss (RMS over birds) of a skip of the χ test against a forced refresh, measured on the
+#: training scene at wind_refresh_solid_tolerance 0.03 (benchmarks/results/training_numerics.md)
+SKIP_FELT_WIND_RMS = 0.268
+
+
+def _creeping(tolerance, **kw):
+    """A run whose birds creep (0.2 mm/s): every scheduled refresh sees bodies moved (the displacement test
+    off), the solid fraction changing a little at a time."""
+    sim = Simulation(small(air_temperature=-30.0, wind_refresh_interval=5.0, wind_refresh_tolerance=0.0,
+                           wind_refresh_solid_tolerance=tolerance, **kw), seed=2)
+    return sim, np.tile([4e-4, 0.0], (sim.n_penguins, 1))  # 2e-4 m/s² along the wind: terminal speed 0.2 mm/s
+
+
+def test_solid_tolerance_skips_a_refresh_only_while_the_solid_changed_less():
+    """wind_refresh_solid_tolerance: a scheduled refresh is skipped exactly while Σ|Δχ|/Σχ since the last one
+    is at most the tolerance; a skip reuses the field as it is; the heat budget closes as ever."""
+    tol = 0.01
+    sim, drive = _creeping(tol)
+    skips = refreshes = 0
+    for _ in range(120):
+        u0, before = sim.wind.u.copy(), (sim.wind_refreshes, sim.wind_refreshes_skipped)
+        sim.step(drive)
+        if sim.wind_refreshes_skipped > before[1]:
+            skips += 1
+            assert 0.0 < sim.solid_change() <= tol
+            np.testing.assert_array_equal(sim.wind.u, u0)  # the field is reused untouched
+        elif sim.wind_refreshes > before[0]:
+            refreshes += 1
+            assert sim.solid_change() == 0.0  # the wind now sees the bodies where they are
+            np.testing.assert_array_equal(sim.wind.solid, sim.solid)
+    assert skips >= 5 and refreshes >= 2  # both branches ran: the criterion both skips and refreshes
+    b = sim.heat.budget
+    assert abs(b["released"] - b["stored_change"] - b["boundary_outflow"] - b["vertical_loss"]) < 1e-9 * b["released"]
+    assert b["released"] + sim.heat_pending == pytest.approx(sim.energy_lost.sum(), rel=1e-12)
+
+
+def test_solid_tolerance_zero_refreshes_on_schedule_and_the_test_changes_nothing_before_it_skips():
+    """Off (0, the field default) every due refresh fires; on, the run is the same bit for bit until its first skip."""
+    (a, drive), (b, _) = _creeping(0.0), _creeping(0.01)
+    same_until_skip = True
+    for _ in range(30):
+        a.step(drive)
+        b.step(drive)
+        if b.wind_refreshes_skipped == 0:
+            same_until_skip &= bool(np.array_equal(a.positions, b.positions)
+                                    and np.array_equal(a.exposure_wind_speed, b.exposure_wind_speed))
+    assert a.wind_refreshes_skipped == 0 and a.wind_refreshes == 6  # every 5 s of 30 s
+    assert b.wind_refreshes_skipped > 0 and same_until_skip
+
+
+def test_a_skipped_refresh_leaves_the_felt_wind_of_a_forced_one_to_the_measured_bound():
+    """At a skip the felt wind differs from a refresh forced on a copy by less than the worst miss measured on
+    the training scene at the preset's tolerance (benchmarks/results/training_numerics.md); a refresh's own
+    change with the bodies unmoved (an unsteady wake advanced) is part of it."""
+    import copy
+
+    tol = 0.01
+    sim, drive = _creeping(tol)
+    worst = 0.0
+    for _ in range(120):
+        skipped = sim.wind_refreshes_skipped
+        sim.step(drive)
+        if sim.wind_refreshes_skipped > skipped:
+            forced = copy.deepcopy(sim)
+            forced._refresh_wind()
+            forced._update_exposure()
+            worst = max(worst, float(np.sqrt(np.mean((forced.exposure_wind_speed - sim.exposure_wind_speed) ** 2))))
+    assert 0.0 < worst <= SKIP_FELT_WIND_RMS
+
+
 def test_warm_start_from_another_runs_state_on_another_grid():
     src = Simulation(small(air_temperature=-30.0), seed=2)
     src.run(until=30.0)

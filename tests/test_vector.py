@@ -120,10 +120,11 @@ def test_an_instability_in_a_worker_reaches_the_parent_as_itself():
     copy = pickle.loads(pickle.dumps(err))
     assert type(copy) is NumericalInstabilityError and str(copy) == str(err)
     assert (copy.field, copy.time, copy.index, copy.position, copy.hint) == ("wind u", 12.5, (3, 4), (1.5, 2.0), "h")
-    broken = HuddleParallelEnv(**TINY_ENV)
+    kw = dict(TINY_ENV, heat_every=5)  # a temperature step within the 6 one-second decisions of the episode
+    broken = HuddleParallelEnv(**kw)
     broken.reset(seed=0)
     broken.sim.heat._T[2, 2] = np.nan  # a non-finite air temperature: the next step must stop, naming it
-    with HuddleVectorEnv(2, num_workers=2, **TINY_ENV) as venv:
+    with HuddleVectorEnv(2, num_workers=2, **kw) as venv:
         venv.reset(seed=0)
         venv.set_attr(1, "sim", broken.sim)  # pickled into worker 1
         with pytest.raises(NumericalInstabilityError, match="became unstable") as info:
