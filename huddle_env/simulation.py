@@ -3,7 +3,8 @@
 One coupling step (``Scene.numerics.coupling_dt``), in the article's order
 (Fig. 5):
 
-1. wind refresh, if due: the obstacle mask χ is rebuilt from the bodies and
+1. wind refresh, if due (and unless nothing the wind sees has changed:
+   ``wind_refresh_tolerance``, ``wind_refresh_solid_tolerance``): the obstacle mask χ is rebuilt from the bodies and
    the wind advanced for ``wind_settle_time`` (or, in the reference
    configuration, ``wind_refresh_interval = 0``, time-marched every step);
 2. exposure: air temperature T_i at each penguin, wind speed V_i averaged on a
@@ -288,8 +289,8 @@ class Simulation:
         if self._density is None:
             if self.n_penguins <= sph.DIRECT_DENSITY_MAX_N:  # sph.density's compiled path, without its checks
                 self._density = np.empty(self.n_penguins)
-                sph._density_direct(np.ascontiguousarray(self.positions), np.ones(self.n_penguins), self.scene.behaviour.smoothing_length,
-                                    self._density)
+                sph._density_direct(np.ascontiguousarray(self.positions), np.ones(self.n_penguins),
+                                    self.scene.behaviour.smoothing_length, self._density)
             else:
                 self._density = sph.density(self.positions, self.scene.behaviour.smoothing_length)
         return self._density
