@@ -1,8 +1,9 @@
 """Grid convergence of the 2-h outcome: the paper scene on Δ = 1, 0.5, 0.25, 0.125 m.
 
-    python benchmarks/convergence_2h.py                                  # N = 200, seeds 0 1 2, all grids
-    python benchmarks/convergence_2h.py --grids 0.125 --seeds 0          # one cell (resumable)
-    python benchmarks/convergence_2h.py --model metric --set solid_ramp_width=0.5
+    python benchmarks/convergence_2h.py --model rule --set relocation_drive=0    # N = 200, seeds 0 1 2, all grids
+    python benchmarks/convergence_2h.py --model relocation --set relocation_drive=0.05 --grids 0.125 --seeds 0
+    python benchmarks/convergence_2h.py --model cells --set relocation_drive=0 --set solid_reach=0 \
+        --set exposure_offset=0
     python benchmarks/convergence_2h.py --report                         # only rewrite the .md and figure
 
 Each cell (model, N, Δ, seed) is one 2-h run of ``Scene.paper(n_penguins=N, grid_spacing=Δ, **overrides)``
@@ -12,7 +13,10 @@ largest huddle and the heat budget (released, stored, carried out through the do
 formation time is the first minute at which one huddle holds 90 % of the birds (sampled every minute).
 Rows go to ``benchmarks/results/convergence_2h.csv`` as each cell finishes; a cell already there is
 skipped, so an interrupted sweep resumes. ``--model NAME`` labels a configuration given by ``--set``
-overrides (scene field names), so the same script measures a model change on the same footing.
+overrides (scene field names), so the same script measures a model change on the same footing; a
+model's overrides name every field that defines it (``rule``: relocation_drive=0, the article's rule
+alone; ``relocation``: relocation_drive=0.05), so its label holds whatever the scene defaults are.
+Without ``--model`` the run is labelled ``default``: the scene defaults of the code that ran it.
 ``--state-dir`` keeps each run's 60-min state (positions, air temperature) for warm restarts.
 
 The report (``convergence_2h.md`` and ``convergence_2h.png``) gives per model, N and time the
@@ -47,6 +51,8 @@ FIELDS = ["model", "overrides", "n", "grid", "seed", "time_min", "tnz_fraction",
           "largest_area_m2", "interior_t_exp", "mean_heat_loss_w", "fraction_in_largest", "formation_min",
           "released_mj", "stored_mj", "outflow_mj", "excess_6m_kkm2", "wall_s"]
 RECORD_EVERY_MIN = 15
+#: models reported first, in this order; the rest follow by name
+MODEL_ORDER = ("default", "rule", "relocation")
 
 
 def parse_value(text: str):
@@ -208,9 +214,13 @@ def _cell_text(cell: dict, grids: list[float], k: str) -> tuple[list[str], list[
     return txt, f
 
 
+def _model_key(model: str) -> tuple:
+    return (MODEL_ORDER.index(model) if model in MODEL_ORDER else len(MODEL_ORDER), model)
+
+
 def report(rows: list[dict]) -> str:
     means = cell_means(rows)
-    models = sorted({r["model"] for r in rows}, key=lambda m: (m != "default", m))
+    models = sorted({r["model"] for r in rows}, key=_model_key)
     over = {r["model"]: r["overrides"] for r in rows}
     lines = ["# Grid convergence of the 2-h outcome (`python benchmarks/convergence_2h.py`)", "",
              "Paper scene (100 m × 50 m, T_a = −25 °C, U = 5 m/s, random start), the default numerics except the "
@@ -261,7 +271,7 @@ def figure(rows: list[dict], path: Path) -> None:
 
     means = cell_means(rows)
     fig, axes = plt.subplots(2, 3, figsize=(13, 7.5))
-    models = sorted({r["model"] for r in rows}, key=lambda m: (m != "default", m))
+    models = sorted({r["model"] for r in rows}, key=_model_key)
     colours = ["tab:red", "tab:blue", "tab:green", "tab:purple", "tab:orange"]
     for ax, (k, (label, unit)) in zip(axes.ravel(), OUTCOMES.items()):
         for mi, model in enumerate(models):
