@@ -56,3 +56,15 @@ def test_a_model_label_keeps_its_overrides(argv, word, tmp_path, monkeypatch, ca
     assert exc.value.code == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and word in err
+
+
+def test_targets_table_compares_the_fast_grid_with_the_finest():
+    """One seed per grid, known values: the table gives the last halving and the 0.5 m grid against the
+    finest, each marked against its target."""
+    values = {1.0: (0.0, 1.0, 0.0), 0.5: (0.80, 3.0, 3.0), 0.25: (0.79, 2.9, 3.2), 0.125: (0.785, 2.8, 3.9)}
+    rows = [{"model": "m", "overrides": "", "n": 200.0, "grid": g, "seed": 0.0, "time_min": 120.0,
+             **{k: 1.0 for k in conv.OUTCOMES}, "tnz_fraction": tnz, "largest_density_per_m2": dens,
+             "interior_t_exp": interior} for g, (tnz, dens, interior) in values.items()]
+    line = [x for x in conv.report(rows).splitlines() if x.startswith("| `m` | 200 |")]
+    assert line == ["| `m` | 200 | 0.5 (1) / 0.25 (1) / 0.125 (1) | -0.5, met | +0.70, not met | +1.5, met "
+                    "| +7.1, not met | -0.90, met |"]
