@@ -265,10 +265,11 @@ def report(rows: list[dict]) -> str:
     return "\n".join(lines) + "\n"
 
 
-#: the 2-h targets: the last halving of Δ (TNZ points, interior °C) and the fast grid against the finest
+#: the 2-h targets: the last halving of Δ (TNZ points, interior °C) and a fast grid against the finest
 #: (TNZ points, hull density %, interior °C)
 TARGETS = {"last_tnz": 1.0, "last_interior": 0.5, "tnz": 2.0, "density": 5.0, "interior": 1.0}
-FAST_GRID = 0.5
+#: the grids a default could run on, each compared with the finest grid run
+FAST_GRIDS = (0.5, 0.25)
 
 
 def targets(means: dict, models: list[str]) -> list[str]:
@@ -280,30 +281,28 @@ def targets(means: dict, models: list[str]) -> list[str]:
     lines = ["## Against the targets, at 120 min", "",
              "Seed means (seeds per grid in brackets). The last halving: the change from the second finest to "
              f"the finest grid run (targets: TNZ within {t['last_tnz']:g} point, interior T_exp within "
-             f"{t['last_interior']:g} °C). The fast grid (Δ = {FAST_GRID:g} m) against the finest: TNZ within "
-             f"{t['tnz']:g} points, hull density within {t['density']:g} %, interior T_exp within "
-             f"{t['interior']:g} °C.", "",
-             "| model | N | grids (seeds) | last halving: TNZ (points) | last halving: interior (°C) "
-             f"| {FAST_GRID:g} m − finest: TNZ (points) | {FAST_GRID:g} m / finest: density (%) "
-             f"| {FAST_GRID:g} m − finest: interior (°C) |", "|---|---|---|---|---|---|---|---|"]
+             f"{t['last_interior']:g} °C). A fast grid against the finest: TNZ within {t['tnz']:g} points, "
+             f"hull density within {t['density']:g} %, interior T_exp within {t['interior']:g} °C.", "",
+             "| model | N | grids (seeds) | last halving: TNZ (points) | last halving: interior (°C) | fast grid "
+             "| fast − finest: TNZ (points) | fast / finest: density (%) | fast − finest: interior (°C) |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    tnz = lambda c: 100.0 * c["tnz_fraction"][0]
+    ti = lambda c: c["interior_t_exp"][0]
     for model in models:
         for n in sorted({nn for (m, nn, _t) in means if m == model}):
-            if (model, n, 120) not in means:
-                continue
-            cells = means[(model, n, 120)]
-            grids = sorted((g for g in cells if g <= FAST_GRID), reverse=True)
-            if len(grids) < 2 or grids[0] != FAST_GRID:
+            cells = means.get((model, n, 120), {})
+            grids = sorted((g for g in cells if g <= max(FAST_GRIDS)), reverse=True)
+            if len(grids) < 2:
                 continue
             fine, mid = cells[grids[-1]], cells[grids[-2]]
-            fast = cells[FAST_GRID]
-            tnz = lambda c: 100.0 * c["tnz_fraction"][0]
-            ti = lambda c: c["interior_t_exp"][0]
-            dens = 100.0 * (fast["largest_density_per_m2"][0] / fine["largest_density_per_m2"][0] - 1.0)
             used = " / ".join(f"{g:g} ({cells[g]['tnz_fraction'][2]})" for g in grids)
-            lines.append(f"| `{model}` | {n} | {used} | {cell(tnz(fine) - tnz(mid), t['last_tnz'], 1)} "
-                         f"| {cell(ti(fine) - ti(mid), t['last_interior'], 2)} "
-                         f"| {cell(tnz(fast) - tnz(fine), t['tnz'], 1)} | {cell(dens, t['density'], 1)} "
-                         f"| {cell(ti(fast) - ti(fine), t['interior'], 2)} |")
+            last = f"{cell(tnz(fine) - tnz(mid), t['last_tnz'], 1)} | {cell(ti(fine) - ti(mid), t['last_interior'], 2)}"
+            for g in (g for g in FAST_GRIDS if g in cells and g > grids[-1]):
+                fast = cells[g]
+                dens = 100.0 * (fast["largest_density_per_m2"][0] / fine["largest_density_per_m2"][0] - 1.0)
+                lines.append(f"| `{model}` | {n} | {used} | {last} | {g:g} m "
+                             f"| {cell(tnz(fast) - tnz(fine), t['tnz'], 1)} | {cell(dens, t['density'], 1)} "
+                             f"| {cell(ti(fast) - ti(fine), t['interior'], 2)} |")
     return lines + [""]
 
 

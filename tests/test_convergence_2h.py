@@ -65,6 +65,7 @@ def test_targets_table_compares_the_fast_grid_with_the_finest():
     rows = [{"model": "m", "overrides": "", "n": 200.0, "grid": g, "seed": 0.0, "time_min": 120.0,
              **{k: 1.0 for k in conv.OUTCOMES}, "tnz_fraction": tnz, "largest_density_per_m2": dens,
              "interior_t_exp": interior} for g, (tnz, dens, interior) in values.items()]
-    line = [x for x in conv.report(rows).splitlines() if x.startswith("| `m` | 200 |")]
-    assert line == ["| `m` | 200 | 0.5 (1) / 0.25 (1) / 0.125 (1) | -0.5, met | +0.70, not met | +1.5, met "
-                    "| +7.1, not met | -0.90, met |"]
+    lines = [x for x in conv.report(rows).splitlines() if x.startswith("| `m` | 200 |")]
+    head = "| `m` | 200 | 0.5 (1) / 0.25 (1) / 0.125 (1) | -0.5, met | +0.70, not met"
+    assert lines == [head + " | 0.5 m | +1.5, met | +7.1, not met | -0.90, met |",
+                     head + " | 0.25 m | +0.5, met | +3.6, met | -0.70, met |"]
