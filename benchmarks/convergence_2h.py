@@ -270,6 +270,8 @@ def report(rows: list[dict]) -> str:
 TARGETS = {"last_tnz": 1.0, "last_interior": 0.5, "tnz": 2.0, "density": 5.0, "interior": 1.0}
 #: the grids a default could run on, each compared with the finest grid run
 FAST_GRIDS = (0.5, 0.25)
+#: shortcut models (cheaper stepping on a grid) -> the model whose finest grid they are measured against
+SHORTCUTS = {"relocation_quick": "relocation"}
 
 
 def targets(means: dict, models: list[str]) -> list[str]:
@@ -303,6 +305,24 @@ def targets(means: dict, models: list[str]) -> list[str]:
                 lines.append(f"| `{model}` | {n} | {used} | {last} | {g:g} m "
                              f"| {cell(tnz(fast) - tnz(fine), t['tnz'], 1)} | {cell(dens, t['density'], 1)} "
                              f"| {cell(ti(fast) - ti(fine), t['interior'], 2)} |")
+    short = [(m, b) for m, b in SHORTCUTS.items() if m in models and b in models]
+    if short:
+        lines += ["", "Shortcuts: a model with cheaper stepping on one grid against the finest grid of the model "
+                  "it shortens (same targets).", "",
+                  "| shortcut | against | N | grid (seeds) | − finest: TNZ (points) | / finest: density (%) "
+                  "| − finest: interior (°C) |", "|---|---|---|---|---|---|---|"]
+        for model, base in short:
+            for n in sorted({nn for (m, nn, _t) in means if m == model}):
+                cells, bcells = means.get((model, n, 120), {}), means.get((base, n, 120), {})
+                if not cells or not bcells:
+                    continue
+                fine = bcells[min(bcells)]
+                for g in sorted(cells, reverse=True):
+                    c = cells[g]
+                    dens = 100.0 * (c["largest_density_per_m2"][0] / fine["largest_density_per_m2"][0] - 1.0)
+                    lines.append(f"| `{model}` | `{base}` at {min(bcells):g} m | {n} | {g:g} m ({c['tnz_fraction'][2]}) "
+                                 f"| {cell(tnz(c) - tnz(fine), t['tnz'], 1)} | {cell(dens, t['density'], 1)} "
+                                 f"| {cell(ti(c) - ti(fine), t['interior'], 2)} |")
     return lines + [""]
 
 

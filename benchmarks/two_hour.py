@@ -31,6 +31,7 @@ RESULTS = ROOT / "benchmarks" / "results"
 
 from benchmarks._machine import machine  # noqa: E402
 from benchmarks._timing import time_calls, write_rows  # noqa: E402
+from huddle_env.scene import NUMERICS_PRESETS  # noqa: E402
 
 TARGET_S = 30.0
 
@@ -80,7 +81,7 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--penguins", type=int, default=200)
     ap.add_argument("--minutes", type=float, default=120.0)
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--numerics", default="fast", choices=["fast", "accurate", "article", "reference"])
+    ap.add_argument("--numerics", default="fast", choices=list(NUMERICS_PRESETS))
     ap.add_argument("--set", nargs="*", default=[], metavar="FIELD=VALUE", help="scene overrides (JSON values)")
     ap.add_argument("--tag", default="", help="suffix of the output file names")
     ap.add_argument("--child", default=None, help=argparse.SUPPRESS)

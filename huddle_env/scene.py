@@ -249,6 +249,10 @@ NUMERICS_PRESETS: dict[str, dict[str, Any]] = {
     "reference": {"grid_spacing": 0.25, "wind_advection": "limited", "coupling_dt": 0.02, "body_dt": 0.02,
                   "wind_refresh_interval": 0.0, "neighbour_skin": 0.0, **_ARTICLE_STEPPING},
     "training": {"heat_every": 20, "wind_settle_time": 0.5, "wind_refresh_solid_tolerance": 0.03},
+    # Δ = 0.25 m with the training preset's stepping: the paper scene's 2-h outcome within the targets of
+    # Δ = 0.125 m (model relocation_quick in benchmarks/results/convergence_2h.md), where Δ = 0.5 m is not
+    "converged": {"grid_spacing": 0.25, "heat_every": 20, "wind_settle_time": 0.5,
+                  "wind_refresh_solid_tolerance": 0.03},
 }
 
 SECTIONS = (("domain", Domain), ("air", Air), ("penguins", Penguins), ("behaviour", Behaviour), ("numerics", Numerics))
