@@ -828,16 +828,17 @@ def copy_models(p: Protocol, sels: dict, dest: Path) -> None:
     for (k, s), sel in sels.items():
         src = p.run_dir(k, s)
         model = src / sel["checkpoint"]
-        norm = src / (model.stem.replace("model", "vecnormalize", 1) + ".pkl")
-        files = [f for f in (model, norm, src / "config.json", src / "learning_curve.csv", src / "selection.json")
+        stem = model.stem.replace("model", "vecnormalize", 1)  # the normaliser's statistics: data, not pickle
+        norms = [src / (stem + ext) for ext in (".npz", ".json")]
+        files = [f for f in (model, *norms, src / "config.json", src / "learning_curve.csv", src / "selection.json")
                  if f.exists()]
         if sum(f.stat().st_size for f in files) > int(p.cfg["copy_models_max_bytes"]):
             continue
         d = dest / f"{k}_s{s}"
         d.mkdir(parents=True, exist_ok=True)
+        rename = {model.name: "model.zip", norms[0].name: "vecnormalize.npz", norms[1].name: "vecnormalize.json"}
         for f in files:
-            name = {model.name: "model.zip", norm.name: "vecnormalize.pkl"}.get(f.name, f.name)
-            shutil.copyfile(f, d / name)
+            shutil.copyfile(f, d / rename.get(f.name, f.name))
 
 
 def _plt():

@@ -128,7 +128,11 @@ def test_csv_schema_and_one_row_per_condition_training_seed_test_seed(protocol):
     assert "learned − rule" in md and "invasion: rule deviant" in md and "[" in md
     for fig in ("learning_curves", "outcomes", "snapshots"):
         assert (p.results / f"selfish_experiment_{fig}.png").stat().st_size > 0
-    assert (p.results / "selfish_experiment_models" / "learned_s0" / "model.zip").exists()
+    saved = p.results / "selfish_experiment_models" / "learned_s0"
+    assert (saved / "model.zip").exists() and not list(saved.glob("*.pkl"))
+    from agents.evaluate import LearnedPolicy  # the copy loads with its statistics, read as data
+
+    assert LearnedPolicy(saved).normaliser is not None
 
 
 def test_checkpoints_chosen_on_validation_and_speeds_recorded(protocol):
