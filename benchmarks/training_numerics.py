@@ -250,7 +250,7 @@ def paper(args) -> None:
     runs = [paper_run(tol, seed, args.hours) for seed in args.seeds for tol in (0.0, 0.03)]
     write_rows(RESULTS / "training_numerics_paper.csv", runs)
     lines = ["# The χ skip on the paper scene (`python benchmarks/training_numerics.py --paper`)", "",
-             f"Paper scene, N = 200, {args.hours:g} h under the rule, fast numerics with wind_refresh_solid_tolerance 0 "
+             f"Paper scene, N = 200, {args.hours:g} h under the built-in rule (the scene defaults: relocation on), fast numerics with wind_refresh_solid_tolerance 0 "
              f"(its default) and 0.03; seeds {' '.join(map(str, args.seeds))}; {machine()}, one process, shared "
              f"(load average before / after {load0:.1f} / {os.getloadavg()[0]:.1f}): CPU times are noisy.", "",
              "| seed | tolerance | CPU s | refreshes / skipped | TNZ at the end | heat loss per bird (W, mean) | hull density |",
