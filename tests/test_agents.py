@@ -235,7 +235,7 @@ def test_saved_statistics_normalise_as_vecnormalize_bit_for_bit(tmp_path):
     venv.close()
 
 
-@pytest.mark.parametrize("folder", ["experiment_shared_model"])
+@pytest.mark.parametrize("folder", ["selfish_experiment_models/learned_s0", "selfish_experiment_models/learned_capped_s0"])
 def test_committed_models_load_with_their_statistics(folder):
     from pathlib import Path
 
