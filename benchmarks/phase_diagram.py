@@ -38,6 +38,8 @@ sys.path.insert(0, str(ROOT))
 from benchmarks._machine import machine  # noqa: E402
 
 CSV = RESULTS / "phase_diagram.csv"
+#: the cells run the article's rule alone (relocation_drive 0): where the rule by itself makes one huddle
+RULE_ALONE = {"relocation_drive": 0.0}
 PANELS = [("one_huddle", "one huddle (fraction of seeds)", "{:.2f}", (0.0, 1.0), "Greens"),
           ("tnz_fraction", "TNZ fraction at 2 h", "{:.2f}", (0.0, 1.0), "viridis"),
           ("largest_density_per_m2", "hull density (birds/m²)", "{:.2f}", None, "magma"),
@@ -146,7 +148,7 @@ def plot(rows: list[dict]) -> list[Path]:
             ax.set_title(label, fontsize=9)
             fig.colorbar(im, ax=ax, shrink=0.8)
         seeds = sorted({int(r["seed"]) for r in rows if int(r["n_penguins"]) == n})
-        fig.suptitle(f"after 2 h, article's rule, paper scene, N = {n}, seeds {seeds}", fontsize=10)
+        fig.suptitle(f"after 2 h, article's rule alone, paper scene, N = {n}, seeds {seeds}", fontsize=10)
         path = RESULTS / f"phase_diagram_N{n}.png"
         fig.savefig(path, dpi=110)
         plt.close(fig)
@@ -172,7 +174,7 @@ def main(argv: list[str] | None = None) -> int:
 
         grid = {"air_temperature": args.temperatures, "wind_speed": args.winds, "n_penguins": args.penguins}
         try:
-            cells = sweep.make_cells(grid, args.seeds, scene="paper", minutes=args.minutes)
+            cells = sweep.make_cells(grid, args.seeds, scene="paper", minutes=args.minutes, base=RULE_ALONE)
         except ValueError as err:
             print(f"phase_diagram: {err}", file=sys.stderr)
             return 2
@@ -188,7 +190,7 @@ def main(argv: list[str] | None = None) -> int:
     ns = sorted({int(r["n_penguins"]) for r in rows})
     cpu = sum(float(r["wall_s"]) for r in rows)
     header = (f"# Phase diagram of the huddle after 2 h (`python benchmarks/phase_diagram.py`)\n\n"
-              f"Paper scene (100 m × 50 m, fast numerics), the article's rule, 120 simulated min per cell; "
+              f"Paper scene (100 m × 50 m, fast numerics), the article's rule alone (relocation_drive 0), 120 simulated min per cell; "
               f"{len(rows)} cells in `phase_diagram.csv` (N = {ns}); each cell one Ray task "
               f"(`huddle_env.sweep`), summed cell wall time {cpu / 60:.0f} min on {machine()} "
               f"(shared machine, load average {load0:.1f} at the last run).")

@@ -43,7 +43,7 @@ def main(argv: list[str] | None = None) -> None:
     from huddle_env import sweep
 
     grid = {"air_temperature": args.temperatures, "wind_speed": args.winds, "n_penguins": [args.penguins]}
-    cells = sweep.make_cells(grid, [0], scene="paper", minutes=args.minutes)
+    cells = sweep.make_cells(grid, [0], scene="paper", minutes=args.minutes, base={"relocation_drive": 0.0})
     load0 = os.getloadavg()[0]
     runs, tables = [], {}
     with tempfile.TemporaryDirectory() as tmp:
@@ -68,7 +68,7 @@ def main(argv: list[str] | None = None) -> None:
              f"{machine()}; load average before / after {load0:.1f} / {load1:.1f} — the machine was shared with "
              f"other jobs, so 2 workers did not get 2 free cores.", "",
              f"{len(cells)} cells: paper scene, N = {args.penguins}, T_a {args.temperatures} °C × "
-             f"U {args.winds} m/s, seed 0, {args.minutes:g} simulated min each, the article's rule. Wall time from "
+             f"U {args.winds} m/s, seed 0, {args.minutes:g} simulated min each, the article's rule alone (relocation_drive 0). Wall time from "
              f"an empty CSV, a fresh local Ray node included.", "",
              "| workers | cells | wall (s) | sum of cell wall times (s) | speed-up |", "|---|---|---|---|---|"]
     for r in runs:

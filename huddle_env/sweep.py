@@ -55,7 +55,7 @@ def rule_cell(cell: dict[str, Any]) -> dict[str, Any]:
     from huddle_env.simulation import Simulation
 
     t0 = time.perf_counter()
-    scene = Scene.preset(cell["scene"], **cell["fields"])
+    scene = Scene.preset(cell["scene"], **{**cell.get("base", {}), **cell["fields"]})
     sim = Simulation(scene, seed=cell["seed"])
     end = cell["minutes"] * 60.0
     every = cell["record_every"]
@@ -100,8 +100,10 @@ def parse_grid(items: list[str]) -> dict[str, list[Any]]:
 
 
 def make_cells(grid: dict[str, list[Any]], seeds: list[int], scene: str = "paper", minutes: float = 120.0,
-               record_every: float = 60.0) -> list[dict[str, Any]]:
-    """Every combination of the grid's values × seeds, each checked by building its scene (ValueError if bad)."""
+               record_every: float = 60.0, base: dict[str, Any] | None = None) -> list[dict[str, Any]]:
+    """Every combination of the grid's values × seeds, each checked by building its scene (ValueError if bad).
+    ``base``: scene fields every cell shares (not part of a cell's key in the rows file)."""
+    base = dict(base or {})
     from huddle_env.scene import Scene
 
     if not (isinstance(minutes, (int, float)) and math.isfinite(minutes) and minutes > 0):
@@ -115,10 +117,10 @@ def make_cells(grid: dict[str, list[Any]], seeds: list[int], scene: str = "paper
     cells = []
     for values in itertools.product(*(grid[n] for n in names)):
         fields = dict(zip(names, values))
-        Scene.preset(scene, **fields)  # a bad field or value fails here, before any task
+        Scene.preset(scene, **{**base, **fields})  # a bad field or value fails here, before any task
         for seed in seeds:
             cells.append({"scene": scene, "fields": fields, "seed": seed, "minutes": float(minutes),
-                          "record_every": float(record_every)})
+                          "record_every": float(record_every), "base": base})
     return cells
 
 

@@ -35,6 +35,17 @@ def test_cells_are_the_product_times_seeds():
         sweep.cell_key({"air_temperature": -40.0, "wind_speed": 5}, 1)
 
 
+def test_base_fields_reach_every_cell_but_not_its_key():
+    cells = sweep.make_cells({"wind_speed": [0, 5]}, [0], scene="training", minutes=1.0,
+                             base={"relocation_drive": 0.0})
+    assert all(c["base"] == {"relocation_drive": 0.0} for c in cells)
+    assert sweep.cell_key(cells[0]["fields"], 0) == sweep.cell_key({"wind_speed": 0}, 0)
+    with pytest.raises(ValueError, match="relocation_drive"):
+        sweep.make_cells({"wind_speed": [0]}, [0], scene="training", base={"relocation_drive": -1.0})
+    row = sweep.rule_cell({**cells[0], "minutes": 0.5, "record_every": 30.0})
+    assert row["simulated_s"] == pytest.approx(30.0)
+
+
 def test_cli_bad_field_is_one_line_exit_2(capsys, tmp_path):
     assert sweep.main(["--grid", "no_such_field=1", "--out", str(tmp_path / "s.csv")]) == 2
     err = capsys.readouterr().err.strip()
