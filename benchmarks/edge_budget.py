@@ -29,6 +29,8 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
+#: the model these results were measured on: the article's rule alone (relocation_drive 0)
+RULE_ALONE = {"relocation_drive": 0.0}
 sys.path.insert(0, str(ROOT))
 RESULTS = ROOT / "benchmarks" / "results"
 CSV = RESULTS / "edge_budget.csv"
@@ -68,7 +70,7 @@ def overrides_for(variant: str, grid: float) -> dict:
 
 def make_state() -> None:
     from huddle_env import Scene, Simulation
-    sim = Simulation(Scene.paper(n_penguins=200, grid_spacing=0.5, **CELLS), seed=0)
+    sim = Simulation(Scene.paper(n_penguins=200, grid_spacing=0.5, **RULE_ALONE, **CELLS), seed=0)
     sim.run(until=HOUR_S)
     np.savez_compressed(STATE, positions=sim.positions, air_temperature=sim.heat.temperature)
 
@@ -122,10 +124,10 @@ def child(spec: dict) -> list[dict]:
     from huddle_env.heat import HeatSolver
 
     st = np.load(STATE)
-    base = Scene.paper(n_penguins=200, grid_spacing=0.5)
+    base = Scene.paper(n_penguins=200, grid_spacing=0.5, **RULE_ALONE)
     src = HeatSolver(Grid(base.domain.shape, 0.5))
     src.reset(st["air_temperature"])
-    scene = Scene.paper(n_penguins=200, grid_spacing=spec["grid"], **spec["overrides"])
+    scene = Scene.paper(n_penguins=200, grid_spacing=spec["grid"], **{**RULE_ALONE, **spec["overrides"]})
     sim = Simulation(scene, seed=0, positions=st["positions"], air_temperature=src.sample)
     rows = []
     t = 0.0

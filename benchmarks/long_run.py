@@ -25,6 +25,8 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
+#: the model and numerics these results were measured on: the article's rule alone (relocation_drive 0), fast numerics
+RULE_ALONE = {"relocation_drive": 0.0, "numerics": "fast"}
 sys.path.insert(0, str(ROOT))
 
 from benchmarks._machine import machine  # noqa: E402
@@ -45,7 +47,7 @@ def _rss_bytes() -> int:
 def long_run(hours: float, chunk_s: float = 600.0, scene: Scene | None = None, seed: int = 0,
              log=None) -> list[dict]:
     """Run the training scene for ``hours`` simulated h; per chunk: budget closure, energy balance, memory."""
-    scene = scene or Scene.training(duration=hours * 3600.0)
+    scene = scene or Scene.training(duration=hours * 3600.0, **RULE_ALONE)
     sim = Simulation(scene, seed=seed)
     rows = []
     tracemalloc.start()
@@ -89,7 +91,7 @@ def main(argv: list[str] | None = None) -> None:
                                         flush=True))
     RESULTS.mkdir(parents=True, exist_ok=True)
     write_rows(RESULTS / "long_run.csv", rows)
-    sc = Scene.training()
+    sc = Scene.training(**RULE_ALONE)
     later = rows[1:] or rows
     lines = ["# Long run (`python benchmarks/long_run.py`)", "",
              f"Training scene ({sc.penguins.n_penguins} penguins, {sc.domain.length_x:g} m × {sc.domain.length_y:g} m at "

@@ -21,6 +21,8 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
+#: the model these results were measured on: the article's rule alone (relocation_drive 0)
+RULE_ALONE = {"relocation_drive": 0.0}
 sys.path.insert(0, str(ROOT))
 RESULTS = ROOT / "benchmarks" / "results"
 
@@ -40,7 +42,7 @@ def run(name: str, seed: int, n: int = 200) -> dict:
     from huddle_env import Scene, Simulation
     from huddle_env import metrics as M
 
-    sim = Simulation(Scene.paper(n_penguins=n, **CONFIGS[name][1]), seed=seed)
+    sim = Simulation(Scene.paper(n_penguins=n, **{**RULE_ALONE, **CONFIGS[name][1]}), seed=seed)
     t0 = time.perf_counter()
     formed = None
     while sim.time < sim.scene.numerics.duration - 1e-9:

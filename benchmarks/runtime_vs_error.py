@@ -44,6 +44,8 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
+#: the model these results were measured on: the article's rule alone (relocation_drive 0)
+RULE_ALONE = {"relocation_drive": 0.0}
 sys.path.insert(0, str(ROOT))
 RESULTS = ROOT / "benchmarks" / "results"
 
@@ -105,7 +107,7 @@ def warm_state(task: tuple[int, int]) -> dict:
     seed, n = task
     from huddle_env import Scene, Simulation
 
-    sim = Simulation(Scene.paper(n_penguins=n, **WARM_STATE), seed=seed)
+    sim = Simulation(Scene.paper(n_penguins=n, **{**RULE_ALONE, **WARM_STATE}), seed=seed)
     sim.run(until=WARM_FROM_MINUTES * 60.0)
     return {"seed": seed, "sim": sim, "tnz_fraction": sim.tnz_fraction()}
 
@@ -202,7 +204,7 @@ def _run_one(name: str, seed: int, n: int, minutes: float, warm) -> dict:
 
     overrides = CONFIGS[name][1] if warm is not None else {**COLD_BASE, **CONFIGS[name][1]}
     horizon = minutes * 60.0
-    scene = Scene.paper(n_penguins=n, duration=horizon, **overrides)
+    scene = Scene.paper(n_penguins=n, duration=horizon, **{**RULE_ALONE, **overrides})
     t0 = time.perf_counter()
     c0 = time.process_time()
     if warm is None:

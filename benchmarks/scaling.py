@@ -38,6 +38,8 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
+#: the model these results were measured on: the article's rule alone (relocation_drive 0)
+RULE_ALONE = {"relocation_drive": 0.0}
 RESULTS = ROOT / "benchmarks" / "results"
 sys.path.insert(0, str(ROOT))
 
@@ -67,7 +69,7 @@ def one_sim(spec: dict) -> dict:
 
     from huddle_env import Scene, Simulation
 
-    scene = Scene.paper(n_penguins=spec["n"], **spec["overrides"])
+    scene = Scene.paper(n_penguins=spec["n"], **{**RULE_ALONE, **spec["overrides"]})
     t0 = time.perf_counter()
     sim = Simulation(scene, seed=0)
     t_init = time.perf_counter() - t0

@@ -46,6 +46,8 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
+#: the model these results were measured on: the article's rule alone (relocation_drive 0)
+RULE_ALONE = {"relocation_drive": 0.0}
 sys.path.insert(0, str(ROOT))
 RESULTS = ROOT / "benchmarks" / "results"
 
@@ -79,7 +81,7 @@ def measure_colony(n: int, args) -> tuple[list[dict], dict]:
     from huddle_env import Scene, Simulation
     from huddle_env import metrics as M
 
-    scene = Scene.paper(n_penguins=n)  # scene defaults: fast numerics, the default leak-damping passes
+    scene = Scene.paper(n_penguins=n, **RULE_ALONE)  # scene defaults: fast numerics, the default leak-damping passes
     nm = scene.numerics
     if scene.air.wind_speed <= 0 or nm.wind_refresh_interval <= 0:
         raise SystemExit("wind_leak: needs a scene with wind and a refresh interval > 0")
