@@ -98,6 +98,10 @@ class _Section:
             object.__setattr__(self, f.name, _check(self.section, f, getattr(self, f.name)))
 
 
+#: the most grid cells a scene may have (about 160 MB per float64 field; the paper scene at Δ = 0.125 m has 3.2e5)
+MAX_GRID_CELLS = 20_000_000
+
+
 @dataclass(frozen=True)
 class Domain(_Section):
     """The rectangular domain and its grid. x runs along the wind (west → east)."""
@@ -121,6 +125,11 @@ class Domain(_Section):
                 raise ValueError(f"{name} = {length} m is not a whole number of grid_spacing = {self.grid_spacing} m")
             if round(n) < 4:
                 raise ValueError(f"{name} = {length} m gives {round(n)} cells; at least 4 are needed")
+        cells = round(self.length_x / self.grid_spacing) * round(self.length_y / self.grid_spacing)
+        if cells > MAX_GRID_CELLS:
+            raise ValueError(f"grid_spacing = {self.grid_spacing} m gives {cells:.3g} cells on {self.length_x} m x "
+                             f"{self.length_y} m; at most {MAX_GRID_CELLS:.3g} fit in memory (each field is one "
+                             f"float64 per cell, the solvers hold tens of them)")
 
     @property
     def shape(self) -> tuple[int, int]:

@@ -790,3 +790,13 @@ def test_aec_env_refuses_a_bad_action_at_its_own_turn():
     assert env.agent_selection == "penguin_0" and np.isfinite(env.unwrapped.sim.positions).all()
     with pytest.raises(ValueError, match="shape"):
         env.step(np.zeros(3, np.float32))
+
+
+def test_a_grid_too_fine_for_memory_is_refused_before_any_allocation():
+    from huddle_env.scene import MAX_GRID_CELLS
+
+    with pytest.raises(ValueError, match=r"grid_spacing = 0\.001 m gives 5e\+09 cells"):
+        Scene.paper(grid_spacing=1e-3)
+    fine = Scene.paper(grid_spacing=0.125)  # the finest grid of the convergence study fits
+    nx, ny = fine.domain.shape
+    assert nx * ny <= MAX_GRID_CELLS
