@@ -306,7 +306,7 @@ JSON_CASES = [
     (("scene", "n_penguins"), {"$ref": "x"}, "is not a scene value"),
     (("scene", "placement_region"), [0, 1, "2", 3], "is not a scene value"),
     (("scene", "n_penguins"), 7, r"shape \(6, 2\); this scene needs \(7, 2\)"),
-    (("scene", "length_x"), 1e9, "shape"),  # arrays checked before any solver is built for the scene
+    (("scene", "length_x"), 1e9, "cells|shape"),  # refused before any array or solver is built for the scene
     (("scene", "wind_speed"), 0.0, "wind must be null exactly when the scene is calm"),
     (("scene", "neighbour_skin"), 0.0, "keeps no Verlet list"),
 ]
