@@ -29,9 +29,8 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
-#: the model these results were measured on: the article's rule alone (relocation_drive 0)
-RULE_ALONE = {"relocation_drive": 0.0}
 sys.path.insert(0, str(ROOT))
+from benchmarks._models import RULE_ALONE  # noqa: E402
 RESULTS = ROOT / "benchmarks" / "results"
 CSV = RESULTS / "edge_budget.csv"
 STATE = Path("/tmp/edge_budget_state_d0.5_s0_60min.npz")

@@ -25,9 +25,10 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
-#: the model and numerics these results were measured on: the article's rule alone (relocation_drive 0), fast numerics
-RULE_ALONE = {"relocation_drive": 0.0, "numerics": "fast"}
 sys.path.insert(0, str(ROOT))
+from benchmarks._models import RULE_ALONE  # noqa: E402
+#: the model and numerics these results were measured on
+MEASURED_ON = {**RULE_ALONE, "numerics": "fast"}
 
 from benchmarks._machine import machine  # noqa: E402
 from benchmarks._timing import write_rows  # noqa: E402
@@ -47,7 +48,7 @@ def _rss_bytes() -> int:
 def long_run(hours: float, chunk_s: float = 600.0, scene: Scene | None = None, seed: int = 0,
              log=None) -> list[dict]:
     """Run the training scene for ``hours`` simulated h; per chunk: budget closure, energy balance, memory."""
-    scene = scene or Scene.training(duration=hours * 3600.0, **RULE_ALONE)
+    scene = scene or Scene.training(duration=hours * 3600.0, **MEASURED_ON)
     sim = Simulation(scene, seed=seed)
     rows = []
     tracemalloc.start()
@@ -91,7 +92,7 @@ def main(argv: list[str] | None = None) -> None:
                                         flush=True))
     RESULTS.mkdir(parents=True, exist_ok=True)
     write_rows(RESULTS / "long_run.csv", rows)
-    sc = Scene.training(**RULE_ALONE)
+    sc = Scene.training(**MEASURED_ON)
     later = rows[1:] or rows
     lines = ["# Long run (`python benchmarks/long_run.py`)", "",
              f"Training scene ({sc.penguins.n_penguins} penguins, {sc.domain.length_x:g} m × {sc.domain.length_y:g} m at "

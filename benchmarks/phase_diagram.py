@@ -34,12 +34,11 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "benchmarks" / "results"
 sys.path.insert(0, str(ROOT))
+from benchmarks._models import RULE_ALONE  # noqa: E402
 
 from benchmarks._machine import machine  # noqa: E402
 
 CSV = RESULTS / "phase_diagram.csv"
-#: the cells run the article's rule alone (relocation_drive 0): where the rule by itself makes one huddle
-RULE_ALONE = {"relocation_drive": 0.0}
 PANELS = [("one_huddle", "one huddle (fraction of seeds)", "{:.2f}", (0.0, 1.0), "Greens"),
           ("tnz_fraction", "TNZ fraction at 2 h", "{:.2f}", (0.0, 1.0), "viridis"),
           ("largest_density_per_m2", "hull density (birds/m²)", "{:.2f}", None, "magma"),

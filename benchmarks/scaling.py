@@ -38,10 +38,9 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
-#: the model these results were measured on: the article's rule alone (relocation_drive 0)
-RULE_ALONE = {"relocation_drive": 0.0}
 RESULTS = ROOT / "benchmarks" / "results"
 sys.path.insert(0, str(ROOT))
+from benchmarks._models import RULE_ALONE  # noqa: E402
 
 from benchmarks._machine import machine  # noqa: E402
 from benchmarks._timing import write_rows  # noqa: E402
