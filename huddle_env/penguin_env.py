@@ -290,11 +290,6 @@ class HuddleParallelEnv(ParallelEnv):
         if not np.isfinite(drive).all():
             bad = int(np.argwhere(~np.isfinite(drive))[0, 0])
             raise ValueError(f"action of {self.possible_agents[bad]!r} holds NaN or inf: {act[bad].tolist()}")
-        if follow_rule is not None:
-            follow_rule = np.asarray(follow_rule)
-            if follow_rule.dtype != np.bool_ or follow_rule.shape != (n,):
-                raise ValueError(f"follow_rule must be a boolean array of shape ({n},) (one per agent); "
-                                 f"got dtype {follow_rule.dtype}, shape {follow_rule.shape}")
         obs, rew, trunc, energy, dist = self._advance(np.clip(drive, -1.0, 1.0), follow_rule)
         if trunc:
             self.agents = []
