@@ -30,7 +30,7 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
-from benchmarks._models import RULE_ALONE  # noqa: E402
+from benchmarks._models import RULE_ALONE_FAST  # noqa: E402
 RESULTS = ROOT / "benchmarks" / "results"
 CSV = RESULTS / "edge_budget.csv"
 STATE = Path("/tmp/edge_budget_state_d0.5_s0_60min.npz")
@@ -69,7 +69,7 @@ def overrides_for(variant: str, grid: float) -> dict:
 
 def make_state() -> None:
     from huddle_env import Scene, Simulation
-    sim = Simulation(Scene.paper(n_penguins=200, grid_spacing=0.5, **RULE_ALONE, **CELLS), seed=0)
+    sim = Simulation(Scene.paper(n_penguins=200, grid_spacing=0.5, **RULE_ALONE_FAST, **CELLS), seed=0)
     sim.run(until=HOUR_S)
     np.savez_compressed(STATE, positions=sim.positions, air_temperature=sim.heat.temperature)
 
@@ -123,10 +123,10 @@ def child(spec: dict) -> list[dict]:
     from huddle_env.heat import HeatSolver
 
     st = np.load(STATE)
-    base = Scene.paper(n_penguins=200, grid_spacing=0.5, **RULE_ALONE)
+    base = Scene.paper(n_penguins=200, grid_spacing=0.5, **RULE_ALONE_FAST)
     src = HeatSolver(Grid(base.domain.shape, 0.5))
     src.reset(st["air_temperature"])
-    scene = Scene.paper(n_penguins=200, grid_spacing=spec["grid"], **{**RULE_ALONE, **spec["overrides"]})
+    scene = Scene.paper(n_penguins=200, grid_spacing=spec["grid"], **{**RULE_ALONE_FAST, **spec["overrides"]})
     sim = Simulation(scene, seed=0, positions=st["positions"], air_temperature=src.sample)
     rows = []
     t = 0.0

@@ -186,7 +186,7 @@ BREAKDOWNS = [("rule", None), ("random", None), ("rule", "fast"), ("random", "fa
 
 
 def _numerics_name(scene: str, numerics: str | None) -> str:
-    return numerics or ("training" if scene == "training" else "fast")
+    return numerics or ("training" if scene == "training" else "converged")
 
 
 def main(argv: list[str] | None = None) -> None:

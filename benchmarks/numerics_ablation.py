@@ -22,12 +22,12 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
-from benchmarks._models import RULE_ALONE  # noqa: E402
+from benchmarks._models import RULE_ALONE_FAST  # noqa: E402
 RESULTS = ROOT / "benchmarks" / "results"
 
 #: configuration -> (what it is, scene overrides on top of the defaults)
 CONFIGS = {
-    "A_fast": ("the fast preset (scene defaults): cfl 0.9, 1.5 s settle + 2 passes, heat every 5 s, coupling 1 s", {}),
+    "A_fast": ("the fast preset: cfl 0.9, 1.5 s settle + 2 passes, heat every 5 s, coupling 1 s", {}),
     "A_p0": ("fast without the 3 leak-damping passes", {"wind_settle_passes": 0}),
     "A_p10": ("fast with 10 passes", {"wind_settle_passes": 10}),
     "B_wind_s2": ("fast with the article presets' wind stepping (cfl 0.5, 3 s settle, no passes)",
@@ -41,7 +41,7 @@ def run(name: str, seed: int, n: int = 200) -> dict:
     from huddle_env import Scene, Simulation
     from huddle_env import metrics as M
 
-    sim = Simulation(Scene.paper(n_penguins=n, **{**RULE_ALONE, **CONFIGS[name][1]}), seed=seed)
+    sim = Simulation(Scene.paper(n_penguins=n, **{**RULE_ALONE_FAST, **CONFIGS[name][1]}), seed=seed)
     t0 = time.perf_counter()
     formed = None
     while sim.time < sim.scene.numerics.duration - 1e-9:

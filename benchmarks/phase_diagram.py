@@ -34,7 +34,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "benchmarks" / "results"
 sys.path.insert(0, str(ROOT))
-from benchmarks._models import RULE_ALONE  # noqa: E402
+from benchmarks._models import RULE_ALONE_FAST  # noqa: E402
 
 from benchmarks._machine import machine  # noqa: E402
 
@@ -173,7 +173,7 @@ def main(argv: list[str] | None = None) -> int:
 
         grid = {"air_temperature": args.temperatures, "wind_speed": args.winds, "n_penguins": args.penguins}
         try:
-            cells = sweep.make_cells(grid, args.seeds, scene="paper", minutes=args.minutes, base=RULE_ALONE)
+            cells = sweep.make_cells(grid, args.seeds, scene="paper", minutes=args.minutes, base=RULE_ALONE_FAST)
         except ValueError as err:
             print(f"phase_diagram: {err}", file=sys.stderr)
             return 2

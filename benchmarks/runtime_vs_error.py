@@ -45,7 +45,7 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
-from benchmarks._models import RULE_ALONE  # noqa: E402
+from benchmarks._models import RULE_ALONE_FAST  # noqa: E402
 RESULTS = ROOT / "benchmarks" / "results"
 
 from benchmarks._machine import machine  # noqa: E402
@@ -75,7 +75,7 @@ CONFIGS: dict[str, tuple[str, dict]] = {
     "multirate_1.0": ("Δ 1 m, coupling 0.5 s (limited)",
                       {**_SLOW_STEP, "grid_spacing": 1.0, "wind_advection": "limited", "coupling_dt": 0.5, "body_dt": 0.1}),
     "fast": ("Δ 0.5 m hybrid, coupling 1 s / bodies 0.1 s, heat every 5 s at 1e-5 K, wind cfl 0.9 with a 1.5 s settle "
-             "+ 3 leak-damping passes every 30 s (the fast preset: scene defaults)", {}),
+             "+ 3 leak-damping passes every 30 s (the fast preset)", {}),
     "fast_p0": ("fast without the 3 passes after a refresh", {"wind_settle_passes": 0}),
     "fast_p2": ("fast with 2 passes", {"wind_settle_passes": 2}),
     "fast_heat1": ("fast with the heat advanced every coupling step (1 s)", {"heat_every": 1}),
@@ -106,7 +106,7 @@ def warm_state(task: tuple[int, int]) -> dict:
     seed, n = task
     from huddle_env import Scene, Simulation
 
-    sim = Simulation(Scene.paper(n_penguins=n, **{**RULE_ALONE, **WARM_STATE}), seed=seed)
+    sim = Simulation(Scene.paper(n_penguins=n, **{**RULE_ALONE_FAST, **WARM_STATE}), seed=seed)
     sim.run(until=WARM_FROM_MINUTES * 60.0)
     return {"seed": seed, "sim": sim, "tnz_fraction": sim.tnz_fraction()}
 
@@ -203,7 +203,7 @@ def _run_one(name: str, seed: int, n: int, minutes: float, warm) -> dict:
 
     overrides = CONFIGS[name][1] if warm is not None else {**COLD_BASE, **CONFIGS[name][1]}
     horizon = minutes * 60.0
-    scene = Scene.paper(n_penguins=n, duration=horizon, **{**RULE_ALONE, **overrides})
+    scene = Scene.paper(n_penguins=n, duration=horizon, **{**RULE_ALONE_FAST, **overrides})
     t0 = time.perf_counter()
     c0 = time.process_time()
     if warm is None:

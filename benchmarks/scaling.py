@@ -40,7 +40,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "benchmarks" / "results"
 sys.path.insert(0, str(ROOT))
-from benchmarks._models import RULE_ALONE  # noqa: E402
+from benchmarks._models import RULE_ALONE_FAST  # noqa: E402
 
 from benchmarks._machine import machine  # noqa: E402
 from benchmarks._timing import write_rows  # noqa: E402
@@ -68,7 +68,7 @@ def one_sim(spec: dict) -> dict:
 
     from huddle_env import Scene, Simulation
 
-    scene = Scene.paper(n_penguins=spec["n"], **{**RULE_ALONE, **spec["overrides"]})
+    scene = Scene.paper(n_penguins=spec["n"], **{**RULE_ALONE_FAST, **spec["overrides"]})
     t0 = time.perf_counter()
     sim = Simulation(scene, seed=0)
     t_init = time.perf_counter() - t0

@@ -26,7 +26,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "benchmarks" / "results"
 sys.path.insert(0, str(ROOT))
-from benchmarks._models import RULE_ALONE  # noqa: E402
+from benchmarks._models import RULE_ALONE_FAST  # noqa: E402
 
 from benchmarks._machine import machine  # noqa: E402
 from benchmarks._timing import write_rows  # noqa: E402
@@ -44,7 +44,7 @@ def main(argv: list[str] | None = None) -> None:
     from huddle_env import sweep
 
     grid = {"air_temperature": args.temperatures, "wind_speed": args.winds, "n_penguins": [args.penguins]}
-    cells = sweep.make_cells(grid, [0], scene="paper", minutes=args.minutes, base=RULE_ALONE)
+    cells = sweep.make_cells(grid, [0], scene="paper", minutes=args.minutes, base=RULE_ALONE_FAST)
     load0 = os.getloadavg()[0]
     runs, tables = [], {}
     with tempfile.TemporaryDirectory() as tmp:

@@ -47,7 +47,7 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
-from benchmarks._models import RULE_ALONE  # noqa: E402
+from benchmarks._models import RULE_ALONE_FAST  # noqa: E402
 RESULTS = ROOT / "benchmarks" / "results"
 
 from benchmarks._machine import machine  # noqa: E402
@@ -80,7 +80,7 @@ def measure_colony(n: int, args) -> tuple[list[dict], dict]:
     from huddle_env import Scene, Simulation
     from huddle_env import metrics as M
 
-    scene = Scene.paper(n_penguins=n, **RULE_ALONE)  # scene defaults: fast numerics, the default leak-damping passes
+    scene = Scene.paper(n_penguins=n, **RULE_ALONE_FAST)  # the fast preset, its leak-damping passes
     nm = scene.numerics
     if scene.air.wind_speed <= 0 or nm.wind_refresh_interval <= 0:
         raise SystemExit("wind_leak: needs a scene with wind and a refresh interval > 0")

@@ -10,9 +10,10 @@ from huddle_env.scene import SECTIONS, Scene, parameter_table
 
 def test_paper_preset_matches_article():
     s = Scene.paper()
-    assert (s.domain.length_x, s.domain.length_y, s.domain.grid_spacing) == (100.0, 50.0, 0.5)  # fast numerics
-    assert s.domain.shape == (200, 100)
-    assert Scene.paper(numerics="accurate").domain.shape == (400, 200)  # the article's 0.25 m grid
+    assert (s.domain.length_x, s.domain.length_y, s.domain.grid_spacing) == (100.0, 50.0, 0.25)  # the article's grid
+    assert s.domain.shape == (400, 200)
+    assert Scene.paper(numerics="accurate").domain.shape == (400, 200)
+    assert Scene.paper(numerics="fast").domain.shape == (200, 100)  # the fast preset's 0.5 m
     assert s.penguins.n_penguins == 200
     assert s.numerics.duration == 7200.0
     assert s.numerics.wind_refresh_interval == 30.0
@@ -26,22 +27,28 @@ def test_training_preset_is_smaller():
     assert t.name == "training"
 
 
-def test_training_scene_takes_the_training_numerics_and_fast_gives_the_field_defaults_back():
-    """Scene.training's default is numerics="training"; numerics="fast" (built with it, or replaced onto it)
-    gives the scene with every numerical field at its default, the same as built before that preset existed;
-    any preset applied over another leaves none of the other's fields behind."""
+def test_training_scene_takes_the_training_numerics_and_converged_gives_the_field_defaults_back():
+    """Scene.training's default is numerics="training"; numerics="converged" (built with it, or replaced onto
+    it) gives the scene with every numerical field at its default; any preset applied over another leaves
+    none of the other's fields behind."""
     from huddle_env.penguin_env import HuddleParallelEnv
     from huddle_env.scene import NUMERICS_PRESETS
 
     t = Scene.training()
     assert NUMERICS_PRESETS["training"] and all(t.get(k) == v for k, v in NUMERICS_PRESETS["training"].items())
-    fast = Scene(name="training").replace(length_x=40.0, length_y=20.0, placement_region=(8.0, 26.0, 4.0, 16.0),
-                                          duration=1800.0, wind_spinup_time=16.0, n_penguins=30)
-    assert Scene.training(numerics="fast") == fast == t.replace(numerics="fast") != t
-    assert HuddleParallelEnv(scene="training", numerics="fast").scene == fast
+    plain = Scene(name="training").replace(length_x=40.0, length_y=20.0, placement_region=(8.0, 26.0, 4.0, 16.0),
+                                           duration=1800.0, wind_spinup_time=16.0, n_penguins=30)
+    assert Scene.training(numerics="converged") == plain == t.replace(numerics="converged") != t
+    assert HuddleParallelEnv(scene="training", numerics="converged").scene == plain
     for name in NUMERICS_PRESETS:
-        assert t.replace(numerics=name) == fast.replace(numerics=name) == Scene.training(numerics=name)
+        assert t.replace(numerics=name) == plain.replace(numerics=name) == Scene.training(numerics=name)
     assert Scene.training(numerics="fast", heat_every=3).numerics.heat_every == 3  # fields beside a preset win
+    # the training preset is the fast preset's grid with the longer heat step, the shorter settle and the χ skip
+    tr, fa = Scene.training().numerics, Scene.training(numerics="fast").numerics
+    assert Scene.training().domain.grid_spacing == Scene.training(numerics="fast").domain.grid_spacing == 0.5
+    assert (tr.heat_every, tr.wind_settle_time, tr.wind_refresh_solid_tolerance) == (20, 0.5, 0.03)
+    assert (fa.heat_every, fa.wind_settle_time, fa.wind_refresh_solid_tolerance) == (5, 1.5, 0.0)
+    assert tr.heat_tolerance == fa.heat_tolerance == 1e-5
 
 
 def test_every_field_has_unit_source_and_doc():
@@ -185,7 +192,9 @@ def test_numerics_presets_apply_and_fields_beside_them_win():
     for name in ("accurate", "article"):  # the article presets keep the article's stepping
         nm = Scene.paper(numerics=name).numerics
         assert (nm.heat_every, nm.heat_tolerance, nm.wind_cfl, nm.wind_settle_time, nm.wind_settle_passes) == (1, 1e-8, 0.5, 3.0, 0)
-    assert Scene.paper(numerics="fast") == Scene.paper()  # fast = the field defaults
+    assert Scene.paper(numerics="converged") == Scene.paper()  # converged = the field defaults
+    for name in ("accurate", "article", "reference", "fast"):  # no χ skip outside the converged and training presets
+        assert Scene.paper(numerics=name).numerics.wind_refresh_solid_tolerance == 0.0
     mixed = Scene.training(numerics="article", coupling_dt=0.04)
     assert mixed.numerics.coupling_dt == 0.04 and mixed.numerics.body_dt == 0.02
     for name, values in NUMERICS_PRESETS.items():
