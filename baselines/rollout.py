@@ -5,8 +5,9 @@ follow_rule=...)``): the article's b(T_wc) ê and, with the default ``relocation
 birds relocating round the huddle (``huddle_env.relocation``); ``--set relocation_drive=0`` gives the
 article's rule alone.
 
-    huddle-rollout                                   # the paper scene, 200 penguins, 2 h, fast numerics
-    huddle-rollout --full                            # the same on the article's grid (numerics "accurate", Δ = 0.25 m)
+    huddle-rollout                                   # the paper scene, 200 penguins, 2 h, default numerics (Δ = 0.25 m)
+    huddle-rollout --numerics fast                   # the same on Δ = 0.5 m: faster, 4 TNZ points off over 2 h
+    huddle-rollout --full                            # the article's stepping (numerics "accurate": limited wind, heat every step)
     huddle-rollout --numerics reference --minutes 5  # the fully coupled reference
     huddle-rollout --penguins 200 --minutes 120 --seed 0 --out runs/paper200
 
@@ -30,10 +31,12 @@ from huddle_env.scene import NUMERICS_PRESETS
 
 EPILOG = """\
 run time:
-  The default (numerics "fast", grid 0.5 m) simulates the 2 h in well under a minute on one core
-  (benchmarks/results/two_hour.md). --full runs the article's 0.25 m grid (numerics "accurate":
-  4x the cells, limited wind advection, 0.5 s coupling steps): the 2 h take tens of minutes;
-  try --full --minutes 5 first.
+  The default (numerics "converged", grid 0.25 m, within the grid-convergence targets of 0.125 m
+  over the 2 h: benchmarks/results/convergence_2h.md) simulates the 2 h in well under a minute on
+  one core (benchmarks/results/two_hour.md); --numerics fast (0.5 m) in about half that. --full
+  runs the article's stepping on the same grid (numerics "accurate": limited wind advection, the
+  air temperature every 0.5 s coupling step): the 2 h take tens of minutes; try --full --minutes 5
+  first.
 
 output (--out, default runs/rollout_<scene>_<N>_s<seed>/):
   metrics.csv, metrics.json  huddle metrics every --record-every s (one row per record, t = 0 first)
@@ -72,7 +75,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     ap.add_argument("--full", action="store_true",
                     help="the paper scene: 200 penguins, 120 min, on the article's grid (numerics 'accurate')")
     ap.add_argument("--numerics", default=None, choices=list(NUMERICS_PRESETS),
-                    help="numerical preset (default fast; benchmarks/results/runtime_vs_error.md)")
+                    help="numerical preset (default converged; benchmarks/results/convergence_2h.md)")
     ap.add_argument("--scene", default="paper", choices=["paper", "training"], help="scene preset (default paper)")
     ap.add_argument("--penguins", type=int, default=None, help="number of penguins (default 200; training 30)")
     ap.add_argument("--minutes", type=float, default=None, help="simulated minutes (default 120)")

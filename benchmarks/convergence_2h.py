@@ -170,6 +170,9 @@ def cell_means(rows: list[dict]) -> dict:
                 vals = vals[np.isfinite(vals)]
                 out[key][g][k] = ((float(vals.mean()), float(vals.std(ddof=1)) if vals.size > 1 else math.nan, len(rs))
                                   if vals.size else (math.nan, math.nan, len(rs)))
+            walls = np.array([x.get("wall_s", math.nan) for x in rs], dtype=float)
+            walls = walls[np.isfinite(walls)]
+            out[key][g]["wall_s"] = (math.nan, math.nan, len(rs), float(np.median(walls)) if walls.size else math.nan)
     return out
 
 
@@ -270,8 +273,11 @@ def report(rows: list[dict]) -> str:
 TARGETS = {"last_tnz": 1.0, "last_interior": 0.5, "tnz": 2.0, "density": 5.0, "interior": 1.0}
 #: the grids a default could run on, each compared with the finest grid run
 FAST_GRIDS = (0.5, 0.25)
-#: shortcut models (cheaper stepping on a grid) -> the model whose finest grid they are measured against
-SHORTCUTS = {"relocation_quick": "relocation"}
+#: shortcut models (cheaper stepping on a grid, or a numerics preset) -> the model whose finest grid they are
+#: measured against: ``default`` (the scene defaults, numerics="converged") and the presets ``fast``,
+#: ``training`` and ``accurate`` against ``default_fine`` (the same model on the fast preset's stepping, each grid)
+SHORTCUTS = {"relocation_quick": "relocation", "default": "default_fine", "fast": "default_fine",
+             "training": "default_fine", "accurate": "default_fine"}
 
 
 def targets(means: dict, models: list[str]) -> list[str]:
@@ -310,7 +316,7 @@ def targets(means: dict, models: list[str]) -> list[str]:
         lines += ["", "Shortcuts: a model with cheaper stepping on one grid against the finest grid of the model "
                   "it shortens (same targets).", "",
                   "| shortcut | against | N | grid (seeds) | − finest: TNZ (points) | / finest: density (%) "
-                  "| − finest: interior (°C) |", "|---|---|---|---|---|---|---|"]
+                  "| − finest: interior (°C) | wall of a 2-h run (s, median) |", "|---|---|---|---|---|---|---|---|"]
         for model, base in short:
             for n in sorted({nn for (m, nn, _t) in means if m == model}):
                 cells, bcells = means.get((model, n, 120), {}), means.get((base, n, 120), {})
@@ -322,7 +328,7 @@ def targets(means: dict, models: list[str]) -> list[str]:
                     dens = 100.0 * (c["largest_density_per_m2"][0] / fine["largest_density_per_m2"][0] - 1.0)
                     lines.append(f"| `{model}` | `{base}` at {min(bcells):g} m | {n} | {g:g} m ({c['tnz_fraction'][2]}) "
                                  f"| {cell(tnz(c) - tnz(fine), t['tnz'], 1)} | {cell(dens, t['density'], 1)} "
-                                 f"| {cell(ti(c) - ti(fine), t['interior'], 2)} |")
+                                 f"| {cell(ti(c) - ti(fine), t['interior'], 2)} | {c['wall_s'][3]:.1f} |")
     return lines + [""]
 
 

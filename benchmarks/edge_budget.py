@@ -69,7 +69,7 @@ def overrides_for(variant: str, grid: float) -> dict:
 
 def make_state() -> None:
     from huddle_env import Scene, Simulation
-    sim = Simulation(Scene.paper(n_penguins=200, grid_spacing=0.5, **RULE_ALONE_FAST, **CELLS), seed=0)
+    sim = Simulation(Scene.paper(n_penguins=200, grid_spacing=0.5, **{**RULE_ALONE_FAST, **CELLS}), seed=0)
     sim.run(until=HOUR_S)
     np.savez_compressed(STATE, positions=sim.positions, air_temperature=sim.heat.temperature)
 

@@ -49,7 +49,7 @@ def main(argv: list[str] | None = None) -> int:
     on = dict(ON) if args.set is None else {k: json.loads(v) for k, v in (i.split("=", 1) for i in args.set)}
     rows = []
     for name, scene in (("training, 30 birds", Scene.training(relocation_drive=0.0)),
-                        ("paper, 200 birds", Scene.paper(relocation_drive=0.0))):
+                        ("paper, 200 birds", Scene.paper(numerics="fast", relocation_drive=0.0))):
         sims = {"off": Simulation(scene, seed=0), "on": Simulation(scene.replace(**on), seed=0)}
         for s in sims.values():
             s.run(until=3600.0)

@@ -57,6 +57,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 RESULTS = ROOT / "benchmarks" / "results"
 
+from benchmarks._models import FAST_GRID_FIT  # noqa: E402
 from benchmarks._machine import machine  # noqa: E402
 from benchmarks._timing import write_rows  # noqa: E402
 
@@ -101,7 +102,7 @@ def episode(name: str, policy: str, seed: int, audit: bool) -> dict:
 
     kw = CONFIGS[name][1]
     c0 = time.process_time()
-    env = HuddleParallelEnv(scene="training", n_penguins=N_PENGUINS, decision_interval=DECISION, **kw)
+    env = HuddleParallelEnv(scene="training", n_penguins=N_PENGUINS, decision_interval=DECISION, **{**FAST_GRID_FIT, **kw})
     obs = env.reset_arrays(seed=seed)
     sim, b = env.sim, env.scene.behaviour
     acts = np.random.default_rng(10_000 + seed).uniform(-1.0, 1.0, (env.max_cycles, N_PENGUINS, 2))
@@ -235,7 +236,7 @@ def paper_run(tolerance: float, seed: int, hours: float) -> dict:
     from huddle_env import Scene, Simulation
 
     c0 = time.process_time()
-    sim = Simulation(Scene.paper(wind_refresh_solid_tolerance=tolerance), seed=seed)
+    sim = Simulation(Scene.paper(numerics="fast", wind_refresh_solid_tolerance=tolerance, **FAST_GRID_FIT), seed=seed)
     sim.run(until=hours * 3600.0)
     m = sim.metrics()
     return {"tolerance": tolerance, "seed": seed, "hours": hours, "cpu_s": time.process_time() - c0,

@@ -1,4 +1,4 @@
-"""Wall time of the article's whole scene: 200 penguins, 2 simulated hours, the default (fast) numerics.
+"""Wall time of the article's whole scene: 200 penguins, 2 simulated hours, the default numerics (or --numerics).
 
     python benchmarks/two_hour.py                 # 3 repeats, each in a fresh process
     python benchmarks/two_hour.py --repeats 5 --numerics accurate

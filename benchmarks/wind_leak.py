@@ -251,7 +251,7 @@ def main(argv: list[str] | None = None) -> None:
     write_rows(out.with_suffix(".csv"), rows, keys)
     cmd = "python benchmarks/wind_leak.py" + (" " + " ".join(argv if argv is not None else sys.argv[1:])).rstrip()
     lines = [f"# Brinkman leak through a formed huddle after each wind refresh (`{cmd}`)", "",
-             f"Paper scene, every scene default (fast numerics, wind cfl 0.9, settle "
+             f"Paper scene, the fast preset (wind cfl 0.9, settle "
              f"{totals[0]['settle_passes'] if totals else '?'} passes after each refresh), N = "
              f"{' '.join(map(str, args.penguins))}, seed {args.seed}; every wind refresh from {args.from_minutes:g} "
              f"to {args.to_minutes:g} min. Leak: mean |u| at the cell centres within r of the largest huddle's "

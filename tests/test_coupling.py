@@ -10,7 +10,8 @@ def test_ring_wind_equals_sampling_the_ring_and_averaging():
     from huddle_env.coupling import (exposure_ring, ring_average, ring_offset_cells, ring_offsets, ring_wind,
                                      sample_cells)
 
-    sim = Simulation(Scene.training(n_penguins=30, placement="clump"), seed=4)
+    # a ring 1 m out: the clump's inner birds read it inside the clump (sheltered), the outer ones outside
+    sim = Simulation(Scene.training(n_penguins=30, placement="clump", exposure_offset=1.0), seed=4)
     sim.run(until=20.0)
     p = sim.scene.penguins
     x = np.vstack([sim.positions, [[0.1, 0.1], [39.9, 19.9]]])  # and two points by the corners (clamped)

@@ -225,12 +225,13 @@ def test_focal_env_rollout_and_truncation():
 
 def test_rule_beats_random_and_standing_still_in_a_cold_wind():
     """At T_a = −11 °C in a 4 m/s wind a lone bird is below the TNZ (T_wc ≈ −16 °C); the
-    article's rule gathers the birds, their shared heat lifts them into the TNZ, and they
-    lose less heat than birds that wander at random or stand where they started."""
+    article's rule gathers the birds, their shared heat lifts some of them into the TNZ, and they
+    lose less heat than birds that wander at random or stand where they started. Forty birds: the felt
+    wind is read on a ring exposure_offset (2 m) outside each body, so a smaller clump shelters no one."""
     from huddle_env.policies import RandomPolicy, RulePolicy, StandStillPolicy
 
-    kw = dict(scene="training", n_penguins=16, length_x=20.0, length_y=12.0,
-              placement_region=(4.0, 14.0, 2.0, 10.0), wind_spinup_time=8.0, air_temperature=-11.0,
+    kw = dict(scene="training", n_penguins=40, length_x=24.0, length_y=14.0,
+              placement_region=(4.0, 16.0, 2.0, 12.0), wind_spinup_time=8.0, air_temperature=-11.0,
               wind_speed=4.0, decision_interval=10.0, max_cycles=40, coupling_dt=1.0, drive_slope=0.02)
     results = {}
     for name in ("rule", "random", "still"):
