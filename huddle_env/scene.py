@@ -148,7 +148,7 @@ class Air(_Section):
     air_heat_capacity: float = _p(1000.0, "J/(kg·°C)", "article", "c_air", "positive")
     layer_height: float = _p(1.2, "m", "article", "H, penguin height: the air layer the heat mixes into", "positive")
     eddy_viscosity: float = _p(0.02, "m²/s", "calibration", "ν_eff, effective (eddy) viscosity of the wind; the real Re ~1e6 is not resolved", "nonneg")
-    eddy_diffusivity: float = _p(4e-4, "m²/s", "calibration", "κ_eff, effective diffusivity of air temperature: with exposure_offset it sets the 2-h interior T_exp and TNZ fraction; 4e-4 with a 2 m ring gives 4.5 °C and 0.753 at N = 200 on the default grid (3 seeds; 5e-4 with a 1 m ring, the values fitted on Δ = 0.5 m, 3.2 °C and 0.788; 2.5e-4 7.4 °C and 0.860; benchmarks/results/dynamics_cal_*.md, docs/calibration.md)", "nonneg")
+    eddy_diffusivity: float = _p(5e-4, "m²/s", "calibration", "κ_eff, effective diffusivity of air temperature (docs/calibration.md): on the default grid 4e-4 with a 2 m ring would give the article's interior (4.5 °C at N = 200) but an interior that does not converge in the grid (+1.1 °C from 0.25 to 0.125 m, benchmarks/results/convergence_2h.md, model refit_k4e-4_ring2), so it is not fitted on the interior", "nonneg")
     vertical_exchange_time: float = _p(math.inf, "s", "article", "τ_v, relaxation of the layer to T_a by exchange with the air above; inf = off (article)", "positive_or_inf")
 
 
@@ -166,7 +166,7 @@ class Penguins(_Section):
     body_temperature: float = _p(37.7, "°C", "article", "T_b, core body temperature", "finite")
     conductance: float = _p(0.104, "W/°C", "article", "C in MR = C (T_b − T_wc) A", "positive")
     exposed_area: float = _p(1.0, "-", "article", "A in MR = C (T_b − T_wc) A (article: 1)", "positive")
-    exposure_offset: float = _p(2.0, "m", "calibration", "wind felt = mean speed on a ring this far outside the body edge (never closer than 2 grid cells, the first points outside the penalised halo of a one-cell χ ramp: at 1 cell every bird of a huddle read ~0 m/s); 2 m on the default grid, fitted with eddy_diffusivity on the 2-h TNZ fraction (1 m: 0.785, 1.5 m: 0.752, 2 m: 0.715 at κ_eff 5e-4; benchmarks/results/dynamics_cal_*.md, docs/calibration.md); 0 = 2 cells on every grid", "nonneg")
+    exposure_offset: float = _p(1.5, "m", "calibration", "wind felt = mean speed on a ring this far outside the body edge (never closer than 2 grid cells, the first points outside the penalised halo of a one-cell χ ramp: at 1 cell every bird of a huddle read ~0 m/s); 1.5 m fitted on the 2-h TNZ fraction at N = 200 on the default grid (1 m: 0.788, 1.5 m: 0.752, 2 m: 0.717, 3 seeds; benchmarks/results/dynamics_cal_*.md, docs/calibration.md); 1 m on Δ = 0.5 m; 0 = 2 cells on every grid", "nonneg")
     heat_deposition_radius: float = _p(0.25, "m", "calibration", "radius of the disc over which a penguin's heat enters the air: body scale, not the article's 10 m cylinder (docs/model.md, Departures; docs/calibration.md)", "positive")
 
 

@@ -227,7 +227,7 @@ def test_rule_beats_random_and_standing_still_in_a_cold_wind():
     """At T_a = −11 °C in a 4 m/s wind a lone bird is below the TNZ (T_wc ≈ −16 °C); the
     article's rule gathers the birds, their shared heat lifts some of them into the TNZ, and they
     lose less heat than birds that wander at random or stand where they started. Forty birds: the felt
-    wind is read on a ring exposure_offset (2 m) outside each body, so a smaller clump shelters no one."""
+    wind is read on a ring exposure_offset (1.5 m) outside each body, so a smaller clump shelters no one."""
     from huddle_env.policies import RandomPolicy, RulePolicy, StandStillPolicy
 
     kw = dict(scene="training", n_penguins=40, length_x=24.0, length_y=14.0,
