@@ -3,8 +3,8 @@
 #: the article's rule alone (relocation off)
 RULE_ALONE = {"relocation_drive": 0.0}
 
-#: the heat retention and exposure ring fitted on Δ = 0.5 m (docs/calibration.md), before the default moved to
-#: Δ = 0.25 m and they were fitted again there
+#: the heat retention and exposure ring of the fit on Δ = 0.5 m (docs/calibration.md); on the default Δ = 0.25 m
+#: the ring is 1.5 m
 FAST_GRID_FIT = {"eddy_diffusivity": 5e-4, "exposure_offset": 1.0}
 
 #: the model and numerics the benchmarks that pin it were measured on: the article's rule alone on the fast

@@ -52,7 +52,7 @@ FIELDS = ["model", "overrides", "n", "grid", "seed", "time_min", "tnz_fraction",
           "released_mj", "stored_mj", "outflow_mj", "excess_6m_kkm2", "wall_s"]
 RECORD_EVERY_MIN = 15
 #: models reported first, in this order; the rest follow by name
-MODEL_ORDER = ("default", "rule", "relocation")
+MODEL_ORDER = ("default", "default_fine", "fast", "training", "accurate", "refit_k4e-4_ring2", "rule", "relocation")
 
 
 def parse_value(text: str):
@@ -226,8 +226,9 @@ def report(rows: list[dict]) -> str:
     models = sorted({r["model"] for r in rows}, key=_model_key)
     over = {r["model"]: r["overrides"] for r in rows}
     lines = ["# Grid convergence of the 2-h outcome (`python benchmarks/convergence_2h.py`)", "",
-             "Paper scene (100 m × 50 m, T_a = −25 °C, U = 5 m/s, random start), the default numerics except the "
-             "grid spacing Δ; each value the mean ± sd over the seeds run (their count in brackets where fewer "
+             "Paper scene (100 m × 50 m, T_a = −25 °C, U = 5 m/s, random start), the scene defaults with each "
+             "model's overrides (named under its heading; `numerics=fast`: the fast preset's stepping), on the "
+             "grid spacing Δ of each column; each value the mean ± sd over the seeds run (their count in brackets where fewer "
              "than 3). Per model and outcome: the value on each grid, the change per halving of Δ, the observed "
              "order p on the three finest grids run and, where the changes shrink (p > 0), the Richardson limit. "
              "Formation time: first minute at which one huddle holds 90 % of the birds. Rows of every run "
@@ -274,10 +275,10 @@ TARGETS = {"last_tnz": 1.0, "last_interior": 0.5, "tnz": 2.0, "density": 5.0, "i
 #: the grids a default could run on, each compared with the finest grid run
 FAST_GRIDS = (0.5, 0.25)
 #: shortcut models (cheaper stepping on a grid, or a numerics preset) -> the model whose finest grid they are
-#: measured against: ``default`` (the scene defaults, numerics="converged") and the presets ``fast``,
-#: ``training`` and ``accurate`` against ``default_fine`` (the same model on the fast preset's stepping, each grid)
-SHORTCUTS = {"relocation_quick": "relocation", "default": "default_fine", "fast": "default_fine",
-             "training": "default_fine", "accurate": "default_fine"}
+#: measured against: the presets ``fast``, ``training`` and ``accurate`` and ``default_fine`` (the fast preset's
+#: stepping, on the finest grid) against ``default`` (the scene defaults: numerics="converged" on each grid)
+SHORTCUTS = {"relocation_quick": "relocation", "default": "default", "fast": "default", "training": "default",
+             "accurate": "default", "default_fine": "default"}
 
 
 def targets(means: dict, models: list[str]) -> list[str]:
@@ -313,8 +314,10 @@ def targets(means: dict, models: list[str]) -> list[str]:
                              f"| {cell(ti(fast) - ti(fine), t['interior'], 2)} |")
     short = [(m, b) for m, b in SHORTCUTS.items() if m in models and b in models]
     if short:
-        lines += ["", "Shortcuts: a model with cheaper stepping on one grid against the finest grid of the model "
-                  "it shortens (same targets).", "",
+        lines += ["", "Shortcuts: a model with cheaper stepping on one grid (a numerics preset; `default`: the scene "
+                  "defaults on each coarser grid) against the finest grid of the model it shortens (same targets). "
+                  "Wall: the median wall time of the run with its records, measured while other jobs shared the "
+                  "2 cores (an upper bound; `two_hour.md` times the default on a quiet machine).", "",
                   "| shortcut | against | N | grid (seeds) | − finest: TNZ (points) | / finest: density (%) "
                   "| − finest: interior (°C) | wall of a 2-h run (s, median) |", "|---|---|---|---|---|---|---|---|"]
         for model, base in short:
@@ -323,7 +326,7 @@ def targets(means: dict, models: list[str]) -> list[str]:
                 if not cells or not bcells:
                     continue
                 fine = bcells[min(bcells)]
-                for g in sorted(cells, reverse=True):
+                for g in sorted((g for g in cells if model != base or g != min(bcells)), reverse=True):
                     c = cells[g]
                     dens = 100.0 * (c["largest_density_per_m2"][0] / fine["largest_density_per_m2"][0] - 1.0)
                     lines.append(f"| `{model}` | `{base}` at {min(bcells):g} m | {n} | {g:g} m ({c['tnz_fraction'][2]}) "

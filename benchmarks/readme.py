@@ -7,7 +7,7 @@ committed file it comes from::
     ... generated ...
     <!-- /results -->
 
-``table=K`` takes the K-th Markdown table (1-based) of a ``.md`` results file, ``rows=REGEX`` keeps the
+``table=K`` takes the K-th Markdown table (1-based; ``table=-1`` the last) of a ``.md`` results file, ``rows=REGEX`` keeps the
 header and the rows whose first cell matches REGEX (quoted if it holds spaces: ``rows="^(a b|c)"``), ``cols=0,1,4`` keeps those columns;
 ``render=NAME`` calls a renderer of this module on the file instead (for JSON or CSV sources).
 
@@ -53,9 +53,9 @@ def _cells(line: str) -> list[str]:
 def table(path: Path, index: int = 1, rows: str | None = None, cols: str | None = None) -> str:
     """The ``index``-th table of a Markdown file, optionally only some rows and columns."""
     tables = _tables(path.read_text())
-    if not 1 <= index <= len(tables):
+    if not (1 <= index <= len(tables) or -len(tables) <= index <= -1):
         raise ValueError(f"{path.relative_to(ROOT)}: table={index} but the file has {len(tables)} tables")
-    lines = tables[index - 1]
+    lines = tables[index - 1 if index > 0 else index]
     if rows is not None:
         keep = re.compile(rows)
         lines = lines[:2] + [ln for ln in lines[2:] if keep.search(_cells(ln)[0])]
