@@ -411,9 +411,10 @@ class Simulation:
                 rest_density=b.sph_rest_density)
         n_sub = max(1, int(math.ceil(dt / nm.body_dt - 1e-9)))
         # n_sub body sub-steps (contact force, semi-implicit step, hard core, walls as a constraint of the
-        # projection) in one compiled call: huddle_env.bodies
-        self.positions, self.velocities, walked = self._bodies.advance(self.positions, self.velocities, acc_drive,
-                                                                       dt, n_sub)
+        # projection) in one compiled call: huddle_env.bodies (the arrays are the simulation's own: float64,
+        # (N, 2), C-contiguous; the drive was validated, the positions checked finite after every step)
+        self.positions, self.velocities, walked = self._bodies.advance_checked(
+            self.positions, self.velocities, np.ascontiguousarray(acc_drive, dtype=np.float64), dt / n_sub, n_sub)
         check_finite("penguin positions", self.positions, self.time + dt)
         self.last_step_distance = walked
         self.distance_walked += walked

@@ -82,37 +82,65 @@ from .penguin_env import INFO_KEYS, HuddleParallelEnv  # INFO_KEYS: the per-agen
 
 
 
-class _Block:
-    """A contiguous block of envs stepped in one process (the parent's or a worker's)."""
+#: the arrays a step reads and writes, per env: (name, shape after (num_envs,) with None for N, dtype);
+#: ``act`` is written by the parent, the rest by the process that steps the env (the parent's or a worker's)
+_BUFFERS = (("act", (None, 2), np.float64), ("obs", (None, 10), np.float32), ("rew", (None,), np.float64),
+            ("trunc", (), np.bool_), ("final", (None, 10), np.float32)) + tuple(
+    (k, (None,), np.bool_ if k == "in_tnz" else np.float64) for k in INFO_KEYS)
 
-    def __init__(self, count: int, env_kwargs: dict) -> None:
+
+def _buffer_shape(num_envs: int, n: int, shape: tuple) -> tuple[int, ...]:
+    return (num_envs, *(n if d is None else d for d in shape))
+
+
+def _buffer_nbytes(num_envs: int, n: int) -> dict[str, int]:
+    return {name: int(np.prod(_buffer_shape(num_envs, n, shape))) * np.dtype(dtype).itemsize
+            for name, shape, dtype in _BUFFERS}
+
+
+def _buffer_views(raw: dict[str, Any], num_envs: int, n: int) -> dict[str, np.ndarray]:
+    """numpy views of the step buffers (``raw``: one writable buffer per name, e.g. shared memory)."""
+    return {name: np.frombuffer(raw[name], dtype=dtype).reshape(_buffer_shape(num_envs, n, shape))
+            for name, shape, dtype in _BUFFERS}
+
+
+class _Block:
+    """A contiguous block of envs stepped in one process (the parent's or a worker's).
+
+    It reads its actions from and writes its results into ``buffers`` (this block's rows of the vector
+    env's arrays: shared memory when the block lives in a worker), so that a step sends no arrays
+    through a pipe."""
+
+    def __init__(self, count: int, env_kwargs: dict, buffers: dict[str, np.ndarray] | None = None) -> None:
         self.envs = [HuddleParallelEnv(**env_kwargs) for _ in range(count)]
         self.n = len(self.envs[0].possible_agents)
+        if buffers is None:
+            buffers = {name: np.zeros(_buffer_shape(count, self.n, shape), dtype=dtype)
+                       for name, shape, dtype in _BUFFERS}
+        self.buf = buffers
 
-    def reset(self, seeds: list[int | None]) -> tuple[np.ndarray, dict]:
-        obs = np.stack([env.reset_arrays(seed=s) for env, s in zip(self.envs, seeds)])
-        zeros = np.zeros((len(self.envs), self.n))
-        return obs, self._infos(zeros, zeros)
+    def reset(self, seeds: list[int | None]) -> None:
+        """Reset every env (env j with seeds[j]): observations into ``obs``, zero infos."""
+        for j, (env, s) in enumerate(zip(self.envs, seeds)):
+            self.buf["obs"][j] = env.reset_arrays(seed=s)
+            self._info(j, 0.0, 0.0)
 
-    def step(self, actions: np.ndarray):
-        k, n = len(self.envs), self.n
-        obs = np.empty((k, n, 10), dtype=np.float32)
-        rew = np.empty((k, n))
-        trunc = np.zeros(k, dtype=bool)
-        energy = np.empty((k, n))
-        dist = np.empty((k, n))
-        final: dict[int, np.ndarray] = {}
+    def step(self) -> None:
+        """One decision of every env with the actions in ``act``: fills ``obs``, ``rew``, ``trunc``, the
+        infos (of the state the step ended in, before any auto-reset) and, for the envs that ended and
+        were reset, ``final`` (their last observation)."""
+        buf = self.buf
+        obs, rew, trunc, act, final = buf["obs"], buf["rew"], buf["trunc"], buf["act"], buf["final"]
         for j, env in enumerate(self.envs):
-            obs[j], rew[j], trunc[j], energy[j], dist[j] = env.step_arrays(actions[j])
-        infos = self._infos(energy, dist)  # the state the step ended in, before any auto-reset
-        for j in np.flatnonzero(trunc):
-            final[int(j)] = obs[j].copy()
-            obs[j] = self.envs[j].reset_arrays()
-        return obs, rew, trunc, infos, final
+            obs[j], rew[j], trunc[j], energy, dist = env.step_arrays(act[j])
+            self._info(j, energy, dist)
+            if trunc[j]:
+                final[j] = obs[j]
+                obs[j] = env.reset_arrays()
 
-    def _infos(self, energy: np.ndarray, dist: np.ndarray) -> dict:
-        per_env = [env.info_arrays(e, d) for env, e, d in zip(self.envs, energy, dist)]
-        return {k: np.stack([p[k] for p in per_env]) for k in INFO_KEYS}
+    def _info(self, j: int, energy: Any, dist: Any) -> None:
+        for k, v in self.envs[j].info_arrays(energy, dist).items():
+            self.buf[k][j] = v
 
     def call(self, j: int, name: str, args: tuple, kwargs: dict) -> Any:
         attr = getattr(self.envs[j], name)
@@ -132,9 +160,11 @@ def _error_payload(err: BaseException) -> tuple:
     return obj, repr(err), traceback.format_exc()
 
 
-def _worker(conn, count: int, env_kwargs: dict) -> None:  # pragma: no cover - runs in a child process
+def _worker(conn, count: int, env_kwargs: dict, raw: dict, num_envs: int, n: int,
+            start: int) -> None:  # pragma: no cover - runs in a child process
     try:
-        block = _Block(count, env_kwargs)
+        views = _buffer_views(raw, num_envs, n)
+        block = _Block(count, env_kwargs, {k: v[start:start + count] for k, v in views.items()})
         conn.send(("ok", None))
     except BaseException as err:  # noqa: BLE001 - reported to the parent
         conn.send(("error", _error_payload(err)))
@@ -213,14 +243,20 @@ class HuddleVectorEnv(VectorEnv):
         self._procs: list = []
         if self.num_workers == 1:
             self._block = _Block(self.num_envs, self.env_kwargs)
+            self._buf = self._block.buf
         else:
             method = "forkserver" if start_method is None else start_method
             if method not in mp.get_all_start_methods():
                 raise ValueError(f"start_method must be one of {mp.get_all_start_methods()} or None; got {method!r}")
             ctx = mp.get_context(method)
-            for size in sizes:
+            # the step's arrays in shared memory: the parent writes the actions, each worker its rows of the
+            # results; the pipes carry only the commands
+            raw = {k: ctx.RawArray("b", nb) for k, nb in _buffer_nbytes(self.num_envs, self.n_agents).items()}
+            self._buf = _buffer_views(raw, self.num_envs, self.n_agents)
+            for size, start in zip(sizes, self._starts):
                 parent, child = ctx.Pipe()
-                proc = ctx.Process(target=_worker, args=(child, size, self.env_kwargs), daemon=True)
+                proc = ctx.Process(target=_worker, args=(child, size, self.env_kwargs, raw, self.num_envs,
+                                                         self.n_agents, int(start)), daemon=True)
                 proc.start()
                 child.close()
                 self._conns.append(parent)
@@ -288,11 +324,12 @@ class HuddleVectorEnv(VectorEnv):
             seeds = [check(x) for x in seed]
         else:
             seeds = [None if check(seed) is None else int(seed) + j for j in range(self.num_envs)]
-        parts = self._all("reset", [(seeds[a:b],) for a, b in zip(self._starts[:-1], self._starts[1:])])
+        self._all("reset", [(seeds[a:b],) for a, b in zip(self._starts[:-1], self._starts[1:])])
         if seed is not None and not isinstance(seed, Sequence):
             super().reset(seed=int(seed))  # the VectorEnv's own np_random, as Gymnasium seeds it
         self._reset_done = True
-        return np.concatenate([p[0] for p in parts]), {k: np.concatenate([p[1][k] for p in parts]) for k in INFO_KEYS}
+        buf = self._buf
+        return buf["obs"].copy(), {k: buf[k].copy() for k in INFO_KEYS}
 
     def step(self, actions: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict]:
         """One decision of every env.
@@ -316,27 +353,27 @@ class HuddleVectorEnv(VectorEnv):
         if not np.isfinite(act).all():
             j, i = (int(v) for v in np.argwhere(~np.isfinite(act))[0, :2])
             raise ValueError(f"actions[{j}, {i}] (env {j}, penguin_{i}) holds NaN or inf: {act[j, i].tolist()}")
-        parts = self._all("step", [(act[a:b],) for a, b in zip(self._starts[:-1], self._starts[1:])])
-        obs = np.concatenate([p[0] for p in parts])
-        rew = np.concatenate([p[1] for p in parts])
-        ended = np.concatenate([p[2] for p in parts])
-        infos = {k: np.concatenate([p[3][k] for p in parts]) for k in INFO_KEYS}
+        buf = self._buf
+        np.copyto(buf["act"], act, casting="unsafe")  # what the env's own act.astype(np.float64) gives
+        self._all("step", [()] * self.num_workers)
+        obs = buf["obs"].copy()
+        mask = buf["trunc"].copy()
+        infos = {k: buf[k].copy() for k in INFO_KEYS}
         final = np.zeros_like(obs)
-        mask = np.zeros(self.num_envs, dtype=bool)
-        for w, p in enumerate(parts):
-            for local, o in p[4].items():
-                final[self._starts[w] + local] = o
-                mask[self._starts[w] + local] = True
+        final_obs = np.full(self.num_envs, None, dtype=object)
+        if mask.any():
+            final[mask] = buf["final"][mask]
+            for j in np.flatnonzero(mask):
+                final_obs[j] = final[j]
+            infos["final_info"] = {k: np.where(mask[:, None], infos[k], np.zeros_like(infos[k])) for k in INFO_KEYS}
+        else:
+            infos["final_info"] = {k: np.zeros_like(infos[k]) for k in INFO_KEYS}
         infos["final_observation"] = final
         infos["_final_observation"] = mask
-        final_obs = np.full(self.num_envs, None, dtype=object)
-        for j in np.flatnonzero(mask):
-            final_obs[j] = final[j]
         infos["final_obs"], infos["_final_obs"] = final_obs, mask.copy()
-        infos["final_info"] = {k: np.where(mask[:, None], infos[k], np.zeros_like(infos[k])) for k in INFO_KEYS}
         infos["_final_info"] = mask.copy()
-        trunc = np.repeat(ended[:, None], self.n_agents, axis=1)
-        return obs, rew, np.zeros_like(trunc), trunc, infos
+        trunc = np.repeat(mask[:, None], self.n_agents, axis=1)
+        return obs, buf["rew"].copy(), np.zeros_like(trunc), trunc, infos
 
     def call(self, j: int, name: str, *args: Any, **kwargs: Any) -> Any:
         """Env ``j``'s attribute ``name`` (called with the arguments if it is a method); the result
