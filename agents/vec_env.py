@@ -36,6 +36,10 @@ from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices,
 from huddle_env.penguin_env import INFO_KEYS, HuddleParallelEnv, agent_infos
 
 
+#: the keys of a step's per-sub-env info dict (before ``terminal_observation``)
+_STEP_INFO_KEYS = (*INFO_KEYS, "TimeLimit.truncated")
+
+
 class _PerPenguinVecEnv(VecEnv):
     """What both adapters share: one sub-env per penguin (sub-env ``k`` is penguin ``k % n_agents`` of
     episode ``k // n_agents``), the action check and the sub-env → episode index map."""
@@ -225,15 +229,15 @@ class HuddleArrayVecEnv(_PerPenguinVecEnv):
             raise ValueError("step_wait() called without step_async(); call step(actions)")
         obs, rew, term, trunc, infos = self.vector.step(self._actions.reshape(self.n_envs, self.n_agents, -1))
         self._actions = None
-        out: list[dict[str, Any]] = []
         final = infos["final_observation"]
-        for b in range(self.n_envs):
-            ended = bool(infos["_final_observation"][b])
-            for i, info in enumerate(self._infos(infos, b)):
-                info["TimeLimit.truncated"] = ended  # no termination in the huddle env
-                if ended:
-                    info["terminal_observation"] = final[b, i].copy()
-                out.append(info)
+        ended = infos["_final_observation"]
+        # every sub-env's dict at once, in the order agent_infos gives its keys; no termination in the huddle env
+        cols = [infos[k].reshape(-1).tolist() for k in INFO_KEYS]
+        cols.append(np.repeat(ended, self.n_agents).tolist())
+        out: list[dict[str, Any]] = [dict(zip(_STEP_INFO_KEYS, row)) for row in zip(*cols)]
+        for b in np.flatnonzero(ended):
+            for i in range(self.n_agents):
+                out[b * self.n_agents + i]["terminal_observation"] = final[b, i].copy()
         dones = (term | trunc).reshape(-1)
         return obs.reshape(self.num_envs, -1), rew.reshape(-1).astype(np.float32), dones, out
 

@@ -254,12 +254,7 @@ def _resolve(x, d_hc, iterations, tol, box, use_list, nl_i, nl_j, nl_x, nl_radiu
 @njit(cache=True)
 def _advance(x0, v0, acc_drive, h, n_sub, d_hc, d_c, k, vmax, tau, box, skin, iterations, tol,
              has_list, nl_i, nl_j, nl_x):  # pragma: no cover - numba
-    """``n_sub`` body sub-steps of h, s; returns (x, v, walked, has_list, nl_i, nl_j, nl_x, builds, skipped).
-
-    A sub-step that starts at rest (every v exactly 0) and leaves every position unchanged is a fixed
-    point of the sub-step map (the same x, v = 0 and the same pairs give the same step again: the
-    Verlet list is not rebuilt for an unchanged x, and walked grows by exactly 0), so the remaining
-    ``skipped`` sub-steps are not computed: the result is bit for bit that of computing them."""
+    """``n_sub`` body sub-steps of h, s; returns (x, v, walked, has_list, nl_i, nl_j, nl_x, builds)."""
     n = x0.shape[0]
     x = x0.copy()
     v = v0.copy()
@@ -268,16 +263,10 @@ def _advance(x0, v0, acc_drive, h, n_sub, d_hc, d_c, k, vmax, tau, box, skin, it
     v_new = np.empty((n, 2))
     x_new = np.empty((n, 2))
     builds = 0
-    skipped = 0
     use_list = skin > 0.0
     nl_radius = d_c + skin
     relax = 1.0 + h / tau
-    for sub in range(n_sub):
-        at_rest = True
-        for p in range(n):
-            if v[p, 0] != 0.0 or v[p, 1] != 0.0:
-                at_rest = False
-                break
+    for _ in range(n_sub):
         # pairs for the contact force (Simulation._neighbour_list)
         if use_list:
             if (not has_list) or _max_abs_diff(x, nl_x) > 0.5 * skin:
@@ -306,21 +295,15 @@ def _advance(x0, v0, acc_drive, h, n_sub, d_hc, d_c, k, vmax, tau, box, skin, it
                     xc = hi
                 x_new[p, c] = xc
         _resolve(x_new, d_hc, iterations, tol, box, use_list, nl_i, nl_j, nl_x, nl_radius)
-        still = at_rest
         for p in range(n):
             dx = x_new[p, 0] - x[p, 0]
             dy = x_new[p, 1] - x[p, 1]
-            if dx != 0.0 or dy != 0.0:
-                still = False
             v[p, 0] = dx / h
             v[p, 1] = dy / h
             walked[p] += math.hypot(dx, dy)
         _cap_speed(v, vmax)
         x, x_new = x_new, x
-        if still:  # a fixed point: the sub-steps left would repeat this one exactly
-            skipped = n_sub - 1 - sub
-            break
-    return x, v, walked, has_list, nl_i, nl_j, nl_x, builds, skipped
+    return x, v, walked, has_list, nl_i, nl_j, nl_x, builds
 
 
 # --------------------------------------------------------------------------- public class
@@ -354,9 +337,7 @@ class BodyIntegrator:
 
     Attributes: the parameters above (floats; ``bounds`` a tuple of 4 floats, ``overlap_iterations``
     an int), ``neighbour_builds`` (int, Verlet-list builds so far, counted as in
-    ``Simulation._neighbour_list``), ``rest_substeps_skipped`` (int, sub-steps not computed because
-    the crowd had come to rest: a fixed point of the sub-step, see ``_advance``; a diagnostic, not
-    checkpointed) and the list itself, see :attr:`neighbour_list`.
+    ``Simulation._neighbour_list``) and the list itself, see :attr:`neighbour_list`.
     """
 
     def __init__(
@@ -397,7 +378,6 @@ class BodyIntegrator:
         self.overlap_iterations = int(overlap_iterations)
         self.overlap_tolerance = _non_negative("overlap_tolerance", overlap_tolerance, "m")
         self.neighbour_builds = 0
-        self.rest_substeps_skipped = 0
         self.reset()
 
     def reset(self) -> None:
@@ -448,15 +428,14 @@ class BodyIntegrator:
         given: (N, 2) C-contiguous float64 finite ``x``, ``v``, ``acc_drive``, ``h`` > 0, ``n_sub`` >= 1
         (what :meth:`huddle_env.simulation.Simulation.step` passes every coupling step). The same result."""
         has_list = self._has_list and self._nl_origin.shape == x.shape
-        x, v, walked, has_list, nl_i, nl_j, nl_x, builds, skipped = _advance(
+        x, v, walked, has_list, nl_i, nl_j, nl_x, builds = _advance(
             x, v, acc_drive, h, n_sub, self.hard_core_distance, self.contact_distance, self.stiffness,
             self.max_speed, self.damping_time, self._box, self.skin,
             self.overlap_iterations, self.overlap_tolerance,
             has_list, self._nl_i, self._nl_j, np.ascontiguousarray(self._nl_origin, dtype=np.float64))
         self._has_list = bool(has_list)
         self._nl_i, self._nl_j, self._nl_origin = nl_i, nl_j, nl_x
-        self.neighbour_builds += builds
-        self.rest_substeps_skipped += skipped
+        self.neighbour_builds += int(builds)
         return x, v, walked
 
     def __repr__(self) -> str:

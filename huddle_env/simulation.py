@@ -262,8 +262,11 @@ class Simulation:
             up, vp = self.wind.padded_faces()
             self.wind_at_penguins, self.exposure_wind_speed = ring_wind(self.grid, x, self._ring, up, vp, self._chi)
         self.t_exp = self.air_at_penguins.copy()
-        self.t_wc, self.heat_loss = thermal.wind_chill_and_heat_loss(  # wind_chill + metabolic_heat_loss, compiled
-            self.t_exp, self.exposure_wind_speed, p.body_temperature, p.conductance, p.exposed_area)
+        # wind_chill + metabolic_heat_loss, compiled (the scene's parameters were checked when it was built; the
+        # ring's speeds are means of |u| >= 0)
+        self.t_wc, self.heat_loss = np.empty(len(x)), np.empty(len(x))
+        thermal.wind_chill_and_heat_loss_into(self.t_exp, self.exposure_wind_speed, float(p.body_temperature),
+                                              float(p.conductance), float(p.exposed_area), self.t_wc, self.heat_loss)
         self._density = None
         check_finite("penguin wind chill", self.t_wc, self.time)
 

@@ -226,6 +226,15 @@ def wind_chill_and_heat_loss(temperature: np.ndarray, wind_speed: np.ndarray, bo
     return t_wc, loss
 
 
+def wind_chill_and_heat_loss_into(temperature: np.ndarray, wind_speed: np.ndarray, body_temperature: float,
+                                  conductance: float, area: float, t_wc: np.ndarray, loss: np.ndarray) -> None:
+    """:func:`wind_chill_and_heat_loss` into ``t_wc`` and ``loss``, for arguments the caller has checked:
+    (N,) C-contiguous float64 arrays, speeds >= 0, finite parameters (a simulation's exposure, every
+    coupling step). The same numbers."""
+    _chill_and_loss(temperature, wind_speed, CALM_SPEED, FULL_CHILL_SPEED, MAX_CHILL_TEMPERATURE, TEMPERATURE_BLEND,
+                    body_temperature, conductance, area, t_wc, loss)
+
+
 def _check_zone(lower: float, upper: float) -> tuple[float, float]:
     lo = _check_finite_real("lower", lower)
     hi = _check_finite_real("upper", upper)
