@@ -172,3 +172,14 @@ def test_compiled_chill_and_loss_equals_the_reference_functions():
         wind_chill_and_heat_loss(t[:2], np.array([1.0, -0.1]), 37.7, 0.104, 1.0)
     with pytest.raises(ValueError, match="shape"):
         wind_chill_and_heat_loss(t[:2], v[:3], 37.7, 0.104, 1.0)
+
+
+def test_wind_chill_and_heat_loss_into_is_the_checked_function():
+    rng = np.random.default_rng(0)
+    t = rng.uniform(-60.0, 40.0, 200)
+    w = np.concatenate([[0.0, thermal.CALM_SPEED, thermal.FULL_CHILL_SPEED], rng.uniform(0.0, 25.0, 197)])
+    want = thermal.wind_chill_and_heat_loss(t, w, 37.7, 0.104, 1.3)
+    t_wc, loss = np.full(200, np.nan), np.full(200, np.nan)
+    thermal.wind_chill_and_heat_loss_into(t, w, 37.7, 0.104, 1.3, t_wc, loss)
+    np.testing.assert_array_equal(t_wc, want[0])
+    np.testing.assert_array_equal(loss, want[1])

@@ -289,3 +289,48 @@ def test_gymnasium_vector_wrappers_run_on_it():
         listed.reset(seed=1)
         _, _, _, _, info_list = listed.step(acts[0])
         assert len(info_list) == B and info_list[0]["heat_loss_w"].shape == (N,)
+
+
+def _everything(venv, actions, seed):
+    """Every array a run returns (observations, rewards, flags, each info key, the same-step final keys),
+    each kept from its own step."""
+    obs, infos = venv.reset(seed=seed)
+    out = [obs] + [infos[k] for k in INFO_KEYS]
+    for act in actions:
+        obs, rew, term, trunc, infos = venv.step(act)
+        out += [obs, rew, term, trunc, infos["final_observation"], infos["_final_observation"], infos["_final_obs"]]
+        out += [infos[k] for k in INFO_KEYS] + [infos["final_info"][k] for k in INFO_KEYS]
+        out += [np.zeros((N, 10), np.float32) if o is None else o for o in infos["final_obs"]]
+    return out
+
+
+@pytest.mark.parametrize("start_method", [None, "spawn"])
+def test_shared_memory_workers_return_what_one_process_returns(start_method):
+    """The workers write their rows of shared step buffers: every array (infos and same-step final keys
+    included) equals the in-process run bit for bit across an auto-reset, and each step's arrays are
+    its own (a later step does not change what an earlier one returned)."""
+    acts = _actions(CYCLES + 2, seed=8)
+    with HuddleVectorEnv(B, num_workers=1, **TINY_ENV) as venv:
+        one = _everything(venv, acts, seed=2)
+    with HuddleVectorEnv(B, num_workers=2, start_method=start_method, **TINY_ENV) as venv:
+        two = _everything(venv, acts, seed=2)
+    assert len(one) == len(two)
+    for a, b in zip(one, two):
+        assert a.dtype == b.dtype
+        np.testing.assert_array_equal(a, b)
+    assert len({id(a) for a in two}) == len(two)
+    assert not any(np.shares_memory(a, b) for a, b in zip(two[:-1], two[1:]))
+
+
+def test_action_dtypes_give_what_the_parallel_env_gives():
+    """Integer and float64 actions reach the envs as the env itself converts them (act.astype(float64))."""
+    rng = np.random.default_rng(5)
+    ints = rng.integers(-1, 2, (3, B, N, 2))
+    for workers in (1, 2):
+        with HuddleVectorEnv(B, num_workers=workers, **TINY_ENV) as venv:
+            a = _everything(venv, ints, seed=1)
+            b = _everything(venv, ints.astype(np.float64), seed=1)
+            c = _everything(venv, ints.astype(np.float32), seed=1)
+        for x, y, z in zip(a, b, c):
+            np.testing.assert_array_equal(x, y)
+            np.testing.assert_array_equal(x, z)
