@@ -14,14 +14,20 @@ default ``numerics="training"`` and, for comparison, ``numerics="fast"``; the pa
 * ``parallel`` — :class:`HuddleParallelEnv` through its PettingZoo dict API;
 * ``vector B=k`` — :class:`HuddleVectorEnv` with ``k`` episodes in this process (array API);
 * ``vector B=k, W=2`` — the same over 2 worker processes (both cores);
-* ``sb3 B=k, W=2`` — :class:`agents.vec_env.HuddleArrayVecEnv`, what PPO steps (per-agent info dicts included).
+* ``sb3 B=k, W=2`` — :class:`agents.vec_env.HuddleArrayVecEnv`, what PPO steps (per-agent info dicts included);
+* ``ppo B=k, W=2`` — Stable-Baselines3 PPO learning on that env as ``agents.train`` builds it (its running
+  normaliser, PPO's shared-mode defaults: 64 steps per sub-env a rollout, 10 epochs of 4 minibatches, two
+  tanh layers of 64, one torch thread): one untimed rollout and update, then ``--ppo-rollouts`` timed, updates
+  included, with where the wall time goes (the vector env's step, the SB3 adapter and wrappers, the policy's
+  forward passes and the rollout buffer, the gradient updates).
 
 Each repeat is a fresh process (numba's cache warm; one numba thread) that
 builds the env, resets it with seed 0, takes 7 untimed decisions (35 s: one wind refresh,
 so every kernel is loaded from numba's cache before timing), then times
 ``--steps`` decisions of the policy. Reported: agent-steps per wall
 second (median and range over the repeats) and, for the in-process
-configurations, per CPU second of that process. The breakdown times one
+configurations, per CPU second of that process, and for those with workers per CPU second of the parent and
+its workers together (read from ``/proc``: what a loaded machine's wall time hides). The breakdown times one
 in-process training env decision by decision with timers around the solvers'
 entry points, per policy; "env and Python glue" is the rest of the decision, and "env layer over the physics"
 is everything outside ``Simulation.steps`` over what is inside it.
@@ -59,6 +65,7 @@ CONFIGS = [
     ("vector B=8", "vector", "training", None, 30, 8, 1),
     ("vector B=8, W=2", "vector", "training", None, 30, 8, 2),
     ("vector B=8, W=2", "vector", "training", "fast", 30, 8, 2),
+    ("vector B=16, W=2", "vector", "training", None, 30, 16, 2),
     ("sb3 B=8, W=2", "sb3", "training", None, 30, 8, 2),
     ("parallel", "parallel", "paper", None, 200, 1, 1),
     ("vector B=2, W=2", "vector", "paper", None, 200, 2, 2),
@@ -115,14 +122,82 @@ def one(spec: dict) -> dict:
         close = env.close
     for k in range(WARM):
         step(k)
+    pids = _worker_pids(env)
+    w0 = _cpu_of(pids)
     t0, c0 = time.perf_counter(), time.process_time()
     for k in range(steps):
         step(WARM + k)
     wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+    workers_cpu = _cpu_of(pids) - w0
     close()
     agent_steps = steps * b * n
-    return {"wall_s": wall, "cpu_s": cpu, "per_wall_s": agent_steps / wall,
-            "per_cpu_s": agent_steps / cpu if w == 1 else float("nan")}
+    return {"wall_s": wall, "cpu_s": cpu, "workers_cpu_s": workers_cpu, "per_wall_s": agent_steps / wall,
+            "per_cpu_s": agent_steps / (cpu + workers_cpu) if workers_cpu == workers_cpu else float("nan")}
+
+
+def _worker_pids(env) -> list[int]:
+    """The worker processes' ids of a vector env (a HuddleVectorEnv, or an SB3 adapter or wrapper over one)."""
+    while not hasattr(env, "_procs"):
+        env = getattr(env, "vector", None) or getattr(env, "venv", None)
+        if env is None:
+            return []
+    return [p.pid for p in env._procs]
+
+
+def _cpu_of(pids: list[int]) -> float:
+    """CPU seconds (user + system) the processes have used so far (Linux ``/proc``; NaN elsewhere)."""
+    total = 0.0
+    for pid in pids:
+        try:
+            fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            return float("nan")
+        total += (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+    return total
+
+
+def ppo(spec: dict) -> dict:
+    """Child process: SB3 PPO on the training scene as ``agents.train`` builds it; one untimed rollout and
+    update, then ``rollouts`` timed, with the wall time of each part (s)."""
+    from stable_baselines3 import PPO
+
+    from agents.train import LOG_STD_INIT, NET_ARCH, PPO_DEFAULTS, build_vec_env, configure_determinism
+
+    b, w, rollouts = spec["b"], spec["w"], spec["rollouts"]
+    configure_determinism(0)
+    hp = dict(PPO_DEFAULTS["shared"])
+    kw = dict(scene=spec["scene"], n_penguins=spec["n"], decision_interval=5.0, max_cycles=10 ** 6)
+    venv, _ = build_vec_env("shared", kw, b, "running", hp["gamma"], workers=w)
+    hp["batch_size"] = hp["n_steps"] * venv.num_envs // hp.pop("n_minibatches")
+    model = PPO("MlpPolicy", venv, seed=0, device="cpu", verbose=0,
+                policy_kwargs=dict(net_arch=NET_ARCH, log_std_init=LOG_STD_INIT), **hp)
+    rollout = hp["n_steps"] * venv.num_envs
+    model.learn(rollout)  # untimed: the first rollout (numba's cache loaded, the first wind refreshes) and update
+    spent: dict[str, float] = {}
+    time_calls(spent, model, "collect_rollouts", "rollout")
+    time_calls(spent, model, "train", "updates")
+    time_calls(spent, venv, "step_wait", "env")
+    time_calls(spent, _vector_of(venv), "step", "vector")
+    pids = _worker_pids(venv)
+    w0 = _cpu_of(pids)
+    t0, c0 = time.perf_counter(), time.process_time()
+    model.learn(rollouts * rollout, reset_num_timesteps=False)
+    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+    workers_cpu = _cpu_of(pids) - w0
+    venv.close()
+    steps = rollouts * rollout
+    return {"wall_s": wall, "cpu_s": cpu, "workers_cpu_s": workers_cpu, "per_wall_s": steps / wall,
+            "per_cpu_s": steps / (cpu + workers_cpu) if workers_cpu == workers_cpu else float("nan"),
+            "agent_steps": steps, "vector_s": spent["vector"], "adapter_s": spent["env"] - spent["vector"],
+            "policy_buffer_s": spent["rollout"] - spent["env"], "updates_s": spent["updates"],
+            "other_s": wall - spent["rollout"] - spent["updates"]}
+
+
+def _vector_of(venv):
+    """The HuddleVectorEnv under SB3's wrappers and the adapter."""
+    while not hasattr(venv, "vector"):
+        venv = venv.venv
+    return venv.vector
 
 
 def breakdown(steps: int, policy: str, numerics: str | None) -> dict:
@@ -158,17 +233,23 @@ def breakdown(steps: int, policy: str, numerics: str | None) -> dict:
     spent.clear()
     outer.clear()
     total = 0.0
+    rest = slow = 0
     for k in range(steps):
         act = rule_action(obs, b) if policy == "rule" else acts[WARM + k]  # the policy is not timed here
         t0 = time.perf_counter()
         obs = env.step_arrays(act)[0]
         total += time.perf_counter() - t0
+        speed = np.hypot(env.sim.velocities[:, 0], env.sim.velocities[:, 1])
+        rest += int(np.count_nonzero(speed == 0.0))
+        slow += int(np.count_nonzero(speed < 1e-3))
     out = {k: v / steps for k, v in spent.items()}
     out["env and Python glue (the rest)"] = (total - sum(spent.values())) / steps
     out["total"] = total / steps
     out["env layer over the physics"] = (total - outer["physics"]) / outer["physics"]
     out["refreshes"] = env.sim.wind_refreshes - refreshes
     out["skipped"] = env.sim.wind_refreshes_skipped - skipped
+    out["at_rest"] = rest / (steps * env.sim.n_penguins)
+    out["slow"] = slow / (steps * env.sim.n_penguins)
     return out
 
 
@@ -180,6 +261,9 @@ def child(spec: dict) -> dict:
         raise RuntimeError(f"{spec} failed:\n{out.stderr[-3000:]}")
     return json.loads(out.stdout.strip().splitlines()[-1])
 
+
+#: PPO learning (label, scene, penguins, episodes, workers), the scene's default numerics
+PPO_CONFIGS = [("ppo B=8, W=2", "training", 30, 8, 2)]
 
 #: the breakdowns: (policy, numerics of the training scene; None: its default)
 BREAKDOWNS = [("rule", None), ("random", None), ("rule", "fast"), ("random", "fast")]
@@ -193,12 +277,15 @@ def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--repeats", type=int, default=3, help="fresh processes per configuration (default 3)")
     ap.add_argument("--steps", type=int, default=42, help="decisions timed per repeat (default 42: 7 wind refreshes)")
+    ap.add_argument("--ppo-rollouts", type=int, default=3,
+                    help="PPO rollouts (and updates) timed per repeat (default 3: 46 080 agent-steps at B = 8)")
     ap.add_argument("--child", help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     if args.child:
         spec = json.loads(args.child)
-        print(json.dumps(breakdown(spec["steps"], spec["policy"], spec["numerics"]) if spec["kind"] == "breakdown"
-                         else one(spec)))
+        run = {"breakdown": lambda: breakdown(spec["steps"], spec["policy"], spec["numerics"]),
+               "ppo": lambda: ppo(spec)}.get(spec["kind"], lambda: one(spec))
+        print(json.dumps(run()))
         return
     load0 = os.getloadavg()[0]
     t_start = time.perf_counter()
@@ -212,6 +299,12 @@ def main(argv: list[str] | None = None) -> None:
                              "policy": policy, "n": n, "b": b, "w": w, "repeat": rep, **r})
                 print(f"{scene:8s} {rows[-1]['numerics']:8s} {label:18s} {policy:6s} repeat {rep}: "
                       f"{r['per_wall_s']:8.0f} agent-steps/wall-s", flush=True)
+        for label, scene, n, b, w in PPO_CONFIGS:
+            r = child({"kind": "ppo", "scene": scene, "n": n, "b": b, "w": w, "rollouts": args.ppo_rollouts})
+            rows.append({"label": label, "scene": scene, "numerics": _numerics_name(scene, None), "policy": "ppo",
+                         "n": n, "b": b, "w": w, "repeat": rep, **r})
+            print(f"{scene:8s} {rows[-1]['numerics']:8s} {label:18s} ppo    repeat {rep}: "
+                  f"{r['per_wall_s']:8.0f} agent-steps/wall-s, updates included", flush=True)
     parts = {(pol, _numerics_name("training", nm)): child({"kind": "breakdown", "steps": args.steps, "policy": pol,
                                                           "numerics": nm}) for pol, nm in BREAKDOWNS}
     write(rows, parts, args, time.perf_counter() - t_start, (load0, os.getloadavg()[0]))
@@ -226,7 +319,7 @@ def write(rows, parts, args, wall_total, load) -> None:
              f"timed in each (5 s of simulated time each); one numba thread per process; load average "
              f"before / after {load[0]:.1f} / {load[1]:.1f}; whole benchmark {wall_total / 60:.1f} min.", "",
              "| scene | numerics | configuration | policy | episodes | processes | agent-steps / wall s (median, range) "
-             "| agent-steps / CPU s (median) | vs `parallel` (median of per-repeat ratios) |",
+             "| agent-steps / CPU s, every process (median) | vs `parallel` (median of per-repeat ratios) |",
              "|---|---|---|---|---|---|---|---|---|"]
     for label, kind, scene, numerics, n, b, w in CONFIGS:
         nm = _numerics_name(scene, numerics)
@@ -241,8 +334,30 @@ def write(rows, parts, args, wall_total, load) -> None:
             lines.append(f"| {scene} ({n}) | {nm} | {label} | {policy} | {b} | {w} | {statistics.median(walls):.0f} "
                          f"({min(walls):.0f}–{max(walls):.0f}) | "
                          f"{f'{statistics.median(cpus):.0f}' if cpus else '–'} | {ratio:.2f}× |")
+    for label, scene, n, b, w in PPO_CONFIGS:
+        rs = [r for r in rows if r["label"] == label and r["scene"] == scene]
+        med = {k: statistics.median(r[k] for r in rs) for k in ("per_wall_s", "per_cpu_s", "wall_s", "vector_s",
+                                                                 "adapter_s", "policy_buffer_s", "updates_s")}
+        walls = [r["per_wall_s"] for r in rs]
+        lines += ["", f"## Stable-Baselines3 PPO, updates included ({scene} scene, {n} birds, {b} episodes over {w} "
+                  f"workers: {b * n} sub-envs)", "",
+                  f"PPO as `agents.train` runs it (`--n-envs {b} --workers {w}`): rollouts of 64 decisions per sub-env "
+                  f"= {64 * b * n} agent-steps, each followed by its update (10 epochs, minibatches of "
+                  f"{64 * b * n // 4}, two tanh layers of 64, one torch thread); {args.ppo_rollouts} rollouts timed "
+                  f"after one untimed, {len(rs)} fresh processes (medians).", "",
+                  "| agent-steps / wall s, updates included (median, range) | agent-steps / CPU s, every process |",
+                  "|---|---|",
+                  f"| {med['per_wall_s']:.0f} ({min(walls):.0f}–{max(walls):.0f}) | {med['per_cpu_s']:.0f} |", "",
+                  "| where the wall time goes | s per rollout and update | share |", "|---|---|---|"]
+        per = {"stepping the envs (`HuddleVectorEnv.step`: the workers' physics, waited for)": "vector_s",
+               "SB3 adapter and wrappers (per-agent info dicts, VecMonitor, VecNormalize)": "adapter_s",
+               "policy forward passes and the rollout buffer (`collect_rollouts` less the env)": "policy_buffer_s",
+               "gradient updates (`PPO.train`)": "updates_s"}
+        for name, key in per.items():
+            lines.append(f"| {name} | {med[key] / args.ppo_rollouts:.3f} | {med[key] / med['wall_s']:.0%} |")
     keys = list(parts)
-    names = sorted({k for p in parts.values() for k in p} - {"total", "env layer over the physics", "refreshes", "skipped"},
+    names = sorted({k for p in parts.values() for k in p} - {"total", "env layer over the physics", "refreshes", "skipped",
+                                                             "at_rest", "slow"},
                    key=lambda k: -parts[keys[0]].get(k, 0.0))
     lines += ["", "## Where a decision goes (training scene, one env in this process, array API; ms per decision)", "",
               "5 coupling steps of 1 s; the wind refreshes (every 30 s, i.e. every 6th decision, unless skipped) "
@@ -257,6 +372,12 @@ def write(rows, parts, args, wall_total, load) -> None:
                  + " | ".join(f"{parts[c]['env layer over the physics']:.0%}" for c in keys) + " |")
     lines.append("| wind refreshes done / skipped in the timed decisions | "
                  + " | ".join(f"{parts[c]['refreshes']} / {parts[c]['skipped']}" for c in keys) + " |")
+    lines.append("| birds exactly at rest (v = 0) after a decision / slower than 1 mm/s | "
+                 + " | ".join(f"{parts[c]['at_rest']:.1%} / {parts[c]['slow']:.1%}" for c in keys) + " |")
+    lines += ["", "A bird's body sub-steps could be skipped exactly only at a fixed point of the sub-step (v = 0 "
+              "and no move); an undriven bird that has moved keeps creeping by a few rounding units of its position a "
+              "sub-step (the relaxation's 1/(1 + h/τ) rounds them back up), so it does not reach one, and the body "
+              "integrator skips nothing."]
     text = "\n".join(lines) + "\n"
     (RESULTS / "env_throughput.md").write_text(text)
     print(text)
