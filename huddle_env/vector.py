@@ -62,7 +62,11 @@ under ``if __name__ == "__main__":``), daemonic (they cannot outlive the parent)
 :meth:`close` or the context manager; an exception inside a worker (a
 ``NumericalInstabilityError`` naming the field, place and time, a bad keyword)
 is raised again in the parent as itself, chained from a :class:`WorkerError`
-holding the worker's traceback.
+holding the worker's traceback. A step's arrays (actions, observations, rewards,
+flags, infos, final observations) live in shared memory that the parent and
+the workers both map: the parent writes the actions, each worker its rows of
+the results, and the pipes carry only the commands; what :meth:`step` returns
+is copied out of it (each step's arrays are its own).
 """
 
 from __future__ import annotations
