@@ -217,7 +217,7 @@ def breakdown(steps: int, policy: str, numerics: str | None) -> dict:
     time_calls(spent, WindSolver, "set_solid", "wind: new obstacle mask")
     time_calls(spent, HeatSolver, "advance", "heat: air temperature step")
     time_calls(spent, simulation, "deposit_heat", "heat: deposit")
-    time_calls(spent, BodyIntegrator, "advance", "bodies: sub-steps")
+    time_calls(spent, BodyIntegrator, "advance_checked", "bodies: sub-steps")
     time_calls(spent, simulation.Simulation, "_update_exposure", "exposure: sampling, wind chill, heat loss")
     time_calls(spent, simulation, "solid_fraction", "solid fraction")
     time_calls(spent, observations, "build_observations", "observations")
