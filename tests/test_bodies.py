@@ -301,4 +301,3 @@ def test_bad_advance_arguments_name_the_parameter():
     with pytest.raises(ValueError, match="radius"):
         neighbour_pairs(x, 0.0)
     assert fast.neighbour_builds == 0  # nothing ran
-
