@@ -316,6 +316,15 @@ def _cores(rs: list[dict]) -> str:
     return f"{statistics.median(busy):.2f}" if busy else "–"
 
 
+def _two_cores(rs: list[dict]) -> str:
+    """Median agent-steps / (parent CPU s + workers' CPU s / 2): the CPU-time bound on 2 free cores (workers only)."""
+    if rs[0]["w"] < 2:
+        return "–"
+    bound = [r["per_wall_s"] * r["wall_s"] / (r["cpu_s"] + r["workers_cpu_s"] / 2) for r in rs
+             if r["workers_cpu_s"] == r["workers_cpu_s"]]
+    return f"{statistics.median(bound):.0f}" if bound else "–"
+
+
 def write(rows, parts, args, wall_total, load) -> None:
     RESULTS.mkdir(parents=True, exist_ok=True)
     write_rows(RESULTS / "env_throughput.csv", rows)
@@ -326,8 +335,8 @@ def write(rows, parts, args, wall_total, load) -> None:
              f"before / after {load[0]:.1f} / {load[1]:.1f}; whole benchmark {wall_total / 60:.1f} min.", "",
              "| scene | numerics | configuration | policy | episodes | processes | agent-steps / wall s (median, range) "
              "| agent-steps / CPU s, every process (median) | cores busy: CPU s / wall s (median) "
-             "| vs `parallel` (median of per-repeat ratios) |",
-             "|---|---|---|---|---|---|---|---|---|---|"]
+             "| 2 free cores, CPU-time bound (median) | vs `parallel` (median of per-repeat ratios) |",
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
     for label, kind, scene, numerics, n, b, w in CONFIGS:
         nm = _numerics_name(scene, numerics)
         for policy in POLICIES:
@@ -340,9 +349,12 @@ def write(rows, parts, args, wall_total, load) -> None:
             ratio = statistics.median(r["per_wall_s"] / base[r["repeat"]] for r in rs)
             lines.append(f"| {scene} ({n}) | {nm} | {label} | {policy} | {b} | {w} | {statistics.median(walls):.0f} "
                          f"({min(walls):.0f}–{max(walls):.0f}) | "
-                         f"{f'{statistics.median(cpus):.0f}' if cpus else '–'} | {_cores(rs)} | {ratio:.2f}× |")
+                         f"{f'{statistics.median(cpus):.0f}' if cpus else '–'} | {_cores(rs)} | {_two_cores(rs)} | {ratio:.2f}× |")
     lines += ["", "Cores busy below the number of processes: the machine's other work had the rest of them (on a "
-              "shared machine, the wall figure of the configurations with workers is the one this hits)."]
+              "shared machine, the wall figure of the configurations with workers is the one this hits). "
+              "*2 free cores, CPU-time bound*: agent-steps / (parent's CPU s + workers' CPU s / 2), what the measured "
+              "CPU time allows when each worker has a core and the parent's share runs alone (no imbalance or "
+              "wake-up latency counted): a bound, not a measurement."]
     for label, scene, n, b, w in PPO_CONFIGS:
         rs = [r for r in rows if r["label"] == label and r["scene"] == scene]
         med = {k: statistics.median(r[k] for r in rs) for k in ("per_wall_s", "per_cpu_s", "wall_s", "vector_s",
@@ -355,10 +367,10 @@ def write(rows, parts, args, wall_total, load) -> None:
                   f"{64 * b * n // 4}, two tanh layers of 64, one torch thread); {args.ppo_rollouts} rollouts timed "
                   f"after one untimed, {len(rs)} fresh processes (medians).", "",
                   "| agent-steps / wall s, updates included (median, range) | agent-steps / CPU s, every process "
-                  "| cores busy: CPU s / wall s |",
-                  "|---|---|---|",
+                  "| cores busy: CPU s / wall s | 2 free cores, CPU-time bound |",
+                  "|---|---|---|---|",
                   f"| {med['per_wall_s']:.0f} ({min(walls):.0f}–{max(walls):.0f}) | {med['per_cpu_s']:.0f} | "
-                  f"{_cores(rs)} |", "",
+                  f"{_cores(rs)} | {_two_cores(rs)} |", "",
                   "| where the wall time goes | s per rollout and update | share |", "|---|---|---|"]
         per = {"stepping the envs (`HuddleVectorEnv.step`: the workers' physics, waited for)": "vector_s",
                "SB3 adapter and wrappers (per-agent info dicts, VecMonitor, VecNormalize)": "adapter_s",
