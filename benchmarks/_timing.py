@@ -8,16 +8,18 @@ from pathlib import Path
 from typing import Any
 
 
-def time_calls(spent: dict[str, float], owner: Any, name: str, label: str) -> None:
-    """Replace ``owner.name`` by a wrapper that adds each call's wall time (s) to ``spent[label]``."""
+def time_calls(spent: dict[str, float], owner: Any, name: str, label: str, clock=time.perf_counter) -> None:
+    """Replace ``owner.name`` by a wrapper that adds each call's time (s, by ``clock``: wall time by default;
+    ``time.process_time`` counts only this process's CPU, what a loaded machine does not inflate) to
+    ``spent[label]``."""
     fn = getattr(owner, name)
 
     def wrapper(*a, **k):
-        t = time.perf_counter()
+        t = clock()
         try:
             return fn(*a, **k)
         finally:
-            spent[label] = spent.get(label, 0.0) + time.perf_counter() - t
+            spent[label] = spent.get(label, 0.0) + clock() - t
     setattr(owner, name, wrapper)
 
 

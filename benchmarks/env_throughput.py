@@ -28,7 +28,7 @@ so every kernel is loaded from numba's cache before timing), then times
 second (median and range over the repeats) and, for the in-process
 configurations, per CPU second of that process, and for those with workers per CPU second of the parent and
 its workers together (read from ``/proc``: what a loaded machine's wall time hides). The breakdown times one
-in-process training env decision by decision with timers around the solvers'
+in-process training env decision by decision with timers (CPU time of that process) around the solvers'
 entry points, per policy; "env and Python glue" is the rest of the decision, and "env layer over the physics"
 is everything outside ``Simulation.steps`` over what is inside it.
 
@@ -54,6 +54,9 @@ sys.path.insert(0, str(ROOT))
 
 from benchmarks._machine import machine  # noqa: E402
 from benchmarks._timing import time_calls, write_rows  # noqa: E402
+
+#: the breakdown's clock: this process's CPU time
+CPU = time.process_time
 
 #: untimed decisions first (35 s of simulated time: past the first wind refresh at 30 s)
 WARM = 7
@@ -201,7 +204,8 @@ def _vector_of(venv):
 
 
 def breakdown(steps: int, policy: str, numerics: str | None) -> dict:
-    """Child process: one training env, timers around the solvers' entry points (s per decision)."""
+    """Child process: one training env, timers around the solvers' entry points (CPU s of this process per
+    decision: the time other work takes on a loaded machine is not counted)."""
     from huddle_env import observations, simulation
     from huddle_env.bodies import BodyIntegrator
     from huddle_env.heat import HeatSolver
@@ -211,16 +215,16 @@ def breakdown(steps: int, policy: str, numerics: str | None) -> dict:
 
     spent: dict[str, float] = {}
     outer: dict[str, float] = {}
-    time_calls(outer, simulation.Simulation, "steps", "physics")
-    time_calls(spent, WindSolver, "advance", "wind: time-marching after a refresh")
-    time_calls(spent, WindSolver, "settle", "wind: leak-damping passes")
-    time_calls(spent, WindSolver, "set_solid", "wind: new obstacle mask")
-    time_calls(spent, HeatSolver, "advance", "heat: air temperature step")
-    time_calls(spent, simulation, "deposit_heat", "heat: deposit")
-    time_calls(spent, BodyIntegrator, "advance_checked", "bodies: sub-steps")
-    time_calls(spent, simulation.Simulation, "_update_exposure", "exposure: sampling, wind chill, heat loss")
-    time_calls(spent, simulation, "solid_fraction", "solid fraction")
-    time_calls(spent, observations, "build_observations", "observations")
+    time_calls(outer, simulation.Simulation, "steps", "physics", CPU)
+    time_calls(spent, WindSolver, "advance", "wind: time-marching after a refresh", CPU)
+    time_calls(spent, WindSolver, "settle", "wind: leak-damping passes", CPU)
+    time_calls(spent, WindSolver, "set_solid", "wind: new obstacle mask", CPU)
+    time_calls(spent, HeatSolver, "advance", "heat: air temperature step", CPU)
+    time_calls(spent, simulation, "deposit_heat", "heat: deposit", CPU)
+    time_calls(spent, BodyIntegrator, "advance_checked", "bodies: sub-steps", CPU)
+    time_calls(spent, simulation.Simulation, "_update_exposure", "exposure: sampling, wind chill, heat loss", CPU)
+    time_calls(spent, simulation, "solid_fraction", "solid fraction", CPU)
+    time_calls(spent, observations, "build_observations", "observations", CPU)
     kw = {} if numerics is None else {"numerics": numerics}
     env = HuddleParallelEnv(scene="training", decision_interval=5.0, max_cycles=10 ** 6, **kw)
     obs = env.reset_arrays(seed=0)
@@ -236,9 +240,9 @@ def breakdown(steps: int, policy: str, numerics: str | None) -> dict:
     rest = slow = 0
     for k in range(steps):
         act = rule_action(obs, b) if policy == "rule" else acts[WARM + k]  # the policy is not timed here
-        t0 = time.perf_counter()
+        t0 = CPU()
         obs = env.step_arrays(act)[0]
-        total += time.perf_counter() - t0
+        total += CPU() - t0
         speed = np.hypot(env.sim.velocities[:, 0], env.sim.velocities[:, 1])
         rest += int(np.count_nonzero(speed == 0.0))
         slow += int(np.count_nonzero(speed < 1e-3))
@@ -382,7 +386,7 @@ def write(rows, parts, args, wall_total, load) -> None:
     names = sorted({k for p in parts.values() for k in p} - {"total", "env layer over the physics", "refreshes", "skipped",
                                                              "at_rest", "slow"},
                    key=lambda k: -parts[keys[0]].get(k, 0.0))
-    lines += ["", "## Where a decision goes (training scene, one env in this process, array API; ms per decision)", "",
+    lines += ["", "## Where a decision goes (training scene, one env in this process, array API; CPU ms per decision)", "",
               "5 coupling steps of 1 s; the wind refreshes (every 30 s, i.e. every 6th decision, unless skipped) "
               "averaged in; the policy's own time is not counted here.", "",
               "| part | " + " | ".join(f"{pol}, {nm}" for pol, nm in keys) + " |",
