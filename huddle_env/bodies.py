@@ -370,6 +370,7 @@ class BodyIntegrator:
         if box is None or box.shape != (4,) or np.any(np.isnan(box)) or box[1] < box[0] or box[3] < box[2]:
             raise ValueError(f"bounds must be (x_lo, x_hi, y_lo, y_hi) with lo <= hi, m; got {bounds!r}")
         self.bounds = tuple(float(b) for b in box)
+        self._box = np.array(self.bounds, dtype=np.float64)
         self.skin = _non_negative("skin", skin, "m")
         if isinstance(overlap_iterations, (bool, np.bool_)) or not isinstance(overlap_iterations, (int, np.integer)) \
                 or overlap_iterations < 1:
@@ -419,11 +420,17 @@ class BodyIntegrator:
         dt = _positive("dt", dt, "s")
         if isinstance(n_sub, (bool, np.bool_)) or not isinstance(n_sub, (int, np.integer)) or n_sub < 1:
             raise ValueError(f"n_sub must be an integer >= 1; got {n_sub!r}")
-        h = dt / int(n_sub)
+        return self.advance_checked(x, v, a, dt / int(n_sub), int(n_sub))
+
+    def advance_checked(self, x: np.ndarray, v: np.ndarray, acc_drive: np.ndarray, h: float, n_sub: int
+                        ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`advance` for arguments already checked by the caller, with the sub-step ``h`` = dt / n_sub
+        given: (N, 2) C-contiguous float64 finite ``x``, ``v``, ``acc_drive``, ``h`` > 0, ``n_sub`` >= 1
+        (what :meth:`huddle_env.simulation.Simulation.step` passes every coupling step). The same result."""
         has_list = self._has_list and self._nl_origin.shape == x.shape
         x, v, walked, has_list, nl_i, nl_j, nl_x, builds = _advance(
-            x, v, a, h, int(n_sub), self.hard_core_distance, self.contact_distance, self.stiffness,
-            self.max_speed, self.damping_time, np.array(self.bounds, dtype=np.float64), self.skin,
+            x, v, acc_drive, h, n_sub, self.hard_core_distance, self.contact_distance, self.stiffness,
+            self.max_speed, self.damping_time, self._box, self.skin,
             self.overlap_iterations, self.overlap_tolerance,
             has_list, self._nl_i, self._nl_j, np.ascontiguousarray(self._nl_origin, dtype=np.float64))
         self._has_list = bool(has_list)

@@ -262,8 +262,11 @@ class Simulation:
             up, vp = self.wind.padded_faces()
             self.wind_at_penguins, self.exposure_wind_speed = ring_wind(self.grid, x, self._ring, up, vp, self._chi)
         self.t_exp = self.air_at_penguins.copy()
-        self.t_wc, self.heat_loss = thermal.wind_chill_and_heat_loss(  # wind_chill + metabolic_heat_loss, compiled
-            self.t_exp, self.exposure_wind_speed, p.body_temperature, p.conductance, p.exposed_area)
+        # wind_chill + metabolic_heat_loss, compiled (the scene's parameters were checked when it was built; the
+        # ring's speeds are means of |u| >= 0)
+        self.t_wc, self.heat_loss = np.empty(len(x)), np.empty(len(x))
+        thermal.wind_chill_and_heat_loss_into(self.t_exp, self.exposure_wind_speed, float(p.body_temperature),
+                                              float(p.conductance), float(p.exposed_area), self.t_wc, self.heat_loss)
         self._density = None
         check_finite("penguin wind chill", self.t_wc, self.time)
 
@@ -411,9 +414,10 @@ class Simulation:
                 rest_density=b.sph_rest_density)
         n_sub = max(1, int(math.ceil(dt / nm.body_dt - 1e-9)))
         # n_sub body sub-steps (contact force, semi-implicit step, hard core, walls as a constraint of the
-        # projection) in one compiled call: huddle_env.bodies
-        self.positions, self.velocities, walked = self._bodies.advance(self.positions, self.velocities, acc_drive,
-                                                                       dt, n_sub)
+        # projection) in one compiled call: huddle_env.bodies (the arrays are the simulation's own: float64,
+        # (N, 2), C-contiguous; the drive was validated, the positions checked finite after every step)
+        self.positions, self.velocities, walked = self._bodies.advance_checked(
+            self.positions, self.velocities, np.ascontiguousarray(acc_drive, dtype=np.float64), dt / n_sub, n_sub)
         check_finite("penguin positions", self.positions, self.time + dt)
         self.last_step_distance = walked
         self.distance_walked += walked
