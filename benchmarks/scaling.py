@@ -21,7 +21,7 @@ that process's ``ru_maxrss``; numba limited to one thread):
 
 The growth exponents are least-squares slopes of log(CPU s per simulated s)
 against log N (series 1) and log cells (series 2). Writes
-``benchmarks/results/scaling.md`` / ``.csv`` and ``scaling.png``.
+``benchmarks/results/scaling.md`` / ``.csv`` and ``scaling.png`` (``--tag T``: ``scaling_T.md`` …).
 """
 
 from __future__ import annotations
@@ -139,6 +139,7 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--env-steps", type=int, default=40, help="env steps timed per env scene (default 40)")
     ap.add_argument("--numerics", default=None, help="numerics preset of the scenes (default: the scene default)")
     ap.add_argument("--repeats", type=int, default=3, help="fresh processes per point, interleaved; medians (default 3)")
+    ap.add_argument("--tag", default="", help="suffix of the output file names (scaling<TAG>.md, .csv, .png)")
     ap.add_argument("--child", nargs=2, help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     if args.child:
@@ -181,7 +182,7 @@ def write(colony, grid, envs, args, wall_total, load) -> None:
     k_mem = slope([r["n"] for r in colony], [r["peak_mb"] for r in colony]) if len(colony) > 1 else math.nan
     cols = ["series", "n_penguins", "cells", "spacing_m", "sim_s_per_cpu_s", "sim_s_per_wall_s", "init_s",
             "peak_mb", "agent_steps_per_cpu_s"]
-    write_rows(RESULTS / "scaling.csv",
+    write_rows(RESULTS / f"scaling{args.tag}.csv",
                [{"series": s, "n_penguins": r["n"], "cells": r["cells"], "spacing_m": r["spacing"],
                  "sim_s_per_cpu_s": r["sim_per_cpu"], "sim_s_per_wall_s": r["sim_per_wall"], "init_s": r["init_s"],
                  "peak_mb": r["peak_mb"]} for s, series in (("colony", colony), ("grid", grid)) for r in series]
@@ -216,9 +217,9 @@ def write(colony, grid, envs, args, wall_total, load) -> None:
         lines.append(f"| {r['scene']} | {r['n']} | {r['env_steps_per_s']:.2f} | {r['agent_steps_per_s']:.0f} "
                      f"| {r['agent_steps_per_wall_s']:.0f} | {r['peak_mb']:.0f} |")
     text = "\n".join(lines) + "\n"
-    (RESULTS / "scaling.md").write_text(text)
+    (RESULTS / f"scaling{args.tag}.md").write_text(text)
     print(text)
-    plot(colony, grid, RESULTS / "scaling.png")
+    plot(colony, grid, RESULTS / f"scaling{args.tag}.png")
 
 
 def plot(colony, grid, path: Path) -> None:

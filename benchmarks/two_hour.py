@@ -46,7 +46,7 @@ def child(spec: dict) -> dict:
     t0 = time.perf_counter()
     c0 = time.process_time()
     scene = Scene.paper(n_penguins=spec["n"], duration=spec["minutes"] * 60.0,
-                        **({"numerics": spec["numerics"]} if spec["numerics"] != "fast" else {}),
+                        numerics=spec["numerics"],
                         **spec.get("overrides", {}))
     sim = Simulation(scene, seed=spec["seed"])
     setup = time.perf_counter() - t0
@@ -81,7 +81,7 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--penguins", type=int, default=200)
     ap.add_argument("--minutes", type=float, default=120.0)
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--numerics", default="fast", choices=list(NUMERICS_PRESETS))
+    ap.add_argument("--numerics", default="converged", choices=list(NUMERICS_PRESETS))
     ap.add_argument("--set", nargs="*", default=[], metavar="FIELD=VALUE", help="scene overrides (JSON values)")
     ap.add_argument("--tag", default="", help="suffix of the output file names")
     ap.add_argument("--child", default=None, help=argparse.SUPPRESS)
