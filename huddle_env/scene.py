@@ -148,7 +148,7 @@ class Air(_Section):
     air_heat_capacity: float = _p(1000.0, "J/(kg·°C)", "article", "c_air", "positive")
     layer_height: float = _p(1.2, "m", "article", "H, penguin height: the air layer the heat mixes into", "positive")
     eddy_viscosity: float = _p(0.02, "m²/s", "calibration", "ν_eff, effective (eddy) viscosity of the wind; the real Re ~1e6 is not resolved", "nonneg")
-    eddy_diffusivity: float = _p(5e-4, "m²/s", "calibration", "κ_eff, effective diffusivity of air temperature (docs/calibration.md): on the default grid 4e-4 with a 2 m ring would give the article's interior (4.5 °C at N = 200) but an interior that does not converge in the grid (+1.1 °C from 0.25 to 0.125 m, benchmarks/results/convergence_2h.md, model refit_k4e-4_ring2), so it is not fitted on the interior", "nonneg")
+    eddy_diffusivity: float = _p(5e-4, "m²/s", "calibration", "κ_eff, effective diffusivity of air temperature (docs/calibration.md): on the default grid 4e-4 with a 2 m ring would give the article's interior (4.5 °C at N = 200) but an interior that does not converge in the grid (+1.28 °C from 0.25 to 0.125 m, benchmarks/results/convergence_2h.md, model refit_k4e-4_ring2), so it is not fitted on the interior", "nonneg")
     vertical_exchange_time: float = _p(math.inf, "s", "article", "τ_v, relaxation of the layer to T_a by exchange with the air above; inf = off (article)", "positive_or_inf")
 
 
