@@ -177,7 +177,7 @@ class Behaviour(_Section):
     section: ClassVar[str] = "behaviour"
     lower_critical_temperature: float = _p(-10.0, "°C", "article", "LCT, lower edge of the thermo-neutral zone", "finite")
     upper_critical_temperature: float = _p(20.0, "°C", "article", "UCT, upper edge of the thermo-neutral zone", "finite")
-    drive_slope: float = _p(4e-4, "(m/s²)/°C", "calibration", "slope of the linear drive b(T_wc) outside the TNZ: one huddle holds 90 % of 200 birds after 33 min (article 30–90; 0.02 took 1 min, 2e-4 took 66; benchmarks/results/calibrate_drive_slope*.md)", "nonneg")
+    drive_slope: float = _p(4e-4, "(m/s²)/°C", "calibration", "slope of the linear drive b(T_wc) outside the TNZ: one huddle holds 90 % of 200 birds after 34 min under the rule alone (article 30–90; 0.02 took 1 min, 2e-4 took 69; benchmarks/results/calibrate_drive_slope*.md)", "nonneg")
     max_drive: float = _p(0.5, "m/s²", "calibration", "cap on |b|; an RL action of norm 1 is this acceleration", "positive")
     direction: str = _p("global", "-", "article", "drive direction: toward the centre of mass of all penguins (article) or the local crowd", ("global", "local"))
     smoothing_length: float = _p(10.0, "m", "article", "SPH h: what a penguin perceives (density, local crowd); kernel support 2h", "positive")
