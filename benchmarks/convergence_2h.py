@@ -171,8 +171,8 @@ def cell_means(rows: list[dict]) -> dict:
                 out[key][g][k] = ((float(vals.mean()), float(vals.std(ddof=1)) if vals.size > 1 else math.nan, len(rs))
                                   if vals.size else (math.nan, math.nan, len(rs)))
             walls = np.array([x.get("wall_s", math.nan) for x in rs], dtype=float)
-            walls = walls[np.isfinite(walls)]
-            out[key][g]["wall_s"] = (math.nan, math.nan, len(rs), float(np.median(walls)) if walls.size else math.nan)
+            walls = walls[np.isfinite(walls)]  # the wall time: its median, not a mean (one slow run on a shared machine)
+            out[key][g]["wall_s"] = (float(np.median(walls)) if walls.size else math.nan, math.nan, len(rs))
     return out
 
 
@@ -331,7 +331,7 @@ def targets(means: dict, models: list[str]) -> list[str]:
                     dens = 100.0 * (c["largest_density_per_m2"][0] / fine["largest_density_per_m2"][0] - 1.0)
                     lines.append(f"| `{model}` | `{base}` at {min(bcells):g} m | {n} | {g:g} m ({c['tnz_fraction'][2]}) "
                                  f"| {cell(tnz(c) - tnz(fine), t['tnz'], 1)} | {cell(dens, t['density'], 1)} "
-                                 f"| {cell(ti(c) - ti(fine), t['interior'], 2)} | {c['wall_s'][3]:.1f} |")
+                                 f"| {cell(ti(c) - ti(fine), t['interior'], 2)} | {c['wall_s'][0]:.1f} |")
     return lines + [""]
 
 

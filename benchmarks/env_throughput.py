@@ -191,7 +191,8 @@ def ppo(spec: dict) -> dict:
     steps = rollouts * rollout
     return {"wall_s": wall, "cpu_s": cpu, "workers_cpu_s": workers_cpu, "per_wall_s": steps / wall,
             "per_cpu_s": steps / (cpu + workers_cpu) if workers_cpu == workers_cpu else float("nan"),
-            "agent_steps": steps, "vector_s": spent["vector"], "adapter_s": spent["env"] - spent["vector"],
+            "agent_steps": steps, "n_steps": hp["n_steps"], "batch_size": hp["batch_size"], "n_epochs": hp["n_epochs"],
+            "vector_s": spent["vector"], "adapter_s": spent["env"] - spent["vector"],
             "policy_buffer_s": spent["rollout"] - spent["env"], "updates_s": spent["updates"],
             "other_s": wall - spent["rollout"] - spent["updates"]}
 
@@ -366,9 +367,9 @@ def write(rows, parts, args, wall_total, load) -> None:
         walls = [r["per_wall_s"] for r in rs]
         lines += ["", f"## Stable-Baselines3 PPO, updates included ({scene} scene, {n} birds, {b} episodes over {w} "
                   f"workers: {b * n} sub-envs)", "",
-                  f"PPO as `agents.train` runs it (`--n-envs {b} --workers {w}`): rollouts of 64 decisions per sub-env "
-                  f"= {64 * b * n} agent-steps, each followed by its update (10 epochs, minibatches of "
-                  f"{64 * b * n // 4}, two tanh layers of 64, one torch thread); {args.ppo_rollouts} rollouts timed "
+                  f"PPO as `agents.train` runs it (`--n-envs {b} --workers {w}`): rollouts of {rs[0]['n_steps']} decisions "
+                  f"per sub-env = {rs[0]['n_steps'] * b * n} agent-steps, each followed by its update ({rs[0]['n_epochs']} "
+                  f"epochs, minibatches of {rs[0]['batch_size']}, two tanh layers of 64, one torch thread); {args.ppo_rollouts} rollouts timed "
                   f"after one untimed, {len(rs)} fresh processes (medians).", "",
                   "| agent-steps / wall s, updates included (median, range) | agent-steps / CPU s, every process "
                   "| cores busy: CPU s / wall s | 2 free cores, CPU-time bound |",

@@ -137,7 +137,7 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--grids", type=float, nargs="+", default=[1.0, 0.5, 0.25])
     ap.add_argument("--minutes", type=float, default=1.0, help="simulated minutes timed per point (default 1)")
     ap.add_argument("--env-steps", type=int, default=40, help="env steps timed per env scene (default 40)")
-    ap.add_argument("--numerics", default=None, help="numerics preset of the scenes (default: the scene default)")
+    ap.add_argument("--numerics", default=None, help="numerics preset of the scenes (default: fast, the preset the committed scaling.md was measured on)")
     ap.add_argument("--repeats", type=int, default=3, help="fresh processes per point, interleaved; medians (default 3)")
     ap.add_argument("--tag", default="", help="suffix of the output file names (scaling<TAG>.md, .csv, .png)")
     ap.add_argument("--child", nargs=2, help=argparse.SUPPRESS)
@@ -191,7 +191,7 @@ def write(colony, grid, envs, args, wall_total, load) -> None:
     lines = ["# Scaling (`python benchmarks/scaling.py`)", "",
              f"{machine()}; one numba thread per point, each point a fresh process, {args.repeats} repeats interleaved (medians); load average before / after "
              f"{load[0]:.1f} / {load[1]:.1f}; whole benchmark {wall_total / 60:.1f} min; "
-             f"numerics: {args.numerics or 'scene default'}; {args.minutes:g} simulated min timed per point after set-up.", "",
+             f"numerics: {args.numerics or 'fast'}; {args.minutes:g} simulated min timed per point after set-up.", "",
              "## Penguins (domain scaled with the colony: cells ∝ N, Δ = 0.5 m)", "",
              "| N | domain (m) | cells | simulated s / CPU s (median, range) | CPU s / simulated s | simulated s / wall s | set-up (s) | peak memory (MB) |",
              "|---|---|---|---|---|---|---|---|"]
