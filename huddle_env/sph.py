@@ -640,12 +640,25 @@ def local_crowd_centre(
     return x + offset / wsum[:, None]
 
 
+#: distance to the huddle target below which a penguin's direction is the zero vector, m
+DIRECTION_TOLERANCE = 1e-9
+
+
+def _unit_toward(offset: np.ndarray, tolerance: float) -> tuple[np.ndarray, np.ndarray]:
+    """(unit vectors along ``offset`` ((N, 2), zero where its length is at most ``tolerance``), lengths)."""
+    dist = np.hypot(offset[:, 0], offset[:, 1])
+    e = np.zeros((len(offset), 2))
+    far = dist > tolerance
+    e[far] = offset[far] / dist[far, None]
+    return e, dist
+
+
 def huddle_direction(
     positions: ArrayLike,
     mode: str = _scene_default("direction"),
     h: float = SMOOTHING_LENGTH,
     pairs: tuple[ArrayLike, ArrayLike] | None = None,
-    tolerance: float = 1e-9,
+    tolerance: float = DIRECTION_TOLERANCE,
 ) -> np.ndarray:
     """Unit vectors ê_i from each penguin toward its huddle target.
 
@@ -673,8 +686,4 @@ def huddle_direction(
         offset = local_crowd_centre(x, h, pairs) - x
     else:
         raise ValueError(f"mode must be 'global' or 'local'; got {mode!r}")
-    dist = np.hypot(offset[:, 0], offset[:, 1])
-    e = np.zeros((n, 2))
-    far = dist > tol
-    e[far] = offset[far] / dist[far, None]
-    return e
+    return _unit_toward(offset, tol)[0]
