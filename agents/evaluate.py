@@ -142,7 +142,7 @@ def _policy_fn(name: str, env, seed: int, model_path: str | None):
     birds that follow the scene's built-in rule (relocation included, re-evaluated every coupling step
     by the simulation, as in a rollout); their action rows are the rule's b(T_wc) ê at the decision
     (what ``mean_drive`` and ``drive_toward_huddle`` count), not what moves them."""
-    from huddle_env.observations import rule_action
+    from huddle_env.envs.observations import rule_action
 
     behaviour = env.scene.behaviour
     n = len(env.possible_agents)
@@ -172,8 +172,8 @@ def _policy_fn(name: str, env, seed: int, model_path: str | None):
 def run_episode(policy: str, seed: int, env_kwargs: dict[str, Any], model_path: str | None = None,
                 record_every: float = 60.0) -> dict[str, Any]:
     """One episode of one policy; returns its row, time series and final snapshot."""
-    from huddle_env.observations import OBS_HEAD_X, OBS_HEAD_Y
-    from huddle_env.penguin_env import HuddleParallelEnv
+    from huddle_env.envs.observations import OBS_HEAD_X, OBS_HEAD_Y
+    from huddle_env.envs.parallel import HuddleParallelEnv
 
     env = HuddleParallelEnv(**env_kwargs)
     act_fn, follow = _policy_fn(policy, env, seed, model_path)
@@ -318,7 +318,7 @@ def plot_final_snapshots(results: list[dict[str, Any]], path: Path, title: str =
     matplotlib.use("Agg", force=False)
     import matplotlib.pyplot as plt
 
-    from huddle_env.rendering import T_WC_RANGE, WIND_RANGE
+    from huddle_env.analysis.rendering import T_WC_RANGE, WIND_RANGE
 
     firsts = {}
     for r in results:
@@ -346,7 +346,7 @@ def plot_final_snapshots(results: list[dict[str, Any]], path: Path, title: str =
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
-    from huddle_env._cli import SET_FORMAT, Parser, non_negative_int, prog_name
+    from huddle_env.tools.cli import SET_FORMAT, Parser, non_negative_int, prog_name
 
     ap = Parser(prog=prog_name("python -m agents.evaluate"), description=__doc__.split("\n\n")[0],
                 formatter_class=argparse.RawDescriptionHelpFormatter, epilog=__doc__)
@@ -416,14 +416,14 @@ def evaluate(args: argparse.Namespace) -> list[dict[str, Any]]:
         try:
             config = read_config((args.model if args.model.is_dir() else args.model.parent) / "config.json")
         except ValueError as err:
-            from huddle_env._cli import fail
+            from huddle_env.tools.cli import fail
 
             fail(getattr(args, "prog", "python -m agents.evaluate"), str(err))
     env_kwargs = env_kwargs_for(args, config)
-    from huddle_env.penguin_env import HuddleParallelEnv
+    from huddle_env.envs.parallel import HuddleParallelEnv
 
-    from huddle_env._cli import fail
-    from huddle_env.placement import initial_positions
+    from huddle_env.tools.cli import fail
+    from huddle_env.colony.placement import initial_positions
 
     prog = getattr(args, "prog", "python -m agents.evaluate")
     try:

@@ -68,7 +68,7 @@ CONDITION_SPEC: dict[str, tuple[str | None, str, str | None]] = {
 TRAIN_RUN_OF = {"learned": "learned", "learned_capped": "learned_capped", "learned_in_rule": "focal",
                 "rule_in_learned": "learned"}
 
-#: dynamics measures (huddle_env.metrics: turnover, residence_times) over the recorded positions
+#: dynamics measures (huddle_env.analysis: turnover, residence_times) over the recorded positions
 DYNAMICS_COLUMNS = ["turnover_per_bird_hour", "interior_residence_median_s"]
 
 METRICS = ["heat_loss_w", "deviant_heat_loss_w", "resident_heat_loss_w", "deviant_minus_resident_w",
@@ -154,7 +154,7 @@ def env_kwargs(scene_cfg: dict[str, Any], **extra: Any) -> dict[str, Any]:
 
 
 def _n_penguins(scene_cfg: dict[str, Any]) -> int:
-    from huddle_env.penguin_env import HuddleParallelEnv
+    from huddle_env.envs.parallel import HuddleParallelEnv
 
     return len(HuddleParallelEnv(**env_kwargs(scene_cfg)).possible_agents)
 
@@ -244,10 +244,10 @@ def follow_rule_mask(n: int, residents: str, deviant: str | None = None) -> np.n
 
 def dynamics_outcomes(times: np.ndarray, positions: np.ndarray) -> dict[str, float]:
     """Turnover and interior residence (:data:`DYNAMICS_COLUMNS`) from the recorded positions (T, N, 2) at
-    ``times`` (T,), over the whole record (``huddle_env.metrics.class_history``, ``turnover``,
+    ``times`` (T,), over the whole record (``huddle_env.analysis.class_history``, ``turnover``,
     ``residence_times``; the median counts censored stays at their recorded length). NaN with fewer than
     two frames."""
-    from huddle_env import metrics
+    from huddle_env import analysis as metrics
 
     if len(times) < 2:
         return {c: float("nan") for c in DYNAMICS_COLUMNS}
@@ -270,7 +270,7 @@ def run_episode(env_kw: dict[str, Any], seed: int, residents: str, deviant: str 
     any edge of the domain; the last window = the last ``last_window`` s of the episode (all of it if
     shorter).
     """
-    from huddle_env.penguin_env import HuddleParallelEnv
+    from huddle_env.envs.parallel import HuddleParallelEnv
 
     from .evaluate import gini
 
@@ -580,7 +580,7 @@ class Protocol:
         m = self.measurements()
         if "rule_fast_drive_slope" in m:
             return float(m["rule_fast_drive_slope"])
-        from huddle_env.penguin_env import HuddleParallelEnv
+        from huddle_env.envs.parallel import HuddleParallelEnv
 
         target = self.learned_speed(sels)
         if not (math.isfinite(target) and target > 0):
@@ -912,7 +912,7 @@ def plot_outcomes(rows: list[dict[str, Any]], conditions: list[str], path: Path)
 def plot_snapshots(p: Protocol, rows: list[dict[str, Any]], path: Path) -> None:
     """End state of each condition (its first unit, first test start): birds by T_wc over the wind speed."""
     plt = _plt()
-    from huddle_env.rendering import T_WC_RANGE, WIND_RANGE
+    from huddle_env.analysis.rendering import T_WC_RANGE, WIND_RANGE
 
     firsts = {}
     for r in rows:
@@ -956,7 +956,7 @@ def scene_pilot(cfg: dict[str, Any]) -> list[dict[str, Any]]:
                                      "model": None, "options": opts}))
             names.append((name, s))
     paths = run_tasks(jobs, int(cfg["jobs"]))
-    from huddle_env.penguin_env import HuddleParallelEnv
+    from huddle_env.envs.parallel import HuddleParallelEnv
 
     rows = []
     for (name, s), path in zip(names, paths):

@@ -65,7 +65,7 @@ CURVE_COLUMNS = ["rollout", "timesteps", "wall_s", "mean_reward_per_step", "mean
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
-    from huddle_env._cli import SET_FORMAT, Parser, prog_name
+    from huddle_env.tools.cli import SET_FORMAT, Parser, prog_name
 
     ap = Parser(prog=prog_name("python -m agents.train"), description=__doc__.split("\n\n")[0],
                 formatter_class=argparse.RawDescriptionHelpFormatter, epilog=__doc__)
@@ -132,8 +132,8 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
 
 def parse_overrides(items: list[str], prog: str = "python -m agents.train") -> dict[str, Any]:
     """``["air_temperature=-40", "placement_region=(10,40,5,15)"]`` → ``{"air_temperature": -40,
-    "placement_region": (10, 40, 5, 15)}`` (:func:`huddle_env._cli.parse_set`)."""
-    from huddle_env._cli import parse_set
+    "placement_region": (10, 40, 5, 15)}`` (:func:`huddle_env.tools.cli.parse_set`)."""
+    from huddle_env.tools.cli import parse_set
 
     return parse_set(items, prog)
 
@@ -167,7 +167,7 @@ def build_vec_env(mode: str, env_kwargs: dict[str, Any], n_envs: int, obs_norm: 
     from stable_baselines3.common.vec_env import DummyVecEnv, VecMonitor, VecNormalize
 
     if mode == "shared":
-        from huddle_env.penguin_env import HuddleParallelEnv
+        from huddle_env.envs.parallel import HuddleParallelEnv
 
         from .vec_env import make_huddle_vec_env
 
@@ -370,8 +370,8 @@ def train(args: argparse.Namespace) -> dict[str, Any]:
     import torch
     from stable_baselines3 import PPO
 
-    from huddle_env._cli import fail
-    from huddle_env.placement import initial_positions
+    from huddle_env.tools.cli import fail
+    from huddle_env.colony.placement import initial_positions
 
     from .normaliser import NormaliserStats
 

@@ -6,7 +6,7 @@
     python -m agents.evaluate --model runs/rllib_ppo_s0 --scene training --penguins 30 --seeds 0 1 2 --out runs/eval_rllib
     RAY_ADDRESS=auto python -m agents.train_rllib ...                            # on a running Ray cluster
 
-The env is :class:`huddle_env.penguin_env.HuddleParallelEnv` through RLlib's
+The env is :class:`huddle_env.envs.parallel.HuddleParallelEnv` through RLlib's
 ``ParallelPettingZooEnv`` (a ``MultiAgentEnv``); every penguin maps to the one
 module ``shared`` (parameter sharing; each bird acts on its own observation
 and is rewarded for its own heat loss only). Observations are scaled to
@@ -28,7 +28,7 @@ Writes to ``--out``: ``checkpoint/`` (``Algorithm.save_to_path``, every
 
 Every env runner is a separate process: the driver loads (or compiles) the
 kernels before the runners start, and they all read them from the per-user
-numba cache (``huddle_env/_numba_cache.py``).
+numba cache (``huddle_env/numba_cache.py``).
 """
 
 from __future__ import annotations
@@ -71,7 +71,7 @@ def make_env(env_config: dict[str, Any]):
     import gymnasium as gym
     from ray.rllib.env.wrappers.pettingzoo_env import ParallelPettingZooEnv
 
-    from huddle_env.penguin_env import HuddleParallelEnv
+    from huddle_env.envs.parallel import HuddleParallelEnv
 
     class _Scaled(ParallelPettingZooEnv):
         def __init__(self, par_env):
@@ -139,7 +139,7 @@ class RLlibPolicy:
         import torch
         from ray.rllib.core.rl_module.rl_module import RLModule
 
-        from huddle_env.penguin_env import HuddleParallelEnv
+        from huddle_env.envs.parallel import HuddleParallelEnv
 
         torch.set_num_threads(1)
         run_dir = Path(run_dir)
@@ -239,16 +239,17 @@ def train(args: argparse.Namespace) -> dict[str, Any]:
     else:
         env_kwargs = env_kwargs_from_args(args)
         rows = []
-    from huddle_env import _numba_cache
-    from huddle_env.penguin_env import HuddleParallelEnv
+    from huddle_env import numba_cache
+    from huddle_env.sim.warm import warm_kernels
+    from huddle_env.envs.parallel import HuddleParallelEnv
 
     try:
         probe = HuddleParallelEnv(**env_kwargs)
     except ValueError as err:
         raise SystemExit(f"train_rllib: {err}") from None
     n_agents = len(probe.possible_agents)
-    if _numba_cache.is_cold():
-        _numba_cache.warm(env_kwargs.get("scene", "training"))  # once here, before the runner processes start
+    if numba_cache.is_cold():
+        warm_kernels(env_kwargs.get("scene", "training"))  # once here, before the runner processes start
     import ray
 
     if not ray.is_initialized():

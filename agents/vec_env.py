@@ -1,6 +1,6 @@
 """One shared policy for every penguin: a Stable-Baselines3 ``VecEnv`` over parallel huddle envs.
 
-Each penguin of each :class:`~huddle_env.penguin_env.HuddleParallelEnv` is one
+Each penguin of each :class:`~huddle_env.envs.parallel.HuddleParallelEnv` is one
 sub-environment, so ``num_envs = n_envs × N`` and a single PPO policy is
 shared by all birds (parameter sharing; every bird still gets only its own
 selfish reward). Sub-environment ``k`` is penguin ``k % N`` of env ``k // N``.
@@ -33,7 +33,7 @@ from typing import Any
 import numpy as np
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices, VecEnvStepReturn
 
-from huddle_env.penguin_env import INFO_KEYS, HuddleParallelEnv, agent_infos
+from huddle_env.envs.parallel import INFO_KEYS, HuddleParallelEnv, agent_infos
 
 
 #: the keys of a step's per-sub-env info dict (before ``terminal_observation``)
@@ -182,7 +182,7 @@ class HuddleVecEnv(_PerPenguinVecEnv):
 class HuddleArrayVecEnv(_PerPenguinVecEnv):
     """The same SB3 ``VecEnv`` as :class:`HuddleVecEnv` (sub-env ``k`` is penguin ``k % N`` of env
     ``k // N``; the same seeding, auto-reset and infos, bit for bit), stepped through
-    :class:`~huddle_env.vector.HuddleVectorEnv`: array actions and observations, no per-agent dicts
+    :class:`~huddle_env.envs.vector.HuddleVectorEnv`: array actions and observations, no per-agent dicts
     inside the step, and with ``num_workers > 1`` the envs split over worker processes.
 
     :param n_envs: huddle episodes (>= 1); ``num_envs = n_envs × N``.
@@ -191,7 +191,7 @@ class HuddleArrayVecEnv(_PerPenguinVecEnv):
     """
 
     def __init__(self, n_envs: int, num_workers: int = 1, start_method: str | None = None, **env_kwargs: Any) -> None:
-        from huddle_env.vector import HuddleVectorEnv
+        from huddle_env.envs.vector import HuddleVectorEnv
 
         if isinstance(n_envs, bool) or not isinstance(n_envs, (int, np.integer)) or n_envs < 1:
             raise ValueError(f"n_envs must be an integer >= 1; got {n_envs!r}")

@@ -2,7 +2,7 @@
 
 Every bird follows the simulation's rule, re-evaluated every coupling step (``step_arrays(...,
 follow_rule=...)``): the article's b(T_wc) ê and, with the default ``relocation_drive`` > 0, cold edge
-birds relocating round the huddle (``huddle_env.relocation``); ``--set relocation_drive=0`` gives the
+birds relocating round the huddle (``huddle_env.colony.relocation``); ``--set relocation_drive=0`` gives the
 article's rule alone.
 
     huddle-rollout                                   # the paper scene, 200 penguins, 2 h, default numerics (Δ = 0.25 m)
@@ -24,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
-from huddle_env._cli import (SET_FORMAT, Parser, fail, json_ready, non_negative_int, parse_set, prog_name,
+from huddle_env.tools.cli import (SET_FORMAT, Parser, fail, json_ready, non_negative_int, parse_set, prog_name,
                              write_json)
 from huddle_env.huddle_v0 import parallel_env
 from huddle_env.scene import NUMERICS_PRESETS
@@ -169,7 +169,7 @@ def main(argv: list[str] | None = None) -> dict:
         if len(snaps) < len(snap_times) and sim.time >= snap_times[len(snaps)] - 1e-9:
             snap()
         if args.gif and (len(frames) == 0 or sim.time >= len(frames) * duration / 60):
-            from huddle_env.rendering import render_frame
+            from huddle_env.analysis.rendering import render_frame
 
             frames.append(render_frame(sim.wind_speed_field(), sim.positions, sim.t_wc, sim.grid.spacing,
                                        env.scene.penguins.body_radius, pixels_per_metre=6))
@@ -197,7 +197,7 @@ def main(argv: list[str] | None = None) -> dict:
                     "mean_reward_per_step": float(total_reward.mean() / max(1, env.max_cycles)),
                     "scene_parameters": env.scene.as_dict()})
     write_json(out / "summary.json", summary)
-    from huddle_env.rendering import save_snapshot_strip
+    from huddle_env.analysis.rendering import save_snapshot_strip
 
     title = (f"rule rollout: N = {args.penguins}, T_a = {env.scene.air.air_temperature} °C, "
              f"U = {env.scene.air.wind_speed} m/s, seed {args.seed}")

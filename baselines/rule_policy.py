@@ -1,5 +1,5 @@
-"""The baseline policies, kept importable as ``baselines.rule_policy``; they live in :mod:`huddle_env.policies`."""
+"""The baseline policies, kept importable as ``baselines.rule_policy``; they live in :mod:`huddle_env.envs.policies`."""
 
-from huddle_env.policies import RandomPolicy, RulePolicy, StandStillPolicy
+from huddle_env.envs.policies import RandomPolicy, RulePolicy, StandStillPolicy
 
 __all__ = ["RandomPolicy", "RulePolicy", "StandStillPolicy"]

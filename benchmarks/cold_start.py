@@ -38,7 +38,7 @@ CHILD = """
 import json, time, resource
 t0 = time.perf_counter()
 import numpy as np
-from huddle_env.penguin_env import HuddleParallelEnv
+from huddle_env.envs.parallel import HuddleParallelEnv
 env = HuddleParallelEnv(scene="training", n_penguins=30)
 env.reset(seed=0)
 zero = {a: np.zeros(2, np.float32) for a in env.possible_agents}

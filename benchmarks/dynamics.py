@@ -6,7 +6,7 @@
 
 A model is a label and scene overrides (FIELD=VALUE, JSON values) on the paper scene with 200
 birds. Positions and wind chills are recorded every ``--record-every`` s; the measures of
-:mod:`huddle_env.metrics` are taken over the second hour ([60, 120] min by default).
+:mod:`huddle_env.analysis` are taken over the second hour ([60, 120] min by default).
 
 Writes to ``benchmarks/results/``:
 
@@ -46,7 +46,7 @@ from benchmarks._machine import machine  # noqa: E402
 from benchmarks._timing import write_rows  # noqa: E402
 from benchmarks.paper_reproduction import mean_sd  # noqa: E402
 from huddle_env import Scene, Simulation  # noqa: E402
-from huddle_env import metrics as M  # noqa: E402
+from huddle_env import analysis as M  # noqa: E402
 
 RESULTS = ROOT / "benchmarks" / "results"
 
@@ -296,7 +296,7 @@ def many_huddles(models: list[tuple[str, dict]], seeds: list[int], minutes: floa
     marks = [m for m in (10, 30, 60, 90, 120) if m <= minutes + 1e-9]
     lines = ["# Many huddles (benchmarks/dynamics.py --many)", "",
              f"Machine: {machine()}. Paper scene, 200 birds, overrides {json.dumps(MANY_OVERRIDES)} on each model, "
-             f"seeds {seeds}. Huddles: single-linkage groups of >= 3 birds within 1 m (huddle_env.metrics).", "",
+             f"seeds {seeds}. Huddles: single-linkage groups of >= 3 birds within 1 m (huddle_env.analysis).", "",
              "| model | seed | " + " | ".join(f"{m} min: huddles (largest)" for m in marks) + " | sizes at the end |",
              "|---|---|" + "---|" * (len(marks) + 1)]
     for label, runs in series.items():

@@ -119,8 +119,8 @@ REGIONS = tuple(f"d{d:g}" for d in EDGE_DISTANCES) + ("core",)
 
 def child(spec: dict) -> list[dict]:
     from huddle_env import Scene, Simulation
-    from huddle_env.grid import Grid
-    from huddle_env.heat import HeatSolver
+    from huddle_env.flow.grid import Grid
+    from huddle_env.flow.heat import HeatSolver
 
     st = np.load(STATE)
     base = Scene.paper(n_penguins=200, grid_spacing=0.5, **RULE_ALONE_FAST)

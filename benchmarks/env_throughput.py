@@ -78,7 +78,7 @@ POLICIES = ("rule", "random")
 
 def one(spec: dict) -> dict:
     """Child process: build, warm up, time ``steps`` decisions of the policy."""
-    from huddle_env.observations import rule_action
+    from huddle_env.envs.observations import rule_action
 
     kind, scene, n, b, w, steps, policy = (spec[k] for k in ("kind", "scene", "n", "b", "w", "steps", "policy"))
     kw = dict(scene=scene, n_penguins=n, decision_interval=5.0, max_cycles=10 ** 6)
@@ -87,7 +87,7 @@ def one(spec: dict) -> dict:
     rng = np.random.default_rng(0)
     rand = rng.uniform(-1, 1, (steps + WARM, b * n, 2)).astype(np.float32)
     if kind == "parallel":
-        from huddle_env.penguin_env import HuddleParallelEnv
+        from huddle_env.envs.parallel import HuddleParallelEnv
 
         env = HuddleParallelEnv(**kw)
         names = env.possible_agents
@@ -101,7 +101,7 @@ def one(spec: dict) -> dict:
             state["obs"] = env.step({a: act[i] for i, a in enumerate(names)})[0]
         close = env.close
     elif kind == "vector":
-        from huddle_env.vector import HuddleVectorEnv
+        from huddle_env.envs.vector import HuddleVectorEnv
 
         env = HuddleVectorEnv(b, num_workers=w, **kw)
         behaviour = env.scene.behaviour
@@ -207,12 +207,13 @@ def _vector_of(venv):
 def breakdown(steps: int, policy: str, numerics: str | None) -> dict:
     """Child process: one training env, timers around the solvers' entry points (CPU s of this process per
     decision: the time other work takes on a loaded machine is not counted)."""
-    from huddle_env import observations, simulation
-    from huddle_env.bodies import BodyIntegrator
-    from huddle_env.heat import HeatSolver
-    from huddle_env.observations import rule_action
-    from huddle_env.penguin_env import HuddleParallelEnv
-    from huddle_env.wind import WindSolver
+    from huddle_env.envs import observations
+    from huddle_env.sim import simulation
+    from huddle_env.colony.bodies import BodyIntegrator
+    from huddle_env.flow.heat import HeatSolver
+    from huddle_env.envs.observations import rule_action
+    from huddle_env.envs.parallel import HuddleParallelEnv
+    from huddle_env.flow.wind import WindSolver
 
     spent: dict[str, float] = {}
     outer: dict[str, float] = {}

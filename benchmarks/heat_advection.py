@@ -22,9 +22,9 @@ sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1]))
 
 from benchmarks._machine import machine  # noqa: E402
 from benchmarks._timing import write_rows  # noqa: E402
-from huddle_env.boundaries import Periodic  # noqa: E402
-from huddle_env.grid import Grid  # noqa: E402
-from huddle_env.heat import HeatSolver  # noqa: E402
+from huddle_env.flow.boundaries import Periodic  # noqa: E402
+from huddle_env.flow.grid import Grid  # noqa: E402
+from huddle_env.flow.heat import HeatSolver  # noqa: E402
 
 RESULTS = pathlib.Path(__file__).parent / "results"
 U = 5.0

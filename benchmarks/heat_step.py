@@ -27,9 +27,9 @@ import numpy as np  # noqa: E402
 
 from benchmarks._machine import machine  # noqa: E402
 from benchmarks._timing import write_rows  # noqa: E402
-from huddle_env.boundaries import Inflow, Outflow, Wall  # noqa: E402
-from huddle_env.grid import Grid  # noqa: E402
-from huddle_env.heat import HeatSolver, deposit_heat  # noqa: E402
+from huddle_env.flow.boundaries import Inflow, Outflow, Wall  # noqa: E402
+from huddle_env.flow.grid import Grid  # noqa: E402
+from huddle_env.flow.heat import HeatSolver, deposit_heat  # noqa: E402
 
 RESULTS = pathlib.Path(__file__).parent / "results"
 CHANNEL = {"west": Inflow(5.0), "east": Outflow(), "south": Wall(slip=True), "north": Wall(slip=True)}

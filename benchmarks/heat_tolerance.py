@@ -48,24 +48,24 @@ def main(argv=None) -> None:
     ap.add_argument("--seed", type=int, default=0)
     args = ap.parse_args(argv)
 
-    from huddle_env import heat as H
+    from huddle_env.flow.heat import solver as H
     from huddle_env.scene import Scene
-    from huddle_env.simulation import Simulation
+    from huddle_env.sim.simulation import Simulation
 
     scene = Scene.paper(n_penguins=200)
     captured = {}
-    solve = H._gs_solve
+    solve = H.gs_solve
 
     def spy(th, rhs, diag, aw, ae, as_, an, per_x, per_y, tol, max_rounds):
         captured["system"] = (th.copy(), rhs, diag, aw, ae, as_, an, per_x, per_y)
         return solve(th, rhs, diag, aw, ae, as_, an, per_x, per_y, tol, max_rounds)
 
     sim = Simulation(scene, seed=args.seed)
-    H._gs_solve = spy
+    H.gs_solve = spy
     try:
         sim.run(until=args.minutes * 60.0)
     finally:
-        H._gs_solve = solve
+        H.gs_solve = solve
     th0, rhs, diag, aw, ae, as_, an, per_x, per_y = captured["system"]
     exact = th0.copy()
     exact_rounds, _ = solve(exact, rhs, diag, aw, ae, as_, an, per_x, per_y, 1e-12, 100000)

@@ -39,7 +39,7 @@ CONFIGS = {
 
 def run(name: str, seed: int, n: int = 200) -> dict:
     from huddle_env import Scene, Simulation
-    from huddle_env import metrics as M
+    from huddle_env import analysis as M
 
     sim = Simulation(Scene.paper(n_penguins=n, **{**RULE_ALONE_FAST, **CONFIGS[name][1]}), seed=seed)
     t0 = time.perf_counter()

@@ -44,8 +44,8 @@ sys.path.insert(0, str(ROOT))
 from benchmarks._machine import machine  # noqa: E402
 from benchmarks._timing import write_rows  # noqa: E402
 from huddle_env import Scene, Simulation  # noqa: E402
-from huddle_env import metrics as M  # noqa: E402
-from huddle_env.rendering import save_snapshot_strip  # noqa: E402
+from huddle_env import analysis as M  # noqa: E402
+from huddle_env.analysis.rendering import save_snapshot_strip  # noqa: E402
 
 RESULTS = ROOT / "benchmarks" / "results"
 
@@ -158,8 +158,8 @@ def figures(n: int, runs: list[dict], tag: str = "") -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from huddle_env.metrics import CLASS_NAMES
-    from huddle_env.rendering import CLASS_COLOURS, save_class_map
+    from huddle_env.analysis import CLASS_NAMES
+    from huddle_env.analysis.rendering import CLASS_COLOURS, save_class_map
 
     r0 = runs[0]
     sc = r0["scene"]

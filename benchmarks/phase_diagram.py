@@ -5,7 +5,7 @@
         --penguins 100 200 800 --seeds 0 1 2 --workers 2              # the whole diagram (resumes)
     python benchmarks/phase_diagram.py --report-only                    # tables and plots from the CSV as it is
 
-Each cell is a :mod:`huddle_env.sweep` cell (the paper scene, the article's
+Each cell is a :mod:`huddle_env.tools.sweep` cell (the paper scene, the article's
 rule, 120 simulated min, fast numerics) run as a Ray task; rows are appended
 to ``benchmarks/results/phase_diagram.csv`` as cells finish, so the command
 resumes where it stopped and a larger grid reuses the cells already there.
@@ -71,7 +71,7 @@ def aggregate(rows: list[dict]) -> dict:
 
 
 def load_failed(path: Path = CSV.with_name(CSV.stem + ".failed.csv")) -> list[dict]:
-    """The cells the last sweep reported as failed after their retries (``huddle_env.sweep``)."""
+    """The cells the last sweep reported as failed after their retries (``huddle_env.tools.sweep``)."""
     if not path.exists():
         return []
     with open(path, newline="") as fh:
@@ -169,7 +169,7 @@ def main(argv: list[str] | None = None) -> int:
     load0 = os.getloadavg()[0]
     wall = None
     if not args.report_only:
-        from huddle_env import sweep
+        from huddle_env.tools import sweep
 
         grid = {"air_temperature": args.temperatures, "wind_speed": args.winds, "n_penguins": args.penguins}
         try:
@@ -191,7 +191,7 @@ def main(argv: list[str] | None = None) -> int:
     header = (f"# Phase diagram of the huddle after 2 h (`python benchmarks/phase_diagram.py`)\n\n"
               f"Paper scene (100 m × 50 m, fast numerics), the article's rule alone (relocation_drive 0), 120 simulated min per cell; "
               f"{len(rows)} cells in `phase_diagram.csv` (N = {ns}); each cell one Ray task "
-              f"(`huddle_env.sweep`), summed cell wall time {cpu / 60:.0f} min on {machine()} "
+              f"(`huddle_env.tools.sweep`), summed cell wall time {cpu / 60:.0f} min on {machine()} "
               f"(shared machine, load average {load0:.1f} at the last run).")
     (RESULTS / "phase_diagram.md").write_text(markdown(rows, header, load_failed()))
     paths = plot(rows)

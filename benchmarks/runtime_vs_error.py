@@ -213,7 +213,7 @@ def _run_one(name: str, seed: int, n: int, minutes: float, warm) -> dict:
         sim = Simulation(scene, seed=seed, positions=src.positions, air_temperature=src.heat.sample)
     t_init = time.perf_counter() - t0
     times, pos, twc, frac = [0.0], [sim.positions.copy()], [sim.t_wc.copy()], []
-    from huddle_env import metrics as M
+    from huddle_env import analysis as M
 
     def largest_fraction() -> float:
         h = M.find_huddles(sim.positions)

@@ -88,7 +88,7 @@ def one_env(spec: dict) -> dict:
     """Child process: env throughput with random actions (agent-steps per wall second)."""
     import resource
 
-    from huddle_env.penguin_env import HuddleParallelEnv
+    from huddle_env.envs.parallel import HuddleParallelEnv
 
     env = HuddleParallelEnv(scene=spec["scene"], n_penguins=spec["n"], decision_interval=5.0,
                             max_cycles=10 ** 6, **spec.get("overrides", {}))

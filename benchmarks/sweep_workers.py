@@ -1,4 +1,4 @@
-"""Wall time of one small sweep on 1 and on 2 Ray workers (``huddle_env.sweep``, local Ray node).
+"""Wall time of one small sweep on 1 and on 2 Ray workers (``huddle_env.tools.sweep``, local Ray node).
 
     python benchmarks/sweep_workers.py                     # 4 cells: N = 100, T_a -40 / -20 °C, U 5 / 10 m/s, 2 h
     python benchmarks/sweep_workers.py --penguins 200 --minutes 60
@@ -41,7 +41,7 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--winds", type=float, nargs="+", default=[5.0, 10.0])
     ap.add_argument("--minutes", type=float, default=120.0)
     args = ap.parse_args(argv)
-    from huddle_env import sweep
+    from huddle_env.tools import sweep
 
     grid = {"air_temperature": args.temperatures, "wind_speed": args.winds, "n_penguins": [args.penguins]}
     cells = sweep.make_cells(grid, [0], scene="paper", minutes=args.minutes, base=RULE_ALONE_FAST)

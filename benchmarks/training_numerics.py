@@ -96,9 +96,9 @@ def felt_wind_after_refresh(sim, keep_solid: bool = False) -> np.ndarray:
 
 
 def episode(name: str, policy: str, seed: int, audit: bool) -> dict:
-    from huddle_env import metrics as M
-    from huddle_env.observations import OBS_DENSITY, rule_action
-    from huddle_env.penguin_env import HuddleParallelEnv
+    from huddle_env import analysis as M
+    from huddle_env.envs.observations import OBS_DENSITY, rule_action
+    from huddle_env.envs.parallel import HuddleParallelEnv
 
     kw = CONFIGS[name][1]
     c0 = time.process_time()
@@ -284,7 +284,7 @@ def main(argv: list[str] | None = None) -> None:
     load0 = os.getloadavg()[0]
     t0 = time.perf_counter()
     for name in names:  # untimed: every kernel loaded from numba's cache before the first timed episode
-        from huddle_env.penguin_env import HuddleParallelEnv
+        from huddle_env.envs.parallel import HuddleParallelEnv
 
         if name == REFERENCE and args.reuse_reference:
             continue

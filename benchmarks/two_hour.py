@@ -39,7 +39,7 @@ TARGET_S = 30.0
 def child(spec: dict) -> dict:
     """One timed 2-h run in this process."""
     from huddle_env import Scene, Simulation
-    from huddle_env import simulation as S
+    from huddle_env.sim import simulation as S
 
     parts: dict[str, float] = {}
 

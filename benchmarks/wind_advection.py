@@ -3,7 +3,7 @@
 Compares ``advection="hybrid"`` (central blended with donor cell at cell
 Péclet number > 2, forward Euler) with ``advection="limited"`` (the same
 blend with the donor-cell face value replaced by a TVD-limited MUSCL face
-value, Heun / SSP-RK2), see the module docstring of huddle_env.wind.
+value, Heun / SSP-RK2), see the module docstring of huddle_env.flow.wind.
 
 Sections (each also a function, imported by tests/test_wind.py):
 
@@ -45,8 +45,8 @@ from benchmarks._machine import machine  # noqa: E402
 from benchmarks._timing import write_rows  # noqa: E402
 from benchmarks.wind_convergence import cavity, poiseuille, taylor_green  # noqa: E402
 from huddle_env.coupling import exposure_ring, ring_average, sample_cells, solid_fraction  # noqa: E402
-from huddle_env.placement import hex_lattice  # noqa: E402
-from huddle_env.wind import DEFAULT_LIMITER, Inflow, Outflow, Periodic, Wall, WindSolver  # noqa: E402
+from huddle_env.colony.placement import hex_lattice  # noqa: E402
+from huddle_env.flow.wind import DEFAULT_LIMITER, Inflow, Outflow, Periodic, Wall, WindSolver  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
 SCHEMES = (("hybrid", "koren"), ("limited", "koren"), ("limited", "mc"))

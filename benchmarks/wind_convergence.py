@@ -31,8 +31,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from benchmarks._machine import machine  # noqa: E402
 from benchmarks._timing import write_rows  # noqa: E402
-from huddle_env.placement import hex_lattice  # noqa: E402
-from huddle_env.wind import DEFAULT_PENALTY_TIME, Inflow, Outflow, Periodic, Wall, WindSolver  # noqa: E402
+from huddle_env.colony.placement import hex_lattice  # noqa: E402
+from huddle_env.flow.wind import DEFAULT_PENALTY_TIME, Inflow, Outflow, Periodic, Wall, WindSolver  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
 

@@ -78,7 +78,7 @@ def region_mask(grid, centre, r: float) -> np.ndarray:
 def measure_colony(n: int, args) -> tuple[list[dict], dict]:
     """One main run of N penguins; a row per refresh in the window, and the run's totals."""
     from huddle_env import Scene, Simulation
-    from huddle_env import metrics as M
+    from huddle_env import analysis as M
 
     scene = Scene.paper(n_penguins=n, **RULE_ALONE_FAST)  # the fast preset, its leak-damping passes
     nm = scene.numerics

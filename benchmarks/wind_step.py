@@ -32,8 +32,8 @@ import numpy as np  # noqa: E402
 from benchmarks._machine import machine  # noqa: E402
 from benchmarks._timing import write_rows  # noqa: E402
 from huddle_env.coupling import solid_fraction  # noqa: E402
-from huddle_env.placement import hex_lattice  # noqa: E402
-from huddle_env.wind import Inflow, Outflow, Wall, WindSolver  # noqa: E402
+from huddle_env.colony.placement import hex_lattice  # noqa: E402
+from huddle_env.flow.wind import Inflow, Outflow, Wall, WindSolver  # noqa: E402
 
 LENGTHS = (100.0, 50.0)
 RADIUS = 0.25
@@ -125,7 +125,7 @@ def main() -> None:
              "process CPU time (all threads of the process; less sensitive to other jobs on the machine) beside it.",
              "dt: the stable step (cfl 0.5) after the warm-up; ms per simulated second = step / dt. The limited "
              "scheme (TVD MUSCL + Heun) does two explicit stages per step (one pressure solve) at about half the "
-             "hybrid's step (module docstring of huddle_env.wind).",
+             "hybrid's step (module docstring of huddle_env.flow.wind).",
              "", "| cells | dx (m) | advection | dt (s) | step (ms) | ms per simulated s | pressure solve (ms) | "
              "stream 10 arrays (ms) | ratio | ratio (CPU time) |",
              "|---|---|---|---|---|---|---|---|---|---|"]

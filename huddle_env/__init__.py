@@ -13,10 +13,10 @@ import os as _os
 # machine; the workqueue layer does not. Users may still override it.
 _os.environ.setdefault("NUMBA_THREADING_LAYER", "workqueue")
 
-# compiled kernels in one per-user cache shared by every process (huddle_env/_numba_cache.py)
-from . import _numba_cache
+# compiled kernels in one per-user cache shared by every process (huddle_env/numba_cache.py)
+from huddle_env import numba_cache
 
-_numba_cache.configure()
+numba_cache.configure()
 
 __version__ = "0.1.0"
 
@@ -25,11 +25,11 @@ __version__ = "0.1.0"
 def __getattr__(name: str):
     # lazy: ``import huddle_env.scene`` must not pull in numba kernels or gymnasium
     if name == "Scene":
-        from .scene import Scene
+        from huddle_env.scene import Scene
 
         return Scene
     if name in ("Simulation", "REFERENCE_NUMERICS"):
-        from . import simulation
+        from huddle_env.sim import simulation
 
         return getattr(simulation, name)
     raise AttributeError(f"module 'huddle_env' has no attribute {name!r}")
@@ -43,7 +43,7 @@ def _register() -> None:
         return
 
     if "huddle_env/HuddleFocal-v0" not in gymnasium.registry:
-        gymnasium.register(id="huddle_env/HuddleFocal-v0", entry_point="huddle_env.focal:HuddleFocalEnv")
+        gymnasium.register(id="huddle_env/HuddleFocal-v0", entry_point="huddle_env.envs.focal:HuddleFocalEnv")
     if "huddle-v0" not in pettingzoo.parallel_registry:
         pettingzoo.register("parallel", "huddle-v0", entry_point="huddle_env.huddle_v0:parallel_env")
         pettingzoo.register("aec", "huddle-v0", entry_point="huddle_env.huddle_v0:env")

@@ -14,8 +14,8 @@ import math
 import numpy as np
 from numba import njit
 
-from .grid import Grid
-from .scene import default as _scene_default
+from huddle_env.flow.grid import Grid
+from huddle_env.scene import default as _scene_default
 
 
 @njit(cache=True)

@@ -3,14 +3,14 @@
 ``parallel_env(**kwargs)`` is the native parallel API; ``env(**kwargs)`` its
 AEC conversion with PettingZoo's usual order-enforcing wrappers; ``raw_env``
 the AEC env without them. Also ``pettingzoo.make("parallel", "huddle-v0")``.
-See :class:`huddle_env.penguin_env.HuddleParallelEnv` for the documentation.
+See :class:`huddle_env.envs.parallel.HuddleParallelEnv` for the documentation.
 """
 
 from __future__ import annotations
 
 from pettingzoo.utils import conversions, wrappers
 
-from .penguin_env import HuddleParallelEnv
+from huddle_env.envs.parallel import HuddleParallelEnv
 
 
 def parallel_env(**kwargs) -> HuddleParallelEnv:

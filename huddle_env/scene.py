@@ -188,7 +188,7 @@ class Behaviour(_Section):
     hard_core_distance: float = _p(0.55, "m", "calibration", "centre distance below which bodies are pushed apart by position projection (docs/model.md, Bodies; docs/calibration.md)", "positive")
     contact_distance: float = _p(0.65, "m", "calibration", "centre distance below which a soft contact repels (docs/model.md, Bodies; docs/calibration.md)", "positive")
     contact_stiffness: float = _p(20.0, "1/s²", "calibration", "soft-contact acceleration per metre of overlap with the contact distance", "nonneg")
-    relocation_drive: float = _p(0.05, "m/s²", "calibration", "drive of a bird relocating round the huddle to its leeward side and pushing in (huddle_env.relocation, after Waters et al. 2012): 0.05 (a 5 cm/s walk) turns the huddle over (benchmarks/results/dynamics.md, docs/calibration.md, the dynamic huddle); 0 = off: the article's rule alone, whose huddle freezes", "nonneg")
+    relocation_drive: float = _p(0.05, "m/s²", "calibration", "drive of a bird relocating round the huddle to its leeward side and pushing in (huddle_env.colony.relocation, after Waters et al. 2012): 0.05 (a 5 cm/s walk) turns the huddle over (benchmarks/results/dynamics.md, docs/calibration.md, the dynamic huddle); 0 = off: the article's rule alone, whose huddle freezes", "nonneg")
     relocation_margin: float = _p(1.0, "°C", "calibration", "a huddle bird below LCT relocates when its T_wc is this much below the mean T_wc of the cold birds on the huddle's downwind half", "nonneg")
     relocation_wait: float = _p(300.0, "s", "calibration", "mean waiting time of a cold edge bird before it leaves (a Poisson decision): 300 s gives >= 10 min in the TNZ to 0.975 ± 0.018 of the birds in the second hour (3 seeds), 600 s to 0.915 (seed 0, without cohesion; docs/calibration.md)", "positive")
     relocation_push: bool = _p(True, "-", "calibration", "a relocated bird that reached the leeward sector pushes in toward the centre of mass (at relocation_drive) until it is in the TNZ or back on the upwind half; False: it stops at the edge", "bool")
@@ -416,7 +416,7 @@ TABLE_FILES = ("docs/model.md", "README.md")
 
 def update_readme(path: str = "README.md") -> bool:
     """Rewrite the parameter table between the markers of a file; returns True if it changed."""
-    from ._readme import replace_between
+    from huddle_env.tools.readme import replace_between
 
     return replace_between(path, README_BEGIN, README_END, parameter_table())
 

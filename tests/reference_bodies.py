@@ -1,7 +1,7 @@
-"""The Python reference of the compiled body sub-step (huddle_env.bodies), for the tests.
+"""The Python reference of the compiled body sub-step (huddle_env.colony.bodies), for the tests.
 
 ``contact_acceleration`` and ``advance_bodies`` are the body law written with numpy, operation for
-operation as :class:`huddle_env.bodies.BodyIntegrator` compiles it: the package ships the compiled
+operation as :class:`huddle_env.colony.bodies.BodyIntegrator` compiles it: the package ships the compiled
 one; these stay here to test it against (tests/test_bodies.py) and to test the law itself
 (tests/test_sph.py). The contact dashpot ``damping`` is an option of this reference only (the model
 has none).
@@ -12,10 +12,10 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike
 
-from huddle_env._validate import as_positions as _as_positions
-from huddle_env._validate import non_negative as _non_negative
-from huddle_env._validate import positive as _positive
-from huddle_env.sph import (CONTACT_DAMPING, CONTACT_DISTANCE, CONTACT_STIFFNESS, DAMPING_TIME, HARD_CORE_DISTANCE,
+from huddle_env.validation import as_positions as _as_positions
+from huddle_env.validation import non_negative as _non_negative
+from huddle_env.validation import positive as _positive
+from huddle_env.colony.sph import (CONTACT_DAMPING, CONTACT_DISTANCE, CONTACT_STIFFNESS, DAMPING_TIME, HARD_CORE_DISTANCE,
                             MAX_SPEED, OVERLAP_ITERATIONS, OVERLAP_TOLERANCE, _as_box, _pairs_or_search,
                             resolve_overlaps)
 
@@ -37,7 +37,7 @@ def contact_acceleration(
 
     The spring force rises from 0 at d_c to k (d_c - d_hc) at the hard core
     and stays there inside it (the hard core itself is the projection of
-    :func:`huddle_env.sph.resolve_overlaps`). Pairwise equal and opposite: Σ a = 0.
+    :func:`huddle_env.colony.sph.resolve_overlaps`). Pairwise equal and opposite: Σ a = 0.
 
     :param positions: (N, 2), m.
     :param velocities: (N, 2), m/s; needed only if ``damping > 0``.
@@ -120,7 +120,7 @@ def advance_bodies(
     :param positions: (N, 2), m.
     :param velocities: (N, 2), m/s.
     :param acceleration: (N, 2) total acceleration a (drive + SPH + contact), m/s².
-    :param dt: time step, s (> 0); see :func:`huddle_env.sph.stable_body_time_step`.
+    :param dt: time step, s (> 0); see :func:`huddle_env.colony.sph.stable_body_time_step`.
     :param max_speed: speed cap, m/s; default the scene's ``max_speed``.
     :param damping_time: τ, s (> 0, ``inf`` = no relaxation); default the scene's ``damping_time``.
     :param min_distance: hard-core distance for the projection, m; default
@@ -129,8 +129,8 @@ def advance_bodies(
     :param overlap_tolerance: projection tolerance, m; default 1e-4.
     :param out: optional ``(positions_out, velocities_out)`` arrays written in place.
     :param bounds: optional (x_lo, x_hi, y_lo, y_hi) walls for the centres, m,
-        enforced together with the hard core (see :func:`huddle_env.sph.resolve_overlaps`).
-    :param candidates: optional reusable neighbour list for the projection (see :func:`huddle_env.sph.resolve_overlaps`).
+        enforced together with the hard core (see :func:`huddle_env.colony.sph.resolve_overlaps`).
+    :param candidates: optional reusable neighbour list for the projection (see :func:`huddle_env.colony.sph.resolve_overlaps`).
     :return: ``(new_positions, new_velocities)``.
     """
     x = _as_positions("positions", positions)

@@ -15,7 +15,7 @@ pytest.importorskip("torch")
 from agents import evaluate as ev  # noqa: E402
 from agents import train as tr  # noqa: E402
 from agents.vec_env import HuddleArrayVecEnv, HuddleVecEnv, make_huddle_vec_env  # noqa: E402
-from huddle_env.penguin_env import HuddleParallelEnv  # noqa: E402
+from huddle_env.envs.parallel import HuddleParallelEnv  # noqa: E402
 
 from .conftest import TINY_ENV  # noqa: E402
 

@@ -16,13 +16,13 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from huddle_env import Scene, Simulation
-from huddle_env.boundaries import Inflow, Outflow, Wall
-from huddle_env.focal import HuddleFocalEnv
-from huddle_env.grid import Grid
-from huddle_env.heat import HeatSolver
-from huddle_env.penguin_env import HuddleParallelEnv
+from huddle_env.flow.boundaries import Inflow, Outflow, Wall
+from huddle_env.envs.focal import HuddleFocalEnv
+from huddle_env.flow.grid import Grid
+from huddle_env.flow.heat import HeatSolver
+from huddle_env.envs.parallel import HuddleParallelEnv
 from huddle_env.scene import SECTIONS
-from huddle_env.wind import WindSolver
+from huddle_env.flow.wind import WindSolver
 
 from .conftest import TINY_ENV, TINY_SCENE
 
@@ -213,7 +213,7 @@ WIND_BAD = {
     "cfl": [0.0, -0.5, 1.0 + 1e-9, 2.0, NAN, INF, "x"],
     "body_force": [(NAN, 0.0), (INF, 0.0), (1.0,), (1.0, 2.0, 3.0)],
     "boundaries": [{"up": Wall()}, {"west": 5.0}, {"west": Outflow(), "east": Wall(), "south": Wall(),
-                                                   "north": Wall()} | {"south": __import__("huddle_env").boundaries.Periodic()}],
+                                                   "north": Wall()} | {"south": __import__("huddle_env.flow.boundaries", fromlist=["Periodic"]).Periodic()}],
     "solid": [np.zeros((8, 5)), np.full((8, 6), NAN), np.full((8, 6), 1.5), np.full((8, 6), -0.1)],
     "velocity": [(np.zeros((8, 6)), np.zeros((8, 7))), (np.full((9, 6), NAN), np.zeros((8, 7)))],
     "incremental_pressure": [1, "yes", None],
@@ -636,7 +636,7 @@ def test_rollout_cli_refuses_bad_seed(seed, capsys, tmp_path):
 
 def test_rollout_cli_too_many_birds_for_the_region_says_what_to_change(capsys, tmp_path):
     """The paper scene holds about 780 randomly placed birds: 1200 is refused in one line that rounds the
-    spacing and names the remedies (the message comes from huddle_env.placement, so the API gets it too)."""
+    spacing and names the remedies (the message comes from huddle_env.colony.placement, so the API gets it too)."""
     from baselines.rollout import main
 
     err = _cli_refuses(main, ["--penguins", "1200", "--minutes", "1", "--no-progress", "--out", str(tmp_path / "r")],
@@ -651,7 +651,7 @@ def test_random_placement_error_is_actionable_and_its_estimate_holds():
     area it asks for takes the refused number, and a count beyond any packing is refused at once."""
     import re
 
-    from huddle_env.placement import initial_positions
+    from huddle_env.colony.placement import initial_positions
 
     with pytest.raises(ValueError, match=r"placement_region \(20\.0, 60\.0, 10\.0, 40\.0\)") as info:
         Simulation(Scene.paper(n_penguins=1200), seed=0)
@@ -687,7 +687,7 @@ def test_cli_unwritable_out_is_one_line(job, capsys, tmp_path):
                                          ("true", True), ("True", True), ("clump", "clump"), ("'clump'", "clump"),
                                          ("(1,", "(1,")])
 def test_set_values_accept_json_python_tuples_and_words(text, value):
-    from huddle_env._cli import parse_set
+    from huddle_env.tools.cli import parse_set
 
     got = parse_set([f"field={text}"], "prog")["field"]
     assert got == value and type(got) is type(value)
@@ -695,7 +695,7 @@ def test_set_values_accept_json_python_tuples_and_words(text, value):
 
 @pytest.mark.parametrize("item", ["air_temperature", "=3", " =3"])
 def test_set_items_without_a_field_are_refused_stating_the_format(item, capsys):
-    from huddle_env._cli import SET_FORMAT, parse_set
+    from huddle_env.tools.cli import SET_FORMAT, parse_set
 
     with pytest.raises(SystemExit) as info:
         parse_set([item], "prog")

@@ -8,10 +8,10 @@ import pickle
 import numpy as np
 import pytest
 
-from huddle_env import sph
+from huddle_env.colony import sph
 from tests import reference_bodies as ref
-from huddle_env.bodies import BodyIntegrator, neighbour_pairs
-from huddle_env.placement import hex_lattice
+from huddle_env.colony.bodies import BodyIntegrator, neighbour_pairs
+from huddle_env.colony.placement import hex_lattice
 from huddle_env.scene import Scene
 
 B = Scene.paper().behaviour

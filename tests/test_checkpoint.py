@@ -29,7 +29,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from huddle_env import Scene, Simulation
-from huddle_env.checkpoint import CHECKPOINT_MAGIC, CHECKPOINT_VERSION, MAX_JSON_BYTES, CheckpointError
+from huddle_env.sim.checkpoint import CHECKPOINT_MAGIC, CHECKPOINT_VERSION, MAX_JSON_BYTES, CheckpointError
 
 from .conftest import TINY_SCENE
 
@@ -119,8 +119,8 @@ def gadgets(marker) -> dict[str, bytes]:
     inner = pickle.dumps(_System(cmd))
     return {
         "reduce_os_system": inner,
-        "reach_through_simulation": reach_through("huddle_env.simulation", inner),
-        "reach_through_vector": reach_through("huddle_env.vector", inner),
+        "reach_through_simulation": reach_through("huddle_env.sim.simulation", inner),
+        "reach_through_vector": reach_through("huddle_env.envs.vector", inner),
         "builtins_eval": f"cbuiltins\neval\n(V{py}\ntR.".encode(),
         "builtins_exec": f"cbuiltins\nexec\n(V{py}\ntR.".encode(),
         "builtins_getattr_import": (f"cbuiltins\ngetattr\n(cbuiltins\n__import__\n(Vos\ntRVsystem\ntR(V{cmd}\ntR.")
@@ -136,7 +136,7 @@ def test_the_gadgets_are_armed(tmp_path):
     """Control: each payload does run code under plain pickle (so the refusals below refuse a live attack)."""
     for name, payload in gadgets(tmp_path / "armed").items():
         if name == "reach_through_simulation":
-            continue  # huddle_env.simulation no longer imports pickle: that door is gone
+            continue  # huddle_env.sim.simulation no longer imports pickle: that door is gone
         marker = tmp_path / "armed"
         pickle.loads(payload)
         assert marker.exists(), name
@@ -389,9 +389,9 @@ def test_fuzz_json_values(tmp_path, good, data):
 
 # ------------------------------------------------------------------ resume bit for bit
 def _same(x, y, where: str) -> None:
-    from huddle_env.bodies import BodyIntegrator
-    from huddle_env.heat import HeatSolver
-    from huddle_env.wind import WindSolver
+    from huddle_env.colony.bodies import BodyIntegrator
+    from huddle_env.flow.heat import HeatSolver
+    from huddle_env.flow.wind import WindSolver
 
     if isinstance(x, (WindSolver, HeatSolver, BodyIntegrator)):
         assert_same_state(x, y, where)

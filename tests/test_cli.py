@@ -62,6 +62,6 @@ def test_rollout_entry_point_runs_and_exits_zero(monkeypatch, tmp_path, capsys):
 
 def test_rule_policy_is_importable_from_the_package_and_the_old_path():
     from baselines.rule_policy import RandomPolicy as R2, RulePolicy as P2, StandStillPolicy as S2
-    from huddle_env.policies import RandomPolicy, RulePolicy, StandStillPolicy
+    from huddle_env.envs.policies import RandomPolicy, RulePolicy, StandStillPolicy
 
     assert (P2, R2, S2) == (RulePolicy, RandomPolicy, StandStillPolicy)

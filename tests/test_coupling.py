@@ -36,7 +36,7 @@ def test_solid_fraction_ramp_integral_and_grid_independence():
     import math
 
     from huddle_env.coupling import solid_fraction
-    from huddle_env.grid import Grid
+    from huddle_env.flow.grid import Grid
 
     r, w = 0.25, 0.5
     fine = Grid((200, 200), 0.01)
@@ -75,7 +75,7 @@ def test_penalised_faces_reach_the_same_distance_on_every_grid(spacing):
     """With the ramp of ramp_width_for_reach, the faces the wind penalises (χ_face = mean of its two cells)
     end within one cell inside r + reach, r + reach itself never crossed, on every grid with 2·reach ≥ 2Δ."""
     from huddle_env.coupling import ramp_width_for_reach, solid_fraction
-    from huddle_env.grid import Grid
+    from huddle_env.flow.grid import Grid
 
     r, reach = 0.25, 0.5
     n = int(round(4.0 / spacing))

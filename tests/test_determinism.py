@@ -20,8 +20,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from huddle_env import Scene, Simulation
-from huddle_env.penguin_env import HuddleParallelEnv
-from huddle_env.simulation import CHECKPOINT_MAGIC, CHECKPOINT_VERSION, CheckpointError
+from huddle_env.envs.parallel import HuddleParallelEnv
+from huddle_env.sim.simulation import CHECKPOINT_MAGIC, CHECKPOINT_VERSION, CheckpointError
 
 from .conftest import TINY_ENV, TINY_SCENE
 
@@ -139,7 +139,7 @@ def test_a_failed_save_leaves_the_previous_checkpoint_intact(tmp_path, monkeypat
     def no_rename(src, dst):  # the write itself fails (e.g. a full disk) after the temporary file
         raise OSError("no space left")
 
-    monkeypatch.setattr("huddle_env.checkpoint.os.replace", no_rename)
+    monkeypatch.setattr("huddle_env.sim.checkpoint.os.replace", no_rename)
     with pytest.raises(OSError, match="no space"):
         sim.save(path)
     assert path.read_bytes() == good

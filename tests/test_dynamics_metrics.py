@@ -1,4 +1,4 @@
-"""Tests of the dynamics measures of huddle_env.metrics on constructed trajectories with known answers."""
+"""Tests of the dynamics measures of huddle_env.analysis on constructed trajectories with known answers."""
 
 from __future__ import annotations
 
@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from huddle_env import metrics
-from huddle_env.metrics import (
+from huddle_env import analysis as metrics
+from huddle_env.analysis import (
     INTERIOR,
     LEEWARD,
     OUTSIDE,

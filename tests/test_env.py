@@ -18,9 +18,9 @@ from pettingzoo.utils import conversions
 import huddle_env  # noqa: F401  (registers the envs)
 from huddle_env import Scene, Simulation
 from huddle_env import huddle_v0
-from huddle_env.focal import HuddleFocalEnv
-from huddle_env.observations import OBS_SIZE, observation_table
-from huddle_env.penguin_env import HuddleParallelEnv
+from huddle_env.envs.focal import HuddleFocalEnv
+from huddle_env.envs.observations import OBS_SIZE, observation_table
+from huddle_env.envs.parallel import HuddleParallelEnv
 
 from .conftest import TINY_ENV
 
@@ -228,7 +228,7 @@ def test_rule_beats_random_and_standing_still_in_a_cold_wind():
     article's rule gathers the birds, their shared heat lifts some of them into the TNZ, and they
     lose less heat than birds that wander at random or stand where they started. Forty birds: the felt
     wind is read on a ring exposure_offset (1.5 m) outside each body, so a smaller clump shelters no one."""
-    from huddle_env.policies import RandomPolicy, RulePolicy, StandStillPolicy
+    from huddle_env.envs.policies import RandomPolicy, RulePolicy, StandStillPolicy
 
     kw = dict(scene="training", n_penguins=40, length_x=24.0, length_y=14.0,
               placement_region=(4.0, 16.0, 2.0, 12.0), wind_spinup_time=8.0, air_temperature=-11.0,
@@ -252,7 +252,7 @@ def test_rule_beats_random_and_standing_still_in_a_cold_wind():
 def test_rule_policy_through_the_env_reproduces_the_simulations_builtin_rule():
     """Observation → rule action → env.step equals Simulation.step() with its own rule (same
     seed), to the float32 round-off of the observation, when a decision is one coupling step."""
-    from huddle_env.policies import RulePolicy
+    from huddle_env.envs.policies import RulePolicy
     from huddle_env.scene import Numerics
 
     dt = Numerics().coupling_dt
@@ -273,11 +273,11 @@ def test_rule_policy_through_the_env_reproduces_the_simulations_builtin_rule():
 def test_readme_observation_table_is_the_code_table():
     from pathlib import Path
 
-    from huddle_env.observations import OBS_README_BEGIN, OBS_README_END, observation_markdown
+    from huddle_env.envs.observations import OBS_README_BEGIN, OBS_README_END, observation_markdown
 
     text = (Path(__file__).resolve().parents[1] / "README.md").read_text()
     table = text.split(OBS_README_BEGIN, 1)[1].split(OBS_README_END, 1)[0].strip()
-    assert table == observation_markdown().strip(), "run `python -m huddle_env.observations`"
+    assert table == observation_markdown().strip(), "run `python -m huddle_env.envs.observations`"
 
 
 def test_rollout_cli_writes_its_outputs(tmp_path, capsys):
@@ -315,9 +315,9 @@ def test_density_observation_bound_is_independent_of_colony_size_and_holds():
     """The local-density bound is one number for every N (a policy's normalisation does not change with the
     colony size); it bounds the densest packing at the hard-core distance (a hexagonal lattice, far larger than
     the kernel's support) and that packing comes within 20 % of it; random hard-core configurations stay below."""
-    from huddle_env import sph
-    from huddle_env.observations import OBS_DENSITY, density_bound, observation_bounds
-    from huddle_env.placement import _random_separated
+    from huddle_env.colony import sph
+    from huddle_env.envs.observations import OBS_DENSITY, density_bound, observation_bounds
+    from huddle_env.colony.placement import _random_separated
 
     highs = {n: HuddleParallelEnv(**{**TINY_ENV, "n_penguins": n}).observation_space("penguin_0").high[OBS_DENSITY]
              for n in (2, 12, 30)}
@@ -377,8 +377,8 @@ def test_follow_rule_birds_move_as_in_a_rollout():
 def test_observations_are_the_checked_functions_values_bit_for_bit(direction):
     """build_observations reads the heading, the distance and the density from the Simulation's own state
     without the public functions' checks: the same numbers as huddle_target and sph.density give."""
-    from huddle_env import sph
-    from huddle_env.observations import build_observations, huddle_target, observation_bounds
+    from huddle_env.colony import sph
+    from huddle_env.envs.observations import build_observations, huddle_target, observation_bounds
 
     env = HuddleParallelEnv(**TINY_ENV, direction=direction)
     env.reset(seed=3)

@@ -195,7 +195,7 @@ def test_resuming_with_another_config_is_refused(protocol, tmp_path):
 
 
 def test_invasion_wiring_bird_zero_follows_the_deviant_policy(protocol):
-    from huddle_env.penguin_env import HuddleParallelEnv
+    from huddle_env.envs.parallel import HuddleParallelEnv
 
     from agents.evaluate import LearnedPolicy
 
@@ -233,7 +233,7 @@ def test_boundary_share_counts_birds_near_an_edge():
 def test_dynamics_outcomes_of_a_still_huddle():
     """A huddle that never moves: no transitions, and every interior stay lasts the whole record."""
     from agents.experiment import dynamics_outcomes
-    from huddle_env.placement import hex_lattice
+    from huddle_env.colony.placement import hex_lattice
 
     x = hex_lattice(0.7, (20.0, 10.0), n=37)
     times = np.arange(0.0, 601.0, 60.0)

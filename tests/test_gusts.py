@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 from huddle_env import Scene, Simulation
-from huddle_env.boundaries import Inflow, Outflow, Wall
-from huddle_env.wind import WindSolver
+from huddle_env.flow.boundaries import Inflow, Outflow, Wall
+from huddle_env.flow.wind import WindSolver
 
 from .stress import TINY  # a tiny training scene with the strong drive
 
@@ -107,7 +107,7 @@ def test_a_body_leaving_the_inflow_face_does_not_kick_the_wind():
     away the vacated cells get the fluid's pressure, so the next steps stay physical (before the
     refill: |u| ~ 500 m/s in one step, now refused by the speed bound)."""
     from huddle_env.coupling import solid_fraction
-    from huddle_env.grid import Grid
+    from huddle_env.flow.grid import Grid
 
     w = _channel(2.0)
     g = Grid((24, 12), 0.5)
@@ -125,7 +125,7 @@ def test_birds_pressed_against_the_inflow_keep_the_wind_physical():
     the cells the bodies slide out of hold ~1e5 Pa of penalty pressure; refilled from the fluid,
     the wind stays within a few times the inflow (unfilled: |u| ~ 150 m/s after 90 s and a
     NumericalInstabilityError; ``PENALTY_PRESSURE_FACTOR = inf`` shows it)."""
-    from huddle_env.penguin_env import HuddleParallelEnv
+    from huddle_env.envs.parallel import HuddleParallelEnv
 
     # open_boundary_margin 0: the bodies may reach the inflow face (the solver's refill is what is tested)
     env = HuddleParallelEnv(scene="training", n_penguins=30, decision_interval=5.0, open_boundary_margin=0.0)
@@ -142,8 +142,8 @@ def test_birds_pressed_against_the_inflow_keep_the_wind_physical():
 def test_random_birds_against_the_inflow_corner_keep_the_wind_physical():
     """Random drives over a whole training episode: at 1290 s birds had trapped a fluid pocket in the
     inflow corner (~3e4 Pa); once opened it kicked |u| to ~140 m/s before the pocket refill."""
-    from huddle_env.policies import RandomPolicy
-    from huddle_env.penguin_env import HuddleParallelEnv
+    from huddle_env.envs.policies import RandomPolicy
+    from huddle_env.envs.parallel import HuddleParallelEnv
 
     env = HuddleParallelEnv(scene="training", n_penguins=30, open_boundary_margin=0.0)
     obs, _ = env.reset(seed=0)

@@ -8,11 +8,11 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from huddle_env.boundaries import Inflow, Outflow, Periodic, Wall
+from huddle_env.flow.boundaries import Inflow, Outflow, Periodic, Wall
 from huddle_env.errors import NumericalInstabilityError
-from huddle_env.grid import Grid
+from huddle_env.flow.grid import Grid
 from huddle_env.scene import Scene
-from huddle_env.heat import HEAT_DEFAULTS, LIMITERS, HeatSolver, deposit_heat
+from huddle_env.flow.heat import LIMITERS, HeatSolver, deposit_heat
 
 AMBIENT = -25.0
 CLOSED = {"west": Wall(), "east": Wall(), "south": Wall(), "north": Wall()}
@@ -449,14 +449,15 @@ def test_bad_arrays_name_themselves():
 def test_defaults_have_one_home():
     import inspect
 
-    params = inspect.signature(HeatSolver).parameters
-    for name, (default, unit, source) in HEAT_DEFAULTS.items():
-        assert params[name].default == default, name
-        assert unit and source
-    from huddle_env.heat import parameter_table
+    from huddle_env.scene import default
 
-    table = parameter_table()
-    assert all(f"`{name}`" in table for name in HEAT_DEFAULTS)
+    params = inspect.signature(HeatSolver).parameters
+    scene_field = {"diffusivity": "eddy_diffusivity", "ambient": "air_temperature", "layer_height": "layer_height",
+                   "air_density": "air_density", "air_heat_capacity": "air_heat_capacity",
+                   "vertical_exchange_time": "vertical_exchange_time", "advection": "heat_advection",
+                   "cfl": "heat_cfl", "implicit_tolerance": "heat_tolerance"}
+    for name, field_name in scene_field.items():
+        assert params[name].default == default(field_name), name
     air = Scene().air
     heat = HeatSolver(Grid((4, 4), 0.25))
     assert heat.diffusivity == air.eddy_diffusivity and heat.layer_height == air.layer_height

@@ -1,4 +1,4 @@
-"""Tests of huddle_env.metrics: huddles, hull and ellipse, classes, TNZ fraction, radial profile, summary."""
+"""Tests of huddle_env.analysis: huddles, hull and ellipse, classes, TNZ fraction, radial profile, summary."""
 
 from __future__ import annotations
 
@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from huddle_env import metrics
-from huddle_env.metrics import (
+from huddle_env import analysis as metrics
+from huddle_env.analysis import (
     CLASS_NAMES,
     classify_positions,
     find_huddles,
@@ -20,7 +20,7 @@ from huddle_env.metrics import (
     second_moment_ellipse,
     tnz_fraction,
 )
-from huddle_env.placement import hex_lattice
+from huddle_env.colony.placement import hex_lattice
 
 
 def hex_patch(spacing: float, ncols: int, nrows: int) -> np.ndarray:
@@ -137,7 +137,7 @@ def test_perimeter_rule_details():
     assert perimeter_mask(np.array([[0.0, 0.0], [0.6, 0.0]]), [0, 1]).all()
     # random dense packing: hull vertices are always perimeter
     from scipy.spatial import ConvexHull
-    from huddle_env import sph
+    from huddle_env.colony import sph
 
     rng = np.random.default_rng(1)
     x = sph.resolve_overlaps(rng.uniform(0, 6, (100, 2)) * 0.7)

@@ -9,16 +9,17 @@ from pathlib import Path
 
 import pytest
 
-from huddle_env import _numba_cache
+from huddle_env import numba_cache
 
 ROOT = Path(__file__).resolve().parents[1]
 
 #: import the package, compile one small cached kernel (thermal), print where the cache is
 CHILD = """
 import numpy as np
-from huddle_env import thermal, _numba_cache
+from huddle_env.colony import thermal
+from huddle_env import numba_cache
 thermal.wind_chill_and_heat_loss(np.full(3, -20.0), np.full(3, 5.0), 37.0, 1.0, 0.1)
-print(_numba_cache.package_cache_dir())
+print(numba_cache.package_cache_dir())
 """
 
 
@@ -55,17 +56,17 @@ def test_numba_cache_dir_wins(tmp_path):
 def test_default_dir_is_home_cache_without_xdg(monkeypatch, tmp_path):
     monkeypatch.delenv("XDG_CACHE_HOME", raising=False)
     monkeypatch.setenv("HOME", str(tmp_path))
-    assert _numba_cache.default_cache_dir() == tmp_path / ".cache" / "huddle_env" / "numba"
+    assert numba_cache.default_cache_dir() == tmp_path / ".cache" / "huddle_env" / "numba"
 
 
 @pytest.fixture
 def fake_cache(monkeypatch, tmp_path):
     """A package cache folder in tmp_path, with an index file per kernel module, newer than the sources."""
     monkeypatch.setattr(_numba_cache, "cache_dir", lambda: tmp_path)
-    folder = _numba_cache.package_cache_dir()
+    folder = numba_cache.package_cache_dir()
     folder.mkdir(parents=True)
-    newest_src = max((ROOT / "huddle_env" / f"{m}.py").stat().st_mtime for m in _numba_cache.KERNEL_MODULES)
-    for m in _numba_cache.KERNEL_MODULES:
+    newest_src = max((ROOT / "huddle_env" / f"{m}.py").stat().st_mtime for m in numba_cache.KERNEL_MODULES)
+    for m in numba_cache.KERNEL_MODULES:
         f = folder / f"{m}._kernel-10.py311.nbi"
         f.write_bytes(b"")
         os.utime(f, (newest_src + 10, newest_src + 10))
@@ -73,29 +74,29 @@ def fake_cache(monkeypatch, tmp_path):
 
 
 def test_cold_detection(fake_cache):
-    assert not _numba_cache.is_cold()
+    assert not numba_cache.is_cold()
     old = fake_cache / "wind._kernel-10.py311.nbi"
     os.utime(old, (0, 0))  # an index older than its source: numba will recompile
-    assert _numba_cache.is_cold()
+    assert numba_cache.is_cold()
     old.unlink()
-    assert _numba_cache.is_cold()
+    assert numba_cache.is_cold()
 
 
 def test_cold_detection_empty(monkeypatch, tmp_path):
     monkeypatch.setattr(_numba_cache, "cache_dir", lambda: tmp_path / "absent")
-    assert _numba_cache.is_cold()
+    assert numba_cache.is_cold()
 
 
 def test_announced_once_per_process(fake_cache, monkeypatch, capsys):
     (fake_cache / "heat._kernel-10.py311.nbi").unlink()
     monkeypatch.setattr(_numba_cache, "_announced", False)
-    assert _numba_cache.announce_if_cold()
-    assert not _numba_cache.announce_if_cold()
+    assert numba_cache.announce_if_cold()
+    assert not numba_cache.announce_if_cold()
     err = capsys.readouterr().err
     assert err.count("compiling kernels, once") == 1 and str(fake_cache) in err
 
 
 def test_warm_cache_is_silent(fake_cache, monkeypatch, capsys):
     monkeypatch.setattr(_numba_cache, "_announced", False)
-    assert not _numba_cache.announce_if_cold()
+    assert not numba_cache.announce_if_cold()
     assert capsys.readouterr().err == ""

@@ -5,7 +5,7 @@ import pickle
 import numpy as np
 import pytest
 
-from huddle_env.pressure import PoissonSolver
+from huddle_env.flow.pressure import PoissonSolver
 
 KINDS = ["NN", "DD", "ND", "DN"]
 
@@ -63,7 +63,7 @@ def test_auto_picks_lines_unless_an_axis_is_periodic_and_lines_refuses_periodic(
 def test_direct_pocketfft_path_is_the_public_scipy_path_bit_for_bit(ky, monkeypatch):
     """The lines solve calls pocketfft without scipy.fft's dispatch; with the module missing it
     falls back to the public functions, and both give the same bits."""
-    import huddle_env.pressure as pr
+    import huddle_env.flow.pressure as pr
 
     rhs = np.random.default_rng(3).standard_normal((12, 9))
     rhs -= rhs.mean()

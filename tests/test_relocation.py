@@ -1,4 +1,4 @@
-"""Tests of huddle_env.relocation: who leaves, which way they walk, when they stop; the scene options."""
+"""Tests of huddle_env.colony.relocation: who leaves, which way they walk, when they stop; the scene options."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from huddle_env import Scene, Simulation
-from huddle_env.relocation import PUSHING, STAYING, WALKING, relocation_directions
+from huddle_env.colony.relocation import PUSHING, STAYING, WALKING, relocation_directions
 
 
 def hex_disc(spacing: float, radius: float) -> np.ndarray:
@@ -130,7 +130,7 @@ def test_cohesion_is_the_least_inward_drive_of_huddle_birds_and_only_with_reloca
 def test_relocation_leaves_birds_that_act_alone():
     """Relocation is part of the built-in rule: an episode in which every bird acts (the caller's drive)
     is bit for bit the same with it on or off."""
-    from huddle_env.penguin_env import HuddleParallelEnv
+    from huddle_env.envs.parallel import HuddleParallelEnv
 
     rng = np.random.default_rng(5)
     acts = rng.uniform(-1.0, 1.0, (8, 16, 2))

@@ -8,8 +8,8 @@ import pytest
 pytest.importorskip("matplotlib")
 from PIL import Image  # noqa: E402
 
-from huddle_env import metrics as M  # noqa: E402
-from huddle_env.rendering import save_class_map, save_snapshot_strip  # noqa: E402
+from huddle_env import analysis as M  # noqa: E402
+from huddle_env.analysis.rendering import save_class_map, save_snapshot_strip  # noqa: E402
 
 
 def _hex(n_side: int = 6, spacing: float = 0.65) -> np.ndarray:

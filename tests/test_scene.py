@@ -31,7 +31,7 @@ def test_training_scene_takes_the_training_numerics_and_converged_gives_the_fiel
     """Scene.training's default is numerics="training"; numerics="converged" (built with it, or replaced onto
     it) gives the scene with every numerical field at its default; any preset applied over another leaves
     none of the other's fields behind."""
-    from huddle_env.penguin_env import HuddleParallelEnv
+    from huddle_env.envs.parallel import HuddleParallelEnv
     from huddle_env.scene import NUMERICS_PRESETS
 
     t = Scene.training()
@@ -124,7 +124,10 @@ def _keyword_defaults(fn) -> dict:
 def test_module_defaults_are_the_scene_defaults():
     """One home per parameter: every module constant and keyword default that stands for a scene
     parameter equals that parameter's default in the Scene (the modules read them from there)."""
-    from huddle_env import coupling, heat, metrics, sph, thermal, wind
+    from huddle_env import coupling
+    from huddle_env.flow import heat, wind
+    from huddle_env import analysis as metrics
+    from huddle_env.colony import sph, thermal
     from huddle_env.scene import default
 
     s = Scene()

@@ -1,4 +1,4 @@
-"""Tests of huddle_env.sph: kernel, neighbours, density, pressure, body law, stepping, direction."""
+"""Tests of huddle_env.colony.sph: kernel, neighbours, density, pressure, body law, stepping, direction."""
 
 from __future__ import annotations
 
@@ -10,8 +10,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.integrate import quad
 
-from huddle_env.placement import hex_lattice
-from huddle_env import sph
+from huddle_env.colony.placement import hex_lattice
+from huddle_env.colony import sph
 from tests import reference_bodies as ref
 
 
@@ -313,7 +313,7 @@ def test_huddle_direction_local_forms_separate_targets():
 
 def test_direct_density_equals_the_pair_sum():
     """The compiled all-pairs density (N <= DIRECT_DENSITY_MAX_N) = the tree/pair-list path."""
-    from huddle_env.sph import density, neighbour_pairs
+    from huddle_env.colony.sph import density, neighbour_pairs
 
     rng = np.random.default_rng(7)
     for n, spread in ((1, 1.0), (2, 1.0), (200, 20.0), (300, 80.0)):

@@ -1,4 +1,4 @@
-"""huddle_env.sweep without Ray: the grid, the cells, the CLI's bad input; the module imports without ray."""
+"""huddle_env.tools.sweep without Ray: the grid, the cells, the CLI's bad input; the module imports without ray."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from huddle_env import sweep
+from huddle_env.tools import sweep
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -54,6 +54,6 @@ def test_cli_bad_field_is_one_line_exit_2(capsys, tmp_path):
 
 
 def test_package_and_sweep_import_without_ray():
-    code = "import sys, huddle_env, huddle_env.sweep, huddle_env.penguin_env; print('ray' in sys.modules)"
+    code = "import sys, huddle_env, huddle_env.tools.sweep, huddle_env.envs.parallel; print('ray' in sys.modules)"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, check=True)
     assert out.stdout.strip() == "False"

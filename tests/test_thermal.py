@@ -1,12 +1,12 @@
-"""Tests of huddle_env.thermal: wind chill, heat loss, TNZ, huddle drive."""
+"""Tests of huddle_env.colony.thermal: wind chill, heat loss, TNZ, huddle drive."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from huddle_env import thermal
-from huddle_env.thermal import (
+from huddle_env.colony import thermal
+from huddle_env.colony.thermal import (
     huddle_drive,
     in_thermoneutral_zone,
     metabolic_heat_loss,
@@ -159,7 +159,7 @@ def test_huddle_drive_rejects_bad_parameters():
 def test_compiled_chill_and_loss_equals_the_reference_functions():
     """The simulation's one-pass T_wc/MR kernel = wind_chill + metabolic_heat_loss, over the whole
     range: calm, the 4.8-5 km/h ramp, the 8-10 °C fade-out, warm air, storms."""
-    from huddle_env.thermal import metabolic_heat_loss, wind_chill, wind_chill_and_heat_loss
+    from huddle_env.colony.thermal import metabolic_heat_loss, wind_chill, wind_chill_and_heat_loss
 
     rng = np.random.default_rng(0)
     t = np.concatenate([rng.uniform(-60, 40, 5000), np.linspace(7.0, 11.0, 400), [-25.0, 10.0, 8.0]])

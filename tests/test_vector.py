@@ -7,10 +7,10 @@ import pickle
 import numpy as np
 import pytest
 
-from huddle_env.penguin_env import HuddleParallelEnv
+from huddle_env.envs.parallel import HuddleParallelEnv
 from huddle_env.scene import Scene
-from huddle_env.simulation import Simulation
-from huddle_env.vector import INFO_KEYS, HuddleVectorEnv, WorkerError
+from huddle_env.sim.simulation import Simulation
+from huddle_env.envs.vector import INFO_KEYS, HuddleVectorEnv, WorkerError
 
 from .conftest import TINY_ENV, TINY_SCENE
 
@@ -264,7 +264,7 @@ def test_gymnasium_vector_wrappers_run_on_it():
     into the action space and changes nothing (the env clips the same way); DictInfoToList lists the infos."""
     from gymnasium.wrappers.vector import ClipAction, DictInfoToList, RecordEpisodeStatistics
 
-    from huddle_env.vector import ColonyMean
+    from huddle_env.envs.vector import ColonyMean
 
     acts = _actions(2 * CYCLES, seed=6)
     with HuddleVectorEnv(B, **TINY_ENV) as raw:

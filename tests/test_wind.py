@@ -1,4 +1,4 @@
-"""Verification of huddle_env.wind against exact and published solutions, plus API contracts.
+"""Verification of huddle_env.flow.wind against exact and published solutions, plus API contracts.
 
 The cases (Taylor–Green, Poiseuille, Ghia cavity, dense-huddle leak) live in
 benchmarks/wind_convergence.py, which also writes the convergence tables.
@@ -18,9 +18,9 @@ from benchmarks.wind_convergence import (cavity, dense_huddle_leak, load_referen
                                          taylor_green)
 from huddle_env.coupling import solid_fraction
 from huddle_env.errors import NumericalInstabilityError
-from huddle_env.grid import Grid
-from huddle_env.placement import hex_lattice
-from huddle_env.wind import Inflow, Outflow, Periodic, Wall, WindSolver
+from huddle_env.flow.grid import Grid
+from huddle_env.colony.placement import hex_lattice
+from huddle_env.flow.wind import Inflow, Outflow, Periodic, Wall, WindSolver
 
 STREAM = {"west": Inflow(5.0), "east": Outflow(), "south": Wall(slip=True), "north": Wall(slip=True)}
 
@@ -326,7 +326,7 @@ def test_set_solid_validates():
 def test_stream_from_every_side_is_exactly_uniform_and_solenoidal(inflow_side):
     """A uniform stream between an Inflow side and the opposite Outflow, slip walls elsewhere, is an exact
     steady solution; it exercises each mixed Neumann/Dirichlet transform (DCT-IV, DST-IV)."""
-    from huddle_env.boundaries import OPPOSITE
+    from huddle_env.flow.boundaries import OPPOSITE
 
     b = {side: Wall(slip=True) for side in ("west", "east", "south", "north")}
     b[inflow_side] = Inflow(3.0)

@@ -6,7 +6,7 @@ import os
 import time
 from pathlib import Path
 
-from huddle_env.sweep import rule_cell
+from huddle_env.tools.sweep import rule_cell
 
 
 def _attempt(cell) -> int:

@@ -1,4 +1,4 @@
-"""huddle_env.sweep on a local Ray node (2 CPUs): rows, resume, retried failures, a killed worker."""
+"""huddle_env.tools.sweep on a local Ray node (2 CPUs): rows, resume, retried failures, a killed worker."""
 
 from __future__ import annotations
 
@@ -13,7 +13,7 @@ import pytest
 
 pytest.importorskip("ray")
 
-from huddle_env import sweep  # noqa: E402
+from huddle_env.tools import sweep  # noqa: E402
 
 from . import _cells as cellfns  # noqa: E402
 

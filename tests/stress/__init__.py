@@ -28,15 +28,15 @@ from typing import Any, Callable
 
 import numpy as np
 
-from huddle_env import sph, thermal
-from huddle_env.boundaries import Inflow, Outflow
+from huddle_env.colony import sph, thermal
+from huddle_env.flow.boundaries import Inflow, Outflow
 from huddle_env.coupling import solid_fraction
 from huddle_env.errors import NumericalInstabilityError
-from huddle_env.grid import Grid
-from huddle_env.heat import HeatSolver, deposit_heat
+from huddle_env.flow.grid import Grid
+from huddle_env.flow.heat import HeatSolver, deposit_heat
 from huddle_env.scene import Scene
-from huddle_env.simulation import Simulation
-from huddle_env.wind import WindSolver
+from huddle_env.sim.simulation import Simulation
+from huddle_env.flow.wind import WindSolver
 
 #: relative closure of the heat budget
 BUDGET_RTOL = 1e-9
@@ -277,7 +277,7 @@ def run_gust_case(case: Case) -> dict:
 def _edge_solvers(u0: float = 10.0):
     """A wind round 20 discs (10 s spun up) and a heat field warmed by them: the state for the step-limit cases."""
     sc = Scene.training(wind_speed=u0)
-    from huddle_env.simulation import boundaries_for
+    from huddle_env.sim.simulation import boundaries_for
 
     bnd = boundaries_for(sc)
     grid = Grid((60, 30), 0.5)

@@ -8,8 +8,8 @@ import pytest
 
 from huddle_env import Scene, Simulation
 from huddle_env.errors import NumericalInstabilityError
-from huddle_env.grid import Grid
-from huddle_env.heat import HeatSolver
+from huddle_env.flow.grid import Grid
+from huddle_env.flow.heat import HeatSolver
 
 from . import TINY, _edge_solvers, assert_healthy, cases, run_case
 

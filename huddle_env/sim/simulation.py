@@ -31,19 +31,19 @@ from typing import Any
 
 import numpy as np
 
-from . import _numba_cache
-from . import metrics as _metrics
-from . import sph, thermal
-from .boundaries import Inflow, Outflow, Periodic, Wall
-from .bodies import BodyIntegrator
-from .checkpoint import CHECKPOINT_MAGIC, CHECKPOINT_VERSION, CheckpointError  # noqa: F401  (re-exported)
-from .coupling import ramp_width_for_reach, ring_offset_cells, ring_offsets, ring_wind, solid_fraction
-from .errors import check_finite
-from .grid import Grid
-from .heat import HeatSolver, deposit_heat
-from .placement import initial_positions
-from .relocation import relocation_directions
-from .scene import NUMERICS_PRESETS, Scene
+from huddle_env import numba_cache
+from huddle_env import analysis
+from huddle_env.colony import sph, thermal
+from huddle_env.flow.boundaries import Inflow, Outflow, Periodic, Wall
+from huddle_env.colony.bodies import BodyIntegrator
+from huddle_env.sim.checkpoint import CHECKPOINT_MAGIC, CHECKPOINT_VERSION, CheckpointError  # noqa: F401  (re-exported)
+from huddle_env.coupling import ramp_width_for_reach, ring_offset_cells, ring_offsets, ring_wind, solid_fraction
+from huddle_env.errors import check_finite
+from huddle_env.flow.grid import Grid
+from huddle_env.flow.heat import HeatSolver, deposit_heat
+from huddle_env.colony.placement import initial_positions
+from huddle_env.colony.relocation import relocation_directions
+from huddle_env.scene import NUMERICS_PRESETS, Scene
 
 #: Overrides that turn any scene into the fully coupled reference (docs/model.md, "Coupling and time
 #: stepping"): the article's 0.25 m grid with the limited wind scheme, every field on the article's
@@ -121,7 +121,7 @@ class Simulation:
             raise TypeError(f"scene must be a huddle_env.Scene; got {type(scene).__name__}")
         if seed is not None and (isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0):
             raise ValueError(f"seed must be a non-negative integer or None; got {seed!r}")
-        _numba_cache.announce_if_cold()  # one line on stderr while the kernels compile the first time
+        numba_cache.announce_if_cold()  # one line on stderr while the kernels compile the first time
         self.scene = scene
         self.seed = seed
         d, a, p = scene.domain, scene.air, scene.penguins
@@ -169,14 +169,14 @@ class Simulation:
                 self.heat.reset(field_)  # validates shape and finiteness; the budget starts here
             except ValueError as err:
                 raise ValueError(f"air_temperature: {err}") from None
-        self.relocating = np.zeros(n, dtype=np.int8)  # relocation state per bird (huddle_env.relocation)
+        self.relocating = np.zeros(n, dtype=np.int8)  # relocation state per bird (huddle_env.colony.relocation)
         self._relocation_dir = np.zeros((n, 2))
         self._update_exposure()
 
     def _assemble(self) -> None:
         """Build what follows from the scene alone: grid, boundaries, body integrator (no Verlet list yet),
         temperature solver (ambient air), buffers and the exposure ring. The wind solver needs an obstacle
-        mask: :meth:`_make_wind`. (:meth:`__init__` and :func:`huddle_env.checkpoint.read` both start here.)"""
+        mask: :meth:`_make_wind`. (:meth:`__init__` and :func:`huddle_env.sim.checkpoint.read` both start here.)"""
         scene = self.scene
         d, a, p, b, nm = scene.domain, scene.air, scene.penguins, scene.behaviour, scene.numerics
         self.grid = Grid(d.shape, d.grid_spacing)
@@ -206,7 +206,7 @@ class Simulation:
 
     def _make_wind(self, solid: np.ndarray):
         """A new wind solver of the scene (the mean inflow, projected; not spun up) around the obstacle mask ``solid``."""
-        from .wind import WindSolver  # imported here: a calm scene never builds a wind solver
+        from huddle_env.flow.wind import WindSolver  # imported here: a calm scene never builds a wind solver
 
         a, nm = self.scene.air, self.scene.numerics
         return WindSolver(shape=self.grid.shape, spacing=self.grid.spacing, viscosity=a.eddy_viscosity,
@@ -271,12 +271,12 @@ class Simulation:
         check_finite("penguin wind chill", self.t_wc, self.time)
 
     def _relocation_radius(self) -> float:
-        """Distance from the centre of mass within which birds belong to the huddle, m (huddle_env.relocation)."""
+        """Distance from the centre of mass within which birds belong to the huddle, m (huddle_env.colony.relocation)."""
         b = self.scene.behaviour
         return math.sqrt(self.n_penguins / (math.pi * b.sph_rest_density)) + b.relocation_reach
 
     def _update_relocation(self) -> None:
-        """Advance who is relocating from the exposure now (huddle_env.relocation); off at relocation_drive 0.
+        """Advance who is relocating from the exposure now (huddle_env.colony.relocation); off at relocation_drive 0.
         Called before each step that follows the rule (a caller's drive leaves the state alone)."""
         b = self.scene.behaviour
         if b.relocation_drive > 0.0:
@@ -302,7 +302,7 @@ class Simulation:
 
     def rule_drive(self) -> np.ndarray:
         """The article's rule b(T_wc) ê as a drive in [−1, 1]² (units of ``max_drive``), (N, 2); relocating birds
-        (``relocation_drive`` > 0, huddle_env.relocation) walk round the huddle instead."""
+        (``relocation_drive`` > 0, huddle_env.colony.relocation) walk round the huddle instead."""
         b = self.scene.behaviour
         mag = thermal.huddle_drive(self.t_wc, lower=b.lower_critical_temperature, upper=b.upper_critical_temperature,
                                    slope=b.drive_slope, max_drive=b.max_drive)
@@ -414,7 +414,7 @@ class Simulation:
                 rest_density=b.sph_rest_density)
         n_sub = max(1, int(math.ceil(dt / nm.body_dt - 1e-9)))
         # n_sub body sub-steps (contact force, semi-implicit step, hard core, walls as a constraint of the
-        # projection) in one compiled call: huddle_env.bodies (the arrays are the simulation's own: float64,
+        # projection) in one compiled call: huddle_env.colony.bodies (the arrays are the simulation's own: float64,
         # (N, 2), C-contiguous; the drive was validated, the positions checked finite after every step)
         self.positions, self.velocities, walked = self._bodies.advance_checked(
             self.positions, self.velocities, np.ascontiguousarray(acc_drive, dtype=np.float64), dt / n_sub, n_sub)
@@ -531,14 +531,14 @@ class Simulation:
     def save(self, path: str | Path) -> Path:
         """Write a checkpoint: the whole state (fields, bodies, clocks, random stream) as data.
 
-        Format (:mod:`huddle_env.checkpoint`): ``HUDDLECK`` magic, version (1 byte), payload length
+        Format (:mod:`huddle_env.sim.checkpoint`): ``HUDDLECK`` magic, version (1 byte), payload length
         (8 bytes), SHA-256 of the payload (32 bytes), payload: an ``.npz`` archive of the arrays and
         ``state.json`` (the scene, the scalar state, the random generator's state). A recording in
         progress is not included (:meth:`Recording.save` writes it). Restoring with :meth:`load`
         continues the run bit for bit. The file is replaced atomically: a failed save leaves the
         previous one intact.
         """
-        from .checkpoint import write
+        from huddle_env.sim.checkpoint import write
 
         return write(self, path)
 
@@ -550,7 +550,7 @@ class Simulation:
         version (the pickle checkpoints of version 1 included), members missing or unexpected,
         arrays of the wrong dtype or shape, JSON of the wrong types or with unknown keys.
         """
-        from .checkpoint import read
+        from huddle_env.sim.checkpoint import read
 
         return read(cls, path)
 
@@ -561,9 +561,9 @@ class Simulation:
                                                            upper=b.upper_critical_temperature)))
 
     def metrics(self) -> dict[str, Any]:
-        """Huddle and thermal metrics now (docs/model.md, "Metrics"): see :func:`huddle_env.metrics.huddle_summary`."""
+        """Huddle and thermal metrics now (docs/model.md, "Metrics"): see :func:`huddle_env.analysis.huddle_summary`."""
         b = self.scene.behaviour
-        out = _metrics.huddle_summary(self.positions, self.t_wc, self.t_exp, self.heat_loss,
+        out = analysis.huddle_summary(self.positions, self.t_wc, self.t_exp, self.heat_loss,
                                       wind_direction=(1.0, 0.0), lower=b.lower_critical_temperature,
                                       upper=b.upper_critical_temperature)
         out["time_s"] = self.time

@@ -31,7 +31,7 @@ at the rest density ρ0, and the *huddle's birds* those within R + ``reach`` of 
 The state is one int8 per bird (:data:`STAYING`, :data:`WALKING`, :data:`PUSHING`),
 advanced once per coupling step from the exposure of that step; the drive's
 magnitude (the scene's ``relocation_drive``) and the rule for the others are
-applied by :meth:`huddle_env.simulation.Simulation.rule_drive`.
+applied by :meth:`huddle_env.sim.simulation.Simulation.rule_drive`.
 """
 
 from __future__ import annotations
@@ -46,7 +46,7 @@ STAYING, WALKING, PUSHING = 0, 1, 2
 
 LEEWARD_SECTOR_COS = math.cos(math.radians(45.0))
 """cos of the half-width of the leeward sector where a relocating bird stops (this package: 45°,
-the leeward sector of the position classes, huddle_env.metrics.SECTOR_HALF_ANGLE)."""
+the leeward sector of the position classes, huddle_env.analysis.SECTOR_HALF_ANGLE)."""
 
 
 @njit(cache=True)

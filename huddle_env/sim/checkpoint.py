@@ -1,4 +1,4 @@
-"""Checkpoints of a :class:`~huddle_env.simulation.Simulation` as data: arrays and JSON, no pickle.
+"""Checkpoints of a :class:`~huddle_env.sim.simulation.Simulation` as data: arrays and JSON, no pickle.
 
 A checkpoint file is a frame around an ``.npz`` archive::
 
@@ -110,7 +110,7 @@ def _state(sim) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
         "bodies": {"has_list": bool(bodies._has_list), "neighbour_builds": int(bodies.neighbour_builds)},
     }
     arrays = {name.lstrip("_"): getattr(sim, name) for name in _SIM_ARRAYS}
-    arrays["relocating"] = sim.relocating.astype(np.float64)  # STAYING / WALKING / PUSHING (huddle_env.relocation)
+    arrays["relocating"] = sim.relocating.astype(np.float64)  # STAYING / WALKING / PUSHING (huddle_env.colony.relocation)
     arrays["heat_temperature"] = heat._T
     arrays["verlet_origin"] = bodies._nl_origin if bodies._has_list else np.zeros((0, 2))
     if wind is not None:
@@ -351,7 +351,7 @@ def _check_value(value: Any, kind: str, where: str) -> None:
 
 
 def _scene_from(values: Any):
-    from .scene import Scene
+    from huddle_env.scene import Scene
 
     if not isinstance(values, dict):
         raise CheckpointError(f"state.json scene must be a JSON object; got {type(values).__name__}")
@@ -400,9 +400,9 @@ def _check_meta(meta: dict[str, Any], scene) -> None:
 # --------------------------------------------------------------------------- restoring
 def _restore(cls, meta: dict[str, Any], scene, arrays: dict[str, np.ndarray]):
     """A Simulation rebuilt from its scene, then given the stored state."""
-    from .bodies import neighbour_pairs
-    from .coupling import solid_fraction
-    from .simulation import check_positions
+    from huddle_env.colony.bodies import neighbour_pairs
+    from huddle_env.coupling import solid_fraction
+    from huddle_env.sim.simulation import check_positions
 
     sim = cls.__new__(cls)
     sim.scene = scene
@@ -418,7 +418,7 @@ def _restore(cls, meta: dict[str, Any], scene, arrays: dict[str, np.ndarray]):
     sim.rng.bit_generator.state = meta["rng"]
     for name in _SIM_ARRAYS:
         setattr(sim, name, arrays[name.lstrip("_")])
-    from .relocation import PUSHING, STAYING, WALKING
+    from huddle_env.colony.relocation import PUSHING, STAYING, WALKING
 
     states = arrays["relocating"]
     if not np.all(np.isin(states, (STAYING, WALKING, PUSHING))):

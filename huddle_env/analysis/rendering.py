@@ -1,4 +1,4 @@
-"""Frames of a :class:`~huddle_env.simulation.Simulation` (article Fig. 6 style).
+"""Frames of a :class:`~huddle_env.sim.simulation.Simulation` (article Fig. 6 style).
 
 Penguins as discs coloured by their wind-chill temperature over the wind-speed
 field. ``render_frame`` is pure numpy (fast, no figure objects, usable at
@@ -140,7 +140,7 @@ def save_snapshot_strip(path: str | Path, snapshots: Sequence[dict], spacing: fl
     return _save(plt, fig, path, title)
 
 
-#: colours of the position classes of :func:`huddle_env.metrics.classify_positions` (interior, windward,
+#: colours of the position classes of :func:`huddle_env.analysis.classify_positions` (interior, windward,
 #: leeward, side) and of birds outside the largest huddle
 CLASS_COLOURS = ("tab:red", "tab:blue", "tab:green", "tab:orange")
 OUTSIDE_COLOUR = "0.6"
@@ -151,11 +151,11 @@ def save_class_map(path: str | Path, panels: Sequence[dict], crop: tuple[float, 
     """Save a row of class maps (article Fig. 8): birds coloured by position class, the huddle's hull outlined.
 
     :param panels: dicts with ``time_s``, ``positions`` (N, 2) m, ``members`` (indices of the largest huddle),
-        ``codes`` (int codes of the members, :func:`huddle_env.metrics.classify_positions`) and ``hull``
+        ``codes`` (int codes of the members, :func:`huddle_env.analysis.classify_positions`) and ``hull``
         ((k, 2) m, the hull's vertices in order, or None).
     :param crop: (x0, x1, y0, y1) window in m, or None to fit the birds.
     """
-    from .metrics import CLASS_NAMES
+    from huddle_env.analysis import CLASS_NAMES
 
     plt, fig, axes, path = _panel_row(path, len(panels), (3.0, 3.0))
     for ax, p in zip(axes[0], panels):

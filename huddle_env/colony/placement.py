@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 
-from .scene import Scene
+from huddle_env.scene import Scene
 
 
 def hex_lattice(spacing: float, centre: tuple[float, float] = (0.0, 0.0), *, n: int | None = None,

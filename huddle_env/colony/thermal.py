@@ -25,7 +25,7 @@ import numpy as np
 from numba import njit
 from numpy.typing import ArrayLike
 
-from .scene import default as _scene_default
+from huddle_env.scene import default as _scene_default
 
 # --- wind-chill constants (JAG/TI 2001; V in km/h, T in °C) -----------------
 _WC_A = 13.12

@@ -35,8 +35,8 @@ from typing import NamedTuple
 
 import numpy as np
 
-from . import sph, thermal
-from .scene import Behaviour, Scene
+from huddle_env.colony import sph, thermal
+from huddle_env.scene import Behaviour, Scene
 
 
 class ObservationEntry(NamedTuple):
@@ -162,7 +162,7 @@ def observation_markdown(scene: Scene | None = None) -> str:
 
 def update_readme(path: str = "README.md") -> bool:
     """Rewrite the observation table between the markers in README; returns True if it changed."""
-    from ._readme import replace_between
+    from huddle_env.tools.readme import replace_between
 
     return replace_between(path, OBS_README_BEGIN, OBS_README_END, observation_markdown())
 

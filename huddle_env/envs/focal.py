@@ -5,7 +5,7 @@ Penguin 0 is the agent; every other penguin follows the scene's built-in rule
 the huddle), re-evaluated every coupling step as in a rollout.
 The question it serves: does a selfish deviant do better than the rule?
 Observation, action and reward are penguin 0's, as in
-:class:`~huddle_env.penguin_env.HuddleParallelEnv` (whose documentation holds
+:class:`~huddle_env.envs.parallel.HuddleParallelEnv` (whose documentation holds
 the tables); keywords are the same.
 """
 
@@ -16,7 +16,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from .penguin_env import HuddleParallelEnv
+from huddle_env.envs.parallel import HuddleParallelEnv
 
 
 class HuddleFocalEnv(gym.Env):

@@ -10,7 +10,7 @@ Two length scales (docs/model.md, "Bodies"):
   contact repulsion between the hard-core distance 0.55 m and the contact
   distance 0.65 m, and a position-level hard-core projection that keeps every
   pair at least 0.55 m apart (the values: docs/calibration.md; the body sub-step that applies
-  them: :mod:`huddle_env.bodies`).
+  them: :mod:`huddle_env.colony.bodies`).
 
 Arrays: positions and velocities are (N, 2) in m and m/s; accelerations
 (N, 2) in m/s²; density in birds/m² (mass m = 1 bird). Pair lists are two
@@ -26,10 +26,10 @@ from numba import njit
 from numpy.typing import ArrayLike
 from scipy.spatial import cKDTree
 
-from ._validate import as_positions as _as_positions
-from ._validate import non_negative as _non_negative
-from ._validate import positive as _positive
-from .scene import default as _scene_default
+from huddle_env.validation import as_positions as _as_positions
+from huddle_env.validation import non_negative as _non_negative
+from huddle_env.validation import positive as _positive
+from huddle_env.scene import default as _scene_default
 
 SIGMA_2D = 10.0 / (7.0 * math.pi)
 """Normalisation of the 2-D M4 cubic spline (dimensionless)."""
@@ -547,7 +547,7 @@ def stable_body_time_step(
     safety: float = 1.0,
     damping_time: float = DAMPING_TIME,
 ) -> float:
-    """Largest stable time step of the body sub-step (:class:`huddle_env.bodies.BodyIntegrator`), s.
+    """Largest stable time step of the body sub-step (:class:`huddle_env.colony.bodies.BodyIntegrator`), s.
 
     The smaller of two limits:
 

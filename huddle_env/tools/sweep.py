@@ -1,9 +1,9 @@
 """Sweeps over scene fields × seeds on Ray: each cell a Ray task, all rows in one CSV.
 
-    python -m huddle_env.sweep --grid air_temperature=-50,-30,-10,0 wind_speed=0,5,10,20 n_penguins=200 \\
+    python -m huddle_env.tools.sweep --grid air_temperature=-50,-30,-10,0 wind_speed=0,5,10,20 n_penguins=200 \\
         --seeds 0 --out runs/sweep.csv --workers 2
-    RAY_ADDRESS=auto python -m huddle_env.sweep ...          # the same on a running Ray cluster
-    python -m huddle_env.sweep ... --minutes 10 --scene training
+    RAY_ADDRESS=auto python -m huddle_env.tools.sweep ...          # the same on a running Ray cluster
+    python -m huddle_env.tools.sweep ... --minutes 10 --scene training
 
 A cell is one scene (the preset ``--scene`` with the cell's fields replaced)
 run from one seed for ``--minutes`` with the article's rule (the simulation's
@@ -52,7 +52,7 @@ FORMED_FRACTION = 0.9
 def rule_cell(cell: dict[str, Any]) -> dict[str, Any]:
     """Run one cell with the article's rule: ``cell`` = {scene, fields, seed, minutes, record_every}."""
     from huddle_env.scene import Scene
-    from huddle_env.simulation import Simulation
+    from huddle_env.sim.simulation import Simulation
 
     t0 = time.perf_counter()
     scene = Scene.preset(cell["scene"], **{**cell.get("base", {}), **cell["fields"]})
@@ -193,10 +193,11 @@ def run_sweep(cells: list[dict[str, Any]], out: Path, workers: int = 1, retries:
     result: dict[str, Any] = {"ran": 0, "skipped": len(cells) - len(todo), "failed": [], "wall_s": 0.0}
     started = False
     if todo:
-        from huddle_env import _numba_cache
+        from huddle_env import numba_cache
+        from huddle_env.sim.warm import warm_kernels
 
-        if _numba_cache.is_cold() and not os.environ.get("RAY_ADDRESS"):
-            _numba_cache.warm(todo[0]["scene"])  # compile once here; local workers then load from the cache
+        if numba_cache.is_cold() and not os.environ.get("RAY_ADDRESS"):
+            warm_kernels(todo[0]["scene"])  # compile once here; local workers then load from the cache
         if not ray.is_initialized():
             kw = dict(include_dashboard=False, logging_level="ERROR", configure_logging=True)
             if not os.environ.get("RAY_ADDRESS"):
@@ -268,7 +269,7 @@ def run_sweep(cells: list[dict[str, Any]], out: Path, workers: int = 1, retries:
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
-    ap = argparse.ArgumentParser(prog="python -m huddle_env.sweep", description=__doc__.split("\n\n")[0],
+    ap = argparse.ArgumentParser(prog="python -m huddle_env.tools.sweep", description=__doc__.split("\n\n")[0],
                                  formatter_class=argparse.RawDescriptionHelpFormatter, epilog=__doc__)
     ap.add_argument("--grid", nargs="+", required=True, metavar="FIELD=V1,V2,...",
                     help="scene fields and their values (every combination is a cell)")

@@ -1,7 +1,7 @@
 """Many huddle episodes stepped together, with arrays instead of per-agent dicts.
 
 :class:`HuddleVectorEnv` holds ``num_envs`` copies of
-:class:`~huddle_env.penguin_env.HuddleParallelEnv` (same scene and keywords)
+:class:`~huddle_env.envs.parallel.HuddleParallelEnv` (same scene and keywords)
 and steps them with one ``(num_envs, N, 2)`` action array, returning
 ``(num_envs, N, …)`` arrays. It is the fast path for learning: the PettingZoo
 dict API costs ~1.5–2 ms a decision on the training scene (30 agents: dicts of
@@ -82,7 +82,7 @@ from gymnasium import spaces
 from gymnasium.vector import AutoresetMode, VectorEnv, VectorWrapper
 from gymnasium.vector.utils import batch_space
 
-from .penguin_env import INFO_KEYS, HuddleParallelEnv  # INFO_KEYS: the per-agent info keys, here (num_envs, N) arrays
+from huddle_env.envs.parallel import INFO_KEYS, HuddleParallelEnv  # INFO_KEYS: the per-agent info keys, here (num_envs, N) arrays
 
 
 
@@ -204,7 +204,7 @@ class HuddleVectorEnv(VectorEnv):
         each with a contiguous block of about ``num_envs / k`` envs; at most ``num_envs``).
     :param start_method: multiprocessing start method of the workers (``"forkserver"``, ``"spawn"``
         or ``"fork"``; None: ``"forkserver"``).
-    :param env_kwargs: every keyword of :class:`~huddle_env.penguin_env.HuddleParallelEnv`
+    :param env_kwargs: every keyword of :class:`~huddle_env.envs.parallel.HuddleParallelEnv`
         (``scene``, ``n_penguins``, ``decision_interval``, ``max_cycles``, ``walking_cost``, scene fields).
 
     Observations are ``(num_envs, N, 10)`` float32, actions ``(num_envs, N, 2)``.

@@ -1,7 +1,7 @@
 """The penguins' bodies: contact force, semi-implicit step, hard core, walls, in one compiled call.
 
 :class:`BodyIntegrator` runs the ``n_sub`` body sub-steps of one coupling step
-of :meth:`huddle_env.simulation.Simulation.step` in one numba call. Per
+of :meth:`huddle_env.sim.simulation.Simulation.step` in one numba call. Per
 sub-step of h = dt / n_sub, s::
 
     pairs   Verlet list within contact_distance + skin (rebuilt once a bird has
@@ -35,11 +35,11 @@ import numpy as np
 from numba import njit
 from numpy.typing import ArrayLike
 
-from . import sph  # NB: numba's on-disk cache of _advance tracks this file only: after editing
-#     sph._project_pairs, touch this file (or clear numba's cache, huddle_env._numba_cache) so that _advance is recompiled
-from ._validate import as_positions as _as_positions
-from ._validate import non_negative as _non_negative
-from ._validate import positive as _positive
+from huddle_env.colony import sph  # NB: numba's on-disk cache of _advance tracks this file only: after editing
+#     sph._project_pairs, touch this file (or clear numba's cache, huddle_env.numba_cache) so that _advance is recompiled
+from huddle_env.validation import as_positions as _as_positions
+from huddle_env.validation import non_negative as _non_negative
+from huddle_env.validation import positive as _positive
 
 _CELL_MARGIN = 1e-6
 """Relative margin of the cell size over the search radius (dimensionless): a pair that passes the
@@ -426,7 +426,7 @@ class BodyIntegrator:
                         ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """:meth:`advance` for arguments already checked by the caller, with the sub-step ``h`` = dt / n_sub
         given: (N, 2) C-contiguous float64 finite ``x``, ``v``, ``acc_drive``, ``h`` > 0, ``n_sub`` >= 1
-        (what :meth:`huddle_env.simulation.Simulation.step` passes every coupling step). The same result."""
+        (what :meth:`huddle_env.sim.simulation.Simulation.step` passes every coupling step). The same result."""
         has_list = self._has_list and self._nl_origin.shape == x.shape
         x, v, walked, has_list, nl_i, nl_j, nl_x, builds = _advance(
             x, v, acc_drive, h, n_sub, self.hard_core_distance, self.contact_distance, self.stiffness,

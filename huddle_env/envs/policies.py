@@ -4,13 +4,13 @@
   observation holds (index 0, the bird's wind chill, and 6–7, its heading to the
   huddle); the scene's behaviour parameters (LCT, UCT, drive slope, max drive) are
   the policy's own constants. The implementation lives in
-  :func:`huddle_env.observations.rule_action` (one home, shared with the focal
+  :func:`huddle_env.envs.observations.rule_action` (one home, shared with the focal
   env's rule followers).
 * :class:`StandStillPolicy` — never walks.
 * :class:`RandomPolicy` — uniform random drives from its own seeded stream.
 
     from huddle_env.huddle_v0 import parallel_env
-    from huddle_env.policies import RulePolicy
+    from huddle_env.envs.policies import RulePolicy
 
     env = parallel_env(scene="training", n_penguins=30)
     obs, infos = env.reset(seed=0)
@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from huddle_env.observations import rule_action
+from huddle_env.envs.observations import rule_action
 from huddle_env.scene import Behaviour, Scene
 
 __all__ = ["RandomPolicy", "RulePolicy", "StandStillPolicy"]

@@ -1,4 +1,4 @@
-"""PettingZoo parallel environment over one :class:`~huddle_env.simulation.Simulation`.
+"""PettingZoo parallel environment over one :class:`~huddle_env.sim.simulation.Simulation`.
 
 No physics here: the env turns actions into drives, steps the simulation for
 one decision interval, and reads observations and rewards back.
@@ -13,9 +13,9 @@ import numpy as np
 from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
-from . import observations as _obs
-from .scene import Scene
-from .simulation import Simulation
+from huddle_env.envs import observations as _obs
+from huddle_env.scene import Scene
+from huddle_env.sim.simulation import Simulation
 
 #: energy cost of walking, J per metre walked (assumption: small next to the
 #: heat loss of an exposed bird, ~8 W × a 5 s decision = 40 J vs 2.5 m × 2 J/m
@@ -326,7 +326,7 @@ class HuddleParallelEnv(ParallelEnv):
             return None
         if self.sim is None:
             raise ValueError("render() called before reset()")
-        from .rendering import render_frame
+        from huddle_env.analysis.rendering import render_frame
 
         s = self.sim
         frame = render_frame(s.wind_speed_field(), s.positions, s.t_wc, s.grid.spacing,

@@ -1,0 +1,1 @@
+"""The penguins: SPH perception, the body law, thermal exposure, placement and relocation."""

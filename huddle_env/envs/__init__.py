@@ -1,0 +1,1 @@
+"""The environments: parallel, AEC, focal, vector; observations and policies."""

@@ -1,0 +1,1 @@
+"""The air: grid, boundaries, pressure, the wind and the air temperature."""

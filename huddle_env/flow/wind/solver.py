@@ -1,0 +1,664 @@
+"""The wind solver: :class:`WindSolver` (one step, the stable step, advance, settle, the solid force)."""
+
+from __future__ import annotations
+
+from typing import Mapping
+import math
+
+import numpy as np
+
+from huddle_env.errors import NumericalInstabilityError, check_finite
+from huddle_env.flow.boundaries import SIDES, Inflow, Wall, validate_boundaries
+from huddle_env.flow.grid import Grid
+from huddle_env.flow.pressure import PoissonSolver, axis_kind
+from huddle_env.flow.wind.advection import predictor_limited
+from huddle_env.flow.wind.ghosts import INFLOW, OUTFLOW, PERIODIC, SLIP, WALL, boundary_code, far_indices, fill_ghosts, sync_periodic
+from huddle_env.flow.wind.projection import divergence, finish_pass, hybrid_to_rhs, penalise, penalise_divergence, refill_sweeps
+from huddle_env.flow.wind.sampling import sample_faces
+from huddle_env.scene import default as _scene_default
+
+
+#: Brinkman relaxation time η, s. Implicit, so any η is stable. With the
+#: incremental projection the flow left inside a solid is the Darcy leak
+#: η ∇p/(ρ χ): measured in a dense huddle of 50 touching discs at Δ = 0.25 m,
+#: 5 m/s (mean / max speed inside, m/s): η = 1e-3: 1.1e-2 / 7.2e-2;
+#: 1e-4: 1.0e-3 / 7.8e-3; 1e-5: 1.1e-4 / 7.9e-4; 1e-6: 4.4e-5 / 1.5e-4, with the
+#: drag unchanged (114.2 N/m) from 1e-4 down. 1e-5 s: a leak of ~1e-4 m/s
+#: at one pressure solve per step; below it the
+#: leak stops falling ∝ η (the transient dominates).
+DEFAULT_PENALTY_TIME = 1e-5
+
+
+#: Safety factor on the monotonicity bound (<= 1 is stable for the linearised
+#: scheme): the scene's ``wind_cfl`` (benchmarks/results/wind_step.md).
+DEFAULT_CFL = _scene_default("wind_cfl")
+
+
+#: Penalise/project passes per step: the scene's ``projection_iterations``. 1 (one pressure solve
+#: per step) is enough with the incremental projection (leak table in
+#: benchmarks/results/wind_convergence.md); more passes cut the transient
+#: leak after the obstacles move, at one pressure solve each.
+DEFAULT_PROJECTION_ITERATIONS = _scene_default("projection_iterations")
+
+
+#: Momentum advection schemes: "limited" (TVD-limited MUSCL face values + Heun / SSP-RK2) and
+#: "hybrid" (central blended with donor cell at cell Péclet number > 2, forward Euler).
+ADVECTION_SCHEMES = ("limited", "hybrid")
+
+
+#: Default advection scheme: the scene's ``wind_advection`` (benchmarks/results/wind_advection.md).
+DEFAULT_ADVECTION = _scene_default("wind_advection")
+
+
+#: Face-value limiters of the limited scheme.
+LIMITERS = ("koren", "mc")
+
+
+#: Default limiter (benchmarks/results/wind_advection.md).
+DEFAULT_LIMITER = "koren"
+
+
+_LIMITER_COEFFICIENTS = {"koren": (1.0 / 6.0, 1.0 / 3.0), "mc": (0.25, 0.25)}
+
+
+# --------------------------------------------------------------------------- solver
+
+
+def _number(name, value, allowed, ok):
+    try:
+        x = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be {allowed}; got {value!r}") from None
+    if not np.isfinite(x) or not ok(x):
+        raise ValueError(f"{name} must be {allowed}; got {value!r}")
+    return x
+
+
+class WindSolver:
+    """Incompressible wind on a MAC grid with Brinkman obstacles (see the module docstring).
+
+    :param shape: (nx, ny) cells.
+    :param spacing: cell side Δ, m (> 0).
+    :param viscosity: kinematic (effective) viscosity ν, m²/s (>= 0).
+    :param density: air density ρ, kg/m³ (> 0); scales ``pressure`` and the forces only.
+    :param boundaries: ``{side: spec}`` for west/east/south/north (missing sides: no-slip wall).
+    :param solid: solid fraction χ at cell centres, (nx, ny) in [0, 1], or None.
+    :param penalty_time: Brinkman relaxation time η, s (> 0); default :data:`DEFAULT_PENALTY_TIME`.
+    :param projection_iterations: penalise/project passes per step (>= 1); default the scene's
+        ``projection_iterations``.
+    :param cfl: safety factor in (0, 1] on the stable step used by :meth:`advance`; default the
+        scene's ``wind_cfl``.
+    :param body_force: uniform acceleration (fx, fy), m/s² (e.g. a pressure gradient driving a periodic channel).
+    :param velocity: initial field passed to :meth:`reset`.
+    :param advection: momentum advection scheme, ``"limited"`` (TVD-limited MUSCL face values
+        + Heun) or ``"hybrid"`` (central / donor-cell blend, forward Euler); module docstring;
+        default the scene's ``wind_advection``.
+    :param limiter: limiter of the limited scheme, ``"koren"`` (default) or ``"mc"``.
+    :param incremental_pressure: True (default): the predictor carries the last
+        step's pressure gradient and the projection solves for the increment
+        (van Kan); False: classical Chorin (the projection supplies the whole
+        pressure each step), kept for comparison — it leaks ~dt·∇p/ρ through
+        the solid (benchmarks/results/wind_convergence.md, leak table).
+    """
+
+    def __init__(self, shape: tuple[int, int], spacing: float, viscosity: float, density: float = 1.0,
+                 boundaries: Mapping | None = None, solid: np.ndarray | None = None,
+                 penalty_time: float = DEFAULT_PENALTY_TIME,
+                 projection_iterations: int = DEFAULT_PROJECTION_ITERATIONS, cfl: float = DEFAULT_CFL,
+                 body_force: tuple[float, float] = (0.0, 0.0), velocity=None, incremental_pressure: bool = True,
+                 advection: str = DEFAULT_ADVECTION, limiter: str = DEFAULT_LIMITER):
+        if isinstance(spacing, bool):
+            raise ValueError(f"spacing must be a finite positive length in m; got {spacing!r}")
+        spacing = _number("spacing", spacing, "a finite positive length in m", lambda x: x > 0)
+        if isinstance(shape, (str, bytes)) or not hasattr(shape, "__len__") or len(shape) != 2:
+            raise ValueError(f"shape must be a pair of cell counts (nx, ny); got {shape!r}")
+        self.grid = Grid(tuple(shape), spacing)
+        self.viscosity = _number("viscosity", viscosity, "a finite kinematic viscosity >= 0 in m²/s",
+                                 lambda x: x >= 0)
+        self.density = _number("density", density, "a finite density > 0 in kg/m³", lambda x: x > 0)
+        self.penalty_time = _number("penalty_time", penalty_time, "a finite relaxation time > 0 in s",
+                                    lambda x: x > 0)
+        self.cfl = _number("cfl", cfl, "a safety factor in (0, 1]", lambda x: 0 < x <= 1)
+        if (isinstance(projection_iterations, bool) or not isinstance(projection_iterations, (int, np.integer))
+                or projection_iterations < 1):
+            raise ValueError(f"projection_iterations must be an integer >= 1; got {projection_iterations!r}")
+        self.projection_iterations = int(projection_iterations)
+        if not isinstance(incremental_pressure, (bool, np.bool_)):
+            raise ValueError(f"incremental_pressure must be a bool; got {incremental_pressure!r}")
+        self.incremental_pressure = bool(incremental_pressure)
+        if not isinstance(advection, str) or advection not in ADVECTION_SCHEMES:
+            raise ValueError(f"advection must be one of {ADVECTION_SCHEMES}; got {advection!r}")
+        self.advection = advection
+        if not isinstance(limiter, str) or limiter not in LIMITERS:
+            raise ValueError(f"limiter must be one of {LIMITERS}; got {limiter!r}")
+        self.limiter = limiter
+        try:
+            bf = np.asarray(body_force, dtype=float)
+        except (TypeError, ValueError):
+            raise ValueError(f"body_force must be a finite pair (fx, fy) in m/s²; got {body_force!r}") from None
+        if bf.shape != (2,) or not np.all(np.isfinite(bf)):
+            raise ValueError(f"body_force must be a finite pair (fx, fy) in m/s²; got {body_force!r}")
+        self.body_force = (float(bf[0]), float(bf[1]))
+        self.boundaries = validate_boundaries(boundaries)
+
+        g = self.grid
+        nx, ny, h = g.nx, g.ny, g.spacing
+        b = self.boundaries
+        self._codes = np.array([boundary_code(b[s]) for s in SIDES], dtype=np.int64)
+        self._wall_speed = np.array([b[s].velocity if isinstance(b[s], Wall) else 0.0 for s in SIDES])
+        self._wall_max = float(np.abs(self._wall_speed).max())
+        self._bound_cache = (None, math.inf)  # (inputs, speed_bound()): the check reads it every step
+        along = {"west": g.y_centres, "east": g.y_centres, "south": g.x_centres, "north": g.x_centres}
+        self._profiles = {s: (b[s].speed(along[s]) if isinstance(b[s], Inflow) else np.zeros(along[s].shape))
+                          for s in SIDES}
+        # largest |inflow speed| per side (the speed bound reads it every step; set_inflow updates it)
+        self._profile_max = {s: float(np.abs(p).max()) if p.size else 0.0 for s, p in self._profiles.items()}
+        cw, ce, cs, cn = self._code_ints = tuple(int(c) for c in self._codes)
+        # range of unknown (computed) faces per axis
+        self._ilo = 0 if cw in (OUTFLOW, PERIODIC) else 1
+        self._ihi = nx if ce == OUTFLOW else nx - 1
+        self._jlo = 0 if cs in (OUTFLOW, PERIODIC) else 1
+        self._jhi = ny if cn == OUTFLOW else ny - 1
+        self._px = cw == PERIODIC
+        self._py = cs == PERIODIC
+        cond = {WALL: "N", SLIP: "N", INFLOW: "N", OUTFLOW: "D", PERIODIC: "P"}
+        kinds = (axis_kind(cond[cw], cond[ce]), axis_kind(cond[cs], cond[cn]))
+        if OUTFLOW not in (cw, ce, cs, cn):
+            net = h * (self._profiles["west"].sum() + self._profiles["east"].sum()
+                       + self._profiles["south"].sum() + self._profiles["north"].sum())
+            scale = h * sum(np.abs(p).sum() for p in self._profiles.values()) + 1e-300
+            if abs(net) > 1e-12 * scale:
+                raise ValueError(f"boundaries: net inflow {net!r} m²/s with no Outflow side; an incompressible "
+                                 "flow needs the inflow balanced or an Outflow side")
+        self._poisson = PoissonSolver((nx, ny), h, kinds)
+
+        self._up = np.zeros((nx + 3, ny + 2))
+        self._vp = np.zeros((nx + 2, ny + 3))
+        self._us = np.zeros_like(self._up)
+        self._vs = np.zeros_like(self._vp)
+        # Heun's intermediate stage (limited scheme) and the far-upwind stencil indices
+        self._u1 = np.zeros_like(self._up)
+        self._v1 = np.zeros_like(self._vp)
+        self._far = (far_indices(nx + 3, nx, self._px), far_indices(ny + 2, ny, self._py),
+                     far_indices(nx + 2, nx, self._px), far_indices(ny + 3, ny, self._py))
+        self._rhs = np.zeros((nx, ny))
+        self._pp = np.zeros((nx + 2, ny + 2))  # padded pressure, Pa
+        self.time = 0.0
+        self._last_dt = None
+        self._umax = 0.0
+        self._vmax = 0.0
+        self.set_solid(solid)
+        self.reset(velocity)
+
+    # ----------------------------------------------------------------- state
+
+    @property
+    def u(self) -> np.ndarray:
+        """x velocity on west/east faces, (nx + 1, ny), m/s (a view of the solver's state)."""
+        return self._up[1:-1, 1:-1]
+
+    @property
+    def v(self) -> np.ndarray:
+        """y velocity on south/north faces, (nx, ny + 1), m/s (a view of the solver's state)."""
+        return self._vp[1:-1, 1:-1]
+
+    @property
+    def pressure(self) -> np.ndarray:
+        """Dynamic pressure p at cell centres, (nx, ny), Pa (ρ × the kinematic pressure); p = 0 at an
+        outflow face, zero-mean increments where every side is Neumann/periodic. A view."""
+        return self._pp[1:-1, 1:-1]
+
+    @property
+    def solid(self) -> np.ndarray:
+        """Solid fraction χ at cell centres, (nx, ny)."""
+        return self._chi
+
+    def set_solid(self, solid: np.ndarray | None) -> None:
+        """Set the obstacle mask: solid fraction χ ∈ [0, 1] at cell centres, (nx, ny), or None (no solid)."""
+        g = self.grid
+        nx, ny = g.shape
+        if solid is None:
+            chi = np.zeros((nx, ny))
+        else:
+            chi = np.asarray(solid, dtype=float)
+            if chi.shape != (nx, ny):
+                raise ValueError(f"solid must have shape {(nx, ny)} (cell centres); got {chi.shape}")
+            if not np.all(np.isfinite(chi)):
+                raise ValueError("solid must be finite; got NaN or inf entries")
+            lo, hi = float(chi.min()), float(chi.max())
+            if lo < 0.0 or hi > 1.0:
+                raise ValueError(f"solid must lie in [0, 1]; got values in [{lo!r}, {hi!r}]")
+            chi = chi.copy()
+        old = getattr(self, "_chi", None)
+        self._chi = chi
+        # blockage: the narrowest open cross-section across each axis sets how fast the inflow must pass
+        h = g.spacing
+        open_x = float((1.0 - chi).sum(axis=1).min()) * h  # open width of the most blocked column
+        open_y = float((1.0 - chi).sum(axis=0).min()) * h
+        lx, ly = g.lengths
+        self._blockage = (ly / max(open_x, 1e-3 * h), lx / max(open_y, 1e-3 * h))
+        if old is not None:
+            self._refill_pressure(old, chi)
+        # face solid fraction: mean of the two cells (one cell at a non-periodic boundary face)
+        cu = np.empty((nx + 1, ny))
+        cu[1:-1] = 0.5 * (chi[:-1] + chi[1:])
+        if self._px:
+            cu[0] = cu[-1] = 0.5 * (chi[-1] + chi[0])
+        else:
+            cu[0], cu[-1] = chi[0], chi[-1]
+        cv = np.empty((nx, ny + 1))
+        cv[:, 1:-1] = 0.5 * (chi[:, :-1] + chi[:, 1:])
+        if self._py:
+            cv[:, 0] = cv[:, -1] = 0.5 * (chi[:, -1] + chi[:, 0])
+        else:
+            cv[:, 0], cv[:, -1] = chi[:, 0], chi[:, -1]
+        # only faces the solver computes (not prescribed boundary faces, not the duplicate periodic face)
+        iu_hi = nx - 1 if self._px else self._ihi
+        jv_hi = ny - 1 if self._py else self._jhi
+        mu = np.zeros_like(cu, dtype=bool)
+        mu[self._ilo:iu_hi + 1] = cu[self._ilo:iu_hi + 1] > 0
+        mv = np.zeros_like(cv, dtype=bool)
+        mv[:, self._jlo:jv_hi + 1] = cv[:, self._jlo:jv_hi + 1] > 0
+        self._fi_u, self._fj_u = (a.astype(np.int64) for a in np.nonzero(mu))
+        self._fi_v, self._fj_v = (a.astype(np.int64) for a in np.nonzero(mv))
+        self._chi_u = cu[mu].copy()
+        self._chi_v = cv[mv].copy()
+        self._force_u = np.zeros(self._fi_u.shape[0])
+        self._force_v = np.zeros(self._fi_v.shape[0])
+
+    #: a pressure above this many ρ U² (U the speed scale) in a cell a body is leaving is a stale penalty
+    #: pressure (see :meth:`_refill_pressure`)
+    PENALTY_PRESSURE_FACTOR = 100.0
+
+    def _refill_pressure(self, old: np.ndarray, new: np.ndarray, sweeps: int = 50) -> None:
+        """Give cells that the solid has left (χ > 0 before, 0 now), and every mostly fluid cell (χ < 0.5)
+        that holds a penalty pressure above ``PENALTY_PRESSURE_FACTOR`` ρU², the pressure of their
+        fluid neighbours.
+
+        Inside a penalised body the incremental pressure is whatever balances the Brinkman term
+        (against an inflow: ~1e4 Pa, a thousand times ρU²); left in a cell that turns fluid, its
+        gradient would kick the next step by hundreds of m/s. Each sweep assigns to every vacated
+        cell the mean of its already-valid 4-neighbours (fluid before, or filled), so the field is
+        continued smoothly from the fluid side.
+        """
+        p = self.pressure  # view of the padded array's interior
+        vacated = (old > 0.0) & (new == 0.0)
+        # cells the solid has mostly (not wholly) left that still hold a penalty pressure: far above any
+        # dynamic pressure of the flow (a body pressed against the inflow holds ~1e5 Pa; ρU² ~ 35 Pa)
+        bound = self.PENALTY_PRESSURE_FACTOR * self.density * max(self.speed_bound() / self.SPEED_BOUND_FACTOR, 1.0) ** 2
+        # (also fluid pockets the bodies trapped against the inflow: same pressure, same kick once opened)
+        stale = (new < 0.5) & (np.abs(p) > bound)
+        vacated |= stale
+        if not vacated.any():
+            return
+        valid = (old == 0.0) & ~vacated & (np.abs(p) <= bound)
+        refill_sweeps(p, valid, vacated.copy(), int(sweeps))
+
+    def reset(self, velocity=None, project: bool = True) -> None:
+        """Set the velocity field and the clock to 0.
+
+        :param velocity: None (uniform field equal to the mean inflow speed of
+            the west/east/south/north inflows, or zero), a pair of face arrays
+            ``(u (nx+1, ny), v (nx, ny+1))``, or a callable ``f(x, y) -> (u, v)``
+            evaluated at the u-face and v-face positions (m -> m/s).
+        :param project: make the field discretely divergence-free (and apply the
+            boundary conditions) with one projection.
+        """
+        g = self.grid
+        nx, ny = g.shape
+        u = self.u
+        v = self.v
+        if velocity is None:
+            ux = 0.0
+            vy = 0.0
+            if self._codes[0] == INFLOW:
+                ux = float(self._profiles["west"].mean())
+            elif self._codes[1] == INFLOW:
+                ux = -float(self._profiles["east"].mean())
+            if self._codes[2] == INFLOW:
+                vy = float(self._profiles["south"].mean())
+            elif self._codes[3] == INFLOW:
+                vy = -float(self._profiles["north"].mean())
+            u[...] = ux
+            v[...] = vy
+        elif callable(velocity):
+            xu, yu = np.meshgrid(g.x_faces, g.y_centres, indexing="ij")
+            xv, yv = np.meshgrid(g.x_centres, g.y_faces, indexing="ij")
+            u[...] = np.asarray(velocity(xu, yu)[0], dtype=float)
+            v[...] = np.asarray(velocity(xv, yv)[1], dtype=float)
+        else:
+            uu, vv = (np.asarray(a, dtype=float) for a in velocity)
+            if uu.shape != u.shape or vv.shape != v.shape:
+                raise ValueError(f"velocity must be face arrays of shapes {u.shape} and {v.shape}; "
+                                 f"got {uu.shape} and {vv.shape}")
+            u[...] = uu
+            v[...] = vv
+        if not (np.all(np.isfinite(u)) and np.all(np.isfinite(v))):
+            raise ValueError("velocity must be finite")
+        self._apply_boundaries(self._up, self._vp)
+        self._us[...] = self._up
+        self._vs[...] = self._vp
+        self._u1[...] = self._up
+        self._v1[...] = self._vp
+        self.time = 0.0
+        self._pp[...] = 0.0
+        self._force_u[...] = 0.0
+        self._force_v[...] = 0.0
+        self._last_dt = None
+        if project:
+            self._project(self._up, self._vp, 1.0, passes=1)
+            self._apply_boundaries(self._up, self._vp)
+            self._pp[...] = 0.0
+        self._umax = float(np.abs(self.u).max())
+        self._vmax = float(np.abs(self.v).max())
+        self._initial_speed = max(self._umax, self._vmax)
+
+    # ----------------------------------------------------------------- bounds and inflow
+
+    #: A wind faster than this many times its speed scale (:meth:`speed_bound`) has left its physical
+    #: bounds. Measured here: flow round obstacles reaches ~3x the inflow in the gaps of a scattered
+    #: colony at Δ = 0.5 m and a steady ~11x in the partly solid cells of a 10 000-bird colony on a 1 m
+    #: grid (tests/stress n10000); the blow-ups this check exists for reached 30-100x (150-500 m/s at
+    #: U = 5 m/s) and an unstable step grows without limit.
+    SPEED_BOUND_FACTOR = 20.0
+
+    def speed_bound(self) -> float:
+        """Largest physical face speed, m/s: ``SPEED_BOUND_FACTOR`` × the speed scale of the problem.
+
+        The scale is the largest of the inflow speeds times the blockage of the obstacles (side
+        length / narrowest open cross-section across the flow: a line of bodies across the channel
+        forces the inflow through its gaps), the moving-wall speeds, the field's speed at the last
+        :meth:`reset`, and, with a body force f, both √(|f| L) and the Poiseuille speed |f| L²/(8ν)
+        of the longest side L. Each :meth:`step` raises
+        :class:`NumericalInstabilityError` when a face exceeds it.
+        """
+        key = (self._initial_speed, self._blockage, self.body_force, self.viscosity, *self._profile_max.values())
+        if key == self._bound_cache[0]:
+            return self._bound_cache[1]
+        bound = self._speed_bound()
+        self._bound_cache = (key, bound)
+        return bound
+
+    def _speed_bound(self) -> float:
+        pr = self._profile_max
+        bx, by = self._blockage
+        scale = max(self._initial_speed, float(np.abs(self._wall_speed).max()),
+                    max(pr["west"], pr["east"]) * bx, max(pr["south"], pr["north"]) * by)
+        f = float(np.hypot(*self.body_force))
+        if f > 0:
+            length = max(self.grid.lengths)
+            scale = max(scale, math.sqrt(f * length),
+                        f * length * length / (8.0 * self.viscosity) if self.viscosity > 0 else math.inf)
+        return self.SPEED_BOUND_FACTOR * scale if scale > 0 else math.inf
+
+    def set_inflow(self, side: str, profile) -> None:
+        """Change the normal speed of an ``Inflow`` side between steps (a gust, a turning wind).
+
+        :param side: ``"west"``, ``"east"``, ``"south"`` or ``"north"``; must be an ``Inflow``.
+        :param profile: speed into the domain, m/s: a finite number, a callable of the coordinate
+            along the side (as :class:`~huddle_env.flow.boundaries.Inflow`), or an array of one value per
+            boundary face along the side.
+
+        The inflow temperature is kept. With no ``Outflow`` side the net inflow must stay zero.
+        """
+        if side not in SIDES:
+            raise ValueError(f"side must be one of {SIDES}; got {side!r}")
+        old = self.boundaries[side]
+        if not isinstance(old, Inflow):
+            raise ValueError(f"side {side!r} is a {type(old).__name__}, not an Inflow; only an Inflow's speed can be set")
+        g = self.grid
+        along = g.y_centres if side in ("west", "east") else g.x_centres
+        if isinstance(profile, np.ndarray) and profile.ndim > 0:
+            speed = np.asarray(profile, dtype=float)
+            if speed.shape != along.shape:
+                raise ValueError(f"profile for {side!r} must have shape {along.shape} (one speed per face); "
+                                 f"got {speed.shape}")
+            if not np.all(np.isfinite(speed)):
+                raise ValueError(f"profile for {side!r} must be finite (m/s)")
+            new = Inflow(lambda s, _v=speed.copy(): _v, temperature=old.temperature)
+        else:
+            new = Inflow(profile, temperature=old.temperature)  # validates a number or a callable
+            speed = new.speed(along)
+        if OUTFLOW not in self._codes:
+            others = sum(float(p.sum()) for s2, p in self._profiles.items() if s2 != side)
+            h = g.spacing
+            net = h * (others + float(speed.sum()))
+            if abs(net) > 1e-12 * (h * (abs(others) + float(np.abs(speed).sum())) + 1e-300):
+                raise ValueError(f"set_inflow({side!r}): net inflow {net!r} m²/s with no Outflow side")
+        self._profiles[side] = np.array(speed, dtype=float)
+        self._profile_max[side] = float(np.abs(speed).max()) if speed.size else 0.0
+        self.boundaries = {**self.boundaries, side: new}
+        # every buffer: the step's work arrays carry the prescribed faces into the projection
+        for up, vp in ((self._up, self._vp), (self._us, self._vs), (self._u1, self._v1)):
+            self._apply_boundaries(up, vp)
+
+    def _apply_boundaries(self, up, vp):
+        p = self._profiles
+        fill_ghosts(up, vp, self._codes, self._wall_speed, p["west"], p["east"], p["south"], p["north"])
+
+    # ----------------------------------------------------------------- stepping
+
+    def stable_time_step(self) -> float:
+        """Largest stable step, s: ``cfl`` × the monotonicity bound of the advection scheme (module docstring).
+
+        Uses the current max |u|, |v| (and the prescribed boundary speeds); the
+        implicit penalisation adds no limit.
+        """
+        h = self.grid.spacing
+        nu = self.viscosity
+        wall = self._wall_max
+        umax = max(self._umax, wall)
+        vmax = max(self._vmax, wall)
+        if self.advection == "hybrid":
+            d = max(nu, 0.5 * umax * h) + max(nu, 0.5 * vmax * h)
+            limit = np.inf if d == 0 else h * h / (2.0 * d)
+        else:
+            rate = 2.0 * (umax + vmax) / h + 4.0 * nu / (h * h)
+            limit = np.inf if rate == 0 else 1.0 / rate
+        if self.body_force != (0.0, 0.0):
+            f = np.hypot(*self.body_force)
+            if f > 0:
+                limit = min(limit, np.sqrt(2.0 * h / f))
+        return self.cfl * limit
+
+    def step(self, dt: float) -> None:
+        """Advance one step of ``dt`` s; ``dt`` must not exceed :meth:`stable_time_step`."""
+        if isinstance(dt, bool) or not isinstance(dt, (int, float, np.integer, np.floating)):
+            raise TypeError(f"dt must be a time step in s (a number); got {dt!r}")
+        limit = self.stable_time_step()
+        if not (np.isfinite(dt) and dt > 0):
+            raise ValueError(f"dt must be a finite positive time in s; got {dt!r}")
+        if dt > limit * (1.0 + 1e-12):
+            raise ValueError(f"dt = {dt!r} s exceeds the stable time step {limit!r} s "
+                             f"(cfl = {self.cfl}, viscosity = {self.viscosity} m²/s, "
+                             f"max |u| = {max(self._umax, self._vmax):.4g} m/s)")
+        self._step(dt)
+
+    def _step(self, dt: float) -> None:
+        """One step of ``dt`` s, already checked against the stable step (:meth:`step`, :meth:`advance`)."""
+        h = self.grid.spacing
+        if self.advection == "hybrid":  # everything up to the first Poisson solve in one compiled call
+            p = self._profiles
+            hybrid_to_rhs(self._up, self._vp, self._pp, self._us, self._vs, not self.incremental_pressure,
+                           self._codes, self._wall_speed, p["west"], p["east"], p["south"], p["north"],
+                           float(dt), self.viscosity, h, self.body_force[0], self.body_force[1], self.density,
+                           self._ilo, self._ihi, self._jlo, self._jhi, self._px, self._py,
+                           self._fi_u, self._fj_u, self._chi_u, self._fi_v, self._fj_v, self._chi_v,
+                           dt / self.penalty_time, self.density / dt, self._force_u, self._force_v, self._rhs)
+            probe = self._project(self._us, self._vs, dt, penalise=True, prepared=True)
+        else:
+            if not self.incremental_pressure:
+                self._pp[...] = 0.0
+            self._apply_boundaries(self._up, self._vp)
+            self._force_u[...] = 0.0
+            self._force_v[...] = 0.0
+            args = (float(dt), self.viscosity, h, self.body_force[0], self.body_force[1], self.density,
+                    self._ilo, self._ihi, self._jlo, self._jhi)
+            # Heun (SSP-RK2) on the explicit terms, one projection per step: stage 1 forward Euler into
+            # (u1, v1), penalised and given its ghosts; stage 2 u* = ½ u^n + ½ (u1 + dt RHS(u1)). The
+            # momentum the stage-1 penalisation removes enters u* with weight ½: counted in the force.
+            lim = _LIMITER_COEFFICIENTS[self.limiter]
+            base = (self._up, self._vp)
+            predictor_limited(self._up, self._vp, self._pp, self._u1, self._v1, *args, *self._far, base,
+                               0.0, 1.0, *lim)
+            sync_periodic(self._u1, self._v1, self._px, self._py)
+            penalise(self._u1, self._v1, self._fi_u, self._fj_u, self._chi_u, self._fi_v, self._fj_v,
+                      self._chi_v, dt / self.penalty_time, 0.5 * self.density / dt, self._force_u, self._force_v)
+            self._apply_boundaries(self._u1, self._v1)
+            predictor_limited(self._u1, self._v1, self._pp, self._us, self._vs, *args, *self._far, base,
+                               0.5, 0.5, *lim)
+            sync_periodic(self._us, self._vs, self._px, self._py)
+            probe = self._project(self._us, self._vs, dt, penalise=True)
+        self._up, self._us = self._us, self._up
+        self._vp, self._vs = self._vs, self._vp
+        self._check(probe, self.time + dt)
+        self.time += dt
+        self._last_dt = dt
+
+    def _project(self, up, vp, dt, penalise=False, passes=None, prepared=False):
+        """``passes`` × (penalise, project) on the padded arrays; sets ``pressure`` (Pa).
+
+        Also refreshes max |u|, max |v| (for :meth:`stable_time_step`) and
+        returns a finiteness probe: the sum of all u and v (from the last
+        correction), NaN or inf as soon as any face is (φ enters every face through ∇φ).
+        ``prepared``: the first pass's penalisation and divergence are already in ``_rhs``.
+        """
+        passes = self.projection_iterations if passes is None else passes
+        h = self.grid.spacing
+        cw, ce, cs, cn = self._code_ints
+        for m in range(passes):
+            if not (prepared and m == 0):
+                if penalise:
+                    penalise_divergence(up, vp, self._fi_u, self._fj_u, self._chi_u, self._fi_v, self._fj_v,
+                                         self._chi_v, dt / self.penalty_time, self.density / dt, self._force_u,
+                                         self._force_v, self._px, self._py, h, self._rhs)
+                else:
+                    divergence(up, vp, h, self._rhs)
+            phi = self._poisson.solve(self._rhs)
+            self._umax, self._vmax, probe = finish_pass(up, vp, phi, h, self._ilo, self._ihi, self._jlo, self._jhi,
+                                                         cw, ce, cs, cn, self._px, self._py, self._pp,
+                                                         self.density / dt, self._codes)
+        return float(probe)
+
+    def _check(self, probe, time):
+        if np.isfinite(probe):
+            bound = self.speed_bound()
+            if max(self._umax, self._vmax) <= bound:
+                return
+            h = self.grid.spacing
+            for name, arr, stag in (("wind u", self.u, (0.0, 0.5)), ("wind v", self.v, (0.5, 0.0))):
+                k = np.unravel_index(int(np.argmax(np.abs(arr))), arr.shape)
+                if abs(arr[k]) > bound:
+                    pos = ((k[0] + stag[0]) * h, (k[1] + stag[1]) * h)
+                    raise NumericalInstabilityError(
+                        name, time, index=k, position=pos, value=float(arr[k]),
+                        hint=f"|{name[-1]}| exceeds the physical bound {bound:.4g} m/s "
+                             f"({self.SPEED_BOUND_FACTOR:g} x the speed scale; see WindSolver.speed_bound); "
+                             "the step is past the scheme's stability limit")
+            return
+        h = self.grid.spacing
+        check_finite("wind u", self.u, time, h, staggering=(0.0, 0.5))
+        check_finite("wind v", self.v, time, h, staggering=(0.5, 0.0))
+        check_finite("pressure", self.pressure, time, h)
+        check_finite("wind u", np.array([probe]), time)  # overflow of the probe itself
+
+    def advance(self, duration: float) -> int:
+        """Advance ``duration`` s of simulated time in stable steps; returns the number of steps."""
+        duration = _number("duration", duration, "a finite time >= 0 in s", lambda x: x >= 0)
+        end = self.time + duration
+        n = 0
+        while end - self.time > 1e-12 * max(1.0, abs(end)):
+            # equal steps over what is left (no tiny last step: the force estimate is per step)
+            left = end - self.time
+            limit = self.stable_time_step()
+            dt = left / max(1.0, np.ceil(left / limit * (1.0 - 1e-12))) if np.isfinite(limit) else left
+            self._step(float(min(dt, limit)))  # within the limit by construction: step() would recompute it
+            n += 1
+        return n
+
+    def settle(self, iterations: int = 10, dt: float | None = None) -> None:
+        """Extra penalise/project passes at fixed time (cuts the Brinkman leak in dense clusters).
+
+        :param iterations: passes (>= 1).
+        :param dt: step used in the penalisation factor dt/η, s (default: the last step, or the stable step).
+        """
+        if isinstance(iterations, bool) or not isinstance(iterations, (int, np.integer)) or iterations < 1:
+            raise ValueError(f"iterations must be an integer >= 1; got {iterations!r}")
+        dt = self._last_dt or self.stable_time_step() if dt is None else dt
+        dt = _number("dt", dt, "a finite positive time in s", lambda x: x > 0)
+        self._force_u[...] = 0.0
+        self._force_v[...] = 0.0
+        probe = self._project(self._up, self._vp, dt, penalise=True, passes=int(iterations))
+        self._check(probe, self.time)
+
+    # ----------------------------------------------------------------- diagnostics
+
+    def divergence(self) -> np.ndarray:
+        """Discrete divergence at cell centres, (nx, ny), 1/s."""
+        out = np.empty(self.grid.shape)
+        divergence(self._up, self._vp, self.grid.spacing, out)
+        return out
+
+    def velocity_at_cells(self) -> np.ndarray:
+        """Cell-centred velocity (average of the two faces), (nx, ny, 2), m/s."""
+        u, v = self.u, self.v
+        out = np.empty(self.grid.shape + (2,))
+        np.add(u[:-1], u[1:], out=out[..., 0])
+        np.add(v[:, :-1], v[:, 1:], out=out[..., 1])
+        out *= 0.5
+        return out
+
+    def padded_faces(self) -> tuple[np.ndarray, np.ndarray]:
+        """The face arrays with their ghost layers filled by the boundary conditions (views, not
+        copies: read only), for compiled samplers such as :func:`huddle_env.coupling.ring_wind`."""
+        self._apply_boundaries(self._up, self._vp)
+        return self._up, self._vp
+
+    def sample(self, points: np.ndarray) -> np.ndarray:
+        """Bilinear velocity (n, 2), m/s, at points (n, 2), m, from the face arrays.
+
+        Points outside the domain are clamped to it; near a boundary the ghost
+        faces supply the boundary condition (e.g. 0 on a no-slip wall).
+        """
+        pts = np.asarray(points, dtype=float)
+        if pts.ndim != 2 or pts.shape[1] != 2:
+            raise ValueError(f"points must have shape (n, 2) in m; got {pts.shape}")
+        self._apply_boundaries(self._up, self._vp)
+        out = np.empty((pts.shape[0], 2))
+        sample_faces(self._up, self._vp, self.grid.spacing, np.ascontiguousarray(pts[:, 0]),
+                      np.ascontiguousarray(pts[:, 1]), out)
+        return out
+
+    def solid_force_density(self) -> np.ndarray:
+        """Force of the wind on the solid per unit volume, (nx, ny, 2), N/m³, from the last step.
+
+        Per face it is the momentum the penalisation removed, ρ (u_before − u_after)/dt
+        (summed over the passes). Each face's value is split half-half between
+        its two cells (a boundary face gives all of it to its one cell; a
+        periodic face is shared by the first and last cell). Times the cell
+        area Δ² and summed it equals :meth:`solid_force` (N per metre of height).
+        """
+        nx, ny = self.grid.shape
+        fu = np.zeros((nx + 1, ny))
+        fu[self._fi_u, self._fj_u] = self._force_u
+        fv = np.zeros((nx, ny + 1))
+        fv[self._fi_v, self._fj_v] = self._force_v
+        out = np.empty((nx, ny, 2))
+        out[..., 0] = 0.5 * (fu[:-1] + fu[1:])
+        out[..., 1] = 0.5 * (fv[:, :-1] + fv[:, 1:])
+        if self._px:
+            out[-1, :, 0] += 0.5 * fu[0]
+        else:
+            out[0, :, 0] += 0.5 * fu[0]
+            out[-1, :, 0] += 0.5 * fu[-1]
+        if self._py:
+            out[:, -1, 1] += 0.5 * fv[:, 0]
+        else:
+            out[:, 0, 1] += 0.5 * fv[:, 0]
+            out[:, -1, 1] += 0.5 * fv[:, -1]
+        return out
+
+    def solid_force(self) -> np.ndarray:
+        """Total force of the wind on the solid, (2,), N per metre of height (last step)."""
+        a = self.grid.cell_area
+        return np.array([self._force_u.sum() * a, self._force_v.sum() * a])

@@ -1,0 +1,1 @@
+"""The coupled simulation, its checkpoints and its recordings."""

@@ -1,0 +1,1 @@
+"""What is not the runtime core: README generation, CLI plumbing, the sweep driver."""
