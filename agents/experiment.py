@@ -48,7 +48,7 @@ from typing import Any
 import numpy as np
 
 from .evaluate import write_csv
-from .train import _jsonable
+from .train import jsonable
 from .stats import BOOT_SEED, N_BOOT, bootstrap_ci, paired_differences, unit_means
 
 CONDITIONS = ("learned", "learned_capped", "rule", "rule_fast", "random", "still", "learned_in_rule",
@@ -382,7 +382,7 @@ def episode_task(spec: dict[str, Any]) -> str:
                       **spec.get("options", {}))
     np.savez_compressed(path.with_suffix(".npz"), **res["arrays"])
     meta = {k: v for k, v in spec.items() if k != "path"}
-    _atomic_write(path, json.dumps({"spec": _jsonable(meta), "row": res["row"], "series": res["series"]}))
+    _atomic_write(path, json.dumps({"spec": jsonable(meta), "row": res["row"], "series": res["series"]}))
     return str(path)
 
 
@@ -462,7 +462,7 @@ class Protocol:
         m = self.measurements()
         m[key] = value
         self.out.mkdir(parents=True, exist_ok=True)
-        _atomic_write(self.measurements_path(), json.dumps(_jsonable(m), indent=1))
+        _atomic_write(self.measurements_path(), json.dumps(jsonable(m), indent=1))
 
     def _episode(self, split: str, name: str, seed: int, residents: str, deviant: str | None = None,
                  model: str | None = None, **scene_extra: Any) -> tuple[str, dict[str, Any]]:
@@ -651,14 +651,14 @@ class Protocol:
         check_seed_splits(self.cfg)
         self.out.mkdir(parents=True, exist_ok=True)
         stored = self.out / "config.json"
-        mine = {k: v for k, v in _jsonable(self.cfg).items() if k not in RESUME_FREE}
+        mine = {k: v for k, v in jsonable(self.cfg).items() if k not in RESUME_FREE}
         if stored.exists():
             theirs = {k: v for k, v in json.loads(stored.read_text()).items() if k not in RESUME_FREE}
             diff = sorted(k for k in set(mine) | set(theirs) if mine.get(k) != theirs.get(k))
             if diff:
                 raise ValueError(f"--out {self.out} holds a run of another config (differs in {diff}); "
                                  "resume it with that config or choose another --out")
-        _atomic_write(stored, json.dumps(_jsonable(self.cfg), indent=1))
+        _atomic_write(stored, json.dumps(jsonable(self.cfg), indent=1))
         if "learned_capped" in self.conditions:
             self.rule_speed()
         self.train()

@@ -320,12 +320,12 @@ def plot_curve(rows: list[dict[str, float]], path: Path, title: str = "",
     plt.close(fig)
 
 
-def _jsonable(obj: Any) -> Any:
+def jsonable(obj: Any) -> Any:
     """``obj`` with numpy scalars as Python numbers, paths as strings, tuples as lists, keys as strings."""
     if isinstance(obj, dict):
-        return {str(k): _jsonable(v) for k, v in obj.items()}
+        return {str(k): jsonable(v) for k, v in obj.items()}
     if isinstance(obj, (list, tuple)):
-        return [_jsonable(v) for v in obj]
+        return [jsonable(v) for v in obj]
     if isinstance(obj, Path):
         return str(obj)
     if isinstance(obj, np.generic):
@@ -422,7 +422,7 @@ def train(args: argparse.Namespace) -> dict[str, Any]:
         config["rollouts"] = len(rows)
         config["wall_time_s"] = time.perf_counter() - t0
         config["finished"] = final
-        (out / "config.json").write_text(json.dumps(_jsonable(config), indent=1))
+        (out / "config.json").write_text(json.dumps(jsonable(config), indent=1))
 
     def save_best(row: dict[str, float]) -> None:
         model.save(out / "model_best.zip")

@@ -1,10 +1,13 @@
 """huddle_env: a coupled fluid–behaviour simulation of emperor-penguin huddling.
 
-Physics modules (``grid``, ``boundaries``, ``wind``, ``heat``, ``sph``,
-``thermal``, ``coupling``, ``metrics``, ``scene``, ``simulation``) import
-neither gymnasium nor pettingzoo; the environments live in ``huddle_v0``
-(PettingZoo) and ``focal`` (Gymnasium), registered here as ``huddle-v0`` and
-``huddle_env/HuddleFocal-v0``.
+Layout (docs/environment.md, "Layout"): ``flow`` (grid, boundaries, pressure, wind, air
+temperature), ``colony`` (SPH perception, bodies, thermal exposure, placement, relocation),
+``coupling`` (the grid and the birds), ``scene`` (every parameter's one home), ``sim``
+(simulation, checkpoints, recordings), ``analysis`` (measures, rendering), ``envs``
+(PettingZoo and Gymnasium environments, observations, policies), ``tools`` (README
+generation, CLI plumbing, sweeps). The physics imports neither gymnasium nor pettingzoo;
+the environments are registered here as ``huddle-v0`` (PettingZoo, :mod:`huddle_env.huddle_v0`)
+and ``huddle_env/HuddleFocal-v0`` (Gymnasium).
 """
 
 import os as _os
@@ -21,17 +24,20 @@ numba_cache.configure()
 __version__ = "0.1.0"
 
 
-
 def __getattr__(name: str):
     # lazy: ``import huddle_env.scene`` must not pull in numba kernels or gymnasium
     if name == "Scene":
         from huddle_env.scene import Scene
 
         return Scene
-    if name in ("Simulation", "REFERENCE_NUMERICS"):
+    if name in ("Simulation", "REFERENCE_NUMERICS", "Recording"):
         from huddle_env.sim import simulation
 
         return getattr(simulation, name)
+    if name in ("CheckpointError", "NumericalInstabilityError"):
+        from huddle_env import errors
+
+        return getattr(errors, name)
     raise AttributeError(f"module 'huddle_env' has no attribute {name!r}")
 
 
@@ -51,4 +57,5 @@ def _register() -> None:
 
 _register()
 
-__all__ = ["REFERENCE_NUMERICS", "Scene", "Simulation", "__version__"]
+__all__ = ["CheckpointError", "NumericalInstabilityError", "REFERENCE_NUMERICS", "Recording", "Scene", "Simulation",
+           "__version__"]

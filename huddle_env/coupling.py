@@ -15,6 +15,7 @@ import numpy as np
 from numba import njit
 
 from huddle_env.flow.grid import Grid
+from huddle_env.flow.wind.sampling import face_velocity
 from huddle_env.scene import default as _scene_default
 
 
@@ -158,8 +159,6 @@ def ring_offsets(radius: float, spacing: float, n_points: int = RING_POINTS,
 def _ring_wind(x, offsets, up, vp, chi, dx, out_vel, out_speed):  # pragma: no cover - numba
     """Per penguin: the open-fraction-weighted ring means of u, v and |u| (see :func:`ring_wind`)."""
     nx, ny = chi.shape
-    nvx = vp.shape[0] - 2  # = nx
-    nuy = up.shape[1] - 2  # = ny
     m = offsets.shape[0]
     for k in range(x.shape[0]):
         su = 0.0
@@ -172,26 +171,7 @@ def _ring_wind(x, offsets, up, vp, chi, dx, out_vel, out_speed):  # pragma: no c
         for q in range(m):
             px = x[k, 0] + offsets[q, 0]
             py = x[k, 1] + offsets[q, 1]
-            # wind at the point from the padded faces: the arithmetic of wind._sample_faces, repeated here
-            # (a helper shared across files would escape numba's per-file cache invalidation)
-            xs = px / dx
-            ys = py / dx
-            s_ = xs + 1.0
-            t_ = ys + 0.5
-            i0 = min(max(int(np.floor(s_)), 0), nvx + 1)
-            j0 = min(max(int(np.floor(t_)), 0), nuy)
-            a = min(max(s_ - i0, 0.0), 1.0)
-            b = min(max(t_ - j0, 0.0), 1.0)
-            uu = ((1 - a) * (1 - b) * up[i0, j0] + a * (1 - b) * up[i0 + 1, j0]
-                  + (1 - a) * b * up[i0, j0 + 1] + a * b * up[i0 + 1, j0 + 1])
-            s_ = xs + 0.5
-            t_ = ys + 1.0
-            i0 = min(max(int(np.floor(s_)), 0), nvx)
-            j0 = min(max(int(np.floor(t_)), 0), nuy + 1)
-            a = min(max(s_ - i0, 0.0), 1.0)
-            b = min(max(t_ - j0, 0.0), 1.0)
-            vv = ((1 - a) * (1 - b) * vp[i0, j0] + a * (1 - b) * vp[i0 + 1, j0]
-                  + (1 - a) * b * vp[i0, j0 + 1] + a * b * vp[i0 + 1, j0 + 1])
+            uu, vv = face_velocity(up, vp, dx, px, py)  # the wind at the point, from the padded faces
             # solid fraction at the point (as sample_cells)
             fx = min(max(px / dx - 0.5, 0.0), nx - 1.0)
             fy = min(max(py / dx - 0.5, 0.0), ny - 1.0)

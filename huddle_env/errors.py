@@ -60,3 +60,8 @@ def check_finite(field: str, array: np.ndarray, time: float, spacing: float | No
     if spacing is not None and len(idx) >= 2:
         pos = ((idx[0] + staggering[0]) * spacing, (idx[1] + staggering[1]) * spacing)
     raise NumericalInstabilityError(field, time, index=idx, position=pos, value=float(array[idx]))
+
+
+class CheckpointError(ValueError):
+    """A checkpoint file is not one, is truncated, corrupted, of another version, or holds
+    something other than a simulation's state (wrong members, dtypes, shapes, JSON types or keys)."""

@@ -119,7 +119,7 @@ def cache_dir() -> Path:
     return Path(os.environ.get("NUMBA_CACHE_DIR") or default_cache_dir())
 
 
-def _folder_for(source_dir: Path) -> Path:
+def cache_folder_for(source_dir: Path) -> Path:
     """numba's cache folder for kernels defined in ``source_dir`` (its ``get_suitable_cache_subpath``)."""
     sub = str(source_dir)
     return cache_dir() / f"{source_dir.name}_{hashlib.sha1(sub.encode()).hexdigest()}"
@@ -127,22 +127,22 @@ def _folder_for(source_dir: Path) -> Path:
 
 def cache_folders() -> list[Path]:
     """The cache folders of the package's kernel modules, one per source directory."""
-    return [_folder_for(d) for d in sorted({p.parent for p in kernel_sources()})]
+    return [cache_folder_for(d) for d in sorted({p.parent for p in kernel_sources()})]
 
 
 def package_cache_dir() -> Path:
     """The cache folder of the package's top-level directory (:func:`cache_folders` lists them all)."""
-    return _folder_for(_PACKAGE_DIR)
+    return cache_folder_for(_PACKAGE_DIR)
 
 
-def _stamp_path() -> Path:
+def stamp_path() -> Path:
     return cache_dir() / f"huddle_env_{hashlib.sha1(str(_PACKAGE_DIR).encode()).hexdigest()}{_STAMP_SUFFIX}"
 
 
 def is_stale() -> bool:
     """True when the digest stored beside the cache is missing or is not the sources' digest now."""
     try:
-        return _stamp_path().read_text().strip() != sources_digest()
+        return stamp_path().read_text().strip() != sources_digest()
     except OSError:
         return True
 
@@ -166,7 +166,7 @@ def clear_if_stale() -> bool:
                         os.unlink(e.path)
                 except OSError:
                     pass
-    stamp = _stamp_path()
+    stamp = stamp_path()
     try:
         stamp.parent.mkdir(parents=True, exist_ok=True)
         tmp = stamp.with_name(f"{stamp.name}.{os.getpid()}.tmp")
@@ -183,7 +183,7 @@ def is_cold() -> bool:
         return True
     listing: dict[Path, dict[str, float]] = {}
     for src in kernel_sources():
-        folder = _folder_for(src.parent)
+        folder = cache_folder_for(src.parent)
         if folder not in listing:
             try:
                 listing[folder] = {e.name: e.stat().st_mtime for e in os.scandir(folder) if e.name.endswith(".nbi")}

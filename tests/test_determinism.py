@@ -21,7 +21,7 @@ from hypothesis import strategies as st
 
 from huddle_env import Scene, Simulation
 from huddle_env.envs.parallel import HuddleParallelEnv
-from huddle_env.sim.simulation import CHECKPOINT_MAGIC, CHECKPOINT_VERSION, CheckpointError
+from huddle_env.sim.checkpoint import CHECKPOINT_MAGIC, CHECKPOINT_VERSION, CheckpointError
 
 from .conftest import TINY_ENV, TINY_SCENE
 

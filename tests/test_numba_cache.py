@@ -1,8 +1,11 @@
-"""numba's cache lives in one per-user directory (or NUMBA_CACHE_DIR), and a cold cache is announced once."""
+"""numba's cache lives in one per-user directory (or NUMBA_CACHE_DIR), is cleared when any kernel source changes
+(numba itself tracks only the file of the kernel it loads, not the kernels it inlined), and a cold cache is
+announced once."""
 
 from __future__ import annotations
 
 import os
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -13,34 +16,36 @@ from huddle_env import numba_cache
 
 ROOT = Path(__file__).resolve().parents[1]
 
-#: import the package, compile one small cached kernel (thermal), print where the cache is
+#: import the package, compile one small cached kernel (thermal), print where its cache folder is
 CHILD = """
 import numpy as np
 from huddle_env.colony import thermal
 from huddle_env import numba_cache
+from pathlib import Path
 thermal.wind_chill_and_heat_loss(np.full(3, -20.0), np.full(3, 5.0), 37.0, 1.0, 0.1)
-print(numba_cache.package_cache_dir())
+print(numba_cache.cache_folder_for(Path(thermal.__file__).resolve().parent))
 """
 
 
-def _child_env(**extra: str) -> dict[str, str]:
-    env = {k: v for k, v in os.environ.items() if k not in ("NUMBA_CACHE_DIR", "XDG_CACHE_HOME")}
-    env["PYTHONPATH"] = str(ROOT)
+def _child_env(root: Path = ROOT, **extra: str) -> dict[str, str]:
+    env = {k: v for k, v in os.environ.items() if k not in ("NUMBA_CACHE_DIR", "XDG_CACHE_HOME", "HUDDLE_PORTABLE")}
+    env["PYTHONPATH"] = str(root)
     env.update(extra)
     return env
 
 
-def _run(env: dict[str, str]) -> str:
-    out = subprocess.run([sys.executable, "-c", CHILD], env=env, capture_output=True, text=True, timeout=300)
+def _run(env: dict[str, str], code: str = CHILD, cwd: Path | None = None) -> str:
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=300,
+                         cwd=cwd)
     assert out.returncode == 0, out.stderr
     return out.stdout.strip()
 
 
 def test_kernels_cached_in_the_user_cache_dir(tmp_path):
-    """Without NUMBA_CACHE_DIR the index files land in $XDG_CACHE_HOME/huddle_env/numba/huddle_env_<hash>."""
+    """Without NUMBA_CACHE_DIR the index files land in $XDG_CACHE_HOME/huddle_env/numba/<dir>_<hash>."""
     folder = Path(_run(_child_env(XDG_CACHE_HOME=str(tmp_path))))
     assert folder.parent == tmp_path / "huddle_env" / "numba"
-    assert folder.name.startswith("huddle_env_")
+    assert folder.name.startswith("colony_")
     assert list(folder.glob("thermal._chill_and_loss-*.nbi")), sorted(os.listdir(folder))
 
 
@@ -59,44 +64,103 @@ def test_default_dir_is_home_cache_without_xdg(monkeypatch, tmp_path):
     assert numba_cache.default_cache_dir() == tmp_path / ".cache" / "huddle_env" / "numba"
 
 
+def test_kernel_sources_are_every_module_with_a_kernel():
+    found = {p.relative_to(ROOT / "huddle_env").as_posix() for p in numba_cache.kernel_sources()}
+    assert {"colony/bodies.py", "colony/sph.py", "colony/relocation.py", "coupling.py", "flow/pressure.py",
+            "flow/wind/projection.py", "flow/heat/implicit.py"} <= found
+    for path in (ROOT / "huddle_env").rglob("*.py"):
+        rel = path.relative_to(ROOT / "huddle_env").as_posix()
+        if path.name != "numba_cache.py" and ("@njit" in path.read_text() or "nb.njit" in path.read_text()):
+            assert rel in found, rel
+
+
+#: two kernel modules of a copied package: the second calls (and numba inlines into its machine code) the first
+PROBE_A = "from numba import njit\n\n\n@njit(cache=True)\ndef value():\n    return {value}\n"
+PROBE_B = ("from numba import njit\n\nfrom huddle_env.colony.probe_a import value\n\n\n@njit(cache=True)\n"
+           "def twice():\n    return 2.0 * value()\n")
+PROBE_CHILD = "import huddle_env\nfrom huddle_env.colony.probe_b import twice\nprint(twice())\n"
+
+
+def test_an_edit_to_a_called_kernel_recompiles_its_callers(tmp_path):
+    """Edit a kernel in a copy of the package: a fresh process computes with the edit, although the caller's own
+    file did not change (numba alone would load the caller's stale machine code from its cache)."""
+    pkg = tmp_path / "src" / "huddle_env"
+    shutil.copytree(ROOT / "huddle_env", pkg, ignore=shutil.ignore_patterns("__pycache__"))
+    (pkg / "colony" / "probe_a.py").write_text(PROBE_A.format(value="1.5"))
+    (pkg / "colony" / "probe_b.py").write_text(PROBE_B)
+    env = _child_env(tmp_path / "src", NUMBA_CACHE_DIR=str(tmp_path / "cache"))
+    assert _run(env, PROBE_CHILD, cwd=tmp_path) == "3.0"
+    assert _run(env, PROBE_CHILD, cwd=tmp_path) == "3.0"  # loaded from the cache
+    caller_index = list((tmp_path / "cache").glob("colony_*/probe_b.twice-*.nbi"))
+    assert caller_index, "the caller was not cached"
+    (pkg / "colony" / "probe_a.py").write_text(PROBE_A.format(value="4.0"))
+    assert _run(env, PROBE_CHILD, cwd=tmp_path) == "8.0"
+
+
+def test_digest_follows_every_kernel_source(monkeypatch, tmp_path):
+    pkg = tmp_path / "huddle_env"
+    shutil.copytree(ROOT / "huddle_env", pkg, ignore=shutil.ignore_patterns("__pycache__"))
+    monkeypatch.setattr(numba_cache, "_PACKAGE_DIR", pkg)
+    before = numba_cache.sources_digest()
+    sph = pkg / "colony" / "sph.py"
+    sph.write_text(sph.read_text() + "\n# an edit\n")
+    assert numba_cache.sources_digest() != before
+
+
 @pytest.fixture
 def fake_cache(monkeypatch, tmp_path):
-    """A package cache folder in tmp_path, with an index file per kernel module, newer than the sources."""
-    monkeypatch.setattr(_numba_cache, "cache_dir", lambda: tmp_path)
-    folder = numba_cache.package_cache_dir()
-    folder.mkdir(parents=True)
-    newest_src = max((ROOT / "huddle_env" / f"{m}.py").stat().st_mtime for m in numba_cache.KERNEL_MODULES)
-    for m in numba_cache.KERNEL_MODULES:
-        f = folder / f"{m}._kernel-10.py311.nbi"
+    """A cache in tmp_path with the current digest and one index file per kernel module, newer than its source."""
+    monkeypatch.setattr(numba_cache, "cache_dir", lambda: tmp_path)
+    sources = numba_cache.kernel_sources()
+    newest_src = max(p.stat().st_mtime for p in sources)
+    for src in sources:
+        folder = numba_cache.cache_folder_for(src.parent)
+        folder.mkdir(parents=True, exist_ok=True)
+        f = folder / f"{src.stem}._kernel-10.py311.nbi"
         f.write_bytes(b"")
         os.utime(f, (newest_src + 10, newest_src + 10))
-    return folder
+    numba_cache.stamp_path().write_text(numba_cache.sources_digest())
+    return tmp_path
+
+
+def _index_of(module: str) -> Path:
+    src = next(p for p in numba_cache.kernel_sources() if p.relative_to(ROOT / "huddle_env").as_posix() == module)
+    return numba_cache.cache_folder_for(src.parent) / f"{src.stem}._kernel-10.py311.nbi"
 
 
 def test_cold_detection(fake_cache):
     assert not numba_cache.is_cold()
-    old = fake_cache / "wind._kernel-10.py311.nbi"
+    old = _index_of("flow/wind/projection.py")
     os.utime(old, (0, 0))  # an index older than its source: numba will recompile
     assert numba_cache.is_cold()
     old.unlink()
     assert numba_cache.is_cold()
 
 
+def test_a_stale_digest_is_cold_and_clears_the_cache(fake_cache):
+    numba_cache.stamp_path().write_text("0" * 64)
+    assert numba_cache.is_cold()
+    assert numba_cache.clear_if_stale()
+    assert not list(fake_cache.rglob("*.nbi"))
+    assert not numba_cache.is_stale() and not numba_cache.clear_if_stale()
+
+
 def test_cold_detection_empty(monkeypatch, tmp_path):
-    monkeypatch.setattr(_numba_cache, "cache_dir", lambda: tmp_path / "absent")
+    monkeypatch.setattr(numba_cache, "cache_dir", lambda: tmp_path / "absent")
     assert numba_cache.is_cold()
 
 
 def test_announced_once_per_process(fake_cache, monkeypatch, capsys):
-    (fake_cache / "heat._kernel-10.py311.nbi").unlink()
-    monkeypatch.setattr(_numba_cache, "_announced", False)
+    _index_of("flow/heat/implicit.py").unlink()
+    monkeypatch.setattr(numba_cache, "_announced", False)
     assert numba_cache.announce_if_cold()
     assert not numba_cache.announce_if_cold()
     err = capsys.readouterr().err
-    assert err.count("compiling kernels, once") == 1 and str(fake_cache) in err
+    assert err.count("compiling the numba kernels") == 1 and str(fake_cache) in err
+    assert "cold_start.md" in err
 
 
 def test_warm_cache_is_silent(fake_cache, monkeypatch, capsys):
-    monkeypatch.setattr(_numba_cache, "_announced", False)
+    monkeypatch.setattr(numba_cache, "_announced", False)
     assert not numba_cache.announce_if_cold()
     assert capsys.readouterr().err == ""

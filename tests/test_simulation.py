@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from huddle_env import REFERENCE_NUMERICS, Scene, Simulation
-from huddle_env.sim.simulation import CheckpointError
+from huddle_env.errors import CheckpointError
 from huddle_env.colony.sph import max_overlap
 
 SMALL = dict(n_penguins=12, length_x=16.0, length_y=10.0, placement_region=(3.0, 12.0, 2.0, 8.0),

@@ -10,7 +10,7 @@ sub-step of h = dt / n_sub, s::
     v*      = (v + h a) / (1 + h/τ)                         velocity relaxation, implicit
     v*     <- v* · min(1, v_max/|v*|)                        walking-speed cap
     x*      = clip(x + h v*, walls)                          move (symplectic Euler)
-    x'      = hard-core projection of x* (sph._project_pairs, walls as a constraint)
+    x'      = hard-core projection of x* (sph.project_pairs, walls as a constraint)
     v'      = (x' − x)/h, capped again                       velocity of the realised move
     walked += |x' − x|
 
@@ -19,7 +19,7 @@ within a few τ when nothing drives them and gives a terminal speed a·τ; takin
 corrected positions removes the velocity a bird pressed against its neighbours cannot realise.
 The results are bit-for-bit those of the same loop written with numpy (same operations in the
 same order: the contact forces are summed per bird in sorted pair order as ``np.bincount`` does,
-the hard core is the same ``sph._project_pairs``, the neighbour search returns exactly the pair
+the hard core is the same ``sph.project_pairs``, the neighbour search returns exactly the pair
 set of :func:`sph.neighbour_pairs`), which tests/reference_bodies.py keeps as the reference
 (tests/test_bodies.py).
 
@@ -35,8 +35,7 @@ import numpy as np
 from numba import njit
 from numpy.typing import ArrayLike
 
-from huddle_env.colony import sph  # NB: numba's on-disk cache of _advance tracks this file only: after editing
-#     sph._project_pairs, touch this file (or clear numba's cache, huddle_env.numba_cache) so that _advance is recompiled
+from huddle_env.colony import sph  # _advance inlines sph's kernels: huddle_env.numba_cache recompiles it when they change
 from huddle_env.validation import as_positions as _as_positions
 from huddle_env.validation import non_negative as _non_negative
 from huddle_env.validation import positive as _positive
@@ -224,7 +223,7 @@ def _resolve(x, d_hc, iterations, tol, box, use_list, nl_i, nl_j, nl_x, nl_radiu
 
     With ``use_list`` the Verlet list (nl_i, nl_j) built at nl_x with radius nl_radius is tried
     first (while no point is farther than (nl_radius - d_hc)/2 from nl_x); otherwise, and after
-    every status-2 return of ``_project_pairs``, a fresh search within 1.5 d_hc. The budget of
+    every status-2 return of ``project_pairs``, a fresh search within 1.5 d_hc. The budget of
     ``iterations`` sweeps is shared by all searches.
     """
     skin = 0.5 * d_hc
@@ -245,7 +244,7 @@ def _resolve(x, d_hc, iterations, tol, box, use_list, nl_i, nl_j, nl_x, nl_radiu
                 break
             x_ref = x.copy()
             shift = 0.5 * skin
-        sweeps, status, _residual = sph._project_pairs(x, x_ref, pi, pj, d_hc, iterations - done, tol, shift, box)
+        sweeps, status, _residual = sph.project_pairs(x, x_ref, pi, pj, d_hc, iterations - done, tol, shift, box)
         done += sweeps
         if status != 2:
             break
@@ -386,6 +385,22 @@ class BodyIntegrator:
         self._nl_i = np.zeros(0, dtype=np.int64)
         self._nl_j = np.zeros(0, dtype=np.int64)
         self._nl_origin = np.zeros((0, 2))
+
+    def state_dict(self) -> tuple[dict, dict[str, np.ndarray]]:
+        """What evolves, as (JSON scalars, arrays): whether a Verlet list is kept, its builds so far, and the
+        positions of its build (the pairs follow from them: :meth:`load_state_dict` finds them again)."""
+        scalars = {"has_list": bool(self._has_list), "neighbour_builds": int(self.neighbour_builds)}
+        return scalars, {"verlet_origin": self._nl_origin if self._has_list else np.zeros((0, 2))}
+
+    def load_state_dict(self, scalars: dict, arrays: dict[str, np.ndarray]) -> None:
+        """Restore what :meth:`state_dict` gave (values checked by the caller); the pairs are found again."""
+        self.neighbour_builds = int(scalars["neighbour_builds"])
+        self.reset()
+        if scalars["has_list"]:
+            origin = np.ascontiguousarray(arrays["verlet_origin"], dtype=np.float64)
+            self._nl_i, self._nl_j = neighbour_pairs(origin, self.contact_distance + self.skin)
+            self._nl_origin = origin
+            self._has_list = True
 
     @property
     def neighbour_list(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, float] | None:

@@ -156,3 +156,19 @@ def initial_positions(scene: Scene, rng: np.random.Generator) -> np.ndarray:
         raise ValueError(
             f"placement {p.placement!r}: {n} penguins do not fit inside the {d.length_x} m x {d.length_y} m domain")
     return np.clip(pts, lo, hi)
+
+
+def check_positions(scene: Scene, x: np.ndarray, name: str = "positions") -> np.ndarray:
+    """``x``: (N, 2) float64 body centres, m, checked: the scene's N, finite, every body inside the
+    domain (the walls of the body integrator). Returns ``x``."""
+    d, p = scene.domain, scene.penguins
+    if x.shape != (p.n_penguins, 2):
+        raise ValueError(f"{name} must have shape ({p.n_penguins}, 2) (m); got {x.shape}")
+    if not np.all(np.isfinite(x)):
+        raise ValueError(f"{name} must be finite (m)")
+    r = p.body_radius
+    mx = max(r, d.open_boundary_margin)
+    if x[:, 0].min() < mx or x[:, 0].max() > d.length_x - mx or x[:, 1].min() < r or x[:, 1].max() > d.length_y - r:
+        raise ValueError(f"{name} must keep every body inside the domain and off its open boundaries: centres "
+                         f"within [{mx}, {d.length_x - mx}] x [{r}, {d.length_y - r}] m")
+    return x

@@ -186,7 +186,7 @@ DIRECT_DENSITY_MAX_N = 2000
 
 
 @njit(cache=True)
-def _density_direct(x, m, h, out):  # pragma: no cover - numba
+def density_direct(x, m, h, out):  # pragma: no cover - numba
     """ρ_i = m_i W(0) + Σ_{j<i} + Σ_{j>i} m_j W_ij over pairs closer than 2h, in the sorted (i, j)
     order of :func:`density`'s pair sums."""
     n = x.shape[0]
@@ -234,7 +234,7 @@ def density(
     m = _as_mass(mass, n)
     if pairs is None and n <= DIRECT_DENSITY_MAX_N:  # every pair once, compiled: no tree, no pair arrays
         out = np.empty(n)
-        _density_direct(np.ascontiguousarray(x, dtype=np.float64), np.ascontiguousarray(m), h, out)
+        density_direct(np.ascontiguousarray(x, dtype=np.float64), np.ascontiguousarray(m), h, out)
         return out
     i, j = _pairs_or_search(x, pairs, 2.0 * h)
     d = x[i] - x[j]
@@ -361,7 +361,7 @@ def pressure_acceleration(
 
 # --------------------------------------------------------------------------- body scale
 @njit(cache=True)
-def _project_pairs(x, x_ref, pi, pj, dmin, max_sweeps, tol, max_shift, box):  # pragma: no cover - numba
+def project_pairs(x, x_ref, pi, pj, dmin, max_sweeps, tol, max_shift, box):  # pragma: no cover - numba
     """Gauss–Seidel sweeps over candidate pairs; each pair closer than dmin is pushed apart symmetrically.
 
     ``box`` = (x_lo, x_hi, y_lo, y_hi): after every sweep points are clamped into it
@@ -504,7 +504,7 @@ def resolve_overlaps(
                 break
             x_ref = x.copy()
             shift = 0.5 * skin
-        sweeps, status, residual = _project_pairs(x, x_ref, pi, pj, dmin, int(iterations - done), tol, shift, box)
+        sweeps, status, residual = project_pairs(x, x_ref, pi, pj, dmin, int(iterations - done), tol, shift, box)
         done += int(sweeps)
         if status != 2:
             break
@@ -644,7 +644,7 @@ def local_crowd_centre(
 DIRECTION_TOLERANCE = 1e-9
 
 
-def _unit_toward(offset: np.ndarray, tolerance: float) -> tuple[np.ndarray, np.ndarray]:
+def unit_toward(offset: np.ndarray, tolerance: float) -> tuple[np.ndarray, np.ndarray]:
     """(unit vectors along ``offset`` ((N, 2), zero where its length is at most ``tolerance``), lengths)."""
     dist = np.hypot(offset[:, 0], offset[:, 1])
     e = np.zeros((len(offset), 2))
@@ -686,4 +686,4 @@ def huddle_direction(
         offset = local_crowd_centre(x, h, pairs) - x
     else:
         raise ValueError(f"mode must be 'global' or 'local'; got {mode!r}")
-    return _unit_toward(offset, tol)[0]
+    return unit_toward(offset, tol)[0]

@@ -114,7 +114,7 @@ def build_observations(sim, bounds: tuple[np.ndarray, np.ndarray] | None = None)
     scene = sim.scene
     low, high = observation_bounds(scene) if bounds is None else bounds
     if scene.behaviour.direction == "global":  # huddle_target's numbers, without its checks (a Simulation's own state)
-        e, dist = sph._unit_toward(sim.positions.mean(axis=0)[None, :] - sim.positions, sph.DIRECTION_TOLERANCE)
+        e, dist = sph.unit_toward(sim.positions.mean(axis=0)[None, :] - sim.positions, sph.DIRECTION_TOLERANCE)
     else:
         e, dist = huddle_target(sim.positions, scene.behaviour)
     obs = np.empty((sim.n_penguins, OBS_SIZE), dtype=np.float64)

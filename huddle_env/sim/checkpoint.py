@@ -37,6 +37,9 @@ from typing import Any
 
 import numpy as np
 
+from huddle_env.errors import CheckpointError
+from huddle_env.flow.wind.solver import WindSolver
+
 #: First bytes of a checkpoint file, then the format version.
 CHECKPOINT_MAGIC = b"HUDDLECK"
 #: Version 2: the ``.npz`` + JSON payload described above (version 1 was a pickle; refused).
@@ -52,22 +55,9 @@ _HEAD = len(CHECKPOINT_MAGIC) + 1 + 8 + 32
 _F8 = np.dtype("<f8")
 
 
-class CheckpointError(ValueError):
-    """A checkpoint file is not one, is truncated, corrupted, of another version, or holds
-    something other than a simulation's state (wrong members, dtypes, shapes, JSON types or keys)."""
-
-
 # --------------------------------------------------------------------------- what is stored
-#: per-penguin arrays of the Simulation: attribute -> trailing shape
-_SIM_ARRAYS = {"positions": (2,), "velocities": (2,), "energy_lost": (), "distance_walked": (),
-               "last_step_energy": (), "last_step_distance": (), "_heat_pending": (),
-               "air_at_penguins": (), "wind_at_penguins": (2,), "exposure_wind_speed": (), "t_exp": (),
-               "t_wc": (), "heat_loss": (), "_relocation_dir": (2,)}
-#: WindSolver arrays: padded faces and pressure, the obstacle mask the wind last saw, the last step's forces
-#: on it, and the predictor's buffers (_us, _vs: they swap with the faces every step and entries of them
-#: are read again before being rewritten, so they are state). Heun's stage (_u1, _v1) and the Poisson
-#: right-hand side are rewritten before every read: rebuilt, like the temperature solver's work arrays.
-_WIND_ARRAYS = ("_up", "_vp", "_us", "_vs", "_pp", "_chi", "_force_u", "_force_v")
+#: archive member names of each component's arrays: a prefix before the component's own names
+_PREFIX = {"simulation": "", "heat": "heat_", "wind": "wind_", "bodies": ""}
 
 #: JSON value kinds: "float" (finite), "float>=0", "int>=0", "bool", "str"; "?..." also allows null
 _SIM_KEYS = {"time": "float>=0", "n_steps": "int>=0", "wind_refreshes": "int>=0",
@@ -85,45 +75,40 @@ _TOP_KEYS = {"format": "str", "version": "int>=0", "scene": None, "seed": "?int>
 
 
 def _state(sim) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
-    """(state.json, arrays) of a simulation."""
+    """(state.json, arrays) of a simulation: its components' :meth:`state_dict` parts, with the scene, the seed
+    and the random stream."""
     bg = sim.rng.bit_generator
     if type(bg) is not np.random.PCG64:
         raise ValueError(f"sim.rng must be a numpy Generator on PCG64 (np.random.default_rng) to be "
                          f"checkpointed; got {type(bg).__name__}")
-    heat, bodies, wind = sim.heat, sim._bodies, sim.wind
-    meta: dict[str, Any] = {
-        "format": FORMAT, "version": CHECKPOINT_VERSION, "scene": sim.scene.as_dict(),
-        "seed": None if sim.seed is None else int(sim.seed), "rng": bg.state,
-        "simulation": {"time": float(sim.time), "n_steps": int(sim.n_steps),
-                       "wind_refreshes": int(sim.wind_refreshes),
-                       "wind_refreshes_skipped": int(sim.wind_refreshes_skipped),
-                       "inflow_speed": float(sim.inflow_speed), "inflow_changed": bool(sim._inflow_changed),
-                       "heat_count": int(sim._heat_count),
-                       "next_refresh": None if wind is None else float(sim._next_refresh)},
-        "heat": {"time": float(heat.time), "released": float(heat._released), "outflow": float(heat._outflow),
-                 "vertical": float(heat._vertical), "content0": float(heat._content0),
-                 "floor": float(heat._floor), "floor_active": bool(heat._floor_active),
-                 "implicit_rounds": int(heat.implicit_rounds)},
-        "wind": None if wind is None else {
-            "time": float(wind.time), "last_dt": None if wind._last_dt is None else float(wind._last_dt),
-            "umax": float(wind._umax), "vmax": float(wind._vmax), "initial_speed": float(wind._initial_speed)},
-        "bodies": {"has_list": bool(bodies._has_list), "neighbour_builds": int(bodies.neighbour_builds)},
-    }
-    arrays = {name.lstrip("_"): getattr(sim, name) for name in _SIM_ARRAYS}
-    arrays["relocating"] = sim.relocating.astype(np.float64)  # STAYING / WALKING / PUSHING (huddle_env.colony.relocation)
-    arrays["heat_temperature"] = heat._T
-    arrays["verlet_origin"] = bodies._nl_origin if bodies._has_list else np.zeros((0, 2))
-    if wind is not None:
-        arrays["refreshed_at"] = sim._refreshed_at
-        arrays.update({"wind" + name: getattr(wind, name) for name in _WIND_ARRAYS})
+    meta: dict[str, Any] = {"format": FORMAT, "version": CHECKPOINT_VERSION, "scene": sim.scene.as_dict(),
+                            "seed": None if sim.seed is None else int(sim.seed), "rng": bg.state}
+    arrays: dict[str, np.ndarray] = {}
+    for part, (scalars, values) in sim.state_dict().items():
+        meta[part] = scalars
+        arrays.update({_PREFIX[part] + name: value for name, value in values.items()})
     return meta, arrays
 
 
-def _expected_arrays(scene, meta: dict[str, Any]) -> dict[str, tuple[int, ...]]:
-    """Member name -> shape every array must have (all float64) for this scene and state."""
+def _split(meta: dict[str, Any], arrays: dict[str, np.ndarray]) -> dict[str, tuple[Any, dict[str, np.ndarray]]]:
+    """The inverse of :func:`_state`'s flattening: component -> (scalars, arrays)."""
+    state: dict[str, tuple[Any, dict[str, np.ndarray]]] = {}
+    taken: set[str] = set()
+    for part in ("heat", "wind", "bodies"):
+        own = {"heat": ("temperature",), "wind": WindSolver.STATE_ARRAYS, "bodies": ("verlet_origin",)}[part]
+        names = {name: _PREFIX[part] + name for name in own if _PREFIX[part] + name in arrays}
+        state[part] = (meta[part], {name: arrays[member] for name, member in names.items()})
+        taken.update(names.values())
+    state["simulation"] = (meta["simulation"], {k: v for k, v in arrays.items() if k not in taken})
+    return state
+
+
+def _expected_arrays(cls, scene, meta: dict[str, Any]) -> dict[str, tuple[int, ...] | None]:
+    """Member name -> shape every array must have (all float64) for this scene and state (``cls``: the
+    :class:`~huddle_env.sim.simulation.Simulation` class, whose ``STATE_ARRAYS`` are its per-penguin arrays)."""
     n = scene.penguins.n_penguins
     nx, ny = scene.domain.shape
-    out = {name.lstrip("_"): (n, *tail) for name, tail in _SIM_ARRAYS.items()}
+    out: dict[str, tuple[int, ...] | None] = {name.lstrip("_"): (n, *tail) for name, tail in cls.STATE_ARRAYS.items()}
     out["relocating"] = (n,)
     out["heat_temperature"] = (nx, ny)
     out["verlet_origin"] = (n, 2) if meta["bodies"]["has_list"] else (0, 2)
@@ -140,7 +125,7 @@ def _expected_arrays(scene, meta: dict[str, Any]) -> dict[str, tuple[int, ...]]:
 def write(sim, path: str | Path) -> Path:
     """Write ``sim``'s checkpoint to ``path`` (atomically: a temporary file, then a rename)."""
     meta, arrays = _state(sim)
-    expected = _expected_arrays(sim.scene, meta)
+    expected = _expected_arrays(type(sim), sim.scene, meta)
     assert expected.keys() == arrays.keys()
     buf = io.BytesIO()
     with zipfile.ZipFile(buf, "w", compression=zipfile.ZIP_STORED) as zf:
@@ -177,9 +162,9 @@ def read(cls, path: str | Path):
     data = path.read_bytes()
     payload = _unframe(path, data)
     try:
-        meta, scene, arrays = _read_payload(payload)
-        return _restore(cls, meta, scene, arrays)
-    except CheckpointError as err:
+        meta, scene, arrays = _read_payload(cls, payload)
+        return cls.from_state_dict(scene, meta["seed"], meta["rng"], _split(meta, arrays))
+    except (CheckpointError, ValueError) as err:  # ValueError: a value a component refused
         raise CheckpointError(f"{path}: {err}") from None
     except Exception as err:  # anything the checks above did not foresee is still a bad checkpoint
         raise CheckpointError(f"{path}: not a valid checkpoint ({type(err).__name__}: {err})") from None
@@ -209,7 +194,7 @@ def _unframe(path: Path, data: bytes) -> bytes:
     return payload
 
 
-def _read_payload(payload: bytes) -> tuple[dict[str, Any], Any, dict[str, np.ndarray]]:
+def _read_payload(cls, payload: bytes) -> tuple[dict[str, Any], Any, dict[str, np.ndarray]]:
     """Parse and check the archive: state.json, then every array against what the scene implies."""
     try:
         zf = zipfile.ZipFile(io.BytesIO(payload))
@@ -231,7 +216,7 @@ def _read_payload(payload: bytes) -> tuple[dict[str, Any], Any, dict[str, np.nda
         meta = _parse_json(zf.read(info))
         scene = _scene_from(meta["scene"])
         _check_meta(meta, scene)
-        expected = _expected_arrays(scene, meta)
+        expected = _expected_arrays(cls, scene, meta)
         members = {n[:-4] for n in names if n.endswith(".npy")}
         unexpected = sorted(n for n in names if n != "state.json" and not n.endswith(".npy"))
         unexpected += sorted(n + ".npy" for n in members - expected.keys())
@@ -395,75 +380,3 @@ def _check_meta(meta: dict[str, Any], scene) -> None:
                               f"{scene.numerics.heat_every}")
     if meta["bodies"]["has_list"] and scene.numerics.neighbour_skin == 0.0:
         raise CheckpointError("state.json bodies has_list is true but the scene keeps no Verlet list (neighbour_skin = 0)")
-
-
-# --------------------------------------------------------------------------- restoring
-def _restore(cls, meta: dict[str, Any], scene, arrays: dict[str, np.ndarray]):
-    """A Simulation rebuilt from its scene, then given the stored state."""
-    from huddle_env.colony.bodies import neighbour_pairs
-    from huddle_env.coupling import solid_fraction
-    from huddle_env.sim.simulation import check_positions
-
-    sim = cls.__new__(cls)
-    sim.scene = scene
-    sim.seed = meta["seed"]
-    sim._assemble()
-    for name in ("positions", "refreshed_at", "verlet_origin"):
-        if name in arrays and len(arrays[name]):
-            try:
-                check_positions(scene, arrays[name], name)
-            except ValueError as err:
-                raise CheckpointError(str(err)) from None
-    sim.rng = np.random.default_rng()
-    sim.rng.bit_generator.state = meta["rng"]
-    for name in _SIM_ARRAYS:
-        setattr(sim, name, arrays[name.lstrip("_")])
-    from huddle_env.colony.relocation import PUSHING, STAYING, WALKING
-
-    states = arrays["relocating"]
-    if not np.all(np.isin(states, (STAYING, WALKING, PUSHING))):
-        raise CheckpointError(f"relocating.npy: every entry must be {STAYING}, {WALKING} or {PUSHING} "
-                              "(staying, walking, pushing)")
-    sim.relocating = states.astype(np.int8)
-    s = meta["simulation"]
-    sim.time, sim.n_steps = s["time"], s["n_steps"]
-    sim.wind_refreshes, sim.wind_refreshes_skipped = s["wind_refreshes"], s["wind_refreshes_skipped"]
-    sim.inflow_speed, sim._inflow_changed = s["inflow_speed"], s["inflow_changed"]
-    sim._heat_count = s["heat_count"]
-    sim._recording = None
-    sim._density = None
-    solid_fraction(sim.grid, sim.positions, scene.penguins.body_radius, out=sim._chi, ramp_width=sim._ramp_width)
-    sim.wind = None
-    if meta["wind"] is not None:
-        w = meta["wind"]
-        try:
-            wind = sim._make_wind(arrays["wind_chi"])  # the mask the wind last saw (validated in [0, 1] there)
-            if sim.inflow_speed != scene.air.wind_speed:  # set_wind_speed since the start
-                wind.set_inflow("west", sim.inflow_speed)
-        except ValueError as err:
-            raise CheckpointError(f"wind: {err}") from None
-        for name in ("_force_u", "_force_v"):
-            want = getattr(wind, name).shape
-            if arrays["wind" + name].shape != want:
-                raise CheckpointError(f"wind{name}.npy: shape {arrays['wind' + name].shape}; the stored obstacle "
-                                      f"mask has {want[0]} penalised faces")
-        for name in _WIND_ARRAYS:
-            setattr(wind, name, arrays["wind" + name])
-        wind.time, wind._last_dt = w["time"], w["last_dt"]
-        wind._umax, wind._vmax, wind._initial_speed = w["umax"], w["vmax"], w["initial_speed"]
-        sim.wind = wind
-        sim._next_refresh = s["next_refresh"]
-        sim._refreshed_at = arrays["refreshed_at"]
-    heat, h = sim.heat, meta["heat"]
-    heat._T[...] = arrays["heat_temperature"]
-    heat.time, heat._released, heat._outflow, heat._vertical = h["time"], h["released"], h["outflow"], h["vertical"]
-    heat._content0, heat._floor, heat._floor_active = h["content0"], h["floor"], h["floor_active"]
-    heat.implicit_rounds = h["implicit_rounds"]
-    bodies = sim._bodies
-    bodies.neighbour_builds = meta["bodies"]["neighbour_builds"]
-    if meta["bodies"]["has_list"]:  # the pairs follow from the build positions: found again, not read
-        origin = arrays["verlet_origin"]
-        bodies._nl_i, bodies._nl_j = neighbour_pairs(origin, bodies.contact_distance + bodies.skin)
-        bodies._nl_origin = origin
-        bodies._has_list = True
-    return sim

@@ -25,7 +25,6 @@ steps. The fully coupled reference is one call away:
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -36,14 +35,15 @@ from huddle_env import analysis
 from huddle_env.colony import sph, thermal
 from huddle_env.flow.boundaries import Inflow, Outflow, Periodic, Wall
 from huddle_env.colony.bodies import BodyIntegrator
-from huddle_env.sim.checkpoint import CHECKPOINT_MAGIC, CHECKPOINT_VERSION, CheckpointError  # noqa: F401  (re-exported)
 from huddle_env.coupling import ramp_width_for_reach, ring_offset_cells, ring_offsets, ring_wind, solid_fraction
-from huddle_env.errors import check_finite
+from huddle_env.errors import CheckpointError, check_finite
 from huddle_env.flow.grid import Grid
 from huddle_env.flow.heat import HeatSolver, deposit_heat
-from huddle_env.colony.placement import initial_positions
+from huddle_env.colony.placement import check_positions, initial_positions
 from huddle_env.colony.relocation import relocation_directions
 from huddle_env.scene import NUMERICS_PRESETS, Scene
+from huddle_env.sim import checkpoint
+from huddle_env.sim.recording import Recording
 
 #: Overrides that turn any scene into the fully coupled reference (docs/model.md, "Coupling and time
 #: stepping"): the article's 0.25 m grid with the limited wind scheme, every field on the article's
@@ -51,55 +51,11 @@ from huddle_env.scene import NUMERICS_PRESETS, Scene
 REFERENCE_NUMERICS: dict[str, Any] = dict(NUMERICS_PRESETS["reference"])
 
 
-def check_positions(scene: Scene, x: np.ndarray, name: str = "positions") -> np.ndarray:
-    """``x``: (N, 2) float64 body centres, m, checked: the scene's N, finite, every body inside the
-    domain (the walls of the body integrator). Returns ``x``."""
-    d, p = scene.domain, scene.penguins
-    if x.shape != (p.n_penguins, 2):
-        raise ValueError(f"{name} must have shape ({p.n_penguins}, 2) (m); got {x.shape}")
-    if not np.all(np.isfinite(x)):
-        raise ValueError(f"{name} must be finite (m)")
-    r = p.body_radius
-    mx = max(r, d.open_boundary_margin)
-    if x[:, 0].min() < mx or x[:, 0].max() > d.length_x - mx or x[:, 1].min() < r or x[:, 1].max() > d.length_y - r:
-        raise ValueError(f"{name} must keep every body inside the domain and off its open boundaries: centres "
-                         f"within [{mx}, {d.length_x - mx}] x [{r}, {d.length_y - r}] m")
-    return x
-
-
 def boundaries_for(scene: Scene) -> dict:
     """The boundary specs of a scene: wind in from the west, out to the east, side walls per ``side_walls``."""
     side = {"slip": Wall(slip=True), "noslip": Wall(), "periodic": Periodic()}[scene.domain.side_walls]
     return {"west": Inflow(scene.air.wind_speed, temperature=scene.air.air_temperature),
             "east": Outflow(), "south": side, "north": side}
-
-
-@dataclass
-class Recording:
-    """Time series of metrics and snapshots kept by :meth:`Simulation.record`."""
-
-    every: float
-    next_time: float = 0.0
-    times: list = field(default_factory=list)
-    rows: list = field(default_factory=list)
-    positions: list = field(default_factory=list)
-    t_wc: list = field(default_factory=list)
-    heat_loss: list = field(default_factory=list)
-    wind_speed: list = field(default_factory=list)
-    air_temperature: list = field(default_factory=list)
-    snapshot_stride: int = 1
-
-    def save(self, path: str | Path) -> Path:
-        """Write everything to an ``.npz`` (metric columns as ``metric_<name>`` arrays)."""
-        path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        cols = sorted({k for row in self.rows for k, v in row.items() if np.isscalar(v)})
-        arrays = {f"metric_{k}": np.array([row.get(k, np.nan) for row in self.rows], dtype=float) for k in cols}
-        np.savez_compressed(path, times=np.array(self.times), positions=np.array(self.positions),
-                            t_wc=np.array(self.t_wc), heat_loss=np.array(self.heat_loss),
-                            wind_speed=np.array(self.wind_speed), air_temperature=np.array(self.air_temperature),
-                            **arrays)
-        return path
 
 
 class Simulation:
@@ -294,7 +250,7 @@ class Simulation:
         if self._density is None:
             if self.n_penguins <= sph.DIRECT_DENSITY_MAX_N:  # sph.density's compiled path, without its checks
                 self._density = np.empty(self.n_penguins)
-                sph._density_direct(np.ascontiguousarray(self.positions), np.ones(self.n_penguins),
+                sph.density_direct(np.ascontiguousarray(self.positions), np.ones(self.n_penguins),
                                     self.scene.behaviour.smoothing_length, self._density)
             else:
                 self._density = sph.density(self.positions, self.scene.behaviour.smoothing_length)
@@ -528,6 +484,82 @@ class Simulation:
         return self
 
     # ------------------------------------------------------------ checkpoint
+    #: per-penguin arrays that are state: attribute -> trailing shape
+    STATE_ARRAYS = {"positions": (2,), "velocities": (2,), "energy_lost": (), "distance_walked": (),
+                    "last_step_energy": (), "last_step_distance": (), "_heat_pending": (),
+                    "air_at_penguins": (), "wind_at_penguins": (2,), "exposure_wind_speed": (), "t_exp": (),
+                    "t_wc": (), "heat_loss": (), "_relocation_dir": (2,)}
+
+    def state_dict(self) -> dict[str, tuple[dict | None, dict[str, np.ndarray]]]:
+        """The whole state that evolves, by component: ``{"simulation", "heat", "wind", "bodies"}`` -> (JSON scalars,
+        arrays); the wind's is ``(None, {})`` in a calm scene. The scene, the seed and the random stream are the
+        caller's to store (:mod:`huddle_env.sim.checkpoint` does). What follows from the scene is not included."""
+        wind = self.wind
+        scalars = {"time": float(self.time), "n_steps": int(self.n_steps), "wind_refreshes": int(self.wind_refreshes),
+                   "wind_refreshes_skipped": int(self.wind_refreshes_skipped),
+                   "inflow_speed": float(self.inflow_speed), "inflow_changed": bool(self._inflow_changed),
+                   "heat_count": int(self._heat_count),
+                   "next_refresh": None if wind is None else float(self._next_refresh)}
+        arrays = {name.lstrip("_"): getattr(self, name) for name in self.STATE_ARRAYS}
+        arrays["relocating"] = self.relocating.astype(np.float64)  # STAYING / WALKING / PUSHING (colony.relocation)
+        if wind is not None:
+            arrays["refreshed_at"] = self._refreshed_at
+        return {"simulation": (scalars, arrays), "heat": self.heat.state_dict(),
+                "wind": (None, {}) if wind is None else wind.state_dict(), "bodies": self._bodies.state_dict()}
+
+    @classmethod
+    def from_state_dict(cls, scene: Scene, seed: int | None, rng_state: dict,
+                        state: dict[str, tuple[dict | None, dict[str, np.ndarray]]]) -> "Simulation":
+        """A simulation of ``scene`` given a :meth:`state_dict` (and the random generator's
+        ``bit_generator.state``, PCG64): rebuilt from the scene, then each component given its part. Values are
+        checked where a component needs them to be (positions inside the domain, relocation states, the wind's
+        forces against its mask): ValueError otherwise; the types and shapes are the caller's to check."""
+        from huddle_env.colony.relocation import PUSHING, STAYING, WALKING
+
+        sim = cls.__new__(cls)
+        sim.scene = scene
+        sim.seed = seed
+        sim._assemble()
+        scalars, arrays = state["simulation"]
+        for name in ("positions", "refreshed_at"):
+            if name in arrays:
+                check_positions(scene, arrays[name], name)
+        origin = state["bodies"][1]["verlet_origin"]
+        if len(origin):
+            check_positions(scene, origin, "verlet_origin")
+        sim.rng = np.random.default_rng()
+        sim.rng.bit_generator.state = rng_state
+        for name in cls.STATE_ARRAYS:
+            setattr(sim, name, arrays[name.lstrip("_")])
+        states = arrays["relocating"]
+        if not np.all(np.isin(states, (STAYING, WALKING, PUSHING))):
+            raise ValueError(f"relocating: every entry must be {STAYING}, {WALKING} or {PUSHING} "
+                             "(staying, walking, pushing)")
+        sim.relocating = states.astype(np.int8)
+        sim.time, sim.n_steps = scalars["time"], scalars["n_steps"]
+        sim.wind_refreshes, sim.wind_refreshes_skipped = scalars["wind_refreshes"], scalars["wind_refreshes_skipped"]
+        sim.inflow_speed, sim._inflow_changed = scalars["inflow_speed"], scalars["inflow_changed"]
+        sim._heat_count = scalars["heat_count"]
+        sim._recording = None
+        sim._density = None
+        solid_fraction(sim.grid, sim.positions, scene.penguins.body_radius, out=sim._chi, ramp_width=sim._ramp_width)
+        sim.wind = None
+        wind_scalars, wind_arrays = state["wind"]
+        if wind_scalars is not None:
+            try:
+                wind = sim._make_wind(wind_arrays["chi"])  # the mask the wind last saw (validated in [0, 1] there)
+                if sim.inflow_speed != scene.air.wind_speed:  # set_wind_speed since the start
+                    wind.set_inflow("west", sim.inflow_speed)
+            except ValueError as err:
+                raise ValueError(f"wind: {err}") from None
+            wind.load_state_dict(wind_scalars, wind_arrays)
+            sim.wind = wind
+            sim._next_refresh = scalars["next_refresh"]
+            sim._refreshed_at = arrays["refreshed_at"]
+        sim.heat.load_state_dict(*state["heat"])
+        sim._bodies.load_state_dict(*state["bodies"])
+        return sim
+
     def save(self, path: str | Path) -> Path:
         """Write a checkpoint: the whole state (fields, bodies, clocks, random stream) as data.
 
@@ -538,9 +570,7 @@ class Simulation:
         continues the run bit for bit. The file is replaced atomically: a failed save leaves the
         previous one intact.
         """
-        from huddle_env.sim.checkpoint import write
-
-        return write(self, path)
+        return checkpoint.write(self, path)
 
     @classmethod
     def load(cls, path: str | Path) -> "Simulation":
@@ -550,9 +580,7 @@ class Simulation:
         version (the pickle checkpoints of version 1 included), members missing or unexpected,
         arrays of the wrong dtype or shape, JSON of the wrong types or with unknown keys.
         """
-        from huddle_env.sim.checkpoint import read
-
-        return read(cls, path)
+        return checkpoint.read(cls, path)
 
     # --------------------------------------------------------------- metrics
     def tnz_fraction(self) -> float:

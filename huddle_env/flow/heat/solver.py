@@ -134,6 +134,23 @@ class HeatSolver:
                 "boundary_outflow": self._outflow, "vertical_loss": self._vertical,
                 "residual": residual}
 
+    def state_dict(self) -> tuple[dict, dict[str, np.ndarray]]:
+        """What evolves, as (JSON scalars, arrays): the clock, the heat budget's terms, the subnormal floor's
+        state, the last implicit step's rounds, and the temperature field."""
+        scalars = {"time": float(self.time), "released": float(self._released), "outflow": float(self._outflow),
+                   "vertical": float(self._vertical), "content0": float(self._content0),
+                   "floor": float(self._floor), "floor_active": bool(self._floor_active),
+                   "implicit_rounds": int(self.implicit_rounds)}
+        return scalars, {"temperature": self._T}
+
+    def load_state_dict(self, scalars: dict, arrays: dict[str, np.ndarray]) -> None:
+        """Restore what :meth:`state_dict` gave (values checked by the caller)."""
+        self._T[...] = arrays["temperature"]
+        self.time, self._released = scalars["time"], scalars["released"]
+        self._outflow, self._vertical = scalars["outflow"], scalars["vertical"]
+        self._content0, self._floor, self._floor_active = scalars["content0"], scalars["floor"], scalars["floor_active"]
+        self.implicit_rounds = scalars["implicit_rounds"]
+
     def reset(self, temperature: np.ndarray | None = None) -> None:
         """Back to ambient air (or the given field, (nx, ny) °C); clock and budget zeroed."""
         if temperature is None:

@@ -213,6 +213,32 @@ class WindSolver:
         """Solid fraction χ at cell centres, (nx, ny)."""
         return self._chi
 
+    #: the arrays that are state: padded faces and pressure, the obstacle mask the wind last saw, the last step's
+    #: forces on it, and the predictor's buffers (us, vs: they swap with the faces every step and entries of them
+    #: are read again before being rewritten). Heun's stage and the Poisson right-hand side are rewritten before
+    #: every read, so they are not state.
+    STATE_ARRAYS = ("up", "vp", "us", "vs", "pp", "chi", "force_u", "force_v")
+
+    def state_dict(self) -> tuple[dict, dict[str, np.ndarray]]:
+        """What evolves, as (JSON scalars, arrays): the clock, the last step, the speed extremes, and
+        :attr:`STATE_ARRAYS`."""
+        scalars = {"time": float(self.time), "last_dt": None if self._last_dt is None else float(self._last_dt),
+                   "umax": float(self._umax), "vmax": float(self._vmax), "initial_speed": float(self._initial_speed)}
+        return scalars, {name: getattr(self, "_" + name) for name in self.STATE_ARRAYS}
+
+    def load_state_dict(self, scalars: dict, arrays: dict[str, np.ndarray]) -> None:
+        """Restore what :meth:`state_dict` gave, onto a solver built round the same obstacle mask (values
+        checked by the caller; the forces must have one entry per penalised face: ValueError otherwise)."""
+        for name in ("force_u", "force_v"):
+            want = getattr(self, "_" + name).shape
+            if arrays[name].shape != want:
+                raise ValueError(f"wind_{name}: shape {arrays[name].shape}; the stored obstacle mask has "
+                                 f"{want[0]} penalised faces")
+        for name in self.STATE_ARRAYS:
+            setattr(self, "_" + name, arrays[name])
+        self.time, self._last_dt = scalars["time"], scalars["last_dt"]
+        self._umax, self._vmax, self._initial_speed = scalars["umax"], scalars["vmax"], scalars["initial_speed"]
+
     def set_solid(self, solid: np.ndarray | None) -> None:
         """Set the obstacle mask: solid fraction χ ∈ [0, 1] at cell centres, (nx, ny), or None (no solid)."""
         g = self.grid

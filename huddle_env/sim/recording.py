@@ -1,0 +1,36 @@
+"""A run's recording: metrics and snapshots at a fixed interval of simulated time (:meth:`Simulation.record`)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+
+@dataclass
+class Recording:
+    """Time series of metrics and snapshots kept by :meth:`Simulation.record`."""
+
+    every: float
+    next_time: float = 0.0
+    times: list = field(default_factory=list)
+    rows: list = field(default_factory=list)
+    positions: list = field(default_factory=list)
+    t_wc: list = field(default_factory=list)
+    heat_loss: list = field(default_factory=list)
+    wind_speed: list = field(default_factory=list)
+    air_temperature: list = field(default_factory=list)
+    snapshot_stride: int = 1
+
+    def save(self, path: str | Path) -> Path:
+        """Write everything to an ``.npz`` (metric columns as ``metric_<name>`` arrays)."""
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        cols = sorted({k for row in self.rows for k, v in row.items() if np.isscalar(v)})
+        arrays = {f"metric_{k}": np.array([row.get(k, np.nan) for row in self.rows], dtype=float) for k in cols}
+        np.savez_compressed(path, times=np.array(self.times), positions=np.array(self.positions),
+                            t_wc=np.array(self.t_wc), heat_loss=np.array(self.heat_loss),
+                            wind_speed=np.array(self.wind_speed), air_temperature=np.array(self.air_temperature),
+                            **arrays)
+        return path
