@@ -9,7 +9,13 @@ committed file it comes from::
 
 ``table=K`` takes the K-th Markdown table (1-based; ``table=-1`` the last) of a ``.md`` results file, ``rows=REGEX`` keeps the
 header and the rows whose first cell matches REGEX (quoted if it holds spaces: ``rows="^(a b|c)"``), ``cols=0,1,4`` keeps those columns;
-``render=NAME`` calls a renderer of this module on the file instead (for JSON or CSV sources).
+``render=NAME`` calls a renderer of this module on the file instead (for JSON or CSV sources, or tables that
+join several results files).
+
+The tables generated from the code, not from results (the scene's parameter table and the env's observation
+table), sit between their own markers (``<!-- scene-parameters:begin ... -->`` … ``<!-- scene-parameters:end -->``,
+``<!-- observation-table:begin -->`` … ``<!-- observation-table:end -->``) in any document; this script fills
+them too.
 
     python benchmarks/readme.py            # rewrite every block
     python benchmarks/readme.py --check    # exit 1 if a block differs from its source (the test does this)
@@ -148,7 +154,71 @@ def _nth_cell(path: Path, row: str, column: int, occurrence: int) -> str:
     return hits[occurrence - 1][column]
 
 
-RENDERERS: dict[str, Callable[[Path], str]] = {"rollout_summary": rollout_summary, "verification": verification}
+#: the numerics presets as the front page lists them: (preset, what it is for, row of convergence_2h.md's last
+#: table, the two_hour results file that times it on a quiet machine or None)
+PRESETS = (
+    ("converged (default)", "the article's 2 h; `Scene.paper()`, `huddle-rollout`", r"^`default`$", "0.25 m",
+     "two_hour.md"),
+    ("fast", "minutes-long runs, sweeps, the benchmarks that pin it", r"^`fast`$", "0.5 m", "two_hour_fast.md"),
+    ("training", "RL episodes; `Scene.training()`", r"^`training`$", "0.5 m", None),
+    ("accurate", "the article's stepping on the default grid (`huddle-rollout --full`)", r"^`accurate`$", "0.25 m",
+     None),
+)
+
+
+def presets(path: Path) -> str:
+    """One row per numerics preset: grid, use, 2-h wall time and error against the finest grid (``path``:
+    convergence_2h.md; the quiet-machine wall times from two_hour*.md beside it)."""
+    lines = _tables(path.read_text())[-1]
+    head = _cells(lines[0])
+    col = {name: i for i, name in enumerate(head)}
+    tnz = next(i for n, i in col.items() if "TNZ" in n)
+    dens = next(i for n, i in col.items() if "density" in n)
+    inner = next(i for n, i in col.items() if "interior" in n)
+    wall = next(i for n, i in col.items() if n.startswith("wall"))
+    grid = next(i for n, i in col.items() if n.startswith("grid"))
+    out = ["| preset | grid | use | 2-h wall, quiet machine (s) | 2-h wall, shared machine (s) | − finest: TNZ (points) "
+           "| / finest: density (%) | − finest: interior T_exp (°C) |",
+           "|---|---|---|---|---|---|---|---|"]
+    for name, use, row, spacing, quiet in PRESETS:
+        hits = [_cells(ln) for ln in lines[2:] if re.search(row, _cells(ln)[0]) and _cells(ln)[grid].startswith(spacing)]
+        if not hits:
+            raise ValueError(f"{path.relative_to(ROOT)}: no row {row!r} on {spacing} in its last table")
+        c = hits[0]
+        q = "–" if quiet is None else cell(path.parent / quiet, 1, "median", 1).strip("*")
+        out.append(f"| `{name}` | {spacing} | {use} | {q} | {c[wall]} | {c[tnz]} | {c[dens]} | {c[inner]} |")
+    return "\n".join(out)
+
+
+RENDERERS: dict[str, Callable[[Path], str]] = {"rollout_summary": rollout_summary, "verification": verification,
+                                               "presets": presets}
+
+
+def _generated() -> dict[str, tuple[str, str, Callable[[], str]]]:
+    """The tables generated from the code: name -> (begin marker, end marker, table)."""
+    from huddle_env import scene
+
+    try:
+        from huddle_env.envs import observations
+    except ImportError:  # the package's flat layout
+        from huddle_env import observations
+    return {"scene-parameters": (scene.README_BEGIN, scene.README_END, scene.parameter_table),
+            "observation-table": (observations.OBS_README_BEGIN, observations.OBS_README_END,
+                                  observations.observation_markdown)}
+
+
+def fill_generated(text: str) -> str:
+    """The document with every code-generated table rewritten between its markers."""
+    for begin, end, make in _generated().values():
+        start = 0
+        while (i := text.find(begin, start)) >= 0:
+            j = text.find(end, i)
+            if j < 0:
+                raise ValueError(f"{begin!r} has no {end!r}")
+            body = "\n" + make().strip() + "\n"
+            text = text[:i + len(begin)] + body + text[j:]
+            start = i + len(begin) + len(body) + len(end)
+    return text
 
 
 def render(spec: str) -> str:
@@ -182,7 +252,7 @@ def regenerate(text: str) -> str:
         return f"{m.group(1)}\n{render(m.group('spec'))}\n{CLOSE}"
 
     pattern = re.compile(r"(<!-- results: (?P<spec>[^>]*?) -->).*?" + re.escape(CLOSE), re.S)
-    return pattern.sub(fill, text)
+    return fill_generated(pattern.sub(fill, text))
 
 
 def documents() -> list[Path]:

@@ -40,7 +40,7 @@ def _citable() -> dict[str, Path]:
     """Committed files a section may cite, by file name: results, reference data and the package's modules."""
     names = {p.name: p for p in RESULTS.iterdir() if p.is_file() and p.suffix in (".md", ".csv", ".json", ".jsonl")}
     names.update({p.name: p for p in (readme.ROOT / "tests" / "data").glob("*") if p.is_file()})
-    names.update({p.name: p for p in (readme.ROOT / "huddle_env").glob("*.py")})
+    names.update({p.name: p for p in sorted((readme.ROOT / "huddle_env").rglob("*.py"))})  # any sub-package
     return names
 
 
@@ -94,6 +94,72 @@ def test_prose_quotes_only_numbers_its_cited_results_files_hold(path):
             if not _matches(token, unit, values):
                 stray.append(token + unit)
     assert not stray, f"{path.name}: numbers that no cited results file holds: {stray[:25]}"
+
+
+@pytest.mark.parametrize("path", readme.documents(), ids=lambda p: str(p.relative_to(readme.ROOT)))
+def test_tables_generated_from_the_code_equal_the_code(path):
+    """The scene's parameter table and the env's observation table, wherever a document carries their markers."""
+    text = path.read_text()
+    for name, (begin, end, make) in readme._generated().items():
+        for chunk in text.split(begin)[1:]:
+            assert end in chunk, f"{name}: {begin!r} without {end!r}"
+            assert chunk.split(end, 1)[0].strip() == make().strip(), f"{name}: run `python benchmarks/readme.py`"
+
+
+def test_the_parameter_and_observation_tables_have_a_home():
+    assert "scene-parameters:begin" in (readme.ROOT / "docs" / "parameters.md").read_text()
+    assert "observation-table:begin" in (readme.ROOT / "README.md").read_text()
+
+
+def test_readme_stays_a_front_page():
+    """The README opens with its two set-up commands and stays short: the rest lives in docs/."""
+    text = (readme.ROOT / "README.md").read_text()
+    first = re.search(r"```bash\n(.*?)```", text, re.S)
+    assert first and text.index(first.group(0)) < text.index("\n## ")
+    commands = [ln for ln in first.group(1).splitlines() if ln.strip()]
+    assert len(commands) == 2 and commands[0].endswith("huddle-rollout") and "pytest" in commands[1]
+    assert len(text.splitlines()) <= 250
+
+
+def _benchmark_index_rows() -> list[str]:
+    """The script named in the first cell of every row of benchmarks/README.md's index tables."""
+    text = (readme.ROOT / "benchmarks" / "README.md").read_text()
+    return re.findall(r"(?m)^\| \[?`([\w]+\.py)`", text)
+
+
+def test_every_benchmark_script_has_a_row_in_the_index():
+    scripts = {p.name for p in (readme.ROOT / "benchmarks").glob("*.py") if not p.name.startswith("_")}
+    rows = _benchmark_index_rows()
+    assert not scripts - set(rows), f"benchmarks/README.md: no row for {sorted(scripts - set(rows))}"
+    assert not set(rows) - scripts, f"benchmarks/README.md: rows for missing scripts {sorted(set(rows) - scripts)}"
+    assert len(rows) == len(set(rows)), "benchmarks/README.md: a script with two rows"
+
+
+def test_local_links_of_the_documents_resolve():
+    """Every relative link and image of README.md and docs/*.md names a committed file (and its anchor a heading)."""
+    bad = []
+    for path in readme.documents() + [readme.ROOT / "benchmarks" / "README.md"]:
+        text = re.sub(r"```.*?```", "", path.read_text(), flags=re.S)
+        for target in re.findall(r"\]\(([^)\s]+)\)", text):
+            if re.match(r"[a-z]+:", target):
+                continue
+            file, _, anchor = target.partition("#")
+            dest = (path.parent / file).resolve() if file else path
+            if not dest.exists():
+                bad.append(f"{path.name}: {target}")
+            elif anchor and dest.suffix == ".md" and anchor not in _anchors(dest.read_text()):
+                bad.append(f"{path.name}: {target} (no such heading)")
+    assert not bad, bad
+
+
+def _anchors(text: str) -> set[str]:
+    """GitHub's heading anchors of a Markdown text."""
+    text = re.sub(r"```.*?```", "", text, flags=re.S)
+    out = set()
+    for h in re.findall(r"(?m)^#+ (.+)$", text):
+        a = re.sub(r"[^\w\- ]", "", h.strip().lower()).replace(" ", "-")
+        out.add(a)
+    return out
 
 
 def test_renderer_errors_name_the_problem(tmp_path):
