@@ -142,12 +142,12 @@ def _policy_fn(name: str, env, seed: int, model_path: str | None):
     birds that follow the scene's built-in rule (relocation included, re-evaluated every coupling step
     by the simulation, as in a rollout); their action rows are the rule's b(T_wc) ê at the decision
     (what ``mean_drive`` and ``drive_toward_huddle`` count), not what moves them."""
-    from huddle_env.envs.observations import rule_action
+    from huddle_env.envs.observations import article_rule_action
 
     behaviour = env.scene.behaviour
     n = len(env.possible_agents)
     if name == "rule":
-        return (lambda obs: rule_action(obs, behaviour)), np.ones(n, dtype=bool)
+        return (lambda obs: article_rule_action(obs, behaviour)), np.ones(n, dtype=bool)
     if name == "still":
         return (lambda obs: np.zeros((obs.shape[0], 2), dtype=np.float32)), None
     if name == "random":
@@ -159,7 +159,7 @@ def _policy_fn(name: str, env, seed: int, model_path: str | None):
         learned = load_learned(model_path)
         if learned.mode == "focal":
             def focal(obs):
-                act = rule_action(obs, behaviour)
+                act = article_rule_action(obs, behaviour)
                 act[0] = learned(obs[:1])[0]
                 return act
             follow = np.ones(n, dtype=bool)
@@ -354,7 +354,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
                     help="model.zip (or its run folder) of agents.train; SB3 models are pickles inside a zip, "
                          "so load only models you trust")
     ap.add_argument("--policies", nargs="+", default=None, choices=list(POLICIES),
-                    help="policies to run (default: learned if --model, rule, random, still)")
+                    help="policies to run (default: learned if --model, rule, random, still); rule: the rule with relocation, the simulation's built-in rule (the article's b(T_wc) with cold edge birds walking round the huddle)")
     ap.add_argument("--scene", default="training", choices=["paper", "training"], help="scene preset")
     ap.add_argument("--penguins", type=int, default=None, help="number of penguins (default: the preset's)")
     ap.add_argument("--seeds", type=non_negative_int, nargs="+", default=[0, 1, 2],

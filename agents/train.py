@@ -7,7 +7,7 @@
 Modes:
 
 * ``shared`` (default): ONE policy shared by all penguins. Each penguin is a
-  sub-env of :class:`agents.vec_env.HuddleArrayVecEnv` (``num_envs = n_envs × N``;
+  sub-env of :class:`agents.vec_env.SB3HuddleVecEnv` (``num_envs = n_envs × N``;
   ``--workers k`` steps the ``n_envs`` episodes in k processes, same numbers);
   every bird acts on its own observation and is rewarded only for its own
   heat loss (parameter sharing, not a team reward).

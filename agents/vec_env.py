@@ -71,7 +71,7 @@ class _PerPenguinVecEnv(VecEnv):
         return [False for _ in self._env_indices(indices)]
 
 
-class HuddleVecEnv(_PerPenguinVecEnv):
+class SB3ParallelVecEnv(_PerPenguinVecEnv):
     """SB3 ``VecEnv`` with one sub-env per penguin of ``n_envs`` :class:`HuddleParallelEnv` instances.
 
     :param env_fns: callables, each returning a new :class:`HuddleParallelEnv`
@@ -89,7 +89,7 @@ class HuddleVecEnv(_PerPenguinVecEnv):
         for j, e in enumerate(self.envs):
             if len(e.possible_agents) != self.n_agents:
                 raise ValueError(f"env {j} has {len(e.possible_agents)} penguins; env 0 has {self.n_agents}: "
-                                 "all envs of one HuddleVecEnv need the same number")
+                                 "all envs of one SB3ParallelVecEnv need the same number")
         self.agents = list(first.possible_agents)
         obs_space = first.observation_space(self.agents[0])
         act_space = first.action_space(self.agents[0])
@@ -144,7 +144,7 @@ class HuddleVecEnv(_PerPenguinVecEnv):
                 infos_out[k] = info
             if done:
                 if env.agents:  # a partial end would break the one-policy-per-slot bookkeeping
-                    raise RuntimeError("HuddleVecEnv: some agents of one env ended while others live; "
+                    raise RuntimeError("SB3ParallelVecEnv: some agents of one env ended while others live; "
                                        "the huddle env ends all agents together")
                 for i in range(self.n_agents):
                     k = sl.start + i
@@ -179,8 +179,8 @@ class HuddleVecEnv(_PerPenguinVecEnv):
         return [env.render() for env in self.envs]
 
 
-class HuddleArrayVecEnv(_PerPenguinVecEnv):
-    """The same SB3 ``VecEnv`` as :class:`HuddleVecEnv` (sub-env ``k`` is penguin ``k % N`` of env
+class SB3HuddleVecEnv(_PerPenguinVecEnv):
+    """The same SB3 ``VecEnv`` as :class:`SB3ParallelVecEnv` (sub-env ``k`` is penguin ``k % N`` of env
     ``k // N``; the same seeding, auto-reset and infos, bit for bit), stepped through
     :class:`~huddle_env.envs.vector.HuddleVectorEnv`: array actions and observations, no per-agent dicts
     inside the step, and with ``num_workers > 1`` the envs split over worker processes.
@@ -215,7 +215,7 @@ class HuddleArrayVecEnv(_PerPenguinVecEnv):
     def reset(self) -> np.ndarray:
         seeds = [self._seeds[j * self.n_agents] for j in range(self.n_envs)]
         if any(self._options[j * self.n_agents] for j in range(self.n_envs)):
-            raise ValueError("HuddleArrayVecEnv: reset options are not supported (the huddle env takes none)")
+            raise ValueError("SB3HuddleVecEnv: reset options are not supported (the huddle env takes none)")
         obs, infos = self.vector.reset(seed=seeds)
         for b in range(self.n_envs):
             for i, info in enumerate(self._infos(infos, b)):
@@ -267,10 +267,10 @@ class HuddleArrayVecEnv(_PerPenguinVecEnv):
         return [None] * self.n_envs
 
 
-def make_huddle_vec_env(n_envs: int = 1, num_workers: int = 1, **env_kwargs: Any) -> HuddleArrayVecEnv:
+def make_huddle_vec_env(n_envs: int = 1, num_workers: int = 1, **env_kwargs: Any) -> SB3HuddleVecEnv:
     """``n_envs`` independent huddle episodes (keywords of :class:`HuddleParallelEnv`) as one SB3
-    ``VecEnv`` with one sub-env per penguin: :class:`HuddleArrayVecEnv` (the array path; the same
-    numbers as :class:`HuddleVecEnv` over the same envs), over ``num_workers`` processes."""
+    ``VecEnv`` with one sub-env per penguin: :class:`SB3HuddleVecEnv` (the array path; the same
+    numbers as :class:`SB3ParallelVecEnv` over the same envs), over ``num_workers`` processes."""
     if isinstance(n_envs, bool) or not isinstance(n_envs, (int, np.integer)) or n_envs < 1:
         raise ValueError(f"n_envs must be an integer >= 1; got {n_envs!r}")
-    return HuddleArrayVecEnv(int(n_envs), num_workers=num_workers, **env_kwargs)
+    return SB3HuddleVecEnv(int(n_envs), num_workers=num_workers, **env_kwargs)

@@ -31,7 +31,7 @@ from huddle_env.scene import NUMERICS_PRESETS
 
 EPILOG = """\
 run time:
-  The default (numerics "converged", grid 0.25 m, within the grid-convergence targets of 0.125 m
+  The default (numerics "default", grid 0.25 m, within the grid-convergence targets of 0.125 m
   over the 2 h: benchmarks/results/convergence_2h.md) simulates the 2 h in well under a minute on
   one core (benchmarks/results/two_hour.md); --numerics fast (0.5 m) in about half that. --full
   runs the article's stepping on the same grid (numerics "accurate": limited wind advection, the

@@ -52,7 +52,7 @@ FIELDS = ["model", "overrides", "n", "grid", "seed", "time_min", "tnz_fraction",
           "released_mj", "stored_mj", "outflow_mj", "excess_6m_kkm2", "wall_s"]
 RECORD_EVERY_MIN = 15
 #: models reported first, in this order; the rest follow by name
-MODEL_ORDER = ("default", "default_fine", "fast", "training", "accurate", "refit_k4e-4_ring2", "rule", "relocation")
+MODEL_ORDER = ("default", "default_fine", "fast", "quick", "accurate", "refit_k4e-4_ring2", "rule", "relocation")
 
 
 def parse_value(text: str):
@@ -275,9 +275,9 @@ TARGETS = {"last_tnz": 1.0, "last_interior": 0.5, "tnz": 2.0, "density": 5.0, "i
 #: the grids a default could run on, each compared with the finest grid run
 FAST_GRIDS = (0.5, 0.25)
 #: shortcut models (cheaper stepping on a grid, or a numerics preset) -> the model whose finest grid they are
-#: measured against: the presets ``fast``, ``training`` and ``accurate`` and ``default_fine`` (the fast preset's
-#: stepping, on the finest grid) against ``default`` (the scene defaults: numerics="converged" on each grid)
-SHORTCUTS = {"relocation_quick": "relocation", "default": "default", "fast": "default", "training": "default",
+#: measured against: the presets ``fast``, ``quick`` and ``accurate`` and ``default_fine`` (the fast preset's
+#: stepping, on the finest grid) against ``default`` (the scene defaults: numerics="default" on each grid)
+SHORTCUTS = {"relocation_quick": "relocation", "default": "default", "fast": "default", "quick": "default",
              "accurate": "default", "default_fine": "default"}
 
 

@@ -4,17 +4,17 @@
     python benchmarks/env_throughput.py --repeats 5 --steps 60
 
 Configurations (the training scene: 30 penguins, 40 m × 20 m at Δ = 0.5 m, decision interval 5 s, with its
-default ``numerics="training"`` and, for comparison, ``numerics="fast"``; the paper scene: 200 penguins,
+default ``numerics="quick"`` and, for comparison, ``numerics="fast"``; the paper scene: 200 penguins,
 100 m × 50 m), each with two policies:
 
-* ``rule`` — the article's rule from each bird's observation (``observations.rule_action``, evaluated in the
+* ``rule`` — the article's rule from each bird's observation (``observations.article_rule_action``, evaluated in the
   timed loop: a policy's own cost);
 * ``random`` — uniform random drives (drawn before timing): every bird moves, every wind refresh fires.
 
 * ``parallel`` — :class:`HuddleParallelEnv` through its PettingZoo dict API;
 * ``vector B=k`` — :class:`HuddleVectorEnv` with ``k`` episodes in this process (array API);
 * ``vector B=k, W=2`` — the same over 2 worker processes (both cores);
-* ``sb3 B=k, W=2`` — :class:`agents.vec_env.HuddleArrayVecEnv`, what PPO steps (per-agent info dicts included);
+* ``sb3 B=k, W=2`` — :class:`agents.vec_env.SB3HuddleVecEnv`, what PPO steps (per-agent info dicts included);
 * ``ppo B=k, W=2`` — Stable-Baselines3 PPO learning on that env as ``agents.train`` builds it (its running
   normaliser, PPO's shared-mode defaults: 64 steps per sub-env a rollout, 10 epochs of 4 minibatches, two
   tanh layers of 64, one torch thread): one untimed rollout and update, then ``--ppo-rollouts`` timed, updates
@@ -78,7 +78,7 @@ POLICIES = ("rule", "random")
 
 def one(spec: dict) -> dict:
     """Child process: build, warm up, time ``steps`` decisions of the policy."""
-    from huddle_env.envs.observations import rule_action
+    from huddle_env.envs.observations import article_rule_action
 
     kind, scene, n, b, w, steps, policy = (spec[k] for k in ("kind", "scene", "n", "b", "w", "steps", "policy"))
     kw = dict(scene=scene, n_penguins=n, decision_interval=5.0, max_cycles=10 ** 6)
@@ -95,7 +95,7 @@ def one(spec: dict) -> dict:
 
         def step(k):
             if policy == "rule":
-                act = rule_action(np.stack([state["obs"][a] for a in names]), env.scene.behaviour)
+                act = article_rule_action(np.stack([state["obs"][a] for a in names]), env.scene.behaviour)
             else:
                 act = rand[k]
             state["obs"] = env.step({a: act[i] for i, a in enumerate(names)})[0]
@@ -108,19 +108,19 @@ def one(spec: dict) -> dict:
         state = {"obs": env.reset(seed=0)[0]}
 
         def step(k):
-            act = (rule_action(state["obs"].reshape(-1, 10), behaviour) if policy == "rule" else rand[k]).reshape(b, n, 2)
+            act = (article_rule_action(state["obs"].reshape(-1, 10), behaviour) if policy == "rule" else rand[k]).reshape(b, n, 2)
             state["obs"] = env.step(act)[0]
         close = env.close
     else:
-        from agents.vec_env import HuddleArrayVecEnv
+        from agents.vec_env import SB3HuddleVecEnv
 
-        env = HuddleArrayVecEnv(b, num_workers=w, **kw)
+        env = SB3HuddleVecEnv(b, num_workers=w, **kw)
         behaviour = env.vector.scene.behaviour
         env.seed(0)
         state = {"obs": env.reset()}
 
         def step(k):
-            env.step_async(rule_action(state["obs"], behaviour) if policy == "rule" else rand[k])
+            env.step_async(article_rule_action(state["obs"], behaviour) if policy == "rule" else rand[k])
             state["obs"] = env.step_wait()[0]
         close = env.close
     for k in range(WARM):
@@ -211,7 +211,7 @@ def breakdown(steps: int, policy: str, numerics: str | None) -> dict:
     from huddle_env.sim import simulation
     from huddle_env.colony.bodies import BodyIntegrator
     from huddle_env.flow.heat import HeatSolver
-    from huddle_env.envs.observations import rule_action
+    from huddle_env.envs.observations import article_rule_action
     from huddle_env.envs.parallel import HuddleParallelEnv
     from huddle_env.flow.wind import WindSolver
 
@@ -234,14 +234,14 @@ def breakdown(steps: int, policy: str, numerics: str | None) -> dict:
     acts = rng.uniform(-1, 1, (steps + WARM, 30, 2)).astype(np.float32)
     b = env.scene.behaviour
     for k in range(WARM):
-        obs = env.step_arrays(rule_action(obs, b) if policy == "rule" else acts[k])[0]
+        obs = env.step_arrays(article_rule_action(obs, b) if policy == "rule" else acts[k])[0]
     refreshes, skipped = env.sim.wind_refreshes, env.sim.wind_refreshes_skipped
     spent.clear()
     outer.clear()
     total = 0.0
     rest = slow = 0
     for k in range(steps):
-        act = rule_action(obs, b) if policy == "rule" else acts[WARM + k]  # the policy is not timed here
+        act = article_rule_action(obs, b) if policy == "rule" else acts[WARM + k]  # the policy is not timed here
         t0 = CPU()
         obs = env.step_arrays(act)[0]
         total += CPU() - t0
@@ -276,7 +276,7 @@ BREAKDOWNS = [("rule", None), ("random", None), ("rule", "fast"), ("random", "fa
 
 
 def _numerics_name(scene: str, numerics: str | None) -> str:
-    return numerics or ("training" if scene == "training" else "converged")
+    return numerics or ("quick" if scene == "training" else "default")
 
 
 def main(argv: list[str] | None = None) -> None:

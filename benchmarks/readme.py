@@ -157,10 +157,10 @@ def _nth_cell(path: Path, row: str, column: int, occurrence: int) -> str:
 #: the numerics presets as the front page lists them: (preset, what it is for, row of convergence_2h.md's last
 #: table, the two_hour results file that times it on a quiet machine or None)
 PRESETS = (
-    ("converged (default)", "the article's 2 h; `Scene.paper()`, `huddle-rollout`", r"^`default`$", "0.25 m",
+    ("default", "the article's 2 h; `Scene.paper()`, `huddle-rollout`", r"^`default`$", "0.25 m",
      "two_hour.md"),
     ("fast", "minutes-long runs, sweeps, the benchmarks that pin it", r"^`fast`$", "0.5 m", "two_hour_fast.md"),
-    ("training", "RL episodes; `Scene.training()`", r"^`training`$", "0.5 m", None),
+    ("quick", "RL episodes; `Scene.training()`", r"^`quick`$", "0.5 m", None),
     ("accurate", "the article's stepping on the default grid (`huddle-rollout --full`)", r"^`accurate`$", "0.25 m",
      None),
 )

@@ -7,7 +7,7 @@ Every configuration runs whole training episodes (``Scene.training``: 30 birds, 
 decisions every 5 s through :class:`HuddleParallelEnv`'s array API) from the same seeds under two
 policies:
 
-* **rule** — the article's rule b(T_wc) ê from each bird's observation (``observations.rule_action``);
+* **rule** — the article's rule b(T_wc) ê from each bird's observation (``observations.article_rule_action``);
 * **random** — uniform random drives in [−1, 1]², one sequence per seed, the same in every
   configuration (a moving policy: every scheduled wind refresh fires).
 
@@ -74,8 +74,8 @@ CONFIGS: dict[str, tuple[str, dict]] = {
     "fast_r60": ("fast, wind every 60 s", {"numerics": "fast", "wind_refresh_interval": 60.0}),
     "fast_h20_s05": ("fast, heat every 20 s, 0.5 s settle", {"numerics": "fast", "heat_every": 20, "wind_settle_time": 0.5}),
     "d1": ("fast on Δ = 1 m", {"numerics": "fast", "grid_spacing": 1.0}),
-    "training": ("numerics='training' (Scene.training's default): fast with heat every 20 s, 0.5 s settle, χ skip 3 %",
-                 {"numerics": "training"}),
+    "quick": ("numerics='quick' (Scene.training's default): fast with heat every 20 s, 0.5 s settle, χ skip 3 %",
+                 {"numerics": "quick"}),
 }
 POLICIES = ("rule", "random")
 N_PENGUINS = 30
@@ -97,7 +97,7 @@ def felt_wind_after_refresh(sim, keep_solid: bool = False) -> np.ndarray:
 
 def episode(name: str, policy: str, seed: int, audit: bool) -> dict:
     from huddle_env import analysis as M
-    from huddle_env.envs.observations import OBS_DENSITY, rule_action
+    from huddle_env.envs.observations import OBS_DENSITY, article_rule_action
     from huddle_env.envs.parallel import HuddleParallelEnv
 
     kw = CONFIGS[name][1]
@@ -110,7 +110,7 @@ def episode(name: str, policy: str, seed: int, audit: bool) -> dict:
     energy = np.zeros(N_PENGUINS)
     t_audit = 0.0
     for k in range(env.max_cycles):
-        act = rule_action(obs, b) if policy == "rule" else acts[k]
+        act = article_rule_action(obs, b) if policy == "rule" else acts[k]
         skipped = sim.wind_refreshes_skipped
         obs, _, _, e, _ = env.step_arrays(act)
         energy += e

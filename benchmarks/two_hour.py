@@ -81,7 +81,7 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--penguins", type=int, default=200)
     ap.add_argument("--minutes", type=float, default=120.0)
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--numerics", default="converged", choices=list(NUMERICS_PRESETS))
+    ap.add_argument("--numerics", default="default", choices=list(NUMERICS_PRESETS))
     ap.add_argument("--set", nargs="*", default=[], metavar="FIELD=VALUE", help="scene overrides (JSON values)")
     ap.add_argument("--tag", default="", help="suffix of the output file names")
     ap.add_argument("--child", default=None, help=argparse.SUPPRESS)

@@ -109,7 +109,7 @@ class Domain(_Section):
     section: ClassVar[str] = "domain"
     length_x: float = _p(100.0, "m", "article", "domain length along the wind", "positive")
     length_y: float = _p(50.0, "m", "article", "domain width across the wind", "positive")
-    grid_spacing: float = _p(0.25, "m", "numerics", "grid spacing Δ of the wind and temperature grids: the article's 0.25 m (a penguin's size), where the 2-h outcome is within its targets of Δ = 0.125 m (benchmarks/results/convergence_2h.md); 0.5 m in numerics='fast' and 'training'", "positive")
+    grid_spacing: float = _p(0.25, "m", "numerics", "grid spacing Δ of the wind and temperature grids: the article's 0.25 m (a penguin's size), where the 2-h outcome is within its targets of Δ = 0.125 m (benchmarks/results/convergence_2h.md); 0.5 m in numerics='fast' and 'quick'", "positive")
     side_walls: str = _p("slip", "-", "assumption", "south/north boundaries: free-slip walls, no-slip walls or periodic",
                          ("slip", "noslip", "periodic"))
     open_boundary_margin: float = _p(2.0, "m", "numerics", "the birds' centres stay at least this far from the inflow (west) and outflow (east) boundaries, where the wind is prescribed: a bird standing on the inflow blocks the prescribed flow, and with periodic sides the wind solver blew up there (|v| = 157 m/s at the inflow corner, birds at x = 0.25 m, a training episode of the selfish experiment; tests/test_simulation.py); never below the body radius", "nonneg")
@@ -219,16 +219,16 @@ class Numerics(_Section):
     neighbour_skin: float = _p(0.3, "m", "numerics", "Verlet skin: the contact/overlap neighbour list (radius contact_distance + skin) is reused until a bird has moved skin/2; 0 = search every sub-step (same result, benchmarks/results/runtime_vs_error.md)", "nonneg")
     wind_refresh_interval: float = _p(30.0, "s", "article", "re-solve the wind with the new obstacle mask every this many s; 0 = every coupling step (reference)", "nonneg")
     wind_refresh_tolerance: float = _p(0.05, "m", "numerics", "a scheduled wind refresh is skipped while no penguin has moved more than this since the last one (nothing the wind sees changed); 0 = always refresh", "nonneg")
-    wind_refresh_solid_tolerance: float = _p(0.03, "-", "numerics", "a scheduled wind refresh is also skipped while the solid fraction χ the wind sees has changed by no more than this fraction of it since the last refresh, Σ|χ − χ_last| / Σ χ_last (Simulation.solid_change), though some bird moved more than wind_refresh_tolerance; 0 = off (the displacement test alone; numerics='fast' and the article presets). 0.03 (the default and numerics='training'): on the training scene under the rule it skipped 5 refreshes the displacement test would have done in 3 episodes (of ~60 each), the felt wind at such a skip within 0.268 m/s RMS of a forced refresh, where a refresh with the bodies unmoved changes it by up to 0.201 (an unsteady wake advanced); under random drives it never fires (benchmarks/results/training_numerics.md)", "nonneg")
-    wind_settle_time: float = _p(0.5, "s", "numerics", "simulated time the wind is advanced at each refresh (between refreshes it is frozen): 1.5 s leaves 0.06–0.08 m/s RMS error in the felt wind against a 12 s settle, the wake's own unsteadiness between 3 and 12 s (0.05–0.07); 3 s (article presets) 0.05–0.07, no refresh 0.3 (docs/calibration.md); 0.5 s (the default and numerics='training': benchmarks/results/training_numerics.md, convergence_2h.md); 1.5 s in numerics='fast'", "nonneg")
+    wind_refresh_solid_tolerance: float = _p(0.03, "-", "numerics", "a scheduled wind refresh is also skipped while the solid fraction χ the wind sees has changed by no more than this fraction of it since the last refresh, Σ|χ − χ_last| / Σ χ_last (Simulation.solid_change), though some bird moved more than wind_refresh_tolerance; 0 = off (the displacement test alone; numerics='fast' and the article presets). 0.03 (the default and numerics='quick'): on the training scene under the rule it skipped 5 refreshes the displacement test would have done in 3 episodes (of ~60 each), the felt wind at such a skip within 0.268 m/s RMS of a forced refresh, where a refresh with the bodies unmoved changes it by up to 0.201 (an unsteady wake advanced); under random drives it never fires (benchmarks/results/training_numerics.md)", "nonneg")
+    wind_settle_time: float = _p(0.5, "s", "numerics", "simulated time the wind is advanced at each refresh (between refreshes it is frozen): 1.5 s leaves 0.06–0.08 m/s RMS error in the felt wind against a 12 s settle, the wake's own unsteadiness between 3 and 12 s (0.05–0.07); 3 s (article presets) 0.05–0.07, no refresh 0.3 (docs/calibration.md); 0.5 s (the default and numerics='quick': benchmarks/results/training_numerics.md, convergence_2h.md); 1.5 s in numerics='fast'", "nonneg")
     wind_settle_passes: int = _p(3, "-", "numerics", "penalise/project passes at fixed time after each refresh's settle (WindSolver.settle): the wind at cfl 0.9 leaks 3.4-4.5x the cfl-0.5 flow through a formed huddle, whatever the settle length (12-24 s of marching keep it); each pass cuts it by 0.60-0.65 at N = 100, 200 and 800 alike. Flow round the centre (2/3/6 m, N = 100/200/800, 1e-4 m/s, benchmarks/results/wind_leak.md): none 8.4/3.9/2.1, 2 passes 2.7/1.4/0.9, 3 passes 1.6/0.9/0.6, cfl-0.5 marching 2.4/1.3/0.7; 2-h TNZ and interior T_exp with 3 passes at N = 100: 0.67, -1.7 °C (benchmarks/results/paper_reproduction.md, docs/calibration.md); ~0.6-0.9 ms a pass; 0 in the article presets", "int>=0")
     wind_spinup_time: float = _p(20.0, "s", "numerics", "wind advanced before t = 0: one flow-through time of the paper domain leaves 0.013–0.015 m/s RMS in the felt wind against an 80 s spin-up (40 s: 0.003–0.007; docs/calibration.md)", "nonneg")
     projection_iterations: int = _p(1, "-", "numerics", "penalise/project passes per wind step; 1 suffices with the incremental projection (leak table in benchmarks/results/wind_convergence.md)", "int>=1")
     wind_advection: str = _p("hybrid", "-", "numerics", "momentum advection of the wind: hybrid (central/donor cell; the fast preset) or limited (TVD MUSCL + Heun, ~8x the cost per simulated s, 11x less numerical viscosity: numerics='accurate' / 'reference'); benchmarks/results/wind_advection.md, runtime_vs_error.md", ("limited", "hybrid"))
     wind_cfl: float = _p(0.9, "-", "numerics", "safety factor on the wind scheme's monotonicity step bound (benchmarks/results/wind_step.md); 0.9 and 0.5 give the same felt wind to 0.003 m/s RMS after a refresh (docs/calibration.md); 0.5 in the article presets", "fraction")
     heat_cfl: float = _p(0.9, "-", "numerics", "CFL safety factor of the temperature's adaptive steps", "fraction")
-    heat_every: int = _p(20, "-", "numerics", "the air temperature is advanced once every this many coupling steps, with the heat the penguins lost over them (energy exact); 1 = every step (article, reference). The implicit step is stable for any length; 20 (the default and numerics='training': benchmarks/results/training_numerics.md, convergence_2h.md); 5 (a 5 s step, one per RL decision) in numerics='fast' (benchmarks/results/runtime_vs_error*.md)", "int>=1")
-    heat_tolerance: float = _p(1e-3, "K", "numerics", "implicit temperature step: Gauss–Seidel stops when a round changes no cell by more than this (the flux update keeps the budget exact whatever it is); 1e-3 K (the default) at the 20 s step of the paper scene: benchmarks/results/heat_tolerance.md gives the rounds, the error of one step and the error built up over 2 h against 1e-8 K; 1e-5 K in numerics='fast' and 'training', 1e-8 in the article presets", "positive")
+    heat_every: int = _p(20, "-", "numerics", "the air temperature is advanced once every this many coupling steps, with the heat the penguins lost over them (energy exact); 1 = every step (article, reference). The implicit step is stable for any length; 20 (the default and numerics='quick': benchmarks/results/training_numerics.md, convergence_2h.md); 5 (a 5 s step, one per RL decision) in numerics='fast' (benchmarks/results/runtime_vs_error*.md)", "int>=1")
+    heat_tolerance: float = _p(1e-3, "K", "numerics", "implicit temperature step: Gauss–Seidel stops when a round changes no cell by more than this (the flux update keeps the budget exact whatever it is); 1e-3 K (the default) at the 20 s step of the paper scene: benchmarks/results/heat_tolerance.md gives the rounds, the error of one step and the error built up over 2 h against 1e-8 K; 1e-5 K in numerics='fast' and 'quick', 1e-8 in the article presets", "positive")
     heat_advection: str = _p("implicit", "-", "numerics", "air-temperature scheme: implicit (backward-Euler donor cell, any step), limited (TVD + SSP-RK2), limited_lw, upwind (explicit, CFL-limited)", ("implicit", "limited", "limited_lw", "upwind"))
     duration: float = _p(7200.0, "s", "article", "episode length (article: 2 h)", "positive")
 
@@ -238,12 +238,12 @@ class Numerics(_Section):
             raise ValueError(f"body_dt ({self.body_dt} s) must be <= coupling_dt ({self.coupling_dt} s)")
 
 
-#: Numerical presets (grid and time steps; the model is the same). ``converged`` is the field defaults:
+#: Numerical presets (grid and time steps; the model is the same). ``default`` is the field defaults:
 #: Δ = 0.25 m with the air temperature advanced every 20 s (to 1e-3 K), a 0.5 s wind settle and the χ refresh
 #: skip at 3 %, whose 2-h outcome on the paper scene is within its targets of Δ = 0.125 m
 #: (benchmarks/results/convergence_2h.md, *Against the targets*); ``fast`` is Δ = 0.5 m with a 5 s heat step,
 #: the Pareto choice of benchmarks/results/runtime_vs_error.md over minutes but 4 TNZ points and 1.5 °C off the
-#: finest grid over 2 h; ``training``, Scene.training's default, is fast with the air temperature advanced every
+#: finest grid over 2 h; ``quick``, Scene.training's default, is fast with the air temperature advanced every
 #: 20 s, a 0.5 s wind settle and the χ skip at 3 %: within the error targets against numerics='accurate' on the
 #: training scene under the rule and random drives (heat loss per bird +1.6 / -0.5 % against fast's +1.1 /
 #: -0.5 %), at 1.4-1.9x the fast preset's speed there (benchmarks/results/training_numerics.md; Δ = 1 m failed:
@@ -257,7 +257,7 @@ _ARTICLE_STEPPING: dict[str, Any] = {"heat_every": 1, "heat_tolerance": 1e-8, "w
 _FAST: dict[str, Any] = {"grid_spacing": 0.5, "heat_every": 5, "heat_tolerance": 1e-5, "wind_settle_time": 1.5,
                          "wind_refresh_solid_tolerance": 0.0}
 NUMERICS_PRESETS: dict[str, dict[str, Any]] = {
-    "converged": {},  # the field defaults: filled in below with every field another preset sets
+    "default": {},  # the field defaults: filled in below with every field another preset sets
     "fast": dict(_FAST),
     "accurate": {"grid_spacing": 0.25, "wind_advection": "limited", "coupling_dt": 0.5, "body_dt": 0.1,
                  "wind_refresh_interval": 30.0, **_ARTICLE_STEPPING},
@@ -265,14 +265,14 @@ NUMERICS_PRESETS: dict[str, dict[str, Any]] = {
                 "wind_refresh_interval": 30.0, **_ARTICLE_STEPPING},
     "reference": {"grid_spacing": 0.25, "wind_advection": "limited", "coupling_dt": 0.02, "body_dt": 0.02,
                   "wind_refresh_interval": 0.0, "neighbour_skin": 0.0, **_ARTICLE_STEPPING},
-    "training": {**_FAST, "heat_every": 20, "wind_settle_time": 0.5, "wind_refresh_solid_tolerance": 0.03},
+    "quick": {**_FAST, "heat_every": 20, "wind_settle_time": 0.5, "wind_refresh_solid_tolerance": 0.03},
 }
 
 SECTIONS = (("domain", Domain), ("air", Air), ("penguins", Penguins), ("behaviour", Behaviour), ("numerics", Numerics))
 
-# "converged" names the field default of every field another preset sets, so that applying it undoes them
-# (Scene.training(numerics="converged"), or .replace(numerics="converged") on a scene built with another preset)
-NUMERICS_PRESETS["converged"] = {k: next(f.default for _, cls in SECTIONS for f in dataclasses.fields(cls)
+# "default" names the field default of every field another preset sets, so that applying it undoes them
+# (Scene.training(numerics="default"), or .replace(numerics="default") on a scene built with another preset)
+NUMERICS_PRESETS["default"] = {k: next(f.default for _, cls in SECTIONS for f in dataclasses.fields(cls)
                                          if f.name == k)
                                  for k in dict.fromkeys(k for v in NUMERICS_PRESETS.values() for k in v)}
 _FIELD_SECTION = {f.name: name for name, cls in SECTIONS for f in dataclasses.fields(cls)}
@@ -327,7 +327,7 @@ class Scene:
     def replace(self, **overrides: Any) -> "Scene":
         """A copy with fields replaced by name; unknown names raise ``ValueError``.
 
-        ``numerics="converged" | "fast" | "training" | "accurate" | "article" | "reference"`` applies a preset of
+        ``numerics="default" | "fast" | "quick" | "accurate" | "article" | "reference"`` applies a preset of
         :data:`NUMERICS_PRESETS` first; fields named beside it win.
         """
         per_section: dict[str, dict[str, Any]] = {}
@@ -335,9 +335,9 @@ class Scene:
         if preset is not None:
             if not isinstance(preset, str) or preset not in NUMERICS_PRESETS:
                 raise ValueError(f"numerics: {preset!r} is not a preset; choose one of {tuple(NUMERICS_PRESETS)}")
-            # every field some preset sets starts from its default (NUMERICS_PRESETS["converged"]), so that a preset
+            # every field some preset sets starts from its default (NUMERICS_PRESETS["default"]), so that a preset
             # applied over another (Scene.training(numerics="accurate")) leaves none of the other's fields behind
-            overrides = {**NUMERICS_PRESETS["converged"], **NUMERICS_PRESETS[preset], **overrides}
+            overrides = {**NUMERICS_PRESETS["default"], **NUMERICS_PRESETS[preset], **overrides}
         name = overrides.pop("name", self.name)
         for key, value in overrides.items():
             if key not in _FIELD_SECTION:
@@ -364,17 +364,17 @@ class Scene:
     @classmethod
     def paper(cls, n_penguins: int = 200, **overrides: Any) -> "Scene":
         """The article's scene: 100 m × 50 m, 2 h, N = 100 / 200 / 800; the default numerics (Δ = 0.25 m,
-        hybrid wind, ``numerics="converged"``) unless another preset is named (``"fast"``: Δ = 0.5 m;
+        hybrid wind, ``numerics="default"``) unless another preset is named (``"fast"``: Δ = 0.5 m;
         ``"accurate"``, ``"reference"``: the article's stepping)."""
         return cls(name="paper").replace(n_penguins=n_penguins, **overrides)
 
     @classmethod
     def training(cls, n_penguins: int = 30, **overrides: Any) -> "Scene":
-        """A small, fast scene for learning: 40 m × 20 m, 30 min, with ``numerics="training"`` unless the
-        caller names another preset (``numerics="converged"``: the paper scene's defaults, Δ = 0.25 m)."""
+        """A small, fast scene for learning: 40 m × 20 m, 30 min, with ``numerics="quick"`` unless the
+        caller names another preset (``numerics="default"``: the paper scene's defaults, Δ = 0.25 m)."""
         base = dict(length_x=40.0, length_y=20.0, placement_region=(8.0, 26.0, 4.0, 16.0),
                     duration=1800.0, wind_spinup_time=16.0, n_penguins=n_penguins)
-        overrides = {"numerics": "training", **overrides}
+        overrides = {"numerics": "quick", **overrides}
         return cls(name="training").replace(**base).replace(**overrides)  # a numerics preset may set the grid
 
     @classmethod
@@ -408,26 +408,5 @@ def parameter_table() -> str:
     return "\n".join(rows)
 
 
-README_BEGIN = "<!-- scene-parameters:begin (generated by `python -m huddle_env.scene --readme`) -->"
+README_BEGIN = "<!-- scene-parameters:begin (generated by `python benchmarks/readme.py`) -->"
 README_END = "<!-- scene-parameters:end -->"
-#: the files that carry the generated parameter table between the markers (relative to the repository)
-TABLE_FILES = ("docs/model.md", "README.md")
-
-
-def update_readme(path: str = "README.md") -> bool:
-    """Rewrite the parameter table between the markers of a file; returns True if it changed."""
-    from huddle_env.tools.readme import replace_between
-
-    return replace_between(path, README_BEGIN, README_END, parameter_table())
-
-
-if __name__ == "__main__":  # pragma: no cover
-    import sys
-    from pathlib import Path
-
-    if "--readme" in sys.argv:
-        for name in TABLE_FILES:
-            if Path(name).exists() and README_BEGIN in Path(name).read_text():
-                print(f"{name} updated" if update_readme(name) else f"{name} already up to date")
-    else:
-        print(parameter_table())

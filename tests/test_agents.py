@@ -14,7 +14,7 @@ pytest.importorskip("torch")
 
 from agents import evaluate as ev  # noqa: E402
 from agents import train as tr  # noqa: E402
-from agents.vec_env import HuddleArrayVecEnv, HuddleVecEnv, make_huddle_vec_env  # noqa: E402
+from agents.vec_env import SB3HuddleVecEnv, SB3ParallelVecEnv, make_huddle_vec_env  # noqa: E402
 from huddle_env.envs.parallel import HuddleParallelEnv  # noqa: E402
 
 from .conftest import TINY_ENV  # noqa: E402
@@ -81,9 +81,9 @@ def test_vec_env_attributes_and_errors():
         make_huddle_vec_env(0, **TINY_ENV)
     with pytest.raises(ValueError, match="same env instance"):
         env = HuddleParallelEnv(**TINY_ENV)
-        HuddleVecEnv([lambda: env, lambda: env])
+        SB3ParallelVecEnv([lambda: env, lambda: env])
     with pytest.raises(ValueError, match="penguins"):
-        HuddleVecEnv([lambda: HuddleParallelEnv(**TINY_ENV), lambda: HuddleParallelEnv(**{**TINY_ENV, "n_penguins": 3})])
+        SB3ParallelVecEnv([lambda: HuddleParallelEnv(**TINY_ENV), lambda: HuddleParallelEnv(**{**TINY_ENV, "n_penguins": 3})])
 
 
 def _trajectory(seed: int, steps: int = 8) -> np.ndarray:
@@ -119,8 +119,8 @@ def _sb3_run(venv, steps: int = 8):
 
 @pytest.mark.parametrize("workers", [1, 2])
 def test_array_adapter_is_the_dict_adapter_bit_for_bit(workers):
-    ref, ref_infos = _sb3_run(HuddleVecEnv([lambda: HuddleParallelEnv(**TINY_ENV) for _ in range(2)]))
-    got, got_infos = _sb3_run(HuddleArrayVecEnv(2, num_workers=workers, **TINY_ENV))
+    ref, ref_infos = _sb3_run(SB3ParallelVecEnv([lambda: HuddleParallelEnv(**TINY_ENV) for _ in range(2)]))
+    got, got_infos = _sb3_run(SB3HuddleVecEnv(2, num_workers=workers, **TINY_ENV))
     for a, b in zip(ref, got):
         assert a.dtype == b.dtype
         np.testing.assert_array_equal(a, b)

@@ -58,10 +58,3 @@ def test_rollout_entry_point_runs_and_exits_zero(monkeypatch, tmp_path, capsys):
                                       "placement_region=(2,7,1,5)", "wind_spinup_time=2.0"])
     assert cli() == 0
     assert json.loads((out / "summary.json").read_text())["n_penguins"] == 3
-
-
-def test_rule_policy_is_importable_from_the_package_and_the_old_path():
-    from baselines.rule_policy import RandomPolicy as R2, RulePolicy as P2, StandStillPolicy as S2
-    from huddle_env.envs.policies import RandomPolicy, RulePolicy, StandStillPolicy
-
-    assert (P2, R2, S2) == (RulePolicy, RandomPolicy, StandStillPolicy)

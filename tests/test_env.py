@@ -228,7 +228,7 @@ def test_rule_beats_random_and_standing_still_in_a_cold_wind():
     article's rule gathers the birds, their shared heat lifts some of them into the TNZ, and they
     lose less heat than birds that wander at random or stand where they started. Forty birds: the felt
     wind is read on a ring exposure_offset (1.5 m) outside each body, so a smaller clump shelters no one."""
-    from huddle_env.envs.policies import RandomPolicy, RulePolicy, StandStillPolicy
+    from huddle_env.envs.policies import RandomPolicy, ArticleRulePolicy, StandStillPolicy
 
     kw = dict(scene="training", n_penguins=40, length_x=24.0, length_y=14.0,
               placement_region=(4.0, 16.0, 2.0, 12.0), wind_spinup_time=8.0, air_temperature=-11.0,
@@ -237,7 +237,7 @@ def test_rule_beats_random_and_standing_still_in_a_cold_wind():
     for name in ("rule", "random", "still"):
         env = huddle_v0.parallel_env(**kw)
         obs, _ = env.reset(seed=0)
-        pol = {"rule": RulePolicy(env.scene), "random": RandomPolicy(0), "still": StandStillPolicy()}[name]
+        pol = {"rule": ArticleRulePolicy(env.scene), "random": RandomPolicy(0), "still": StandStillPolicy()}[name]
         rewards, tnz = [], []
         while env.agents:
             obs, rew, _, _, infos = env.step(pol.act(obs))
@@ -252,7 +252,7 @@ def test_rule_beats_random_and_standing_still_in_a_cold_wind():
 def test_rule_policy_through_the_env_reproduces_the_simulations_builtin_rule():
     """Observation → rule action → env.step equals Simulation.step() with its own rule (same
     seed), to the float32 round-off of the observation, when a decision is one coupling step."""
-    from huddle_env.envs.policies import RulePolicy
+    from huddle_env.envs.policies import ArticleRulePolicy
     from huddle_env.scene import Numerics
 
     dt = Numerics().coupling_dt
@@ -261,7 +261,7 @@ def test_rule_policy_through_the_env_reproduces_the_simulations_builtin_rule():
     obs, _ = env.reset(seed=4)
     sim = Simulation(env.scene, seed=env.sim.seed)
     np.testing.assert_array_equal(sim.positions, env.sim.positions)
-    policy = RulePolicy(env.scene)
+    policy = ArticleRulePolicy(env.scene)
     while env.agents:
         obs, *_ = env.step(policy.act(obs))
         sim.step()

@@ -28,22 +28,22 @@ def test_training_preset_is_smaller():
 
 
 def test_training_scene_takes_the_training_numerics_and_converged_gives_the_field_defaults_back():
-    """Scene.training's default is numerics="training"; numerics="converged" (built with it, or replaced onto
+    """Scene.training's default is numerics="quick"; numerics="default" (built with it, or replaced onto
     it) gives the scene with every numerical field at its default; any preset applied over another leaves
     none of the other's fields behind."""
     from huddle_env.envs.parallel import HuddleParallelEnv
     from huddle_env.scene import NUMERICS_PRESETS
 
     t = Scene.training()
-    assert NUMERICS_PRESETS["training"] and all(t.get(k) == v for k, v in NUMERICS_PRESETS["training"].items())
+    assert NUMERICS_PRESETS["quick"] and all(t.get(k) == v for k, v in NUMERICS_PRESETS["quick"].items())
     plain = Scene(name="training").replace(length_x=40.0, length_y=20.0, placement_region=(8.0, 26.0, 4.0, 16.0),
                                            duration=1800.0, wind_spinup_time=16.0, n_penguins=30)
-    assert Scene.training(numerics="converged") == plain == t.replace(numerics="converged") != t
-    assert HuddleParallelEnv(scene="training", numerics="converged").scene == plain
+    assert Scene.training(numerics="default") == plain == t.replace(numerics="default") != t
+    assert HuddleParallelEnv(scene="training", numerics="default").scene == plain
     for name in NUMERICS_PRESETS:
         assert t.replace(numerics=name) == plain.replace(numerics=name) == Scene.training(numerics=name)
     assert Scene.training(numerics="fast", heat_every=3).numerics.heat_every == 3  # fields beside a preset win
-    # the training preset is the fast preset's grid with the longer heat step, the shorter settle and the χ skip
+    # the quick preset is the fast preset's grid with the longer heat step, the shorter settle and the χ skip
     tr, fa = Scene.training().numerics, Scene.training(numerics="fast").numerics
     assert Scene.training().domain.grid_spacing == Scene.training(numerics="fast").domain.grid_spacing == 0.5
     assert (tr.heat_every, tr.wind_settle_time, tr.wind_refresh_solid_tolerance) == (20, 0.5, 0.03)
@@ -99,20 +99,16 @@ def test_unknown_keyword_raises():
         Scene.preset("arctic")
 
 
-def test_parameter_tables_are_generated_from_the_code():
-    """docs/model.md always carries the generated table; README does where it has the markers."""
+def test_parameter_table_is_generated_from_the_code():
+    """docs/parameters.md carries the table generated from the scene's fields (benchmarks/readme.py writes it)."""
     from pathlib import Path
 
-    from huddle_env.scene import README_BEGIN, README_END, TABLE_FILES
+    from huddle_env.scene import README_BEGIN, README_END
 
-    root = Path(__file__).resolve().parents[1]
-    assert "docs/model.md" in TABLE_FILES and README_BEGIN in (root / "docs" / "model.md").read_text()
-    for name in TABLE_FILES:
-        text = (root / name).read_text()
-        if README_BEGIN not in text:
-            continue
-        table = text.split(README_BEGIN, 1)[1].split(README_END, 1)[0].strip()
-        assert table == parameter_table().strip(), f"{name}: run `python -m huddle_env.scene --readme`"
+    text = (Path(__file__).resolve().parents[1] / "docs" / "parameters.md").read_text()
+    assert README_BEGIN in text
+    table = text.split(README_BEGIN, 1)[1].split(README_END, 1)[0].strip()
+    assert table == parameter_table().strip(), "docs/parameters.md: run `python benchmarks/readme.py`"
 
 
 def _keyword_defaults(fn) -> dict:
@@ -195,8 +191,8 @@ def test_numerics_presets_apply_and_fields_beside_them_win():
     for name in ("accurate", "article"):  # the article presets keep the article's stepping
         nm = Scene.paper(numerics=name).numerics
         assert (nm.heat_every, nm.heat_tolerance, nm.wind_cfl, nm.wind_settle_time, nm.wind_settle_passes) == (1, 1e-8, 0.5, 3.0, 0)
-    assert Scene.paper(numerics="converged") == Scene.paper()  # converged = the field defaults
-    for name in ("accurate", "article", "reference", "fast"):  # no χ skip outside the converged and training presets
+    assert Scene.paper(numerics="default") == Scene.paper()  # converged = the field defaults
+    for name in ("accurate", "article", "reference", "fast"):  # no χ skip outside the default and quick presets
         assert Scene.paper(numerics=name).numerics.wind_refresh_solid_tolerance == 0.0
     mixed = Scene.training(numerics="article", coupling_dt=0.04)
     assert mixed.numerics.coupling_dt == 0.04 and mixed.numerics.body_dt == 0.02
@@ -205,7 +201,7 @@ def test_numerics_presets_apply_and_fields_beside_them_win():
         assert all(sc.get(k) == v for k, v in values.items())
 
 
-@pytest.mark.parametrize("bad", ["quick", 3, None.__class__])
+@pytest.mark.parametrize("bad", ["swift", 3, None.__class__])
 def test_unknown_numerics_preset_is_refused(bad):
     with pytest.raises(ValueError, match="numerics"):
         Scene.paper(numerics=bad)

@@ -128,7 +128,7 @@ def build_observations(sim, bounds: tuple[np.ndarray, np.ndarray] | None = None)
     return np.clip(obs, low, high).astype(np.float32)
 
 
-def rule_action(obs: np.ndarray, behaviour: Behaviour) -> np.ndarray:
+def article_rule_action(obs: np.ndarray, behaviour: Behaviour) -> np.ndarray:
     """The article's rule b(T_wc) ê from observations alone: (N, 10) → (N, 2) actions in [−1, 1].
 
     Uses only index 0 (T_wc) and 6–7 (heading); the action is the drive in
@@ -158,14 +158,3 @@ def observation_markdown(scene: Scene | None = None) -> str:
         bounds = sym.get(i, f"[{e.low:g}, {e.high:g}]")
         rows.append(f"| {i} | {e.name} | {e.unit} | {bounds} |")
     return "\n".join(rows)
-
-
-def update_readme(path: str = "README.md") -> bool:
-    """Rewrite the observation table between the markers in README; returns True if it changed."""
-    from huddle_env.tools.readme import replace_between
-
-    return replace_between(path, OBS_README_BEGIN, OBS_README_END, observation_markdown())
-
-
-if __name__ == "__main__":  # pragma: no cover
-    print("README updated" if update_readme() else "README already up to date")

@@ -53,7 +53,7 @@ sub-environment (``RecordEpisodeStatistics``, ``NormalizeReward``) apply over
 one termination / truncation flag. ``NormalizeObservation`` accepts next-step
 auto-reset only, so it refuses this env.
 For a vector env with one sub-environment per *agent* (``num_envs = n_envs × N``)
-use :class:`agents.vec_env.HuddleArrayVecEnv` (Stable-Baselines3), which keeps
+use :class:`agents.vec_env.SB3HuddleVecEnv` (Stable-Baselines3), which keeps
 truncation apart from termination (``TimeLimit.truncated``, ``terminal_observation``).
 
 Worker processes are started with ``forkserver`` by default (safe next to

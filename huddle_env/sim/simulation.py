@@ -257,8 +257,10 @@ class Simulation:
         return self._density
 
     def rule_drive(self) -> np.ndarray:
-        """The article's rule b(T_wc) ê as a drive in [−1, 1]² (units of ``max_drive``), (N, 2); relocating birds
-        (``relocation_drive`` > 0, huddle_env.colony.relocation) walk round the huddle instead."""
+        """The *rule with relocation*, the simulation's built-in rule: the article's b(T_wc) ê as a drive in
+        [−1, 1]² (units of ``max_drive``), (N, 2), except that relocating birds (``relocation_drive`` > 0,
+        huddle_env.colony.relocation) walk round the huddle instead (the *article rule* alone, from an
+        observation: :class:`huddle_env.envs.policies.ArticleRulePolicy`)."""
         b = self.scene.behaviour
         mag = thermal.huddle_drive(self.t_wc, lower=b.lower_critical_temperature, upper=b.upper_critical_temperature,
                                    slope=b.drive_slope, max_drive=b.max_drive)
