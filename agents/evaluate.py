@@ -172,6 +172,7 @@ def _policy_fn(name: str, env, seed: int, model_path: str | None):
 def run_episode(policy: str, seed: int, env_kwargs: dict[str, Any], model_path: str | None = None,
                 record_every: float = 60.0) -> dict[str, Any]:
     """One episode of one policy; returns its row, time series and final snapshot."""
+    from huddle_env.colony.bodies import clip_drive
     from huddle_env.envs.observations import OBS_HEAD_X, OBS_HEAD_Y
     from huddle_env.envs.parallel import HuddleParallelEnv
 
@@ -193,10 +194,8 @@ def run_episode(policy: str, seed: int, env_kwargs: dict[str, Any], model_path: 
     next_record = record_every
     while env.agents:
         acts = act_fn(obs)
-        eff = np.clip(acts, -1.0, 1.0)  # the drive the env applies: clipped, then capped at norm 1
-        norm = np.hypot(eff[:, 0], eff[:, 1])
-        eff = eff / np.maximum(norm, 1.0)[:, None]
-        drive_norm += float(np.minimum(norm, 1.0).sum())
+        eff = clip_drive(acts)  # the drive the env applies
+        drive_norm += float(np.hypot(eff[:, 0], eff[:, 1]).sum())
         drive_toward += float(np.sum(eff * obs[:, OBS_HEAD_X:OBS_HEAD_Y + 1]))
         obs, rew, _, e, d = env.step_arrays(acts, follow_rule=follow)
         reward += rew

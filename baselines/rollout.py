@@ -26,6 +26,7 @@ import numpy as np
 
 from huddle_env.tools.cli import (SET_FORMAT, Parser, fail, json_ready, non_negative_int, parse_set, prog_name,
                              write_json)
+from huddle_env.analysis import formation_time
 from huddle_env.huddle_v0 import parallel_env
 from huddle_env.scene import NUMERICS_PRESETS
 
@@ -189,7 +190,8 @@ def main(argv: list[str] | None = None) -> dict:
             w.writerow([r.get(c, "") for c in cols])
     clean = [json_ready({k: v for k, v in r.items() if np.isscalar(v)}) for r in rows]
     write_json(out / "metrics.json", clean)
-    formed = next((r["time_s"] for r in rows if r.get("fraction_in_largest", 0) >= 0.9), None)
+    formed = formation_time([r["time_s"] for r in rows], [r.get("fraction_in_largest", math.nan) for r in rows])
+    formed = None if math.isnan(formed) else formed
     summary = dict(clean[-1])
     summary.update({"scene": env.scene.name, "n_penguins": args.penguins, "seed": args.seed,
                     "grid_spacing_m": env.scene.domain.grid_spacing, "minutes": args.minutes,

@@ -85,6 +85,7 @@ def excess_near(sim, centre, radius: float = 6.0) -> float:
 def child(spec: dict) -> list[dict]:
     """One 2-h run in this process: the rows of its 15-min records."""
     from huddle_env import Scene, Simulation
+    from huddle_env import analysis as M
 
     t0 = time.perf_counter()
     scene = Scene.paper(n_penguins=spec["n"], grid_spacing=spec["grid"], duration=spec["minutes"] * 60.0,
@@ -96,8 +97,8 @@ def child(spec: dict) -> list[dict]:
     for minute in range(0, int(round(spec["minutes"])) + 1):
         sim.run(until=minute * 60.0)
         m = sim.metrics()
-        if math.isnan(formation) and m.get("fraction_in_largest", 0.0) >= 0.9:
-            formation = float(minute)
+        if math.isnan(formation):
+            formation = M.formation_time([float(minute)], [m.get("fraction_in_largest", 0.0)])
         if minute % RECORD_EVERY_MIN == 0:
             b = dict(sim.heat.budget)
             centre = (m["largest_centroid_x_m"], m["largest_centroid_y_m"])

@@ -129,8 +129,7 @@ def measure(run: dict, start: float, end: float) -> dict:
     step = np.diff(x[sel], axis=0)
     speed = np.hypot(step[..., 0], step[..., 1]) / np.diff(t[sel])[:, None]
     f = run["final"]
-    formed = next((tk for tk, xk in zip(t, x) if (h := M.find_huddles(xk)) and h[0]["n_members"] >= 0.9 * len(xk)),
-                  None)
+    formed = M.formation_time(t, [(h[0]["n_members"] / len(xk)) if (h := M.find_huddles(xk)) else 0.0 for xk in x])
     return {
         "model": run["label"], "seed": run["seed"],
         "tnz10_share": share, "perimeter_renewed": tv["perimeter_renewed"],
@@ -145,7 +144,7 @@ def measure(run: dict, start: float, end: float) -> dict:
         "mean_speed_mm_s": 1e3 * float(speed.mean()),
         "tnz_fraction": f["tnz_fraction"], "density_per_m2": f["largest_density_per_m2"],
         "interior_t_exp": f["interior_t_exp"], "n_huddles": f["n_huddles"],
-        "time_to_form_min": float("nan") if formed is None else formed / 60.0, "wall_s": run["wall_s"],
+        "time_to_form_min": formed / 60.0, "wall_s": run["wall_s"],
     }
 
 

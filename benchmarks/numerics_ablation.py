@@ -13,6 +13,7 @@ benchmarks/paper_reproduction.py's).
 
 from __future__ import annotations
 
+import math
 import json
 import sys
 import time
@@ -43,13 +44,14 @@ def run(name: str, seed: int, n: int = 200) -> dict:
 
     sim = Simulation(Scene.paper(n_penguins=n, **{**RULE_ALONE_FAST, **CONFIGS[name][1]}), seed=seed)
     t0 = time.perf_counter()
-    formed = None
+    times, fractions = [], []
     while sim.time < sim.scene.numerics.duration - 1e-9:
         sim.run(until=sim.time + 60.0)
-        if formed is None:
-            h = M.find_huddles(sim.positions)
-            if h and h[0]["n_members"] >= 0.9 * n:
-                formed = sim.time / 60.0
+        h = M.find_huddles(sim.positions)
+        times.append(sim.time / 60.0)
+        fractions.append(h[0]["n_members"] / n if h else 0.0)
+    formed = M.formation_time(times, fractions)
+    formed = None if math.isnan(formed) else formed
     m = sim.metrics()
     from benchmarks._machine import machine
 

@@ -108,8 +108,7 @@ def run_one(n: int, seed: int, minutes: float, overrides: dict) -> dict:
         snaps.append(_snapshot(sim))
     wall = time.perf_counter() - t0
     final = sim.metrics()
-    formed = next((t for t, r in zip(rec.times, rec.rows) if r.get("fraction_in_largest", 0) >= 0.9), None)
-    final["time_to_form_min"] = math.nan if formed is None else formed / 60.0
+    final["time_to_form_min"] = M.formation_time(rec.times, [r.get("fraction_in_largest", 0) for r in rec.rows]) / 60.0
     final["wall_s"] = wall
     return {"final": final, "rows": rec.rows, "snaps": snaps, "scene": scene}
 

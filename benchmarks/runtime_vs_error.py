@@ -231,7 +231,7 @@ def _run_one(name: str, seed: int, n: int, minutes: float, warm) -> dict:
     wall = time.perf_counter() - t0
     cpu = time.process_time() - c0
     m = sim.metrics()
-    formed = next((t for t, f in zip(times, frac) if f >= 0.9), math.nan)
+    formed = M.formation_time(times, frac)
     return {"config": name, "seed": seed, "wall_s": wall, "cpu_s": cpu, "init_s": t_init, "times": np.array(times),
             "positions": np.array(pos), "t_wc": np.array(twc), "tnz_fraction": m["tnz_fraction"],
             "density": m.get("largest_density_per_m2", math.nan), "area": m.get("largest_area_m2", math.nan),

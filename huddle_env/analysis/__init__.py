@@ -26,6 +26,8 @@ from huddle_env.analysis.snapshot import (  # noqa: F401
     huddle_summary,
 )
 from huddle_env.analysis.trajectory import (  # noqa: F401
+    FORMED_FRACTION,
+    formation_time,
     OUTSIDE,
     MIN_TNZ_TIME,
     TURNOVER_MIN_DWELL,
@@ -62,6 +64,8 @@ __all__ = [
     "huddle_radius",
     "radial_profile",
     "huddle_summary",
+    "FORMED_FRACTION",
+    "formation_time",
     "OUTSIDE",
     "MIN_TNZ_TIME",
     "TURNOVER_MIN_DWELL",

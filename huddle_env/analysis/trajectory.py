@@ -31,6 +31,22 @@ TURNOVER_MIN_DWELL = 60.0
 stays are the classification flickering at the edge of a packing, merged into the stay before)."""
 
 
+FORMED_FRACTION = 0.9
+"""Share of the birds in the largest huddle at which the huddle counts as formed (this package)."""
+
+
+def formation_time(times: ArrayLike, fraction_in_largest: ArrayLike, formed_fraction: float = FORMED_FRACTION) -> float:
+    """The first of ``times`` (s) at which ``fraction_in_largest`` (the share of the birds in the largest
+    huddle, as :func:`~huddle_env.analysis.snapshot.huddle_summary` gives it) reaches ``formed_fraction``;
+    NaN if it never does. A NaN fraction (no huddle) never counts."""
+    t = np.asarray(times, dtype=float).reshape(-1)
+    f = np.asarray(fraction_in_largest, dtype=float).reshape(-1)
+    if t.shape != f.shape:
+        raise ValueError(f"times and fraction_in_largest must have one value each per frame; got {t.size} and {f.size}")
+    hit = np.flatnonzero(f >= formed_fraction)
+    return float(t[hit[0]]) if hit.size else math.nan
+
+
 def _as_times(times: ArrayLike, n_frames: int | None = None) -> np.ndarray:
     t = np.asarray(times, dtype=float).reshape(-1)
     if t.size < 2 or not np.all(np.isfinite(t)) or np.any(np.diff(t) <= 0):

@@ -146,6 +146,14 @@ def _neighbour_pairs(x, radius):  # pragma: no cover - numba
     return out_i[:n_out].copy(), out_j[:n_out].copy()
 
 
+def clip_drive(drive: np.ndarray) -> np.ndarray:
+    """The drive a bird walks with, from a requested (N, 2) drive in units of ``max_drive``: each component
+    clipped to [−1, 1], then the vector to norm 1 (a new float64 array)."""
+    arr = np.clip(np.asarray(drive, dtype=np.float64), -1.0, 1.0)
+    norm = np.hypot(arr[:, 0], arr[:, 1])
+    return arr / np.maximum(norm, 1.0)[:, None]
+
+
 def neighbour_pairs(positions: ArrayLike, radius: float) -> tuple[np.ndarray, np.ndarray]:
     """All pairs closer than ``radius`` (dx² + dy² < radius², i < j), sorted by (i, j): the compiled cell list.
 

@@ -16,7 +16,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from huddle_env.envs.parallel import HuddleParallelEnv
+from huddle_env.envs.parallel import HuddleParallelEnv, agent_infos
 
 
 class HuddleFocalEnv(gym.Env):
@@ -74,14 +74,11 @@ class HuddleFocalEnv(gym.Env):
             raise ValueError("step() called on a finished or un-reset episode; call reset() first")
         penv = self._penv
         n = penv.sim.n_penguins
-        actions = {a: np.zeros(2, dtype=np.float32) for a in penv.agents}
-        actions[self.focal] = action
-        drive = penv._actions_to_drive(actions)  # the focal action validated as the dict API does
-        obs_arr, rew, trunc, energy, dist = penv._advance(drive, self._followers(n))
         i = penv.agent_name_mapping[self.focal]
-        info = penv._infos(energy, dist)[self.focal]
-        if trunc:
-            penv.agents = []
+        drive = np.zeros((n, 2))
+        drive[i] = penv.check_action(self.focal, action)  # the focal action validated as the dict API does
+        obs_arr, rew, trunc, energy, dist = penv.step_arrays(drive, follow_rule=self._followers(n))
+        info = agent_infos(penv.info_arrays(energy, dist))[i]
         if penv.render_mode == "human":
             penv.render()
         obs = obs_arr[i]

@@ -13,6 +13,7 @@ import numpy as np
 from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
+from huddle_env.colony import thermal
 from huddle_env.envs import observations as _obs
 from huddle_env.scene import Scene
 from huddle_env.sim.simulation import Simulation
@@ -210,12 +211,12 @@ class HuddleParallelEnv(ParallelEnv):
             if all(type(v) is np.ndarray and v.shape == (2,) and v.dtype.kind in "biuf" for v in vals):
                 drive[[idx[a] for a in self.agents]] = np.stack(vals)
                 if np.isfinite(drive).all():
-                    return np.clip(drive, -1.0, 1.0)
+                    return drive
         except (TypeError, ValueError):
             pass
         for a in self.agents:  # the checked path: names the first bad agent
             drive[idx[a]] = self.check_action(a, actions[a])
-        return np.clip(drive, -1.0, 1.0)
+        return drive  # clipped by the simulation (huddle_env.colony.bodies.clip_drive)
 
     def check_action(self, agent: str, action: Any) -> np.ndarray:
         """One agent's action as a float64 (2,) array, or ``TypeError``/``ValueError`` naming the agent
@@ -290,7 +291,7 @@ class HuddleParallelEnv(ParallelEnv):
         if not np.isfinite(drive).all():
             bad = int(np.argwhere(~np.isfinite(drive))[0, 0])
             raise ValueError(f"action of {self.possible_agents[bad]!r} holds NaN or inf: {act[bad].tolist()}")
-        obs, rew, trunc, energy, dist = self._advance(np.clip(drive, -1.0, 1.0), follow_rule)
+        obs, rew, trunc, energy, dist = self._advance(drive, follow_rule)  # clipped by the simulation
         if trunc:
             self.agents = []
         return obs, rew, trunc, energy, dist
@@ -299,7 +300,8 @@ class HuddleParallelEnv(ParallelEnv):
         """What ``infos[agent]`` holds, for every agent as (N,) arrays (agent i at i): heat_loss_w,
         energy_lost_j and distance_m over the step (the ``energy``/``dist`` given), t_wc, in_tnz."""
         sim, b = self.sim, self.scene.behaviour
-        tnz = (sim.t_wc >= b.lower_critical_temperature) & (sim.t_wc <= b.upper_critical_temperature)
+        tnz = thermal.in_thermoneutral_zone(sim.t_wc, lower=b.lower_critical_temperature,
+                                            upper=b.upper_critical_temperature)
         return {"heat_loss_w": sim.heat_loss, "energy_lost_j": energy, "distance_m": dist, "t_wc": sim.t_wc,
                 "in_tnz": tnz}
 

@@ -34,7 +34,7 @@ from huddle_env import numba_cache
 from huddle_env import analysis
 from huddle_env.colony import sph, thermal
 from huddle_env.flow.boundaries import Inflow, Outflow, Periodic, Wall
-from huddle_env.colony.bodies import BodyIntegrator
+from huddle_env.colony.bodies import BodyIntegrator, clip_drive
 from huddle_env.coupling import ramp_width_for_reach, ring_offset_cells, ring_offsets, ring_wind, solid_fraction
 from huddle_env.errors import CheckpointError, check_finite
 from huddle_env.flow.grid import Grid
@@ -296,9 +296,7 @@ class Simulation:
         if not np.all(np.isfinite(arr)):
             bad = int(np.argwhere(~np.isfinite(arr))[0, 0])
             raise ValueError(f"drive holds NaN or inf (penguin {bad}); drives must be finite, in [-1, 1]")
-        arr = np.clip(arr, -1.0, 1.0)
-        norm = np.hypot(arr[:, 0], arr[:, 1])
-        return arr / np.maximum(norm, 1.0)[:, None]
+        return clip_drive(arr)
 
     # ------------------------------------------------------------------ step
     def step(self, drive: np.ndarray | None = None) -> None:

@@ -45,13 +45,12 @@ from typing import Any, Callable
 OUTCOME_COLUMNS = ["one_huddle", "n_huddles", "fraction_in_largest", "tnz_fraction", "tnz_fraction_mean",
                    "largest_density_per_m2", "largest_area_m2", "time_to_form_s", "mean_heat_loss_w",
                    "interior_t_exp", "simulated_s", "wall_s", "worker"]
-#: fraction of the birds in the largest huddle that counts as formed (as agents.evaluate)
-FORMED_FRACTION = 0.9
 
 
 def rule_cell(cell: dict[str, Any]) -> dict[str, Any]:
     """Run one cell with the article's rule: ``cell`` = {scene, fields, seed, minutes, record_every}."""
     from huddle_env.scene import Scene
+    from huddle_env.analysis import formation_time
     from huddle_env.sim.simulation import Simulation
 
     t0 = time.perf_counter()
@@ -59,16 +58,16 @@ def rule_cell(cell: dict[str, Any]) -> dict[str, Any]:
     sim = Simulation(scene, seed=cell["seed"])
     end = cell["minutes"] * 60.0
     every = cell["record_every"]
-    formed = math.nan
-    tnz = []
+    times, fractions, tnz = [], [], []
     t = 0.0
     while sim.time < end - 1e-9:
         t = min(end, t + every)
         sim.run(until=t)
         m = sim.metrics()
         tnz.append(float(m["tnz_fraction"]))
-        if math.isnan(formed) and m["fraction_in_largest"] >= FORMED_FRACTION:
-            formed = float(m["time_s"])
+        times.append(float(m["time_s"]))
+        fractions.append(float(m["fraction_in_largest"]))
+    formed = formation_time(times, fractions) if times else math.nan
     m = sim.metrics()
     return {"one_huddle": int(m["n_huddles"] == 1), "n_huddles": int(m["n_huddles"]),
             "fraction_in_largest": float(m["fraction_in_largest"]), "tnz_fraction": float(m["tnz_fraction"]),
