@@ -419,10 +419,9 @@ def evaluate(args: argparse.Namespace) -> list[dict[str, Any]]:
 
             fail(getattr(args, "prog", "python -m agents.evaluate"), str(err))
     env_kwargs = env_kwargs_for(args, config)
-    from huddle_env.envs.parallel import HuddleParallelEnv
-
-    from huddle_env.tools.cli import fail
     from huddle_env.colony.placement import initial_positions
+    from huddle_env.envs.parallel import HuddleParallelEnv
+    from huddle_env.tools.cli import fail
 
     prog = getattr(args, "prog", "python -m agents.evaluate")
     try:

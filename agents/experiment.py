@@ -48,8 +48,8 @@ from typing import Any
 import numpy as np
 
 from .evaluate import write_csv
-from .train import jsonable
 from .stats import BOOT_SEED, N_BOOT, bootstrap_ci, paired_differences, unit_means
+from .train import jsonable
 
 CONDITIONS = ("learned", "learned_capped", "rule", "rule_fast", "random", "still", "learned_in_rule",
               "rule_in_learned")

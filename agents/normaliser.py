@@ -56,7 +56,7 @@ class NormaliserStats:
     norm_reward: bool
 
     @classmethod
-    def from_vecnormalize(cls, vn: Any) -> "NormaliserStats":
+    def from_vecnormalize(cls, vn: Any) -> NormaliserStats:
         """The statistics of an SB3 ``VecNormalize`` (Box observations)."""
         return cls(obs_mean=np.array(vn.obs_rms.mean, dtype=np.float64), obs_var=np.array(vn.obs_rms.var, dtype=np.float64),
                    obs_count=float(vn.obs_rms.count), ret_mean=float(vn.ret_rms.mean), ret_var=float(vn.ret_rms.var),
@@ -84,7 +84,7 @@ class NormaliserStats:
         return npz, js
 
     @classmethod
-    def load(cls, stem: str | Path) -> "NormaliserStats":
+    def load(cls, stem: str | Path) -> NormaliserStats:
         """Read ``<stem>.npz`` and ``<stem>.json`` (no pickle); :class:`NormaliserError` if anything is off."""
         stem = Path(stem)
         npz, js = stem.with_name(stem.name + ".npz"), stem.with_name(stem.name + ".json")

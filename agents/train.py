@@ -370,8 +370,8 @@ def train(args: argparse.Namespace) -> dict[str, Any]:
     import torch
     from stable_baselines3 import PPO
 
-    from huddle_env.tools.cli import fail
     from huddle_env.colony.placement import initial_positions
+    from huddle_env.tools.cli import fail
 
     from .normaliser import NormaliserStats
 

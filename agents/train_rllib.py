@@ -240,8 +240,8 @@ def train(args: argparse.Namespace) -> dict[str, Any]:
         env_kwargs = env_kwargs_from_args(args)
         rows = []
     from huddle_env import numba_cache
-    from huddle_env.sim.warm import warm_kernels
     from huddle_env.envs.parallel import HuddleParallelEnv
+    from huddle_env.sim.warm import warm_kernels
 
     try:
         probe = HuddleParallelEnv(**env_kwargs)

@@ -35,7 +35,6 @@ from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices,
 
 from huddle_env.envs.parallel import INFO_KEYS, HuddleParallelEnv, agent_infos
 
-
 #: the keys of a step's per-sub-env info dict (before ``terminal_observation``)
 _STEP_INFO_KEYS = (*INFO_KEYS, "TimeLimit.truncated")
 

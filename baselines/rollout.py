@@ -24,11 +24,19 @@ from pathlib import Path
 
 import numpy as np
 
-from huddle_env.tools.cli import (SET_FORMAT, Parser, fail, json_ready, non_negative_int, parse_set, prog_name,
-                             write_json)
 from huddle_env.analysis import formation_time
 from huddle_env.huddle_v0 import parallel_env
 from huddle_env.scene import NUMERICS_PRESETS
+from huddle_env.tools.cli import (
+    SET_FORMAT,
+    Parser,
+    fail,
+    json_ready,
+    non_negative_int,
+    parse_set,
+    prog_name,
+    write_json,
+)
 
 EPILOG = """\
 run time:

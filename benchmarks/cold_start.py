@@ -84,7 +84,7 @@ def main(argv: list[str] | None = None) -> None:
     write_rows(RESULTS / "cold_start.csv", rows)
     med = {s: {k: statistics.median(r[k] for r in rows if r["start"] == s) for k in ("wall_s", "cpu_s")}
            for s in ("cold", "warm")}
-    lines = [f"# Cold vs warm start (`python benchmarks/cold_start.py`)", "",
+    lines = ["# Cold vs warm start (`python benchmarks/cold_start.py`)", "",
              f"{machine()}; load average before / after {load0:.1f} / {load1:.1f} (the machine was shared: "
              f"wall times are inflated, CPU times less so); whole benchmark {(time.perf_counter() - t_all) / 60:.1f} min.",
              "", "Fresh process: import, training env (30 birds), reset, 7 decisions (35 s simulated). "

@@ -398,7 +398,7 @@ def main(argv: list[str] | None = None) -> None:
             Scene.paper(grid_spacing=g, **overrides)
     except ValueError as err:
         print(f"convergence_2h: {err}", file=sys.stderr)
-        raise SystemExit(2)
+        raise SystemExit(2) from None
     if args.model == "default" and overrides:
         print("convergence_2h: --set needs a --model name other than 'default'", file=sys.stderr)
         raise SystemExit(2)

@@ -346,7 +346,7 @@ def main(argv: list[str] | None = None) -> int:
                       else (args.window[0] * 60.0, args.window[1] * 60.0))
         if not 0 <= start < end <= args.minutes * 60.0:
             raise ValueError(f"--window must satisfy 0 <= START < END <= --minutes; got {args.window}")
-        for label, over in models:
+        for _label, over in models:
             Scene.paper(n_penguins=200, **over)  # validates the overrides before any run
     except ValueError as err:
         print(f"dynamics: {err}", file=sys.stderr)
@@ -379,8 +379,8 @@ def main(argv: list[str] | None = None) -> int:
     for key, name in COLUMNS:
         cells = [mean_sd([r[key] for r in rows if r["model"] == label]) for label in labels]
         lines.append(f"| {name} | {TARGETS.get(key, '')} | " + " | ".join(cells) + " |")
-    lines += ["", "Figures: `dynamics_classes{0}.png`, `dynamics_residence{0}.png`, `dynamics_spacetime{0}.png`, "
-              "`dynamics_flow{0}.png`.".format(args.tag)]
+    lines += ["", f"Figures: `dynamics_classes{args.tag}.png`, `dynamics_residence{args.tag}.png`, `dynamics_spacetime{args.tag}.png`, "
+              f"`dynamics_flow{args.tag}.png`."]
     (RESULTS / f"dynamics{args.tag}.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
     return 0

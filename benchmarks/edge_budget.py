@@ -31,6 +31,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 from benchmarks._models import RULE_ALONE_FAST  # noqa: E402
+
 RESULTS = ROOT / "benchmarks" / "results"
 CSV = RESULTS / "edge_budget.csv"
 STATE = Path("/tmp/edge_budget_state_d0.5_s0_60min.npz")

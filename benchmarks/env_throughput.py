@@ -207,13 +207,13 @@ def _vector_of(venv):
 def breakdown(steps: int, policy: str, numerics: str | None) -> dict:
     """Child process: one training env, timers around the solvers' entry points (CPU s of this process per
     decision: the time other work takes on a loaded machine is not counted)."""
-    from huddle_env.envs import observations
-    from huddle_env.sim import simulation
     from huddle_env.colony.bodies import BodyIntegrator
-    from huddle_env.flow.heat import HeatSolver
+    from huddle_env.envs import observations
     from huddle_env.envs.observations import article_rule_action
     from huddle_env.envs.parallel import HuddleParallelEnv
+    from huddle_env.flow.heat import HeatSolver
     from huddle_env.flow.wind import WindSolver
+    from huddle_env.sim import simulation
 
     spent: dict[str, float] = {}
     outer: dict[str, float] = {}
@@ -343,7 +343,7 @@ def write(rows, parts, args, wall_total, load) -> None:
              "| agent-steps / CPU s, every process (median) | cores busy: CPU s / wall s (median) "
              "| 2 free cores, CPU-time bound (median) | vs `parallel` (median of per-repeat ratios) |",
              "|---|---|---|---|---|---|---|---|---|---|---|"]
-    for label, kind, scene, numerics, n, b, w in CONFIGS:
+    for label, _kind, scene, numerics, n, b, w in CONFIGS:
         nm = _numerics_name(scene, numerics)
         for policy in POLICIES:
             rs = [r for r in rows if r["label"] == label and r["scene"] == scene and r["numerics"] == nm

@@ -27,6 +27,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 from benchmarks._models import RULE_ALONE_FAST  # noqa: E402
+
 #: the model and numerics these results were measured on
 MEASURED_ON = RULE_ALONE_FAST
 

@@ -13,8 +13,8 @@ benchmarks/paper_reproduction.py's).
 
 from __future__ import annotations
 
-import math
 import json
+import math
 import sys
 import time
 from pathlib import Path
@@ -24,6 +24,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 from benchmarks._models import RULE_ALONE_FAST  # noqa: E402
+
 RESULTS = ROOT / "benchmarks" / "results"
 
 #: configuration -> (what it is, scene overrides on top of the defaults)

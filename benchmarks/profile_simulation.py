@@ -48,7 +48,7 @@ def main(argv=None) -> None:
     total = sum(v[2] for v in st.stats.values())
     groups = dict.fromkeys(list(GROUPS) + ["other"], 0.0)
     rows = []
-    for (fname, line, func), (cc, nc, tt, ct, callers) in st.stats.items():
+    for (fname, line, func), (_cc, nc, tt, _ct, _callers) in st.stats.items():
         g = next((k for k, pats in GROUPS.items() if any(p in fname or p in func for p in pats)), "other")
         groups[g] += tt
         rows.append((tt, nc, f"{Path(fname).name}:{line}({func})"))

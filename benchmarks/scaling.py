@@ -40,9 +40,8 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "benchmarks" / "results"
 sys.path.insert(0, str(ROOT))
-from benchmarks._models import RULE_ALONE_FAST  # noqa: E402
-
 from benchmarks._machine import machine  # noqa: E402
+from benchmarks._models import RULE_ALONE_FAST  # noqa: E402
 from benchmarks._timing import write_rows  # noqa: E402
 
 

@@ -26,8 +26,7 @@ os.environ.setdefault("NUMBA_THREADING_LAYER", "workqueue")
 
 from benchmarks._machine import machine  # noqa: E402
 from benchmarks._timing import write_rows  # noqa: E402
-from tests.stress import (BUDGET_RTOL, DIV_RTOL, OVERLAP_TOL, assert_healthy, cases,  # noqa: E402
-                          run_case)
+from tests.stress import BUDGET_RTOL, DIV_RTOL, OVERLAP_TOL, assert_healthy, cases, run_case  # noqa: E402
 
 COLUMNS = ["case", "params", "expect", "simulated_s", "wall_s", "max_div_rel", "budget_rel", "T_min", "T_max",
            "Twc_min", "Twc_max", "bound_violation", "overlap_body_m", "overlap_core_m", "max_wind_m_s", "outcome"]

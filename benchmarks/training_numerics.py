@@ -57,8 +57,8 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 RESULTS = ROOT / "benchmarks" / "results"
 
-from benchmarks._models import FAST_GRID_FIT  # noqa: E402
 from benchmarks._machine import machine  # noqa: E402
+from benchmarks._models import FAST_GRID_FIT  # noqa: E402
 from benchmarks._timing import write_rows  # noqa: E402
 
 REFERENCE = "accurate"

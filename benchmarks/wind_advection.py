@@ -32,8 +32,8 @@ from __future__ import annotations
 import argparse
 import csv
 import json
-import sys
 import os
+import sys
 import time
 from pathlib import Path
 
@@ -44,8 +44,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from benchmarks._machine import machine  # noqa: E402
 from benchmarks._timing import write_rows  # noqa: E402
 from benchmarks.wind_convergence import cavity, poiseuille, taylor_green  # noqa: E402
-from huddle_env.coupling import exposure_ring, ring_average, sample_cells, solid_fraction  # noqa: E402
 from huddle_env.colony.placement import hex_lattice  # noqa: E402
+from huddle_env.coupling import exposure_ring, ring_average, sample_cells, solid_fraction  # noqa: E402
 from huddle_env.flow.wind import DEFAULT_LIMITER, Inflow, Outflow, Periodic, Wall, WindSolver  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
@@ -189,7 +189,7 @@ def robustness(advection: str, speed: float, t_end: float, limiter: str = DEFAUL
     hist = []
     steps = 0
     t0 = time.perf_counter()
-    for m in range(int(round(t_end / 0.5))):
+    for _m in range(int(round(t_end / 0.5))):
         pos = np.clip(pos + rng.normal(0, 0.25, pos.shape), [1, 1], [99, 49])
         s.set_solid(solid_fraction(s.grid, pos, 0.25))
         steps += s.advance(0.5)

@@ -31,8 +31,8 @@ import numpy as np  # noqa: E402
 
 from benchmarks._machine import machine  # noqa: E402
 from benchmarks._timing import write_rows  # noqa: E402
-from huddle_env.coupling import solid_fraction  # noqa: E402
 from huddle_env.colony.placement import hex_lattice  # noqa: E402
+from huddle_env.coupling import solid_fraction  # noqa: E402
 from huddle_env.flow.wind import Inflow, Outflow, Wall, WindSolver  # noqa: E402
 
 LENGTHS = (100.0, 50.0)

@@ -324,7 +324,7 @@ class Scene:
         """All overridable field names (flat; each belongs to one section)."""
         return tuple(_FIELD_SECTION)
 
-    def replace(self, **overrides: Any) -> "Scene":
+    def replace(self, **overrides: Any) -> Scene:
         """A copy with fields replaced by name; unknown names raise ``ValueError``.
 
         ``numerics="default" | "fast" | "quick" | "accurate" | "article" | "reference"`` applies a preset of
@@ -357,19 +357,19 @@ class Scene:
         return {"name": self.name, **{k: self.get(k) for k in _FIELD_SECTION}}
 
     @classmethod
-    def from_dict(cls, values: dict[str, Any]) -> "Scene":
+    def from_dict(cls, values: dict[str, Any]) -> Scene:
         values = dict(values)
         return cls().replace(**values)
 
     @classmethod
-    def paper(cls, n_penguins: int = 200, **overrides: Any) -> "Scene":
+    def paper(cls, n_penguins: int = 200, **overrides: Any) -> Scene:
         """The article's scene: 100 m × 50 m, 2 h, N = 100 / 200 / 800; the default numerics (Δ = 0.25 m,
         hybrid wind, ``numerics="default"``) unless another preset is named (``"fast"``: Δ = 0.5 m;
         ``"accurate"``, ``"reference"``: the article's stepping)."""
         return cls(name="paper").replace(n_penguins=n_penguins, **overrides)
 
     @classmethod
-    def training(cls, n_penguins: int = 30, **overrides: Any) -> "Scene":
+    def training(cls, n_penguins: int = 30, **overrides: Any) -> Scene:
         """A small, fast scene for learning: 40 m × 20 m, 30 min, with ``numerics="quick"`` unless the
         caller names another preset (``numerics="default"``: the paper scene's defaults, Δ = 0.25 m)."""
         base = dict(length_x=40.0, length_y=20.0, placement_region=(8.0, 26.0, 4.0, 16.0),
@@ -378,7 +378,7 @@ class Scene:
         return cls(name="training").replace(**base).replace(**overrides)  # a numerics preset may set the grid
 
     @classmethod
-    def preset(cls, name: str, **overrides: Any) -> "Scene":
+    def preset(cls, name: str, **overrides: Any) -> Scene:
         presets = {"paper": cls.paper, "training": cls.training}
         if name not in presets:
             raise ValueError(f"scene: unknown preset {name!r}; choose one of {tuple(presets)}")

@@ -12,12 +12,22 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike
 
+from huddle_env.colony.sph import (
+    CONTACT_DAMPING,
+    CONTACT_DISTANCE,
+    CONTACT_STIFFNESS,
+    DAMPING_TIME,
+    HARD_CORE_DISTANCE,
+    MAX_SPEED,
+    OVERLAP_ITERATIONS,
+    OVERLAP_TOLERANCE,
+    _as_box,
+    _pairs_or_search,
+    resolve_overlaps,
+)
 from huddle_env.validation import as_positions as _as_positions
 from huddle_env.validation import non_negative as _non_negative
 from huddle_env.validation import positive as _positive
-from huddle_env.colony.sph import (CONTACT_DAMPING, CONTACT_DISTANCE, CONTACT_STIFFNESS, DAMPING_TIME, HARD_CORE_DISTANCE,
-                            MAX_SPEED, OVERLAP_ITERATIONS, OVERLAP_TOLERANCE, _as_box, _pairs_or_search,
-                            resolve_overlaps)
 
 
 def contact_acceleration(

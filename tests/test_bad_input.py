@@ -16,13 +16,13 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from huddle_env import Scene, Simulation
-from huddle_env.flow.boundaries import Inflow, Outflow, Wall
 from huddle_env.envs.focal import HuddleFocalEnv
+from huddle_env.envs.parallel import HuddleParallelEnv
+from huddle_env.flow.boundaries import Inflow, Outflow, Wall
 from huddle_env.flow.grid import Grid
 from huddle_env.flow.heat import HeatSolver
-from huddle_env.envs.parallel import HuddleParallelEnv
-from huddle_env.scene import SECTIONS
 from huddle_env.flow.wind import WindSolver
+from huddle_env.scene import SECTIONS
 
 from .conftest import TINY_ENV, TINY_SCENE
 

@@ -9,10 +9,10 @@ import numpy as np
 import pytest
 
 from huddle_env.colony import sph
-from tests import reference_bodies as ref
 from huddle_env.colony.bodies import BodyIntegrator, neighbour_pairs
 from huddle_env.colony.placement import hex_lattice
 from huddle_env.scene import Scene
+from tests import reference_bodies as ref
 
 B = Scene.paper().behaviour
 BODY_DT = 0.1  # s, Scene numerics default

@@ -330,7 +330,7 @@ def test_json_documents_that_are_not_a_state_are_refused(tmp_path, good):
         "oversized": (" " * (MAX_JSON_BYTES + 1) + text, "at most"),
         "empty": ("", "state.json is not JSON"),
     }
-    for name, (raw, match) in cases.items():
+    for _name, (raw, match) in cases.items():
         raw = raw if isinstance(raw, bytes) else raw.encode()
         with pytest.raises(CheckpointError, match=match):
             load_bytes(tmp_path, pack({**members, "state.json": raw}))

@@ -7,8 +7,14 @@ import pytest
 def test_ring_wind_equals_sampling_the_ring_and_averaging():
     """The compiled exposure pass = exposure_ring + WindSolver.sample + sample_cells + ring_average."""
     from huddle_env import Scene, Simulation
-    from huddle_env.coupling import (exposure_ring, ring_average, ring_offset_cells, ring_offsets, ring_wind,
-                                     sample_cells)
+    from huddle_env.coupling import (
+        exposure_ring,
+        ring_average,
+        ring_offset_cells,
+        ring_offsets,
+        ring_wind,
+        sample_cells,
+    )
 
     # a ring 1 m out: the clump's inner birds read it inside the clump (sheltered), the outer ones outside
     sim = Simulation(Scene.training(n_penguins=30, placement="clump", exposure_offset=1.0), seed=4)

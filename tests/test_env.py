@@ -16,8 +16,7 @@ from pettingzoo.test import api_test, max_cycles_test, parallel_api_test, parall
 from pettingzoo.utils import conversions
 
 import huddle_env  # noqa: F401  (registers the envs)
-from huddle_env import Scene, Simulation
-from huddle_env import huddle_v0
+from huddle_env import Scene, Simulation, huddle_v0
 from huddle_env.envs.focal import HuddleFocalEnv
 from huddle_env.envs.observations import OBS_SIZE, observation_table
 from huddle_env.envs.parallel import HuddleParallelEnv
@@ -228,7 +227,7 @@ def test_rule_beats_random_and_standing_still_in_a_cold_wind():
     article's rule gathers the birds, their shared heat lifts some of them into the TNZ, and they
     lose less heat than birds that wander at random or stand where they started. Forty birds: the felt
     wind is read on a ring exposure_offset (1.5 m) outside each body, so a smaller clump shelters no one."""
-    from huddle_env.envs.policies import RandomPolicy, ArticleRulePolicy, StandStillPolicy
+    from huddle_env.envs.policies import ArticleRulePolicy, RandomPolicy, StandStillPolicy
 
     kw = dict(scene="training", n_penguins=40, length_x=24.0, length_y=14.0,
               placement_region=(4.0, 16.0, 2.0, 12.0), wind_spinup_time=8.0, air_temperature=-11.0,
@@ -316,8 +315,8 @@ def test_density_observation_bound_is_independent_of_colony_size_and_holds():
     colony size); it bounds the densest packing at the hard-core distance (a hexagonal lattice, far larger than
     the kernel's support) and that packing comes within 20 % of it; random hard-core configurations stay below."""
     from huddle_env.colony import sph
-    from huddle_env.envs.observations import OBS_DENSITY, density_bound, observation_bounds
     from huddle_env.colony.placement import _random_separated
+    from huddle_env.envs.observations import OBS_DENSITY, density_bound, observation_bounds
 
     highs = {n: HuddleParallelEnv(**{**TINY_ENV, "n_penguins": n}).observation_space("penguin_0").high[OBS_DENSITY]
              for n in (2, 12, 30)}

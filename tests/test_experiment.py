@@ -195,9 +195,8 @@ def test_resuming_with_another_config_is_refused(protocol, tmp_path):
 
 
 def test_invasion_wiring_bird_zero_follows_the_deviant_policy(protocol):
-    from huddle_env.envs.parallel import HuddleParallelEnv
-
     from agents.evaluate import LearnedPolicy
+    from huddle_env.envs.parallel import HuddleParallelEnv
 
     p, _, _ = protocol
     env = HuddleParallelEnv(**ex.env_kwargs(p.scene))

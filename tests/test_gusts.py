@@ -15,7 +15,6 @@ from huddle_env.flow.wind import WindSolver
 from .stress import TINY  # a tiny training scene with the strong drive
 
 
-
 def _channel(u0=2.0):
     b = {"west": Inflow(u0, temperature=-20.0), "east": Outflow(), "south": Wall(slip=True), "north": Wall(slip=True)}
     return WindSolver((24, 12), 0.5, 0.02, boundaries=b, advection="limited", cfl=0.5)
@@ -142,8 +141,8 @@ def test_birds_pressed_against_the_inflow_keep_the_wind_physical():
 def test_random_birds_against_the_inflow_corner_keep_the_wind_physical():
     """Random drives over a whole training episode: at 1290 s birds had trapped a fluid pocket in the
     inflow corner (~3e4 Pa); once opened it kicked |u| to ~140 m/s before the pocket refill."""
-    from huddle_env.envs.policies import RandomPolicy
     from huddle_env.envs.parallel import HuddleParallelEnv
+    from huddle_env.envs.policies import RandomPolicy
 
     env = HuddleParallelEnv(scene="training", n_penguins=30, open_boundary_margin=0.0)
     obs, _ = env.reset(seed=0)

@@ -6,13 +6,14 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings, strategies as st
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
-from huddle_env.flow.boundaries import Inflow, Outflow, Periodic, Wall
 from huddle_env.errors import NumericalInstabilityError
+from huddle_env.flow.boundaries import Inflow, Outflow, Periodic, Wall
 from huddle_env.flow.grid import Grid
-from huddle_env.scene import Scene
 from huddle_env.flow.heat import LIMITERS, HeatSolver, deposit_heat
+from huddle_env.scene import Scene
 
 AMBIENT = -25.0
 CLOSED = {"west": Wall(), "east": Wall(), "south": Wall(), "north": Wall()}

@@ -137,6 +137,7 @@ def test_perimeter_rule_details():
     assert perimeter_mask(np.array([[0.0, 0.0], [0.6, 0.0]]), [0, 1]).all()
     # random dense packing: hull vertices are always perimeter
     from scipy.spatial import ConvexHull
+
     from huddle_env.colony import sph
 
     rng = np.random.default_rng(1)

@@ -120,10 +120,10 @@ def _keyword_defaults(fn) -> dict:
 def test_module_defaults_are_the_scene_defaults():
     """One home per parameter: every module constant and keyword default that stands for a scene
     parameter equals that parameter's default in the Scene (the modules read them from there)."""
-    from huddle_env import coupling
-    from huddle_env.flow import heat, wind
     from huddle_env import analysis as metrics
+    from huddle_env import coupling
     from huddle_env.colony import sph, thermal
+    from huddle_env.flow import heat, wind
     from huddle_env.scene import default
 
     s = Scene()

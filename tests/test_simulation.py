@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from huddle_env import REFERENCE_NUMERICS, Scene, Simulation
-from huddle_env.errors import CheckpointError
 from huddle_env.colony.sph import max_overlap
+from huddle_env.errors import CheckpointError
 
 SMALL = dict(n_penguins=12, length_x=16.0, length_y=10.0, placement_region=(3.0, 12.0, 2.0, 8.0),
              wind_spinup_time=4.0, drive_slope=0.02)  # a strong drive (50x the calibrated slope): motion within seconds

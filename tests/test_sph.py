@@ -10,8 +10,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.integrate import quad
 
-from huddle_env.colony.placement import hex_lattice
 from huddle_env.colony import sph
+from huddle_env.colony.placement import hex_lattice
 from tests import reference_bodies as ref
 
 

@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 
 from huddle_env.envs.parallel import HuddleParallelEnv
+from huddle_env.envs.vector import INFO_KEYS, HuddleVectorEnv, WorkerError
 from huddle_env.scene import Scene
 from huddle_env.sim.simulation import Simulation
-from huddle_env.envs.vector import INFO_KEYS, HuddleVectorEnv, WorkerError
 
 from .conftest import TINY_ENV, TINY_SCENE
 
@@ -233,7 +233,7 @@ def test_vector_env_is_a_gymnasium_vector_env_with_same_step_autoreset():
         obs, _ = venv.reset(seed=0)
         assert venv.observation_space.contains(obs)
         venv.action_space.seed(0)
-        for k in range(CYCLES):
+        for _k in range(CYCLES):
             obs, rew, term, trunc, infos = venv.step(venv.action_space.sample())
         # the last step ended every episode: Gymnasium 1.x's same-step keys hold the old episodes' ends
         assert trunc.all() and infos["_final_obs"].all() and infos["_final_info"].all()

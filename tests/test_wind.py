@@ -14,12 +14,18 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from benchmarks.wind_advection import numerical_viscosity
-from benchmarks.wind_convergence import (cavity, dense_huddle_leak, load_reference, poiseuille, reference_dir,
-                                         taylor_green)
+from benchmarks.wind_convergence import (
+    cavity,
+    dense_huddle_leak,
+    load_reference,
+    poiseuille,
+    reference_dir,
+    taylor_green,
+)
+from huddle_env.colony.placement import hex_lattice
 from huddle_env.coupling import solid_fraction
 from huddle_env.errors import NumericalInstabilityError
 from huddle_env.flow.grid import Grid
-from huddle_env.colony.placement import hex_lattice
 from huddle_env.flow.wind import Inflow, Outflow, Periodic, Wall, WindSolver
 
 STREAM = {"west": Inflow(5.0), "east": Outflow(), "south": Wall(slip=True), "north": Wall(slip=True)}
@@ -130,7 +136,7 @@ def test_divergence_round_off_with_moving_obstacles():
     rng = np.random.default_rng(3)
     pos = np.column_stack([rng.uniform(4, 20, 40), rng.uniform(2, 10, 40)])
     worst = 0.0
-    for k in range(12):
+    for _k in range(12):
         pos += rng.normal(0, 0.1, pos.shape)
         s.set_solid(solid_fraction(s.grid, pos, 0.25))
         s.advance(0.05)

@@ -4,17 +4,16 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 from numpy.typing import ArrayLike
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 from scipy.spatial import ConvexHull, QhullError
-import numpy as np
 
 from huddle_env.colony.sph import BODY_RADIUS, neighbour_pairs
 from huddle_env.colony.thermal import LOWER_CRITICAL_TEMPERATURE, UPPER_CRITICAL_TEMPERATURE, in_thermoneutral_zone
 from huddle_env.validation import as_positions
 from huddle_env.validation import positive as _positive
-
 
 HUDDLE_CONTACT_DISTANCE = 4.0 * BODY_RADIUS
 """Centre distance that links two birds into one huddle, m: 1.0 m = 4 body radii, i.e. a gap of at

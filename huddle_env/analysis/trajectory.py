@@ -4,14 +4,21 @@ from __future__ import annotations
 
 import math
 
-from numpy.typing import ArrayLike
 import numpy as np
+from numpy.typing import ArrayLike
 
-from huddle_env.analysis.snapshot import HUDDLE_CONTACT_DISTANCE, INTERIOR, MIN_HUDDLE_MEMBERS, SIDE, classify_positions, find_huddles, unit_vector
+from huddle_env.analysis.snapshot import (
+    HUDDLE_CONTACT_DISTANCE,
+    INTERIOR,
+    MIN_HUDDLE_MEMBERS,
+    SIDE,
+    classify_positions,
+    find_huddles,
+    unit_vector,
+)
 from huddle_env.colony.thermal import LOWER_CRITICAL_TEMPERATURE, UPPER_CRITICAL_TEMPERATURE, in_thermoneutral_zone
 from huddle_env.validation import non_negative as _non_negative
 from huddle_env.validation import positive as _positive
-
 
 # --------------------------------------------------------------------------- dynamics
 # Measures of a recorded run: frames at times t_k (s) of the positions (T, N, 2) m and the wind

@@ -35,7 +35,9 @@ import numpy as np
 from numba import njit
 from numpy.typing import ArrayLike
 
-from huddle_env.colony import sph  # _advance inlines sph's kernels: huddle_env.numba_cache recompiles it when they change
+from huddle_env.colony import (
+    sph,  # _advance inlines sph's kernels: huddle_env.numba_cache recompiles it when they change
+)
 from huddle_env.validation import as_positions as _as_positions
 from huddle_env.validation import non_negative as _non_negative
 from huddle_env.validation import positive as _positive

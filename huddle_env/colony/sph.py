@@ -26,10 +26,10 @@ from numba import njit
 from numpy.typing import ArrayLike
 from scipy.spatial import cKDTree
 
+from huddle_env.scene import default as _scene_default
 from huddle_env.validation import as_positions as _as_positions
 from huddle_env.validation import non_negative as _non_negative
 from huddle_env.validation import positive as _positive
-from huddle_env.scene import default as _scene_default
 
 SIGMA_2D = 10.0 / (7.0 * math.pi)
 """Normalisation of the 2-D M4 cubic spline (dimensionless)."""

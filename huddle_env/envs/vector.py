@@ -78,13 +78,13 @@ from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
-from gymnasium import spaces
 from gymnasium.vector import AutoresetMode, VectorEnv, VectorWrapper
 from gymnasium.vector.utils import batch_space
 
-from huddle_env.envs.parallel import INFO_KEYS, HuddleParallelEnv  # INFO_KEYS: the per-agent info keys, here (num_envs, N) arrays
-
-
+from huddle_env.envs.parallel import (  # INFO_KEYS: the per-agent info keys, here (num_envs, N) arrays
+    INFO_KEYS,
+    HuddleParallelEnv,
+)
 
 #: the arrays a step reads and writes, per env: (name, shape after (num_envs,) with None for N, dtype);
 #: ``act`` is written by the parent, the rest by the process that steps the env (the parent's or a worker's)
@@ -416,7 +416,7 @@ class HuddleVectorEnv(VectorEnv):
                 proc.join(timeout=5)
         self._block = None
 
-    def __enter__(self) -> "HuddleVectorEnv":
+    def __enter__(self) -> HuddleVectorEnv:
         return self
 
     def __exit__(self, *exc: Any) -> None:

@@ -12,15 +12,15 @@ north sides and along +y on the west and east sides.
 
 from __future__ import annotations
 
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
-from typing import Callable, Mapping, Union
 
 import numpy as np
 
 SIDES = ("west", "east", "south", "north")
 OPPOSITE = {"west": "east", "east": "west", "south": "north", "north": "south"}
 
-Profile = Union[float, Callable[[np.ndarray], np.ndarray]]
+Profile = float | Callable[[np.ndarray], np.ndarray]
 
 
 @dataclass(frozen=True)
@@ -88,7 +88,7 @@ class Periodic:
     """Periodic side; the opposite side must be periodic too."""
 
 
-Boundary = Union[Inflow, Outflow, Wall, Periodic]
+Boundary = Inflow | Outflow | Wall | Periodic
 
 
 def validate_boundaries(boundaries: Mapping[str, Boundary] | None) -> dict[str, Boundary]:

@@ -30,17 +30,16 @@ from typing import Any
 
 import numpy as np
 
-from huddle_env import numba_cache
-from huddle_env import analysis
+from huddle_env import analysis, numba_cache
 from huddle_env.colony import sph, thermal
-from huddle_env.flow.boundaries import Inflow, Outflow, Periodic, Wall
 from huddle_env.colony.bodies import BodyIntegrator, clip_drive
-from huddle_env.coupling import ramp_width_for_reach, ring_offset_cells, ring_offsets, ring_wind, solid_fraction
-from huddle_env.errors import CheckpointError, check_finite
-from huddle_env.flow.grid import Grid
-from huddle_env.flow.heat import HeatSolver, deposit_heat
 from huddle_env.colony.placement import check_positions, initial_positions
 from huddle_env.colony.relocation import relocation_directions
+from huddle_env.coupling import ramp_width_for_reach, ring_offset_cells, ring_offsets, ring_wind, solid_fraction
+from huddle_env.errors import check_finite
+from huddle_env.flow.boundaries import Inflow, Outflow, Periodic, Wall
+from huddle_env.flow.grid import Grid
+from huddle_env.flow.heat import HeatSolver, deposit_heat
 from huddle_env.scene import NUMERICS_PRESETS, Scene
 from huddle_env.sim import checkpoint
 from huddle_env.sim.recording import Recording
@@ -80,7 +79,7 @@ class Simulation:
         numba_cache.announce_if_cold()  # one line on stderr while the kernels compile the first time
         self.scene = scene
         self.seed = seed
-        d, a, p = scene.domain, scene.air, scene.penguins
+        a, p = scene.air, scene.penguins
         nm = scene.numerics
         self._assemble()
         self.rng = np.random.default_rng(seed)
@@ -460,7 +459,7 @@ class Simulation:
         self.inflow_speed = float(speed)
         self._inflow_changed = True
 
-    def run(self, until: float | None = None, progress: bool = False) -> "Simulation":
+    def run(self, until: float | None = None, progress: bool = False) -> Simulation:
         """Step until simulated time ``until`` (s; default: the scene's duration)."""
         until = self.scene.numerics.duration if until is None else until
         if not isinstance(until, (int, float, np.integer, np.floating)) or not math.isfinite(until) or until < 0:
@@ -509,7 +508,7 @@ class Simulation:
 
     @classmethod
     def from_state_dict(cls, scene: Scene, seed: int | None, rng_state: dict,
-                        state: dict[str, tuple[dict | None, dict[str, np.ndarray]]]) -> "Simulation":
+                        state: dict[str, tuple[dict | None, dict[str, np.ndarray]]]) -> Simulation:
         """A simulation of ``scene`` given a :meth:`state_dict` (and the random generator's
         ``bit_generator.state``, PCG64): rebuilt from the scene, then each component given its part. Values are
         checked where a component needs them to be (positions inside the domain, relocation states, the wind's
@@ -573,7 +572,7 @@ class Simulation:
         return checkpoint.write(self, path)
 
     @classmethod
-    def load(cls, path: str | Path) -> "Simulation":
+    def load(cls, path: str | Path) -> Simulation:
         """Restore a checkpoint written by :meth:`save`; nothing in the file is executed (no pickle).
 
         Raises :class:`CheckpointError` for anything else: truncated or corrupted files, another

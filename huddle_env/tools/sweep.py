@@ -38,8 +38,9 @@ import math
 import os
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 #: outcome columns of a row, after the grid's fields and ``seed``
 OUTCOME_COLUMNS = ["one_huddle", "n_huddles", "fraction_in_largest", "tnz_fraction", "tnz_fraction_mean",
@@ -49,8 +50,8 @@ OUTCOME_COLUMNS = ["one_huddle", "n_huddles", "fraction_in_largest", "tnz_fracti
 
 def rule_cell(cell: dict[str, Any]) -> dict[str, Any]:
     """Run one cell with the article's rule: ``cell`` = {scene, fields, seed, minutes, record_every}."""
-    from huddle_env.scene import Scene
     from huddle_env.analysis import formation_time
+    from huddle_env.scene import Scene
     from huddle_env.sim.simulation import Simulation
 
     t0 = time.perf_counter()

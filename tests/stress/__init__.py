@@ -23,20 +23,21 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 
 from huddle_env.colony import sph, thermal
-from huddle_env.flow.boundaries import Inflow, Outflow
 from huddle_env.coupling import solid_fraction
 from huddle_env.errors import NumericalInstabilityError
+from huddle_env.flow.boundaries import Inflow, Outflow
 from huddle_env.flow.grid import Grid
 from huddle_env.flow.heat import HeatSolver, deposit_heat
+from huddle_env.flow.wind import WindSolver
 from huddle_env.scene import Scene
 from huddle_env.sim.simulation import Simulation
-from huddle_env.flow.wind import WindSolver
 
 #: relative closure of the heat budget
 BUDGET_RTOL = 1e-9
@@ -71,7 +72,7 @@ class Case:
     scene: dict = field(default_factory=dict)
     until: float = 60.0
     fast: bool = False
-    runner: Callable[["Case"], dict] | None = None
+    runner: Callable[[Case], dict] | None = None
     check: Callable[[Any, dict], None] | None = None
     seed: int = 0
     #: a known defect this case exposes (the slow test is then xfail(strict=True) with this reason)

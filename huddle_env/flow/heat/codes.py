@@ -4,7 +4,6 @@ from __future__ import annotations
 
 from huddle_env.flow.boundaries import Boundary, Inflow, Outflow, Periodic, Wall
 
-
 ADVECTION_SCHEMES = ("limited", "limited_lw", "upwind", "implicit")
 
 

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import numba as nb
 
-
 # --------------------------------------------------------------------------- kernels
 # Serial kernels (``nb.prange`` runs as ``range``): a parallel region costs a thread hand-off per call,
 # which on a loaded 2-core machine (RL training: env processes + learner) measured 2.3 ms per call

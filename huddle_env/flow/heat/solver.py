@@ -2,15 +2,23 @@
 
 from __future__ import annotations
 
-from typing import Mapping
 import math
+from collections.abc import Mapping
 
 import numpy as np
 
 from huddle_env.errors import NumericalInstabilityError, check_finite
 from huddle_env.flow.boundaries import Boundary, Inflow, validate_boundaries
 from huddle_env.flow.grid import Grid
-from huddle_env.flow.heat.codes import ADVECTION_SCHEMES, DEFAULT_LIMITER, INFLOW, LIMITERS, LIMITER_CODE, PERIODIC, boundary_code
+from huddle_env.flow.heat.codes import (
+    ADVECTION_SCHEMES,
+    DEFAULT_LIMITER,
+    INFLOW,
+    LIMITER_CODE,
+    LIMITERS,
+    PERIODIC,
+    boundary_code,
+)
 from huddle_env.flow.heat.deposition import positive_finite, sample_centres
 from huddle_env.flow.heat.explicit import advective_rate, boundary_outflow, combine, face_fluxes, lw_time_limit
 from huddle_env.flow.heat.implicit import gs_solve, implicit_coefficients

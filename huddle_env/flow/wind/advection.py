@@ -2,8 +2,9 @@
 
 from __future__ import annotations
 
-from numba import njit
 import numpy as np
+from numba import njit
+
 from huddle_env.numba_cache import FASTMATH
 
 

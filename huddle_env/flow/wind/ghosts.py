@@ -2,11 +2,10 @@
 
 from __future__ import annotations
 
-from numba import njit
 import numpy as np
+from numba import njit
 
 from huddle_env.flow.boundaries import Inflow, Outflow, Wall
-
 
 WALL, SLIP, INFLOW, OUTFLOW, PERIODIC = 0, 1, 2, 3, 4
 

@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
-from numba import njit
 import numpy as np
+from numba import njit
 
 from huddle_env.flow.wind.advection import predictor
 from huddle_env.flow.wind.ghosts import OUTFLOW, PERIODIC, fill_ghosts, sync_periodic

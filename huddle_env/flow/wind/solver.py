@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
-from typing import Mapping
 import math
+from collections.abc import Mapping
 
 import numpy as np
 
@@ -12,11 +12,27 @@ from huddle_env.flow.boundaries import SIDES, Inflow, Wall, validate_boundaries
 from huddle_env.flow.grid import Grid
 from huddle_env.flow.pressure import PoissonSolver, axis_kind
 from huddle_env.flow.wind.advection import predictor_limited
-from huddle_env.flow.wind.ghosts import INFLOW, OUTFLOW, PERIODIC, SLIP, WALL, boundary_code, far_indices, fill_ghosts, sync_periodic
-from huddle_env.flow.wind.projection import divergence, finish_pass, hybrid_to_rhs, penalise, penalise_divergence, refill_sweeps
+from huddle_env.flow.wind.ghosts import (
+    INFLOW,
+    OUTFLOW,
+    PERIODIC,
+    SLIP,
+    WALL,
+    boundary_code,
+    far_indices,
+    fill_ghosts,
+    sync_periodic,
+)
+from huddle_env.flow.wind.projection import (
+    divergence,
+    finish_pass,
+    hybrid_to_rhs,
+    penalise,
+    penalise_divergence,
+    refill_sweeps,
+)
 from huddle_env.flow.wind.sampling import sample_faces
 from huddle_env.scene import default as _scene_default
-
 
 #: Brinkman relaxation time η, s. Implicit, so any η is stable. With the
 #: incremental projection the flow left inside a solid is the Darcy leak
@@ -441,7 +457,8 @@ class WindSolver:
                                  f"got {speed.shape}")
             if not np.all(np.isfinite(speed)):
                 raise ValueError(f"profile for {side!r} must be finite (m/s)")
-            new = Inflow(lambda s, _v=speed.copy(): _v, temperature=old.temperature)
+            fixed = speed.copy()
+            new = Inflow(lambda s: fixed, temperature=old.temperature)
         else:
             new = Inflow(profile, temperature=old.temperature)  # validates a number or a callable
             speed = new.speed(along)
