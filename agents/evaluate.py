@@ -54,8 +54,6 @@ EPISODE_COLUMNS = ["policy", "seed", "mean_heat_loss_w", "tnz_fraction", "mean_r
                    "mean_drive", "drive_toward_huddle",
                    "simulated_s", "wall_s"]
 METRIC_COLUMNS = EPISODE_COLUMNS[2:]
-#: fraction of birds in the largest huddle that counts as "formed"
-FORMED_FRACTION = 0.9
 
 
 def gini(values: np.ndarray) -> float:
@@ -172,67 +170,42 @@ def _policy_fn(name: str, env, seed: int, model_path: str | None):
 def run_episode(policy: str, seed: int, env_kwargs: dict[str, Any], model_path: str | None = None,
                 record_every: float = 60.0) -> dict[str, Any]:
     """One episode of one policy; returns its row, time series and final snapshot."""
+    from huddle_env.analysis import formation_time
     from huddle_env.colony.bodies import clip_drive
+    from huddle_env.envs import episode
     from huddle_env.envs.observations import OBS_HEAD_X, OBS_HEAD_Y
     from huddle_env.envs.parallel import HuddleParallelEnv
 
     env = HuddleParallelEnv(**env_kwargs)
     act_fn, follow = _policy_fn(policy, env, seed, model_path)
-    t0 = time.perf_counter()
-    obs = env.reset_arrays(seed=seed)
-    agents = list(env.possible_agents)
-    n = len(agents)
+    n = len(env.possible_agents)
+    drive = {"norm": 0.0, "toward": 0.0}  # Σ |drive| and Σ drive · (heading to the huddle) over agent-steps
+
+    def on_step(s: episode.StepResult) -> None:
+        eff = clip_drive(s.actions)  # the drive the env applies
+        drive["norm"] += float(np.hypot(eff[:, 0], eff[:, 1]).sum())
+        drive["toward"] += float(np.sum(eff * s.obs[:, OBS_HEAD_X:OBS_HEAD_Y + 1]))
+
+    ep = episode.run_episode(env, act_fn, seed, follow_rule=follow, record_every=record_every, on_step=on_step)
     sim = env.sim
-    energy = np.zeros(n)
-    reward = np.zeros(n)
-    dist = np.zeros(n)
-    tnz_steps = 0
-    steps = 0
-    drive_norm = 0.0  # Σ |action| over agent-steps
-    drive_toward = 0.0  # Σ action · (heading to the huddle) over agent-steps
-    series = [_series_row(sim)]
-    next_record = record_every
-    while env.agents:
-        acts = act_fn(obs)
-        eff = clip_drive(acts)  # the drive the env applies
-        drive_norm += float(np.hypot(eff[:, 0], eff[:, 1]).sum())
-        drive_toward += float(np.sum(eff * obs[:, OBS_HEAD_X:OBS_HEAD_Y + 1]))
-        obs, rew, _, e, d = env.step_arrays(acts, follow_rule=follow)
-        reward += rew
-        energy += e
-        dist += d
-        tnz_steps += int(env.info_arrays(e, d)["in_tnz"].sum())
-        steps += 1
-        if sim.time >= next_record - 1e-9:
-            series.append(_series_row(sim))
-            next_record += record_every
-    if series[-1]["time_s"] < sim.time:
-        series.append(_series_row(sim))
-    wall = time.perf_counter() - t0
+    steps, series = ep.decisions, ep.records
     m = sim.metrics()
-    per_bird_w = energy / sim.time
-    formed = next((r["time_s"] for r in series if r["fraction_in_largest"] >= FORMED_FRACTION), float("nan"))
+    per_bird_w = ep.energy / sim.time
+    formed = formation_time(ep.record_times, [r["fraction_in_largest"] for r in series])
     row = {"policy": policy, "seed": seed, "mean_heat_loss_w": float(per_bird_w.mean()),
-           "tnz_fraction": tnz_steps / (steps * n), "mean_reward": float(reward.mean() / steps),
+           "tnz_fraction": int(ep.tnz_decisions.sum()) / (steps * n), "mean_reward": float(ep.reward.mean() / steps),
            "final_tnz_fraction": float(m["tnz_fraction"]), "n_huddles": float(m["n_huddles"]),
            "largest_density_per_m2": float(m["largest_density_per_m2"]), "largest_area_m2": float(m["largest_area_m2"]),
            "fraction_in_largest": float(m["fraction_in_largest"]), "time_to_form_s": float(formed),
            "heat_loss_gini": gini(per_bird_w), "focal_heat_loss_w": float(per_bird_w[0]),
-           "focal_reward": float(reward[0] / steps), "mean_distance_m": float(dist.mean()),
-           "mean_drive": drive_norm / (steps * n), "drive_toward_huddle": drive_toward / (steps * n),
-           "simulated_s": float(sim.time), "wall_s": wall}
+           "focal_reward": float(ep.reward[0] / steps), "mean_distance_m": float(ep.distance.mean()),
+           "mean_drive": drive["norm"] / (steps * n), "drive_toward_huddle": drive["toward"] / (steps * n),
+           "simulated_s": float(sim.time), "wall_s": ep.wall_s}
     snapshot = {"time_s": sim.time, "positions": sim.positions.copy(), "t_wc": sim.t_wc.copy(),
                 "wind_speed": sim.wind_speed_field()}
     env.close()
     return {"row": row, "series": series, "snapshot": snapshot, "spacing": env.scene.domain.grid_spacing,
             "body_radius": env.scene.penguins.body_radius}
-
-
-def _series_row(sim) -> dict[str, float]:
-    m = sim.metrics()
-    return {"time_s": float(m["time_s"]), "fraction_in_largest": float(m["fraction_in_largest"]),
-            "tnz_fraction": float(m["tnz_fraction"]), "n_huddles": float(m["n_huddles"]),
-            "mean_heat_loss_w": float(m["mean_heat_loss_w"])}
 
 
 def summarise(rows: list[dict[str, Any]], policies: list[str]) -> list[dict[str, Any]]:

@@ -25,6 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from huddle_env.analysis import formation_time
+from huddle_env.envs.episode import EpisodeError, run_episode
 from huddle_env.huddle_v0 import parallel_env
 from huddle_env.scene import NUMERICS_PRESETS
 from huddle_env.tools.cli import (
@@ -141,7 +142,7 @@ def main(argv: list[str] | None = None) -> dict:
         env = parallel_env(scene=args.scene, n_penguins=args.penguins, decision_interval=args.decision_interval,
                            render_mode=None, **overrides)
         t0 = time.perf_counter()
-        env.reset(seed=args.seed)  # places the birds: a region too small for them is bad input
+        obs0 = env.reset_arrays(seed=args.seed)  # places the birds: a region too small for them is bad input
     except ValueError as err:
         fail(prog, str(err))
     out = Path(args.out)
@@ -150,7 +151,6 @@ def main(argv: list[str] | None = None) -> dict:
     except OSError as err:
         fail(prog, f"--out {str(out)!r} cannot be created: {err.strerror or err}")
     sim = env.sim
-    rows = [sim.metrics()]
     snaps = []
     snap_times = [duration * k / 4 for k in range(5)]
 
@@ -165,16 +165,8 @@ def main(argv: list[str] | None = None) -> dict:
         from tqdm.auto import tqdm
 
         bar = tqdm(total=env.max_cycles, unit="step", desc=f"rule rollout N={args.penguins}", mininterval=0.5)
-    next_record = args.record_every
-    total_reward = np.zeros(env.scene.penguins.n_penguins)
-    idle = np.zeros((env.scene.penguins.n_penguins, 2))  # placeholders: every bird follows the built-in rule
-    everyone = np.ones(env.scene.penguins.n_penguins, dtype=bool)
-    while env.agents:
-        _, rew, _, _, _ = env.step_arrays(idle, follow_rule=everyone)
-        total_reward += rew
-        if sim.time >= next_record - 1e-9:
-            rows.append(sim.metrics())
-            next_record += args.record_every
+
+    def on_step(_step) -> None:
         if len(snaps) < len(snap_times) and sim.time >= snap_times[len(snaps)] - 1e-9:
             snap()
         if args.gif and (len(frames) == 0 or sim.time >= len(frames) * duration / 60):
@@ -185,11 +177,20 @@ def main(argv: list[str] | None = None) -> dict:
         if bar is not None:
             bar.update(1)
             bar.set_postfix(t_min=f"{sim.time / 60:.0f}", tnz=f"{sim.tnz_fraction():.2f}", refresh=False)
-    if bar is not None:
-        bar.close()
+
+    n = env.scene.penguins.n_penguins
+    idle = np.zeros((n, 2))  # placeholders: every bird follows the built-in rule (the rule with relocation)
+    try:
+        ep = run_episode(env, lambda obs: idle, args.seed, follow_rule=np.ones(n, dtype=bool),
+                         record_every=args.record_every, record=lambda s: s.metrics(), on_step=on_step,
+                         start_obs=obs0)
+    except EpisodeError as err:
+        fail(prog, str(err))
+    finally:
+        if bar is not None:
+            bar.close()
     wall = time.perf_counter() - t0
-    if rows[-1]["time_s"] < sim.time:
-        rows.append(sim.metrics())
+    rows, total_reward = ep.records, ep.reward
     cols = [k for k, v in rows[-1].items() if np.isscalar(v)]
     with open(out / "metrics.csv", "w", newline="") as fh:
         w = csv.writer(fh)

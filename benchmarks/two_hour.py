@@ -67,9 +67,10 @@ def child(spec: dict) -> dict:
             "interior_t_exp": m.get("interior_t_exp", float("nan")), "wind_refreshes": sim.wind_refreshes}
 
 
-def run_child(spec: dict) -> dict:
+def run_child(spec: dict, env: dict[str, str] | None = None) -> dict:
+    """One :func:`child` run in a fresh process (``env``: extra environment variables)."""
     out = subprocess.run([sys.executable, __file__, "--child", json.dumps(spec)], capture_output=True, text=True,
-                         cwd=ROOT)
+                         cwd=ROOT, env={**os.environ, **(env or {})})
     if out.returncode != 0:
         raise RuntimeError(f"run {spec} failed:\n{out.stderr[-2000:]}")
     return json.loads(out.stdout.strip().splitlines()[-1])

@@ -170,7 +170,9 @@ def test_a_second_call_trains_and_simulates_nothing(protocol, monkeypatch):
 def test_an_unfinished_training_run_is_trained_again(protocol, monkeypatch):
     p, _, path = protocol
     calls = []
-    monkeypatch.setattr(ex, "train_task", lambda spec, _orig=ex.train_task: calls.append(spec["out"]) or _orig(spec))
+    from agents.experiment import tasks
+
+    monkeypatch.setattr(tasks, "train_task", lambda spec, _orig=tasks.train_task: calls.append(spec["out"]) or _orig(spec))
     done = p.run_dir("learned_capped", 1) / "done.json"
     done.unlink()
     (p.run_dir("learned_capped", 1) / "selection.json").unlink()

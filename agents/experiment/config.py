@@ -1,0 +1,161 @@
+"""The experiment's configuration: conditions, columns, defaults, the seed splits and the env keywords of a config."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+CONDITIONS = ("learned", "learned_capped", "rule", "rule_fast", "random", "still", "learned_in_rule",
+              "rule_in_learned")
+
+
+#: condition → (training mode or None, resident policy, deviant policy of bird 0 or None)
+CONDITION_SPEC: dict[str, tuple[str | None, str, str | None]] = {
+    "learned": ("shared", "learned", None),
+    "learned_capped": ("shared", "learned", None),
+    "rule": (None, "rule", None),
+    "rule_fast": (None, "rule", None),
+    "random": (None, "random", None),
+    "still": (None, "still", None),
+    "learned_in_rule": ("focal", "rule", "learned"),
+    "rule_in_learned": ("shared", "learned", "rule"),
+}
+
+
+#: the training runs a trained condition uses (rule_in_learned evaluates the ``learned`` runs)
+TRAIN_RUN_OF = {"learned": "learned", "learned_capped": "learned_capped", "learned_in_rule": "focal",
+                "rule_in_learned": "learned"}
+
+
+#: dynamics measures (huddle_env.analysis: turnover, residence_times) over the recorded positions
+DYNAMICS_COLUMNS = ["turnover_per_bird_hour", "interior_residence_median_s"]
+
+
+METRICS = ["heat_loss_w", "deviant_heat_loss_w", "resident_heat_loss_w", "deviant_minus_resident_w",
+           "reward_per_step", "deviant_reward_per_step", "tnz_fraction", "tnz_last_window", "deviant_tnz_fraction",
+           "n_huddles_end", "density_end", "fraction_in_largest_end", "n_huddles_last_window",
+           "density_last_window", "fraction_in_largest_last_window", "time_to_form_s", "distance_m",
+           "walking_speed_median", "walking_speed_p90", "moving_fraction", "heat_loss_gini", "boundary_share",
+           *DYNAMICS_COLUMNS, "simulated_s", "wall_s"]
+
+
+CSV_COLUMNS = ["condition", "train_seed", "eval_seed", "checkpoint", *METRICS]
+
+
+#: config keys a resumed run may change: where things go, how many processes, and which conditions (each
+#: training run and episode is keyed by its condition and seeds, so adding one reuses the others)
+RESUME_FREE = ("out", "results_dir", "jobs", "comment", "scene_candidates", "scene_pilot_seeds", "cost_timesteps",
+               "conditions")
+
+
+#: fraction of the birds in the largest huddle that counts as formed
+
+DEFAULTS: dict[str, Any] = {
+    "out": "runs/selfish_experiment",
+    "results_dir": "benchmarks/results",
+    "scene": {"preset": "training", "n_penguins": 30, "decision_interval": 5.0, "max_cycles": None, "overrides": {}},
+    "train": {"shared": {"timesteps": 1_000_000, "n_envs": 1, "workers": 1, "ppo": {}},
+              "focal": {"timesteps": 100_000, "n_envs": 1, "ppo": {}},
+              "obs_norm": "running", "checkpoint_every": 10},
+    "conditions": list(CONDITIONS),
+    "train_seeds": [0, 1, 2, 3, 4],
+    "focal_seeds": None,  # default: the training seeds
+    "validation_seeds": [1000, 1001, 1002],
+    "test_seeds": list(range(2000, 2010)),
+    "jobs": 1,
+    "record_every": 60.0,
+    "boundary_margin_m": 2.0,
+    "last_window_s": 1800.0,
+    "moving_speed_m_s": 0.001,
+    "speed_statistic": "walking_speed_p90",
+    "speed_match_slopes": 6,
+    "copy_models_max_bytes": 5_000_000,
+    "scene_candidates": {},
+    "scene_pilot_seeds": [3000, 3001],
+    "cost_timesteps": {"shared": 3840, "focal": 256},
+}
+
+
+# ------------------------------------------------------------------ config
+def load_config(path: str | Path | None = None, **overrides: Any) -> dict[str, Any]:
+    """DEFAULTS, updated by the JSON file at ``path`` and then by ``overrides`` (top-level keys)."""
+    cfg = json.loads(json.dumps(DEFAULTS))
+    if path is not None:
+        given = json.loads(Path(path).read_text())
+        unknown = sorted(set(given) - set(DEFAULTS) - {"comment"})
+        if unknown:
+            raise ValueError(f"config {path}: unknown key(s) {unknown}; allowed: {sorted(DEFAULTS)}")
+        for k, v in given.items():
+            if isinstance(v, dict) and isinstance(cfg.get(k), dict) and k != "scene_candidates":
+                cfg[k] = {**cfg[k], **v}
+            else:
+                cfg[k] = v
+    cfg.update({k: v for k, v in overrides.items() if v is not None})
+    bad = [c for c in cfg["conditions"] if c not in CONDITIONS]
+    if bad:
+        raise ValueError(f"conditions: {bad} not known; choose from {list(CONDITIONS)}")
+    if cfg["focal_seeds"] is None:
+        cfg["focal_seeds"] = list(cfg["train_seeds"])
+    if cfg["speed_statistic"] not in ("walking_speed_median", "walking_speed_p90"):
+        raise ValueError(f"speed_statistic must be walking_speed_median or walking_speed_p90; got {cfg['speed_statistic']!r}")
+    if not isinstance(cfg["speed_match_slopes"], int) or cfg["speed_match_slopes"] < 2:
+        raise ValueError(f"speed_match_slopes must be an integer >= 2; got {cfg['speed_match_slopes']!r}")
+    if not isinstance(cfg["jobs"], int) or cfg["jobs"] < 1:
+        raise ValueError(f"jobs must be an integer >= 1; got {cfg['jobs']!r}")
+    return cfg
+
+
+def env_kwargs(scene_cfg: dict[str, Any], **extra: Any) -> dict[str, Any]:
+    """HuddleParallelEnv keywords of a scene entry of the config (``extra`` scene fields win)."""
+    kw: dict[str, Any] = {"scene": scene_cfg.get("preset", "training"),
+                          "decision_interval": float(scene_cfg.get("decision_interval", 5.0))}
+    if scene_cfg.get("n_penguins") is not None:
+        kw["n_penguins"] = int(scene_cfg["n_penguins"])
+    if scene_cfg.get("max_cycles") is not None:
+        kw["max_cycles"] = int(scene_cfg["max_cycles"])
+    for k, v in {**scene_cfg.get("overrides", {}), **extra}.items():
+        kw[k] = tuple(v) if isinstance(v, list) else v
+    return kw
+
+
+def n_penguins_of(scene_cfg: dict[str, Any]) -> int:
+    from huddle_env.envs.parallel import HuddleParallelEnv
+
+    return len(HuddleParallelEnv(**env_kwargs(scene_cfg)).possible_agents)
+
+
+def training_reset_seeds(mode: str, seed: int, n_envs: int, n_penguins: int) -> set[int]:
+    """Every integer reset seed a training run of ``agents.train --seed seed`` can hand its envs:
+    ``VecEnv.seed(s)`` gives sub-env k the seed s + k (shared: n_envs × N sub-envs; focal: n_envs)."""
+    n = n_envs * n_penguins if mode == "shared" else n_envs
+    return set(range(seed, seed + n))
+
+
+def check_seed_splits(cfg: dict[str, Any]) -> dict[str, list[int]]:
+    """Raise ValueError unless training, validation and test start seeds are disjoint; returns the splits."""
+    n = n_penguins_of(cfg["scene"])
+    val, test = set(cfg["validation_seeds"]), set(cfg["test_seeds"])
+    if len(val) != len(cfg["validation_seeds"]) or len(test) != len(cfg["test_seeds"]):
+        raise ValueError("validation_seeds and test_seeds must not repeat a seed")
+    if not val or not test:
+        raise ValueError("validation_seeds and test_seeds must each hold at least one seed")
+    if val & test:
+        raise ValueError(f"validation and test seeds overlap: {sorted(val & test)[:5]}")
+    train: set[int] = set()
+    for mode, seeds in (("shared", cfg["train_seeds"]), ("focal", cfg["focal_seeds"])):
+        for s in seeds:
+            train |= training_reset_seeds(mode, int(s), int(cfg["train"][mode].get("n_envs", 1)), n)
+    for name, split in (("validation", val), ("test", test)):
+        if train & split:
+            raise ValueError(f"training reset seeds overlap the {name} seeds: {sorted(train & split)[:5]}; "
+                             f"training seed s uses s … s + n_envs·N − 1 (N = {n})")
+    pilot = set(cfg.get("scene_pilot_seeds") or [])
+    if pilot & test:
+        raise ValueError(f"scene_pilot_seeds overlap the test seeds: {sorted(pilot & test)[:5]}")
+    return {"train": sorted(train), "validation": sorted(val), "test": sorted(test)}
+
+
+def resampling_unit(rows: list[dict[str, Any]]) -> str:
+    """The unit the intervals resample: training seeds, or test seeds for conditions without training."""
+    return "eval_seed" if all(r["train_seed"] < 0 for r in rows) else "train_seed"

@@ -1,0 +1,152 @@
+"""The experiment's episodes: the policies of a condition (residents, a deviant) and one episode's row of outcomes."""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from agents.experiment.config import DYNAMICS_COLUMNS
+
+# ------------------------------------------------------------------ episodes
+_POLICY_CACHE: dict[str, Any] = {}
+
+
+def learned_policy(model: str):
+    from agents.evaluate import LearnedPolicy
+
+    if model not in _POLICY_CACHE:
+        _POLICY_CACHE[model] = LearnedPolicy(model)
+    return _POLICY_CACHE[model]
+
+
+def make_policy(env, seed: int, residents: str, deviant: str | None = None, model: str | None = None):
+    """``obs (N, 10) -> actions (N, 2)``: every bird follows ``residents``, bird 0 ``deviant`` if given.
+
+    Policies: ``learned`` (the saved model at ``model``, deterministic), ``rule`` (the scene's built-in
+    rule: its rows are placeholders, :func:`follow_rule_mask` hands those birds to the simulation, which
+    re-evaluates the rule every coupling step, relocation included), ``random`` (uniform, its own stream
+    seeded 10 000 + seed), ``still``.
+    """
+    def one(name: str):
+        if name in ("rule", "still"):
+            return lambda obs: np.zeros((obs.shape[0], 2), dtype=np.float32)
+        if name == "random":
+            rng = np.random.default_rng(10_000 + seed)
+            return lambda obs: rng.uniform(-1.0, 1.0, (obs.shape[0], 2)).astype(np.float32)
+        if name == "learned":
+            if model is None:
+                raise ValueError("policy 'learned' needs a model")
+            return learned_policy(str(model))
+        raise ValueError(f"policy must be one of learned, rule, random, still; got {name!r}")
+
+    res = one(residents)
+    if deviant is None:
+        return res
+    dev = one(deviant)
+
+    def mixed(obs):
+        act = np.array(res(obs), dtype=np.float32)
+        act[0] = dev(obs[:1])[0]
+        return act
+    return mixed
+
+
+def follow_rule_mask(n: int, residents: str, deviant: str | None = None) -> np.ndarray | None:
+    """(n,) booleans: the birds that follow the built-in rule (bird 0 is the deviant); None if none do."""
+    mask = np.full(n, residents == "rule")
+    if deviant is not None:
+        mask[0] = deviant == "rule"
+    return mask if mask.any() else None
+
+
+def dynamics_outcomes(times: np.ndarray, positions: np.ndarray) -> dict[str, float]:
+    """Turnover and interior residence (:data:`DYNAMICS_COLUMNS`) from the recorded positions (T, N, 2) at
+    ``times`` (T,), over the whole record (``huddle_env.analysis.class_history``, ``turnover``,
+    ``residence_times``; the median counts censored stays at their recorded length). NaN with fewer than
+    two frames."""
+    from huddle_env import analysis as metrics
+
+    if len(times) < 2:
+        return {c: float("nan") for c in DYNAMICS_COLUMNS}
+    classes, _ = metrics.class_history(positions, (1.0, 0.0))
+    turn = metrics.turnover(classes, times)
+    stays, _censored = metrics.residence_times(classes, times, [metrics.INTERIOR])
+    return {"turnover_per_bird_hour": float(turn["transitions_per_bird_hour"]),
+            "interior_residence_median_s": float(np.median(stays)) if len(stays) else float("nan")}
+
+
+def run_episode(env_kw: dict[str, Any], seed: int, residents: str, deviant: str | None = None,
+                model: str | None = None, record_every: float = 60.0, boundary_margin: float = 2.0,
+                last_window: float = 1800.0, moving_speed: float = 0.001) -> dict[str, Any]:
+    """One episode; returns ``{"row": metrics, "series": [...], "arrays": {...}}``.
+
+    Bird 0 is the deviant (when ``deviant`` is given; otherwise simply bird 0): its heat loss, reward and
+    TNZ time are kept beside the residents' (birds 1 … N−1). Walking speed = distance walked in a
+    decision / its length, median and 90th percentile over the bird-decisions faster than
+    ``moving_speed``; boundary share = fraction of bird-decisions ending within ``boundary_margin`` of
+    any edge of the domain; the last window = the last ``last_window`` s of the episode (all of it if
+    shorter).
+    """
+    from agents.evaluate import gini
+    from huddle_env.analysis import formation_time
+    from huddle_env.envs import episode
+    from huddle_env.envs.parallel import HuddleParallelEnv
+
+    env = HuddleParallelEnv(**env_kw)
+    policy = make_policy(env, seed, residents, deviant, model)
+    scene = env.scene
+    n = scene.penguins.n_penguins
+    lx, ly = scene.domain.length_x, scene.domain.length_y
+    di = env.decision_interval
+    t_end = env.max_cycles * di
+    w_start = t_end - min(last_window, t_end)
+    acc = {"tnz_w": 0, "steps_w": 0, "near": 0}
+    speeds: list[np.ndarray] = []
+
+    def on_step(s: episode.StepResult) -> None:
+        if env.sim.time > w_start + 1e-9:
+            acc["tnz_w"] += int(s.in_tnz.sum())
+            acc["steps_w"] += 1
+        x, y = env.sim.positions[:, 0], env.sim.positions[:, 1]
+        acc["near"] += int(np.sum((x < boundary_margin) | (x > lx - boundary_margin) | (y < boundary_margin)
+                                  | (y > ly - boundary_margin)))
+        speeds.append(s.distance / di)
+
+    ep = episode.run_episode(env, policy, seed, follow_rule=follow_rule_mask(n, residents, deviant),
+                             record_every=record_every, on_step=on_step)
+    sim, steps, series = env.sim, ep.decisions, ep.records
+    per_bird = ep.energy / sim.time
+    sp = np.concatenate(speeds)
+    moving = sp[sp > moving_speed]
+    m = sim.metrics()
+    win = [s for s in series if s["time_s"] > w_start + 1e-9]
+    dens = [s["largest_density_per_m2"] for s in win if math.isfinite(s["largest_density_per_m2"])]
+    formed = formation_time(ep.record_times, [s["fraction_in_largest"] for s in series])
+    res_w = float(per_bird[1:].mean()) if n > 1 else float("nan")
+    tnz_w, steps_w = acc["tnz_w"], acc["steps_w"]
+    row = {"heat_loss_w": float(per_bird.mean()), "deviant_heat_loss_w": float(per_bird[0]),
+           "resident_heat_loss_w": res_w, "deviant_minus_resident_w": float(per_bird[0]) - res_w,
+           "reward_per_step": float(ep.reward.mean() / steps), "deviant_reward_per_step": float(ep.reward[0] / steps),
+           "tnz_fraction": float(ep.tnz_decisions.sum() / (steps * n)),
+           "tnz_last_window": tnz_w / (steps_w * n) if steps_w else float("nan"),
+           "deviant_tnz_fraction": float(ep.tnz_decisions[0] / steps),
+           "n_huddles_end": float(m["n_huddles"]), "density_end": float(m["largest_density_per_m2"]),
+           "fraction_in_largest_end": float(m["fraction_in_largest"]),
+           "n_huddles_last_window": float(np.mean([s["n_huddles"] for s in win])) if win else float("nan"),
+           "density_last_window": float(np.mean(dens)) if dens else float("nan"),
+           "fraction_in_largest_last_window": float(np.mean([s["fraction_in_largest"] for s in win]))
+           if win else float("nan"),
+           "time_to_form_s": float(formed), "distance_m": float(ep.distance.mean()),
+           "walking_speed_median": float(np.median(moving)) if moving.size else 0.0,
+           "walking_speed_p90": float(np.quantile(moving, 0.9)) if moving.size else 0.0,
+           "moving_fraction": float(moving.size / sp.size), "heat_loss_gini": gini(per_bird),
+           "boundary_share": acc["near"] / (steps * n), "simulated_s": float(sim.time), "wall_s": ep.wall_s}
+    times_a, pos_a = np.asarray(ep.record_times), np.asarray(ep.record_positions)
+    row.update(dynamics_outcomes(times_a, pos_a))
+    arrays = {"times": times_a, "positions": pos_a, "t_wc": sim.t_wc.copy(),
+              "wind_speed": sim.wind_speed_field().astype(np.float32),
+              "extent": np.array([lx, ly, scene.domain.grid_spacing])}
+    env.close()
+    return {"row": row, "series": series, "arrays": arrays}

@@ -1,0 +1,258 @@
+"""The protocol: the training runs, the checkpoint choice on validation starts, the measurements, the test episodes, in order, resumably."""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from agents.experiment.config import CONDITION_SPEC, RESUME_FREE, TRAIN_RUN_OF, check_seed_splits, env_kwargs
+from agents.experiment.tables import write_results
+from agents.experiment.tasks import atomic_write, episode_done, load_row, run_tasks, sha1_of
+from agents.train import jsonable
+
+
+# ------------------------------------------------------------------ the protocol
+class Protocol:
+    """The stages of the experiment over one config; every stage reads what earlier ones stored."""
+
+    def __init__(self, cfg: dict[str, Any]) -> None:
+        self.cfg = cfg
+        self.out = Path(cfg["out"])
+        self.results = Path(cfg["results_dir"])
+        self.scene = cfg["scene"]
+        self.options = {"record_every": float(cfg["record_every"]), "boundary_margin": float(cfg["boundary_margin_m"]),
+                        "last_window": float(cfg["last_window_s"]), "moving_speed": float(cfg["moving_speed_m_s"])}
+        self.conditions = list(cfg["conditions"])
+        self.log: list[str] = []
+
+    def say(self, msg: str) -> None:
+        """Progress line (printed now, kept in ``log``)."""
+        self.log.append(msg)
+        print(f"experiment: {msg}", flush=True)
+
+    # paths
+    def measurements_path(self) -> Path:
+        return self.out / "measurements.json"
+
+    def measurements(self) -> dict[str, Any]:
+        p = self.measurements_path()
+        return json.loads(p.read_text()) if p.exists() else {}
+
+    def _measure(self, key: str, value: Any) -> None:
+        m = self.measurements()
+        m[key] = value
+        self.out.mkdir(parents=True, exist_ok=True)
+        atomic_write(self.measurements_path(), json.dumps(jsonable(m), indent=1))
+
+    def _episode(self, split: str, name: str, seed: int, residents: str, deviant: str | None = None,
+                 model: str | None = None, **scene_extra: Any) -> tuple[str, dict[str, Any]]:
+        return ("episode", {"path": str(self.out / "episodes" / split / f"{name}_e{seed}.json"),
+                            "env_kw": env_kwargs(self.scene, **scene_extra), "seed": int(seed),
+                            "residents": residents, "deviant": deviant, "model": model, "options": self.options,
+                            "model_sha1": sha1_of(model) if model else None})
+
+    def _run(self, jobs: list) -> list[str]:
+        return run_tasks(jobs, int(self.cfg["jobs"]))
+
+    # stage 1: the rule's walking speed (validation starts)
+    def rule_speed(self) -> float:
+        m = self.measurements()
+        if "rule_speed_m_s" in m:
+            return float(m["rule_speed_m_s"])
+        paths = self._run([self._episode("validation", "rule", s, "rule") for s in self.cfg["validation_seeds"]])
+        v = self._speed(paths)
+        self._measure("rule_speed_m_s", v)
+        self._measure("rule_speed_episodes", [load_row(p)[self.cfg["speed_statistic"]] for p in paths])
+        self.say(f"rule walking speed {v:.4g} m/s ({self.cfg['speed_statistic']}, median of the validation starts)")
+        return v
+
+    # stage 2: training
+    def train_runs(self) -> dict[str, list[int]]:
+        """{training run kind: seeds} the requested conditions need."""
+        need: dict[str, list[int]] = {}
+        for c in self.conditions:
+            kind = TRAIN_RUN_OF.get(c)
+            if kind is not None:
+                need[kind] = list(self.cfg["focal_seeds"] if kind == "focal" else self.cfg["train_seeds"])
+        return need
+
+    def run_dir(self, kind: str, seed: int) -> Path:
+        return self.out / "train" / f"{kind}_s{seed}"
+
+    def scene_extra(self, kind: str) -> dict[str, Any]:
+        if kind == "learned_capped":
+            return {"max_speed": self.rule_speed()}
+        return {}
+
+    def train_argv(self, kind: str, seed: int) -> list[str]:
+        mode = "focal" if kind == "focal" else "shared"
+        tc = self.cfg["train"]
+        mc = tc[mode]
+        sc = self.scene
+        argv = ["--mode", mode, "--scene", sc.get("preset", "training"), "--timesteps", str(int(mc["timesteps"])),
+                "--seed", str(int(seed)), "--out", str(self.run_dir(kind, seed)), "--n-envs", str(int(mc.get("n_envs", 1))),
+                "--decision-interval", str(float(sc.get("decision_interval", 5.0))), "--obs-norm", tc["obs_norm"],
+                "--checkpoint-every", str(int(tc.get("checkpoint_every", 10))), "--no-progress"]
+        if mode == "shared":
+            argv += ["--workers", str(int(mc.get("workers", 1)))]
+        if sc.get("n_penguins") is not None:
+            argv += ["--penguins", str(int(sc["n_penguins"]))]
+        if sc.get("max_cycles") is not None:
+            argv += ["--max-cycles", str(int(sc["max_cycles"]))]
+        for k, v in mc.get("ppo", {}).items():
+            argv += ["--" + k.replace("_", "-"), str(v)]
+        sets = [f"{k}={json.dumps(list(v) if isinstance(v, tuple) else v)}"
+                for k, v in {**sc.get("overrides", {}), **self.scene_extra(kind)}.items()]
+        if sets:
+            argv += ["--set", *sets]
+        return argv
+
+    def train(self) -> None:
+        jobs = [("train", {"out": str(self.run_dir(k, s)), "argv": self.train_argv(k, s)})
+                for k, seeds in self.train_runs().items() for s in seeds]
+        todo = [j for j in jobs if not (Path(j[1]["out"]) / "done.json").exists()]
+        self.say(f"training: {len(jobs) - len(todo)} of {len(jobs)} runs done before, {len(todo)} to run")
+        self._run(todo)
+
+    # stage 3: checkpoints chosen on validation starts
+    def select(self, kind: str, seed: int) -> dict[str, Any]:
+        d = self.run_dir(kind, seed)
+        sel_path = d / "selection.json"
+        if sel_path.exists():
+            return json.loads(sel_path.read_text())
+        cands = sorted(p.name for p in d.glob("model*.zip"))
+        if not cands:
+            raise FileNotFoundError(f"{d}: no model*.zip to choose from")
+        residents, deviant = ("rule", "learned") if kind == "focal" else ("learned", None)
+        key = "deviant_reward_per_step" if kind == "focal" else "reward_per_step"
+        jobs = [self._episode("validation", f"{kind}_s{seed}_{Path(c).stem}", v, residents, deviant, str(d / c),
+                              **self.scene_extra(kind))
+                for c in cands for v in self.cfg["validation_seeds"]]
+        paths = self._run(jobs)
+        nv = len(self.cfg["validation_seeds"])
+        scores = {c: float(np.mean([load_row(p)[key] for p in paths[i * nv:(i + 1) * nv]])) for i, c in enumerate(cands)}
+        speeds = {c: [load_row(p)[self.cfg["speed_statistic"]] for p in paths[i * nv:(i + 1) * nv]]
+                  for i, c in enumerate(cands)}
+        best = max(cands, key=lambda c: scores[c])
+        sel = {"checkpoint": best, "score_key": key, "validation_scores": scores,
+               "validation_walking_speed": speeds[best], "validation_seeds": self.cfg["validation_seeds"]}
+        atomic_write(sel_path, json.dumps(sel, indent=1))
+        self.say(f"{kind} s{seed}: {best} chosen on the validation starts ({key} {scores[best]:.4f})")
+        return sel
+
+    def selections(self) -> dict[tuple[str, int], dict[str, Any]]:
+        return {(k, s): self.select(k, s) for k, seeds in self.train_runs().items() for s in seeds}
+
+    # stage 4: the rule at the learned birds' walking speed
+    def learned_speed(self, sels: dict) -> float:
+        v = [float(np.median(sel["validation_walking_speed"])) for (k, _), sel in sels.items() if k == "learned"]
+        return float(np.median(v)) if v else float("nan")
+
+    def _speed(self, paths: list[str]) -> float:
+        """The matched walking-speed statistic (config ``speed_statistic``), median over episodes."""
+        return float(np.median([load_row(p)[self.cfg["speed_statistic"]] for p in paths]))
+
+    def fast_rule_slope(self, sels: dict) -> float:
+        """The rule's drive_slope whose birds walk closest to the learned birds' speed (validation starts):
+        a geometric grid of ``speed_match_slopes`` slopes from the scene's to one that saturates the drive
+        1 °C below the LCT, then one slope interpolated (log-log) between the two trials that bracket the
+        target. Every trial is recorded; the speed need not rise monotonically with the slope."""
+        m = self.measurements()
+        if "rule_fast_drive_slope" in m:
+            return float(m["rule_fast_drive_slope"])
+        from huddle_env.envs.parallel import HuddleParallelEnv
+
+        target = self.learned_speed(sels)
+        if not (math.isfinite(target) and target > 0):
+            raise ValueError(f"rule_fast needs the learned condition's walking speed > 0; got {target}")
+        b = HuddleParallelEnv(**env_kwargs(self.scene)).scene.behaviour
+        slopes = list(np.geomspace(b.drive_slope, b.max_drive / 1.0, int(self.cfg["speed_match_slopes"])))
+        vs = self.cfg["validation_seeds"]
+
+        def trial(slopes_: list[float]) -> list[dict[str, float]]:
+            jobs = [self._episode("validation", f"rule_slope{x:.6g}", v, "rule", drive_slope=float(x))
+                    for x in slopes_ for v in vs]
+            paths = self._run(jobs)
+            return [{"drive_slope": float(x), "walking_speed_m_s": self._speed(paths[i * len(vs):(i + 1) * len(vs)])}
+                    for i, x in enumerate(slopes_)]
+
+        trials = trial(slopes)
+        for lo, hi in zip(trials, trials[1:]):
+            v0, v1 = lo["walking_speed_m_s"], hi["walking_speed_m_s"]
+            if min(v0, v1) < target < max(v0, v1) and min(v0, v1) > 0:
+                f = math.log(target / v0) / math.log(v1 / v0)
+                trials += trial([math.exp(math.log(lo["drive_slope"]) + f * math.log(hi["drive_slope"] / lo["drive_slope"]))])
+                break
+        best = min(trials, key=lambda t: abs(math.log(max(t["walking_speed_m_s"], 1e-9) / target)))
+        self._measure("learned_speed_m_s", target)
+        self._measure("rule_fast_trials", trials)
+        self._measure("rule_fast_walking_speed_m_s", best["walking_speed_m_s"])
+        self._measure("rule_fast_drive_slope", best["drive_slope"])
+        self.say(f"rule_fast: drive_slope {best['drive_slope']:.4g} walks at {best['walking_speed_m_s']:.4g} m/s "
+                 f"(learned {target:.4g} m/s)")
+        return best["drive_slope"]
+
+    # stage 5: test episodes
+    def test_jobs(self, sels: dict) -> list[tuple[str, dict[str, Any]]]:
+        jobs = []
+        for c in self.conditions:
+            mode, residents, deviant = CONDITION_SPEC[c]
+            extra: dict[str, Any] = {}
+            if c == "learned_capped":
+                extra = {"max_speed": self.rule_speed()}
+            if c == "rule_fast":
+                extra = {"drive_slope": self.fast_rule_slope(sels)}
+            if mode is None:
+                jobs += [self._tag(self._episode("test", f"{c}_t-1", e, residents, deviant, None, **extra), c, -1)
+                         for e in self.cfg["test_seeds"]]
+                continue
+            kind = TRAIN_RUN_OF[c]
+            for s in (self.cfg["focal_seeds"] if kind == "focal" else self.cfg["train_seeds"]):
+                model = str(self.run_dir(kind, s) / sels[(kind, s)]["checkpoint"])
+                jobs += [self._tag(self._episode("test", f"{c}_t{s}", e, residents, deviant, model, **extra), c, s)
+                         for e in self.cfg["test_seeds"]]
+        return jobs
+
+    @staticmethod
+    def _tag(job: tuple[str, dict[str, Any]], condition: str, train_seed: int) -> tuple[str, dict[str, Any]]:
+        job[1].update(condition=condition, train_seed=int(train_seed))
+        return job
+
+    def rows(self, sels: dict) -> list[dict[str, Any]]:
+        out = []
+        for _, spec in self.test_jobs(sels):
+            r = load_row(spec["path"])
+            out.append({"condition": spec["condition"], "train_seed": spec["train_seed"], "eval_seed": spec["seed"],
+                        "checkpoint": Path(spec["model"]).name if spec["model"] else "", **r})
+        return out
+
+    def run(self) -> list[dict[str, Any]]:
+        t0 = time.perf_counter()
+        check_seed_splits(self.cfg)
+        self.out.mkdir(parents=True, exist_ok=True)
+        stored = self.out / "config.json"
+        mine = {k: v for k, v in jsonable(self.cfg).items() if k not in RESUME_FREE}
+        if stored.exists():
+            theirs = {k: v for k, v in json.loads(stored.read_text()).items() if k not in RESUME_FREE}
+            diff = sorted(k for k in set(mine) | set(theirs) if mine.get(k) != theirs.get(k))
+            if diff:
+                raise ValueError(f"--out {self.out} holds a run of another config (differs in {diff}); "
+                                 "resume it with that config or choose another --out")
+        atomic_write(stored, json.dumps(jsonable(self.cfg), indent=1))
+        if "learned_capped" in self.conditions:
+            self.rule_speed()
+        self.train()
+        sels = self.selections()
+        jobs = self.test_jobs(sels)
+        todo = [j for j in jobs if not episode_done(j[1])]
+        self.say(f"test episodes: {len(jobs) - len(todo)} of {len(jobs)} done before, {len(todo)} to run")
+        self._run(todo)
+        rows = self.rows(sels)
+        write_results(self, rows, sels)
+        self.say(f"wall {time.perf_counter() - t0:.0f} s")
+        return rows

@@ -1,0 +1,185 @@
+"""The experiment's results: summary and comparison tables with their intervals, the results files, the chosen models."""
+
+from __future__ import annotations
+
+import json
+import math
+import shutil
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from agents.evaluate import write_csv
+from agents.experiment.config import CSV_COLUMNS, DYNAMICS_COLUMNS, resampling_unit
+from agents.experiment.plots import plot_learning_curves, plot_outcomes, plot_snapshots
+from agents.experiment.tasks import atomic_write
+from agents.stats import BOOT_SEED, N_BOOT, bootstrap_ci, paired_differences, unit_means
+
+if TYPE_CHECKING:  # annotations only: the protocol imports this module
+    from agents.experiment.protocol import Protocol
+
+# ------------------------------------------------------------------ results
+SUMMARY_METRICS = [("heat_loss_w", "heat loss per bird (W)", "{:.3f}"), ("tnz_fraction", "time in TNZ", "{:.3f}"),
+                   ("tnz_last_window", "TNZ, last window", "{:.3f}"),
+                   ("n_huddles_last_window", "huddles (last window)", "{:.2f}"),
+                   ("density_last_window", "density (birds/m², last window)", "{:.2f}"),
+                   ("distance_m", "distance walked (m)", "{:.1f}"),
+                   ("walking_speed_median", "walking speed (m/s, median)", "{:.4f}"),
+                   ("walking_speed_p90", "walking speed (m/s, 90th percentile)", "{:.4f}"),
+                   ("heat_loss_gini", "Gini of heat loss", "{:.3f}"), ("boundary_share", "within 2 m of a boundary", "{:.3f}"),
+                   *[(c, c.replace("_", " "), "{:.2f}") for c in DYNAMICS_COLUMNS]]
+
+
+#: (label, condition a, key a, condition b or None, key b): a − b paired by test seed (b None: a's key alone)
+COMPARISONS = [
+    ("learned − rule", "learned", "heat_loss_w", "rule", "heat_loss_w"),
+    ("learned − rule, TNZ last window", "learned", "tnz_last_window", "rule", "tnz_last_window"),
+    ("learned − rule at the learned speed", "learned", "heat_loss_w", "rule_fast", "heat_loss_w"),
+    ("learned at the rule's speed − rule", "learned_capped", "heat_loss_w", "rule", "heat_loss_w"),
+    ("invasion: learned deviant − its rule residents", "learned_in_rule", "deviant_minus_resident_w", None, None),
+    ("invasion: learned deviant − a rule bird 0 among rule birds", "learned_in_rule", "deviant_heat_loss_w", "rule",
+     "deviant_heat_loss_w"),
+    ("invasion: rule deviant − its learned residents", "rule_in_learned", "deviant_minus_resident_w", None, None),
+    ("invasion: rule deviant − a learned bird 0 among learned birds", "rule_in_learned", "deviant_heat_loss_w",
+     "learned", "deviant_heat_loss_w"),
+    ("control: rule bird 0 − the other rule birds", "rule", "deviant_minus_resident_w", None, None),
+]
+
+
+def ci_cell(vals: dict[Any, float], fmt: str) -> str:
+    est, lo, hi = bootstrap_ci(list(vals.values()))
+    if not math.isfinite(est):
+        return "n/a"
+    return f"{fmt.format(est)} [{fmt.format(lo)}, {fmt.format(hi)}]"
+
+
+def summary_table(rows: list[dict[str, Any]], conditions: list[str]) -> str:
+    head = "| condition | units | " + " | ".join(lab for _, lab, _ in SUMMARY_METRICS) + " |"
+    lines = [head, "|---" * (len(SUMMARY_METRICS) + 2) + "|"]
+    for c in conditions:
+        rs = [r for r in rows if r["condition"] == c]
+        if not rs:
+            continue
+        unit = resampling_unit(rs)
+        n = len({r[unit] for r in rs})
+        cells = [ci_cell(unit_means(rs, k, unit=unit), fmt) for k, _, fmt in SUMMARY_METRICS]
+        lines.append(f"| {c} | {n} {'training' if unit == 'train_seed' else 'test'} seeds | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def comparison_table(rows: list[dict[str, Any]]) -> str:
+    lines = ["| comparison | units | mean difference [95 % CI] | per-unit values |", "|---|---|---|---|"]
+    for label, ca, ka, cb, kb in COMPARISONS:
+        a = [r for r in rows if r["condition"] == ca]
+        b = [r for r in rows if r["condition"] == cb] if cb else []
+        if not a or (cb and not b):
+            continue
+        if cb is None:
+            vals = unit_means(a, ka, unit=resampling_unit(a))
+        else:
+            vals = paired_differences(a, b, ka, kb)
+        per = ", ".join(f"{v:.3f}" for _, v in sorted(vals.items()))
+        lines.append(f"| {label} | {len(vals)} | {ci_cell(vals, '{:.3f}')} | {per} |")
+    return "\n".join(lines)
+
+
+def plateau_table(p: Protocol) -> str:
+    """Per trained run kind: last fifth of training minus the fifth before (mean episode return per bird)."""
+    from agents.train import read_curve
+
+    lines = ["| training runs | seeds | return, last fifth − the fifth before [95 % CI] |", "|---|---|---|"]
+    for kind, seeds in p.train_runs().items():
+        diffs = {}
+        for s in seeds:
+            f = p.run_dir(kind, s) / "learning_curve.csv"
+            if not f.exists():
+                continue
+            rs = [r for r in read_curve(f) if r["episodes"] > 0 and math.isfinite(r["mean_episode_reward"])]
+            if len(rs) < 2:
+                continue
+            t = np.array([r["timesteps"] for r in rs])
+            y = np.array([r["mean_episode_reward"] for r in rs])
+            tmax = t.max()
+            last, prev = y[t > 0.8 * tmax], y[(t > 0.6 * tmax) & (t <= 0.8 * tmax)]
+            if last.size and prev.size:
+                diffs[s] = float(last.mean() - prev.mean())
+        lines.append(f"| {kind} | {len(diffs)} | {ci_cell(diffs, '{:.2f}')} |")
+    return "\n".join(lines)
+
+
+def write_results(p: Protocol, rows: list[dict[str, Any]], sels: dict) -> None:
+    from agents.train import git_state
+
+    res = p.results
+    res.mkdir(parents=True, exist_ok=True)
+    write_csv(res / "selfish_experiment.csv", rows, CSV_COLUMNS)
+    m = p.measurements()
+    cfg = p.cfg
+    walls = {}
+    for (k, s) in sels:
+        done = p.run_dir(k, s) / "done.json"
+        if done.exists():
+            walls.setdefault(k, []).append(json.loads(done.read_text())["wall_s"])
+    train_cost = "; ".join(f"{k}: {len(v)} runs, median {np.median(v):.0f} s each" for k, v in walls.items()) or "none"
+    ep_wall = [r["wall_s"] for r in rows]
+    git = git_state()
+    speed_lines = []
+    if "rule_speed_m_s" in m:
+        speed_lines.append(f"- rule walking speed (`{cfg['speed_statistic']}` over bird-decisions faster than "
+                           f"{cfg['moving_speed_m_s']:g} m/s, median of the validation starts): "
+                           f"{m['rule_speed_m_s']:.4g} m/s; `learned_capped` trains and tests with max_speed = that")
+    if "learned_speed_m_s" in m:
+        speed_lines.append(f"- learned walking speed (chosen checkpoints, validation starts): {m['learned_speed_m_s']:.4g} m/s; "
+                           f"`rule_fast`: drive_slope {m['rule_fast_drive_slope']:.4g} (m/s²)/°C walks at "
+                           f"{m['rule_fast_walking_speed_m_s']:.4g} m/s (trials: "
+                           + ", ".join(f"{t['drive_slope']:.3g} → {t['walking_speed_m_s']:.3g}" for t in m["rule_fast_trials"])
+                           + ")")
+    chosen = ", ".join(f"{k} s{s}: {v['checkpoint']}" for (k, s), v in sorted(sels.items()))
+    sc = p.scene
+    header = [
+        "# Selfish huddling: learned birds against the rule",
+        "",
+        f"Written by `python -m agents.experiment` (code {(git['commit'] or '?')[:10]}"
+        + (f" + modified {', '.join(git['modified'])}" if git["modified"] else "") + ").",
+        f"Scene: preset `{sc.get('preset')}`, N = {sc.get('n_penguins')}, decisions of {sc.get('decision_interval')} s, "
+        f"overrides `{json.dumps(sc.get('overrides', {}))}`.",
+        f"Training seeds {cfg['train_seeds']} (focal {cfg['focal_seeds']}); validation starts {cfg['validation_seeds']}; "
+        f"test starts {cfg['test_seeds']}; training timesteps shared {cfg['train']['shared']['timesteps']}, "
+        f"focal {cfg['train']['focal']['timesteps']}; normalisation `{cfg['train']['obs_norm']}`.",
+        f"Cells: mean over units of the per-unit mean over test starts, [95 % percentile bootstrap interval, "
+        f"{N_BOOT} resamples, RNG seed {BOOT_SEED}]; units are training seeds (trained conditions) or test starts. "
+        f"Last window: the last {cfg['last_window_s']:g} s of each episode.",
+        "",
+        "## Speed matching", "", *(speed_lines or ["- (no speed-matched condition run)"]), "",
+        f"Checkpoints chosen on validation starts (highest mean reward per step): {chosen or 'none'}.", "",
+        "## Outcomes per condition", "", summary_table(rows, p.conditions), "",
+        "## Paired differences (a − b, paired by training seed and test start)", "", comparison_table(rows), "",
+        "## Plateau check", "", plateau_table(p), "",
+        "## Compute", "",
+        f"Training: {train_cost}. Test episodes: {len(rows)}, median {np.median(ep_wall) if ep_wall else float('nan'):.1f} s of wall each.",
+        "",
+    ]
+    atomic_write(res / "selfish_experiment.md", "\n".join(header))
+    plot_learning_curves(p, res / "selfish_experiment_learning_curves.png")
+    plot_outcomes(rows, p.conditions, res / "selfish_experiment_outcomes.png")
+    plot_snapshots(p, rows, res / "selfish_experiment_snapshots.png")
+    copy_models(p, sels, res / "selfish_experiment_models")
+
+
+def copy_models(p: Protocol, sels: dict, dest: Path) -> None:
+    """The chosen checkpoint of each training run with its normaliser and config (if small enough)."""
+    for (k, s), sel in sels.items():
+        src = p.run_dir(k, s)
+        model = src / sel["checkpoint"]
+        stem = model.stem.replace("model", "vecnormalize", 1)  # the normaliser's statistics: data, not pickle
+        norms = [src / (stem + ext) for ext in (".npz", ".json")]
+        files = [f for f in (model, *norms, src / "config.json", src / "learning_curve.csv", src / "selection.json")
+                 if f.exists()]
+        if sum(f.stat().st_size for f in files) > int(p.cfg["copy_models_max_bytes"]):
+            continue
+        d = dest / f"{k}_s{s}"
+        d.mkdir(parents=True, exist_ok=True)
+        rename = {model.name: "model.zip", norms[0].name: "vecnormalize.npz", norms[1].name: "vecnormalize.json"}
+        for f in files:
+            shutil.copyfile(f, d / rename.get(f.name, f.name))

@@ -1,0 +1,89 @@
+"""The experiment's tasks, each writing its own files (resumable): an episode, a training run, and the pool that runs them."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import time
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from agents.experiment.episodes import run_episode
+from agents.train import jsonable
+
+
+# ------------------------------------------------------------------ tasks (each writes its own files)
+def atomic_write(path: Path, text: str) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(text)
+    os.replace(tmp, path)
+
+
+def episode_done(spec: dict[str, Any]) -> bool:
+    """The episode's JSON exists and was made with the same model file (a retrained run's episodes run again)."""
+    path = Path(spec["path"])
+    return path.exists() and json.loads(path.read_text())["spec"].get("model_sha1") == spec.get("model_sha1")
+
+
+def episode_task(spec: dict[str, Any]) -> str:
+    """Run one episode unless its JSON exists; ``spec``: path, env_kw, seed, residents, deviant, model,
+    options. Returns the path."""
+    path = Path(spec["path"])
+    if episode_done(spec):
+        return str(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    res = run_episode(spec["env_kw"], spec["seed"], spec["residents"], spec.get("deviant"), spec.get("model"),
+                      **spec.get("options", {}))
+    np.savez_compressed(path.with_suffix(".npz"), **res["arrays"])
+    meta = {k: v for k, v in spec.items() if k != "path"}
+    atomic_write(path, json.dumps({"spec": jsonable(meta), "row": res["row"], "series": res["series"]}))
+    return str(path)
+
+
+def train_task(spec: dict[str, Any]) -> str:
+    """Train one run unless ``done.json`` exists in its folder (a folder without it is trained afresh)."""
+    from agents import train
+
+    out = Path(spec["out"])
+    done = out / "done.json"
+    if done.exists():
+        return str(out)
+    if out.exists():
+        shutil.rmtree(out)
+    t0 = time.perf_counter()
+    cfg = train.main(spec["argv"])
+    wall = time.perf_counter() - t0
+    atomic_write(done, json.dumps({"argv": spec["argv"], "wall_s": wall, "timesteps_done": cfg.get("timesteps_done"),
+                                    "agent_steps_per_s": cfg.get("agent_steps_per_s")}, indent=1))
+    return str(out)
+
+
+def call_task(job: tuple[str, dict[str, Any]]) -> str:
+    name, spec = job
+    return {"episode": episode_task, "train": train_task}[name](spec)
+
+
+def run_tasks(jobs: list[tuple[str, dict[str, Any]]], n_jobs: int) -> list[str]:
+    """Run the tasks (each skips itself if done) in this process or in ``n_jobs`` spawned processes."""
+    if not jobs:
+        return []
+    if n_jobs <= 1 or len(jobs) == 1:
+        return [call_task(j) for j in jobs]
+    import multiprocessing as mp
+
+    with ProcessPoolExecutor(max_workers=min(n_jobs, len(jobs)), mp_context=mp.get_context("spawn")) as ex:
+        return list(ex.map(call_task, jobs))
+
+
+def sha1_of(path: str | Path) -> str:
+    import hashlib
+
+    return hashlib.sha1(Path(path).read_bytes()).hexdigest()
+
+
+def load_row(path: str | Path) -> dict[str, Any]:
+    return json.loads(Path(path).read_text())["row"]
