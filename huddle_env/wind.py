@@ -114,6 +114,7 @@ The solid is assumed at rest (penguins walk at <= 0.5 m/s in a 5 m/s wind).
 
 from __future__ import annotations
 
+import heapq
 import math
 from typing import Mapping
 
@@ -609,6 +610,34 @@ def _refill_sweeps(p, valid, todo, sweeps):  # pragma: no cover - numba
 
 
 @njit(cache=True)
+def _narrowest_open_path(open_width):  # pragma: no cover - numba
+    """Least total of ``open_width`` (na, nc) over the 8-connected paths of cells from ``[:, 0]`` to
+    ``[:, nc − 1]`` (Dijkstra from every cell of ``[:, 0]``): the narrowest open cross-section that a
+    flow along the first axis must pass (an 8-connected chain of closed cells blocks the 4-connected
+    flux of the faces)."""
+    na, nc = open_width.shape
+    dist = np.full((na, nc), np.inf)
+    heap = [(0.0, 0, 0)]
+    heap.pop()
+    for i in range(na):
+        dist[i, 0] = open_width[i, 0]
+        heapq.heappush(heap, (open_width[i, 0], i, 0))
+    while len(heap) > 0:
+        d, i, j = heapq.heappop(heap)
+        if d > dist[i, j]:
+            continue
+        if j == nc - 1:
+            return d
+        for ii in range(max(i - 1, 0), min(i + 2, na)):
+            for jj in range(max(j - 1, 0), min(j + 2, nc)):
+                nd = d + open_width[ii, jj]
+                if nd < dist[ii, jj]:
+                    dist[ii, jj] = nd
+                    heapq.heappush(heap, (nd, ii, jj))
+    return np.inf
+
+
+@njit(cache=True)
 def _sample_faces(up, vp, h, px, py, out):
     """Bilinear velocity at points (n, 2) m from the padded face arrays (ghosts included)."""
     nx = vp.shape[0] - 2
@@ -773,7 +802,8 @@ class WindSolver:
         self._codes = np.array([_code(b[s]) for s in SIDES], dtype=np.int64)
         self._wall_speed = np.array([b[s].velocity if isinstance(b[s], Wall) else 0.0 for s in SIDES])
         self._wall_max = float(np.abs(self._wall_speed).max())
-        self._bound_cache = (None, math.inf)  # (inputs, speed_bound()): the check reads it every step
+        self._bound_cache = (None, math.inf)  # (inputs, speed_bound())
+        self._column_cache = (None, math.inf)  # (inputs, the bound of _column_speed_scale()): the check reads it every step
         along = {"west": g.y_centres, "east": g.y_centres, "south": g.x_centres, "north": g.x_centres}
         self._profiles = {s: (b[s].speed(along[s]) if isinstance(b[s], Inflow) else np.zeros(along[s].shape))
                           for s in SIDES}
@@ -857,12 +887,15 @@ class WindSolver:
             chi = chi.copy()
         old = getattr(self, "_chi", None)
         self._chi = chi
-        # blockage: the narrowest open cross-section across each axis sets how fast the inflow must pass
+        # blockage: the narrowest open cross-section across each axis sets how fast the inflow must pass.
+        # Per grid column (cheap; what the pressure refill scales with) here; along the narrowest cut
+        # (speed_bound) when first asked for
         h = g.spacing
         open_x = float((1.0 - chi).sum(axis=1).min()) * h  # open width of the most blocked column
         open_y = float((1.0 - chi).sum(axis=0).min()) * h
         lx, ly = g.lengths
-        self._blockage = (ly / max(open_x, 1e-3 * h), lx / max(open_y, 1e-3 * h))
+        self._column_blockage = (ly / max(open_x, 1e-3 * h), lx / max(open_y, 1e-3 * h))
+        self._cut_blockage = None
         if old is not None:
             self._refill_pressure(old, chi)
         # face solid fraction: mean of the two cells (one cell at a non-periodic boundary face)
@@ -911,7 +944,7 @@ class WindSolver:
         vacated = (old > 0.0) & (new == 0.0)
         # cells the solid has mostly (not wholly) left that still hold a penalty pressure: far above any
         # dynamic pressure of the flow (a body pressed against the inflow holds ~1e5 Pa; ρU² ~ 35 Pa)
-        bound = self.PENALTY_PRESSURE_FACTOR * self.density * max(self.speed_bound() / self.SPEED_BOUND_FACTOR, 1.0) ** 2
+        bound = self.PENALTY_PRESSURE_FACTOR * self.density * max(self._column_speed_scale(), 1.0) ** 2
         # (also fluid pockets the bodies trapped against the inflow: same pressure, same kick once opened)
         stale = (new < 0.5) & (np.abs(p) > bound)
         vacated |= stale
@@ -988,26 +1021,58 @@ class WindSolver:
     #: U = 5 m/s) and an unstable step grows without limit.
     SPEED_BOUND_FACTOR = 20.0
 
+    @property
+    def _blockage(self) -> tuple[float, float]:
+        """(side length / narrowest open cross-section) across x and across y, each ≥ 1 without obstacles.
+
+        The cross-section is the least open width (Δ per cell with χ = 0: every face of a cell with
+        χ > 0 is penalised, and at the default η a penalised face is closed to the flow) over the
+        8-connected paths of cells from one side to the opposite one (:func:`_narrowest_open_path`),
+        not only the straight grid columns: a wall of bodies slanting across the channel forces the
+        inflow through its gaps as a straight one does. With a periodic axis the path need not close
+        on itself across the seam: a narrower (never wider) width than the narrowest closed loop.
+        Computed for the mask's first :meth:`speed_bound` after :meth:`set_solid`, then kept."""
+        if self._cut_blockage is None:
+            g = self.grid
+            h = g.spacing
+            lx, ly = g.lengths
+            open_width = np.where(self._chi == 0.0, h, 0.0)
+            open_x = float(_narrowest_open_path(open_width))  # south to north: crossed by the west-east flow
+            open_y = float(_narrowest_open_path(np.ascontiguousarray(open_width.T)))
+            self._cut_blockage = (ly / max(open_x, 1e-3 * h), lx / max(open_y, 1e-3 * h))
+        return self._cut_blockage
+
     def speed_bound(self) -> float:
         """Largest physical face speed, m/s: ``SPEED_BOUND_FACTOR`` × the speed scale of the problem.
 
         The scale is the largest of the inflow speeds times the blockage of the obstacles (side
-        length / narrowest open cross-section across the flow: a line of bodies across the channel
-        forces the inflow through its gaps), the moving-wall speeds, the field's speed at the last
-        :meth:`reset`, and, with a body force f, both √(|f| L) and the Poiseuille speed |f| L²/(8ν)
-        of the longest side L. Each :meth:`step` raises
+        length / narrowest open cross-section across the flow along any path of cells, ``_blockage``:
+        a line of bodies across the channel, straight or slanting, forces the whole inflow through
+        its gaps, so that mass conservation sets the mean speed across them), the moving-wall
+        speeds, the field's speed at the last :meth:`reset`, and, with a body force f, both √(|f| L)
+        and the Poiseuille speed |f| L²/(8ν) of the longest side L. Each :meth:`step` raises
         :class:`NumericalInstabilityError` when a face exceeds it.
         """
         key = (self._initial_speed, self._blockage, self.body_force, self.viscosity, *self._profile_max.values())
         if key == self._bound_cache[0]:
             return self._bound_cache[1]
-        bound = self._speed_bound()
+        bound = self._speed_bound(self._blockage)
         self._bound_cache = (key, bound)
         return bound
 
-    def _speed_bound(self) -> float:
+    def _column_speed_scale(self) -> float:
+        """The speed scale of :meth:`speed_bound` with the blockage of the most blocked straight grid
+        column (χ counted as the closed fraction of a cell): never above the scale along the narrowest
+        cut, and cheap (the pressure refill's scale; the per-step check's first test)."""
+        key = (self._initial_speed, self._column_blockage, self.body_force, self.viscosity,
+               *self._profile_max.values())
+        if key != self._column_cache[0]:
+            self._column_cache = (key, self._speed_bound(self._column_blockage))
+        return self._column_cache[1] / self.SPEED_BOUND_FACTOR
+
+    def _speed_bound(self, blockage: tuple[float, float]) -> float:
         pr = self._profile_max
-        bx, by = self._blockage
+        bx, by = blockage
         scale = max(self._initial_speed, float(np.abs(self._wall_speed).max()),
                     max(pr["west"], pr["east"]) * bx, max(pr["south"], pr["north"]) * by)
         f = float(np.hypot(*self.body_force))
@@ -1168,8 +1233,13 @@ class WindSolver:
 
     def _check(self, probe, time):
         if np.isfinite(probe):
+            fastest = max(self._umax, self._vmax)
+            # the bound along straight columns first: cheap, and never above the bound along the narrowest cut
+            self._column_speed_scale()
+            if fastest <= self._column_cache[1]:
+                return
             bound = self.speed_bound()
-            if max(self._umax, self._vmax) <= bound:
+            if fastest <= bound:
                 return
             h = self.grid.spacing
             for name, arr, stag in (("wind u", self.u, (0.0, 0.5)), ("wind v", self.v, (0.5, 0.0))):
