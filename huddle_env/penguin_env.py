@@ -14,6 +14,7 @@ from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
 from . import observations as _obs
+from .errors import NumericalInstabilityError
 from .scene import Scene
 from .simulation import Simulation
 
@@ -253,7 +254,12 @@ class HuddleParallelEnv(ParallelEnv):
         """One decision with a checked (N, 2) drive: (obs (N, 10) float32, rewards (N,), truncated,
         energy (N,) J, distance (N,) m). The dict API above and the array API below share it."""
         sim = self.sim
-        energy, dist = sim.steps(self.steps_per_decision, drive, follow_rule)
+        start = sim.time
+        try:
+            energy, dist = sim.steps(self.steps_per_decision, drive, follow_rule)
+        except NumericalInstabilityError as err:  # what drove it, in the same one line
+            raise err.at(context=_decision_context(self._cycles, start, start + self.decision_interval,
+                                                   drive)) from err
         self._cycles += 1
         rew = -(energy + self.walking_cost * dist) / self.energy_scale
         obs = _obs.build_observations(sim, self._bounds)
@@ -353,3 +359,14 @@ class HuddleParallelEnv(ParallelEnv):
 
             plt.close(self._figure)
             self._figure = None
+
+
+def _decision_context(index: int, start: float, end: float, drive: np.ndarray) -> str:
+    """``decision 12 (t = 60–65 s; actions x in [-1, 1], y in [-0.98, 1], largest norm 1)``: the decision
+    a step failed in and the extremes of its (clipped) actions."""
+    d = np.asarray(drive, dtype=float).reshape(-1, 2)
+    if d.size == 0:
+        return f"decision {index} (t = {start:g}–{end:g} s)"
+    norm = float(np.hypot(d[:, 0], d[:, 1]).max())
+    return (f"decision {index} (t = {start:g}–{end:g} s; actions x in [{d[:, 0].min():.3g}, {d[:, 0].max():.3g}], "
+            f"y in [{d[:, 1].min():.3g}, {d[:, 1].max():.3g}], largest norm {norm:.3g})")

@@ -38,7 +38,7 @@ from .boundaries import Inflow, Outflow, Periodic, Wall
 from .bodies import BodyIntegrator
 from .checkpoint import CHECKPOINT_MAGIC, CHECKPOINT_VERSION, CheckpointError  # noqa: F401  (re-exported)
 from .coupling import ramp_width_for_reach, ring_offset_cells, ring_offsets, ring_wind, solid_fraction
-from .errors import check_finite
+from .errors import NumericalInstabilityError, check_finite
 from .grid import Grid
 from .heat import HeatSolver, deposit_heat
 from .placement import initial_positions
@@ -426,21 +426,30 @@ class Simulation:
         # wind refresh with the new obstacle mask
         solid_fraction(self.grid, self.positions, p.body_radius, out=self._chi, ramp_width=self._ramp_width)
         if self.wind is not None:
-            if nm.wind_refresh_interval == 0.0:
-                self.wind.set_solid(self._chi)
-                self.wind.advance(dt)
-                self.wind_refreshes += 1
-                self._inflow_changed = False  # re-solved every step anyway
-            elif self.time >= self._next_refresh - 1e-9 or self._inflow_changed:
-                if self._inflow_changed or self._wind_sees_a_change():
-                    self._refresh_wind()
-                else:  # nothing the wind sees has changed (to the tolerances): keep the field
-                    self.wind_refreshes_skipped += 1
-                while self._next_refresh <= self.time + 1e-9:
-                    self._next_refresh += nm.wind_refresh_interval
+            try:
+                self._wind_after_step(dt)
+            except NumericalInstabilityError as err:  # on the wind solver's clock: name the simulation's
+                raise err.at(self.time) from err
         self._update_exposure()
         if self._recording is not None and self.time >= self._recording.next_time - 1e-9:
             self._record_now()
+
+    def _wind_after_step(self, dt: float) -> None:
+        """The wind's part of a coupling step (:meth:`_step`): re-solved with the new mask every step
+        (``wind_refresh_interval`` = 0), or refreshed when due."""
+        nm = self.scene.numerics
+        if nm.wind_refresh_interval == 0.0:
+            self.wind.set_solid(self._chi)
+            self.wind.advance(dt)
+            self.wind_refreshes += 1
+            self._inflow_changed = False  # re-solved every step anyway
+        elif self.time >= self._next_refresh - 1e-9 or self._inflow_changed:
+            if self._inflow_changed or self._wind_sees_a_change():
+                self._refresh_wind()
+            else:  # nothing the wind sees has changed (to the tolerances): keep the field
+                self.wind_refreshes_skipped += 1
+            while self._next_refresh <= self.time + 1e-9:
+                self._next_refresh += nm.wind_refresh_interval
 
     def solid_change(self) -> float:
         """Relative L1 change of the solid fraction since the wind last saw it: Σ|χ − χ_wind| / Σ χ_wind
