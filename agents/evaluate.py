@@ -171,7 +171,9 @@ def _policy_fn(name: str, env, seed: int, model_path: str | None):
 
 def run_episode(policy: str, seed: int, env_kwargs: dict[str, Any], model_path: str | None = None,
                 record_every: float = 60.0) -> dict[str, Any]:
-    """One episode of one policy; returns its row, time series and final snapshot."""
+    """One episode of one policy; returns its row, time series and final snapshot, or ``{"failure": ...}``
+    (:func:`failure_record`) when the simulation raised :class:`~huddle_env.errors.NumericalInstabilityError`."""
+    from huddle_env.errors import NumericalInstabilityError
     from huddle_env.observations import OBS_HEAD_X, OBS_HEAD_Y
     from huddle_env.penguin_env import HuddleParallelEnv
 
@@ -198,7 +200,11 @@ def run_episode(policy: str, seed: int, env_kwargs: dict[str, Any], model_path: 
         eff = eff / np.maximum(norm, 1.0)[:, None]
         drive_norm += float(np.minimum(norm, 1.0).sum())
         drive_toward += float(np.sum(eff * obs[:, OBS_HEAD_X:OBS_HEAD_Y + 1]))
-        obs, rew, _, e, d = env.step_arrays(acts, follow_rule=follow)
+        try:
+            obs, rew, _, e, d = env.step_arrays(acts, follow_rule=follow)
+        except NumericalInstabilityError as err:  # the episode is recorded as failed, with its reproducer
+            env.close()
+            return {"failure": failure_record(policy, seed, model_path, steps, err, env_kwargs)}
         reward += rew
         energy += e
         dist += d
@@ -227,6 +233,22 @@ def run_episode(policy: str, seed: int, env_kwargs: dict[str, Any], model_path: 
     env.close()
     return {"row": row, "series": series, "snapshot": snapshot, "spacing": env.scene.domain.grid_spacing,
             "body_radius": env.scene.penguins.body_radius}
+
+
+def failure_record(policy: str, seed: int, model: str | None, decision: int, err: Exception,
+                   env_kwargs: dict[str, Any]) -> dict[str, Any]:
+    """A failed episode's reproducer: policy, seed, model, the decision (0-based) and simulation time it
+    failed in, the one-line error and the environment's keywords."""
+    return {"policy": policy, "seed": int(seed), "model": "" if model is None else str(model),
+            "decision": int(decision), "time_s": float(getattr(err, "time", float("nan"))),
+            "error": f"{type(err).__name__}: {err}", "env_kwargs": dict(env_kwargs)}
+
+
+def failure_line(prog: str, fail: dict[str, Any]) -> str:
+    """One line naming a failed episode and how to reproduce it."""
+    model = f", model {fail['model']}" if fail["model"] else ""
+    return (f"{prog}: {fail['policy']} seed {fail['seed']}{model} failed in decision {fail['decision']}: "
+            f"{fail['error']}")
 
 
 def _series_row(sim) -> dict[str, float]:
@@ -457,9 +479,25 @@ def evaluate(args: argparse.Namespace) -> list[dict[str, Any]]:
         results = []
         for job in jobs:
             res = run_episode(*job)
-            print(f"evaluate: {job[0]} seed {job[1]}: heat loss {res['row']['mean_heat_loss_w']:.2f} W, "
-                  f"TNZ {res['row']['tnz_fraction']:.2f}, wall {res['row']['wall_s']:.0f} s", flush=True)
+            if "failure" in res:
+                print(failure_line("evaluate", res["failure"]), flush=True)
+            else:
+                print(f"evaluate: {job[0]} seed {job[1]}: heat loss {res['row']['mean_heat_loss_w']:.2f} W, "
+                      f"TNZ {res['row']['tnz_fraction']:.2f}, wall {res['row']['wall_s']:.0f} s", flush=True)
             results.append(res)
+    failures = [r["failure"] for r in results if "failure" in r]
+    results = [r for r in results if "failure" not in r]
+    args.failures = failures
+    if failures:  # the reproducers beside the other episodes' results
+        from huddle_env._cli import write_json
+
+        write_json(out / "failed_episodes.json", failures)
+        if args.workers > 1:
+            for f in failures:
+                print(failure_line("evaluate", f), flush=True)
+    if not results:
+        fail(prog, f"every episode failed ({len(failures)}; reproducers in {out}/failed_episodes.json); "
+                   f"the first: {failure_line('evaluate', failures[0])}")
     rows = [r["row"] for r in results]
     write_csv(out / "episodes.csv", rows, EPISODE_COLUMNS)
     summary = summarise(rows, list(args.policies))
@@ -497,10 +535,20 @@ def main(argv: list[str] | None = None) -> list[dict[str, Any]]:
 
 
 def cli() -> int:
-    """Console-script entry point (``huddle-evaluate``): run :func:`main` on ``sys.argv``, exit status 0."""
-    main()
-    return 0
+    """Console-script entry point (``huddle-evaluate``): run :func:`main` on ``sys.argv``; exit status 0, or 1
+    when an episode failed (one line each, reproducers in ``failed_episodes.json``; the others' results
+    are written). An error that ends the job is one line on stderr, exit status 2."""
+    from huddle_env._cli import fail
+    from huddle_env.errors import NumericalInstabilityError
+
+    args = parse_args(None)
+    prog = getattr(args, "prog", "huddle-evaluate")
+    try:
+        evaluate(args)
+    except NumericalInstabilityError as err:
+        fail(prog, str(err))
+    return 1 if getattr(args, "failures", None) else 0
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(cli())

@@ -47,6 +47,8 @@ from typing import Any
 
 import numpy as np
 
+from huddle_env.errors import NumericalInstabilityError
+
 from .evaluate import write_csv
 from .train import _jsonable
 from .stats import BOOT_SEED, N_BOOT, bootstrap_ci, paired_differences, unit_means
@@ -378,12 +380,27 @@ def episode_task(spec: dict[str, Any]) -> str:
     if episode_done(spec):
         return str(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    res = run_episode(spec["env_kw"], spec["seed"], spec["residents"], spec.get("deviant"), spec.get("model"),
-                      **spec.get("options", {}))
-    np.savez_compressed(path.with_suffix(".npz"), **res["arrays"])
     meta = {k: v for k, v in spec.items() if k != "path"}
+    failed = failure_path(path)
+    try:
+        res = run_episode(spec["env_kw"], spec["seed"], spec["residents"], spec.get("deviant"), spec.get("model"),
+                          **spec.get("options", {}))
+    except NumericalInstabilityError as err:  # recorded with its reproducer; the other episodes go on
+        record = {"seed": int(spec["seed"]), "residents": spec["residents"], "deviant": spec.get("deviant"),
+                  "model": spec.get("model") or "", "time_s": err.time, "error": f"{type(err).__name__}: {err}",
+                  "env_kw": spec["env_kw"]}
+        _atomic_write(failed, json.dumps({"spec": _jsonable(meta), "failed": _jsonable(record)}))
+        return str(path)
+    failed.unlink(missing_ok=True)
+    np.savez_compressed(path.with_suffix(".npz"), **res["arrays"])
     _atomic_write(path, json.dumps({"spec": _jsonable(meta), "row": res["row"], "series": res["series"]}))
     return str(path)
+
+
+def failure_path(path: str | Path) -> Path:
+    """Where a failed episode's reproducer is kept, beside the episode's JSON."""
+    path = Path(path)
+    return path.with_name(path.stem + ".failed.json")
 
 
 def train_task(spec: dict[str, Any]) -> str:
@@ -444,6 +461,7 @@ class Protocol:
                         "last_window": float(cfg["last_window_s"]), "moving_speed": float(cfg["moving_speed_m_s"])}
         self.conditions = list(cfg["conditions"])
         self.log: list[str] = []
+        self.failures: list[dict[str, Any]] = []  # test episodes that raised (rows() fills it)
 
     def say(self, msg: str) -> None:
         """Progress line (printed now, kept in ``log``)."""
@@ -640,7 +658,13 @@ class Protocol:
 
     def rows(self, sels: dict) -> list[dict[str, Any]]:
         out = []
+        self.failures = []
         for _, spec in self.test_jobs(sels):
+            failed = failure_path(spec["path"])
+            if not Path(spec["path"]).exists() and failed.exists():  # kept out of the tables, reported
+                self.failures.append({"condition": spec["condition"], "train_seed": spec["train_seed"],
+                                      **json.loads(failed.read_text())["failed"]})
+                continue
             r = _load_row(spec["path"])
             out.append({"condition": spec["condition"], "train_seed": spec["train_seed"], "eval_seed": spec["seed"],
                         "checkpoint": Path(spec["model"]).name if spec["model"] else "", **r})
@@ -669,6 +693,13 @@ class Protocol:
         self._run(todo)
         rows = self.rows(sels)
         write_results(self, rows, sels)
+        if self.failures:
+            self.results.mkdir(parents=True, exist_ok=True)
+            _atomic_write(self.results / "failed_episodes.json", json.dumps(_jsonable(self.failures), indent=1))
+            for f in self.failures:
+                model = f", model {f['model']}" if f["model"] else ""
+                self.say(f"{f['condition']} seed {f['seed']}{model} failed: {f['error']}")
+            self.say(f"{len(self.failures)} episode(s) failed; reproducers in {self.results}/failed_episodes.json")
         self.say(f"wall {time.perf_counter() - t0:.0f} s")
         return rows
 
@@ -1101,9 +1132,13 @@ def main(argv: list[str] | None = None) -> Any:
         p = Protocol(cfg)
         check_seed_splits(cfg)
         rows = p.run()
-    except (ValueError, json.JSONDecodeError) as err:
+    except (ValueError, json.JSONDecodeError, NumericalInstabilityError) as err:
         print(f"experiment: {err}", file=sys.stderr)
         raise SystemExit(2) from None
+    if getattr(p, "failures", None):
+        print(f"experiment: wrote {p.results}/selfish_experiment.csv ({len(rows)} rows) without "
+              f"{len(p.failures)} failed episode(s) (failed_episodes.json)", file=sys.stderr)
+        raise SystemExit(1)
     print(f"experiment: wrote {p.results}/selfish_experiment.csv ({len(rows)} rows), selfish_experiment.md, figures")
     return rows
 
