@@ -376,3 +376,35 @@ def test_a_damaged_model_file_is_one_line_exit_2(model_folder, tmp_path, capsys,
     assert exit_.value.code == 2
     err = capsys.readouterr().err.strip()
     assert err.startswith("python -m agents.evaluate: error: ") and "\n" not in err and "Traceback" not in err
+
+
+def test_evaluate_records_a_failed_episode_and_says_it_in_one_line(tmp_path, monkeypatch, capsys):
+    """An episode that raises NumericalInstabilityError is recorded with its reproducer; the other
+    episodes' results are written; the job says it in one line and exits 1."""
+    import json as _json
+
+    from agents import evaluate as ev
+    from huddle_env.errors import NumericalInstabilityError
+    from huddle_env.penguin_env import HuddleParallelEnv
+
+    real = HuddleParallelEnv.step_arrays
+    envs: list = []
+
+    def step_arrays(self, actions, follow_rule=None):
+        if self not in envs:
+            envs.append(self)
+        if envs.index(self) == 1 and self.sim.time >= 10.0:  # the second episode (seed 1), in decision 2
+            raise NumericalInstabilityError("wind u", self.sim.time, index=(3, 4), value=1e3).at(
+                context="decision 2")
+        return real(self, actions, follow_rule)
+
+    monkeypatch.setattr(HuddleParallelEnv, "step_arrays", step_arrays)
+    monkeypatch.setattr("sys.argv", ["huddle-evaluate", "--policies", "still", "--seeds", "0", "1", "--penguins", "4",
+                                     "--max-cycles", "4", "--out", str(tmp_path)])
+    assert ev.cli() == 1
+    out = capsys.readouterr().out.splitlines()
+    failed = [line for line in out if "failed in decision" in line]
+    assert len(failed) == 1 and "still seed 1" in failed[0] and "at t = 10.0000 s" in failed[0]
+    record = _json.loads((tmp_path / "failed_episodes.json").read_text())
+    assert [(r["policy"], r["seed"], r["decision"], r["time_s"]) for r in record] == [("still", 1, 2, 10.0)]
+    assert (tmp_path / "episodes.csv").read_text().count("\n") == 2  # header + seed 0

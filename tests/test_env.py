@@ -393,3 +393,25 @@ def test_observations_are_the_checked_functions_values_bit_for_bit(direction):
     np.testing.assert_array_equal(obs[:, 8], np.clip(dist, low[8], high[8]).astype(np.float32))
     np.testing.assert_array_equal(sim.local_density, rho)
     np.testing.assert_array_equal(obs[:, 9], np.clip(rho, low[9], high[9]).astype(np.float32))
+
+
+def test_wind_instability_names_the_simulation_time_the_decision_and_the_actions():
+    """The wind solver raises on its own clock (spin-up and settles only); the env's error names the
+    simulation's time, the solver's clock beside it, the decision and its actions' extremes, in one line."""
+    from huddle_env.errors import NumericalInstabilityError
+
+    env = HuddleParallelEnv(scene="training", n_penguins=6, wind_refresh_tolerance=0.0,
+                            wind_refresh_solid_tolerance=0.0)
+    env.reset_arrays(seed=0)
+    env.sim.wind.pressure[20, 10] = np.nan  # read by the wind's next step only: at the refresh at t = 30 s
+    actions = np.tile([0.5, -0.25], (6, 1))
+    with pytest.raises(NumericalInstabilityError) as info:
+        for _ in range(10):
+            env.step_arrays(actions)
+    err, text = info.value, str(info.value)
+    assert err.time == pytest.approx(30.0) and err.time == pytest.approx(env.sim.time)
+    assert err.solver_time == pytest.approx(env.scene.numerics.wind_spinup_time, abs=0.1)
+    assert err.field.startswith("wind") and "at t = 30.0000 s (solver clock" in text
+    assert "decision 5 (t = 25–30 s; actions x in [0.5, 0.5], y in [-0.25, -0.25], largest norm 0.559)" in text
+    assert "\n" not in text
+    assert pickle.loads(pickle.dumps(err)).args == err.args  # a worker process sends it whole

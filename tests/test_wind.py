@@ -360,3 +360,65 @@ def test_random_obstacles_keep_divergence_at_round_off(seed, n_discs):
     for _ in range(3):
         s.step(s.stable_time_step())
     assert np.abs(s.divergence()).max() * 0.25 / 5.0 < 1e-10
+
+
+# ------------------------------------------------------------------ the speed bound across a blocked channel
+def _channel(solid=None, cfl=0.9):
+    b = {"west": Inflow(5.0), "east": Outflow(), "south": Wall(slip=True), "north": Wall(slip=True)}
+    return WindSolver((80, 40), 0.25, 0.02, density=1.3, boundaries=b, solid=solid, cfl=cfl, advection="hybrid")
+
+
+def _slanting_wall(gap: float) -> np.ndarray:
+    """A chain of touching discs (r = 0.25 m) from the south wall of a 20 m x 10 m channel to `gap` m
+    below the north wall, slanting 6 m downstream: no straight grid column crosses much of it."""
+    ys = np.arange(0.25, 10.0 - gap - 0.25 + 1e-9, 0.45)
+    return solid_fraction(Grid((80, 40), 0.25), np.column_stack([8.0 + 0.6 * ys, ys]), 0.25, ramp_width=0.75)
+
+
+def test_blockage_is_the_narrowest_open_cut_exactly():
+    """A closed band across the channel with one open run of k cells: the open cross-section is k Δ
+    along any path (the blockage L / (k Δ)); a slanting copy of it (each row shifted one cell) too."""
+    for k in (1, 4):
+        chi = np.zeros((80, 40))
+        chi[30:33, k:] = 1.0  # a band three cells thick, open at the bottom k cells
+        w = _channel(chi)
+        assert w._blockage[0] == pytest.approx(10.0 / (k * 0.25), rel=1e-12)
+        slant = np.zeros((80, 40))
+        for j in range(k, 40):
+            slant[20 + j, j] = 1.0  # one cell per row, diagonal neighbours: closed to the 4-connected flux
+        assert _channel(slant)._blockage[0] == pytest.approx(10.0 / (k * 0.25), rel=1e-12)
+        assert _channel(slant)._column_blockage[0] < 1.1  # what the straight columns see
+
+
+@given(st.integers(0, 2**31 - 1))
+@settings(max_examples=20, deadline=None)
+def test_cut_blockage_is_never_below_the_column_blockage(seed):
+    """The check tests the column bound first: it must never exceed the cut bound."""
+    rng = np.random.default_rng(seed)
+    chi = np.where(rng.random((80, 40)) < rng.uniform(0.1, 0.7), rng.random((80, 40)), 0.0)
+    w = _channel(chi)
+    assert w._blockage[0] >= w._column_blockage[0] and w._blockage[1] >= w._column_blockage[1]
+    assert w.speed_bound() >= w.SPEED_BOUND_FACTOR * w._column_speed_scale()
+
+
+def test_jump_of_a_slanting_wall_is_a_stable_transient_below_the_bound():
+    """The mask jumps (a wall across the channel closes from a 3 m gap to 0.5 m at once, as a wind
+    refresh after bodies walked): the inflow is forced through the gap at ~40x U, past the bound of the
+    straight columns (which stopped it before), below the bound of the narrowest cut. The transient
+    is the same at cfl 0.9 and 0.3 (0.8 % apart on the peak, measured): a resolved flow, not a step
+    past its stability limit (that would grow with the step)."""
+    peaks = {}
+    for cfl in (0.9, 0.3):
+        w = _channel(_slanting_wall(3.0), cfl=cfl)
+        w.advance(3.0)
+        w.set_solid(_slanting_wall(0.5))
+        column_bound = w.SPEED_BOUND_FACTOR * w._column_speed_scale()
+        peak, start = 0.0, w.time
+        while w.time - start < 0.3:
+            dt = w.stable_time_step()
+            w.step(dt)
+            peak = max(peak, w._umax, w._vmax)
+        assert peak < w.speed_bound()
+        peaks[cfl] = peak
+    assert peaks[0.9] > column_bound
+    assert peaks[0.9] == pytest.approx(peaks[0.3], rel=0.02)
