@@ -454,10 +454,12 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
 
 
 def cli() -> int:
-    """Console-script entry point (``huddle-train``): run :func:`main` on ``sys.argv``, exit status 0."""
-    main()
-    return 0
+    """Console-script entry point (``huddle-train``): run :func:`main` on ``sys.argv``, exit status 0 (1, with one
+    line, when the simulation became numerically unstable)."""
+    from huddle_env._cli import prog_name, run_job
+
+    return run_job(prog_name("python -m agents.train"), main)
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(cli())

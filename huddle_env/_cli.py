@@ -31,6 +31,19 @@ def fail(prog: str, message: str) -> NoReturn:
     raise SystemExit(2)
 
 
+def run_job(prog: str, job) -> int:
+    """Run ``job()`` (a console script's main); a simulation that became numerically unstable ends the job
+    with one line on stderr (the error names the field, place, simulation time and decision) and exit status 1."""
+    from .errors import NumericalInstabilityError
+
+    try:
+        job()
+    except NumericalInstabilityError as err:
+        sys.stderr.write(f"{prog}: error: {err}\n")
+        raise SystemExit(1) from None
+    return 0
+
+
 class Parser(argparse.ArgumentParser):
     """An ``ArgumentParser`` whose errors are one line (no usage block), exit status 2."""
 
