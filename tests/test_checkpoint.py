@@ -415,7 +415,7 @@ def _same(x, y, where: str) -> None:
 
 
 #: caches, recomputed on demand (not state)
-CACHES = {"_bound_cache", "_density"}
+CACHES = {"_bound_cache", "_column_cache", "_cut_blockage", "_density"}
 #: work arrays every step rewrites before reading them: not stored (test_work_arrays_are_scratch)
 SCRATCH = {"sim": {"_source"}, "sim.wind": {"_u1", "_v1", "_rhs"},
            "sim.heat": {"_T1", "_fx", "_fy", "_coef", "_theta", "_rhs"}}

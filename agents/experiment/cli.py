@@ -16,6 +16,7 @@ from agents.experiment.config import TRAIN_RUN_OF, check_seed_splits, env_kwargs
 from agents.experiment.episodes import run_episode
 from agents.experiment.protocol import Protocol
 from agents.experiment.tasks import atomic_write, load_row, run_tasks
+from huddle_env.errors import NumericalInstabilityError
 
 
 # ------------------------------------------------------------------ scene pilot and cost
@@ -176,8 +177,12 @@ def main(argv: list[str] | None = None) -> Any:
         p = Protocol(cfg)
         check_seed_splits(cfg)
         rows = p.run()
-    except (ValueError, json.JSONDecodeError) as err:
+    except (ValueError, json.JSONDecodeError, NumericalInstabilityError) as err:
         print(f"experiment: {err}", file=sys.stderr)
         raise SystemExit(2) from None
+    if p.failures:
+        print(f"experiment: wrote {p.results}/selfish_experiment.csv ({len(rows)} rows) without "
+              f"{len(p.failures)} failed episode(s) (failed_episodes.json)", file=sys.stderr)
+        raise SystemExit(1)
     print(f"experiment: wrote {p.results}/selfish_experiment.csv ({len(rows)} rows), selfish_experiment.md, figures")
     return rows

@@ -12,7 +12,7 @@ import numpy as np
 
 from agents.experiment.config import CONDITION_SPEC, RESUME_FREE, TRAIN_RUN_OF, check_seed_splits, env_kwargs
 from agents.experiment.tables import write_results
-from agents.experiment.tasks import atomic_write, episode_done, load_row, run_tasks, sha1_of
+from agents.experiment.tasks import atomic_write, episode_done, failure_path, load_row, run_tasks, sha1_of
 from agents.train import jsonable
 
 
@@ -29,6 +29,7 @@ class Protocol:
                         "last_window": float(cfg["last_window_s"]), "moving_speed": float(cfg["moving_speed_m_s"])}
         self.conditions = list(cfg["conditions"])
         self.log: list[str] = []
+        self.failures: list[dict[str, Any]] = []  # test episodes that raised (rows() fills it)
 
     def say(self, msg: str) -> None:
         """Progress line (printed now, kept in ``log``)."""
@@ -225,7 +226,13 @@ class Protocol:
 
     def rows(self, sels: dict) -> list[dict[str, Any]]:
         out = []
+        self.failures = []
         for _, spec in self.test_jobs(sels):
+            failed = failure_path(spec["path"])
+            if not Path(spec["path"]).exists() and failed.exists():  # kept out of the tables, reported
+                self.failures.append({"condition": spec["condition"], "train_seed": spec["train_seed"],
+                                      **json.loads(failed.read_text())["failed"]})
+                continue
             r = load_row(spec["path"])
             out.append({"condition": spec["condition"], "train_seed": spec["train_seed"], "eval_seed": spec["seed"],
                         "checkpoint": Path(spec["model"]).name if spec["model"] else "", **r})
@@ -254,5 +261,12 @@ class Protocol:
         self._run(todo)
         rows = self.rows(sels)
         write_results(self, rows, sels)
+        if self.failures:
+            self.results.mkdir(parents=True, exist_ok=True)
+            atomic_write(self.results / "failed_episodes.json", json.dumps(jsonable(self.failures), indent=1))
+            for f in self.failures:
+                model = f", model {f['model']}" if f["model"] else ""
+                self.say(f"{f['condition']} seed {f['seed']}{model} failed: {f['error']}")
+            self.say(f"{len(self.failures)} episode(s) failed; reproducers in {self.results}/failed_episodes.json")
         self.say(f"wall {time.perf_counter() - t0:.0f} s")
         return rows

@@ -14,6 +14,7 @@ import numpy as np
 
 from agents.experiment.episodes import run_episode
 from agents.train import jsonable
+from huddle_env.envs.episode import EpisodeError
 
 
 # ------------------------------------------------------------------ tasks (each writes its own files)
@@ -36,12 +37,28 @@ def episode_task(spec: dict[str, Any]) -> str:
     if episode_done(spec):
         return str(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    res = run_episode(spec["env_kw"], spec["seed"], spec["residents"], spec.get("deviant"), spec.get("model"),
-                      **spec.get("options", {}))
-    np.savez_compressed(path.with_suffix(".npz"), **res["arrays"])
     meta = {k: v for k, v in spec.items() if k != "path"}
+    failed = failure_path(path)
+    try:
+        res = run_episode(spec["env_kw"], spec["seed"], spec["residents"], spec.get("deviant"), spec.get("model"),
+                          **spec.get("options", {}))
+    except EpisodeError as err:  # recorded with its reproducer; the other episodes go on
+        record = {"seed": int(spec["seed"]), "residents": spec["residents"], "deviant": spec.get("deviant"),
+                  "model": spec.get("model") or "", "decision": int(err.episode.decisions),
+                  "time_s": float(getattr(err.cause, "time", float("nan"))),
+                  "error": f"{type(err.cause).__name__}: {err.cause}", "env_kw": spec["env_kw"]}
+        atomic_write(failed, json.dumps({"spec": jsonable(meta), "failed": jsonable(record)}))
+        return str(path)
+    failed.unlink(missing_ok=True)
+    np.savez_compressed(path.with_suffix(".npz"), **res["arrays"])
     atomic_write(path, json.dumps({"spec": jsonable(meta), "row": res["row"], "series": res["series"]}))
     return str(path)
+
+
+def failure_path(path: str | Path) -> Path:
+    """Where a failed episode's reproducer is kept, beside the episode's JSON."""
+    path = Path(path)
+    return path.with_name(path.stem + ".failed.json")
 
 
 def train_task(spec: dict[str, Any]) -> str:

@@ -105,12 +105,9 @@ def run_episode(env: Any, policy: Callable[[np.ndarray], np.ndarray], seed: int 
         act = policy(obs)
         try:
             new_obs, rew, trunc, e, d = env.step_arrays(act, follow_rule=follow_rule)
-        except NumericalInstabilityError as err:
+        except NumericalInstabilityError as err:  # it names the time, the decision and its actions
             ep.wall_s = time.perf_counter() - t0
-            a = np.asarray(act, dtype=np.float64)
-            extremes = (f"; the actions' extremes [{a.min():.3g}, {a.max():.3g}]" if a.size else "")
-            raise EpisodeError(f"seed {seed}, decision {ep.decisions + 1} (from t = {sim.time:g} s){extremes}: {err}",
-                               ep, err) from err
+            raise EpisodeError(f"seed {seed}: {err}", ep, err) from err
         ep.decisions += 1
         ep.energy += e
         ep.reward += rew

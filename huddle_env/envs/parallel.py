@@ -15,6 +15,7 @@ from pettingzoo import ParallelEnv
 
 from huddle_env.colony import thermal
 from huddle_env.envs import observations as _obs
+from huddle_env.errors import NumericalInstabilityError
 from huddle_env.scene import Scene
 from huddle_env.sim.simulation import Simulation
 
@@ -254,7 +255,12 @@ class HuddleParallelEnv(ParallelEnv):
         """One decision with a checked (N, 2) drive: (obs (N, 10) float32, rewards (N,), truncated,
         energy (N,) J, distance (N,) m). The dict API above and the array API below share it."""
         sim = self.sim
-        energy, dist = sim.steps(self.steps_per_decision, drive, follow_rule)
+        start = sim.time
+        try:
+            energy, dist = sim.steps(self.steps_per_decision, drive, follow_rule)
+        except NumericalInstabilityError as err:  # what drove it, in the same one line
+            raise err.at(context=_decision_context(self._cycles, start, start + self.decision_interval,
+                                                   drive)) from err
         self._cycles += 1
         rew = -(energy + self.walking_cost * dist) / self.energy_scale
         obs = _obs.build_observations(sim, self._bounds)
@@ -355,3 +361,14 @@ class HuddleParallelEnv(ParallelEnv):
 
             plt.close(self._figure)
             self._figure = None
+
+
+def _decision_context(index: int, start: float, end: float, drive: np.ndarray) -> str:
+    """``decision 12 (t = 60–65 s; actions x in [-1, 1], y in [-0.98, 1], largest norm 1)``: the decision
+    a step failed in and the extremes of its (clipped) actions."""
+    d = np.asarray(drive, dtype=float).reshape(-1, 2)
+    if d.size == 0:
+        return f"decision {index} (t = {start:g}–{end:g} s)"
+    norm = float(np.hypot(d[:, 0], d[:, 1]).max())
+    return (f"decision {index} (t = {start:g}–{end:g} s; actions x in [{d[:, 0].min():.3g}, {d[:, 0].max():.3g}], "
+            f"y in [{d[:, 1].min():.3g}, {d[:, 1].max():.3g}], largest norm {norm:.3g})")
