@@ -202,3 +202,20 @@ def test_huddle_summary_values():
     assert empty["n_huddles"] == 0.0 and math.isnan(empty["largest_area_m2"])
     with pytest.raises(ValueError, match="t_exp"):
         huddle_summary(x, t_wc, t_exp[:-1], heat)
+
+
+def test_a_scenes_huddles_link_at_four_of_its_body_radii():
+    """Two rows of birds 0.9 m apart along a row and 1.6 m between the rows are one huddle for birds of radius
+    0.5 m (link 2 m) and two for the default 0.25 m (link 1 m): Simulation.metrics links at the scene's body
+    radius, not the default's."""
+    from huddle_env import Scene, Simulation
+
+    assert metrics.huddle_contact_distance(0.5) == 2.0 == 4 * 0.5
+    assert metrics.HUDDLE_CONTACT_DISTANCE == metrics.huddle_contact_distance(Scene().penguins.body_radius)
+    row = np.arange(6) * 0.9
+    x = np.concatenate([np.column_stack([5.0 + row, np.full(6, 8.0)]), np.column_stack([5.0 + row, np.full(6, 9.6)])])
+    for radius, n_huddles in ((0.25, 2), (0.5, 1)):
+        scene = Scene.training(n_penguins=12, body_radius=radius, wind_speed=0.0)
+        sim = Simulation(scene, seed=0, positions=x)
+        assert sim.metrics()["n_huddles"] == n_huddles, radius
+        assert len(metrics.find_huddles(x, metrics.huddle_contact_distance(radius))) == n_huddles

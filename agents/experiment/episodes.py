@@ -61,16 +61,18 @@ def follow_rule_mask(n: int, residents: str, deviant: str | None = None) -> np.n
     return mask if mask.any() else None
 
 
-def dynamics_outcomes(times: np.ndarray, positions: np.ndarray) -> dict[str, float]:
+def dynamics_outcomes(times: np.ndarray, positions: np.ndarray, contact_distance: float | None = None) -> dict[str, float]:
     """Turnover and interior residence (:data:`DYNAMICS_COLUMNS`) from the recorded positions (T, N, 2) at
     ``times`` (T,), over the whole record (``huddle_env.analysis.class_history``, ``turnover``,
     ``residence_times``; the median counts censored stays at their recorded length). NaN with fewer than
-    two frames."""
+    two frames. ``contact_distance``: the huddle linking distance, m (default: at the default body radius; the
+    episode passes its scene's)."""
     from huddle_env import analysis as metrics
 
     if len(times) < 2:
         return {c: float("nan") for c in DYNAMICS_COLUMNS}
-    classes, _ = metrics.class_history(positions, (1.0, 0.0))
+    link = metrics.HUDDLE_CONTACT_DISTANCE if contact_distance is None else contact_distance
+    classes, _ = metrics.class_history(positions, (1.0, 0.0), contact_distance=link)
     turn = metrics.turnover(classes, times)
     stays, _censored = metrics.residence_times(classes, times, [metrics.INTERIOR])
     return {"turnover_per_bird_hour": float(turn["transitions_per_bird_hour"]),
@@ -90,7 +92,7 @@ def run_episode(env_kw: dict[str, Any], seed: int, residents: str, deviant: str 
     shorter).
     """
     from agents.evaluate import gini
-    from huddle_env.analysis import formation_time
+    from huddle_env.analysis import formation_time, huddle_contact_distance
     from huddle_env.envs import episode
     from huddle_env.envs.parallel import HuddleParallelEnv
 
@@ -144,7 +146,7 @@ def run_episode(env_kw: dict[str, Any], seed: int, residents: str, deviant: str 
            "moving_fraction": float(moving.size / sp.size), "heat_loss_gini": gini(per_bird),
            "boundary_share": acc["near"] / (steps * n), "simulated_s": float(sim.time), "wall_s": ep.wall_s}
     times_a, pos_a = np.asarray(ep.record_times), np.asarray(ep.record_positions)
-    row.update(dynamics_outcomes(times_a, pos_a))
+    row.update(dynamics_outcomes(times_a, pos_a, huddle_contact_distance(scene.penguins.body_radius)))
     arrays = {"times": times_a, "positions": pos_a, "t_wc": sim.t_wc.copy(),
               "wind_speed": sim.wind_speed_field().astype(np.float32),
               "extent": np.array([lx, ly, scene.domain.grid_spacing])}

@@ -4,7 +4,9 @@
 
 from huddle_env.analysis.snapshot import (  # noqa: F401
     CLASS_NAMES,
+    CONTACT_DISTANCE_IN_RADII,
     HUDDLE_CONTACT_DISTANCE,
+    huddle_contact_distance,
     INTERIOR,
     LEEWARD,
     MIN_HUDDLE_MEMBERS,
@@ -43,7 +45,9 @@ from huddle_env.analysis.trajectory import (  # noqa: F401
 )
 
 __all__ = [
+    "CONTACT_DISTANCE_IN_RADII",
     "HUDDLE_CONTACT_DISTANCE",
+    "huddle_contact_distance",
     "MIN_HUDDLE_MEMBERS",
     "PERIMETER_NEIGHBOUR_RADIUS",
     "PERIMETER_GAP_ANGLE",

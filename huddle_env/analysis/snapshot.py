@@ -15,11 +15,22 @@ from huddle_env.colony.thermal import LOWER_CRITICAL_TEMPERATURE, UPPER_CRITICAL
 from huddle_env.validation import as_positions
 from huddle_env.validation import positive as _positive
 
-HUDDLE_CONTACT_DISTANCE = 4.0 * BODY_RADIUS
-"""Centre distance that links two birds into one huddle, m: 1.0 m = 4 body radii, i.e. a gap of at
-most one body diameter between bodies (this package). Birds in a huddle sit 0.55-0.65 m apart
+CONTACT_DISTANCE_IN_RADII = 4.0
+"""Centre distance that links two birds into one huddle, in body radii: 4, i.e. a gap of at most one body
+diameter between bodies (this package). At the default radius, 1.0 m; birds in a huddle sit 0.55-0.65 m apart
 (hard core to soft contact, docs/model.md, "Bodies"), so the link has a ~50 % margin; groups separated by a
 body-wide gap are distinct huddles."""
+
+
+def huddle_contact_distance(body_radius: float) -> float:
+    """The huddle linking distance for birds of ``body_radius`` m: :data:`CONTACT_DISTANCE_IN_RADII` radii, m
+    (a scene's: ``huddle_contact_distance(scene.body_radius)``; :meth:`Simulation.metrics` uses it)."""
+    return CONTACT_DISTANCE_IN_RADII * float(body_radius)
+
+
+HUDDLE_CONTACT_DISTANCE = huddle_contact_distance(BODY_RADIUS)
+"""The huddle linking distance at the default body radius, m (1.0): the default of the measures called without
+a scene."""
 
 
 MIN_HUDDLE_MEMBERS = 3

@@ -597,11 +597,14 @@ class Simulation:
                                                            upper=b.upper_critical_temperature)))
 
     def metrics(self) -> dict[str, Any]:
-        """Huddle and thermal metrics now (docs/model.md, "Metrics"): see :func:`huddle_env.analysis.huddle_summary`."""
+        """Huddle and thermal metrics now (docs/model.md, "Metrics"): see :func:`huddle_env.analysis.huddle_summary`;
+        huddles linked at the scene's :func:`~huddle_env.analysis.huddle_contact_distance` (4 body radii), which is
+        also the perimeter rule's neighbourhood."""
         b = self.scene.behaviour
+        link = analysis.huddle_contact_distance(self.scene.penguins.body_radius)
         out = analysis.huddle_summary(self.positions, self.t_wc, self.t_exp, self.heat_loss,
-                                      wind_direction=(1.0, 0.0), lower=b.lower_critical_temperature,
-                                      upper=b.upper_critical_temperature)
+                                      wind_direction=(1.0, 0.0), contact_distance=link, neighbour_radius=link,
+                                      lower=b.lower_critical_temperature, upper=b.upper_critical_temperature)
         out["time_s"] = self.time
         out["mean_heat_loss_w"] = float(np.mean(self.heat_loss))
         out["mean_speed_m_s"] = float(np.mean(np.hypot(self.velocities[:, 0], self.velocities[:, 1])))
