@@ -1,18 +1,17 @@
-"""The experiment's figures: learning curves, outcomes per condition, final snapshots."""
+"""The experiment's figures: learning curves, outcomes per condition, final snapshots. Functions taking ``p`` read an
+:class:`agents.experiment.protocol.Protocol` (its folders and config), not imported here: the protocol imports
+this module."""
 
 from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 
 from agents.experiment.config import resampling_unit
 from agents.stats import bootstrap_ci, unit_means
-
-if TYPE_CHECKING:  # annotations only: the protocol imports this module
-    from agents.experiment.protocol import Protocol
 
 
 def pyplot():
@@ -24,7 +23,7 @@ def pyplot():
     return plt
 
 
-def plot_learning_curves(p: Protocol, path: Path) -> None:
+def plot_learning_curves(p: Any, path: Path) -> None:
     """Mean episode return per bird against timesteps: mean over seeds, band = pointwise 95 % bootstrap."""
     from agents.train import read_curve
 
@@ -83,7 +82,7 @@ def plot_outcomes(rows: list[dict[str, Any]], conditions: list[str], path: Path)
     plt.close(fig)
 
 
-def plot_snapshots(p: Protocol, rows: list[dict[str, Any]], path: Path) -> None:
+def plot_snapshots(p: Any, rows: list[dict[str, Any]], path: Path) -> None:
     """End state of each condition (its first unit, first test start): birds by T_wc over the wind speed."""
     plt = pyplot()
     from huddle_env.analysis.rendering import T_WC_RANGE, WIND_RANGE

@@ -1,4 +1,6 @@
-"""The experiment's results: summary and comparison tables with their intervals, the results files, the chosen models."""
+"""The experiment's results: summary and comparison tables with their intervals, the results files, the chosen models. Functions taking ``p`` read an
+:class:`agents.experiment.protocol.Protocol` (its folders and config), not imported here: the protocol imports
+this module."""
 
 from __future__ import annotations
 
@@ -6,7 +8,7 @@ import json
 import math
 import shutil
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 
@@ -15,9 +17,6 @@ from agents.experiment.config import CSV_COLUMNS, DYNAMICS_COLUMNS, resampling_u
 from agents.experiment.plots import plot_learning_curves, plot_outcomes, plot_snapshots
 from agents.experiment.tasks import atomic_write
 from agents.stats import BOOT_SEED, N_BOOT, bootstrap_ci, paired_differences, unit_means
-
-if TYPE_CHECKING:  # annotations only: the protocol imports this module
-    from agents.experiment.protocol import Protocol
 
 # ------------------------------------------------------------------ results
 SUMMARY_METRICS = [("heat_loss_w", "heat loss per bird (W)", "{:.3f}"), ("tnz_fraction", "time in TNZ", "{:.3f}"),
@@ -84,7 +83,7 @@ def comparison_table(rows: list[dict[str, Any]]) -> str:
     return "\n".join(lines)
 
 
-def plateau_table(p: Protocol) -> str:
+def plateau_table(p: Any) -> str:
     """Per trained run kind: last fifth of training minus the fifth before (mean episode return per bird)."""
     from agents.train import read_curve
 
@@ -108,7 +107,7 @@ def plateau_table(p: Protocol) -> str:
     return "\n".join(lines)
 
 
-def write_results(p: Protocol, rows: list[dict[str, Any]], sels: dict) -> None:
+def write_results(p: Any, rows: list[dict[str, Any]], sels: dict) -> None:
     from agents.train import git_state
 
     res = p.results
@@ -167,7 +166,7 @@ def write_results(p: Protocol, rows: list[dict[str, Any]], sels: dict) -> None:
     copy_models(p, sels, res / "selfish_experiment_models")
 
 
-def copy_models(p: Protocol, sels: dict, dest: Path) -> None:
+def copy_models(p: Any, sels: dict, dest: Path) -> None:
     """The chosen checkpoint of each training run with its normaliser and config (if small enough)."""
     for (k, s), sel in sels.items():
         src = p.run_dir(k, s)
