@@ -124,6 +124,9 @@ def verification(path: Path) -> str:
     held = sum(1 for ln in stress_rows if _cells(ln)[-1] == "held")
     stopped = sum(1 for ln in stress_rows if _cells(ln)[-1] == "stopped")
     budget = re.search(r"heat budget closure: worst ([0-9.e+-]+)", lr.read_text())
+    adversarial = re.search(r"(\d+) runs, total wall.*?Worst ratio reached: ([0-9.]+)", st.read_text(), flags=re.S)
+    adv_rows = [ln for ln in _tables(st.read_text())[-1][2:]]
+    adv_held = sum(1 for ln in adv_rows if _cells(ln)[-1] == "held")
     rows = [
         ("Taylor–Green vortex, periodic, 16² → 128²",
          f"observed order {cell(wc, 1, '^128$', 4)} (RMS), {cell(wc, 1, '^128$', 5)} (max)", wc),
@@ -138,6 +141,10 @@ def verification(path: Path) -> str:
         ("stress suite (storms, gusts, extreme air, clumps, walls, 1–10 000 birds, grids, step limits)",
          f"{held} of {len(stress_rows)} cases held every invariant; {stopped} stopped with the error they expect "
          "(a step past its stable limit)", st),
+        ("adversarial drives (the learned models on every preset and wall kind, scripted extremes, a "
+         "cross-entropy search for the worst action sequence; 0.5, 0.25, 0.125 m)",
+         f"{adv_held} of {adversarial.group(1) if adversarial else '–'} runs held; the worst reached "
+         f"{adversarial.group(2) if adversarial else '–'} of the wind's speed bound", st),
         ("long run of the training scene",
          f"heat budget closes to {budget.group(1) if budget else '–'} (relative) over the run", lr),
     ]
