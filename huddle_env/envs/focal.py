@@ -73,6 +73,7 @@ class HuddleFocalEnv(gym.Env):
         if self._last_obs is None or not self._penv.agents:
             raise ValueError("step() called on a finished or un-reset episode; call reset() first")
         penv = self._penv
+        assert penv.sim is not None  # a running episode (checked above)
         n = penv.sim.n_penguins
         i = penv.agent_name_mapping[self.focal]
         drive = np.zeros((n, 2))

@@ -7,7 +7,7 @@ one decision interval, and reads observations and rewards back.
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from gymnasium import spaces
@@ -17,6 +17,9 @@ from huddle_env.colony import thermal
 from huddle_env.envs import observations as _obs
 from huddle_env.scene import Scene
 from huddle_env.sim.simulation import Simulation
+
+if TYPE_CHECKING:  # matplotlib is imported by the human render mode only
+    from matplotlib.figure import Figure
 
 #: energy cost of walking, J per metre walked (assumption: small next to the
 #: heat loss of an exposed bird, ~8 W × a 5 s decision = 40 J vs 2.5 m × 2 J/m
@@ -97,7 +100,7 @@ class HuddleParallelEnv(ParallelEnv):
     * v0: initial release.
     """
 
-    metadata = {"name": "huddle_v0", "render_modes": ["rgb_array", "human"], "render_fps": 10,
+    metadata: dict[str, Any] = {"name": "huddle_v0", "render_modes": ["rgb_array", "human"], "render_fps": 10,
                 "is_parallelizable": True}
 
     def __init__(self, scene: str | Scene = "training", n_penguins: int | None = None,
@@ -154,7 +157,7 @@ class HuddleParallelEnv(ParallelEnv):
         self.sim: Simulation | None = None
         self._np_random = np.random.default_rng()
         self._cycles = 0
-        self._figure = None
+        self._figure: Figure | None = None
 
     # ----------------------------------------------------------------- spaces
     def observation_space(self, agent: str) -> spaces.Box:
@@ -190,6 +193,7 @@ class HuddleParallelEnv(ParallelEnv):
         if options is not None and not isinstance(options, dict):
             raise ValueError(f"options must be a dict or None; got {options!r}")
         obs = self._new_episode(seed)
+        assert self.sim is not None  # _new_episode made it
         infos = self._infos(np.zeros(self.sim.n_penguins), np.zeros(self.sim.n_penguins))
         return {a: obs[i] for i, a in enumerate(self.agents)}, infos
 
@@ -254,6 +258,7 @@ class HuddleParallelEnv(ParallelEnv):
         """One decision with a checked (N, 2) drive: (obs (N, 10) float32, rewards (N,), truncated,
         energy (N,) J, distance (N,) m). The dict API above and the array API below share it."""
         sim = self.sim
+        assert sim is not None  # the callers checked that an episode runs
         energy, dist = sim.steps(self.steps_per_decision, drive, follow_rule)
         self._cycles += 1
         rew = -(energy + self.walking_cost * dist) / self.energy_scale
@@ -300,6 +305,7 @@ class HuddleParallelEnv(ParallelEnv):
         """What ``infos[agent]`` holds, for every agent as (N,) arrays (agent i at i): heat_loss_w,
         energy_lost_j and distance_m over the step (the ``energy``/``dist`` given), t_wc, in_tnz."""
         sim, b = self.sim, self.scene.behaviour
+        assert sim is not None, "info_arrays() called before reset()"
         tnz = thermal.in_thermoneutral_zone(sim.t_wc, lower=b.lower_critical_temperature,
                                             upper=b.upper_critical_temperature)
         return {"heat_loss_w": sim.heat_loss, "energy_lost_j": energy, "distance_m": dist, "t_wc": sim.t_wc,

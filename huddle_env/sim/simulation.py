@@ -26,7 +26,7 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -43,6 +43,9 @@ from huddle_env.flow.heat import HeatSolver, deposit_heat
 from huddle_env.scene import NUMERICS_PRESETS, Scene
 from huddle_env.sim import checkpoint
 from huddle_env.sim.recording import Recording
+
+if TYPE_CHECKING:  # imported where it is built: a calm scene never builds a wind solver
+    from huddle_env.flow.wind import WindSolver
 
 #: Overrides that turn any scene into the fully coupled reference (docs/model.md, "Coupling and time
 #: stepping"): the article's 0.25 m grid with the limited wind scheme, every field on the article's
@@ -99,7 +102,7 @@ class Simulation:
         self._recording: Recording | None = None
         solid_fraction(self.grid, self.positions, p.body_radius, out=self._chi, ramp_width=self._ramp_width)
         # the wind: only when there is some
-        self.wind = None
+        self.wind: WindSolver | None = None
         if a.wind_speed > 0.0:
             self.wind = self._make_wind(self._chi)
             if nm.wind_spinup_time > 0:
@@ -159,7 +162,7 @@ class Simulation:
         self._ring = ring_offsets(p.body_radius, self.grid.spacing,
                                   offset_cells=ring_offset_cells(p.exposure_offset, self.grid.spacing))
 
-    def _make_wind(self, solid: np.ndarray):
+    def _make_wind(self, solid: np.ndarray) -> WindSolver:
         """A new wind solver of the scene (the mean inflow, projected; not spun up) around the obstacle mask ``solid``."""
         from huddle_env.flow.wind import WindSolver  # imported here: a calm scene never builds a wind solver
 
@@ -222,7 +225,7 @@ class Simulation:
         self.t_wc, self.heat_loss = np.empty(len(x)), np.empty(len(x))
         thermal.wind_chill_and_heat_loss_into(self.t_exp, self.exposure_wind_speed, float(p.body_temperature),
                                               float(p.conductance), float(p.exposed_area), self.t_wc, self.heat_loss)
-        self._density = None
+        self._density: np.ndarray | None = None  # local_density, computed when first asked for
         check_finite("penguin wind chill", self.t_wc, self.time)
 
     def _relocation_radius(self) -> float:
@@ -332,6 +335,7 @@ class Simulation:
         dist = np.zeros(self.n_penguins)
         for _ in range(int(n)):
             if mask is not None:
+                assert fixed is not None  # a mask only with a drive
                 step_drive = fixed.copy()
                 step_drive[mask] = self._next_rule_drive()[mask]
                 self._step(step_drive)
@@ -348,7 +352,7 @@ class Simulation:
         dt = nm.coupling_dt
         # heat into the air, then advance the temperature (every heat_every coupling steps, multi-rate)
         k = nm.heat_every
-        power = self.heat_loss  # k = 1: this step's heat as is (no round trip through J)
+        power: np.ndarray | None = self.heat_loss  # k = 1: this step's heat as is (no round trip through J)
         if k > 1:  # the heat of the last k steps enters at once, at the positions now, as its mean power
             self._heat_pending += self.heat_loss * dt
             self._heat_count += 1
@@ -421,6 +425,7 @@ class Simulation:
         ``wind_settle_passes`` leak-damping passes (a scheduled refresh, or a forced one)."""
         nm = self.scene.numerics
         self._inflow_changed = False
+        assert self.wind is not None  # refreshed only where there is a wind
         self.wind.set_solid(self._chi)
         if nm.wind_settle_time > 0:
             self.wind.advance(nm.wind_settle_time)
@@ -520,6 +525,7 @@ class Simulation:
         sim.seed = seed
         sim._assemble()
         scalars, arrays = state["simulation"]
+        assert scalars is not None  # only a calm scene's wind has no scalars
         for name in ("positions", "refreshed_at"):
             if name in arrays:
                 check_positions(scene, arrays[name], name)
@@ -555,8 +561,11 @@ class Simulation:
             sim.wind = wind
             sim._next_refresh = scalars["next_refresh"]
             sim._refreshed_at = arrays["refreshed_at"]
-        sim.heat.load_state_dict(*state["heat"])
-        sim._bodies.load_state_dict(*state["bodies"])
+        heat_scalars, heat_arrays = state["heat"]
+        body_scalars, body_arrays = state["bodies"]
+        assert heat_scalars is not None and body_scalars is not None
+        sim.heat.load_state_dict(heat_scalars, heat_arrays)
+        sim._bodies.load_state_dict(body_scalars, body_arrays)
         return sim
 
     def save(self, path: str | Path) -> Path:
@@ -610,6 +619,7 @@ class Simulation:
 
     def _record_now(self) -> None:
         rec = self._recording
+        assert rec is not None  # called once record() has started a recording
         rec.times.append(self.time)
         rec.rows.append({k: v for k, v in self.metrics().items() if np.isscalar(v)})
         rec.positions.append(self.positions.copy())
