@@ -92,6 +92,8 @@ class _Section:
     """Mixin: validate every field against its metadata rule."""
 
     section: ClassVar[str] = ""
+    # set by @dataclass on every section (declared here so that the mixin's dataclasses.fields(self) type-checks)
+    __dataclass_fields__: ClassVar[dict[str, dataclasses.Field[Any]]]
 
     def __post_init__(self) -> None:
         for f in dataclasses.fields(self):

@@ -41,7 +41,11 @@ def hex_lattice(spacing: float, centre: tuple[float, float] = (0.0, 0.0), *, n: 
     pts = np.stack([x.ravel(), y.ravel()], axis=1)
     dist = np.round(np.hypot(pts[:, 0], pts[:, 1]), 9)
     order = np.lexsort((pts[:, 1], pts[:, 0], dist))
-    order = order[:n] if n is not None else order[dist[order] <= radius]
+    if n is not None:
+        order = order[:n]
+    else:
+        assert radius is not None  # exactly one of n and radius (checked above)
+        order = order[dist[order] <= radius]
     return pts[order] + np.asarray(centre, dtype=float)
 
 

@@ -31,6 +31,8 @@ coefficient is set to zero (the solution has zero mean), which is exact when
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 import scipy.fft as sfft
 from numba import njit
@@ -62,7 +64,11 @@ except ImportError:  # pragma: no cover - another scipy layout: the public funct
     _pocketfft = None
 
 
-def _direct_transforms(name: str, typ: int):
+#: an in-place transform along axis 1 of a 2-D array, returning the transformed array
+_Transform = Callable[[np.ndarray], np.ndarray]
+
+
+def _direct_transforms(name: str, typ: int) -> tuple[_Transform, _Transform] | None:
     """(forward, inverse) in-place transforms along axis 1 that call pocketfft directly with the
     arguments ``scipy.fft.{d,id}{ct,st}(x, type=typ, axis=1, overwrite_x=True, workers=1)`` pass it
     (norm "backward": no scaling forward, 1/(2n) back; an inverse DCT/DST-II is a type III), or None
@@ -93,6 +99,9 @@ class _LineTransforms:
     """The forward/inverse transform along y of the lines solve: pocketfft called directly where
     :func:`_direct_transforms` allows it, else scipy.fft's public functions. Pickles as its
     arguments (the closures are rebuilt), so a solver travels with a simulation's checkpoint."""
+
+    forward: _Transform
+    inverse: _Transform
 
     def __init__(self, name: str, typ: int, workers: int) -> None:
         self.args = (name, typ, workers)
@@ -150,9 +159,9 @@ class PoissonSolver:
         self.shape = (int(shape[0]), int(shape[1]))
         self.spacing = float(spacing)
         self.kinds = tuple(kinds)
-        for k in self.kinds:
-            if k != "P" and k not in _KINDS:
-                raise ValueError(f"kinds: unknown axis kind {k!r}; allowed: NN, DD, ND, DN, P")
+        for kind in self.kinds:
+            if kind != "P" and kind not in _KINDS:
+                raise ValueError(f"kinds: unknown axis kind {kind!r}; allowed: NN, DD, ND, DN, P")
         if workers is None:
             workers = 1
         self.workers = int(workers)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
+from typing import cast
 
 import numpy as np
 
@@ -128,7 +129,7 @@ class WindSolver:
         spacing = _number("spacing", spacing, "a finite positive length in m", lambda x: x > 0)
         if isinstance(shape, (str, bytes)) or not hasattr(shape, "__len__") or len(shape) != 2:
             raise ValueError(f"shape must be a pair of cell counts (nx, ny); got {shape!r}")
-        self.grid = Grid(tuple(shape), spacing)
+        self.grid = Grid(cast("tuple[int, int]", tuple(shape)), spacing)  # two long (checked above); Grid checks the rest
         self.viscosity = _number("viscosity", viscosity, "a finite kinematic viscosity >= 0 in m²/s",
                                  lambda x: x >= 0)
         self.density = _number("density", density, "a finite density > 0 in kg/m³", lambda x: x > 0)
@@ -161,12 +162,13 @@ class WindSolver:
         nx, ny, h = g.nx, g.ny, g.spacing
         b = self.boundaries
         self._codes = np.array([boundary_code(b[s]) for s in SIDES], dtype=np.int64)
-        self._wall_speed = np.array([b[s].velocity if isinstance(b[s], Wall) else 0.0 for s in SIDES])
+        self._wall_speed = np.array([bc.velocity if isinstance(bc, Wall) else 0.0 for bc in (b[s] for s in SIDES)])
         self._wall_max = float(np.abs(self._wall_speed).max())
-        self._bound_cache = (None, math.inf)  # (inputs, speed_bound()): the check reads it every step
+        # (inputs, speed_bound()): the check reads it every step
+        self._bound_cache: tuple[tuple | None, float] = (None, math.inf)
         along = {"west": g.y_centres, "east": g.y_centres, "south": g.x_centres, "north": g.x_centres}
-        self._profiles = {s: (b[s].speed(along[s]) if isinstance(b[s], Inflow) else np.zeros(along[s].shape))
-                          for s in SIDES}
+        self._profiles = {s: (bc.speed(along[s]) if isinstance(bc, Inflow) else np.zeros(along[s].shape))
+                          for s, bc in ((s, b[s]) for s in SIDES)}
         # largest |inflow speed| per side (the speed bound reads it every step; set_inflow updates it)
         self._profile_max = {s: float(np.abs(p).max()) if p.size else 0.0 for s, p in self._profiles.items()}
         cw, ce, cs, cn = self._code_ints = tuple(int(c) for c in self._codes)
@@ -200,7 +202,7 @@ class WindSolver:
         self._rhs = np.zeros((nx, ny))
         self._pp = np.zeros((nx + 2, ny + 2))  # padded pressure, Pa
         self.time = 0.0
-        self._last_dt = None
+        self._last_dt: float | None = None
         self._umax = 0.0
         self._vmax = 0.0
         self.set_solid(solid)
