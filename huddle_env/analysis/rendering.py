@@ -10,8 +10,12 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+
+if TYPE_CHECKING:  # matplotlib is imported when a figure is drawn
+    from matplotlib.figure import Figure
 
 #: colour scale of penguin wind chill, °C (blue = cold, red = warm)
 T_WC_RANGE = (-45.0, 25.0)
@@ -81,7 +85,7 @@ def _wind_arrow(ax, wind_direction: Sequence[float] = (1.0, 0.0)) -> None:
             color="tab:orange", va="center")
 
 
-def _panel_row(path: str | Path, n: int, panel_size: tuple[float, float]):
+def _panel_row(path: str | Path, n: int, panel_size: tuple[float, float]) -> tuple[Any, Figure, np.ndarray, Path]:
     """(pyplot, figure, axes (1, n), path) for a row of ``n`` panels, the folder of ``path`` made."""
     import matplotlib
 
@@ -107,7 +111,7 @@ def _finish_panel(ax, time_s: float, crop, wind_direction: Sequence[float]) -> N
     _wind_arrow(ax, wind_direction)
 
 
-def _save(plt, fig, path: Path, title: str) -> Path:
+def _save(plt, fig: Figure, path: Path, title: str) -> Path:
     if title:
         fig.suptitle(title, fontsize=10)
     fig.savefig(path, dpi=130)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from typing import SupportsInt, cast
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -358,7 +359,7 @@ def radial_profile(
         raise ValueError(f"centre must be a finite 2-vector in m; got {centre!r}")
     rr = _positive("radius", radius, "m")
     if np.ndim(bins) == 0:
-        nb = int(bins)
+        nb = int(cast(SupportsInt, bins))  # a scalar (ndim 0): a bin count
         if nb != bins or nb < 1:
             raise ValueError(f"bins must be an integer >= 1 or an array of edges; got {bins!r}")
         edges = np.linspace(0.0, _positive("extent", extent, "(r/R)"), nb + 1)

@@ -466,7 +466,9 @@ def wave_speed(field: ArrayLike, dt: float, dx: float, max_lag: int = 3, max_shi
     mean = np.where(good, f, 0.0).sum(axis=0) / np.maximum(good.sum(axis=0), 1)
     g = np.where(good, f - mean, 0.0)
     nb = f.shape[1]
-    lags, shifts, peaks = [], [], []
+    lags: list[int] = []  # frames
+    shifts: list[float] = []  # bins
+    peaks: list[float] = []
     for lag in range(1, int(max_lag) + 1):
         a, b = g[:-lag], g[lag:]
         # the window follows the pattern: centred on the shift the lags so far predict
@@ -487,9 +489,9 @@ def wave_speed(field: ArrayLike, dt: float, dx: float, max_lag: int = 3, max_shi
         lags.append(lag)
         shifts.append(window[j] + frac)
         peaks.append(corr[j])
-    lags = [lag * step_t for lag in lags]
-    shifts = [s * step_x for s in shifts]
-    lg, sh = np.asarray(lags), np.asarray(shifts)
+    lag_times = [lag * step_t for lag in lags]
+    shift_lengths = [s * step_x for s in shifts]
+    lg, sh = np.asarray(lag_times), np.asarray(shift_lengths)
     return {"speed_m_s": float((lg * sh).sum() / (lg * lg).sum()), "peak_correlation": float(np.mean(peaks))}
 
 

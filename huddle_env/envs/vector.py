@@ -259,8 +259,10 @@ class HuddleVectorEnv(VectorEnv):
             self._buf = _buffer_views(raw, self.num_envs, self.n_agents)
             for size, start in zip(sizes, self._starts):
                 parent, child = ctx.Pipe()
-                proc = ctx.Process(target=_worker, args=(child, size, self.env_kwargs, raw, self.num_envs,
-                                                         self.n_agents, int(start)), daemon=True)
+                # typeshed types get_context(str) as BaseContext, which lacks Process (every concrete context has it)
+                proc = ctx.Process(  # type: ignore[attr-defined]
+                    target=_worker, args=(child, size, self.env_kwargs, raw, self.num_envs, self.n_agents, int(start)),
+                    daemon=True)
                 proc.start()
                 child.close()
                 self._conns.append(parent)
@@ -327,7 +329,7 @@ class HuddleVectorEnv(VectorEnv):
                 raise ValueError(f"seed: a sequence needs one seed per env ({self.num_envs}); got {len(seed)}")
             seeds = [check(x) for x in seed]
         else:
-            seeds = [None if check(seed) is None else int(seed) + j for j in range(self.num_envs)]
+            seeds = [None if (s := check(seed)) is None else s + j for j in range(self.num_envs)]
         self._all("reset", [(seeds[a:b],) for a, b in zip(self._starts[:-1], self._starts[1:])])
         if seed is not None and not isinstance(seed, Sequence):
             super().reset(seed=int(seed))  # the VectorEnv's own np_random, as Gymnasium seeds it
@@ -362,13 +364,13 @@ class HuddleVectorEnv(VectorEnv):
         self._all("step", [()] * self.num_workers)
         obs = buf["obs"].copy()
         mask = buf["trunc"].copy()
-        infos = {k: buf[k].copy() for k in INFO_KEYS}
+        infos: dict[str, Any] = {k: buf[k].copy() for k in INFO_KEYS}
         final = np.zeros_like(obs)
         final_obs = np.full(self.num_envs, None, dtype=object)
         if mask.any():
             final[mask] = buf["final"][mask]
-            for j in np.flatnonzero(mask):
-                final_obs[j] = final[j]
+            for e in np.flatnonzero(mask):
+                final_obs[e] = final[e]
             infos["final_info"] = {k: np.where(mask[:, None], infos[k], np.zeros_like(infos[k])) for k in INFO_KEYS}
         else:
             infos["final_info"] = {k: np.zeros_like(infos[k]) for k in INFO_KEYS}

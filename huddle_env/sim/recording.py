@@ -32,5 +32,5 @@ class Recording:
         np.savez_compressed(path, times=np.array(self.times), positions=np.array(self.positions),
                             t_wc=np.array(self.t_wc), heat_loss=np.array(self.heat_loss),
                             wind_speed=np.array(self.wind_speed), air_temperature=np.array(self.air_temperature),
-                            **arrays)
+                            **arrays)  # type: ignore[arg-type]  # numpy's stub: a ** key could be allow_pickle
         return path
