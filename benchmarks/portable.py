@@ -5,7 +5,8 @@ for a generic x86-64 CPU, no ``fastmath``) against the default (the host CPU, ``
 
 Both modes run the same scene and seed (paper, N = 200, 2 h, the default numerics, seed 0) in fresh processes,
 alternating, after one untimed run of each that fills its cache (the portable mode keeps its own). Reports the
-median wall time of each mode, their ratio, and each mode's outcome: the portable mode's floating-point operations
+median wall and CPU time of each mode, their ratio (of CPU times: the machines here are shared, and a
+process's CPU time is what another process's load changes least), and each mode's outcome: the portable mode's floating-point operations
 are the same on every x86-64 CPU (the default's differ with the CPU's vector width and fastmath's reassociation),
 so its outcome is the one to compare across machines.
 
@@ -56,20 +57,22 @@ def main(argv: list[str] | None = None) -> None:
     RESULTS.mkdir(parents=True, exist_ok=True)
     write_rows(RESULTS / "portable.csv", rows)
     med = {m: float(np.median([r["wall_s"] for r in rows if r["mode"] == m])) for m in MODES}
+    cpu = {m: float(np.median([r["cpu_s"] for r in rows if r["mode"] == m])) for m in MODES}
     lines = ["# The portable compile mode (`python benchmarks/portable.py`)", "",
              f"Paper scene, N = 200, {args.minutes:g} simulated min, numerics `default`, seed {args.seed}; "
              f"{args.repeats} repeats of each mode, interleaved, each a fresh process, caches warm; numba "
              f"{numba.__version__}; {machine()}; load average before / after {load0:.1f} / {load1:.1f}.", "",
-             "| mode | median wall (s) | wall of each repeat (s) | TNZ | density (birds/m²) | interior T_exp (°C) |",
-             "|---|---|---|---|---|---|"]
+             "| mode | median CPU (s) | median wall (s) | CPU of each repeat (s) | TNZ | density (birds/m²) | "
+             "interior T_exp (°C) |",
+             "|---|---|---|---|---|---|---|"]
     for m in MODES:
         mine = [r for r in rows if r["mode"] == m]
         outcome = {(r["tnz_fraction"], r["density"], r["interior_t_exp"]) for r in mine}
         t, d, i = mine[0]["tnz_fraction"], mine[0]["density"], mine[0]["interior_t_exp"]
-        walls = ", ".join(f"{r['wall_s']:.1f}" for r in mine)
-        lines.append(f"| {m} | {med[m]:.1f} | {walls} | {t:.3f} | {d:.2f} | "
+        cpus = ", ".join(f"{r['cpu_s']:.1f}" for r in mine)
+        lines.append(f"| {m} | {cpu[m]:.1f} | {med[m]:.1f} | {cpus} | {t:.3f} | {d:.2f} | "
                      f"{i:.2f}{'' if len(outcome) == 1 else ' (repeats DIFFER)'} |")
-    lines += ["", f"Portable / native wall time: {med['portable'] / med['native']:.2f}× (medians of the same run)."]
+    lines += ["", f"Portable / native CPU time: {cpu['portable'] / cpu['native']:.2f}× (medians of the same run)."]
     (RESULTS / "portable.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
 

@@ -14,6 +14,7 @@ outcome. The invariants and their tolerances are documented in
 from __future__ import annotations
 
 import argparse
+import csv
 import math
 import os
 import sys
@@ -61,6 +62,8 @@ def main(argv=None) -> int:
     ap.add_argument("--adversarial", action="store_true",
                     help="instead: the adversarial drives of tests/stress/adversarial.py (learned models, scripted "
                          "extremes, a cross-entropy search), their section of stress.md (the other rows kept)")
+    ap.add_argument("--resume", action="store_true",
+                    help="with --adversarial: keep the rows stress_adversarial.csv already holds, run the others")
     args = ap.parse_args(argv)
     if args.long_hours is not None:
         return long_main(args)
@@ -120,14 +123,24 @@ def adversarial_rows(args) -> list[dict]:
     from tests.stress import adversarial as adv
 
     rows = []
-    t0 = time.perf_counter()
 
-    def add(kind, name, params, res):
-        rows.append({"kind": kind, "name": name, "params": params, **res})
+    done = {}
+    stored = args.out.with_name(args.out.name + "_adversarial.csv")
+    if args.resume and stored.exists():  # rows already measured are kept, not rerun
+        with open(stored, newline="") as fh:
+            for r in csv.DictReader(fh):
+                done[(r["kind"], r["name"], r["params"])] = {
+                    k: (r[k] if k in ("kind", "name", "params", "outcome") else
+                        int(r[k]) if k == "wind_steps" else float(r[k])) for k in r}
+
+    def add(kind, name, params, run):
+        key = (kind, name, params)
+        res = done[key] if key in done else run()
+        rows.append({**res, "kind": kind, "name": name, "params": params})
         print(f"{kind:9s} {name:34s} {params:44s} ratio {res['ratio']:.3f} cfl {res['cfl']:.3f} "
               f"peak {res['peak_m_s']:6.1f} m/s  {res['simulated_s']:6.0f} s sim {res['wall_s']:6.1f} s wall "
               f"{res['outcome'][:60]}", flush=True)
-        write_adversarial(args, rows, time.perf_counter() - t0)
+        write_adversarial(args, rows, sum(float(r["wall_s"]) for r in rows))
 
     n = 60
     models = [f"learned_s{k}" for k in range(5)] + ["learned_capped_s0"]
@@ -135,29 +148,29 @@ def adversarial_rows(args) -> list[dict]:
     for preset, walls in order:
         for model in models:
             add("learned", model, f"{preset}, side walls {walls}, seed 2000, {n} decisions",
-                adv.drive(adv.make_env(preset, walls), adv.learned(model), 2000, n))
+                lambda: adv.drive(adv.make_env(preset, walls), adv.learned(model), 2000, n))
     for seed in (2001, 2002):
         add("learned", "learned_s1", f"paper scene, N = 200, defaults, seed {seed}, {n} decisions",
-            adv.drive(HuddleParallelEnv(scene="paper", n_penguins=200), adv.learned("learned_s1"), seed, n))
+            lambda: adv.drive(HuddleParallelEnv(scene="paper", n_penguins=200), adv.learned("learned_s1"), seed, n))
     for walls in ("periodic", "slip"):
         for name, pol in adv.SCRIPTED.items():
             add("scripted", name, f"default, side walls {walls}, seed 2000, {n} decisions",
-                adv.drive(adv.make_env("default", walls), pol, 2000, n))
+                lambda: adv.drive(adv.make_env("default", walls), pol, 2000, n))
     for seed in (2000, 2001, 2002):
         add("learned", "learned_s1", f"default at 0.125 m, periodic, seed {seed}, 14 decisions",
-            adv.drive(adv.make_env("default", "periodic", grid_spacing=0.125), adv.learned("learned_s1"), seed, 14))
+            lambda: adv.drive(adv.make_env("default", "periodic", grid_spacing=0.125), adv.learned("learned_s1"),
+                              seed, 14))
     for spacing, pop, iters, dec in ((0.5, 6, 2, 30), (0.25, 4, 2, 20), (0.125, 3, 1, 14)):
-        res = adv.cem("default", "periodic", spacing, dec, pop, iters)
         add("search", "cross-entropy method", f"default at {spacing} m, periodic, {pop} x {iters} episodes of "
-            f"{dec} decisions", res)
+            f"{dec} decisions", lambda: adv.cem("default", "periodic", spacing, dec, pop, iters))
     for preset in ("fast", "quick"):
         for walls in ("periodic", "slip"):
             for model in models:
                 add("learned", model, f"{preset}, side walls {walls}, seed 2000, {n} decisions",
-                    adv.drive(adv.make_env(preset, walls), adv.learned(model), 2000, n))
+                    lambda: adv.drive(adv.make_env(preset, walls), adv.learned(model), 2000, n))
     for walls in ("periodic", "slip"):  # the limited scheme: past the refreshes at 30 and 60 s
         add("learned", "learned_s1", f"accurate, side walls {walls}, seed 2000, 14 decisions",
-            adv.drive(adv.make_env("accurate", walls), adv.learned("learned_s1"), 2000, 14))
+            lambda: adv.drive(adv.make_env("accurate", walls), adv.learned("learned_s1"), 2000, 14))
     return rows
 
 
