@@ -41,8 +41,6 @@ def main(argv: list[str] | None = None) -> None:
     args = ap.parse_args(argv)
     if args.repeats < 1 or args.minutes <= 0:
         ap.error("--repeats must be >= 1 and --minutes > 0")
-    import numba
-
     spec = {"n": 200, "minutes": args.minutes, "seed": args.seed, "numerics": "default", "overrides": {}}
     for env in MODES.values():
         run_child({**spec, "minutes": 1.0}, env)  # fill each mode's cache (not timed)
@@ -60,8 +58,8 @@ def main(argv: list[str] | None = None) -> None:
     cpu = {m: float(np.median([r["cpu_s"] for r in rows if r["mode"] == m])) for m in MODES}
     lines = ["# The portable compile mode (`python benchmarks/portable.py`)", "",
              f"Paper scene, N = 200, {args.minutes:g} simulated min, numerics `default`, seed {args.seed}; "
-             f"{args.repeats} repeats of each mode, interleaved, each a fresh process, caches warm; numba "
-             f"{numba.__version__}; {machine()}; load average before / after {load0:.1f} / {load1:.1f}.", "",
+             f"{args.repeats} repeats of each mode, interleaved, each a fresh process, caches warm; {machine()}; load "
+             f"average before / after {load0:.1f} / {load1:.1f}.", "",
              "| mode | median CPU (s) | median wall (s) | CPU of each repeat (s) | TNZ | density (birds/m²) | "
              "interior T_exp (°C) |",
              "|---|---|---|---|---|---|---|"]
