@@ -97,7 +97,8 @@ def main(argv: list[str] | None = None) -> None:
     later = rows[1:] or rows
     lines = ["# Long run (`python benchmarks/long_run.py`)", "",
              f"Training scene ({sc.penguins.n_penguins} penguins, {sc.domain.length_x:g} m × {sc.domain.length_y:g} m at "
-             f"Δ = {sc.domain.grid_spacing:g} m, scene-default numerics), seed {args.seed}, {args.hours:g} simulated h "
+             f"Δ = {sc.domain.grid_spacing:g} m; the model `RULE_ALONE_FAST` of benchmarks/_models.py: the article's rule "
+             f"alone on the fast preset with the 0.5 m fit), seed {args.seed}, {args.hours:g} simulated h "
              f"in {rows[-1]['wall_s'] / 60:.1f} min wall (load average at the start {load0:.1f}); {machine()}.", "",
              f"- heat budget closure: worst {max(r['budget_rel'] for r in rows):.1e} (relative), "
              f"released vs lost by the penguins: worst {max(r['released_vs_lost'] for r in rows):.1e};",
