@@ -31,10 +31,30 @@ from typing import Any, ClassVar
 
 import numpy as np
 
+from huddle_env import limits as _limits
 
-def _p(default: Any, unit: str, source: str, doc: str, check: Any = None) -> Any:
-    """A scene field: default, unit, source, one-line meaning and a validity rule."""
-    return field(default=default, metadata={"unit": unit, "source": source, "doc": doc, "check": check})
+
+def _p(default: Any, unit: str, source: str, doc: str, check: Any = None, bounds: Any = None) -> Any:
+    """A scene field: default, unit, source, one-line meaning, a validity rule and, where physics or the
+    model's validity sets one, its range ``bounds = (low, high, reason)`` (inclusive; :data:`RANGES`)."""
+    return field(default=default, metadata={"unit": unit, "source": source, "doc": doc, "check": check,
+                                            "bounds": bounds})
+
+
+#: absolute zero, °C
+ABSOLUTE_ZERO = -273.15
+#: the air temperatures the model is meant for, °C: the coldest air measured on Earth (-89.2 °C, Vostok)
+#: rounded down, to 40 °C, above which the birds gain heat from the air rather than lose it; the wind-chill
+#: index is charted to -50 °C and applies no chill above 10 °C (huddle_env.colony.thermal)
+AIR_TEMPERATURE_RANGE = (-90.0, 40.0)
+#: the exposure temperatures the observations hold, °C (huddle_env.envs.observations: T_wc and T_exp in
+#: [-100, 60]): thresholds on T_wc outside it could never be crossed
+THRESHOLD_RANGE = (-100.0, 60.0)
+#: the most refresh-schedule intervals one coupling step may pass (wind_refresh_interval >= coupling_dt / this):
+#: the schedule is advanced interval by interval
+MAX_REFRESHES_PER_STEP = 1000
+#: the local wind the observations hold, m/s (huddle_env.envs.observations: u and v in [-60, 60])
+MAX_WIND_SPEED = 60.0
 
 
 def _check(section: str, f: dataclasses.Field, value: Any) -> Any:
@@ -56,6 +76,9 @@ def _check(section: str, f: dataclasses.Field, value: Any) -> Any:
         lo = int(rule[len("int>="):])
         if value < lo:
             raise ValueError(f"{name} must be an integer >= {lo}; got {value!r}")
+        bounds = f.metadata.get("bounds")
+        if bounds is not None and value > bounds[1]:
+            raise ValueError(f"{name} = {value!r} is more than {bounds[1]:g}: {bounds[2]}")
         return int(value)
     if rule == "region":
         try:
@@ -85,6 +108,12 @@ def _check(section: str, f: dataclasses.Field, value: Any) -> Any:
         raise AssertionError(f"unknown rule {rule!r}")
     if not ok:
         raise ValueError(f"{name} must be {allowed}; got {value!r}")
+    bounds = f.metadata.get("bounds")
+    if bounds is not None:
+        lo, hi, why = bounds
+        if not lo <= value <= hi:
+            unit = f.metadata["unit"]
+            raise ValueError(f"{name} = {value!r} {unit} is outside [{lo:g}, {hi:g}] {unit}: {why}")
     return value
 
 
@@ -98,8 +127,9 @@ class _Section:
             object.__setattr__(self, f.name, _check(self.section, f, getattr(self, f.name)))
 
 
-#: the most grid cells a scene may have (about 160 MB per float64 field; the paper scene at Δ = 0.125 m has 3.2e5)
-MAX_GRID_CELLS = 20_000_000
+#: the most grid cells a scene may have by default (about 160 MB per float64 field; the paper scene at
+#: Δ = 0.125 m has 3.2e5); huddle_env.limits holds the limit in force (``grid_cells``)
+MAX_GRID_CELLS = int(_limits.LIMITS["grid_cells"])
 
 
 @dataclass(frozen=True)
@@ -126,10 +156,11 @@ class Domain(_Section):
             if round(n) < 4:
                 raise ValueError(f"{name} = {length} m gives {round(n)} cells; at least 4 are needed")
         cells = round(self.length_x / self.grid_spacing) * round(self.length_y / self.grid_spacing)
-        if cells > MAX_GRID_CELLS:
+        most = _limits.LIMITS["grid_cells"]
+        if cells > most:
             raise ValueError(f"grid_spacing = {self.grid_spacing} m gives {cells:.3g} cells on {self.length_x} m x "
-                             f"{self.length_y} m; at most {MAX_GRID_CELLS:.3g} fit in memory (each field is one "
-                             f"float64 per cell, the solvers hold tens of them)")
+                             f"{self.length_y} m; at most {most:.3g} fit in memory (each field is one "
+                             f"float64 per cell, the solvers hold tens of them; limit grid_cells in huddle_env.limits)")
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -142,13 +173,13 @@ class Air(_Section):
     """The air: ambient state, wind and the effective transport coefficients."""
 
     section: ClassVar[str] = "air"
-    air_temperature: float = _p(-25.0, "°C", "assumption", "ambient air temperature T_a (also the inflow temperature); the article does not state it", "finite")
-    wind_speed: float = _p(5.0, "m/s", "assumption", "inflow wind speed U from the west; the article does not state it; 0 = calm (no wind solve)", "nonneg")
-    air_density: float = _p(1.4224, "kg/m³", "article", "ρ_air at −25 °C", "positive")
-    air_heat_capacity: float = _p(1000.0, "J/(kg·°C)", "article", "c_air", "positive")
-    layer_height: float = _p(1.2, "m", "article", "H, penguin height: the air layer the heat mixes into", "positive")
-    eddy_viscosity: float = _p(0.02, "m²/s", "calibration", "ν_eff, effective (eddy) viscosity of the wind; the real Re ~1e6 is not resolved", "nonneg")
-    eddy_diffusivity: float = _p(5e-4, "m²/s", "calibration", "κ_eff, effective diffusivity of air temperature (docs/calibration.md): on the default grid 4e-4 with a 2 m ring would give the article's interior (4.5 °C at N = 200) but an interior that does not converge in the grid (+1.28 °C from 0.25 to 0.125 m, benchmarks/results/convergence_2h.md, model refit_k4e-4_ring2), so it is not fitted on the interior", "nonneg")
+    air_temperature: float = _p(-25.0, "°C", "assumption", "ambient air temperature T_a (also the inflow temperature); the article does not state it", "finite", bounds=(*AIR_TEMPERATURE_RANGE, "the air temperatures the model is meant for (AIR_TEMPERATURE_RANGE)"))
+    wind_speed: float = _p(5.0, "m/s", "assumption", "inflow wind speed U from the west; the article does not state it; 0 = calm (no wind solve)", "nonneg", bounds=(0.0, MAX_WIND_SPEED, "the local wind the observations hold (MAX_WIND_SPEED)"))
+    air_density: float = _p(1.4224, "kg/m³", "article", "ρ_air at −25 °C", "positive", bounds=(0.1, 10.0, "air at the surface is 0.9-1.6 kg/m³"))
+    air_heat_capacity: float = _p(1000.0, "J/(kg·°C)", "article", "c_air", "positive", bounds=(100.0, 1e4, "air holds about 1000 J/(kg·°C)"))
+    layer_height: float = _p(1.2, "m", "article", "H, penguin height: the air layer the heat mixes into", "positive", bounds=(0.1, 100.0, "an air layer about a bird's height"))
+    eddy_viscosity: float = _p(0.02, "m²/s", "calibration", "ν_eff, effective (eddy) viscosity of the wind; the real Re ~1e6 is not resolved", "nonneg", bounds=(0.0, 100.0, "atmospheric eddy viscosities reach tens of m²/s"))
+    eddy_diffusivity: float = _p(5e-4, "m²/s", "calibration", "κ_eff, effective diffusivity of air temperature (docs/calibration.md): on the default grid 4e-4 with a 2 m ring would give the article's interior (4.5 °C at N = 200) but an interior that does not converge in the grid (+1.28 °C from 0.25 to 0.125 m, benchmarks/results/convergence_2h.md, model refit_k4e-4_ring2), so it is not fitted on the interior", "nonneg", bounds=(0.0, 100.0, "atmospheric eddy diffusivities reach tens of m²/s"))
     vertical_exchange_time: float = _p(math.inf, "s", "article", "τ_v, relaxation of the layer to T_a by exchange with the air above; inf = off (article)", "positive_or_inf")
 
 
@@ -158,16 +189,16 @@ class Penguins(_Section):
 
     section: ClassVar[str] = "penguins"
     n_penguins: int = _p(200, "-", "article", "number of penguins N (article runs 100, 200, 800)", "int>=1")
-    body_radius: float = _p(0.25, "m", "article", "r_p, radius of a penguin's body disc (obstacle for the wind)", "positive")
-    solid_reach: float = _p(0.5, "m", "calibration", "how far beyond a body's edge the wind is penalised (the Brinkman obstacle's faces with χ > 0; the χ ramp across the edge is then max(2·reach − Δ, Δ) wide, coupling.ramp_width_for_reach): the still air round the bodies, which sets how much of the huddle's heat the wind takes (benchmarks/results/edge_budget.md); 0.5 m is the one-cell ramp of Δ = 0.5 m, where the model was fitted; 0 = a one-cell ramp on every grid", "nonneg")
+    body_radius: float = _p(0.25, "m", "article", "r_p, radius of a penguin's body disc (obstacle for the wind)", "positive", bounds=(0.05, 2.0, "a bird's body, not a building"))
+    solid_reach: float = _p(0.5, "m", "calibration", "how far beyond a body's edge the wind is penalised (the Brinkman obstacle's faces with χ > 0; the χ ramp across the edge is then max(2·reach − Δ, Δ) wide, coupling.ramp_width_for_reach): the still air round the bodies, which sets how much of the huddle's heat the wind takes (benchmarks/results/edge_budget.md); 0.5 m is the one-cell ramp of Δ = 0.5 m, where the model was fitted; 0 = a one-cell ramp on every grid", "nonneg", bounds=(0.0, 10.0, "the wind's still-air halo; each body's mask costs (reach / grid_spacing)² cells"))
     placement: str = _p("random", "-", "assumption", "initial placement: uniform random in the region, one dense clump, a line, along the south wall, at the inflow",
                         ("random", "clump", "line", "wall", "inflow"))
     placement_region: tuple = _p((20.0, 60.0, 10.0, 40.0), "m", "assumption", "(x0, x1, y0, y1) region of the random start", "region")
-    body_temperature: float = _p(37.7, "°C", "article", "T_b, core body temperature", "finite")
-    conductance: float = _p(0.104, "W/°C", "article", "C in MR = C (T_b − T_wc) A", "positive")
-    exposed_area: float = _p(1.0, "-", "article", "A in MR = C (T_b − T_wc) A (article: 1)", "positive")
-    exposure_offset: float = _p(1.5, "m", "calibration", "wind felt = mean speed on a ring this far outside the body edge (never closer than 2 grid cells, the first points outside the penalised halo of a one-cell χ ramp: at 1 cell every bird of a huddle read ~0 m/s); 1.5 m fitted on the 2-h TNZ fraction at N = 200 on the default grid (1 m: 0.788, 1.5 m: 0.752, 2 m: 0.717, 3 seeds; benchmarks/results/dynamics_cal_*.md, docs/calibration.md); 1 m on Δ = 0.5 m; 0 = 2 cells on every grid", "nonneg")
-    heat_deposition_radius: float = _p(0.25, "m", "calibration", "radius of the disc over which a penguin's heat enters the air: body scale, not the article's 10 m cylinder (docs/model.md, Departures; docs/calibration.md)", "positive")
+    body_temperature: float = _p(37.7, "°C", "article", "T_b, core body temperature", "finite", bounds=(30.0, 45.0, "a live bird's core temperature"))
+    conductance: float = _p(0.104, "W/°C", "article", "C in MR = C (T_b − T_wc) A", "positive", bounds=(0.0, 10.0, "about 100 x the article's: bounds the heat a bird loses, and the rewards"))
+    exposed_area: float = _p(1.0, "-", "article", "A in MR = C (T_b − T_wc) A (article: 1)", "positive", bounds=(0.0, 10.0, "10 x the article's: bounds the heat a bird loses, and the rewards"))
+    exposure_offset: float = _p(1.5, "m", "calibration", "wind felt = mean speed on a ring this far outside the body edge (never closer than 2 grid cells, the first points outside the penalised halo of a one-cell χ ramp: at 1 cell every bird of a huddle read ~0 m/s); 1.5 m fitted on the 2-h TNZ fraction at N = 200 on the default grid (1 m: 0.788, 1.5 m: 0.752, 2 m: 0.717, 3 seeds; benchmarks/results/dynamics_cal_*.md, docs/calibration.md); 1 m on Δ = 0.5 m; 0 = 2 cells on every grid", "nonneg", bounds=(0.0, 10.0, "the ring each bird reads costs (offset / grid_spacing) cells"))
+    heat_deposition_radius: float = _p(0.25, "m", "calibration", "radius of the disc over which a penguin's heat enters the air: body scale, not the article's 10 m cylinder (docs/model.md, Departures; docs/calibration.md)", "positive", bounds=(0.0, 10.0, "the article's 10 m cylinder is the widest the model has used; each bird's disc costs (radius / grid_spacing)² cells"))
 
 
 @dataclass(frozen=True)
@@ -175,18 +206,18 @@ class Behaviour(_Section):
     """How penguins move: drive, perception and the body law."""
 
     section: ClassVar[str] = "behaviour"
-    lower_critical_temperature: float = _p(-10.0, "°C", "article", "LCT, lower edge of the thermo-neutral zone", "finite")
-    upper_critical_temperature: float = _p(20.0, "°C", "article", "UCT, upper edge of the thermo-neutral zone", "finite")
+    lower_critical_temperature: float = _p(-10.0, "°C", "article", "LCT, lower edge of the thermo-neutral zone", "finite", bounds=(*THRESHOLD_RANGE, "the T_wc the observations hold (THRESHOLD_RANGE)"))
+    upper_critical_temperature: float = _p(20.0, "°C", "article", "UCT, upper edge of the thermo-neutral zone", "finite", bounds=(*THRESHOLD_RANGE, "the T_wc the observations hold (THRESHOLD_RANGE)"))
     drive_slope: float = _p(4e-4, "(m/s²)/°C", "calibration", "slope of the linear drive b(T_wc) outside the TNZ: one huddle holds 90 % of 200 birds after 34 min under the rule alone (article 30–90; 0.02 took 1 min, 2e-4 took 69; benchmarks/results/calibrate_drive_slope*.md)", "nonneg")
-    max_drive: float = _p(0.5, "m/s²", "calibration", "cap on |b|; an RL action of norm 1 is this acceleration", "positive")
+    max_drive: float = _p(0.5, "m/s²", "calibration", "cap on |b|; an RL action of norm 1 is this acceleration", "positive", bounds=(0.0, 10.0, "20 x the calibrated 0.5 m/s²: a walking bird's acceleration"))
     direction: str = _p("global", "-", "article", "drive direction: toward the centre of mass of all penguins (article) or the local crowd", ("global", "local"))
-    smoothing_length: float = _p(10.0, "m", "article", "SPH h: what a penguin perceives (density, local crowd); kernel support 2h", "positive")
-    max_speed: float = _p(0.5, "m/s", "field data", "walking-speed cap (observed ~0.5 m/s)", "positive")
+    smoothing_length: float = _p(10.0, "m", "article", "SPH h: what a penguin perceives (density, local crowd); kernel support 2h", "positive", bounds=(0.0, 1000.0, "a bird perceives its colony, not beyond 1 km"))
+    max_speed: float = _p(0.5, "m/s", "field data", "walking-speed cap (observed ~0.5 m/s)", "positive", bounds=(0.0, 10.0, "20 x the observed walking speed"))
     damping_time: float = _p(1.0, "s", "calibration", "velocity relaxation time (penguins stop within ~1 s when undriven)", "positive")
     sph_pressure_stiffness: float = _p(0.0, "birds/s²", "calibration", "K of the crowd-scale SPH pressure p = K max(ρ/ρ0 − 1, 0) (article Eq. 20); 0 = off: at h = 10 m it cannot hold bodies apart (docs/model.md, Bodies)", "nonneg")
     sph_rest_density: float = _p(3.0, "birds/m²", "field data", "ρ0 of the SPH pressure law (field density ~2.8–3.0)", "positive")
-    hard_core_distance: float = _p(0.55, "m", "calibration", "centre distance below which bodies are pushed apart by position projection (docs/model.md, Bodies; docs/calibration.md)", "positive")
-    contact_distance: float = _p(0.65, "m", "calibration", "centre distance below which a soft contact repels (docs/model.md, Bodies; docs/calibration.md)", "positive")
+    hard_core_distance: float = _p(0.55, "m", "calibration", "centre distance below which bodies are pushed apart by position projection (docs/model.md, Bodies; docs/calibration.md)", "positive", bounds=(0.0, 10.0, "a body's size"))
+    contact_distance: float = _p(0.65, "m", "calibration", "centre distance below which a soft contact repels (docs/model.md, Bodies; docs/calibration.md)", "positive", bounds=(0.0, 10.0, "a body's size"))
     contact_stiffness: float = _p(20.0, "1/s²", "calibration", "soft-contact acceleration per metre of overlap with the contact distance", "nonneg")
     relocation_drive: float = _p(0.05, "m/s²", "calibration", "drive of a bird relocating round the huddle to its leeward side and pushing in (huddle_env.colony.relocation, after Waters et al. 2012): 0.05 (a 5 cm/s walk) turns the huddle over (benchmarks/results/dynamics.md, docs/calibration.md, the dynamic huddle); 0 = off: the article's rule alone, whose huddle freezes", "nonneg")
     relocation_margin: float = _p(1.0, "°C", "calibration", "a huddle bird below LCT relocates when its T_wc is this much below the mean T_wc of the cold birds on the huddle's downwind half", "nonneg")
@@ -216,14 +247,14 @@ class Numerics(_Section):
     section: ClassVar[str] = "numerics"
     coupling_dt: float = _p(1.0, "s", "numerics", "coupling step: exposure sampled, heat lost, drive set (article: 0.02 s); 1 s in the fast preset (benchmarks/results/runtime_vs_error*.md: as accurate as 0.5 s), 0.5 s in 'accurate'", "positive")
     body_dt: float = _p(0.1, "s", "numerics", "penguin integration sub-step (at most coupling_dt)", "positive")
-    neighbour_skin: float = _p(0.3, "m", "numerics", "Verlet skin: the contact/overlap neighbour list (radius contact_distance + skin) is reused until a bird has moved skin/2; 0 = search every sub-step (same result, benchmarks/results/runtime_vs_error.md)", "nonneg")
+    neighbour_skin: float = _p(0.3, "m", "numerics", "Verlet skin: the contact/overlap neighbour list (radius contact_distance + skin) is reused until a bird has moved skin/2; 0 = search every sub-step (same result, benchmarks/results/runtime_vs_error.md)", "nonneg", bounds=(0.0, 10.0, "the Verlet list holds every pair within contact_distance + skin"))
     wind_refresh_interval: float = _p(30.0, "s", "article", "re-solve the wind with the new obstacle mask every this many s; 0 = every coupling step (reference)", "nonneg")
     wind_refresh_tolerance: float = _p(0.05, "m", "numerics", "a scheduled wind refresh is skipped while no penguin has moved more than this since the last one (nothing the wind sees changed); 0 = always refresh", "nonneg")
     wind_refresh_solid_tolerance: float = _p(0.03, "-", "numerics", "a scheduled wind refresh is also skipped while the solid fraction χ the wind sees has changed by no more than this fraction of it since the last refresh, Σ|χ − χ_last| / Σ χ_last (Simulation.solid_change), though some bird moved more than wind_refresh_tolerance; 0 = off (the displacement test alone; numerics='fast' and the article presets). 0.03 (the default and numerics='quick'): on the training scene under the rule it skipped 5 refreshes the displacement test would have done in 3 episodes (of ~60 each), the felt wind at such a skip within 0.268 m/s RMS of a forced refresh, where a refresh with the bodies unmoved changes it by up to 0.201 (an unsteady wake advanced); under random drives it never fires (benchmarks/results/training_numerics.md)", "nonneg")
     wind_settle_time: float = _p(0.5, "s", "numerics", "simulated time the wind is advanced at each refresh (between refreshes it is frozen): 1.5 s leaves 0.06–0.08 m/s RMS error in the felt wind against a 12 s settle, the wake's own unsteadiness between 3 and 12 s (0.05–0.07); 3 s (article presets) 0.05–0.07, no refresh 0.3 (docs/calibration.md); 0.5 s (the default and numerics='quick': benchmarks/results/training_numerics.md, convergence_2h.md); 1.5 s in numerics='fast'", "nonneg")
-    wind_settle_passes: int = _p(3, "-", "numerics", "penalise/project passes at fixed time after each refresh's settle (WindSolver.settle): the wind at cfl 0.9 leaks 3.4-4.5x the cfl-0.5 flow through a formed huddle, whatever the settle length (12-24 s of marching keep it); each pass cuts it by 0.60-0.65 at N = 100, 200 and 800 alike. Flow round the centre (2/3/6 m, N = 100/200/800, 1e-4 m/s, benchmarks/results/wind_leak.md): none 8.4/3.9/2.1, 2 passes 2.7/1.4/0.9, 3 passes 1.6/0.9/0.6, cfl-0.5 marching 2.4/1.3/0.7; 2-h TNZ and interior T_exp with 3 passes at N = 100: 0.67, -1.7 °C (benchmarks/results/paper_reproduction.md, docs/calibration.md); ~0.6-0.9 ms a pass; 0 in the article presets", "int>=0")
+    wind_settle_passes: int = _p(3, "-", "numerics", "penalise/project passes at fixed time after each refresh's settle (WindSolver.settle): the wind at cfl 0.9 leaks 3.4-4.5x the cfl-0.5 flow through a formed huddle, whatever the settle length (12-24 s of marching keep it); each pass cuts it by 0.60-0.65 at N = 100, 200 and 800 alike. Flow round the centre (2/3/6 m, N = 100/200/800, 1e-4 m/s, benchmarks/results/wind_leak.md): none 8.4/3.9/2.1, 2 passes 2.7/1.4/0.9, 3 passes 1.6/0.9/0.6, cfl-0.5 marching 2.4/1.3/0.7; 2-h TNZ and interior T_exp with 3 passes at N = 100: 0.67, -1.7 °C (benchmarks/results/paper_reproduction.md, docs/calibration.md); ~0.6-0.9 ms a pass; 0 in the article presets", "int>=0", bounds=(0, 1000, "each is a pressure solve per refresh"))
     wind_spinup_time: float = _p(20.0, "s", "numerics", "wind advanced before t = 0: one flow-through time of the paper domain leaves 0.013–0.015 m/s RMS in the felt wind against an 80 s spin-up (40 s: 0.003–0.007; docs/calibration.md)", "nonneg")
-    projection_iterations: int = _p(1, "-", "numerics", "penalise/project passes per wind step; 1 suffices with the incremental projection (leak table in benchmarks/results/wind_convergence.md)", "int>=1")
+    projection_iterations: int = _p(1, "-", "numerics", "penalise/project passes per wind step; 1 suffices with the incremental projection (leak table in benchmarks/results/wind_convergence.md)", "int>=1", bounds=(1, 100, "each is a pressure solve per wind step; 1 suffices"))
     wind_advection: str = _p("hybrid", "-", "numerics", "momentum advection of the wind: hybrid (central/donor cell; the fast preset) or limited (TVD MUSCL + Heun, ~8x the cost per simulated s, 11x less numerical viscosity: numerics='accurate' / 'reference'); benchmarks/results/wind_advection.md, runtime_vs_error.md", ("limited", "hybrid"))
     wind_cfl: float = _p(0.9, "-", "numerics", "safety factor on the wind scheme's monotonicity step bound (benchmarks/results/wind_step.md); 0.9 and 0.5 give the same felt wind to 0.003 m/s RMS after a refresh (docs/calibration.md); 0.5 in the article presets", "fraction")
     heat_cfl: float = _p(0.9, "-", "numerics", "CFL safety factor of the temperature's adaptive steps", "fraction")
@@ -236,6 +267,11 @@ class Numerics(_Section):
         super().__post_init__()
         if self.body_dt > self.coupling_dt:
             raise ValueError(f"body_dt ({self.body_dt} s) must be <= coupling_dt ({self.coupling_dt} s)")
+        if 0.0 < self.wind_refresh_interval < self.coupling_dt / MAX_REFRESHES_PER_STEP:
+            raise ValueError(f"wind_refresh_interval = {self.wind_refresh_interval!r} s must be 0 (the wind re-solved "
+                             f"every coupling step) or >= coupling_dt / {MAX_REFRESHES_PER_STEP} = "
+                             f"{self.coupling_dt / MAX_REFRESHES_PER_STEP:g} s (the refresh schedule's steps per "
+                             "coupling step)")
 
 
 #: Numerical presets (grid and time steps; the model is the same). ``default`` is the field defaults:
@@ -307,6 +343,7 @@ class Scene:
         if x0 < m or x1 > lx - m:
             raise ValueError(f"placement_region {self.penguins.placement_region} must keep x within [{m}, {lx - m}] m "
                              f"(open_boundary_margin = {m} m from the inflow and outflow)")
+        _limits.check(self)  # the run's cost, before anything is allocated (huddle_env.limits)
 
     def __getattr__(self, name: str) -> Any:
         # only called when ordinary lookup fails: a flat parameter name reads its section's field

@@ -319,7 +319,7 @@ def test_density_observation_bound_is_independent_of_colony_size_and_holds():
     from huddle_env.envs.observations import OBS_DENSITY, density_bound, observation_bounds
 
     highs = {n: HuddleParallelEnv(**{**TINY_ENV, "n_penguins": n}).observation_space("penguin_0").high[OBS_DENSITY]
-             for n in (2, 12, 30)}
+             for n in (2, 12, 24)}  # 24: near the 28 the tiny region holds
     highs[800] = observation_bounds(Scene.paper(n_penguins=800))[1][OBS_DENSITY]
     assert len(set(map(float, highs.values()))) == 1, highs
     for scene in (Scene.training(), Scene.training(hard_core_distance=0.4, contact_distance=0.65),

@@ -13,6 +13,7 @@ import numpy as np
 from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
+from huddle_env import limits
 from huddle_env.colony import thermal
 from huddle_env.envs import observations as _obs
 from huddle_env.errors import NumericalInstabilityError
@@ -23,6 +24,9 @@ from huddle_env.sim.simulation import Simulation
 #: heat loss of an exposed bird, ~8 W × a 5 s decision = 40 J vs 2.5 m × 2 J/m
 #: at full speed, so it discourages jitter without forbidding movement).
 DEFAULT_WALKING_COST = 2.0
+#: the largest walking_cost accepted, J/m: 500 x the default, a bird's whole 5-s decision at its walking speed
+#: then costs about 100 x the heat it loses over it (the reward stays bounded)
+MAX_WALKING_COST = 1000.0
 
 
 INFO_KEYS = ("heat_loss_w", "energy_lost_j", "distance_m", "t_wc", "in_tnz")
@@ -118,6 +122,7 @@ class HuddleParallelEnv(ParallelEnv):
         if (isinstance(decision_interval, bool) or not isinstance(decision_interval, (int, float, np.integer, np.floating))
                 or not math.isfinite(decision_interval) or decision_interval <= 0):
             raise ValueError(f"decision_interval must be a finite time > 0 in s; got {decision_interval!r}")
+        limits.check(self.scene, float(decision_interval), placement=True)  # the decision's cost, before any per-agent object
         k = decision_interval / dt
         if abs(k - round(k)) > 1e-6 or round(k) < 1:
             raise ValueError(f"decision_interval = {decision_interval} s must be a whole number (>= 1) of "
@@ -128,10 +133,15 @@ class HuddleParallelEnv(ParallelEnv):
             max_cycles = int(math.ceil(self.scene.numerics.duration / self.decision_interval - 1e-9))
         if isinstance(max_cycles, bool) or not isinstance(max_cycles, (int, np.integer)) or max_cycles < 1:
             raise ValueError(f"max_cycles must be an integer >= 1; got {max_cycles!r}")
+        if max_cycles * self.steps_per_decision > limits.LIMITS["coupling_steps_per_run"]:
+            raise ValueError(f"max_cycles = {max_cycles} gives {max_cycles * self.steps_per_decision:.3g} coupling "
+                             f"steps; at most {limits.LIMITS['coupling_steps_per_run']:.3g} (limit "
+                             "coupling_steps_per_run in huddle_env.limits)")
         self.max_cycles = int(max_cycles)
         if (isinstance(walking_cost, bool) or not isinstance(walking_cost, (int, float, np.integer, np.floating))
-                or not math.isfinite(walking_cost) or walking_cost < 0):
-            raise ValueError(f"walking_cost must be a finite energy per metre >= 0 (J/m); got {walking_cost!r}")
+                or not math.isfinite(walking_cost) or not 0 <= walking_cost <= MAX_WALKING_COST):
+            raise ValueError(f"walking_cost must be an energy per metre in [0, {MAX_WALKING_COST:g}] J/m; "
+                             f"got {walking_cost!r}")
         self.walking_cost = float(walking_cost)
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or None; got {render_mode!r}")
