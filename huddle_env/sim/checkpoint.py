@@ -31,7 +31,9 @@ import io
 import json
 import math
 import os
+import stat
 import zipfile
+from collections import Counter
 from pathlib import Path
 from typing import Any
 
@@ -50,6 +52,12 @@ FORMAT = "huddle_env.Simulation"
 MAX_JSON_BYTES = 1 << 20
 #: Largest ``.npy`` header accepted, bytes (NumPy writes 128).
 MAX_NPY_HEADER = 4096
+
+#: Most archive members read (a checkpoint has at most 27)
+MAX_MEMBERS = 64
+#: bytes an archive adds per member beyond its data (local header, central directory entry, names, .npy
+#: header), an upper bound
+MEMBER_OVERHEAD = 512
 
 _HEAD = len(CHECKPOINT_MAGIC) + 1 + 8 + 32
 _F8 = np.dtype("<f8")
@@ -159,7 +167,7 @@ def write(sim, path: str | Path) -> Path:
 def read(cls, path: str | Path):
     """Restore the :class:`Simulation` (``cls``) checkpointed in ``path``; :class:`CheckpointError` otherwise."""
     path = Path(path)
-    data = path.read_bytes()
+    data = _read_bounded(path)
     payload = _unframe(path, data)
     try:
         meta, scene, arrays = _read_payload(cls, payload)
@@ -168,6 +176,41 @@ def read(cls, path: str | Path):
         raise CheckpointError(f"{path}: {err}") from None
     except Exception as err:  # anything the checks above did not foresee is still a bad checkpoint
         raise CheckpointError(f"{path}: not a valid checkpoint ({type(err).__name__}: {err})") from None
+
+
+def max_checkpoint_bytes() -> int:
+    """The largest checkpoint any scene within the limits in force can have (huddle_env.limits), bytes."""
+    from huddle_env import limits
+
+    cells, birds = limits.LIMITS["grid_cells"], limits.LIMITS["penguins"]
+    # per cell: the temperature, the wind's 5 face and centre fields, its mask and 2 force entries (<= faces)
+    per_cell = 10 * _F8.itemsize
+    return int(_HEAD + MAX_JSON_BYTES + MAX_MEMBERS * MEMBER_OVERHEAD + per_cell * (cells + 4 * math.sqrt(cells) + 16)
+               + 32 * _F8.itemsize * birds)
+
+
+def _read_bounded(path: Path) -> bytes:
+    """The bytes of a regular file, its size checked against :func:`max_checkpoint_bytes` before any is read
+    (a FIFO, a device or a directory is refused without blocking)."""
+    try:
+        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))
+    except OSError as err:
+        raise CheckpointError(f"{path}: cannot be opened ({err.strerror})") from None
+    try:
+        st = os.fstat(fd)
+        if not stat.S_ISREG(st.st_mode):
+            raise CheckpointError(f"{path}: not a regular file; a checkpoint is a file Simulation.save wrote")
+        most = max_checkpoint_bytes()
+        if st.st_size > most:
+            raise CheckpointError(f"{path}: {st.st_size} bytes; a checkpoint of a scene within the limits holds at "
+                                  f"most {most} (huddle_env.limits)")
+        with os.fdopen(fd, "rb", closefd=False) as fh:
+            data = fh.read(most + 1)
+    finally:
+        os.close(fd)
+    if len(data) > most:
+        raise CheckpointError(f"{path}: more than {most} bytes; a checkpoint of a scene within the limits holds less")
+    return data
 
 
 def _unframe(path: Path, data: bytes) -> bytes:
@@ -202,9 +245,12 @@ def _read_payload(cls, payload: bytes) -> tuple[dict[str, Any], Any, dict[str, n
         raise CheckpointError(f"payload is not an .npz archive ({err})") from None
     with zf:
         infos = zf.infolist()
+        if len(infos) > MAX_MEMBERS:
+            raise CheckpointError(f"archive holds {len(infos)} members; a checkpoint has at most {MAX_MEMBERS}")
         names = [i.filename for i in infos]
-        if len(set(names)) != len(names):
-            raise CheckpointError(f"archive holds {next(n for n in names if names.count(n) > 1)!r} twice")
+        twice = [n for n, c in Counter(names).items() if c > 1]
+        if twice:
+            raise CheckpointError(f"archive holds {twice[0]!r} twice")
         for info in infos:
             if info.flag_bits & 0x1 or info.compress_type != zipfile.ZIP_STORED or info.compress_size != info.file_size:
                 raise CheckpointError(f"member {info.filename!r} is compressed or encrypted; checkpoint members are stored")
@@ -226,6 +272,10 @@ def _read_payload(cls, payload: bytes) -> tuple[dict[str, Any], Any, dict[str, n
         if missing:
             raise CheckpointError(f"missing member(s) {', '.join(repr(m + '.npy') for m in missing)}")
         n_faces = (scene.domain.shape[0] + 1) * scene.domain.shape[1] + scene.domain.shape[0] * (scene.domain.shape[1] + 1)
+        most = info.file_size + sum(MEMBER_OVERHEAD + _F8.itemsize * (n_faces if shape is None else math.prod(shape))
+                                    for shape in expected.values()) + MEMBER_OVERHEAD
+        if len(payload) > most:
+            raise CheckpointError(f"payload is {len(payload)} bytes; this scene's state needs at most {most}")
         arrays = {name: _read_array(zf, name, shape, n_faces) for name, shape in expected.items()}
     return meta, scene, arrays
 
@@ -273,10 +323,11 @@ def _read_array(zf: zipfile.ZipFile, name: str, shape: tuple[int, ...] | None, m
 
 
 def _no_duplicates(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
-    out = dict(pairs)
-    if len(out) != len(pairs):
-        keys = [k for k, _ in pairs]
-        raise CheckpointError(f"state.json repeats the key {next(k for k in keys if keys.count(k) > 1)!r}")
+    out: dict[str, Any] = {}
+    for key, value in pairs:  # linear: one dict insertion per key
+        if key in out:
+            raise CheckpointError(f"state.json repeats the key {key!r}")
+        out[key] = value
     return out
 
 
@@ -378,5 +429,49 @@ def _check_meta(meta: dict[str, Any], scene) -> None:
     if sim["heat_count"] >= scene.numerics.heat_every:
         raise CheckpointError(f"state.json simulation heat_count {sim['heat_count']} must be below heat_every = "
                               f"{scene.numerics.heat_every}")
+    _check_clocks(meta, scene)
     if meta["bodies"]["has_list"] and scene.numerics.neighbour_skin == 0.0:
         raise CheckpointError("state.json bodies has_list is true but the scene keeps no Verlet list (neighbour_skin = 0)")
+
+
+def _check_clocks(meta: dict[str, Any], scene) -> None:
+    """The scalar state against the scene, as a fresh run's: the clock a whole number of coupling steps within
+    the run's limit, the next wind refresh consistent with it, the inflow within the scene's wind speeds."""
+    from huddle_env import limits
+    from huddle_env.scene import MAX_WIND_SPEED
+
+    sim = meta["simulation"]
+    nm = scene.numerics
+    n, t, dt = sim["n_steps"], sim["time"], nm.coupling_dt
+    most = limits.LIMITS["coupling_steps_per_run"]
+    if n > most:
+        raise CheckpointError(f"state.json simulation n_steps {n} is more than the {most:.3g} coupling steps a run "
+                              "may take (limit coupling_steps_per_run in huddle_env.limits)")
+    if abs(t - n * dt) > 1e-6 * max(1.0, n * dt):
+        raise CheckpointError(f"state.json simulation time {t!r} s is not n_steps x coupling_dt = {n} x {dt} s")
+    if sim["wind_refreshes"] + sim["wind_refreshes_skipped"] > n + 1:
+        raise CheckpointError(f"state.json simulation counts {sim['wind_refreshes']} wind refreshes and "
+                              f"{sim['wind_refreshes_skipped']} skipped in {n} coupling steps")
+    if sim["inflow_speed"] > MAX_WIND_SPEED:
+        raise CheckpointError(f"state.json simulation inflow_speed {sim['inflow_speed']!r} m/s is outside "
+                              f"[0, {MAX_WIND_SPEED:g}] m/s")
+    nxt = sim["next_refresh"]
+    if nxt is not None:
+        every = nm.wind_refresh_interval
+        if every == 0.0:
+            ok = nxt == 0.0
+        else:
+            slack = 1e-6 * max(1.0, t)
+            ok = t - slack < nxt <= t + every + slack
+        if not ok:
+            raise CheckpointError(f"state.json simulation next_refresh {nxt!r} s is not within one "
+                                  f"wind_refresh_interval = {every} s after the time {t!r} s")
+    wind = meta["wind"]
+    if wind is not None:
+        for key in ("umax", "vmax", "initial_speed"):
+            if wind[key] > limits.WIND_SPEED_FACTOR * MAX_WIND_SPEED:
+                raise CheckpointError(f"state.json wind {key} {wind[key]!r} m/s is past the wind solver's bound "
+                                      f"{limits.WIND_SPEED_FACTOR * MAX_WIND_SPEED:g} m/s")
+    heat_t = meta["heat"]["time"]
+    if heat_t > t + 1e-6 * max(1.0, t):
+        raise CheckpointError(f"state.json heat time {heat_t!r} s is ahead of the simulation's {t!r} s")

@@ -30,7 +30,7 @@ from typing import Any
 
 import numpy as np
 
-from huddle_env import analysis, numba_cache
+from huddle_env import analysis, limits, numba_cache
 from huddle_env.colony import sph, thermal
 from huddle_env.colony.bodies import BodyIntegrator, clip_drive
 from huddle_env.colony.placement import check_positions, initial_positions
@@ -76,6 +76,8 @@ class Simulation:
             raise TypeError(f"scene must be a huddle_env.Scene; got {type(scene).__name__}")
         if seed is not None and (isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0):
             raise ValueError(f"seed must be a non-negative integer or None; got {seed!r}")
+        if positions is None:  # the birds fit their placement: checked before anything is allocated
+            limits.check(scene, placement=True)
         numba_cache.announce_if_cold()  # one line on stderr while the kernels compile the first time
         self.scene = scene
         self.seed = seed
@@ -475,6 +477,10 @@ class Simulation:
             raise ValueError(f"until must be a finite simulated time >= 0 in s; got {until!r}")
         dt = self.scene.numerics.coupling_dt
         n = max(0, int(math.ceil((until - self.time) / dt - 1e-9)))
+        if self.n_steps + n > limits.LIMITS["coupling_steps_per_run"]:
+            raise ValueError(f"until = {until!r} s gives {self.n_steps + n:.3g} coupling steps of {dt:g} s; at most "
+                             f"{limits.LIMITS['coupling_steps_per_run']:.3g} (limit coupling_steps_per_run in "
+                             "huddle_env.limits)")
         bar = None
         if progress:
             from tqdm.auto import tqdm
@@ -566,7 +572,50 @@ class Simulation:
             sim._refreshed_at = arrays["refreshed_at"]
         sim.heat.load_state_dict(*state["heat"])
         sim._bodies.load_state_dict(*state["bodies"])
+        sim._check_loaded_values()
         return sim
+
+    def _check_loaded_values(self) -> None:
+        """The loaded arrays in the ranges a fresh run keeps (ValueError naming the first that is not): speeds
+        within the walking cap and the wind solver's bound, the air within the temperatures the model holds,
+        distances >= 0, no pending heat right after a temperature step, and the exposure (T_wc, heat loss, ...)
+        what the loaded fields give."""
+        from huddle_env.scene import THRESHOLD_RANGE
+
+        b, nm = self.scene.behaviour, self.scene.numerics
+        speed = np.hypot(self.velocities[:, 0], self.velocities[:, 1])
+        if speed.size and speed.max() > b.max_speed * (1 + 1e-9):
+            raise ValueError(f"velocities: a bird walks at {speed.max():.4g} m/s; max_speed is {b.max_speed} m/s")
+        lo, hi = THRESHOLD_RANGE
+        temp = self.heat.temperature
+        if temp.min() < lo or temp.max() > hi:
+            raise ValueError(f"heat_temperature: the air spans {temp.min():.4g} to {temp.max():.4g} °C; "
+                             f"the model holds [{lo:g}, {hi:g}] °C")
+        for name in ("distance_walked", "last_step_distance"):
+            if np.any(getattr(self, name) < 0):
+                raise ValueError(f"{name}: distances are >= 0 m")
+        if np.any(self.last_step_distance > b.max_speed * nm.coupling_dt * (1 + 1e-9) + 1e-9):
+            raise ValueError(f"last_step_distance: more than max_speed x coupling_dt = "
+                             f"{b.max_speed * nm.coupling_dt:g} m in one coupling step")
+        if self._heat_count == 0 and np.any(self._heat_pending != 0.0):
+            raise ValueError("heat_pending: heat is pending with heat_count = 0 (right after a temperature step)")
+        if self.wind is not None:
+            bound = self.wind.speed_bound()
+            for name, faces in (("wind_up", self.wind._up), ("wind_vp", self.wind._vp)):
+                if np.abs(faces).max() > bound:
+                    raise ValueError(f"{name}: a face speed {np.abs(faces).max():.4g} m/s is past the wind "
+                                     f"solver's bound {bound:.4g} m/s")
+        stored = {name: getattr(self, name) for name in self._EXPOSURE}
+        self._update_exposure()
+        for name, value in stored.items():
+            now = getattr(self, name)
+            if not np.allclose(value, now, rtol=1e-9, atol=1e-9):
+                raise ValueError(f"{name}: does not follow from the stored fields (off by up to "
+                                 f"{float(np.max(np.abs(value - now))):.3g}); the exposure is recomputed on load")
+            setattr(self, name, value)  # the stored values themselves: the continuation is bit for bit
+
+    #: the exposure arrays, which follow from the positions, the air and the wind (:meth:`_update_exposure`)
+    _EXPOSURE = ("air_at_penguins", "wind_at_penguins", "exposure_wind_speed", "t_exp", "t_wc", "heat_loss")
 
     def save(self, path: str | Path) -> Path:
         """Write a checkpoint: the whole state (fields, bodies, clocks, random stream) as data.
@@ -616,6 +665,10 @@ class Simulation:
         """Start recording metrics and snapshots every ``every`` simulated s; returns the :class:`Recording`."""
         if not (isinstance(every, (int, float)) and math.isfinite(every) and every > 0):
             raise ValueError(f"every must be a finite time > 0 in s; got {every!r}")
+        if isinstance(snapshot_stride, bool) or not isinstance(snapshot_stride, (int, np.integer)) \
+                or not 1 <= snapshot_stride <= max(self.grid.shape):
+            raise ValueError(f"snapshot_stride must be an integer in [1, {max(self.grid.shape)}] (every that many "
+                             f"cells of the {self.grid.shape[0]} x {self.grid.shape[1]} grid); got {snapshot_stride!r}")
         self._recording = Recording(every=float(every), next_time=self.time, snapshot_stride=int(snapshot_stride))
         self._record_now()
         return self._recording
