@@ -110,13 +110,20 @@ class LearnedPolicy:
         return np.clip(act, -1.0, 1.0).astype(np.float32)
 
 
+#: the largest config.json or learning_curve.csv read, bytes (a run's are a few kB)
+MAX_CONFIG_BYTES = 1 << 20
+MAX_CURVE_BYTES = 64 << 20
+
+
 def read_config(path: Path) -> dict[str, Any]:
     """A run's ``config.json`` (JSON, data only; ``{}`` when absent), with the fields evaluation reads checked:
     ``mode`` 'shared' or 'focal', ``env_kwargs`` an object (its values are validated by the env)."""
+    from huddle_env.tools.cli import no_duplicate_keys, read_limited
+
     if not path.exists():
         return {}
     try:
-        config = json.loads(path.read_text())
+        config = json.loads(read_limited(path, MAX_CONFIG_BYTES).decode("utf-8"), object_pairs_hook=no_duplicate_keys)
     except (UnicodeDecodeError, ValueError, RecursionError) as err:
         raise ValueError(f"{path}: not JSON ({type(err).__name__}: {err})") from None
     if not isinstance(config, dict):
@@ -438,6 +445,16 @@ def evaluate(args: argparse.Namespace) -> list[dict[str, Any]]:
         except Exception as err:  # a damaged or foreign model file: SB3, zipfile and torch raise many kinds
             detail = " ".join(str(err).split())
             fail(prog, f"--model {model_path}: cannot be loaded as a model of agents.train ({type(err).__name__}: {detail})")
+    curve_rows = None
+    if args.model is not None:  # the learning curve read now: a damaged one fails before any episode runs
+        curve = (args.model if args.model.is_dir() else args.model.parent) / "learning_curve.csv"
+        if curve.exists():
+            from .train import read_curve
+
+            try:
+                curve_rows = read_curve(curve)
+            except ValueError as err:
+                fail(prog, str(err))
     jobs = [(p, s, env_kwargs, model_path, args.record_every) for p in args.policies for s in args.seeds]
     t0 = time.perf_counter()
     if args.workers > 1:
@@ -487,14 +504,12 @@ def evaluate(args: argparse.Namespace) -> list[dict[str, Any]]:
     plot_timeseries(results, out / "timeseries.png")
     plot_final_snapshots(results, out / "final_snapshots.png",
                          title=f"end of episode: {scene.name} scene, N = {scene.penguins.n_penguins}")
-    if args.model is not None:
-        curve = (args.model if args.model.is_dir() else args.model.parent) / "learning_curve.csv"
-        if curve.exists():
-            from .train import plot_curve, read_curve
+    if curve_rows is not None:
+        from .train import plot_curve
 
-            refs = {f"{s['policy']} (eval)": s["mean_reward_mean"] for s in summary}
-            plot_curve(read_curve(curve), out / "learning_curve.png", title=f"PPO learning curve ({args.model})",
-                       references=refs)
+        refs = {f"{s['policy']} (eval)": s["mean_reward_mean"] for s in summary}
+        plot_curve(curve_rows, out / "learning_curve.png", title=f"PPO learning curve ({args.model})",
+                   references=refs)
     print(header + "\n\n" + table)
     print(f"\nwrote {out}/episodes.csv, summary.csv, summary.md, timeseries.csv/.png, final_snapshots.png")
     return summary
@@ -509,7 +524,7 @@ def cli() -> int:
     when an episode failed (one line each, reproducers in ``failed_episodes.json``; the others' results
     are written). An error that ends the job is one line on stderr, exit status 2."""
     from huddle_env.errors import NumericalInstabilityError
-    from huddle_env.tools.cli import fail
+    from huddle_env.tools.cli import fail, interrupted
 
     args = parse_args(None)
     prog = getattr(args, "prog", "huddle-evaluate")
@@ -517,6 +532,8 @@ def cli() -> int:
         evaluate(args)
     except NumericalInstabilityError as err:
         fail(prog, str(err))
+    except KeyboardInterrupt:
+        interrupted(prog)
     return 1 if getattr(args, "failures", None) else 0
 
 

@@ -180,6 +180,10 @@ def main(argv: list[str] | None = None) -> Any:
     except (ValueError, json.JSONDecodeError, NumericalInstabilityError) as err:
         print(f"experiment: {err}", file=sys.stderr)
         raise SystemExit(2) from None
+    except KeyboardInterrupt:
+        from huddle_env.tools.cli import interrupted
+
+        interrupted("experiment", "finished episodes are kept; run the same command again to resume")
     if p.failures:
         print(f"experiment: wrote {p.results}/selfish_experiment.csv ({len(rows)} rows) without "
               f"{len(p.failures)} failed episode(s) (failed_episodes.json)", file=sys.stderr)

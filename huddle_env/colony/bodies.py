@@ -262,12 +262,13 @@ def _resolve(x, d_hc, iterations, tol, box, use_list, nl_i, nl_j, nl_x, nl_radiu
 
 @njit(cache=True)
 def _advance(x0, v0, acc_drive, h, n_sub, d_hc, d_c, k, vmax, tau, box, skin, iterations, tol,
-             has_list, nl_i, nl_j, nl_x):  # pragma: no cover - numba
-    """``n_sub`` body sub-steps of h, s; returns (x, v, walked, has_list, nl_i, nl_j, nl_x, builds)."""
+             has_list, nl_i, nl_j, nl_x, walked):  # pragma: no cover - numba
+    """``n_sub`` body sub-steps of h, s, each bird's distance added to ``walked`` (N,) in place; returns
+    (x, v, walked, has_list, nl_i, nl_j, nl_x, builds). Calls in sequence on the returned state make the
+    same sub-steps as one call with their sum (:meth:`BodyIntegrator.advance_checked` chunks them)."""
     n = x0.shape[0]
     x = x0.copy()
     v = v0.copy()
-    walked = np.zeros(n)
     acc = np.empty((n, 2))
     v_new = np.empty((n, 2))
     x_new = np.empty((n, 2))
@@ -348,6 +349,10 @@ class BodyIntegrator:
     an int), ``neighbour_builds`` (int, Verlet-list builds so far, counted as in
     ``Simulation._neighbour_list``) and the list itself, see :attr:`neighbour_list`.
     """
+
+    #: bird sub-steps (birds x sub-steps) per compiled call, at most: a few tenths of a second of work, after
+    #: which the call returns to Python (Ctrl-C is seen there); every scene of the presets takes one call
+    CHUNK_BIRD_STEPS = 200_000
 
     def __init__(
         self,
@@ -453,14 +458,24 @@ class BodyIntegrator:
         given: (N, 2) C-contiguous float64 finite ``x``, ``v``, ``acc_drive``, ``h`` > 0, ``n_sub`` >= 1
         (what :meth:`huddle_env.sim.simulation.Simulation.step` passes every coupling step). The same result."""
         has_list = self._has_list and self._nl_origin.shape == x.shape
-        x, v, walked, has_list, nl_i, nl_j, nl_x, builds = _advance(
-            x, v, acc_drive, h, n_sub, self.hard_core_distance, self.contact_distance, self.stiffness,
-            self.max_speed, self.damping_time, self._box, self.skin,
-            self.overlap_iterations, self.overlap_tolerance,
-            has_list, self._nl_i, self._nl_j, np.ascontiguousarray(self._nl_origin, dtype=np.float64))
-        self._has_list = bool(has_list)
-        self._nl_i, self._nl_j, self._nl_origin = nl_i, nl_j, nl_x
-        self.neighbour_builds += int(builds)
+        nl_i, nl_j, nl_x = self._nl_i, self._nl_j, np.ascontiguousarray(self._nl_origin, dtype=np.float64)
+        walked = np.zeros(x.shape[0])
+        # in chunks of at most CHUNK_BIRD_STEPS bird sub-steps: each compiled call returns to Python, where
+        # Ctrl-C (KeyboardInterrupt) is seen; the chunks make the same sub-steps in the same order
+        chunk = max(1, self.CHUNK_BIRD_STEPS // max(1, x.shape[0]))
+        left = int(n_sub)
+        try:
+            while left > 0:
+                m = min(chunk, left)
+                x, v, walked, has_list, nl_i, nl_j, nl_x, builds = _advance(
+                    x, v, acc_drive, h, m, self.hard_core_distance, self.contact_distance, self.stiffness,
+                    self.max_speed, self.damping_time, self._box, self.skin,
+                    self.overlap_iterations, self.overlap_tolerance, has_list, nl_i, nl_j, nl_x, walked)
+                self.neighbour_builds += int(builds)
+                left -= m
+        finally:  # the list as the last completed chunk left it
+            self._has_list = bool(has_list)
+            self._nl_i, self._nl_j, self._nl_origin = nl_i, nl_j, nl_x
         return x, v, walked
 
     def __repr__(self) -> str:

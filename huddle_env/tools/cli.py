@@ -31,9 +31,56 @@ def fail(prog: str, message: str) -> NoReturn:
     raise SystemExit(2)
 
 
+#: exit status of a job stopped by Ctrl-C (128 + SIGINT, the shell's convention)
+INTERRUPTED_STATUS = 130
+
+
+def interrupted(prog: str, kept: str = "") -> NoReturn:
+    """One line on stderr for a job stopped by Ctrl-C (``kept``: what it leaves behind), exit status 130."""
+    sys.stderr.write(f"{prog}: interrupted (Ctrl-C){'; ' + kept if kept else ''}\n")
+    raise SystemExit(INTERRUPTED_STATUS)
+
+
+def read_limited(path, max_bytes: int) -> bytes:
+    """The bytes of the regular file ``path``, at most ``max_bytes``: ValueError for anything else (a FIFO, a
+    device such as /dev/zero behind a symlink, a directory, a larger file), without blocking or reading past
+    the limit."""
+    import stat
+
+    try:
+        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))
+    except OSError as err:
+        raise ValueError(f"{path}: cannot be opened ({err.strerror})") from None
+    try:
+        st = os.fstat(fd)
+        if not stat.S_ISREG(st.st_mode):
+            raise ValueError(f"{path}: not a regular file")
+        if st.st_size > max_bytes:
+            raise ValueError(f"{path}: {st.st_size} bytes; at most {max_bytes} are read")
+        with os.fdopen(fd, "rb", closefd=False) as fh:
+            data = fh.read(max_bytes + 1)
+    finally:
+        os.close(fd)
+    if len(data) > max_bytes:
+        raise ValueError(f"{path}: more than {max_bytes} bytes; at most {max_bytes} are read")
+    return data
+
+
+def no_duplicate_keys(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
+    """``json.loads(object_pairs_hook=...)``: an object that repeats a key is refused (ValueError), in linear time."""
+    out: dict[str, Any] = {}
+    for key, value in pairs:
+        if key in out:
+            raise ValueError(f"the key {key!r} appears twice")
+        out[key] = value
+    return out
+
+
 def run_job(prog: str, job) -> int:
     """Run ``job()`` (a console script's main); a simulation that became numerically unstable ends the job
-    with one line on stderr (the error names the field, place, simulation time and decision) and exit status 1."""
+    with one line on stderr (the error names the field, place, simulation time and decision) and exit status 1;
+    Ctrl-C with one line and exit status 130 (the compiled loops return to Python within a fraction of a
+    second, huddle_env.colony.bodies.BodyIntegrator.CHUNK_BIRD_STEPS)."""
     from huddle_env.errors import NumericalInstabilityError
 
     try:
@@ -41,6 +88,8 @@ def run_job(prog: str, job) -> int:
     except NumericalInstabilityError as err:
         sys.stderr.write(f"{prog}: error: {err}\n")
         raise SystemExit(1) from None
+    except KeyboardInterrupt:
+        interrupted(prog)
     return 0
 
 
