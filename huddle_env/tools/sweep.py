@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import io
 import itertools
 import json
 import math
@@ -134,33 +135,125 @@ def _csv_fields(fields: dict[str, Any]) -> dict[str, Any]:
             for k, v in fields.items()}
 
 
+#: the longest line and field a resumed CSV may hold, bytes (a row is ~300), and the deepest JSON nesting of a
+#: field value (a placement_region is one list)
+MAX_LINE_BYTES = 65536
+MAX_FIELD_BYTES = 4096
+MAX_NESTING = 4
+
+
 def _norm(v: Any) -> Any:
     if isinstance(v, str):
+        if len(v) > MAX_FIELD_BYTES or v.count("[") > MAX_NESTING:
+            return v  # compared as the text it is: never the key of a cell
         try:
             v = json.loads(v)
-        except json.JSONDecodeError:
+        except (json.JSONDecodeError, RecursionError):
             return v
     if isinstance(v, list):
-        return tuple(v)
+        return tuple(_norm(x) if isinstance(x, list) else x for x in v)
     return v
 
 
-def read_done(path: Path, field_names: list[str]) -> set[tuple]:
-    """Keys of the cells already in the CSV at ``path`` (complete rows only)."""
-    if not path.exists():
+def _number(text: str, integer: bool = False) -> float | None:
+    try:
+        x = int(text) if integer else float(text)
+    except (TypeError, ValueError):
+        return None
+    return x if math.isfinite(x) else None
+
+
+def _row_ok(row: dict[str, str], cell: dict[str, Any]) -> bool:
+    """Whether a resumed row's outcome is one its cell can have produced: every column parsed and in range."""
+    one, n = _number(row.get("one_huddle"), True), _number(row.get("n_huddles"), True)
+    if one not in (0, 1) or n is None or n < 0 or (one == 1) != (n == 1):
+        return False
+    for name in ("fraction_in_largest", "tnz_fraction", "tnz_fraction_mean"):
+        x = _number(row.get(name))
+        if x is None or not 0.0 <= x <= 1.0:
+            return False
+    for name in ("largest_density_per_m2", "largest_area_m2", "wall_s"):
+        x = _number(row.get(name))
+        if x is None or x < 0:
+            return False
+    for name in ("mean_heat_loss_w", "interior_t_exp"):
+        if row.get(name) not in ("nan", "") and _number(row.get(name)) is None:
+            return False
+    formed = row.get("time_to_form_s")
+    if formed not in ("nan", "") and (_number(formed) is None or not 0 <= _number(formed) <= cell["minutes"] * 60.0):
+        return False
+    sim_s = _number(row.get("simulated_s"))
+    return sim_s is not None and abs(sim_s - cell["minutes"] * 60.0) <= 1e-6 * max(1.0, sim_s)
+
+
+def _csv_line(columns: list[str], row: dict[str, Any]) -> str:
+    buf = io.StringIO()
+    csv.DictWriter(buf, fieldnames=columns, extrasaction="ignore").writerow(row)  # csv's \r\n
+    return buf.getvalue()
+
+
+def read_done(path: Path, field_names: list[str], cells: list[dict[str, Any]] | None = None) -> set[tuple]:
+    """Keys of the cells already in the CSV at ``path``: complete rows only, each parsed and range-checked
+    against its cell of ``cells`` (when given). An empty file holds none. The file is repaired first
+    (:func:`repair`): a torn last line (no newline) and the rows of ``cells`` that fail the checks are
+    dropped, so that their cells run again and the next row starts on a line of its own."""
+    if not path.exists() or path.stat().st_size == 0:
         return set()
-    done = set()
-    with open(path, newline="") as fh:
-        reader = csv.DictReader(fh)
-        cols = reader.fieldnames or []
-        missing = [n for n in field_names + ["seed"] if n not in cols]
-        if missing:
-            raise ValueError(f"out: {path} has no column(s) {missing}; its columns are {cols}")
-        for row in reader:
-            if None in row or any(row.get(c) is None for c in cols):  # a torn last line
+    header, rows = repair(path, field_names, cells)
+    return {cell_key({n: row[n] for n in field_names}, row["seed"]) for row in rows}
+
+
+def repair(path: Path, field_names: list[str], cells: list[dict[str, Any]] | None = None
+           ) -> tuple[list[str], list[dict[str, str]]]:
+    """(header, the rows of ``cells`` that stand): the CSV at ``path`` rewritten (atomically, only if something
+    is dropped) without a torn last line, lines over :data:`MAX_LINE_BYTES`, rows of the wrong width and the
+    rows of ``cells`` whose values fail the checks; rows of other cells are kept as they are."""
+    if not path.is_file():
+        raise ValueError(f"out: {path} is not a regular file")
+    data = path.read_bytes()
+    lines = data.split(b"\n")
+    torn = lines.pop()  # after the last newline: b"" for a complete file
+    try:
+        header = next(csv.reader([lines[0].decode("utf-8")])) if lines else []
+    except (UnicodeDecodeError, csv.Error):
+        header = []
+    if not lines or len(lines[0]) > MAX_LINE_BYTES:
+        header = []
+    missing = [n for n in field_names + ["seed"] if n not in header]
+    if missing:
+        raise ValueError(f"out: {path} has no column(s) {missing}; its columns are {header[:40]}")
+    by_key = {cell_key(c["fields"], c["seed"]): c for c in cells or []}
+    kept, stand, dropped = [lines[0]], [], bool(torn)
+    for raw in lines[1:]:
+        if len(raw) > MAX_LINE_BYTES:
+            dropped = True
+            continue
+        try:
+            values = next(csv.reader([raw.decode("utf-8")]), [])
+        except (UnicodeDecodeError, csv.Error):
+            dropped = True
+            continue
+        if len(values) != len(header):
+            dropped = True
+            continue
+        row = dict(zip(header, values))
+        key = cell_key({n: row[n] for n in field_names}, row["seed"])
+        if cells is not None and key in by_key:
+            if not _row_ok(row, by_key[key]):
+                dropped = True
                 continue
-            done.add(cell_key({n: row[n] for n in field_names}, row["seed"]))
-    return done
+        elif cells is not None:
+            kept.append(raw)  # another grid's row: kept, not trusted
+            continue
+        kept.append(raw)
+        stand.append(row)
+    if dropped:
+        tmp = path.with_name(path.name + ".tmp")
+        tmp.write_bytes(b"\n".join(kept) + b"\n")
+        os.replace(tmp, path)
+        print(f"sweep: {path}: dropped {len(lines) + bool(torn) - len(kept)} torn or invalid line(s); "
+              "their cells run again", file=sys.stderr)
+    return header, stand
 
 
 def _cell_repr(cell: dict[str, Any]) -> str:
@@ -185,7 +278,7 @@ def run_sweep(cells: list[dict[str, Any]], out: Path, workers: int = 1, retries:
         raise ValueError(f"retries must be an integer >= 0; got {retries!r}")
     out = Path(out)
     names = list(cells[0]["fields"]) if cells else []
-    done = read_done(out, names)
+    done = read_done(out, names, cells)
     todo = [c for c in cells if cell_key(c["fields"], c["seed"]) not in done]
     failed_path = out.with_name(out.stem + ".failed.csv")
     columns = names + ["seed"] + OUTCOME_COLUMNS
@@ -215,9 +308,8 @@ def run_sweep(cells: list[dict[str, Any]], out: Path, workers: int = 1, retries:
                 raise ValueError(f"out: {out} has columns {header}; this sweep writes {columns}")
             columns = header
         fh = open(out, "a", newline="")
-        writer = csv.DictWriter(fh, fieldnames=columns, extrasaction="ignore")
         if new_file:
-            writer.writeheader()
+            fh.write(_csv_line(columns, {c: c for c in columns}))
             fh.flush()
         bar = tqdm(total=len(cells), initial=result["skipped"], unit="cell", desc="sweep", disable=not progress,
                    mininterval=0.5)
@@ -237,8 +329,8 @@ def run_sweep(cells: list[dict[str, Any]], out: Path, workers: int = 1, retries:
                         msg = f"{type(err).__name__}: {str(err).strip().splitlines()[-1] if str(err).strip() else ''}"
                         result["failed"].append((c, msg))
                         bar.write(f"sweep: cell {_cell_repr(c)} failed after {retries} retries: {msg}")
-                    else:
-                        writer.writerow({**_csv_fields(c["fields"]), "seed": c["seed"], **row})
+                    else:  # one write of the whole line, flushed: a crash leaves at most a torn last line
+                        fh.write(_csv_line(columns, {**_csv_fields(c["fields"]), "seed": c["seed"], **row}))
                         fh.flush()
                         result["ran"] += 1
                     bar.update(1)
@@ -250,12 +342,15 @@ def run_sweep(cells: list[dict[str, Any]], out: Path, workers: int = 1, retries:
     # the failure record: this run's failures, and earlier ones of cells this run did not cover
     ran_keys = {cell_key(c["fields"], c["seed"]) for c in todo}
     kept = []
-    if failed_path.exists():
-        with open(failed_path, newline="") as fh:
-            for r in csv.DictReader(fh):
-                if None not in r and all(n in r for n in names) and \
-                        cell_key({n: r[n] for n in names}, r["seed"]) not in ran_keys:
-                    kept.append([r[n] for n in names] + [r["seed"], r["error"]])
+    if failed_path.is_file():
+        try:
+            with open(failed_path, newline="") as fh:
+                for r in csv.DictReader(fh):
+                    if None not in r and all(n in r for n in names + ["seed", "error"]) and \
+                            cell_key({n: r[n] for n in names}, r["seed"]) not in ran_keys:
+                        kept.append([r[n] for n in names] + [r["seed"], r["error"]])
+        except (csv.Error, UnicodeDecodeError):  # a damaged record of old failures: rewritten from this run's
+            kept = []
     fresh = [[_csv_fields(c["fields"])[n] for n in names] + [c["seed"], msg] for c, msg in result["failed"]]
     if kept or fresh:
         with open(failed_path, "w", newline="") as fh:
@@ -297,6 +392,10 @@ def main(argv: list[str] | None = None) -> int:
     except ValueError as err:
         print(f"sweep: {err}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        print(f"sweep: interrupted (Ctrl-C); the finished rows are in {args.out}: run the same command again "
+              "to resume", file=sys.stderr)
+        return 130
     print(f"sweep: {len(cells)} cells, {res['ran']} run, {res['skipped']} already in {args.out}, "
           f"{len(res['failed'])} failed; wall {res['wall_s']:.1f} s")
     return 1 if res["failed"] else 0
