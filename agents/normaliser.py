@@ -94,6 +94,8 @@ class NormaliserStats:
                 raise NormaliserError(pickle_refusal(pkl))
             raise NormaliserError(f"{stem}: no normaliser statistics ({npz.name} and {js.name} expected)")
         for p in (npz, js):
+            if not p.is_file():
+                raise NormaliserError(f"{p}: not a regular file")
             if p.stat().st_size > MAX_BYTES:
                 raise NormaliserError(f"{p}: {p.stat().st_size} bytes; normaliser statistics are at most {MAX_BYTES}")
         meta = _read_json(js)
@@ -118,8 +120,14 @@ def pickle_refusal(pkl: Path) -> str:
 
 
 def _read_json(path: Path) -> dict[str, Any]:
+    from huddle_env.tools.cli import no_duplicate_keys, read_limited
+
     try:
-        meta = json.loads(path.read_bytes().decode("utf-8"))
+        raw = read_limited(path, MAX_BYTES)  # a regular file, its size checked before it is read
+    except ValueError as err:
+        raise NormaliserError(str(err)) from None
+    try:
+        meta = json.loads(raw.decode("utf-8"), object_pairs_hook=no_duplicate_keys)
     except (UnicodeDecodeError, ValueError, RecursionError) as err:
         raise NormaliserError(f"{path}: not JSON ({type(err).__name__}: {err})") from None
     if not isinstance(meta, dict):

@@ -282,9 +282,33 @@ def write_curve(rows: list[dict[str, float]], out: Path, title: str = "") -> Non
     plot_curve(rows, out / "learning_curve.png", title=title)
 
 
-def read_curve(path: Path) -> list[dict[str, float]]:
-    with open(path) as fh:
-        return [{k: float(v) for k, v in r.items()} for r in csv.DictReader(fh)]
+#: the columns a learning_curve.csv must hold (what plot_curve draws)
+CURVE_COLUMNS = ("timesteps", "mean_reward_per_step")
+
+
+def read_curve(path: Path, max_bytes: int = 64 << 20) -> list[dict[str, float]]:
+    """The rows of a ``learning_curve.csv`` (numbers), ValueError in one line for anything else: not a regular
+    file, larger than ``max_bytes``, not CSV, a column missing, a value that is not a number."""
+    import io
+
+    from huddle_env.tools.cli import read_limited
+
+    raw = read_limited(path, max_bytes)
+    try:
+        reader = csv.DictReader(io.StringIO(raw.decode("utf-8")))
+        rows = []
+        for r in reader:
+            if None in r or any(v is None for v in r.values()):
+                raise ValueError("a row of the wrong width")
+            rows.append({k: float(v) for k, v in r.items()})
+        columns = reader.fieldnames or []
+    except (UnicodeDecodeError, csv.Error, ValueError) as err:
+        raise ValueError(f"{path}: not a learning curve of agents.train ({type(err).__name__}: "
+                         f"{' '.join(str(err).split())[:200]})") from None
+    missing = [c for c in CURVE_COLUMNS if c not in columns]
+    if missing:
+        raise ValueError(f"{path}: not a learning curve of agents.train (no column(s) {missing})")
+    return rows
 
 
 def plot_curve(rows: list[dict[str, float]], path: Path, title: str = "",

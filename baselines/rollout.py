@@ -105,6 +105,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         args.numerics = "accurate" if args.numerics is None else args.numerics
     if args.penguins is None:
         args.penguins = 200 if args.scene == "paper" else 30
+    args.minutes_given = args.minutes is not None
     if args.minutes is None:
         args.minutes = 120.0
     for name, val, ok in (("--penguins", args.penguins, args.penguins >= 1),
@@ -136,6 +137,13 @@ def main(argv: list[str] | None = None) -> dict:
         overrides["numerics"] = args.numerics
     if args.grid is not None:
         overrides["grid_spacing"] = args.grid
+    if "duration" in overrides:  # --set duration=… is --minutes, in s
+        if args.minutes_given:
+            fail(prog, "--set duration=… and --minutes both set the run's length; give one of them")
+        d = overrides["duration"]
+        if isinstance(d, bool) or not isinstance(d, (int, float)) or not math.isfinite(d) or d <= 0:
+            fail(prog, f"duration must be a finite time > 0 in s; got {d!r}")
+        args.minutes = d / 60.0
     duration = args.minutes * 60.0
     overrides["duration"] = duration
     try:

@@ -35,6 +35,20 @@ class HuddleAEC(conversions.parallel_to_aec_wrapper):
             self.env.check_action(agent, action)  # raises before anything is buffered
         super().step(action)
 
+    def observe(self, agent):
+        self.env._check_agent(agent)  # ValueError naming the agents for a name that is none of them
+        if agent not in getattr(self, "_observations", {}):
+            raise ValueError(f"observe({agent!r}): {agent} has no observation now (the episode has ended or was "
+                             "not reset); call reset()")
+        return super().observe(agent)
+
+    def last(self, observe: bool = True):
+        agent = self.agent_selection if hasattr(self, "agent_selection") else None
+        if agent is None or agent not in getattr(self, "_cumulative_rewards", {}) or \
+                agent not in getattr(self, "_observations", {}):
+            raise ValueError("last(): no agent is selected (the episode has ended or was not reset); call reset()")
+        return super().last(observe)
+
 
 def raw_env(**kwargs):
     """The AEC conversion of the parallel env, without wrappers."""
