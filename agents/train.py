@@ -282,8 +282,8 @@ def write_curve(rows: list[dict[str, float]], out: Path, title: str = "") -> Non
     plot_curve(rows, out / "learning_curve.png", title=title)
 
 
-#: the columns a learning_curve.csv must hold (what plot_curve draws)
-CURVE_COLUMNS = ("timesteps", "mean_reward_per_step")
+#: the columns a learning_curve.csv read back must hold (what plot_curve draws first)
+CURVE_REQUIRED = ("timesteps", "mean_reward_per_step")
 
 
 def read_curve(path: Path, max_bytes: int = 64 << 20) -> list[dict[str, float]]:
@@ -305,7 +305,7 @@ def read_curve(path: Path, max_bytes: int = 64 << 20) -> list[dict[str, float]]:
     except (UnicodeDecodeError, csv.Error, ValueError) as err:
         raise ValueError(f"{path}: not a learning curve of agents.train ({type(err).__name__}: "
                          f"{' '.join(str(err).split())[:200]})") from None
-    missing = [c for c in CURVE_COLUMNS if c not in columns]
+    missing = [c for c in CURVE_REQUIRED if c not in columns]
     if missing:
         raise ValueError(f"{path}: not a learning curve of agents.train (no column(s) {missing})")
     return rows

@@ -50,6 +50,16 @@ class HuddleAEC(conversions.parallel_to_aec_wrapper):
         return super().last(observe)
 
 
+class _OrderEnforcing(wrappers.OrderEnforcingWrapper):
+    """PettingZoo's order-enforcing wrapper, whose ``last()`` is the environment's own (a one-line ValueError
+    once no agent is selected)."""
+
+    def last(self, observe: bool = True):
+        if not getattr(self, "_has_reset", True):
+            return super().last(observe)  # the wrapper's own order error
+        return self.env.last(observe)
+
+
 def raw_env(**kwargs):
     """The AEC conversion of the parallel env, without wrappers."""
     return HuddleAEC(HuddleParallelEnv(**kwargs))
@@ -58,7 +68,7 @@ def raw_env(**kwargs):
 def env(**kwargs):
     """The AEC environment with the order-enforcing and bounds-asserting wrappers."""
     aec = raw_env(**kwargs)
-    aec = wrappers.OrderEnforcingWrapper(aec)
+    aec = _OrderEnforcing(aec)
     return aec
 
 

@@ -29,7 +29,10 @@ Pair lists are two int64 arrays ``(i, j)`` with ``i < j``, sorted by (i, j).
 
 from __future__ import annotations
 
+import contextlib
 import math
+import signal
+import threading
 
 import numpy as np
 from numba import njit
@@ -316,6 +319,24 @@ def _advance(x0, v0, acc_drive, h, n_sub, d_hc, d_c, k, vmax, tau, box, skin, it
     return x, v, walked, has_list, nl_i, nl_j, nl_x, builds
 
 
+class _DeferredInterrupt:
+    """While a chunked advance runs: Ctrl-C (SIGINT) is recorded, not raised inside a compiled call (which
+    would leave the call's result with an exception set), and raised as KeyboardInterrupt between chunks.
+    Only where Python's own SIGINT handler is in place, in the main thread; elsewhere nothing changes."""
+
+    def __enter__(self) -> list:
+        self.pending: list = []
+        self._saved = None
+        if threading.current_thread() is threading.main_thread() \
+                and signal.getsignal(signal.SIGINT) is signal.default_int_handler:
+            self._saved = signal.signal(signal.SIGINT, lambda signum, frame: self.pending.append(signum))
+        return self.pending
+
+    def __exit__(self, *exc) -> None:
+        if self._saved is not None:
+            signal.signal(signal.SIGINT, self._saved)
+
+
 # --------------------------------------------------------------------------- public class
 def _as_state(name: str, value: ArrayLike, n: int) -> np.ndarray:
     arr = np.asarray(value, dtype=float)
@@ -464,18 +485,24 @@ class BodyIntegrator:
         # Ctrl-C (KeyboardInterrupt) is seen; the chunks make the same sub-steps in the same order
         chunk = max(1, self.CHUNK_BIRD_STEPS // max(1, x.shape[0]))
         left = int(n_sub)
-        try:
+        builds_total = 0
+        stop = _DeferredInterrupt() if left > chunk else contextlib.nullcontext([])
+        with stop as pending:
             while left > 0:
+                if pending:  # Ctrl-C during the last chunk, raised between chunks: the state is as before the call
+                    raise KeyboardInterrupt
                 m = min(chunk, left)
                 x, v, walked, has_list, nl_i, nl_j, nl_x, builds = _advance(
                     x, v, acc_drive, h, m, self.hard_core_distance, self.contact_distance, self.stiffness,
                     self.max_speed, self.damping_time, self._box, self.skin,
                     self.overlap_iterations, self.overlap_tolerance, has_list, nl_i, nl_j, nl_x, walked)
-                self.neighbour_builds += int(builds)
+                builds_total += int(builds)
                 left -= m
-        finally:  # the list as the last completed chunk left it
-            self._has_list = bool(has_list)
-            self._nl_i, self._nl_j, self._nl_origin = nl_i, nl_j, nl_x
+            if pending:
+                raise KeyboardInterrupt
+        self._has_list = bool(has_list)
+        self._nl_i, self._nl_j, self._nl_origin = nl_i, nl_j, nl_x
+        self.neighbour_builds += builds_total
         return x, v, walked
 
     def __repr__(self) -> str:
