@@ -196,13 +196,15 @@ RENDERERS: dict[str, Callable[[Path], str]] = {"rollout_summary": rollout_summar
 
 def _generated() -> dict[str, tuple[str, str, Callable[[], str]]]:
     """The tables generated from the code: name -> (begin marker, end marker, table)."""
-    from huddle_env import scene
+    from huddle_env import limits, scene
 
     try:
         from huddle_env.envs import observations
     except ImportError:  # the package's flat layout
         from huddle_env import observations
     return {"scene-parameters": (scene.README_BEGIN, scene.README_END, scene.parameter_table),
+            "scene-ranges": (scene.RANGES_BEGIN, scene.RANGES_END, scene.ranges_table),
+            "run-limits": (limits.LIMITS_BEGIN, limits.LIMITS_END, limits.limits_table),
             "observation-table": (observations.OBS_README_BEGIN, observations.OBS_README_END,
                                   observations.observation_markdown)}
 

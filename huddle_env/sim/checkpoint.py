@@ -7,11 +7,15 @@ A checkpoint file is a frame around an ``.npz`` archive::
 The payload is a zip archive in NumPy's ``.npz`` layout, its members stored uncompressed:
 ``state.json`` (the scene as :meth:`Scene.as_dict`, the scalar state, the random generator's
 ``bit_generator.state``) and one ``<name>.npy`` per array (float64, C order). ``numpy.load``
-opens the payload as it is. The digest only detects damage (anyone can compute it); what keeps
+opens the payload as it is. Only a regular file is read, and its size is bounded before any byte
+is (:func:`max_checkpoint_bytes`, the largest state the limits of :mod:`huddle_env.limits` allow),
+then against what its scene needs. The digest only detects damage (anyone can compute it); what keeps
 a crafted file from running code is that nothing on the load path can: JSON is parsed with
 :func:`json.loads`, each array's header (dtype, shape, byte count) is checked against what the
 scene implies before the array is read with ``allow_pickle=False``, and every value is checked
-(types, ranges, finiteness, bodies inside the walls) before a solver sees it.
+(types, ranges, finiteness, bodies inside the walls; the clock a whole number of coupling steps, the next
+wind refresh within one interval of it, speeds and temperatures in range, the exposure recomputed)
+before a solver sees it.
 
 What is stored is what evolves: positions, velocities, counters, the temperature field and its
 budget, the wind's faces, pressure, predictor buffers, last obstacle mask and forces, the Verlet

@@ -19,8 +19,12 @@ huddle holds ≥ 90 % of the birds; empty if never), ``mean_heat_loss_w``,
 Runs on Ray: a local ``ray.init(num_cpus=--workers)``, or the cluster named
 by ``RAY_ADDRESS``. At most ``--workers`` cells run at a time. Rows are
 appended to ``--out`` as cells finish (a progress bar counts them), so a
-sweep stopped at any point resumes where it was: finished cells (already in
-the CSV) are not run again. A cell that raises, or whose worker process dies,
+sweep stopped at any point (Ctrl-C included) resumes where it was: finished
+cells (already in the CSV) are not run again. Each row is one flushed write; on
+resume a torn last line, a row of the wrong width, an oversized line and a row
+whose outcome its cell cannot have produced (every column parsed and
+range-checked) are dropped, the file rewritten atomically, and their cells run
+again; an empty file is a new sweep. A cell that raises, or whose worker process dies,
 is retried (``--retries`` times: Ray's ``max_retries`` with
 ``retry_exceptions``); one that still fails is printed and written to
 ``<out stem>.failed.csv`` (cell, error), and the command exits 1 — a failed
