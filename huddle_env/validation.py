@@ -3,6 +3,9 @@
 from __future__ import annotations
 
 import math
+import os
+import stat
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -36,3 +39,37 @@ def as_positions(name: str, positions: ArrayLike) -> np.ndarray:
     if not np.all(np.isfinite(x)):
         raise ValueError(f"{name} must be finite")
     return x
+
+
+def read_limited(path, max_bytes: int, limit: str = "") -> bytes:
+    """The bytes of the regular file ``path``, at most ``max_bytes``: ValueError for anything else (a FIFO, a
+    device such as /dev/zero behind a symlink, a directory, a larger file), without blocking or reading past
+    the limit. ``limit``: what sets ``max_bytes``, for the message."""
+    try:
+        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))
+    except OSError as err:
+        raise ValueError(f"{path}: cannot be opened ({err.strerror})") from None
+    try:
+        st = os.fstat(fd)
+        if not stat.S_ISREG(st.st_mode):
+            raise ValueError(f"{path}: not a regular file")
+        if st.st_size > max_bytes:
+            allowed = f"{limit} holds at most {max_bytes}" if limit else f"at most {max_bytes} are read"
+            raise ValueError(f"{path}: {st.st_size} bytes; {allowed}")
+        with os.fdopen(fd, "rb", closefd=False) as fh:
+            data = fh.read(max_bytes + 1)
+    finally:
+        os.close(fd)
+    if len(data) > max_bytes:
+        raise ValueError(f"{path}: more than {max_bytes} bytes; at most {max_bytes} are read")
+    return data
+
+
+def no_duplicate_keys(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
+    """``json.loads(object_pairs_hook=...)``: an object that repeats a key is refused (ValueError), in linear time."""
+    out: dict[str, Any] = {}
+    for key, value in pairs:
+        if key in out:
+            raise ValueError(f"the key {key!r} appears twice")
+        out[key] = value
+    return out

@@ -35,7 +35,6 @@ import io
 import json
 import math
 import os
-import stat
 import zipfile
 from collections import Counter
 from pathlib import Path
@@ -45,6 +44,7 @@ import numpy as np
 
 from huddle_env.errors import CheckpointError
 from huddle_env.flow.wind.solver import WindSolver
+from huddle_env.validation import read_limited
 
 #: First bytes of a checkpoint file, then the format version.
 CHECKPOINT_MAGIC = b"HUDDLECK"
@@ -197,24 +197,9 @@ def _read_bounded(path: Path) -> bytes:
     """The bytes of a regular file, its size checked against :func:`max_checkpoint_bytes` before any is read
     (a FIFO, a device or a directory is refused without blocking)."""
     try:
-        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))
-    except OSError as err:
-        raise CheckpointError(f"{path}: cannot be opened ({err.strerror})") from None
-    try:
-        st = os.fstat(fd)
-        if not stat.S_ISREG(st.st_mode):
-            raise CheckpointError(f"{path}: not a regular file; a checkpoint is a file Simulation.save wrote")
-        most = max_checkpoint_bytes()
-        if st.st_size > most:
-            raise CheckpointError(f"{path}: {st.st_size} bytes; a checkpoint of a scene within the limits holds at "
-                                  f"most {most} (huddle_env.limits)")
-        with os.fdopen(fd, "rb", closefd=False) as fh:
-            data = fh.read(most + 1)
-    finally:
-        os.close(fd)
-    if len(data) > most:
-        raise CheckpointError(f"{path}: more than {most} bytes; a checkpoint of a scene within the limits holds less")
-    return data
+        return read_limited(path, max_checkpoint_bytes(), "a checkpoint of a scene within the limits (huddle_env.limits)")
+    except ValueError as err:
+        raise CheckpointError(str(err)) from None
 
 
 def _unframe(path: Path, data: bytes) -> bytes:

@@ -14,6 +14,8 @@ import os
 import sys
 from typing import Any, NoReturn
 
+from huddle_env.validation import no_duplicate_keys, read_limited  # noqa: F401  (the CLIs' file reads)
+
 #: the accepted form of ``--set`` items, quoted in its help and in its error messages
 SET_FORMAT = ("FIELD=VALUE, VALUE a number, true/false, a word or a tuple "
               "(e.g. air_temperature=-40 placement=clump \"placement_region=(10,90,5,45)\")")
@@ -39,41 +41,6 @@ def interrupted(prog: str, kept: str = "") -> NoReturn:
     """One line on stderr for a job stopped by Ctrl-C (``kept``: what it leaves behind), exit status 130."""
     sys.stderr.write(f"{prog}: interrupted (Ctrl-C){'; ' + kept if kept else ''}\n")
     raise SystemExit(INTERRUPTED_STATUS)
-
-
-def read_limited(path, max_bytes: int) -> bytes:
-    """The bytes of the regular file ``path``, at most ``max_bytes``: ValueError for anything else (a FIFO, a
-    device such as /dev/zero behind a symlink, a directory, a larger file), without blocking or reading past
-    the limit."""
-    import stat
-
-    try:
-        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))
-    except OSError as err:
-        raise ValueError(f"{path}: cannot be opened ({err.strerror})") from None
-    try:
-        st = os.fstat(fd)
-        if not stat.S_ISREG(st.st_mode):
-            raise ValueError(f"{path}: not a regular file")
-        if st.st_size > max_bytes:
-            raise ValueError(f"{path}: {st.st_size} bytes; at most {max_bytes} are read")
-        with os.fdopen(fd, "rb", closefd=False) as fh:
-            data = fh.read(max_bytes + 1)
-    finally:
-        os.close(fd)
-    if len(data) > max_bytes:
-        raise ValueError(f"{path}: more than {max_bytes} bytes; at most {max_bytes} are read")
-    return data
-
-
-def no_duplicate_keys(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
-    """``json.loads(object_pairs_hook=...)``: an object that repeats a key is refused (ValueError), in linear time."""
-    out: dict[str, Any] = {}
-    for key, value in pairs:
-        if key in out:
-            raise ValueError(f"the key {key!r} appears twice")
-        out[key] = value
-    return out
 
 
 def run_job(prog: str, job) -> int:
