@@ -5,6 +5,7 @@
     python benchmarks/convergence_2h.py --model cells --set relocation_drive=0 --set solid_reach=0 \
         --set exposure_offset=0
     python benchmarks/convergence_2h.py --report                         # only rewrite the .md and figure
+    python benchmarks/convergence_2h.py --plot-only                      # only redraw the figure
 
 Each cell (model, N, Δ, seed) is one 2-h run of ``Scene.paper(n_penguins=N, grid_spacing=Δ, **overrides)``
 in a fresh process; every 15 simulated minutes it records the TNZ fraction, the largest huddle's hull
@@ -19,10 +20,11 @@ alone; ``relocation``: relocation_drive=0.05), so its label holds whatever the s
 Without ``--model`` the run is labelled ``default``: the scene defaults of the code that ran it.
 ``--state-dir`` keeps each run's 60-min state (positions, air temperature) for warm restarts.
 
-The report (``convergence_2h.md`` and ``convergence_2h.png``) gives per model, N and time the
+The report (``convergence_2h.md``) gives per model, N and time the
 seed mean of each outcome on each grid, the change per halving of Δ, the observed order
 p = log2(|f(2Δ) − f(Δ)| / |f(Δ) − f(Δ/2)|) on the three finest grids and, where the changes shrink
-(p > 0), the Richardson estimate of the limit f(Δ/2) + (f(Δ/2) − f(Δ)) / (2^p − 1).
+(p > 0), the Richardson estimate of the limit f(Δ/2) + (f(Δ/2) − f(Δ)) / (2^p − 1). The figure
+(``convergence_2h.png``) draws each outcome at 120 min against Δ for N = 200, one colour and marker per model.
 """
 
 from __future__ import annotations
@@ -336,35 +338,55 @@ def targets(means: dict, models: list[str]) -> list[str]:
     return lines + [""]
 
 
+#: each model's colour and marker in the figure (one colour per model, none repeated)
+MODEL_STYLE = {"default": ("tab:red", "o"), "default_fine": ("tab:pink", "h"), "fast": ("tab:orange", "^"),
+               "quick": ("tab:olive", "v"), "accurate": ("tab:purple", "P"), "refit_k4e-4_ring2": ("tab:brown", "X"),
+               "rule": ("tab:blue", "s"), "relocation": ("tab:green", "D"), "relocation_quick": ("tab:cyan", "d"),
+               "cells": ("tab:gray", "p")}
+FIGURE_N = 200
+
+
 def figure(rows: list[dict], path: Path) -> None:
+    """One panel per outcome at 120 min against Δ, N = FIGURE_N: a model on several grids is a line, a model on
+    one grid (a preset) a point; one colour and marker per model, the legend outside the axes."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.lines import Line2D
 
     means = cell_means(rows)
-    fig, axes = plt.subplots(2, 3, figsize=(13, 7.5))
-    models = sorted({r["model"] for r in rows}, key=_model_key)
-    colours = ["tab:red", "tab:blue", "tab:green", "tab:purple", "tab:orange"]
+    models = [m for m in sorted({r["model"] for r in rows}, key=_model_key) if (m, FIGURE_N, 120) in means]
+    spare = iter(c for c in ("tab:blue", "tab:green", "tab:gray", "k", "gold", "navy") if c not in
+                 {MODEL_STYLE[m][0] for m in models if m in MODEL_STYLE})
+    style = {m: MODEL_STYLE.get(m) or (next(spare, "k"), "*") for m in models}
+    single = [m for m in models if len(means[(m, FIGURE_N, 120)]) == 1]
+    fig, axes = plt.subplots(2, 3, figsize=(14.5, 7.5))
     for ax, (k, (label, unit)) in zip(axes.ravel(), OUTCOMES.items()):
-        for mi, model in enumerate(models):
-            for n in sorted({int(r["n"]) for r in rows if r["model"] == model}):
-                for t, ls in ((120, "-"), (60, ":")):
-                    if (model, n, t) not in means or (k == "formation_min" and t != 120):
-                        continue
-                    cell = means[(model, n, t)]
-                    gs = sorted(cell)
-                    mu = [cell[g][k][0] for g in gs]
-                    sd = [cell[g][k][1] for g in gs]
-                    ax.errorbar(gs, mu, yerr=[0 if not np.isfinite(x) else x for x in sd], ls=ls, marker="o",
-                                color=colours[mi % len(colours)], alpha=1.0 if n == 200 else 0.4, capsize=2,
-                                label=f"{model}, N = {n}, {t} min")
+        for model in models:
+            cell = means[(model, FIGURE_N, 120)]
+            gs = sorted(cell)
+            mu = [cell[g][k][0] for g in gs]
+            sd = [0.0 if not np.isfinite(cell[g][k][1]) else cell[g][k][1] for g in gs]
+            # a preset on one grid is nudged sideways (by its rank) so that points on the same grid do not overlap
+            nudge = 1.0 if len(gs) > 1 else 2.0 ** (-0.07 * (single.index(model) + 1))
+            colour, marker = style[model]
+            ax.errorbar([g * nudge for g in gs], mu, yerr=sd, color=colour, marker=marker, ms=6 if len(gs) > 1 else 8,
+                        ls="-" if len(gs) > 1 else "none", lw=1.3, capsize=2, zorder=3 if model == "default" else 2)
         ax.set_xscale("log", base=2)
-        ax.set_xlabel("grid spacing Δ (m)")
+        ax.set_xticks([1.0, 0.5, 0.25, 0.125], ["1", "0.5", "0.25", "0.125"])
+        ax.invert_xaxis()
+        ax.set_xlabel("grid spacing Δ (m; finer to the right)")
         ax.set_ylabel(f"{label} ({unit})")
+        ax.set_title(label, fontsize=10)
         ax.grid(alpha=0.3)
-    axes[0, 0].legend(fontsize=6)
-    fig.suptitle("Paper scene: outcome against grid spacing (mean ± sd over seeds; solid 2 h, dotted 1 h)")
-    fig.tight_layout()
+    handles = [Line2D([], [], color=style[m][0], marker=style[m][1], ls="-" if len(means[(m, FIGURE_N, 120)]) > 1
+                      else "none", label=m + ("" if len(means[(m, FIGURE_N, 120)]) > 1 else " (one grid)"))
+               for m in models]
+    fig.legend(handles=handles, loc="center left", bbox_to_anchor=(0.815, 0.5), fontsize=9, frameon=False,
+               title="model (convergence_2h.md)", title_fontsize=9)
+    fig.suptitle(f"Paper scene, N = {FIGURE_N}: the 2-h outcome against the grid spacing (mean ± sd over seeds; "
+                 "other N and times: convergence_2h.md)", fontsize=11)
+    fig.tight_layout(rect=(0, 0, 0.81, 0.96))
     fig.savefig(path, dpi=110)
     plt.close(fig)
 
@@ -385,7 +407,8 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="scene override (repeatable)")
     ap.add_argument("--state-dir", default="", help="keep each run's 60-min state here (npz)")
     ap.add_argument("--csv", default=str(CSV), help="rows file (default benchmarks/results/convergence_2h.csv)")
-    ap.add_argument("--report", action="store_true", help="only rewrite the report from the CSV")
+    ap.add_argument("--report", action="store_true", help="only rewrite the report and the figure from the CSV")
+    ap.add_argument("--plot-only", action="store_true", help="only redraw the figure from the CSV")
     ap.add_argument("--child", default=None, help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     if args.child is not None:
@@ -404,6 +427,9 @@ def main(argv: list[str] | None = None) -> None:
         raise SystemExit(2)
     path = Path(args.csv)
     rows = read_rows(path)
+    if args.plot_only:
+        figure(rows, RESULTS / "convergence_2h.png" if path == CSV else path.with_suffix(".png"))
+        return
     if not args.report:
         over_txt = " ".join(f"{k}={v}" for k, v in sorted(overrides.items()))
         for other in {r["overrides"] for r in rows if r["model"] == args.model}:
