@@ -1,451 +1,418 @@
-"""Run time against error: every numerical shortcut measured against the fully coupled reference.
+"""Run time against error over the article's 2 h: every preset and grid against the default on the finest grid.
 
-    python benchmarks/runtime_vs_error.py                       # N = 200, 5 simulated min, seeds 0 1 2
-    python benchmarks/runtime_vs_error.py --configs fast article --seeds 0 --minutes 2
+    python benchmarks/runtime_vs_error.py                           # table, CSV, figure; times the reference preset
+    python benchmarks/runtime_vs_error.py --reference-seconds 0     # the same, reusing the stored reference timing
 
-The **reference** (``REFERENCE_NUMERICS`` on the paper scene at the article's
-Δ = 0.25 m): penguins, heat and wind all on the article's 0.02 s step, the
-wind time-marched every step with the TVD-limited scheme (its own stable
-sub-steps, ~0.003 s). Every other configuration starts from the same seed
-(same initial positions) and is compared with it on
+Configurations (paper scene, 100 m × 50 m, N = 200, the article's 120 min, the scene defaults of the
+code that ran them): the default on Δ = 0.5, 0.25 (**the default**) and 0.125 m, and the presets
+``fast`` and ``quick`` (0.5 m), ``accurate`` (0.25 m, the article's stepping with the limited wind) and
+``default_fine`` (the fast preset's stepping on 0.125 m). The baseline every error is measured against
+is the default on the finest grid, 0.125 m (3 seeds). Each configuration's outcome at 120 min, as the
+mean over its seeds minus the baseline's mean (the spread: the configuration's seed sd):
 
-- **outcomes** at the end of the horizon — TNZ fraction, hull density and area
-  of the largest huddle, time until one huddle holds 90 % of the birds —
-  as *ensemble means over the seeds* (the coupled system is chaotic: single
-  paths part after a few tens of seconds, so outcome errors are differences of
-  ensemble means, with the seed-to-seed spread beside them);
-- **trajectories** — RMS over penguins and over 0–60 s of position and of
-  T_wc against the reference's path from the same seed (the window in which
-  paths are still comparable), and the time at which the RMS position error
-  first exceeds one body diameter (0.5 m): the divergence time.
+- TNZ fraction, in percentage points;
+- hull density of the largest huddle, in % of the baseline's;
+- interior birds' mean T_exp, °C;
+- formation time (first minute at which one huddle holds 90 % of the birds), min.
 
-The horizon is 5 simulated minutes, not the article's 2 h: the reference runs
-~0.26 simulated s per wall s here (2 h would take ~8 h per seed). The huddle
-forms within the first 1–2 minutes in every configuration, so the window
-covers the formation and the first minutes of the huddle.
+The 2-h runs are not made here: they are the rows of ``benchmarks/results/convergence_2h.csv``
+(each one fresh process, its wall time from set-up to 120 min with the 15-min records), made with
 
-Writes ``benchmarks/results/runtime_vs_error.md`` / ``.csv`` (a row per
-configuration) and ``runtime_vs_error.png`` (the Pareto plot: wall time
-against each error). Each run executes in its own worker process
-(``--workers``, default 2: one per core, numba limited to one thread each).
+    python benchmarks/convergence_2h.py --grids 0.5 0.25 0.125                               # default
+    python benchmarks/convergence_2h.py --model fast --set numerics=fast --grids 0.5
+    python benchmarks/convergence_2h.py --model quick --set numerics=quick --grids 0.5
+    python benchmarks/convergence_2h.py --model accurate --set numerics=accurate --grids 0.25 --seeds 0
+    python benchmarks/convergence_2h.py --model default_fine --set numerics=fast --grids 0.125 --seeds 0
+
+and they were measured while other jobs shared the machine's cores; where ``two_hour.py`` timed the
+same configuration on a quiet machine (``two_hour.csv``: the default; ``two_hour_fast.csv``: the fast
+preset) that median is the time plotted and the shared-machine one is kept beside it.
+
+The article's fully coupled stepping (``numerics="reference"``: every field on 0.02 s, the wind
+time-marched every step) is timed here over ``--reference-seconds`` simulated seconds after its
+set-up (one fresh process): its speed says what a 2-h reference run, or one long enough to reach the
+formation (about half an hour in), would cost. Writes ``benchmarks/results/runtime_vs_error.md``,
+``.csv`` (a row per configuration, then the reference's timing) and ``.png``.
 """
 
 from __future__ import annotations
 
 import argparse
 import csv
+import json
 import math
 import os
 import sys
 import time
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
-from benchmarks._models import RULE_ALONE_FAST  # noqa: E402
-
-RESULTS = ROOT / "benchmarks" / "results"
-
+from benchmarks import convergence_2h as C  # noqa: E402
 from benchmarks._machine import machine  # noqa: E402
 from benchmarks._timing import write_rows  # noqa: E402
 
-#: name -> (description, scene overrides). The reference first. ``_SLOW_STEP`` pins the article presets'
-#: stepping (heat every coupling step at 1e-8 K, wind cfl 0.5, 3 s settle, no passes) for the rows that
-#: vary the grid and the coupling step; the ``fast*`` rows are the defaults and variants of them.
-_ACC = {"grid_spacing": 0.25, "wind_advection": "limited"}
-_SLOW_STEP_REF = {"heat_every": 1, "heat_tolerance": 1e-8, "wind_cfl": 0.5, "wind_settle_time": 3.0}
-_SLOW_STEP = {**_SLOW_STEP_REF, "wind_settle_passes": 0}  # (the reference re-solves the wind every step: no settle, no passes)
-_H05 = {"grid_spacing": 0.5, "wind_advection": "hybrid", "coupling_dt": 0.5, "body_dt": 0.1}
-CONFIGS: dict[str, tuple[str, dict]] = {
-    "reference": ("Δ 0.25 m, all fields 0.02 s, wind every step (limited)",
-                  {**_SLOW_STEP_REF, **_ACC, "coupling_dt": 0.02, "body_dt": 0.02, "wind_refresh_interval": 0.0}),
-    "article": ("Δ 0.25 m, 0.02 s, wind re-solved every 30 s (article's scheme)",
-                {**_SLOW_STEP, **_ACC, "coupling_dt": 0.02, "body_dt": 0.02, "wind_refresh_interval": 30.0}),
-    "multirate_0.25": ("Δ 0.25 m, coupling 0.5 s / bodies 0.1 s, wind every 30 s (limited; preset accurate)",
-                       {**_SLOW_STEP, **_ACC, "coupling_dt": 0.5, "body_dt": 0.1}),
-    "multirate_0.25_hybrid": ("as multirate_0.25, hybrid wind advection",
-                              {**_SLOW_STEP, "grid_spacing": 0.25, "wind_advection": "hybrid", "coupling_dt": 0.5, "body_dt": 0.1}),
-    "multirate_0.5": ("Δ 0.5 m, coupling 0.5 s / bodies 0.1 s, wind every 30 s (limited)",
-                      {**_SLOW_STEP, "grid_spacing": 0.5, "wind_advection": "limited", "coupling_dt": 0.5, "body_dt": 0.1}),
-    "multirate_0.5_hybrid": ("Δ 0.5 m, hybrid wind, coupling 0.5 s (article-preset stepping: heat every step, wind cfl 0.5, 3 s settle)", {**_SLOW_STEP, **_H05}),
-    "multirate_0.5_hybrid_c1": ("Δ 0.5 m, hybrid wind, coupling 1 s", {**_SLOW_STEP, **_H05, "coupling_dt": 1.0}),
-    "multirate_0.5_hybrid_r60": ("Δ 0.5 m, hybrid wind, wind every 60 s", {**_SLOW_STEP, **_H05, "wind_refresh_interval": 60.0}),
-    "multirate_1.0": ("Δ 1 m, coupling 0.5 s (limited)",
-                      {**_SLOW_STEP, "grid_spacing": 1.0, "wind_advection": "limited", "coupling_dt": 0.5, "body_dt": 0.1}),
-    "fast": ("Δ 0.5 m hybrid, coupling 1 s / bodies 0.1 s, heat every 5 s at 1e-5 K, wind cfl 0.9 with a 1.5 s settle "
-             "+ 3 leak-damping passes every 30 s (the fast preset)", {}),
-    "fast_p0": ("fast without the 3 passes after a refresh", {"wind_settle_passes": 0}),
-    "fast_p2": ("fast with 2 passes", {"wind_settle_passes": 2}),
-    "fast_heat1": ("fast with the heat advanced every coupling step (1 s)", {"heat_every": 1}),
-    "fast_c05": ("fast with coupling 0.5 s (heat still every 5 s)", {"coupling_dt": 0.5, "heat_every": 10}),
-    "fast_settle3": ("fast with the article presets' wind stepping (cfl 0.5, 3 s settle, no passes)",
-                     {"wind_cfl": 0.5, "wind_settle_time": 3.0, "wind_settle_passes": 0}),
+RESULTS = ROOT / "benchmarks" / "results"
+STEM = RESULTS / "runtime_vs_error"
+N_PENGUINS = 200
+AT_MIN = 120
+#: the baseline: (model, grid) of convergence_2h.csv
+BASELINE = ("default", 0.125)
+#: name -> (model in convergence_2h.csv, grid (m), what, quiet-machine timing file or None)
+CONFIGS: dict[str, tuple[str, float, str, str | None]] = {
+    "default 0.5 m": ("default", 0.5, "the default stepping on 0.5 m", None),
+    "default 0.25 m": ("default", 0.25, "the default (numerics='default')", "two_hour.csv"),
+    "default 0.125 m": ("default", 0.125, "the default stepping on 0.125 m: the baseline", None),
+    "fast": ("fast", 0.5, "numerics='fast' (0.5 m)", "two_hour_fast.csv"),
+    "quick": ("quick", 0.5, "numerics='quick' (0.5 m; Scene.training's)", None),
+    "accurate": ("accurate", 0.25, "numerics='accurate' (0.25 m, limited wind, the article's stepping, 0.5 s coupling)", None),
+    "default_fine": ("default_fine", 0.125, "numerics='fast' stepping on 0.125 m", None),
 }
-
-#: the cold start pins a strong drive (0.02, 50x the calibrated slope (m/s²)/°C: every bird walks at the cap and the
-#: huddle forms within the first minute, inside the horizon) - the hardest case for the numerics
-COLD_BASE = {"drive_slope": 0.02}
-WARM_FROM_MINUTES = 60.0  # warm start: the state of a fast run from the same seed after this long
-#: the warm state's numerics, pinned (not the moving defaults) so that cached reference runs and new
-#: configurations start from the same state: the fast preset as it stood when the reference ran
-WARM_STATE = {"wind_spinup_time": 40.0, "wind_settle_passes": 0}
-
-RECORD_EVERY = 5.0      # s between recorded positions / T_wc
-TRAJ_WINDOW = 60.0      # s: trajectories compared over [0, TRAJ_WINDOW]
-DIVERGED_AT = 0.5       # m: RMS position error of one body diameter
-TARGET_TNZ_PP = 2.0     # targets: TNZ within 2 percentage points ...
-TARGET_DENSITY = 0.05   # ... and hull density within 5 %
-TARGET_SPEEDUP = 50.0   # ... at >= 50x the reference's speed
+DEFAULT = "default 0.25 m"
+#: outcome -> (convergence_2h column, error label, unit, target or None)
+ERRORS = {"tnz": ("tnz_fraction", "TNZ fraction", "points", C.TARGETS["tnz"]),
+          "density": ("largest_density_per_m2", "hull density", "%", C.TARGETS["density"]),
+          "interior": ("interior_t_exp", "interior T_exp", "°C", C.TARGETS["interior"]),
+          "formation": ("formation_min", "formation time", "min", None)}
+#: marker, colour of each configuration in the figure
+STYLE = {"default 0.5 m": ("s", "tab:blue"), "default 0.25 m": ("*", "tab:red"), "default 0.125 m": ("D", "black"),
+         "fast": ("^", "tab:orange"), "quick": ("v", "tab:green"), "accurate": ("P", "tab:purple"),
+         "default_fine": ("h", "tab:brown")}
 
 
-def warm_state(task: tuple[int, int]) -> dict:
-    """The warm start of one seed: a fast-preset run after WARM_FROM_MINUTES (the Simulation itself:
-    each configuration takes its bodies and regrids its air with ``heat.sample``)."""
-    seed, n = task
+# ------------------------------------------------------------------ the reference's timing
+def child(spec: dict) -> dict:
+    """Time ``numerics=spec['numerics']`` on the paper scene: set-up, then ``spec['seconds']`` simulated s."""
     from huddle_env import Scene, Simulation
 
-    sim = Simulation(Scene.paper(n_penguins=n, **{**RULE_ALONE_FAST, **WARM_STATE}), seed=seed)
-    sim.run(until=WARM_FROM_MINUTES * 60.0)
-    return {"seed": seed, "sim": sim, "tnz_fraction": sim.tnz_fraction()}
+    c0, t0 = time.process_time(), time.perf_counter()
+    sim = Simulation(Scene.paper(n_penguins=spec["n"], numerics=spec["numerics"], duration=7200.0), seed=spec["seed"])
+    c1, t1 = time.process_time(), time.perf_counter()
+    sim.run(until=spec["seconds"])
+    c2, t2 = time.process_time(), time.perf_counter()
+    return {"setup_cpu_s": c1 - c0, "setup_wall_s": t1 - t0, "run_cpu_s": c2 - c1, "run_wall_s": t2 - t1,
+            "simulated_s": float(sim.time)}
 
 
-def _cache_path(cache: str | None, name: str, seed: int, n: int, minutes: float, warm) -> Path | None:
-    if not cache or name != "reference":  # only the (expensive, unchanged) reference is kept
-        return None
-    import hashlib
+def time_reference(seconds: float) -> dict:
+    from benchmarks._timing import run_child
 
-    key = repr((name, sorted(CONFIGS[name][1].items()), seed, n, minutes, "cold" if warm is None else "warm",
-                COLD_BASE, WARM_FROM_MINUTES))
-    return Path(cache) / f"{name}_s{seed}_{hashlib.sha256(key.encode()).hexdigest()[:12]}.npz"
-
-
-#: a cached run: its recorded path as arrays, its outcomes as JSON (member ``meta``); read without pickle
-_CACHE_ARRAYS = ("times", "positions", "t_wc")
-_CACHE_SCALARS = {"config": str, "seed": int, "wall_s": float, "cpu_s": float, "init_s": float, "tnz_fraction": float,
-                  "density": float, "area": float, "time_to_form_s": float, "wind_refreshes": int}
-
-
-def _write_cached(path: Path, out: dict) -> None:
-    import json
-
-    path.parent.mkdir(parents=True, exist_ok=True)
-    meta = json.dumps({k: kind(out[k]) for k, kind in _CACHE_SCALARS.items()})
-    tmp = path.with_name(path.name + ".tmp")
-    with open(tmp, "wb") as fh:
-        np.savez(fh, meta=np.array(meta), **{k: np.asarray(out[k], dtype=np.float64) for k in _CACHE_ARRAYS})
-    os.replace(tmp, path)
-
-
-def _read_cached(path: Path) -> dict:
-    """A run written by :func:`_write_cached`: ``np.load(allow_pickle=False)``, names, types and shapes checked."""
-    import json
-
-    def bad(why: str) -> ValueError:
-        return ValueError(f"--cache: {path} is not a cached run ({why}); delete it to run it again")
-
-    try:
-        with np.load(path, allow_pickle=False) as z:
-            members = {k: z[k] for k in z.files}
-        meta = json.loads(str(members.pop("meta")[()])) if "meta" in members else None
-    except (ValueError, OSError, EOFError) as err:  # an object array, a damaged archive, ...
-        raise bad(f"{type(err).__name__}: {err}") from None
-    if sorted(members) != sorted(_CACHE_ARRAYS):
-        raise bad(f"members {sorted(members)}")
-    arrays = members
-    if not isinstance(meta, dict) or meta.keys() != _CACHE_SCALARS.keys():
-        raise bad("its meta is not the outcome record")
-    for k, kind in _CACHE_SCALARS.items():
-        v = meta[k]
-        if not isinstance(v, kind) or isinstance(v, bool) or (kind is float and not isinstance(v, float)):
-            raise bad(f"{k} = {v!r} is not a {kind.__name__}")
-    t, x, twc = (arrays[k] for k in _CACHE_ARRAYS)
-    if any(a.dtype != np.float64 for a in (t, x, twc)) or t.ndim != 1 or x.ndim != 3 or x.shape[0] != t.size \
-            or x.shape[2] != 2 or twc.shape != x.shape[:2]:
-        raise bad(f"array shapes {t.shape}, {x.shape}, {twc.shape}")
-    return {**meta, **arrays}
-
-
-def _load_kernels() -> None:
-    """Pool initializer: run a tiny scene with each wind scheme past a refresh, so every numba kernel is
-    loaded from its on-disk cache before any timed run (a first call costs ~1 s, as much as a whole
-    3-min run of the fast preset, and would fall on whichever configuration a worker runs first)."""
-    from huddle_env import Scene, Simulation
-
-    for scheme in ("hybrid", "limited"):
-        scene = Scene.training(n_penguins=4, length_x=10.0, length_y=6.0, placement_region=(2.0, 7.0, 1.0, 5.0),
-                               wind_spinup_time=1.0, wind_advection=scheme, wind_refresh_interval=2.0, heat_every=2)
-        sim = Simulation(scene, seed=0)
-        sim.run(until=4.0)
-        ref = Simulation(Scene.training(n_penguins=4, length_x=10.0, length_y=6.0, placement_region=(2.0, 7.0, 1.0, 5.0),
-                                        wind_spinup_time=0.1, numerics="reference", duration=1.0), seed=0)
-        ref.run(until=0.1)
-
-
-def run_one(task: tuple) -> dict:
-    """One configuration and seed (read from ``--cache`` if that run is there); returns outcomes, the recorded
-    path and the wall and CPU time."""
-    name, seed, n, minutes, warm, cache = task
-    path = _cache_path(cache, name, seed, n, minutes, warm)
-    if path is not None and path.exists():
-        out = _read_cached(path)
-        out["cached"] = True
-        return out
-    out = _run_one(name, seed, n, minutes, warm)
-    if path is not None:
-        _write_cached(path, out)
+    load0 = os.getloadavg()[0]
+    out = run_child(__file__, {"numerics": "reference", "n": N_PENGUINS, "seed": 0, "seconds": seconds}, cwd=ROOT)
+    out["load"] = f"{load0:.1f} / {os.getloadavg()[0]:.1f}"
+    out["machine"] = machine()
     return out
 
 
-def _run_one(name: str, seed: int, n: int, minutes: float, warm) -> dict:
-    from huddle_env import Scene, Simulation
-
-    overrides = CONFIGS[name][1] if warm is not None else {**COLD_BASE, **CONFIGS[name][1]}
-    horizon = minutes * 60.0
-    scene = Scene.paper(n_penguins=n, duration=horizon, **{**RULE_ALONE_FAST, **overrides})
-    t0 = time.perf_counter()
-    c0 = time.process_time()
-    if warm is None:
-        sim = Simulation(scene, seed=seed)
-    else:
-        src = warm["sim"]
-        sim = Simulation(scene, seed=seed, positions=src.positions, air_temperature=src.heat.sample)
-    t_init = time.perf_counter() - t0
-    times, pos, twc, frac = [0.0], [sim.positions.copy()], [sim.t_wc.copy()], []
-    from huddle_env import analysis as M
-
-    def largest_fraction() -> float:
-        h = M.find_huddles(sim.positions)
-        return h[0]["n_members"] / sim.n_penguins if h else 0.0
-
-    frac.append(largest_fraction())
-    k = 1
-    while k * RECORD_EVERY <= horizon + 1e-9:
-        sim.run(until=k * RECORD_EVERY)
-        times.append(sim.time)
-        pos.append(sim.positions.copy())
-        twc.append(sim.t_wc.copy())
-        frac.append(largest_fraction())
-        k += 1
-    wall = time.perf_counter() - t0
-    cpu = time.process_time() - c0
-    m = sim.metrics()
-    formed = M.formation_time(times, frac)
-    return {"config": name, "seed": seed, "wall_s": wall, "cpu_s": cpu, "init_s": t_init, "times": np.array(times),
-            "positions": np.array(pos), "t_wc": np.array(twc), "tnz_fraction": m["tnz_fraction"],
-            "density": m.get("largest_density_per_m2", math.nan), "area": m.get("largest_area_m2", math.nan),
-            "time_to_form_s": formed, "wind_refreshes": sim.wind_refreshes}
+#: configurations rerun (seed 0) at the current commit and compared with their committed 2-h rows
+CHECKS = {"default 0.25 m": {}, "fast": {"numerics": "fast"}}
 
 
-def trajectory_errors(run: dict, ref: dict) -> tuple[float, float, float]:
-    """(RMS position error over [0, 60 s], RMS T_wc error over [0, 60 s], divergence time) against ref."""
-    common = [t for t in run["times"] if t <= TRAJ_WINDOW + 1e-9]
-    ia = [int(np.argmin(np.abs(run["times"] - t))) for t in common]
-    ib = [int(np.argmin(np.abs(ref["times"] - t))) for t in common]
-    dp = run["positions"][ia] - ref["positions"][ib]
-    dt_wc = run["t_wc"][ia] - ref["t_wc"][ib]
-    pos_rms = float(np.sqrt(np.mean(np.sum(dp ** 2, axis=-1))))
-    twc_rms = float(np.sqrt(np.mean(dt_wc ** 2)))
-    n = min(len(run["times"]), len(ref["times"]))
-    per_t = np.sqrt(np.mean(np.sum((run["positions"][:n] - ref["positions"][:n]) ** 2, axis=-1), axis=-1))
-    over = np.nonzero(per_t > DIVERGED_AT)[0]
-    diverged = float(run["times"][over[0]]) if over.size else math.inf
-    return pos_rms, twc_rms, diverged
+def check_rows(rows: list[dict]) -> list[dict]:
+    """Seed 0 of each of CHECKS over the 2 h at this commit (one fresh process each), beside its committed row."""
+    out = []
+    for name, overrides in CHECKS.items():
+        model, grid = CONFIGS[name][0], CONFIGS[name][1]
+        old = next(r for r in rows if r["model"] == model and r["grid"] == grid and int(r["seed"]) == 0
+                   and int(r["n"]) == N_PENGUINS and int(r["time_min"]) == AT_MIN)
+        new = C.run_child({"model": model, "overrides": overrides, "n": N_PENGUINS, "grid": grid, "seed": 0,
+                           "minutes": float(AT_MIN), "state_dir": ""})[-1]
+        row = {"config": "check: " + name, "model": model, "grid_m": grid, "what": "seed 0 rerun at this commit",
+               "seeds": 1, "wall_shared_s": new["wall_s"]}
+        for k, (col, *_r) in ERRORS.items():
+            row[k], row["committed_" + k] = float(new[col]), float(old[col])
+        print(f"{row['config']}: TNZ {row['tnz']:.3f} (committed {row['committed_tnz']:.3f}), interior "
+              f"{row['interior']:.2f} (committed {row['committed_interior']:.2f}) °C", flush=True)
+        out.append(row)
+    return out
 
 
-def summarise(runs: list[dict], names: list[str]) -> list[dict]:
-    by = {(r["config"], r["seed"]): r for r in runs}
-    seeds = sorted({r["seed"] for r in runs})
-    ref_runs = [by[("reference", s)] for s in seeds]
-    ref_mean = {k: float(np.nanmean([r[k] for r in ref_runs])) for k in ("tnz_fraction", "density", "area", "time_to_form_s")}
-    ref_cpu = float(np.median([r["cpu_s"] for r in ref_runs]))
-    rows = []
-    for name in names:
-        rs = [by[(name, s)] for s in seeds]
-        row = {"config": name, "description": CONFIGS[name][0], "seeds": len(rs),
-               "wall_s": float(np.median([r["wall_s"] for r in rs])),
-               "cpu_s": float(np.median([r["cpu_s"] for r in rs])),
-               "init_s": float(np.median([r["init_s"] for r in rs])),
-               "cached": any(r.get("cached", False) for r in rs)}
-        row["speedup"] = ref_cpu / row["cpu_s"]  # CPU time: robust to other load on a shared machine
-        for k in ("tnz_fraction", "density", "area", "time_to_form_s"):
-            v = np.array([r[k] for r in rs], dtype=float)
-            row[k] = float(np.nanmean(v))
-            row[k + "_sd"] = float(np.nanstd(v, ddof=1)) if len(v) > 1 else math.nan
-        row["d_tnz_pp"] = 100.0 * (row["tnz_fraction"] - ref_mean["tnz_fraction"])
-        row["d_density_pct"] = 100.0 * (row["density"] / ref_mean["density"] - 1.0)
-        row["d_area_pct"] = 100.0 * (row["area"] / ref_mean["area"] - 1.0)
-        row["d_form_s"] = row["time_to_form_s"] - ref_mean["time_to_form_s"]
-        errs = [trajectory_errors(r, by[("reference", r["seed"])]) if "positions" in by[("reference", r["seed"])]
-                else (math.nan, math.nan, math.nan) for r in rs]  # a reference read from --reference-runs: outcomes only
-        row["pos_rms_m"] = float(np.mean([e[0] for e in errs]))
-        row["twc_rms_c"] = float(np.mean([e[1] for e in errs]))
-        row["diverged_s"] = float(np.median([e[2] for e in errs]))
-        row["meets_targets"] = bool(abs(row["d_tnz_pp"]) <= TARGET_TNZ_PP and abs(row["d_density_pct"]) <= 100 * TARGET_DENSITY
-                                    and row["speedup"] >= TARGET_SPEEDUP)
-        rows.append(row)
-    return rows
+# ------------------------------------------------------------------ the 2-h rows
+def quiet_wall(name: str | None) -> float:
+    """Median wall time of a committed two_hour.py results file, s (nan without one)."""
+    if name is None or not (RESULTS / name).exists():
+        return math.nan
+    with open(RESULTS / name, newline="") as fh:
+        walls = [float(r["wall_s"]) for r in csv.DictReader(fh)]
+    return float(np.median(walls)) if walls else math.nan
+
+
+def summarise(rows: list[dict]) -> list[dict]:
+    """A row per configuration: outcomes, errors against the baseline, wall times."""
+    at = [r for r in rows if int(r["n"]) == N_PENGUINS and int(r["time_min"]) == AT_MIN]
+
+    def runs(model: str, grid: float) -> list[dict]:
+        return [r for r in at if r["model"] == model and r["grid"] == grid]
+
+    base = runs(*BASELINE)
+    if not base:
+        raise SystemExit(f"runtime_vs_error: no 2-h rows of {BASELINE} in {C.CSV}")
+    base_mean = {k: float(np.nanmean([r[col] for r in base])) for k, (col, *_r) in ERRORS.items()}
+    out = []
+    for name, (model, grid, what, quiet) in CONFIGS.items():
+        rs = runs(model, grid)
+        if not rs:
+            print(f"runtime_vs_error: no 2-h rows of {model} on {grid:g} m; left out", file=sys.stderr)
+            continue
+        row = {"config": name, "model": model, "grid_m": grid, "what": what, "seeds": len(rs),
+               "wall_shared_s": float(np.median([r["wall_s"] for r in rs])), "wall_quiet_s": quiet_wall(quiet)}
+        row["wall_s"] = row["wall_quiet_s"] if np.isfinite(row["wall_quiet_s"]) else row["wall_shared_s"]
+        for k, (col, *_r) in ERRORS.items():
+            v = np.array([r[col] for r in rs], dtype=float)
+            mean = float(np.nanmean(v))
+            sd = float(np.nanstd(v, ddof=1)) if np.isfinite(v).sum() > 1 else math.nan
+            row[k], row[k + "_sd"] = mean, sd
+            if k == "tnz":
+                err, spread = 100.0 * (mean - base_mean[k]), 100.0 * sd
+            elif k == "density":
+                err, spread = 100.0 * (mean / base_mean[k] - 1.0), 100.0 * sd / base_mean[k]
+            else:
+                err, spread = mean - base_mean[k], sd
+            row["d_" + k], row["d_" + k + "_sd"] = err, spread
+        row["meets_targets"] = all(abs(row["d_" + k]) <= t for k, (*_r, t) in ERRORS.items() if t is not None)
+        out.append(row)
+    for k in ERRORS:
+        front = pareto(out, "d_" + k)
+        for r in out:
+            r["pareto_" + k] = r["config"] in front
+    return out
 
 
 def pareto(rows: list[dict], key: str) -> set[str]:
-    """Configurations not beaten on both CPU time and |error key| by another."""
+    """Configurations that no other beats on both the wall time and |error|."""
     front = set()
     for a in rows:
-        beaten = any(b is not a and b["cpu_s"] <= a["cpu_s"] and abs(b[key]) <= abs(a[key])
-                     and (b["cpu_s"] < a["cpu_s"] or abs(b[key]) < abs(a[key])) for b in rows)
-        if not beaten:
+        if not any(b is not a and b["wall_s"] <= a["wall_s"] and abs(b[key]) <= abs(a[key])
+                   and (b["wall_s"] < a["wall_s"] or abs(b[key]) < abs(a[key])) for b in rows):
             front.add(a["config"])
     return front
 
 
-def write(rows: list[dict], args, wall_total: float, load: tuple) -> None:
-    RESULTS.mkdir(parents=True, exist_ok=True)
-    stem = RESULTS / args.stem
-    cols = ["config", "description", "seeds", "wall_s", "cpu_s", "init_s", "speedup", "tnz_fraction", "tnz_fraction_sd",
-            "d_tnz_pp", "density", "density_sd", "d_density_pct", "area", "area_sd", "d_area_pct", "time_to_form_s",
-            "time_to_form_s_sd", "d_form_s", "pos_rms_m", "twc_rms_c", "diverged_s", "meets_targets"]
-    write_rows(stem.with_suffix(".csv"), rows, cols)
-    fronts = {k: pareto(rows, k) for k in ("d_tnz_pp", "d_density_pct", "twc_rms_c")}
-    ok = [r for r in rows if r["meets_targets"] and r["config"] != "reference"]
-    fast = max(ok, key=lambda r: r["speedup"]) if ok else None
-    lines = ["# Run time against error (`python benchmarks/runtime_vs_error.py`)", "",
-             (f"**Cold start**: random placement, drive_slope pinned at {COLD_BASE['drive_slope']} (m/s²)/°C (the "
-              "a strong drive, 50x the calibrated slope: the huddle forms inside the horizon). " if args.start == "cold" else
-              f"**Warm start**: every configuration continues, on its own grid, the bodies and the (regridded) air "
-              f"temperature of a fast-preset run of the same seed after {WARM_FROM_MINUTES:g} min (TNZ there "
-              f"{', '.join(f'{t:.3f}' for t in args.warm_tnz)}), wind spun up on its grid; scene defaults. ") +
-             f"Paper scene, N = {args.penguins}, {args.minutes:g} simulated min, seeds {' '.join(map(str, args.seeds))}; "
-             f"{args.workers} worker process(es), one numba thread each; {machine()}; load average before / after "
-             f"{load[0]:.1f} / {load[1]:.1f}; whole benchmark {wall_total / 60:.1f} min.", "",
-             "Wall and CPU time: medians over seeds of one run (set-up with the wind spin-up included); the speed-up is "
-             "the ratio of CPU times (one thread per run, so CPU ≈ wall on an idle core; CPU time does not count waiting "
-             "for a core on a shared machine). Time to form: NaN if one huddle never held 90 % within the horizon. "
-             "Outcome errors: "
-             "ensemble mean over seeds minus the reference's ensemble mean (± = seed-to-seed sd of the configuration). "
-             f"Trajectory errors: RMS over penguins and over 0–{TRAJ_WINDOW:g} s against the reference path of the same "
-             f"seed, mean over seeds; 'parts at' = first time the RMS position error exceeds {DIVERGED_AT} m (median). "
-             "P = on the Pareto front of CPU time against that error.", "",
-             "| config | what | wall (s) | CPU (s) | speed-up | TNZ | ΔTNZ (pp) | density (birds/m²) | Δdensity | area (m²) | Δarea "
-             "| time to form (s) | pos RMS 0–60 s (m) | T_wc RMS 0–60 s (°C) | parts at (s) | targets |",
-             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+# ------------------------------------------------------------------ report
+COLUMNS = ["config", "model", "grid_m", "what", "seeds", "wall_s", "wall_quiet_s", "wall_shared_s", "tnz", "tnz_sd",
+           "d_tnz", "d_tnz_sd", "density", "density_sd", "d_density", "d_density_sd", "interior", "interior_sd",
+           "d_interior", "d_interior_sd", "formation", "formation_sd", "d_formation", "d_formation_sd",
+           "meets_targets", "pareto_tnz", "pareto_density", "pareto_interior", "pareto_formation"]
+CHECK_COLUMNS = ["committed_tnz", "committed_density", "committed_interior", "committed_formation"]
+REF_COLUMNS = ["config", "what", "simulated_s", "setup_cpu_s", "setup_wall_s", "run_cpu_s", "run_wall_s", "load",
+               "machine"]
 
-    def pm(r, k, fmt):
-        sd = r[k + "_sd"]
-        return (fmt % r[k]) + ("" if not np.isfinite(sd) else " ± " + (fmt % sd))
 
+def _pm(v: float, sd: float, digits: int, sign: bool = True) -> str:
+    if not np.isfinite(v):
+        return "–"
+    s = f"{v:+.{digits}f}" if sign else f"{v:.{digits}f}"
+    return s + (f" ± {sd:.{digits}f}" if np.isfinite(sd) else "")
+
+
+def report(rows: list[dict], ref: dict | None, checks: list[dict]) -> str:
+    t = C.TARGETS
+    base = next(r for r in rows if (r["model"], r["grid_m"]) == BASELINE)
+    lines = ["# Run time against error over the article's 2 h (`python benchmarks/runtime_vs_error.py`)", "",
+             f"Paper scene (100 m × 50 m, T_a = −25 °C, U = 5 m/s, random start), N = {N_PENGUINS}, {AT_MIN} simulated "
+             f"min, the scene defaults with each preset; every configuration against the default on the finest grid, "
+             f"Δ = {BASELINE[1]:g} m ({base['seeds']} seeds: TNZ {base['tnz']:.3f} ± {base['tnz_sd']:.3f}, hull density "
+             f"{base['density']:.2f} ± {base['density_sd']:.2f} birds/m², interior T_exp {base['interior']:.2f} ± "
+             f"{base['interior_sd']:.2f} °C, formation {base['formation']:.1f} ± {base['formation_sd']:.1f} min). "
+             "The runs: the 2-h rows of `convergence_2h.csv` (one fresh process each; the commands are in this script's "
+             "docstring). Error: the configuration's seed mean minus the baseline's (± the configuration's seed sd); "
+             "TNZ in percentage points, hull density in % of the baseline's. "
+             f"Targets: TNZ within {t['tnz']:g} points, hull density within {t['density']:g} %, interior T_exp within "
+             f"{t['interior']:g} °C (formation: none; the baseline's own seed sd is "
+             f"{base['formation_sd']:.1f} min). P: on the Pareto front of wall time against that error.", "",
+             "Wall time of one 2-h run (set-up included): the median over seeds. The 2-h rows were run while other "
+             "jobs shared the 2 cores (an upper bound; column *shared*); the default and the fast preset were also "
+             "timed on a quiet machine (`two_hour.md`, `two_hour_fast.md`: 3 fresh processes, seed 0, median; column "
+             "*quiet*), and the time used (plotted, and for the Pareto front) is the quiet one where there is one. "
+             "`convergence_2h.csv` records no machine; `two_hour.md` names its own. This report: "
+             f"{machine()}.", "",
+             "| config | what | grid (m) | seeds | wall used (s) | quiet (s) | shared (s) | TNZ (points) | hull density (%) "
+             "| interior T_exp (°C) | formation (min) | targets |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
-        p = lambda k: " P" if r["config"] in fronts[k] else ""  # noqa: E731
+        p = lambda k: " P" if r["pareto_" + k] else ""  # noqa: E731
+        quiet = f"{r['wall_quiet_s']:.1f}" if np.isfinite(r["wall_quiet_s"]) else "–"
         lines.append(
-            f"| {r['config']} | {r['description']}{(' (outcomes and CPU times read from ' + (args.reference_runs or '--cache') + ', same machine)') if r['cached'] else ''} | {r['wall_s']:.1f} | {r['cpu_s']:.1f} | {r['speedup']:.1f}× | {pm(r, 'tnz_fraction', '%.3f')} "
-            f"| {r['d_tnz_pp']:+.1f}{p('d_tnz_pp')} | {pm(r, 'density', '%.2f')} | {r['d_density_pct']:+.1f} %{p('d_density_pct')} "
-            f"| {pm(r, 'area', '%.1f')} | {r['d_area_pct']:+.1f} % | {pm(r, 'time_to_form_s', '%.0f')} | {r['pos_rms_m']:.3f} "
-            f"| {r['twc_rms_c']:.2f}{p('twc_rms_c')} | {r['diverged_s']:.0f} | {'yes' if r['meets_targets'] else 'no'} |")
-    lines += ["", f"Targets: ≥ {TARGET_SPEEDUP:g}× the reference's speed with |ΔTNZ| ≤ {TARGET_TNZ_PP:g} pp and "
-              f"|Δdensity| ≤ {100 * TARGET_DENSITY:g} %."]
-    if fast is not None:
-        lines.append(f"Fastest configuration within the targets: **{fast['config']}** ({fast['speedup']:.0f}×, "
-                     f"ΔTNZ {fast['d_tnz_pp']:+.1f} pp, Δdensity {fast['d_density_pct']:+.1f} %).")
-    else:
-        lines.append("No configuration meets all three targets in this run.")
-    stem.with_suffix(".md").write_text("\n".join(lines) + "\n")
-    print("\n".join(lines))
-    plot(rows, fronts, stem.with_suffix(".png"))
+            f"| {'**' + r['config'] + '**' if r['config'] == DEFAULT else r['config']} | {r['what']} | {r['grid_m']:g} "
+            f"| {r['seeds']} | {r['wall_s']:.1f} | {quiet} | {r['wall_shared_s']:.1f} "
+            f"| {_pm(r['d_tnz'], r['d_tnz_sd'], 1)}{p('tnz')} | {_pm(r['d_density'], r['d_density_sd'], 1)}{p('density')} "
+            f"| {_pm(r['d_interior'], r['d_interior_sd'], 2)}{p('interior')} "
+            f"| {_pm(r['d_formation'], r['d_formation_sd'], 1)}{p('formation')} "
+            f"| {'baseline' if r is base else ('met' if r['meets_targets'] else 'not met')} |")
+    ok = [r for r in rows if r["meets_targets"] and r is not base]
+    fastest = min(ok, key=lambda r: r["wall_s"]) if ok else None
+    lines += [""]
+    if fastest is not None:
+        lines.append(f"Fastest configuration within every target: **{fastest['config']}** ({fastest['wall_s']:.1f} s "
+                     f"for the 2 h; TNZ {fastest['d_tnz']:+.1f} points, hull density {fastest['d_density']:+.1f} %, "
+                     f"interior {fastest['d_interior']:+.2f} °C). Faster configurations miss the TNZ and interior "
+                     "targets: " + ", ".join(f"{r['config']} ({r['wall_s']:.1f} s: {r['d_tnz']:+.1f} points, "
+                                             f"{r['d_interior']:+.2f} °C)" for r in rows
+                                             if r["wall_s"] < fastest["wall_s"] and not r["meets_targets"]) + ".")
+    if ref is not None:
+        speed = ref["simulated_s"] / ref["run_cpu_s"]
+        two_h = (ref["setup_cpu_s"] + AT_MIN * 60.0 / speed) / 3600.0
+        to_form = (ref["setup_cpu_s"] + base["formation"] * 60.0 / speed) / 3600.0
+        lines += ["", "## The article's fully coupled stepping", "",
+                  f"`numerics=\"reference\"` (Δ = 0.25 m, the limited wind time-marched every 0.02 s step, every field "
+                  f"on 0.02 s), the same scene, seed 0, one fresh process: set-up {ref['setup_cpu_s']:.1f} s of CPU, "
+                  f"then {ref['simulated_s']:g} simulated s in {ref['run_cpu_s']:.1f} s of CPU "
+                  f"({speed:.3f} simulated s per CPU s; wall {ref['run_wall_s']:.1f} s; load average before / after "
+                  f"{ref['load']}; {ref['machine']}). At that speed the 2 h would take {two_h:.1f} h of CPU per seed, "
+                  f"and reaching the formation ({base['formation']:.0f} min on the finest grid) {to_form:.1f} h: "
+                  "the reference is not in the comparison, at 2 h or over the formation phase; the baseline is the "
+                  "default's finest grid, whose stepping (`default_fine`: the fast preset's, coarser still) moves no "
+                  "outcome past its targets.", ""]
+    if checks:
+        same = all(all(c[k] == c["committed_" + k] or (np.isnan(c[k]) and np.isnan(c["committed_" + k]))
+                       for k in ERRORS) for c in checks)
+        lines += ["## The committed rows rerun on this machine", "",
+                  f"Seed 0 of the default and of the fast preset rerun over the 2 h at this commit ({checks[0].get('machine', '')}; "
+                  "one fresh process each), beside its row in `convergence_2h.csv` (its machine not recorded; the "
+                  "quiet-machine timings of the same runs, `two_hour.md`, `two_hour_fast.md`, give the same outcomes "
+                  "on an Intel(R) Xeon(R) Processor):", "",
+                  "| config | TNZ: committed | TNZ: here | density: committed | density: here | interior (°C): committed "
+                  "| interior (°C): here | formation (min): committed | formation (min): here | wall here (s) |",
+                  "|---|---|---|---|---|---|---|---|---|---|"]
+        for c in checks:
+            lines.append(f"| {c['config'][7:]} | {c['committed_tnz']:.3f} | {c['tnz']:.3f} | {c['committed_density']:.2f} "
+                         f"| {c['density']:.2f} | {c['committed_interior']:.2f} | {c['interior']:.2f} "
+                         f"| {c['committed_formation']:.0f} | {c['formation']:.0f} | {c['wall_shared_s']:.1f} |")
+        by = {r["config"]: r for r in rows}
+        lines += ["", "The rows reproduce here, bit for bit." if same else
+                  "The same seed gives another 2-h outcome here: numba compiles the kernels for the host CPU, with "
+                  "`fastmath` on the wind's, so on another CPU kind the rounding and then the path differ "
+                  "(`rollout_cross_cpu.md`). The differences, against the configuration's seed sd on the committed "
+                  "machine: " + "; ".join(
+                      f"{c['config'][7:]} TNZ {100 * (c['tnz'] - c['committed_tnz']):+.1f} points "
+                      f"(sd {by[c['config'][7:]]['d_tnz_sd']:.1f}), interior {c['interior'] - c['committed_interior']:+.2f} °C "
+                      f"(sd {by[c['config'][7:]]['d_interior_sd']:.2f})" for c in checks)
+                  + ". The errors above are of one machine's runs; a CPU kind moves an outcome by about this much.", ""]
+    lines += ["Figure: `runtime_vs_error.png` (one panel per error against the wall time, log axis; the targets as "
+              "lines). Rows: `runtime_vs_error.csv`.", ""]
+    return "\n".join(lines)
 
 
-def plot(rows: list[dict], fronts: dict, path: Path) -> None:
+def figure(rows: list[dict], path: Path) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.lines import Line2D
 
-    fig, axes = plt.subplots(1, 3, figsize=(13, 4), constrained_layout=True)
-    panels = (("d_tnz_pp", "|ΔTNZ| (percentage points)", TARGET_TNZ_PP), ("d_density_pct", "|Δ hull density| (%)",
-              100 * TARGET_DENSITY), ("twc_rms_c", "T_wc RMS over 0–60 s (°C)", None))
-    for ax, (key, label, target) in zip(axes, panels):
-        for r in rows:
-            if not np.isfinite(r[key]):  # e.g. no huddle to measure a density on
-                continue
-            on = r["config"] in fronts[key]
-            ax.scatter(r["cpu_s"], abs(r[key]) + 1e-3, color="C3" if on else "0.5", zorder=3)
-            ax.annotate(r["config"], (r["cpu_s"], abs(r[key]) + 1e-3), fontsize=7, xytext=(3, 3), textcoords="offset points")
-        pts = sorted((r["cpu_s"], abs(r[key]) + 1e-3) for r in rows if r["config"] in fronts[key] and np.isfinite(r[key]))
-        if pts:
-            ax.plot(*zip(*pts), color="C3", lw=1, ls="--")
+    fig, axes = plt.subplots(2, 2, figsize=(12.5, 8.0))
+    base = next(r for r in rows if (r["model"], r["grid_m"]) == BASELINE)
+    for ax, (k, (_col, label, unit, target)) in zip(axes.ravel(), ERRORS.items()):
+        front = sorted(((r["wall_s"], abs(r["d_" + k])) for r in rows if r["pareto_" + k]))
+        if front:  # the staircase of the best error at each wall time
+            xs, ys = [front[0][0]], [front[0][1]]
+            for x, y in front[1:]:
+                xs += [x, x]
+                ys += [ys[-1], y]
+            xs.append(max(r["wall_shared_s"] for r in rows) * 1.6)
+            ys.append(ys[-1])
+            ax.plot(xs, ys, color="0.6", lw=1.2, ls="--", zorder=1)
         if target is not None:
-            ax.axhline(target, color="C0", lw=1, ls=":", label="target")
-            ax.legend(fontsize=7)
+            ax.axhline(target, color="tab:red", lw=1.2, ls=":", zorder=1)
+            ax.text(0.01, target, f" target {target:g} {unit}", color="tab:red", fontsize=8, va="bottom",
+                    transform=ax.get_yaxis_transform())
+        else:
+            sd = base["formation_sd"]
+            ax.axhline(sd, color="0.4", lw=1.0, ls=":", zorder=1)
+            ax.text(0.01, sd, f" the baseline's seed sd ({sd:.1f} min)", color="0.3", fontsize=8, va="bottom",
+                    transform=ax.get_yaxis_transform())
+        for r in rows:
+            marker, colour = STYLE[r["config"]]
+            big = r["config"] == DEFAULT
+            y = abs(r["d_" + k])
+            spread = r["d_" + k + "_sd"]
+            if np.isfinite(r["wall_quiet_s"]):  # the shared-machine time of the same runs, joined to the quiet one
+                ax.plot([r["wall_quiet_s"], r["wall_shared_s"]], [y, y], color=colour, lw=0.8, alpha=0.6, zorder=2)
+                ax.scatter([r["wall_shared_s"]], [y], marker=marker, s=60, facecolors="none", edgecolors=colour,
+                           zorder=3)
+            ax.errorbar([r["wall_s"]], [y], yerr=[[min(spread, y)], [spread]] if np.isfinite(spread) else None,
+                        fmt=marker, color=colour, ms=17 if big else 9, mec="black" if big else colour, capsize=3,
+                        zorder=4)
         ax.set_xscale("log")
-        ax.set_yscale("log")
-        ax.set_xlabel("CPU time of one run (s)")
-        ax.set_ylabel(label)
-    fig.suptitle("run time against error vs the fully coupled reference (red: Pareto front)")
+        ax.set_ylim(bottom=-0.03 * ax.get_ylim()[1])
+        ax.set_xlabel("wall time of one 2-h run (s, log)")
+        ax.set_ylabel(f"|{label} − finest grid| ({unit})")
+        ax.set_title(f"{label}: error against run time", fontsize=10)
+        ax.grid(alpha=0.3, which="both")
+    handles = [Line2D([], [], marker=STYLE[r["config"]][0], color=STYLE[r["config"]][1], ls="none",
+                      ms=13 if r["config"] == DEFAULT else 8, mec="black" if r["config"] == DEFAULT else None,
+                      label=r["config"] + (" (the default)" if r["config"] == DEFAULT else " (baseline)" if r is base
+                                           else "" if r["model"] == "default" else f", {r['grid_m']:g} m")
+                      + ("" if r["seeds"] > 1 else ", 1 seed"))
+               for r in rows]
+    handles += [Line2D([], [], marker="o", ls="-", lw=0.8, color="0.3", mfc="none", label="open: the same runs on\nthe shared machine\n(filled: quiet machine)"),
+                Line2D([], [], color="0.6", ls="--", label="Pareto front"),
+                Line2D([], [], color="tab:red", ls=":", label="target")]
+    fig.legend(handles=handles, loc="center left", bbox_to_anchor=(0.775, 0.5), fontsize=8.5, frameon=False)
+    fig.suptitle(f"Paper scene, N = {N_PENGUINS}, {AT_MIN} min: each configuration against the default on "
+                 f"{BASELINE[1]:g} m (seed mean; bars: seed sd)", fontsize=11)
+    fig.tight_layout(rect=(0, 0, 0.77, 0.96))
     fig.savefig(path, dpi=110)
     plt.close(fig)
 
 
+def read_reference(path: Path) -> dict | None:
+    if not path.exists():
+        return None
+    with open(path, newline="") as fh:
+        for r in csv.DictReader(fh):
+            if r["config"] == "reference":
+                return {k: (r[k] if k in ("config", "what", "load", "machine") else float(r[k])) for k in REF_COLUMNS}
+    return None
+
+
+def read_checks(path: Path) -> list[dict]:
+    if not path.exists():
+        return []
+    with open(path, newline="") as fh:
+        found = [r for r in csv.DictReader(fh) if r["config"].startswith("check: ")]
+    num = ["grid_m", "wall_shared_s"] + list(ERRORS) + CHECK_COLUMNS
+    return [{**r, **{k: float(r[k]) for k in num}} for r in found]
+
+
 def main(argv: list[str] | None = None) -> None:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--penguins", type=int, default=200)
-    ap.add_argument("--minutes", type=float, default=5.0, help="simulated minutes per run (default 5)")
-    ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
-    ap.add_argument("--configs", nargs="+", default=list(CONFIGS), choices=list(CONFIGS),
-                    help="configurations (the reference is always run)")
-    ap.add_argument("--workers", type=int, default=2, help="parallel worker processes (default 2)")
-    ap.add_argument("--start", choices=["cold", "warm"], default="cold",
-                    help="cold: random start (huddle forms in the horizon); warm: every configuration continues the "
-                         f"state of a fast run after {WARM_FROM_MINUTES:g} min (a formed huddle in warmed air)")
-    ap.add_argument("--stem", default=None, help="output file stem under benchmarks/results/")
-    ap.add_argument("--cache", default=None,
-                    help="directory to keep the reference runs in and reuse them from (same machine and settings: "
-                         "their CPU time stands in the speed-up; the table says which rows came from it)")
-    ap.add_argument("--reference-runs", default=None, metavar="CSV",
-                    help="read the reference's outcomes and CPU times from another run's *_runs.csv (same machine, "
-                         "same start; its numerics do not move with the defaults) instead of running it: outcome errors "
-                         "and speed-ups only, no trajectory errors")
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--reference-seconds", type=float, default=10.0,
+                    help="simulated s to time the reference preset over (0: reuse the timing in runtime_vs_error.csv)")
+    ap.add_argument("--no-check", action="store_true",
+                    help="skip rerunning seed 0 of the default and the fast preset at this commit (reuse the stored check)")
+    ap.add_argument("--child", default=None, help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
-    if args.stem is None:
-        args.stem = "runtime_vs_error" if args.start == "cold" else "runtime_vs_error_warm"
-    if args.penguins < 1 or args.minutes <= 0 or args.workers < 1:
-        ap.error("--penguins and --workers must be >= 1 and --minutes > 0")
-    names = ["reference"] + [c for c in args.configs if c != "reference"]
-    # expensive runs first so the pool stays busy
-    os.environ["NUMBA_NUM_THREADS"] = "1"
-    load0 = os.getloadavg()[0]
-    t0 = time.perf_counter()
-    runs = []
-    with ProcessPoolExecutor(max_workers=args.workers, initializer=_load_kernels) as pool:
-        warm = {s: None for s in args.seeds}
-        if args.start == "warm":
-            for st in pool.map(warm_state, [(s, args.penguins) for s in args.seeds]):
-                warm[st["seed"]] = st
-                print(f"warm state seed {st['seed']}: TNZ {st['tnz_fraction']:.3f} after {WARM_FROM_MINUTES:g} min",
-                      flush=True)
-        args.warm_tnz = [warm[s]["tnz_fraction"] for s in args.seeds] if args.start == "warm" else None
-        run_names = names
-        if args.reference_runs:
-            with open(args.reference_runs, newline="") as fh:
-                ref_rows = {int(r["seed"]): r for r in csv.DictReader(fh) if r["config"] == "reference"}
-            missing = [s for s in args.seeds if s not in ref_rows]
-            if missing:
-                ap.error(f"--reference-runs {args.reference_runs}: no reference row for seed(s) {missing}")
-            for s in args.seeds:
-                r = ref_rows[s]
-                runs.append({"config": "reference", "seed": s, "cached": True,
-                             **{k: float(r[k]) for k in ("wall_s", "cpu_s", "init_s", "tnz_fraction", "density", "area",
-                                                         "time_to_form_s")}, "wind_refreshes": int(r["wind_refreshes"])})
-            run_names = [c for c in names if c != "reference"]
-        tasks = [(c, s, args.penguins, args.minutes, warm[s], args.cache) for c in run_names for s in args.seeds]
-        for r in pool.map(run_one, tasks):
-            print(f"{r['config']:28s} seed {r['seed']}  wall {r['wall_s']:7.1f} s  cpu {r['cpu_s']:7.1f} s  TNZ {r['tnz_fraction']:.3f}  "
-                  f"density {r['density']:.2f}  form {r['time_to_form_s']:.0f} s", flush=True)
-            runs.append(r)
+    if args.child is not None:
+        print(json.dumps(child(json.loads(args.child))))
+        return
+    if args.reference_seconds < 0:
+        ap.error("--reference-seconds must be >= 0")
+    committed = C.read_rows()
+    rows = summarise(committed)
+    if not args.no_check:
+        checks = check_rows(committed)
+        for c in checks:
+            c["machine"] = machine()
+    else:
+        checks = read_checks(STEM.with_suffix(".csv"))
+    if args.reference_seconds > 0:
+        ref = {"config": "reference", "what": "numerics='reference', seed 0: set-up, then simulated_s",
+               **time_reference(args.reference_seconds)}
+    else:
+        ref = read_reference(STEM.with_suffix(".csv"))
     RESULTS.mkdir(parents=True, exist_ok=True)
-    keys = ["config", "seed", "wall_s", "cpu_s", "init_s", "tnz_fraction", "density", "area", "time_to_form_s",
-            "wind_refreshes"]
-    write_rows(RESULTS / f"{args.stem}_runs.csv", runs, keys)  # one row per run
-    write(summarise(runs, names), args, time.perf_counter() - t0, (load0, os.getloadavg()[0]))
+    cells = [{k: (f"{v:.6g}" if isinstance(v, float) else v) for k, v in r.items()} for r in rows]
+    cells += [{k: (f"{v:.6g}" if isinstance(v, float) else v) for k, v in c.items()} for c in checks]
+    if ref is not None:
+        cells.append({k: (f"{v:.6g}" if isinstance(v, float) else v) for k, v in ref.items()})
+    write_rows(STEM.with_suffix(".csv"), cells, list(dict.fromkeys(COLUMNS + CHECK_COLUMNS + REF_COLUMNS)))
+    text = report(rows, ref, checks)
+    STEM.with_suffix(".md").write_text(text)
+    figure(rows, STEM.with_suffix(".png"))
+    print(text)
 
 
 if __name__ == "__main__":

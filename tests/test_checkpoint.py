@@ -500,36 +500,3 @@ def test_payload_is_an_npz_numpy_opens_without_pickle(good):
     with np.load(io.BytesIO(good[HEAD:]), allow_pickle=False) as z:
         assert z["positions"].shape == (6, 2) and z["positions"].dtype == np.float64
         assert json.loads(z["state.json"])["format"] == "huddle_env.Simulation"
-
-
-# ------------------------------------------------------------------ the benchmark's cache of reference runs
-def test_runtime_vs_error_cache_is_data(tmp_path):
-    import math
-
-    from benchmarks import runtime_vs_error as rve
-
-    out = {"config": "reference", "seed": 1, "wall_s": 1.5, "cpu_s": 1.25, "init_s": 0.125, "times": np.arange(3.0),
-           "positions": np.full((3, 4, 2), 2.0), "t_wc": np.zeros((3, 4)), "tnz_fraction": np.float64(0.5),
-           "density": math.nan, "area": 2.0, "time_to_form_s": 60.0, "wind_refreshes": 7}
-    rve._write_cached(tmp_path / "run.npz", out)
-    back = rve._read_cached(tmp_path / "run.npz")
-    assert back.keys() == out.keys() and math.isnan(back["density"])
-    assert all(np.array_equal(back[k], out[k]) for k in ("times", "positions", "t_wc"))
-    assert {k: back[k] for k in ("seed", "wind_refreshes", "tnz_fraction")} == {"seed": 1, "wind_refreshes": 7,
-                                                                               "tnz_fraction": 0.5}
-    marker = tmp_path / "marker"
-    evil = np.empty(3, dtype=object)
-    evil[:] = _System(f"touch {marker}")
-    np.savez(tmp_path / "obj.npz", meta=np.array("{}"), times=evil, positions=out["positions"], t_wc=out["t_wc"])
-    (tmp_path / "pickle.npz").write_bytes(pickle.dumps(_System(f"touch {marker}")))
-    meta = json.dumps({**{k: out[k] for k in rve._CACHE_SCALARS}, "density": 1.0, "seed": "1"})
-    np.savez(tmp_path / "types.npz", meta=np.array(meta), times=out["times"], positions=out["positions"],
-             t_wc=out["t_wc"])
-    np.savez(tmp_path / "shape.npz", meta=np.array(json.dumps({k: float(out[k]) if k not in ("config", "seed",
-             "wind_refreshes") else out[k] for k in rve._CACHE_SCALARS})), times=np.arange(4.0),
-             positions=out["positions"], t_wc=out["t_wc"])
-    for name, match in (("obj", "Object arrays"), ("pickle", "pickled"), ("types", "seed = '1'"),
-                        ("shape", "array shapes")):
-        with pytest.raises(ValueError, match=f"not a cached run.*{match}"):
-            rve._read_cached(tmp_path / f"{name}.npz")
-    assert not marker.exists()
