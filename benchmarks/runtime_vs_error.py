@@ -207,7 +207,8 @@ def _pm(v: float, sd: float, digits: int, sign: bool = True) -> str:
     return s + (f" ± {sd:.{digits}f}" if np.isfinite(sd) else "")
 
 
-def report(rows: list[dict], ref: dict | None, checks: list[dict]) -> str:
+def report(rows: list[dict], ref: dict | None, checks: list[dict], here: str = "") -> str:
+    """The Markdown report; ``here``: the machine line of the run that writes it."""
     t = C.TARGETS
     base = next(r for r in rows if (r["model"], r["grid_m"]) == BASELINE)
     lines = ["# Run time against error over the article's 2 h (`python benchmarks/runtime_vs_error.py`)", "",
@@ -227,7 +228,7 @@ def report(rows: list[dict], ref: dict | None, checks: list[dict]) -> str:
              "timed on a quiet machine (`two_hour.md`, `two_hour_fast.md`: 3 fresh processes, seed 0, median; column "
              "*quiet*), and the time used (plotted, and for the Pareto front) is the quiet one where there is one. "
              "`convergence_2h.csv` records no machine; `two_hour.md` names its own. This report: "
-             f"{machine()}.", "",
+             f"{here or machine()}.", "",
              "| config | what | grid (m) | seeds | wall used (s) | quiet (s) | shared (s) | TNZ (points) | hull density (%) "
              "| interior T_exp (°C) | formation (min) | targets |",
              "|---|---|---|---|---|---|---|---|---|---|---|---|"]
@@ -390,6 +391,7 @@ def main(argv: list[str] | None = None) -> None:
         return
     if args.reference_seconds < 0:
         ap.error("--reference-seconds must be >= 0")
+    here = machine()  # before any results file is written (the commit's "+changes" counts tracked files)
     committed = C.read_rows()
     rows = summarise(committed)
     if not args.no_check:
@@ -409,7 +411,7 @@ def main(argv: list[str] | None = None) -> None:
     if ref is not None:
         cells.append({k: (f"{v:.6g}" if isinstance(v, float) else v) for k, v in ref.items()})
     write_rows(STEM.with_suffix(".csv"), cells, list(dict.fromkeys(COLUMNS + CHECK_COLUMNS + REF_COLUMNS)))
-    text = report(rows, ref, checks)
+    text = report(rows, ref, checks, here)
     STEM.with_suffix(".md").write_text(text)
     figure(rows, STEM.with_suffix(".png"))
     print(text)
