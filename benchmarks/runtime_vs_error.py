@@ -306,7 +306,7 @@ def figure(rows: list[dict], path: Path) -> None:
     fig, axes = plt.subplots(2, 2, figsize=(12.5, 8.0))
     base = next(r for r in rows if (r["model"], r["grid_m"]) == BASELINE)
     for ax, (k, (_col, label, unit, target)) in zip(axes.ravel(), ERRORS.items()):
-        front = sorted(((r["wall_s"], abs(r["d_" + k])) for r in rows if r["pareto_" + k]))
+        front = sorted((r["wall_s"], abs(r["d_" + k])) for r in rows if r["pareto_" + k])
         if front:  # the staircase of the best error at each wall time
             xs, ys = [front[0][0]], [front[0][1]]
             for x, y in front[1:]:
