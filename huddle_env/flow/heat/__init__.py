@@ -70,8 +70,10 @@ then formed from the *fluxes* of the iterate exactly as in the explicit
 schemes, so the budget closes to round-off even before full convergence.
 Backward Euler adds a numerical diffusion ~u²Δt/2 where the wind is fast
 (outside the huddle, where the heat is blown away anyway); inside a huddle
-the penalised flow is ~1e-4 m/s and the scheme is accurate there. Its error
-against the explicit reference is measured in benchmarks/runtime_vs_error.py.
+the penalised flow is ~1e-4 m/s and the scheme is accurate there. Its
+numerical diffusion against the explicit schemes is measured in
+benchmarks/heat_advection.py, its effect on the 2-h outcome against the
+finest grid in benchmarks/convergence_2h.py.
 
 Heat budget (J, for the layer of height H): ``released`` = ∫ Σ q dA dt,
 ``stored_change`` = change of ρ c H Σ (T − T_a) dA, ``boundary_outflow`` =
