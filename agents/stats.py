@@ -1,4 +1,8 @@
-"""Interval estimates for the selfish-huddle experiment: percentile bootstrap over independent units.
+"""Interval estimates for the selfish-huddle experiment: bootstrap over independent units, and Student's t.
+
+With a handful of units (5 training seeds) a percentile bootstrap covers less than its nominal level (it
+ignores the spread's own uncertainty); :func:`t_interval` gives the t-interval of the mean beside it, and
+:func:`bootstrap_ci` also offers scipy's BCa (``method="BCa"``, ``scipy.stats.bootstrap``).
 
 The unit of replication is the training seed (a trained condition) or the test start seed (a
 condition with nothing trained: the rule, random, standing still); a unit's value is its mean over
@@ -20,7 +24,8 @@ BOOT_SEED = 12345
 
 
 def bootstrap_ci(values: Any, level: float = 0.95, n_boot: int = N_BOOT, seed: int = BOOT_SEED,
-                 statistic: Callable[[np.ndarray], np.ndarray] | None = None) -> tuple[float, float, float]:
+                 statistic: Callable[[np.ndarray], np.ndarray] | None = None,
+                 method: str = "percentile") -> tuple[float, float, float]:
     """(estimate, low, high): the statistic of ``values`` and its percentile-bootstrap interval.
 
     ``n_boot`` resamples of the units with replacement (``numpy.random.default_rng(seed)``), the
@@ -30,7 +35,12 @@ def bootstrap_ci(values: Any, level: float = 0.95, n_boot: int = N_BOOT, seed: i
     :param values: 1-D numbers, one per independent unit.
     :param level: confidence level in (0, 1).
     :param statistic: maps a (n_boot, n) array to (n_boot,) along axis 1 (default ``mean(axis=1)``).
+    :param method: ``"percentile"`` (the resampling above) or ``"BCa"`` (``scipy.stats.bootstrap``'s
+        bias-corrected and accelerated interval of the same statistic, ``n_boot`` resamples, the same seed;
+        all-equal values give the zero-width interval).
     """
+    if method not in ("percentile", "BCa"):
+        raise ValueError(f"method must be 'percentile' or 'BCa'; got {method!r}")
     if not (isinstance(level, float) and 0.0 < level < 1.0):
         raise ValueError(f"level must be a float in (0, 1); got {level!r}")
     if isinstance(n_boot, bool) or not isinstance(n_boot, (int, np.integer)) or n_boot < 1:
@@ -41,13 +51,41 @@ def bootstrap_ci(values: Any, level: float = 0.95, n_boot: int = N_BOOT, seed: i
     if x.size == 0:
         return float("nan"), float("nan"), float("nan")
     est = float(stat(x[None, :])[0])
-    if x.size == 1:
+    if x.size == 1 or np.all(x == x[0]):
         return est, est, est
+    if method == "BCa":
+        from scipy import stats as sps
+
+        def along(a: np.ndarray, axis: int = -1) -> np.ndarray:  # the statistic over the last axis of any batch
+            a = np.moveaxis(np.asarray(a, dtype=float), axis, -1)
+            return np.asarray(stat(a.reshape(-1, a.shape[-1]))).reshape(a.shape[:-1])
+
+        res = sps.bootstrap((x,), along, n_resamples=int(n_boot), confidence_level=level, method="BCa",
+                            random_state=np.random.default_rng(seed), vectorized=True)
+        return est, float(res.confidence_interval.low), float(res.confidence_interval.high)
     rng = np.random.default_rng(seed)
     idx = rng.integers(0, x.size, size=(int(n_boot), x.size))
     boots = stat(x[idx])
     lo, hi = np.quantile(boots, [(1.0 - level) / 2.0, (1.0 + level) / 2.0])
     return est, float(lo), float(hi)
+
+
+def t_interval(values: Any, level: float = 0.95) -> tuple[float, float, float]:
+    """(mean, low, high): Student's t-interval of the mean of ``values`` (one per independent unit), mean ± t_{n−1}
+    s/√n. NaN values are dropped; no values give (nan, nan, nan); one value, or all equal, a zero-width interval."""
+    if not (isinstance(level, float) and 0.0 < level < 1.0):
+        raise ValueError(f"level must be a float in (0, 1); got {level!r}")
+    x = np.asarray(values, dtype=float).reshape(-1)
+    x = x[np.isfinite(x)]
+    if x.size == 0:
+        return float("nan"), float("nan"), float("nan")
+    m = float(x.mean())
+    if x.size == 1:
+        return m, m, m
+    from scipy import stats as sps
+
+    half = float(sps.t.ppf(0.5 + level / 2.0, x.size - 1) * x.std(ddof=1) / np.sqrt(x.size))
+    return m, m - half, m + half
 
 
 def _finite_means(groups: dict[Any, list[float]]) -> dict[Any, float]:

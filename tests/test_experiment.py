@@ -69,6 +69,30 @@ def test_bootstrap_matches_the_normal_interval_of_a_mean():
     assert stats.bootstrap_ci(x) == (est, lo, hi)  # fixed RNG seed
 
 
+def test_t_interval_is_the_students_t_interval_of_the_mean():
+    # x = 1..5: mean 3, s = sqrt(2.5), t(0.975, 4) = 2.7764451: half-width 2.7764451 * sqrt(2.5) / sqrt(5)
+    est, lo, hi = stats.t_interval([1.0, 2.0, 3.0, 4.0, 5.0])
+    half = 2.7764451 * np.sqrt(2.5) / np.sqrt(5.0)
+    assert est == 3.0 and lo == pytest.approx(3.0 - half, rel=1e-7) and hi == pytest.approx(3.0 + half, rel=1e-7)
+    assert stats.t_interval([4.0]) == (4.0, 4.0, 4.0) and stats.t_interval([2.0, 2.0]) == (2.0, 2.0, 2.0)
+    assert all(np.isnan(stats.t_interval([])))
+    with pytest.raises(ValueError, match="level"):
+        stats.t_interval([1.0, 2.0], level=95)
+
+
+def test_bca_is_scipys_bca_and_covers_the_normal_interval():
+    from scipy.stats import bootstrap
+
+    x = np.random.default_rng(4).normal(10.0, 2.0, 200)
+    est, lo, hi = stats.bootstrap_ci(x, method="BCa", n_boot=2000)
+    ref = bootstrap((x,), np.mean, n_resamples=2000, method="BCa", random_state=np.random.default_rng(stats.BOOT_SEED))
+    assert (lo, hi) == pytest.approx((ref.confidence_interval.low, ref.confidence_interval.high), rel=1e-12)
+    half = 1.959964 * x.std(ddof=1) / np.sqrt(x.size)
+    assert lo == pytest.approx(x.mean() - half, abs=0.15 * half) and hi == pytest.approx(x.mean() + half, abs=0.15 * half)
+    with pytest.raises(ValueError, match="method"):
+        stats.bootstrap_ci(x, method="studentized")
+
+
 def test_paired_differences_pair_by_seed():
     a = [{"train_seed": s, "eval_seed": e, "v": 10.0 * s + e} for s in (0, 1) for e in (5, 6)]
     b = [{"train_seed": -1, "eval_seed": e, "v": float(e)} for e in (5, 6)]

@@ -28,7 +28,7 @@ finished (an unfinished one is trained again from scratch), every episode one
 slope) and checkpoint choices are files too. A rerun does only what is missing, then rewrites the
 results from the stored episodes: ``<results-dir>/selfish_experiment.csv`` (one row per condition ×
 training seed × test seed), ``selfish_experiment.md`` (means with 95 % percentile-bootstrap intervals
-over training seeds, paired differences, invasion tests), figures ``selfish_experiment_*.png`` and the
+over training seeds with Student's t-intervals beside them, paired differences, invasion tests), figures ``selfish_experiment_*.png`` and the
 chosen models with their configs under ``selfish_experiment_models/``.
 
 Layout: :mod:`~agents.experiment.config` (conditions, defaults, seed splits), :mod:`~agents.experiment.episodes`

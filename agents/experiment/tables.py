@@ -16,7 +16,7 @@ from agents.evaluate import write_csv
 from agents.experiment.config import CSV_COLUMNS, DYNAMICS_COLUMNS, resampling_unit
 from agents.experiment.plots import plot_learning_curves, plot_outcomes, plot_snapshots
 from agents.experiment.tasks import atomic_write
-from agents.stats import BOOT_SEED, N_BOOT, bootstrap_ci, paired_differences, unit_means
+from agents.stats import BOOT_SEED, N_BOOT, bootstrap_ci, paired_differences, t_interval, unit_means
 
 # ------------------------------------------------------------------ results
 SUMMARY_METRICS = [("heat_loss_w", "heat loss per bird (W)", "{:.3f}"), ("tnz_fraction", "time in TNZ", "{:.3f}"),
@@ -47,10 +47,12 @@ COMPARISONS = [
 
 
 def ci_cell(vals: dict[Any, float], fmt: str) -> str:
+    """``mean [bootstrap interval] (t: [t-interval])`` of the per-unit values."""
     est, lo, hi = bootstrap_ci(list(vals.values()))
     if not math.isfinite(est):
         return "n/a"
-    return f"{fmt.format(est)} [{fmt.format(lo)}, {fmt.format(hi)}]"
+    _, tlo, thi = t_interval(list(vals.values()))
+    return f"{fmt.format(est)} [{fmt.format(lo)}, {fmt.format(hi)}] (t: [{fmt.format(tlo)}, {fmt.format(thi)}])"
 
 
 def summary_table(rows: list[dict[str, Any]], conditions: list[str]) -> str:
@@ -147,7 +149,9 @@ def write_results(p: Any, rows: list[dict[str, Any]], sels: dict) -> None:
         f"test starts {cfg['test_seeds']}; training timesteps shared {cfg['train']['shared']['timesteps']}, "
         f"focal {cfg['train']['focal']['timesteps']}; normalisation `{cfg['train']['obs_norm']}`.",
         f"Cells: mean over units of the per-unit mean over test starts, [95 % percentile bootstrap interval, "
-        f"{N_BOOT} resamples, RNG seed {BOOT_SEED}]; units are training seeds (trained conditions) or test starts. "
+        f"{N_BOOT} resamples, RNG seed {BOOT_SEED}] (t: [95 % Student's t-interval of the mean]; with 5 units the "
+        f"percentile bootstrap covers less than its nominal 95 %); units are training seeds (trained conditions) "
+        f"or test starts. "
         f"Last window: the last {cfg['last_window_s']:g} s of each episode.",
         "",
         "## Speed matching", "", *(speed_lines or ["- (no speed-matched condition run)"]), "",
