@@ -348,35 +348,48 @@ class Simulation:
         return energy, dist
 
     def _step(self, drive: np.ndarray) -> None:
-        """One coupling step with a validated (N, 2) drive."""
-        sc = self.scene
-        p, b, nm = sc.penguins, sc.behaviour, sc.numerics
-        dt = nm.coupling_dt
-        # heat into the air, then advance the temperature (every heat_every coupling steps, multi-rate)
-        k = nm.heat_every
+        """One coupling step with a validated (N, 2) drive, in the model's order (docs/model.md, "Coupling and
+        time stepping"): the heat lost enters the air, the bodies move, the wind sees the new obstacles, the
+        birds' exposure is sampled, and the step is recorded if due."""
+        dt = self.scene.numerics.coupling_dt
+        self._heat_phase(dt)
+        self._body_phase(drive, dt)
+        self._wind_phase(dt)
+        self._update_exposure()
+        if self._recording is not None and self.time >= self._recording.next_time - 1e-9:
+            self._record_now()
+
+    def _heat_phase(self, dt: float) -> None:
+        """The heat the birds lose this step into the air, and the air temperature advanced (every ``heat_every``
+        coupling steps, multi-rate: the heat of those steps enters at once, at the positions now, as its mean
+        power; energy exact)."""
+        k = self.scene.numerics.heat_every
         power: np.ndarray | None = self.heat_loss  # k = 1: this step's heat as is (no round trip through J)
-        if k > 1:  # the heat of the last k steps enters at once, at the positions now, as its mean power
+        if k > 1:
             self._heat_pending += self.heat_loss * dt
             self._heat_count += 1
             power = self._heat_pending / (k * dt) if self._heat_count == k else None
         if power is not None:
-            deposit_heat(self.grid, self.positions, power, p.heat_deposition_radius, out=self._source)
+            deposit_heat(self.grid, self.positions, power, self.scene.penguins.heat_deposition_radius, out=self._source)
             u, v = self.wind_faces()
             self.heat.advance(k * dt, u, v, self._source)
             self._heat_pending[...] = 0.0
             self._heat_count = 0
         self.last_step_energy = self.heat_loss * dt
         self.energy_lost += self.last_step_energy
-        # bodies
+
+    def _body_phase(self, drive: np.ndarray, dt: float) -> None:
+        """The bodies moved by the drive (and the SPH pressure, if on) over ``body_dt`` sub-steps: contact force,
+        semi-implicit step, hard core, walls as a constraint of the projection, in one compiled call
+        (huddle_env.colony.bodies; the arrays are the simulation's own: float64, (N, 2), C-contiguous; the drive
+        was validated, the positions checked finite after every step); the clock advances."""
+        b, nm = self.scene.behaviour, self.scene.numerics
         acc_drive = b.max_drive * drive
         if b.sph_pressure_stiffness > 0.0:
             acc_drive = acc_drive + sph.pressure_acceleration(
                 self.positions, h=b.smoothing_length, stiffness=b.sph_pressure_stiffness,
                 rest_density=b.sph_rest_density)
         n_sub = max(1, int(math.ceil(dt / nm.body_dt - 1e-9)))
-        # n_sub body sub-steps (contact force, semi-implicit step, hard core, walls as a constraint of the
-        # projection) in one compiled call: huddle_env.colony.bodies (the arrays are the simulation's own: float64,
-        # (N, 2), C-contiguous; the drive was validated, the positions checked finite after every step)
         self.positions, self.velocities, walked = self._bodies.advance_checked(
             self.positions, self.velocities, np.ascontiguousarray(acc_drive, dtype=np.float64), dt / n_sub, n_sub)
         check_finite("penguin positions", self.positions, self.time + dt)
@@ -384,16 +397,17 @@ class Simulation:
         self.distance_walked += walked
         self.time += dt
         self.n_steps += 1
-        # wind refresh with the new obstacle mask
-        solid_fraction(self.grid, self.positions, p.body_radius, out=self._chi, ramp_width=self._ramp_width)
+
+    def _wind_phase(self, dt: float) -> None:
+        """The obstacle mask rebuilt from the bodies, and the wind re-solved or refreshed round it when due; an
+        instability is reported on the simulation's clock."""
+        solid_fraction(self.grid, self.positions, self.scene.penguins.body_radius, out=self._chi,
+                       ramp_width=self._ramp_width)
         if self.wind is not None:
             try:
                 self._wind_after_step(dt)
             except NumericalInstabilityError as err:  # on the wind solver's clock: name the simulation's
                 raise err.at(self.time) from err
-        self._update_exposure()
-        if self._recording is not None and self.time >= self._recording.next_time - 1e-9:
-            self._record_now()
 
     def _wind_after_step(self, dt: float) -> None:
         """The wind's part of a coupling step (:meth:`_step`): re-solved with the new mask every step
