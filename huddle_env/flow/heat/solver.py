@@ -8,7 +8,8 @@ from collections.abc import Mapping
 import numpy as np
 
 from huddle_env.errors import NumericalInstabilityError, check_finite
-from huddle_env.flow.boundaries import Boundary, Inflow, validate_boundaries
+from huddle_env.flow.boundaries import Boundary, Inflow, Periodic, validate_boundaries
+from huddle_env.flow.fringe import Fringe
 from huddle_env.flow.grid import Grid
 from huddle_env.flow.heat.codes import (
     ADVECTION_SCHEMES,
@@ -46,6 +47,10 @@ class HeatSolver:
         ``"implicit"``, which is stable for any step.
     :param implicit_tolerance: ``"implicit"`` only: Gauss–Seidel stops when a round changes no
         cell by more than this, K.
+    :param fringe: a :class:`~huddle_env.flow.fringe.Fringe` band whose rate λ(x) relaxes the air to the
+        ambient (open ice: every side periodic); inside the implicit solve (a λΔt on the diagonal) with
+        ``"implicit"``, an implicit relaxation after each step with the explicit schemes. The heat it removes
+        is the budget's ``fringe_sink``. None (default): no band.
     """
 
     def __init__(self, grid: Grid, boundaries: Mapping[str, Boundary] | None = None, *,
@@ -58,7 +63,8 @@ class HeatSolver:
                  advection: str = _scene_default("heat_advection"),
                  limiter: str = DEFAULT_LIMITER,
                  cfl: float = _scene_default("heat_cfl"),
-                 implicit_tolerance: float = _scene_default("heat_tolerance")) -> None:
+                 implicit_tolerance: float = _scene_default("heat_tolerance"),
+                 fringe: Fringe | None = None) -> None:
         if not isinstance(grid, Grid):
             raise ValueError(f"grid must be a huddle_env.flow.grid.Grid; got {type(grid).__name__}")
         self.grid = grid
@@ -88,6 +94,16 @@ class HeatSolver:
         self.cfl = c
         self.implicit_tolerance = positive_finite("implicit_tolerance", implicit_tolerance)
         self.implicit_rounds = 0  # Gauss–Seidel rounds of the last implicit step
+        if fringe is not None and not isinstance(fringe, Fringe):
+            raise ValueError(f"fringe must be a huddle_env.flow.fringe.Fringe or None; got {fringe!r}")
+        if fringe is not None and not all(isinstance(b, Periodic) for b in self.boundaries.values()):
+            raise ValueError("fringe: a fringe band needs every side Periodic (open ice); got boundaries "
+                             f"{ {k: type(b).__name__ for k, b in self.boundaries.items()} }")
+        self.fringe = fringe
+        if fringe is not None:
+            rate = fringe.rate(grid.x_centres)
+            self._fringe_columns = np.flatnonzero(rate > 0.0)
+            self._fringe_rate = rate[self._fringe_columns][:, None]  # 1/s, per fringe column
 
         sides = ("west", "east", "south", "north")
         self._bcs = np.array([boundary_code(self.boundaries[s]) for s in sides], dtype=np.int64)
@@ -135,18 +151,20 @@ class HeatSolver:
     @property
     def budget(self) -> dict[str, float]:
         """Heat budget since the last reset, J: released, stored_change, boundary_outflow,
-        vertical_loss, residual (= released − stored_change − boundary_outflow − vertical_loss)."""
+        vertical_loss, fringe_sink (the heat the fringe band removed; 0 without one), residual
+        (= released − stored_change − boundary_outflow − vertical_loss − fringe_sink)."""
         stored = self.heat_content() - self._content0
-        residual = self._released - stored - self._outflow - self._vertical
+        residual = self._released - stored - self._outflow - self._vertical - self._fringe_sink
         return {"released": self._released, "stored_change": stored,
                 "boundary_outflow": self._outflow, "vertical_loss": self._vertical,
-                "residual": residual}
+                "fringe_sink": self._fringe_sink, "residual": residual}
 
     def state_dict(self) -> tuple[dict, dict[str, np.ndarray]]:
         """What evolves, as (JSON scalars, arrays): the clock, the heat budget's terms, the subnormal floor's
         state, the last implicit step's rounds, and the temperature field."""
         scalars = {"time": float(self.time), "released": float(self._released), "outflow": float(self._outflow),
-                   "vertical": float(self._vertical), "content0": float(self._content0),
+                   "vertical": float(self._vertical), "fringe": float(self._fringe_sink),
+                   "content0": float(self._content0),
                    "floor": float(self._floor), "floor_active": bool(self._floor_active),
                    "implicit_rounds": int(self.implicit_rounds)}
         return scalars, {"temperature": self._T}
@@ -156,6 +174,7 @@ class HeatSolver:
         self._T[...] = arrays["temperature"]
         self.time, self._released = scalars["time"], scalars["released"]
         self._outflow, self._vertical = scalars["outflow"], scalars["vertical"]
+        self._fringe_sink = scalars["fringe"]
         self._content0, self._floor, self._floor_active = scalars["content0"], scalars["floor"], scalars["floor_active"]
         self.implicit_rounds = scalars["implicit_rounds"]
 
@@ -174,6 +193,7 @@ class HeatSolver:
         self._released = 0.0
         self._outflow = 0.0
         self._vertical = 0.0
+        self._fringe_sink = 0.0
         self._content0 = self.heat_content()
         # physical floor: with heat sources only, no cell can get colder than the coldest of the
         # initial field, the ambient and the inflow air (a maximum-principle bound)
@@ -325,6 +345,12 @@ class HeatSolver:
             lost, excess, src = combine(T, T1, fx, fy, s, self._source_factor, dt, dx, 0.5, 0.5,
                                          decay, amb, T)
             boundary = 0.5 * (out1 + out2)
+        if self.fringe is not None:  # open ice: the band's implicit relaxation to the ambient, split
+            cols = self._fringe_columns
+            theta = T[cols] - amb
+            removed = theta * (self._fringe_rate * dt / (1.0 + self._fringe_rate * dt))
+            T[cols] -= removed
+            self._fringe_sink += self.energy_per_kelvin * float(removed.sum())
         self._finish_step(dt, excess, src, boundary, lost)
 
     def _finish_step(self, dt: float, excess: float, src: float, boundary: float, lost: float) -> None:
@@ -360,6 +386,9 @@ class HeatSolver:
         th_bc = self._t_bcs - amb
         implicit_coefficients(u, v, self.diffusivity, dx, dt, decay, self._bcs, th_bc, c[0], c[1], c[2], c[3],
                                c[4], c[5])
+        if self.fringe is not None:  # open ice: λΔt θ on the diagonal (the band relaxes θ to 0 implicitly)
+            cols = self._fringe_columns
+            c[0][cols] = 1.0 / (1.0 / c[0][cols] + self._fringe_rate * dt)
         th, rhs = self._theta, self._rhs
         np.subtract(T, amb, out=th)
         np.multiply(s, dt * self._source_factor, out=rhs)
@@ -371,6 +400,11 @@ class HeatSolver:
         face_fluxes(T1, u, v, amb, self.diffusivity, dx, 0, 0.0, self._bcs, self._t_bcs, fx, fy)
         boundary = boundary_outflow(fx, fy, per_x, per_y)
         lost, excess, src = combine(T, T, fx, fy, s, self._source_factor, dt, dx, 0.0, 1.0, decay, amb, T)
+        if self.fringe is not None:  # the band's sink λΔt θ* (after the decay, as the solve has it: T − T_a = θ*)
+            cols = self._fringe_columns
+            removed = (decay * dt) * self._fringe_rate * th[cols]
+            T[cols] -= removed
+            self._fringe_sink += self.energy_per_kelvin * float(removed.sum())
         self._finish_step(dt, excess, src, boundary, lost)
 
     # ------------------------------------------------------------------ sampling

@@ -9,6 +9,7 @@ import numpy as np
 
 from huddle_env.errors import NumericalInstabilityError, check_finite
 from huddle_env.flow.boundaries import SIDES, Inflow, Wall, validate_boundaries
+from huddle_env.flow.fringe import Fringe, relax_faces
 from huddle_env.flow.grid import Grid
 from huddle_env.flow.pressure import PoissonSolver, axis_kind
 from huddle_env.flow.wind.advection import predictor_limited
@@ -27,6 +28,7 @@ from huddle_env.flow.wind.ghosts import (
 from huddle_env.flow.wind.projection import (
     divergence,
     finish_pass,
+    hybrid_fringe_to_rhs,
     hybrid_to_rhs,
     penalise,
     penalise_divergence,
@@ -116,6 +118,8 @@ class WindSolver:
         (van Kan); False: classical Chorin (the projection supplies the whole
         pressure each step), kept for comparison — it leaks ~dt·∇p/ρ through
         the solid (benchmarks/results/wind_convergence.md, leak table).
+    :param fringe: a :class:`~huddle_env.flow.fringe.Fringe` band returning the wind to its far field
+        (open ice: every side periodic, no inflow); None (default): no band.
     """
 
     def __init__(self, shape: tuple[int, int], spacing: float, viscosity: float, density: float = 1.0,
@@ -123,7 +127,7 @@ class WindSolver:
                  penalty_time: float = DEFAULT_PENALTY_TIME,
                  projection_iterations: int = DEFAULT_PROJECTION_ITERATIONS, cfl: float = DEFAULT_CFL,
                  body_force: tuple[float, float] = (0.0, 0.0), velocity=None, incremental_pressure: bool = True,
-                 advection: str = DEFAULT_ADVECTION, limiter: str = DEFAULT_LIMITER):
+                 advection: str = DEFAULT_ADVECTION, limiter: str = DEFAULT_LIMITER, fringe: Fringe | None = None):
         if isinstance(spacing, bool):
             raise ValueError(f"spacing must be a finite positive length in m; got {spacing!r}")
         spacing = _number("spacing", spacing, "a finite positive length in m", lambda x: x > 0)
@@ -189,6 +193,15 @@ class WindSolver:
                 raise ValueError(f"boundaries: net inflow {net!r} m²/s with no Outflow side; an incompressible "
                                  "flow needs the inflow balanced or an Outflow side")
         self._poisson = PoissonSolver((nx, ny), h, kinds)
+        if fringe is not None and not isinstance(fringe, Fringe):
+            raise ValueError(f"fringe must be a huddle_env.flow.fringe.Fringe or None; got {fringe!r}")
+        if fringe is not None and not (self._px and self._py):
+            raise ValueError("fringe: a fringe band needs every side Periodic (open ice); got boundaries "
+                             f"{ {s: type(b[s]).__name__ for s in SIDES} }")
+        self._fringe = fringe
+        if fringe is not None:
+            self._fringe_rate_u = np.ascontiguousarray(fringe.rate(g.x_faces))
+            self._fringe_rate_v = np.ascontiguousarray(fringe.rate(g.x_centres))
 
         self._up = np.zeros((nx + 3, ny + 2))
         self._vp = np.zeros((nx + 2, ny + 3))
@@ -366,6 +379,8 @@ class WindSolver:
                 vy = float(self._profiles["south"].mean())
             elif self._codes[3] == INFLOW:
                 vy = -float(self._profiles["north"].mean())
+            if self._fringe is not None:  # open ice: the far field
+                ux, vy = self._fringe.velocity
             u[...] = ux
             v[...] = vy
         elif callable(velocity):
@@ -441,7 +456,8 @@ class WindSolver:
         and the Poiseuille speed |f| L²/(8ν) of the longest side L. Each :meth:`step` raises
         :class:`NumericalInstabilityError` when a face exceeds it.
         """
-        key = (self._initial_speed, self._blockage, self.body_force, self.viscosity, *self._profile_max.values())
+        key = (self._initial_speed, self._blockage, self.body_force, self.viscosity, *self._profile_max.values(),
+               self.far_field)
         if key == self._bound_cache[0]:
             return self._bound_cache[1]
         bound = self._speed_bound(self._blockage)
@@ -453,7 +469,7 @@ class WindSolver:
         column (χ counted as the closed fraction of a cell): never above the scale along the narrowest
         cut, and cheap (the pressure refill's scale; the per-step check's first test)."""
         key = (self._initial_speed, self._column_blockage, self.body_force, self.viscosity,
-               *self._profile_max.values())
+               *self._profile_max.values(), self.far_field)
         if key != self._column_cache[0]:
             self._column_cache = (key, self._speed_bound(self._column_blockage))
         return self._column_cache[1] / self.SPEED_BOUND_FACTOR
@@ -463,12 +479,32 @@ class WindSolver:
         bx, by = blockage
         scale = max(self._initial_speed, float(np.abs(self._wall_speed).max()),
                     max(pr["west"], pr["east"]) * bx, max(pr["south"], pr["north"]) * by)
+        if self._fringe is not None:  # the far field forced through the obstacles' gaps
+            fu, fv = self._fringe.velocity
+            scale = max(scale, abs(fu) * bx, abs(fv) * by)
         f = float(np.hypot(*self.body_force))
         if f > 0:
             length = max(self.grid.lengths)
             scale = max(scale, math.sqrt(f * length),
                         f * length * length / (8.0 * self.viscosity) if self.viscosity > 0 else math.inf)
         return self.SPEED_BOUND_FACTOR * scale if scale > 0 else math.inf
+
+    @property
+    def fringe(self) -> Fringe | None:
+        """The fringe band (open ice), or None."""
+        return self._fringe
+
+    @property
+    def far_field(self) -> tuple[float, float] | None:
+        """The far-field wind (U∞, V∞) the fringe returns the flow to, m/s; None without a fringe."""
+        return None if self._fringe is None else self._fringe.velocity
+
+    def set_far_field(self, velocity: tuple[float, float]) -> None:
+        """Change the far-field wind (U∞, V∞), m/s, the fringe returns the flow to (open ice only)."""
+        if self._fringe is None:
+            raise ValueError("set_far_field: this wind has no fringe band (only open ice has a far field); "
+                             "change a boxed wind with set_inflow")
+        self._fringe = self._fringe.with_velocity(velocity)
 
     def set_inflow(self, side: str, profile) -> None:
         """Change the normal speed of an ``Inflow`` side between steps (a gust, a turning wind).
@@ -557,7 +593,18 @@ class WindSolver:
     def _step(self, dt: float) -> None:
         """One step of ``dt`` s, already checked against the stable step (:meth:`step`, :meth:`advance`)."""
         h = self.grid.spacing
-        if self.advection == "hybrid":  # everything up to the first Poisson solve in one compiled call
+        if self.advection == "hybrid" and self._fringe is not None:  # open ice: the fringe after the predictor
+            p = self._profiles
+            fu, fv = self._fringe.velocity
+            hybrid_fringe_to_rhs(self._up, self._vp, self._pp, self._us, self._vs, not self.incremental_pressure,
+                                 self._codes, self._wall_speed, p["west"], p["east"], p["south"], p["north"],
+                                 float(dt), self.viscosity, h, self.body_force[0], self.body_force[1], self.density,
+                                 self._ilo, self._ihi, self._jlo, self._jhi, self._px, self._py,
+                                 self._fi_u, self._fj_u, self._chi_u, self._fi_v, self._fj_v, self._chi_v,
+                                 dt / self.penalty_time, self.density / dt, self._force_u, self._force_v,
+                                 self._fringe_rate_u, self._fringe_rate_v, fu, fv, self._rhs)
+            probe = self._project(self._us, self._vs, dt, penalise=True, prepared=True)
+        elif self.advection == "hybrid":  # everything up to the first Poisson solve in one compiled call
             p = self._profiles
             hybrid_to_rhs(self._up, self._vp, self._pp, self._us, self._vs, not self.incremental_pressure,
                            self._codes, self._wall_speed, p["west"], p["east"], p["south"], p["north"],
@@ -588,6 +635,10 @@ class WindSolver:
             predictor_limited(self._u1, self._v1, self._pp, self._us, self._vs, *args, *self._far, base,
                                0.5, 0.5, *lim)
             sync_periodic(self._us, self._vs, self._px, self._py)
+            if self._fringe is not None:  # open ice: the implicit fringe step on u*
+                fu, fv = self._fringe.velocity
+                relax_faces(self._us, self._vs, self._fringe_rate_u, self._fringe_rate_v, float(dt), fu, fv)
+                sync_periodic(self._us, self._vs, self._px, self._py)
             probe = self._project(self._us, self._vs, dt, penalise=True)
         self._up, self._us = self._us, self._up
         self._vp, self._vs = self._vs, self._vp
