@@ -98,6 +98,19 @@ class _Section:
             object.__setattr__(self, f.name, _check(self.section, f, getattr(self, f.name)))
 
 
+#: the fringe band of open ice (Scene.open_ice): its length and peak rate, chosen by measurement
+FRINGE_LENGTH = 28.0
+FRINGE_LENGTH_DOC = ("open ice: length of the fringe band east of the physical field (its rate rises over 0.6 of it, "
+                     "holds, and falls over the last 0.2: huddle_env.flow.fringe); 28 m makes the paper field's grid "
+                     "512 cells long (a fast FFT length); with fringe_strength 8 /s a 2 m disc and a 200-body block in "
+                     "the open field keep the drag and the wake 5 D downstream of a long channel's within the "
+                     "verification bounds (benchmarks/results/open_ice.md, docs/model.md, Open ice)")
+FRINGE_STRENGTH = 8.0
+FRINGE_STRENGTH_DOC = ("open ice: the fringe band's peak rate λ_max, on the wind and the air alike (implicit: no step "
+                       "limit); at 2 /s the wind re-enters the field with a deficit that lowers a disc's drag (the "
+                       "pressure part of the wake, which a longer band removes only in part), 8 /s removes it "
+                       "(benchmarks/results/open_ice.md)")
+
 #: the most grid cells a scene may have (about 160 MB per float64 field; the paper scene at Δ = 0.125 m has 3.2e5)
 MAX_GRID_CELLS = 20_000_000
 
@@ -112,13 +125,26 @@ class Domain(_Section):
     grid_spacing: float = _p(0.25, "m", "numerics", "grid spacing Δ of the wind and temperature grids: the article's 0.25 m (a penguin's size), where the 2-h outcome is within its targets of Δ = 0.125 m (benchmarks/results/convergence_2h.md); 0.5 m in numerics='fast' and 'quick'", "positive")
     side_walls: str = _p("slip", "-", "assumption", "south/north boundaries: free-slip walls, no-slip walls or periodic",
                          ("slip", "noslip", "periodic"))
-    open_boundary_margin: float = _p(2.0, "m", "numerics", "the birds' centres stay at least this far from the inflow (west) and outflow (east) boundaries, where the wind is prescribed: a bird standing on the inflow blocks the prescribed flow, and with periodic sides the wind solver blew up there (|v| = 157 m/s at the inflow corner, birds at x = 0.25 m, a training episode of the selfish experiment; tests/test_simulation.py); never below the body radius", "nonneg")
+    domain_kind: str = _p("box", "-", "assumption", "box: the article's field, wind in from the west and out to the east, side walls per side_walls; open_ice: no boundary a bird can touch or shelter behind, the domain periodic both ways with a fringe band at its east end (fringe_length, fringe_strength) returning the wind to the far field and the air to ambient, the birds kept in the physical field west of it (Scene.open_ice; docs/model.md, Open ice)",
+                          ("box", "open_ice"))
+    fringe_length: float = _p(FRINGE_LENGTH, "m", "numerics", FRINGE_LENGTH_DOC, "positive")
+    fringe_strength: float = _p(FRINGE_STRENGTH, "1/s", "numerics", FRINGE_STRENGTH_DOC, "positive")
+    open_boundary_margin: float = _p(2.0, "m", "numerics", "the birds' centres stay at least this far from the inflow (west) and outflow (east) boundaries (open ice: from the fringe band's two edges and from the periodic seam across the wind, y = 0), where the wind is prescribed: a bird standing on the inflow blocks the prescribed flow, and with periodic sides the wind solver blew up there (|v| = 157 m/s at the inflow corner, birds at x = 0.25 m, a training episode of the selfish experiment; tests/test_simulation.py); never below the body radius", "nonneg")
 
     def __post_init__(self) -> None:
         super().__post_init__()
         if not self.open_boundary_margin < 0.5 * self.length_x:
             raise ValueError(f"open_boundary_margin must be < length_x / 2 = {0.5 * self.length_x} m; "
                              f"got {self.open_boundary_margin} m")
+        if self.domain_kind == "open_ice":
+            room = self.length_x - self.fringe_length - 2.0 * self.open_boundary_margin
+            if not room > 0:
+                raise ValueError(f"fringe_length = {self.fringe_length} m leaves no physical field on open ice: it must "
+                                 f"be < length_x - 2 open_boundary_margin = "
+                                 f"{self.length_x - 2.0 * self.open_boundary_margin} m")
+            if not self.open_boundary_margin < 0.5 * self.length_y:
+                raise ValueError(f"open_boundary_margin must be < length_y / 2 = {0.5 * self.length_y} m on open ice "
+                                 f"(the birds keep it from the periodic seam); got {self.open_boundary_margin} m")
         for name, length in (("length_x", self.length_x), ("length_y", self.length_y)):
             n = length / self.grid_spacing
             if abs(n - round(n)) > 1e-9 * max(1.0, n):
@@ -135,6 +161,21 @@ class Domain(_Section):
     def shape(self) -> tuple[int, int]:
         """(nx, ny) grid cells."""
         return int(round(self.length_x / self.grid_spacing)), int(round(self.length_y / self.grid_spacing))
+
+    @property
+    def physical_length(self) -> float:
+        """Length along the wind of the field the birds stand in, m: length_x, less the fringe on open ice."""
+        return self.length_x - self.fringe_length if self.domain_kind == "open_ice" else self.length_x
+
+    def body_bounds(self, body_radius: float) -> tuple[float, float, float, float]:
+        """(x0, x1, y0, y1), m: where the birds' centres may be. Box: open_boundary_margin off the inflow and
+        outflow, a body radius off the side walls; open ice: open_boundary_margin inside the physical field,
+        off the fringe band and off the seam across the wind."""
+        if self.domain_kind == "open_ice":
+            m = max(body_radius, self.open_boundary_margin)
+            return (m, self.physical_length - m, m, self.length_y - m)
+        mx = max(body_radius, self.open_boundary_margin)
+        return (mx, self.length_x - mx, body_radius, self.length_y - body_radius)
 
 
 @dataclass(frozen=True)
@@ -304,7 +345,16 @@ class Scene:
         if x0 < 0 or y0 < 0 or x1 > lx or y1 > ly:
             raise ValueError(f"placement_region {self.penguins.placement_region} must lie inside the domain [0, {lx}] x [0, {ly}] m")
         m = self.domain.open_boundary_margin
-        if x0 < m or x1 > lx - m:
+        if self.domain.domain_kind == "open_ice":
+            bx0, bx1, by0, by1 = self.domain.body_bounds(self.penguins.body_radius)
+            if x0 < bx0 or x1 > bx1 or y0 < by0 or y1 > by1:
+                raise ValueError(f"placement_region {self.penguins.placement_region} must lie within [{bx0}, {bx1}] x "
+                                 f"[{by0}, {by1}] m on open ice (the physical field, open_boundary_margin = {m} m "
+                                 f"off the fringe band and the seam)")
+            if self.penguins.placement in ("wall", "inflow"):
+                raise ValueError(f"placement: {self.penguins.placement!r} needs a wall or an inflow; open ice has "
+                                 "neither: choose 'random', 'clump' or 'line'")
+        elif x0 < m or x1 > lx - m:
             raise ValueError(f"placement_region {self.penguins.placement_region} must keep x within [{m}, {lx - m}] m "
                              f"(open_boundary_margin = {m} m from the inflow and outflow)")
 
@@ -378,8 +428,19 @@ class Scene:
         return cls(name="training").replace(**base).replace(**overrides)  # a numerics preset may set the grid
 
     @classmethod
+    def open_ice(cls, n_penguins: int = 200, **overrides: Any) -> Scene:
+        """Open ice: the paper scene's 100 m x 50 m field, birds, air and numerics with no boundary a bird can
+        touch or shelter behind: periodic both ways, a fringe band of ``fringe_length`` beyond the field's east
+        edge (length_x = 100 m + fringe_length) returns the wind to the far field and the air to ambient, so
+        the wind that reaches the field is the uniform west wind at ``wind_speed`` and the ambient air.
+        ``length_x`` named in the overrides is the whole periodic domain (field + fringe)."""
+        fringe = overrides.get("fringe_length", default("fringe_length"))
+        base = {"domain_kind": "open_ice", "length_x": 100.0 + fringe, "n_penguins": n_penguins}
+        return cls(name="open_ice").replace(**{**base, **overrides})
+
+    @classmethod
     def preset(cls, name: str, **overrides: Any) -> Scene:
-        presets = {"paper": cls.paper, "training": cls.training}
+        presets = {"paper": cls.paper, "training": cls.training, "open_ice": cls.open_ice}
         if name not in presets:
             raise ValueError(f"scene: unknown preset {name!r}; choose one of {tuple(presets)}")
         return presets[name](**overrides)

@@ -152,6 +152,9 @@ def initial_positions(scene: Scene, rng: np.random.Generator) -> np.ndarray:
     pts = pts + 1e-3 * (rng.random(pts.shape) - 0.5)
     lo = np.array([r, r])
     hi = np.array([d.length_x - r, d.length_y - r])
+    if d.domain_kind == "open_ice":  # the physical field, off the fringe band and the seam
+        x0b, x1b, y0b, y1b = d.body_bounds(r)
+        lo, hi = np.array([x0b, y0b]), np.array([x1b, y1b])
     if np.any(pts < lo - 1e-9) or np.any(pts > hi + 1e-9):
         raise ValueError(
             f"placement {p.placement!r}: {n} penguins do not fit inside the {d.length_x} m x {d.length_y} m domain")
@@ -166,9 +169,9 @@ def check_positions(scene: Scene, x: np.ndarray, name: str = "positions") -> np.
         raise ValueError(f"{name} must have shape ({p.n_penguins}, 2) (m); got {x.shape}")
     if not np.all(np.isfinite(x)):
         raise ValueError(f"{name} must be finite (m)")
-    r = p.body_radius
-    mx = max(r, d.open_boundary_margin)
-    if x[:, 0].min() < mx or x[:, 0].max() > d.length_x - mx or x[:, 1].min() < r or x[:, 1].max() > d.length_y - r:
-        raise ValueError(f"{name} must keep every body inside the domain and off its open boundaries: centres "
-                         f"within [{mx}, {d.length_x - mx}] x [{r}, {d.length_y - r}] m")
+    x0, x1, y0, y1 = d.body_bounds(p.body_radius)
+    if x[:, 0].min() < x0 or x[:, 0].max() > x1 or x[:, 1].min() < y0 or x[:, 1].max() > y1:
+        where = "the physical field, off the fringe band and the seam" if d.domain_kind == "open_ice" else \
+            "the domain and off its open boundaries"
+        raise ValueError(f"{name} must keep every body inside {where}: centres within [{x0}, {x1}] x [{y0}, {y1}] m")
     return x

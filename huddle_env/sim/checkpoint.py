@@ -63,7 +63,7 @@ _PREFIX = {"simulation": "", "heat": "heat_", "wind": "wind_", "bodies": ""}
 _SIM_KEYS = {"time": "float>=0", "n_steps": "int>=0", "wind_refreshes": "int>=0",
              "wind_refreshes_skipped": "int>=0", "inflow_speed": "float>=0", "inflow_changed": "bool",
              "heat_count": "int>=0", "next_refresh": "?float"}
-_HEAT_KEYS = {"time": "float>=0", "released": "float", "outflow": "float", "vertical": "float",
+_HEAT_KEYS = {"time": "float>=0", "released": "float", "outflow": "float", "vertical": "float", "fringe": "float",
               "content0": "float", "floor": "float", "floor_active": "bool", "implicit_rounds": "int>=0"}
 _WIND_KEYS = {"time": "float>=0", "last_dt": "?float>=0", "umax": "float>=0", "vmax": "float>=0",
               "initial_speed": "float>=0"}

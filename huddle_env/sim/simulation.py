@@ -38,6 +38,7 @@ from huddle_env.colony.relocation import relocation_directions
 from huddle_env.coupling import ramp_width_for_reach, ring_offset_cells, ring_offsets, ring_wind, solid_fraction
 from huddle_env.errors import NumericalInstabilityError, check_finite
 from huddle_env.flow.boundaries import Inflow, Outflow, Periodic, Wall
+from huddle_env.flow.fringe import Fringe
 from huddle_env.flow.grid import Grid
 from huddle_env.flow.heat import HeatSolver, deposit_heat
 from huddle_env.scene import NUMERICS_PRESETS, Scene
@@ -51,10 +52,24 @@ REFERENCE_NUMERICS: dict[str, Any] = dict(NUMERICS_PRESETS["reference"])
 
 
 def boundaries_for(scene: Scene) -> dict:
-    """The boundary specs of a scene: wind in from the west, out to the east, side walls per ``side_walls``."""
+    """The boundary specs of a scene: wind in from the west, out to the east, side walls per ``side_walls``;
+    on open ice every side periodic (the fringe band, :func:`fringe_for`, drives the wind)."""
+    if scene.domain.domain_kind == "open_ice":
+        return {side: Periodic() for side in ("west", "east", "south", "north")}
     side = {"slip": Wall(slip=True), "noslip": Wall(), "periodic": Periodic()}[scene.domain.side_walls]
     return {"west": Inflow(scene.air.wind_speed, temperature=scene.air.air_temperature),
             "east": Outflow(), "south": side, "north": side}
+
+
+def fringe_for(scene: Scene, wind_speed: float | None = None) -> Fringe | None:
+    """The fringe band of an open-ice scene (None for the box): ``fringe_length`` at the domain's east end, peak
+    rate ``fringe_strength``, far field the west wind at ``wind_speed`` (default the scene's)."""
+    d = scene.domain
+    if d.domain_kind != "open_ice":
+        return None
+    speed = scene.air.wind_speed if wind_speed is None else wind_speed
+    return Fringe(start=d.length_x - d.fringe_length, length=d.fringe_length, strength=d.fringe_strength,
+                  velocity=(float(speed), 0.0))
 
 
 class Simulation:
@@ -140,21 +155,21 @@ class Simulation:
             raise ValueError(f"body_dt = {nm.body_dt} s exceeds the stable body step {limit:.4g} s "
                              f"(contact_stiffness = {b.contact_stiffness} 1/s², damping_time = {b.damping_time} s)")
         self._boundaries = boundaries_for(scene)
+        self._fringe = fringe_for(scene)
         self._chi = np.zeros(self.grid.shape)  # solid fraction of the bodies now (solid_fraction fills it)
         self._ramp_width = ramp_width_for_reach(p.solid_reach, self.grid.spacing)  # m, the χ ramp (solid_reach)
-        r = p.body_radius
-        mx = max(r, d.open_boundary_margin)  # centres kept off the inflow and outflow
         self._bodies = BodyIntegrator(  # the body sub-steps in one compiled call (Verlet list inside)
             hard_core_distance=b.hard_core_distance, contact_distance=b.contact_distance,
             stiffness=b.contact_stiffness, max_speed=b.max_speed, damping_time=b.damping_time,
-            bounds=(mx, d.length_x - mx, r, d.length_y - r), skin=nm.neighbour_skin)
+            bounds=d.body_bounds(p.body_radius), skin=nm.neighbour_skin)
         self._zero_u = np.zeros((self.grid.nx + 1, self.grid.ny))
         self._zero_v = np.zeros((self.grid.nx, self.grid.ny + 1))
         self.heat = HeatSolver(self.grid, self._boundaries, diffusivity=a.eddy_diffusivity,
                                ambient=a.air_temperature, layer_height=a.layer_height,
                                air_density=a.air_density, air_heat_capacity=a.air_heat_capacity,
                                vertical_exchange_time=a.vertical_exchange_time,
-                               advection=nm.heat_advection, cfl=nm.heat_cfl, implicit_tolerance=nm.heat_tolerance)
+                               advection=nm.heat_advection, cfl=nm.heat_cfl, implicit_tolerance=nm.heat_tolerance,
+                               fringe=self._fringe)
         self._source = np.zeros(self.grid.shape)
         self._ring = ring_offsets(p.body_radius, self.grid.spacing,
                                   offset_cells=ring_offset_cells(p.exposure_offset, self.grid.spacing))
@@ -167,7 +182,7 @@ class Simulation:
         return WindSolver(shape=self.grid.shape, spacing=self.grid.spacing, viscosity=a.eddy_viscosity,
                           density=a.air_density, boundaries=self._boundaries, solid=solid,
                           projection_iterations=nm.projection_iterations, cfl=nm.wind_cfl,
-                          advection=nm.wind_advection)
+                          advection=nm.wind_advection, fringe=self._fringe)
 
     # ----------------------------------------------------------------- state
     @property
@@ -443,6 +458,13 @@ class Simulation:
         """Builds of the Verlet neighbour list so far (``neighbour_skin`` > 0; with 0, a search every sub-step)."""
         return self._bodies.neighbour_builds
 
+    def _set_wind(self, wind, speed: float) -> None:
+        """The wind's speed from now on: the west inflow (box) or the far field of the fringe (open ice)."""
+        if self._fringe is not None:
+            wind.set_far_field((speed, 0.0))
+        else:
+            wind.set_inflow("west", speed)
+
     def set_wind_speed(self, speed: float) -> None:
         """Change the inflow wind speed from now on (a gust hook): the west inflow blows at ``speed`` m/s.
 
@@ -464,7 +486,7 @@ class Simulation:
                              "solver; build the scene with wind_speed > 0 to vary the wind")
         if float(speed) == self.inflow_speed:
             return
-        self.wind.set_inflow("west", float(speed))
+        self._set_wind(self.wind, float(speed))
         self.inflow_speed = float(speed)
         self._inflow_changed = True
 
@@ -557,7 +579,7 @@ class Simulation:
             try:
                 wind = sim._make_wind(wind_arrays["chi"])  # the mask the wind last saw (validated in [0, 1] there)
                 if sim.inflow_speed != scene.air.wind_speed:  # set_wind_speed since the start
-                    wind.set_inflow("west", sim.inflow_speed)
+                    sim._set_wind(wind, sim.inflow_speed)
             except ValueError as err:
                 raise ValueError(f"wind: {err}") from None
             wind.load_state_dict(wind_scalars, wind_arrays)
