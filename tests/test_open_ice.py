@@ -6,10 +6,16 @@
   (small, steady version of benchmarks/open_ice.py): drag within 3 %, wake deficit 5 D downstream within 5 %;
 - the heat budget closes with the fringe's sink, both temperature schemes; the air leaving the band is ambient;
 - Scene.open_ice: the birds' bounds, placement errors, a short run with no bird in the fringe, the far field
-  changed by set_wind_speed, and a checkpoint that resumes bit for bit.
+  changed by set_wind_speed, and a checkpoint that resumes bit for bit (and a box checkpoint written before
+  the heat state had the fringe's sink still loads).
 """
 
 from __future__ import annotations
+
+import hashlib
+import io
+import json
+import zipfile
 
 import numpy as np
 import pytest
@@ -19,6 +25,7 @@ from huddle_env.flow.boundaries import Inflow, Outflow, Periodic
 from huddle_env.flow.fringe import Fringe, smooth_step
 from huddle_env.flow.heat.solver import HeatSolver
 from huddle_env.flow.wind import WindSolver
+from huddle_env.sim import checkpoint
 
 PERIODIC = {s: Periodic() for s in ("west", "east", "south", "north")}
 
@@ -174,3 +181,25 @@ def test_open_ice_checkpoint_resumes_bit_for_bit(tmp_path):
     assert np.array_equal(sim.heat.temperature, back.heat.temperature)
     assert np.array_equal(sim.wind.u, back.wind.u)
     assert sim.heat.budget == back.heat.budget
+
+
+def test_a_box_checkpoint_without_the_fringe_sink_still_loads(tmp_path):
+    """A box checkpoint whose heat state has no fringe sink (as written before open ice) loads, with 0."""
+    sim = Simulation(Scene.training(n_penguins=4, numerics="fast"), seed=0)
+    sim.run(until=10.0)
+    meta, arrays = checkpoint._state(sim)
+    del meta["heat"]["fringe"]  # the heat state as it was before open ice
+    buf = io.BytesIO()
+    with zipfile.ZipFile(buf, "w") as zf:
+        zf.writestr("state.json", json.dumps(meta))
+        for name, arr in arrays.items():
+            member = io.BytesIO()
+            np.save(member, np.asarray(arr), allow_pickle=False)
+            zf.writestr(name + ".npy", member.getvalue())
+    payload = buf.getvalue()
+    data = (checkpoint.CHECKPOINT_MAGIC + bytes([checkpoint.CHECKPOINT_VERSION]) + len(payload).to_bytes(8, "little")
+            + hashlib.sha256(payload).digest() + payload)
+    (tmp_path / "old.ck").write_bytes(data)
+    back = Simulation.load(tmp_path / "old.ck")
+    assert back.heat.budget["fringe_sink"] == 0.0
+    assert np.array_equal(back.positions, sim.positions)

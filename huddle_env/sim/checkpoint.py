@@ -287,6 +287,9 @@ def _parse_json(raw: bytes) -> dict[str, Any]:
         raise
     except (UnicodeDecodeError, ValueError, RecursionError) as err:
         raise CheckpointError(f"state.json is not JSON ({type(err).__name__}: {err})") from None
+    heat = meta.get("heat") if isinstance(meta, dict) else None
+    if isinstance(heat, dict) and "fringe" not in heat and meta.get("scene", {}).get("domain_kind", "box") == "box":
+        heat["fringe"] = 0.0  # written before the heat state had the fringe band's sink: a box has none
     _check_object(meta, _TOP_KEYS, "state.json")
     if meta["format"] != FORMAT or meta["version"] != CHECKPOINT_VERSION:
         raise CheckpointError(f"state.json declares format {meta['format']!r} version {meta['version']!r}; "
