@@ -34,7 +34,7 @@ def test_solution_satisfies_the_discrete_equation(kx, ky):
     singular = kx in ("NN", "P") and ky in ("NN", "P")
     if singular:
         rhs -= rhs.mean()  # compatible data
-    methods = ["transform"] + (["lines"] if "P" not in (kx, ky) else [])
+    methods = ["transform"] + (["lines"] if "P" not in (kx, ky) else []) + (["cyclic"] if kx == ky == "P" else [])
     sols = []
     for method in methods:
         solver = PoissonSolver(shape, h, (kx, ky), method=method)
@@ -57,6 +57,17 @@ def test_auto_picks_lines_unless_an_axis_is_periodic_and_lines_refuses_periodic(
         PoissonSolver((8, 6), 1.0, ("ND", "P"), method="lines")
     with pytest.raises(ValueError, match="method"):
         PoissonSolver((8, 6), 1.0, ("ND", "NN"), method="fft")
+
+
+def test_auto_picks_cyclic_lines_when_both_axes_are_periodic():
+    assert PoissonSolver((8, 6), 1.0, ("P", "P")).method == "cyclic"
+    with pytest.raises(ValueError, match="method 'cyclic' needs both axes periodic"):
+        PoissonSolver((8, 6), 1.0, ("P", "NN"), method="cyclic")
+    solver = pickle.loads(pickle.dumps(PoissonSolver((16, 10), 0.5, ("P", "P"))))
+    rhs = np.random.default_rng(3).normal(size=(16, 10))
+    rhs -= rhs.mean()
+    phi = solver.solve(rhs.copy())
+    assert np.max(np.abs(apply_laplacian(phi, 0.5, ("P", "P")) - rhs)) < 1e-12 * np.max(np.abs(rhs))
 
 
 @pytest.mark.parametrize("ky", ["NN", "DD", "ND", "DN"])

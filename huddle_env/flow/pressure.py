@@ -141,8 +141,9 @@ class PoissonSolver:
         (first letter: low end, i.e. west or south).
     :param workers: threads scipy.fft may use (default 1: at 200 x 100 two threads measured slower).
     :param method: ``"lines"`` (transform along y, a tridiagonal solve along x per mode: half the
-        transforms; x and y not periodic), ``"transform"`` (one transform per axis) or ``"auto"``
-        (lines where allowed). Both are exact to round-off.
+        transforms; x and y not periodic), ``"cyclic"`` (both axes periodic: a real FFT along y, a cyclic
+        tridiagonal solve along x per mode by Sherman–Morrison), ``"transform"`` (one transform per axis)
+        or ``"auto"`` (lines where allowed, cyclic with both axes periodic). All are exact to round-off.
     """
 
     def __init__(self, shape: tuple[int, int], spacing: float, kinds: tuple[str, str], workers: int | None = None,
@@ -156,12 +157,18 @@ class PoissonSolver:
         if workers is None:
             workers = 1
         self.workers = int(workers)
-        if method not in ("auto", "lines", "transform"):
-            raise ValueError(f"method must be 'auto', 'lines' or 'transform'; got {method!r}")
+        if method not in ("auto", "lines", "cyclic", "transform"):
+            raise ValueError(f"method must be 'auto', 'lines', 'cyclic' or 'transform'; got {method!r}")
         lines_ok = "P" not in self.kinds and self.shape[0] >= 2
         if method == "lines" and not lines_ok:
             raise ValueError(f"method 'lines' needs non-periodic axes and nx >= 2; got kinds {self.kinds}, shape {self.shape}")
-        self.method = "lines" if (method == "lines" or (method == "auto" and lines_ok)) else "transform"
+        cyclic_ok = self.kinds == ("P", "P") and self.shape[0] >= 3
+        if method == "cyclic" and not cyclic_ok:
+            raise ValueError(f"method 'cyclic' needs both axes periodic and nx >= 3; got kinds {self.kinds}, shape {self.shape}")
+        if method == "cyclic" or (method == "auto" and cyclic_ok):
+            self.method = "cyclic"
+        else:
+            self.method = "lines" if (method == "lines" or (method == "auto" and lines_ok)) else "transform"
         self.periodic_axes = tuple(a for a in (0, 1) if self.kinds[a] == "P")
         self.real_axes = tuple(a for a in (0, 1) if self.kinds[a] != "P")
         # Eigenvalues of -L in transform space, in the layout the forward transform produces.
@@ -188,6 +195,47 @@ class PoissonSolver:
             self._factor_lines(lam[1])
             name, typ, _ = _KINDS[self.kinds[1]]
             self._line_transforms = _LineTransforms(name, typ, self.workers)
+        elif self.method == "cyclic":
+            self._factor_cyclic(lam[1])
+
+    def _factor_cyclic(self, lam_y: np.ndarray) -> None:
+        """Factors of the cyclic lines solve: for every y mode m (a real and an imaginary column each) the
+        periodic x operator Δ² L_x − Δ² λ_m (diagonal d = −2 − Δ² λ_m, off-diagonals and corners 1), by
+        Sherman–Morrison (Numerical Recipes' cyclic): a tridiagonal T with the diagonal d − γ at the first row
+        and d − 1/γ at the last (γ = −d), z = T⁻¹ (γ, 0, …, 0, 1), and x = y − z (y₀ + y_{n−1}/γ)/(1 + z₀ +
+        z_{n−1}/γ). The m = 0 line is singular (the constant): φ₀ is pinned to 0 (a Dirichlet line, z = 0),
+        then its mean removed, the zero-mean solution of the transform method."""
+        nx = self.shape[0]
+        h2 = self.spacing ** 2
+        modes = lam_y.shape[0]
+        d = -2.0 - lam_y * h2
+        gamma = -d
+        diag = np.repeat(np.tile(d, (nx, 1)), 2, axis=1)  # (nx, 2 modes): real, imaginary column of each mode
+        g2 = np.repeat(gamma, 2)
+        diag[0] -= g2
+        diag[-1] -= 1.0 / np.where(g2 != 0.0, g2, 1.0)
+        sup0 = np.ones(2 * modes)
+        diag[:, :2] = -2.0  # m = 0: φ₀ pinned (row 0 alone, then a Dirichlet line)
+        diag[0, :2] = 1.0
+        sup0[:2] = 0.0
+        cp = np.empty_like(diag)
+        inv = np.empty_like(diag)
+        inv[0] = 1.0 / diag[0]
+        cp[0] = sup0 * inv[0]
+        for i in range(1, nx):
+            inv[i] = 1.0 / (diag[i] - cp[i - 1])
+            cp[i] = inv[i]
+        z = np.zeros((nx, 2 * modes))
+        z[0] = g2
+        z[-1] = 1.0
+        z[:, :2] = 0.0
+        _line_solve(z, cp, inv)
+        z[:, :2] = 0.0
+        self._cp, self._inv, self._h2 = cp, inv, h2
+        self._z = z
+        self._inv_gamma = np.where(g2 != 0.0, 1.0 / np.where(g2 != 0.0, g2, 1.0), 0.0)
+        self._inv_den = np.zeros(2 * modes)
+        self._inv_den[2:] = 1.0 / (1.0 + z[0, 2:] + z[-1, 2:] * self._inv_gamma[2:])
 
     def _factor_lines(self, lam_y: np.ndarray) -> None:
         """Thomas factors of (Δ² L_x − Δ² λ_m) for every y-mode m: sub/super-diagonal 1, diagonal −2
@@ -220,6 +268,8 @@ class PoissonSolver:
         """Return ``phi`` with ``L phi = rhs`` (``rhs`` in 1/s gives ``phi`` in m²/s). ``rhs`` may be overwritten."""
         if self.method == "lines":
             return self._solve_lines(rhs)
+        if self.method == "cyclic":
+            return self._solve_cyclic(rhs)
         x = rhs
         w = self.workers
         for a in self.real_axes:
@@ -250,3 +300,15 @@ class PoissonSolver:
         if self._pin:
             x[:, 0] -= x[:, 0].mean()
         return inverse(x)
+
+    def _solve_cyclic(self, rhs: np.ndarray) -> np.ndarray:
+        ny = self.shape[1]
+        c = sfft.rfft(np.asarray(rhs, dtype=np.float64), axis=1, workers=self.workers)
+        x = c.view(np.float64)  # (nx, 2 modes): real and imaginary columns
+        x *= self._h2
+        x[0, :2] = 0.0  # the constant: φ₀ pinned (compatible data: row 0 of the m = 0 line is implied)
+        _line_solve(x, self._cp, self._inv)
+        fact = (x[0] + x[-1] * self._inv_gamma) * self._inv_den
+        x -= self._z * fact[None, :]
+        x[:, :2] -= x[:, :2].mean(axis=0)
+        return sfft.irfft(c, n=ny, axis=1, workers=self.workers)
