@@ -102,14 +102,15 @@ class _Section:
 FRINGE_LENGTH = 28.0
 FRINGE_LENGTH_DOC = ("open ice: length of the fringe band east of the physical field (its rate rises over 0.6 of it, "
                      "holds, and falls over the last 0.2: huddle_env.flow.fringe); 28 m makes the paper field's grid "
-                     "512 cells long (a fast FFT length); with fringe_strength 8 /s a 2 m disc and a 200-body block in "
+                     "512 cells long (a fast FFT length); with fringe_strength 24 /s a 2 m disc and a 200-body block in "
                      "the open field keep the drag and the wake 5 D downstream of a long channel's within the "
                      "verification bounds (benchmarks/results/open_ice.md, docs/model.md, Open ice)")
-FRINGE_STRENGTH = 8.0
+FRINGE_STRENGTH = 24.0
 FRINGE_STRENGTH_DOC = ("open ice: the fringe band's peak rate λ_max, on the wind and the air alike (implicit: no step "
-                       "limit); at 2 /s the wind re-enters the field with a deficit that lowers a disc's drag (the "
-                       "pressure part of the wake, which a longer band removes only in part), 8 /s removes it "
-                       "(benchmarks/results/open_ice.md)")
+                       "limit): the wake of a 200-body block comes round the seam as a deficit that lowers its drag, "
+                       "which a longer band removes only in part and a stronger one removes: 2, 8, 24 /s leave "
+                       "-7.3, -2.6, -1.3 % drag and +15, +5.4, +2.5 % wake 5 D downstream against a long channel at "
+                       "28 m (benchmarks/results/open_ice.md)")
 
 #: the most grid cells a scene may have (about 160 MB per float64 field; the paper scene at Δ = 0.125 m has 3.2e5)
 MAX_GRID_CELLS = 20_000_000
@@ -137,6 +138,9 @@ class Domain(_Section):
             raise ValueError(f"open_boundary_margin must be < length_x / 2 = {0.5 * self.length_x} m; "
                              f"got {self.open_boundary_margin} m")
         if self.domain_kind == "open_ice":
+            if self.side_walls != "slip":
+                raise ValueError(f"side_walls: {self.side_walls!r} has no meaning on open ice (every side is periodic, "
+                                 "the fringe band drives the wind); leave it at its default 'slip'")
             room = self.length_x - self.fringe_length - 2.0 * self.open_boundary_margin
             if not room > 0:
                 raise ValueError(f"fringe_length = {self.fringe_length} m leaves no physical field on open ice: it must "

@@ -140,6 +140,8 @@ def test_open_ice_scene_and_its_bounds():
         Scene.open_ice(placement="wall")
     with pytest.raises(ValueError, match="fringe_length = 130.0 m leaves no physical field on open ice"):
         Scene.open_ice(fringe_length=130.0, length_x=128.0)
+    with pytest.raises(ValueError, match="side_walls: 'noslip' has no meaning on open ice"):
+        Scene.open_ice(side_walls="noslip")
     with pytest.raises(ValueError, match="domain_kind: 'sea' is not allowed"):
         Scene.open_ice(domain_kind="sea")
 
