@@ -75,7 +75,7 @@ _PREFIX = {"simulation": "", "heat": "heat_", "wind": "wind_", "bodies": ""}
 _SIM_KEYS = {"time": "float>=0", "n_steps": "int>=0", "wind_refreshes": "int>=0",
              "wind_refreshes_skipped": "int>=0", "inflow_speed": "float>=0", "inflow_changed": "bool",
              "heat_count": "int>=0", "next_refresh": "?float"}
-_HEAT_KEYS = {"time": "float>=0", "released": "float", "outflow": "float", "vertical": "float",
+_HEAT_KEYS = {"time": "float>=0", "released": "float", "outflow": "float", "vertical": "float", "fringe": "float",
               "content0": "float", "floor": "float", "floor_active": "bool", "implicit_rounds": "int>=0"}
 _WIND_KEYS = {"time": "float>=0", "last_dt": "?float>=0", "umax": "float>=0", "vmax": "float>=0",
               "initial_speed": "float>=0"}
@@ -327,6 +327,9 @@ def _parse_json(raw: bytes) -> dict[str, Any]:
         raise
     except (UnicodeDecodeError, ValueError, RecursionError) as err:
         raise CheckpointError(f"state.json is not JSON ({type(err).__name__}: {err})") from None
+    heat = meta.get("heat") if isinstance(meta, dict) else None
+    if isinstance(heat, dict) and "fringe" not in heat and meta.get("scene", {}).get("domain_kind", "box") == "box":
+        heat["fringe"] = 0.0  # written before the heat state had the fringe band's sink: a box has none
     _check_object(meta, _TOP_KEYS, "state.json")
     if meta["format"] != FORMAT or meta["version"] != CHECKPOINT_VERSION:
         raise CheckpointError(f"state.json declares format {meta['format']!r} version {meta['version']!r}; "
