@@ -355,7 +355,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
                          "so load only models you trust")
     ap.add_argument("--policies", nargs="+", default=None, choices=list(POLICIES),
                     help="policies to run (default: learned if --model, rule, random, still); rule: the rule with relocation, the simulation's built-in rule (the article's b(T_wc) with cold edge birds walking round the huddle)")
-    ap.add_argument("--scene", default="training", choices=["paper", "training"], help="scene preset")
+    ap.add_argument("--scene", default="training", choices=["paper", "training", "open_ice"], help="scene preset")
     ap.add_argument("--penguins", type=int, default=None, help="number of penguins (default: the preset's)")
     ap.add_argument("--seeds", type=non_negative_int, nargs="+", default=[0, 1, 2],
                     help="env reset seeds (integers >= 0)")

@@ -71,7 +71,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
                 formatter_class=argparse.RawDescriptionHelpFormatter, epilog=__doc__)
     ap.add_argument("--mode", choices=["shared", "focal"], default="shared",
                     help="shared: one policy for every penguin; focal: penguin 0 learns among rule followers")
-    ap.add_argument("--scene", default="training", choices=["paper", "training"], help="scene preset")
+    ap.add_argument("--scene", default="training", choices=["paper", "training", "open_ice"], help="scene preset")
     ap.add_argument("--penguins", type=int, default=None, help="number of penguins (default: the preset's)")
     ap.add_argument("--timesteps", type=int, default=100_000,
                     help="PPO timesteps = agent-steps (shared: every penguin's step counts)")

@@ -173,7 +173,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     ap = argparse.ArgumentParser(prog="python -m agents.train_rllib", description=__doc__.split("\n\n")[0],
                                  formatter_class=argparse.RawDescriptionHelpFormatter, epilog=__doc__)
     ap.add_argument("--algo", choices=ALGOS, default="PPO", help="RLlib algorithm (default PPO)")
-    ap.add_argument("--scene", default="training", choices=["paper", "training"], help="scene preset")
+    ap.add_argument("--scene", default="training", choices=["paper", "training", "open_ice"], help="scene preset")
     ap.add_argument("--penguins", type=int, default=None, help="number of penguins (default: the preset's)")
     ap.add_argument("--decision-interval", type=float, default=5.0, help="s of simulated time per action")
     ap.add_argument("--max-cycles", type=int, default=None, help="decisions per episode (default: scene duration)")

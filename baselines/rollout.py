@@ -86,7 +86,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
                     help="the paper scene: 200 penguins, 120 min, on the article's grid (numerics 'accurate')")
     ap.add_argument("--numerics", default=None, choices=list(NUMERICS_PRESETS),
                     help="numerical preset (default converged; benchmarks/results/convergence_2h.md)")
-    ap.add_argument("--scene", default="paper", choices=["paper", "training"], help="scene preset (default paper)")
+    ap.add_argument("--scene", default="paper", choices=["paper", "training", "open_ice"], help="scene preset (default paper)")
     ap.add_argument("--penguins", type=int, default=None, help="number of penguins (default 200; training 30)")
     ap.add_argument("--minutes", type=float, default=None, help="simulated minutes (default 120)")
     ap.add_argument("--grid", type=float, default=None, help="grid spacing, m (default: the numerics preset's)")

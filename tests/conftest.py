@@ -13,3 +13,9 @@ TINY_SCENE = dict(scene="training", n_penguins=4, length_x=10.0, length_y=6.0,
                   placement_region=(2.0, 7.0, 1.0, 5.0), wind_spinup_time=2.0, drive_slope=0.02)
 #: env keywords for the tiny scene: 1 s decisions, 6 decisions an episode
 TINY_ENV = dict(TINY_SCENE, decision_interval=1.0, max_cycles=6)
+
+#: the tiny scene on open ice: a 10 m field and a 6 m fringe band, periodic both ways, birds kept 2 m off the band
+#: and the seam
+TINY_OPEN_ICE_ENV = dict(scene="open_ice", n_penguins=4, length_x=16.0, length_y=8.0, fringe_length=6.0,
+                         grid_spacing=0.5, placement_region=(3.0, 7.0, 3.0, 5.0), wind_spinup_time=2.0,
+                         drive_slope=0.02, decision_interval=1.0, max_cycles=6)

@@ -21,7 +21,7 @@ from huddle_env.envs.focal import HuddleFocalEnv
 from huddle_env.envs.observations import OBS_SIZE, observation_table
 from huddle_env.envs.parallel import HuddleParallelEnv
 
-from .conftest import TINY_ENV
+from .conftest import TINY_ENV, TINY_OPEN_ICE_ENV
 
 
 def tiny(**kw):
@@ -43,6 +43,28 @@ def test_parallel_seed():
 def test_aec_seed_whole_episode():
     # parallel_seed_test compares only the first step; the AEC seed test runs whole cycles
     seed_test(lambda: conversions.parallel_to_aec(tiny()), num_cycles=10)
+
+
+def test_open_ice_passes_every_checker_the_walled_scene_passes():
+    """scene="open_ice" through the parallel, AEC, focal and vector envs: PettingZoo's API and seed tests,
+    Gymnasium's and SB3's checkers, and the vector env's batch."""
+    from gymnasium.utils.env_checker import check_env
+
+    parallel_api_test(huddle_v0.parallel_env(**TINY_OPEN_ICE_ENV), num_cycles=20)
+    api_test(huddle_v0.env(**TINY_OPEN_ICE_ENV), num_cycles=20)
+    parallel_seed_test(partial(huddle_v0.parallel_env, **TINY_OPEN_ICE_ENV), num_cycles=10)
+    seed_test(lambda: conversions.parallel_to_aec(huddle_v0.parallel_env(**TINY_OPEN_ICE_ENV)), num_cycles=10)
+    env = gymnasium.make("huddle_env/HuddleFocal-v0", **TINY_OPEN_ICE_ENV)
+    check_env(env.unwrapped, skip_render_check=True)
+    sb3_checker = pytest.importorskip("stable_baselines3.common.env_checker")
+    sb3_checker.check_env(HuddleFocalEnv(**TINY_OPEN_ICE_ENV), warn=True)
+    from huddle_env.envs.vector import HuddleVectorEnv
+
+    with HuddleVectorEnv(2, num_workers=1, **TINY_OPEN_ICE_ENV) as venv:
+        obs, _ = venv.reset(seed=0)
+        assert obs.shape == (2, 4, OBS_SIZE) and venv.observation_space.contains(obs)
+        obs, rew, term, trunc, _ = venv.step(np.zeros((2, 4, 2), dtype=np.float32))
+        assert venv.observation_space.contains(obs) and np.all(np.isfinite(rew)) and not term.any()
 
 
 def test_render_rgb_array():

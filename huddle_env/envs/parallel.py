@@ -117,7 +117,7 @@ class HuddleParallelEnv(ParallelEnv):
         elif isinstance(scene, str):
             base = Scene.preset(scene)
         else:
-            raise ValueError(f"scene must be 'paper', 'training' or a Scene; got {scene!r}")
+            raise ValueError(f"scene must be 'paper', 'training', 'open_ice' or a Scene; got {scene!r}")
         if n_penguins is not None:
             scene_fields["n_penguins"] = n_penguins
         self.scene = base.replace(**scene_fields) if scene_fields else base

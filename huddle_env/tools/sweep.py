@@ -376,7 +376,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     ap.add_argument("--grid", nargs="+", required=True, metavar="FIELD=V1,V2,...",
                     help="scene fields and their values (every combination is a cell)")
     ap.add_argument("--seeds", nargs="+", type=int, default=[0], help="seeds of every combination (default 0)")
-    ap.add_argument("--scene", default="paper", choices=["paper", "training"], help="scene preset (default paper)")
+    ap.add_argument("--scene", default="paper", choices=["paper", "training", "open_ice"], help="scene preset (default paper)")
     ap.add_argument("--minutes", type=float, default=120.0, help="simulated minutes per cell (default 120)")
     ap.add_argument("--record-every", type=float, default=60.0, help="s between recorded metrics (formation time)")
     ap.add_argument("--out", type=Path, required=True, help="CSV of the rows (appended; finished cells are skipped)")
