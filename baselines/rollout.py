@@ -85,7 +85,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     ap.add_argument("--full", action="store_true",
                     help="the paper scene: 200 penguins, 120 min, on the article's grid (numerics 'accurate')")
     ap.add_argument("--numerics", default=None, choices=list(NUMERICS_PRESETS),
-                    help="numerical preset (default converged; benchmarks/results/convergence_2h.md)")
+                    help="numerical preset (default: default; benchmarks/results/convergence_2h.md)")
     ap.add_argument("--scene", default="paper", choices=["paper", "training", "open_ice"], help="scene preset (default paper)")
     ap.add_argument("--penguins", type=int, default=None, help="number of penguins (default 200; training 30)")
     ap.add_argument("--minutes", type=float, default=None, help="simulated minutes (default 120)")
@@ -192,8 +192,8 @@ def main(argv: list[str] | None = None) -> dict:
         ep = run_episode(env, lambda obs: idle, args.seed, follow_rule=np.ones(n, dtype=bool),
                          record_every=args.record_every, record=lambda s: s.metrics(), on_step=on_step,
                          start_obs=obs0)
-    except EpisodeError as err:
-        fail(prog, str(err))
+    except EpisodeError as err:  # the instability itself: run_job prints its one line (exit status 1)
+        raise err.cause from None
     finally:
         if bar is not None:
             bar.close()

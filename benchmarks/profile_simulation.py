@@ -22,9 +22,9 @@ sys.path.insert(0, str(ROOT))
 from benchmarks._machine import machine  # noqa: E402
 from huddle_env import Scene, Simulation  # noqa: E402
 
-GROUPS = {"wind": ("wind.py", "pressure.py", "pocketfft", "_realtransforms", "realtransforms"),
-          "heat": ("heat.py",), "bodies": ("sph.py", "bodies.py", "ckdtree", "coupling.py", "placement.py"),
-          "exposure/metrics": ("thermal.py", "metrics.py", "observations.py")}
+GROUPS = {"wind": ("/flow/wind/", "pressure.py", "fringe.py", "pocketfft", "_realtransforms", "realtransforms"),
+          "heat": ("/flow/heat/",), "bodies": ("sph.py", "bodies.py", "ckdtree", "coupling.py", "placement.py"),
+          "exposure/metrics": ("thermal.py", "/analysis/", "observations.py")}
 
 
 def main(argv=None) -> None:

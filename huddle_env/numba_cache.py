@@ -1,50 +1,51 @@
-"""Where numba keeps the compiled kernels, when they are stale, and one line on stderr while they compile.
+"""Where numba keeps the compiled kernels, keyed by their sources, and one line on stderr while they compile.
 
 Every ``@njit(cache=True)`` kernel of the package is cached in one directory per
 user, shared by every process (training workers, sweep tasks, test runs), not in
-the package's ``__pycache__``:
+the package's ``__pycache__``. The *base* directory is
 
-* ``$NUMBA_CACHE_DIR`` if the user set it (numba's own variable, left alone);
+* ``$NUMBA_CACHE_DIR`` if the user set it;
 * else ``$XDG_CACHE_HOME/huddle_env/numba``, or ``~/.cache/huddle_env/numba``;
-* in the portable mode (``HUDDLE_PORTABLE=1``) a ``portable`` folder inside it.
 
-:func:`configure` runs when ``huddle_env`` is imported, before any of its modules
-imports numba (numba reads ``NUMBA_CACHE_DIR`` into ``numba.config.CACHE_DIR`` on
-its own import; if numba was imported first, ``numba.config.CACHE_DIR`` is set
-directly, which its cache locator reads when a kernel module is imported).
-Inside that directory numba keeps one folder per source directory
-(``<dir name>_<sha1 of the dir>``), so two checkouts never share entries.
+and the kernels live in a folder of it named by the sources' digest,
+``<base>/src-<digest>`` (``portable-src-<digest>`` in the portable mode), which
+:func:`configure` hands to numba (``NUMBA_CACHE_DIR``; the base is passed on to
+child processes as ``HUDDLE_NUMBA_CACHE_BASE``). :func:`configure` runs when
+``huddle_env`` is imported, before any of its modules imports numba. Inside that
+folder numba keeps one folder per source directory (``<dir name>_<sha1 of the
+dir>``), so two checkouts never share entries.
 
 **Staleness.** numba invalidates a cached kernel when *its own* file's time
 changes, not when a kernel it calls (and inlines) from another module changes:
 editing :func:`huddle_env.colony.sph.project_pairs` would leave
-:mod:`huddle_env.colony.bodies`' compiled sub-step stale. So :func:`configure`
-hashes the sources of every kernel module of the package (every ``.py`` file
-that defines a numba kernel), with the numba version and the compile mode, and
-when the digest differs from the one stored beside the cache it deletes the
-package's cached kernels: an edit anywhere recompiles everything once.
+:mod:`huddle_env.colony.bodies`' compiled sub-step stale. The digest covers the
+sources of every kernel module of the package (every ``.py`` file that defines a
+numba kernel), the numba version and the compile mode, so an edit anywhere moves
+every kernel to a new folder: nothing compiled from other sources is ever loaded,
+even from a process that started before the edit and compiles after it. The
+folders this checkout used before are removed when it moves on.
 
 **Portable mode.** ``HUDDLE_PORTABLE=1`` (read at import) compiles every kernel
 for a generic x86-64 CPU (``NUMBA_CPU_NAME=generic``) and without ``fastmath``,
-so that the float operations are the same on every CPU kind (the default
-compiles for the host's vector width with ``fastmath`` in the wind kernels,
-and trajectories part across CPU kinds: docs/accuracy.md, "Reproducibility").
+so that the compiled float operations are the same on every CPU kind (the
+default compiles for the host's vector width with ``fastmath`` in the wind
+kernels, and trajectories part across CPU kinds: docs/environment.md,
+"Reproducibility").
 
-:func:`announce_if_cold` is called when a simulation is built: if the cache is
-stale or some kernel module has no index file, it prints one line to stderr,
-once per process. The check is a hash of the sources and a directory listing,
-no numba call.
+:func:`announce_if_cold` is called when a simulation is built: if this digest's
+folder lacks the kernels of some source directory, it prints one line to stderr,
+once per process. The check is a directory listing, no numba call.
 """
 
 from __future__ import annotations
 
 import hashlib
 import os
+import shutil
 import sys
-import time
 from pathlib import Path
 
-_PACKAGE_DIR = Path(__file__).resolve().parent
+_PACKAGE_DIR = Path(os.path.abspath(__file__)).parent
 _announced = False
 
 #: ``HUDDLE_PORTABLE=1``: generic CPU target and no fastmath (see the module docstring)
@@ -86,37 +87,57 @@ def sources_digest() -> str:
 
 
 def default_cache_dir() -> Path:
-    """The per-user directory: ``$XDG_CACHE_HOME/huddle_env/numba`` or ``~/.cache/huddle_env/numba``."""
+    """The per-user base directory: ``$XDG_CACHE_HOME/huddle_env/numba`` or ``~/.cache/huddle_env/numba``."""
     base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
     return Path(base) / "huddle_env" / "numba"
 
 
+#: the environment variable that carries the base directory to child processes (their NUMBA_CACHE_DIR is the
+#: digest's folder)
+BASE_VARIABLE = "HUDDLE_NUMBA_CACHE_BASE"
+
+
+def base_dir() -> Path:
+    """The base directory: the one a parent process passed on, else the user's ``NUMBA_CACHE_DIR``, else
+    :func:`default_cache_dir`."""
+    return Path(os.environ.get(BASE_VARIABLE) or os.environ.get("NUMBA_CACHE_DIR") or default_cache_dir())
+
+
+def folder_name(digest: str | None = None) -> str:
+    """The name of the digest's folder in the base directory."""
+    return f"{'portable-' if PORTABLE else ''}src-{(digest or sources_digest())[:16]}"
+
+
 def configure() -> Path:
-    """Point numba's cache at the per-user directory unless ``NUMBA_CACHE_DIR`` is set, select the compile mode,
-    and clear the package's cached kernels if their sources changed (:func:`clear_if_stale`); return the directory."""
-    user = os.environ.get("NUMBA_CACHE_DIR")
-    path = Path(user) if user else default_cache_dir()
+    """Point numba's cache at the folder of the sources' digest in the base directory, select the compile mode, and
+    remove the folders this checkout used for other sources; return the folder."""
+    base = base_dir()
+    digest = sources_digest()
+    path = base / folder_name(digest)
+    os.environ[BASE_VARIABLE] = str(base)
+    os.environ["NUMBA_CACHE_DIR"] = str(path)  # child processes inherit it (and the base)
     if PORTABLE:
-        path = path / "portable"
         os.environ.setdefault("NUMBA_CPU_NAME", "generic")
-    if not user or PORTABLE:
-        os.environ["NUMBA_CACHE_DIR"] = str(path)  # child processes inherit it
     numba = sys.modules.get("numba")
     if numba is not None:  # imported before us: it has read the environment
-        if not numba.config.CACHE_DIR or PORTABLE:
-            numba.config.CACHE_DIR = str(path)
+        numba.config.CACHE_DIR = str(path)
         if PORTABLE:
             numba.config.CPU_NAME = os.environ["NUMBA_CPU_NAME"]
-    clear_if_stale()
+    _forget_other_sources(base, digest)
     return path
 
 
 def cache_dir() -> Path:
-    """The directory numba uses now."""
+    """The folder numba uses now (the digest's folder once :func:`configure` ran)."""
     numba = sys.modules.get("numba")
     if numba is not None and numba.config.CACHE_DIR:
         return Path(numba.config.CACHE_DIR)
-    return Path(os.environ.get("NUMBA_CACHE_DIR") or default_cache_dir())
+    return Path(os.environ.get("NUMBA_CACHE_DIR") or base_dir() / folder_name())
+
+
+def _source_dirs() -> list[Path]:
+    # numba names a source directory's folder from os.path.abspath of the file (not the resolved path)
+    return sorted({Path(os.path.abspath(p)).parent for p in kernel_sources()})
 
 
 def cache_folder_for(source_dir: Path) -> Path:
@@ -127,71 +148,50 @@ def cache_folder_for(source_dir: Path) -> Path:
 
 def cache_folders() -> list[Path]:
     """The cache folders of the package's kernel modules, one per source directory."""
-    return [cache_folder_for(d) for d in sorted({p.parent for p in kernel_sources()})]
+    return [cache_folder_for(d) for d in _source_dirs()]
 
 
-def package_cache_dir() -> Path:
-    """The cache folder of the package's top-level directory (:func:`cache_folders` lists them all)."""
-    return cache_folder_for(_PACKAGE_DIR)
+def stamp_path(base: Path | None = None) -> Path:
+    """Where this checkout notes the digest it last used (in the base directory)."""
+    checkout = hashlib.sha1(os.path.abspath(_PACKAGE_DIR).encode()).hexdigest()
+    return (base or base_dir()) / f"huddle_env_{checkout}{'-portable' if PORTABLE else ''}{_STAMP_SUFFIX}"
 
 
-def stamp_path() -> Path:
-    return cache_dir() / f"huddle_env_{hashlib.sha1(str(_PACKAGE_DIR).encode()).hexdigest()}{_STAMP_SUFFIX}"
-
-
-def is_stale() -> bool:
-    """True when the digest stored beside the cache is missing or is not the sources' digest now."""
+def _forget_other_sources(base: Path, digest: str) -> None:
+    """When this checkout's digest moved on, remove its folders under the digest it used before (other checkouts'
+    folders there are kept), and note the new one."""
+    stamp = stamp_path(base)
     try:
-        return stamp_path().read_text().strip() != sources_digest()
+        before = stamp.read_text().strip()
     except OSError:
-        return True
-
-
-def clear_if_stale() -> bool:
-    """If the kernel sources changed since the cache was written, delete the package's cached kernels (index and
-    data files older than now, so that a process compiling beside this one keeps what it writes) and store the new
-    digest. Returns whether it cleared."""
-    if not is_stale():
-        return False
-    now = time.time()
-    for folder in cache_folders():
+        before = ""
+    if before == digest:
+        return
+    if before:
+        old = base / folder_name(before)
+        for d in _source_dirs():
+            shutil.rmtree(old / f"{d.name}_{hashlib.sha1(str(d).encode()).hexdigest()}", ignore_errors=True)
         try:
-            entries = list(os.scandir(folder))
+            old.rmdir()  # only when no other checkout keeps kernels there
         except OSError:
-            continue
-        for e in entries:
-            if e.name.endswith((".nbi", ".nbc")):
-                try:
-                    if e.stat().st_mtime <= now:
-                        os.unlink(e.path)
-                except OSError:
-                    pass
-    stamp = stamp_path()
+            pass
     try:
-        stamp.parent.mkdir(parents=True, exist_ok=True)
+        base.mkdir(parents=True, exist_ok=True)
         tmp = stamp.with_name(f"{stamp.name}.{os.getpid()}.tmp")
-        tmp.write_text(sources_digest() + "\n")
+        tmp.write_text(digest + "\n")
         os.replace(tmp, stamp)
     except OSError:  # a read-only cache: numba itself will not write there either
         pass
-    return True
 
 
 def is_cold() -> bool:
-    """True when the cache is stale or some kernel module has no index file at least as new as its source."""
-    if is_stale():
-        return True
-    listing: dict[Path, dict[str, float]] = {}
-    for src in kernel_sources():
-        folder = cache_folder_for(src.parent)
-        if folder not in listing:
-            try:
-                listing[folder] = {e.name: e.stat().st_mtime for e in os.scandir(folder) if e.name.endswith(".nbi")}
-            except OSError:
+    """True when some source directory of the package's kernels has no index file in the digest's folder (its
+    kernels compile in this process)."""
+    for folder in cache_folders():
+        try:
+            if not any(e.name.endswith(".nbi") for e in os.scandir(folder)):
                 return True
-        entries = listing[folder]
-        newest = max((t for n, t in entries.items() if n.startswith(src.stem + ".")), default=None)
-        if newest is None or newest < src.stat().st_mtime:
+        except OSError:
             return True
     return False
 
@@ -204,6 +204,6 @@ def announce_if_cold() -> bool:
     _announced = True
     if not is_cold():
         return False
-    print(f"huddle_env: compiling the numba kernels, once per checkout: a minute or more "
+    print(f"huddle_env: compiling the numba kernels for these sources, once: a minute or more "
           f"(benchmarks/results/cold_start.md; cache {cache_dir()})", file=sys.stderr, flush=True)
     return True

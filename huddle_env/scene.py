@@ -426,7 +426,10 @@ class Scene:
         preset = overrides.pop("numerics", None)
         if preset is not None:
             if not isinstance(preset, str) or preset not in NUMERICS_PRESETS:
-                raise ValueError(f"numerics: {preset!r} is not a preset; choose one of {tuple(NUMERICS_PRESETS)}")
+                meant = {"converged": "the field defaults are 'default'",
+                         "training": "Scene.training's stepping is 'quick'"}
+                hint = f" ({meant[preset]})" if isinstance(preset, str) and preset in meant else ""
+                raise ValueError(f"numerics: {preset!r} is not a preset{hint}; choose one of {tuple(NUMERICS_PRESETS)}")
             # every field some preset sets starts from its default (NUMERICS_PRESETS["default"]), so that a preset
             # applied over another (Scene.training(numerics="accurate")) leaves none of the other's fields behind
             overrides = {**NUMERICS_PRESETS["default"], **NUMERICS_PRESETS[preset], **overrides}

@@ -363,6 +363,18 @@ def test_a_damaged_or_forged_row_is_dropped_and_its_cell_runs_again(tmp_path, da
     assert text.endswith("\n") and text.count("\n") == 2  # the header and the good row: the next row starts clean
 
 
+def test_a_row_without_a_huddle_is_kept(tmp_path):
+    """No huddle formed: no hull, so its density and area are NaN; the row is a finished cell all the same."""
+    from huddle_env.tools.sweep import cell_key, read_done
+
+    out = tmp_path / "sweep.csv"
+    calm = {**_good_row(-10), "one_huddle": 0, "n_huddles": 0, "fraction_in_largest": 0.0,
+            "largest_density_per_m2": "nan", "largest_area_m2": "nan", "time_to_form_s": "nan"}
+    _write(out, [_good_row(-30), calm])
+    assert read_done(out, ["air_temperature"], _cells()) == {cell_key({"air_temperature": "-30"}, "0"),
+                                                            cell_key({"air_temperature": "-10"}, "0")}
+
+
 def test_an_empty_output_file_is_a_new_sweep(tmp_path):
     from huddle_env.tools.sweep import read_done
 

@@ -185,7 +185,9 @@ def test_a_second_call_trains_and_simulates_nothing(protocol, monkeypatch):
         raise AssertionError("a finished cell ran again")
 
     monkeypatch.setattr("agents.train.main", forbidden)
-    monkeypatch.setattr(ex, "run_episode", forbidden)
+    from agents.experiment import tasks
+
+    monkeypatch.setattr(tasks, "run_episode", forbidden)
     rows2 = ex.Protocol(ex.load_config(path)).run()
     assert rows2 == rows
     assert (p.results / "selfish_experiment.csv").read_text() == before

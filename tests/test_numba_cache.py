@@ -1,5 +1,5 @@
-"""numba's cache lives in one per-user directory (or NUMBA_CACHE_DIR), is cleared when any kernel source changes
-(numba itself tracks only the file of the kernel it loads, not the kernels it inlined), and a cold cache is
+"""numba's cache lives in one per-user directory (or NUMBA_CACHE_DIR), in a folder named by the kernel sources'
+digest (numba itself tracks only the file of the kernel it loads, not the kernels it inlined), and a cold cache is
 announced once."""
 
 from __future__ import annotations
@@ -28,7 +28,8 @@ print(numba_cache.cache_folder_for(Path(thermal.__file__).resolve().parent))
 
 
 def _child_env(root: Path = ROOT, **extra: str) -> dict[str, str]:
-    env = {k: v for k, v in os.environ.items() if k not in ("NUMBA_CACHE_DIR", "XDG_CACHE_HOME", "HUDDLE_PORTABLE")}
+    env = {k: v for k, v in os.environ.items()
+           if k not in ("NUMBA_CACHE_DIR", "XDG_CACHE_HOME", "HUDDLE_PORTABLE", numba_cache.BASE_VARIABLE)}
     env["PYTHONPATH"] = str(root)
     env.update(extra)
     return env
@@ -42,18 +43,18 @@ def _run(env: dict[str, str], code: str = CHILD, cwd: Path | None = None) -> str
 
 
 def test_kernels_cached_in_the_user_cache_dir(tmp_path):
-    """Without NUMBA_CACHE_DIR the index files land in $XDG_CACHE_HOME/huddle_env/numba/<dir>_<hash>."""
+    """Without NUMBA_CACHE_DIR the index files land in $XDG_CACHE_HOME/huddle_env/numba/src-<digest>/<dir>_<hash>."""
     folder = Path(_run(_child_env(XDG_CACHE_HOME=str(tmp_path))))
-    assert folder.parent == tmp_path / "huddle_env" / "numba"
+    assert folder.parent == tmp_path / "huddle_env" / "numba" / numba_cache.folder_name()
     assert folder.name.startswith("colony_")
     assert list(folder.glob("thermal._chill_and_loss-*.nbi")), sorted(os.listdir(folder))
 
 
 def test_numba_cache_dir_wins(tmp_path):
-    """A user's NUMBA_CACHE_DIR is numba's own setting and stays in force."""
+    """A user's NUMBA_CACHE_DIR is the base the kernels are cached under."""
     mine = tmp_path / "mine"
     folder = Path(_run(_child_env(XDG_CACHE_HOME=str(tmp_path / "xdg"), NUMBA_CACHE_DIR=str(mine))))
-    assert folder.parent == mine
+    assert folder.parent == mine / numba_cache.folder_name()
     assert list(folder.glob("thermal._chill_and_loss-*.nbi"))
     assert not (tmp_path / "xdg").exists()
 
@@ -91,7 +92,7 @@ def test_an_edit_to_a_called_kernel_recompiles_its_callers(tmp_path):
     env = _child_env(tmp_path / "src", NUMBA_CACHE_DIR=str(tmp_path / "cache"))
     assert _run(env, PROBE_CHILD, cwd=tmp_path) == "3.0"
     assert _run(env, PROBE_CHILD, cwd=tmp_path) == "3.0"  # loaded from the cache
-    caller_index = list((tmp_path / "cache").glob("colony_*/probe_b.twice-*.nbi"))
+    caller_index = list((tmp_path / "cache").glob("src-*/colony_*/probe_b.twice-*.nbi"))
     assert caller_index, "the caller was not cached"
     (pkg / "colony" / "probe_a.py").write_text(PROBE_A.format(value="4.0"))
     assert _run(env, PROBE_CHILD, cwd=tmp_path) == "8.0"
@@ -107,42 +108,33 @@ def test_digest_follows_every_kernel_source(monkeypatch, tmp_path):
     assert numba_cache.sources_digest() != before
 
 
+def test_a_child_process_keeps_its_parents_folder(tmp_path):
+    """The base passes to child processes (a worker started by the package), so they share the parent's folder,
+    in the portable mode too."""
+    code = ("import os, subprocess, sys\nimport huddle_env\nfrom huddle_env import numba_cache\n"
+            "child = subprocess.run([sys.executable, '-c', 'import huddle_env; from huddle_env import numba_cache; "
+            "print(numba_cache.cache_dir())'], capture_output=True, text=True, env=os.environ).stdout.strip()\n"
+            "print(numba_cache.cache_dir() == __import__('pathlib').Path(child))\n")
+    for portable in ("0", "1"):
+        out = _run(_child_env(XDG_CACHE_HOME=str(tmp_path), HUDDLE_PORTABLE=portable), code)
+        assert out == "True", (portable, out)
+
+
 @pytest.fixture
 def fake_cache(monkeypatch, tmp_path):
-    """A cache in tmp_path with the current digest and one index file per kernel module, newer than its source."""
-    monkeypatch.setattr(numba_cache, "cache_dir", lambda: tmp_path)
-    sources = numba_cache.kernel_sources()
-    newest_src = max(p.stat().st_mtime for p in sources)
-    for src in sources:
-        folder = numba_cache.cache_folder_for(src.parent)
+    """A digest folder in tmp_path with an index file in every source directory's folder."""
+    monkeypatch.setattr(numba_cache, "cache_dir", lambda: tmp_path / numba_cache.folder_name())
+    for folder in numba_cache.cache_folders():
         folder.mkdir(parents=True, exist_ok=True)
-        f = folder / f"{src.stem}._kernel-10.py311.nbi"
-        f.write_bytes(b"")
-        os.utime(f, (newest_src + 10, newest_src + 10))
-    numba_cache.stamp_path().write_text(numba_cache.sources_digest())
+        (folder / "kernel._kernel-10.py311.nbi").write_bytes(b"")
     return tmp_path
-
-
-def _index_of(module: str) -> Path:
-    src = next(p for p in numba_cache.kernel_sources() if p.relative_to(ROOT / "huddle_env").as_posix() == module)
-    return numba_cache.cache_folder_for(src.parent) / f"{src.stem}._kernel-10.py311.nbi"
 
 
 def test_cold_detection(fake_cache):
     assert not numba_cache.is_cold()
-    old = _index_of("flow/wind/projection.py")
-    os.utime(old, (0, 0))  # an index older than its source: numba will recompile
+    victim = numba_cache.cache_folders()[0] / "kernel._kernel-10.py311.nbi"
+    victim.unlink()  # a source directory whose kernels are not cached: they compile
     assert numba_cache.is_cold()
-    old.unlink()
-    assert numba_cache.is_cold()
-
-
-def test_a_stale_digest_is_cold_and_clears_the_cache(fake_cache):
-    numba_cache.stamp_path().write_text("0" * 64)
-    assert numba_cache.is_cold()
-    assert numba_cache.clear_if_stale()
-    assert not list(fake_cache.rglob("*.nbi"))
-    assert not numba_cache.is_stale() and not numba_cache.clear_if_stale()
 
 
 def test_cold_detection_empty(monkeypatch, tmp_path):
@@ -150,8 +142,23 @@ def test_cold_detection_empty(monkeypatch, tmp_path):
     assert numba_cache.is_cold()
 
 
+def test_moving_on_removes_this_checkouts_old_folders_only(tmp_path):
+    base = tmp_path / "base"
+    old = base / numba_cache.folder_name("0" * 64)
+    mine = [old / f.name for f in numba_cache.cache_folders()]
+    for f in mine:
+        f.mkdir(parents=True)
+        (f / "k.nbi").write_bytes(b"")
+    other = old / "someone_else_0123"
+    other.mkdir()
+    numba_cache.stamp_path(base).write_text("0" * 64)
+    numba_cache._forget_other_sources(base, numba_cache.sources_digest())
+    assert not any(f.exists() for f in mine) and other.exists()
+    assert numba_cache.stamp_path(base).read_text().strip() == numba_cache.sources_digest()
+
+
 def test_announced_once_per_process(fake_cache, monkeypatch, capsys):
-    _index_of("flow/heat/implicit.py").unlink()
+    (numba_cache.cache_folders()[-1] / "kernel._kernel-10.py311.nbi").unlink()
     monkeypatch.setattr(numba_cache, "_announced", False)
     assert numba_cache.announce_if_cold()
     assert not numba_cache.announce_if_cold()

@@ -72,7 +72,7 @@ def dynamics_outcomes(times: np.ndarray, positions: np.ndarray, contact_distance
     if len(times) < 2:
         return {c: float("nan") for c in DYNAMICS_COLUMNS}
     link = metrics.HUDDLE_CONTACT_DISTANCE if contact_distance is None else contact_distance
-    classes, _ = metrics.class_history(positions, (1.0, 0.0), contact_distance=link)
+    classes, _ = metrics.class_history(positions, (1.0, 0.0), contact_distance=link, neighbour_radius=link)
     turn = metrics.turnover(classes, times)
     stays, _censored = metrics.residence_times(classes, times, [metrics.INTERIOR])
     return {"turnover_per_bird_hour": float(turn["transitions_per_bird_hour"]),

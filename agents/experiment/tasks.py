@@ -103,4 +103,10 @@ def sha1_of(path: str | Path) -> str:
 
 
 def load_row(path: str | Path) -> dict[str, Any]:
-    return json.loads(Path(path).read_text())["row"]
+    """The outcome row of a finished episode; a ValueError naming its reproducer if the episode failed."""
+    path = Path(path)
+    failed = failure_path(path)
+    if not path.exists() and failed.exists():
+        error = json.loads(failed.read_text())["failed"]["error"]
+        raise ValueError(f"the episode {path.name} failed ({error}); its reproducer is {failed}")
+    return json.loads(path.read_text())["row"]

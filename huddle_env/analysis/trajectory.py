@@ -11,6 +11,7 @@ from huddle_env.analysis.snapshot import (
     HUDDLE_CONTACT_DISTANCE,
     INTERIOR,
     MIN_HUDDLE_MEMBERS,
+    PERIMETER_NEIGHBOUR_RADIUS,
     SIDE,
     classify_positions,
     find_huddles,
@@ -95,6 +96,7 @@ def class_history(
     wind_direction: ArrayLike = (1.0, 0.0),
     contact_distance: float = HUDDLE_CONTACT_DISTANCE,
     min_members: int = MIN_HUDDLE_MEMBERS,
+    neighbour_radius: float = PERIMETER_NEIGHBOUR_RADIUS,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Position class of every bird in every frame, and the largest huddle's centroid.
 
@@ -102,6 +104,7 @@ def class_history(
     :param wind_direction: direction the wind blows toward; default (1, 0).
     :param contact_distance: huddle linking distance, m; default 1.0.
     :param min_members: smallest huddle; default 3.
+    :param neighbour_radius: the perimeter rule's neighbourhood, m; default 1.0 (a scene's: its contact distance).
     :return: ``(classes, centroids)``: (T, N) int8 codes (0 interior, 1 windward, 2 leeward,
         3 side, :data:`OUTSIDE` = -1 not in the largest huddle) and (T, 2) centroids of the
         largest huddle, m (NaN in a frame without a huddle).
@@ -115,7 +118,7 @@ def class_history(
         huddles = find_huddles(x[k], contact_distance, min_members)
         if huddles:
             m = huddles[0]["members"]
-            classes[k, m] = classify_positions(x[k], m, wind_direction)[0]
+            classes[k, m] = classify_positions(x[k], m, wind_direction, neighbour_radius=neighbour_radius)[0]
             centroids[k] = huddles[0]["centroid_m"]
     return classes, centroids
 

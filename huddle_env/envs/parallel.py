@@ -15,6 +15,7 @@ from pettingzoo import ParallelEnv
 
 from huddle_env import limits
 from huddle_env.colony import thermal
+from huddle_env.colony.bodies import clip_drive
 from huddle_env.envs import observations as _obs
 from huddle_env.errors import NumericalInstabilityError
 from huddle_env.scene import Scene
@@ -275,7 +276,7 @@ class HuddleParallelEnv(ParallelEnv):
             energy, dist = sim.steps(self.steps_per_decision, drive, follow_rule)
         except NumericalInstabilityError as err:  # what drove it, in the same one line
             raise err.at(context=_decision_context(self._cycles, start, start + self.decision_interval,
-                                                   drive)) from err
+                                                   clip_drive(drive))) from err
         self._cycles += 1
         rew = -(energy + self.walking_cost * dist) / self.energy_scale
         obs = _obs.build_observations(sim, self._bounds)

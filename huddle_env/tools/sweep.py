@@ -179,6 +179,8 @@ def _row_ok(row: dict[str, str], cell: dict[str, Any]) -> bool:
         if x is None or not 0.0 <= x <= 1.0:
             return False
     for name in ("largest_density_per_m2", "largest_area_m2", "wall_s"):
+        if name != "wall_s" and n == 0 and row.get(name) in ("nan", ""):  # no huddle: no hull
+            continue
         x = _number(row.get(name))
         if x is None or x < 0:
             return False
