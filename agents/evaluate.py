@@ -118,7 +118,7 @@ MAX_CURVE_BYTES = 64 << 20
 def read_config(path: Path) -> dict[str, Any]:
     """A run's ``config.json`` (JSON, data only; ``{}`` when absent), with the fields evaluation reads checked:
     ``mode`` 'shared' or 'focal', ``env_kwargs`` an object (its values are validated by the env)."""
-    from huddle_env.tools.cli import no_duplicate_keys, read_limited
+    from huddle_env.validation import no_duplicate_keys, read_limited
 
     if not path.exists():
         return {}

@@ -120,7 +120,7 @@ def pickle_refusal(pkl: Path) -> str:
 
 
 def _read_json(path: Path) -> dict[str, Any]:
-    from huddle_env.tools.cli import no_duplicate_keys, read_limited
+    from huddle_env.validation import no_duplicate_keys, read_limited
 
     try:
         raw = read_limited(path, MAX_BYTES)  # a regular file, its size checked before it is read

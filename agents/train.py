@@ -291,7 +291,7 @@ def read_curve(path: Path, max_bytes: int = 64 << 20) -> list[dict[str, float]]:
     file, larger than ``max_bytes``, not CSV, a column missing, a value that is not a number."""
     import io
 
-    from huddle_env.tools.cli import read_limited
+    from huddle_env.validation import read_limited
 
     raw = read_limited(path, max_bytes)
     try:

@@ -423,6 +423,9 @@ class BodyIntegrator:
         self._nl_j = np.zeros(0, dtype=np.int64)
         self._nl_origin = np.zeros((0, 2))
 
+    #: the arrays :meth:`state_dict` returns (the pairs follow from them)
+    STATE_ARRAYS = ("verlet_origin",)
+
     def state_dict(self) -> tuple[dict, dict[str, np.ndarray]]:
         """What evolves, as (JSON scalars, arrays): whether a Verlet list is kept, its builds so far, and the
         positions of its build (the pairs follow from them: :meth:`load_state_dict` finds them again)."""

@@ -42,7 +42,9 @@ from typing import Any
 
 import numpy as np
 
+from huddle_env.colony.bodies import BodyIntegrator
 from huddle_env.errors import CheckpointError
+from huddle_env.flow.heat.solver import HeatSolver
 from huddle_env.flow.wind.solver import WindSolver
 from huddle_env.validation import read_limited
 
@@ -106,8 +108,8 @@ def _split(meta: dict[str, Any], arrays: dict[str, np.ndarray]) -> dict[str, tup
     """The inverse of :func:`_state`'s flattening: component -> (scalars, arrays)."""
     state: dict[str, tuple[Any, dict[str, np.ndarray]]] = {}
     taken: set[str] = set()
-    for part in ("heat", "wind", "bodies"):
-        own = {"heat": ("temperature",), "wind": WindSolver.STATE_ARRAYS, "bodies": ("verlet_origin",)}[part]
+    for part, component in (("heat", HeatSolver), ("wind", WindSolver), ("bodies", BodyIntegrator)):
+        own = component.STATE_ARRAYS
         names = {name: _PREFIX[part] + name for name in own if _PREFIX[part] + name in arrays}
         state[part] = (meta[part], {name: arrays[member] for name, member in names.items()})
         taken.update(names.values())

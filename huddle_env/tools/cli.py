@@ -14,8 +14,6 @@ import os
 import sys
 from typing import Any, NoReturn
 
-from huddle_env.validation import no_duplicate_keys, read_limited  # noqa: F401  (the CLIs' file reads)
-
 #: the accepted form of ``--set`` items, quoted in its help and in its error messages
 SET_FORMAT = ("FIELD=VALUE, VALUE a number, true/false, a word or a tuple "
               "(e.g. air_temperature=-40 placement=clump \"placement_region=(10,90,5,45)\")")

@@ -159,6 +159,9 @@ class HeatSolver:
                 "boundary_outflow": self._outflow, "vertical_loss": self._vertical,
                 "fringe_sink": self._fringe_sink, "residual": residual}
 
+    #: the arrays :meth:`state_dict` returns (the rest is rebuilt or rewritten before it is read)
+    STATE_ARRAYS = ("temperature",)
+
     def state_dict(self) -> tuple[dict, dict[str, np.ndarray]]:
         """What evolves, as (JSON scalars, arrays): the clock, the heat budget's terms, the subnormal floor's
         state, the last implicit step's rounds, and the temperature field."""
