@@ -491,6 +491,18 @@ class Scene:
         return presets[name](**overrides)
 
 
+def numerics_preset_of(scene: Scene) -> str:
+    """The name of the :data:`NUMERICS_PRESETS` entry the scene's numerics match in every field a preset sets,
+    or ``"custom"``."""
+    base = NUMERICS_PRESETS["default"]
+    flat = {k: getattr(getattr(scene, _FIELD_SECTION[k]), k) for k in base}
+    for name, preset in NUMERICS_PRESETS.items():
+        want = {**base, **preset}
+        if all(flat[k] == want[k] for k in base):
+            return name
+    return "custom"
+
+
 def default(name: str) -> Any:
     """The default of a scene parameter by its flat name (the field default of its section).
 

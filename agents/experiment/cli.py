@@ -54,7 +54,7 @@ def scene_pilot(cfg: dict[str, Any]) -> list[dict[str, Any]]:
             "env_agent_steps_per_s"]
     res = Path(cfg["results_dir"])
     res.mkdir(parents=True, exist_ok=True)
-    write_csv(res / "selfish_scene_pilot.csv", rows, cols)
+    write_csv(res / f"{cfg['name']}_scene_pilot.csv", rows, cols)
     lines = ["# Candidate scenes under the rule", "",
              f"Written by `python -m agents.experiment scenes` (seeds {cfg['scene_pilot_seeds']}; rule actions; "
              f"last window = the last {cfg['last_window_s']:g} s; minutes 30-60 and 90-120 from the state sampled every "
@@ -72,7 +72,7 @@ def scene_pilot(cfg: dict[str, Any]) -> list[dict[str, Any]]:
                      f"{mean['tnz_min30_60']:.3f} | {mean['tnz_min90_120']:.3f} | "
                      f"{mean['heat_loss_w']:.2f} | {mean['fraction_in_largest_end']:.2f} | {mean['boundary_share']:.3f} | "
                      f"{mean['wall_s']:.1f} | {mean['env_agent_steps_per_s']:.0f} |")
-    atomic_write(res / "selfish_scene_pilot.md", "\n".join(lines) + "\n")
+    atomic_write(res / f"{cfg['name']}_scene_pilot.md", "\n".join(lines) + "\n")
     return rows
 
 
@@ -125,7 +125,7 @@ def cost(cfg: dict[str, Any]) -> dict[str, Any]:
     rows = [{"mode": m, "runs": runs[m], **out[m]} for m in ("shared", "focal")]
     cols = ["mode", "runs", "timesteps_measured", "wall_s", "learn_s", "agent_steps_per_s", "timesteps_per_run",
             "hours_per_run"]
-    write_csv(res / "selfish_compute.csv", rows, cols)
+    write_csv(res / f"{cfg['name']}_compute.csv", rows, cols)
     sc = cfg["scene"]
     lines = ["# Cost of the experiment", "",
              f"Written by `python -m agents.experiment cost` on the configured scene (N = {sc.get('n_penguins')}, "
@@ -143,7 +143,7 @@ def cost(cfg: dict[str, Any]) -> dict[str, Any]:
               f"Total, one process: training {train_h:.1f} h, episodes {eval_h:.1f} h (each at the slower "
               f"{ep_s:.1f} s), {train_h + eval_h:.1f} h in all; with `jobs` = {cfg['jobs']} on free cores about "
               f"{(train_h + eval_h) / max(1, int(cfg['jobs'])):.1f} h."]
-    atomic_write(res / "selfish_compute.md", "\n".join(lines) + "\n")
+    atomic_write(res / f"{cfg['name']}_compute.md", "\n".join(lines) + "\n")
     return {"rows": rows, "train_hours": train_h, "episode_hours": eval_h}
 
 
@@ -185,8 +185,8 @@ def main(argv: list[str] | None = None) -> Any:
 
         interrupted("experiment", "finished episodes are kept; run the same command again to resume")
     if p.failures:
-        print(f"experiment: wrote {p.results}/selfish_experiment.csv ({len(rows)} rows) without "
+        print(f"experiment: wrote {p.results}/{cfg['name']}.csv ({len(rows)} rows) without "
               f"{len(p.failures)} failed episode(s) (failed_episodes.json)", file=sys.stderr)
         raise SystemExit(1)
-    print(f"experiment: wrote {p.results}/selfish_experiment.csv ({len(rows)} rows), selfish_experiment.md, figures")
+    print(f"experiment: wrote {p.results}/{cfg['name']}.csv ({len(rows)} rows), {cfg['name']}.md, figures")
     return rows

@@ -28,8 +28,10 @@ TRAIN_RUN_OF = {"learned": "learned", "learned_capped": "learned_capped", "learn
                 "rule_in_learned": "learned"}
 
 
-#: dynamics measures (huddle_env.analysis: turnover, residence_times) over the recorded positions
-DYNAMICS_COLUMNS = ["turnover_per_bird_hour", "interior_residence_median_s"]
+#: dynamics measures over the recorded positions (huddle_env.analysis: turnover, residence_times over the whole
+#: record; perimeter renewal, perimeter flow toward leeward and the along-wind wave over the last window)
+DYNAMICS_COLUMNS = ["turnover_per_bird_hour", "interior_residence_median_s", "perimeter_renewed",
+                    "leeward_flow_mm_s", "wave_speed_mm_s", "wave_correlation"]
 
 
 METRICS = ["heat_loss_w", "deviant_heat_loss_w", "resident_heat_loss_w", "deviant_minus_resident_w",
@@ -37,21 +39,20 @@ METRICS = ["heat_loss_w", "deviant_heat_loss_w", "resident_heat_loss_w", "devian
            "n_huddles_end", "density_end", "fraction_in_largest_end", "n_huddles_last_window",
            "density_last_window", "fraction_in_largest_last_window", "time_to_form_s", "distance_m",
            "walking_speed_median", "walking_speed_p90", "moving_fraction", "heat_loss_gini", "boundary_share",
-           *DYNAMICS_COLUMNS, "simulated_s", "wall_s"]
+           "fringe_share", *DYNAMICS_COLUMNS, "simulated_s", "wall_s"]
 
 
-CSV_COLUMNS = ["condition", "train_seed", "eval_seed", "checkpoint", *METRICS]
+CSV_COLUMNS = ["condition", "field", "numerics", "train_seed", "eval_seed", "checkpoint", *METRICS]
 
 
 #: config keys a resumed run may change: where things go, how many processes, and which conditions (each
 #: training run and episode is keyed by its condition and seeds, so adding one reuses the others)
 RESUME_FREE = ("out", "results_dir", "jobs", "comment", "scene_candidates", "scene_pilot_seeds", "cost_timesteps",
-               "conditions")
+               "conditions", "test_fields", "name")
 
-
-#: fraction of the birds in the largest huddle that counts as formed
 
 DEFAULTS: dict[str, Any] = {
+    "name": "selfish_experiment",  # the results files: <name>.{md,csv}, <name>_*.png, <name>_models/, ...
     "out": "runs/selfish_experiment",
     "results_dir": "benchmarks/results",
     "scene": {"preset": "training", "n_penguins": 30, "decision_interval": 5.0, "max_cycles": None, "overrides": {}},
@@ -63,6 +64,9 @@ DEFAULTS: dict[str, Any] = {
     "focal_seeds": None,  # default: the training seeds
     "validation_seeds": [1000, 1001, 1002],
     "test_seeds": list(range(2000, 2010)),
+    # test fields: name → scene fields the test episodes change from the training scene ({} = the training
+    # scene itself; e.g. {"numerics": "default"} tests on the default numerics); every condition is tested on each
+    "test_fields": {"train": {}},
     "jobs": 1,
     "record_every": 60.0,
     "boundary_margin_m": 2.0,
@@ -87,7 +91,7 @@ def load_config(path: str | Path | None = None, **overrides: Any) -> dict[str, A
         if unknown:
             raise ValueError(f"config {path}: unknown key(s) {unknown}; allowed: {sorted(DEFAULTS)}")
         for k, v in given.items():
-            if isinstance(v, dict) and isinstance(cfg.get(k), dict) and k != "scene_candidates":
+            if isinstance(v, dict) and isinstance(cfg.get(k), dict) and k not in ("scene_candidates", "test_fields"):
                 cfg[k] = {**cfg[k], **v}
             else:
                 cfg[k] = v
@@ -101,6 +105,12 @@ def load_config(path: str | Path | None = None, **overrides: Any) -> dict[str, A
         raise ValueError(f"speed_statistic must be walking_speed_median or walking_speed_p90; got {cfg['speed_statistic']!r}")
     if not isinstance(cfg["speed_match_slopes"], int) or cfg["speed_match_slopes"] < 2:
         raise ValueError(f"speed_match_slopes must be an integer >= 2; got {cfg['speed_match_slopes']!r}")
+    tf = cfg["test_fields"]
+    if not isinstance(tf, dict) or not tf or not all(isinstance(k, str) and k.isidentifier() and isinstance(v, dict)
+                                                     for k, v in tf.items()):
+        raise ValueError(f"test_fields must map names (identifiers) to dicts of scene fields; got {tf!r}")
+    if not isinstance(cfg["name"], str) or not cfg["name"].isidentifier():
+        raise ValueError(f"name must be an identifier (it names the results files); got {cfg['name']!r}")
     if not isinstance(cfg["jobs"], int) or cfg["jobs"] < 1:
         raise ValueError(f"jobs must be an integer >= 1; got {cfg['jobs']!r}")
     return cfg

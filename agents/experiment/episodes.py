@@ -61,22 +61,54 @@ def follow_rule_mask(n: int, residents: str, deviant: str | None = None) -> np.n
     return mask if mask.any() else None
 
 
-def dynamics_outcomes(times: np.ndarray, positions: np.ndarray, contact_distance: float | None = None) -> dict[str, float]:
-    """Turnover and interior residence (:data:`DYNAMICS_COLUMNS`) from the recorded positions (T, N, 2) at
-    ``times`` (T,), over the whole record (``huddle_env.analysis.class_history``, ``turnover``,
-    ``residence_times``; the median counts censored stays at their recorded length). NaN with fewer than
-    two frames. ``contact_distance``: the huddle linking distance, m (default: at the default body radius; the
-    episode passes its scene's)."""
+def dynamics_outcomes(times: np.ndarray, positions: np.ndarray, contact_distance: float | None = None,
+                      window_start: float | None = None) -> dict[str, float]:
+    """The dynamics measures (:data:`DYNAMICS_COLUMNS`) from the recorded positions (T, N, 2) at ``times`` (T,),
+    with the measures of ``huddle_env.analysis`` the dynamics benchmark uses: turnover per bird-hour and the
+    median interior stay (censored stays at their recorded length) over the whole record; the share of the
+    perimeter renewed, the perimeter's flow toward leeward (mm/s) and the along-wind wave speed (mm/s, > 0
+    downwind) with its peak correlation over the frames from ``window_start`` on (default: all). NaN where
+    the record has too few frames or no huddle. ``contact_distance``: the huddle linking distance, m (default:
+    at the default body radius; the episode passes its scene's)."""
     from huddle_env import analysis as metrics
 
+    out = {c: float("nan") for c in DYNAMICS_COLUMNS}
     if len(times) < 2:
-        return {c: float("nan") for c in DYNAMICS_COLUMNS}
+        return out
     link = metrics.HUDDLE_CONTACT_DISTANCE if contact_distance is None else contact_distance
-    classes, _ = metrics.class_history(positions, (1.0, 0.0), contact_distance=link, neighbour_radius=link)
+    classes, cen = metrics.class_history(positions, (1.0, 0.0), contact_distance=link, neighbour_radius=link)
     turn = metrics.turnover(classes, times)
     stays, _censored = metrics.residence_times(classes, times, [metrics.INTERIOR])
-    return {"turnover_per_bird_hour": float(turn["transitions_per_bird_hour"]),
-            "interior_residence_median_s": float(np.median(stays)) if len(stays) else float("nan")}
+    out.update({"turnover_per_bird_hour": float(turn["transitions_per_bird_hour"]),
+                "interior_residence_median_s": float(np.median(stays)) if len(stays) else float("nan")})
+    sel = np.ones(len(times), bool) if window_start is None else np.asarray(times) >= window_start - 1e-9
+    if sel.sum() < 5 or not np.isfinite(cen[sel]).all():
+        return out
+    t, x, c, ce = np.asarray(times)[sel], positions[sel], classes[sel], cen[sel]
+    out["perimeter_renewed"] = float(metrics.turnover(c, t)["perimeter_renewed"])
+    out["leeward_flow_mm_s"] = 1e3 * float(metrics.perimeter_flow(x, t, c, ce)["leeward_flow_m_s"])
+    mid, xi, field_ = metrics.along_wind_speed_field(x, t, c, ce)
+    wave = metrics.wave_speed(field_, float(np.median(np.diff(mid))), float(xi[1] - xi[0]))
+    out["wave_speed_mm_s"] = 1e3 * wave["speed_m_s"]
+    out["wave_correlation"] = wave["peak_correlation"]
+    return out
+
+
+def limit_masks(scene: Any, x: np.ndarray, y: np.ndarray, margin: float) -> tuple[np.ndarray, np.ndarray]:
+    """(near, outside): the birds within ``margin`` of the limits of where they may stand, and those outside
+    the field. Walled box: the limits are the domain's edges (inflow, outflow, side walls). Open ice: the limits
+    the birds are held to (``Domain.body_bounds``: open_boundary_margin off the fringe band and off the periodic
+    seam), a limit no wind sees; outside = inside the fringe band or across the seam (the model never lets a
+    bird there: a nonzero share is a fault)."""
+    d = scene.domain
+    if d.domain_kind == "open_ice":
+        x0, x1, y0, y1 = d.body_bounds(scene.penguins.body_radius)
+        outside = (x < 0.0) | (x > d.physical_length) | (y < 0.0) | (y > d.length_y)
+    else:
+        x0, x1, y0, y1 = 0.0, d.length_x, 0.0, d.length_y
+        outside = np.zeros(x.shape, bool)
+    near = (x < x0 + margin) | (x > x1 - margin) | (y < y0 + margin) | (y > y1 - margin)
+    return near, outside
 
 
 def run_episode(env_kw: dict[str, Any], seed: int, residents: str, deviant: str | None = None,
@@ -88,7 +120,8 @@ def run_episode(env_kw: dict[str, Any], seed: int, residents: str, deviant: str 
     TNZ time are kept beside the residents' (birds 1 … N−1). Walking speed = distance walked in a
     decision / its length, median and 90th percentile over the bird-decisions faster than
     ``moving_speed``; boundary share = fraction of bird-decisions ending within ``boundary_margin`` of
-    any edge of the domain; the last window = the last ``last_window`` s of the episode (all of it if
+    the limits of :func:`limit_masks` (the domain's edges; on open ice the limits the birds are held to),
+    fringe share = fraction ending in the fringe band or across the seam (0 by construction); the last window = the last ``last_window`` s of the episode (all of it if
     shorter).
     """
     from agents.evaluate import gini
@@ -104,16 +137,16 @@ def run_episode(env_kw: dict[str, Any], seed: int, residents: str, deviant: str 
     di = env.decision_interval
     t_end = env.max_cycles * di
     w_start = t_end - min(last_window, t_end)
-    acc = {"tnz_w": 0, "steps_w": 0, "near": 0}
+    acc = {"tnz_w": 0, "steps_w": 0, "near": 0, "outside": 0}
     speeds: list[np.ndarray] = []
 
     def on_step(s: episode.StepResult) -> None:
         if env.sim.time > w_start + 1e-9:
             acc["tnz_w"] += int(s.in_tnz.sum())
             acc["steps_w"] += 1
-        x, y = env.sim.positions[:, 0], env.sim.positions[:, 1]
-        acc["near"] += int(np.sum((x < boundary_margin) | (x > lx - boundary_margin) | (y < boundary_margin)
-                                  | (y > ly - boundary_margin)))
+        near, outside = limit_masks(scene, env.sim.positions[:, 0], env.sim.positions[:, 1], boundary_margin)
+        acc["near"] += int(near.sum())
+        acc["outside"] += int(outside.sum())
         speeds.append(s.distance / di)
 
     ep = episode.run_episode(env, policy, seed, follow_rule=follow_rule_mask(n, residents, deviant),
@@ -144,11 +177,12 @@ def run_episode(env_kw: dict[str, Any], seed: int, residents: str, deviant: str 
            "walking_speed_median": float(np.median(moving)) if moving.size else 0.0,
            "walking_speed_p90": float(np.quantile(moving, 0.9)) if moving.size else 0.0,
            "moving_fraction": float(moving.size / sp.size), "heat_loss_gini": gini(per_bird),
-           "boundary_share": acc["near"] / (steps * n), "simulated_s": float(sim.time), "wall_s": ep.wall_s}
+           "boundary_share": acc["near"] / (steps * n), "fringe_share": acc["outside"] / (steps * n), "simulated_s": float(sim.time), "wall_s": ep.wall_s}
     times_a, pos_a = np.asarray(ep.record_times), np.asarray(ep.record_positions)
-    row.update(dynamics_outcomes(times_a, pos_a, huddle_contact_distance(scene.penguins.body_radius)))
+    row.update(dynamics_outcomes(times_a, pos_a, huddle_contact_distance(scene.penguins.body_radius), w_start))
     arrays = {"times": times_a, "positions": pos_a, "t_wc": sim.t_wc.copy(),
               "wind_speed": sim.wind_speed_field().astype(np.float32),
-              "extent": np.array([lx, ly, scene.domain.grid_spacing])}
+              "extent": np.array([lx, ly, scene.domain.grid_spacing]),
+              "field_length": np.array(scene.domain.physical_length)}
     env.close()
     return {"row": row, "series": series, "arrays": arrays}

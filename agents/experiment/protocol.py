@@ -52,6 +52,7 @@ class Protocol:
 
     def _episode(self, split: str, name: str, seed: int, residents: str, deviant: str | None = None,
                  model: str | None = None, **scene_extra: Any) -> tuple[str, dict[str, Any]]:
+        """An episode task; ``split`` is the folder under ``<out>/episodes`` (test episodes: ``test/<field>``)."""
         return ("episode", {"path": str(self.out / "episodes" / split / f"{name}_e{seed}.json"),
                             "env_kw": env_kwargs(self.scene, **scene_extra), "seed": int(seed),
                             "residents": residents, "deviant": deviant, "model": model, "options": self.options,
@@ -198,43 +199,58 @@ class Protocol:
                  f"(learned {target:.4g} m/s)")
         return best["drive_slope"]
 
-    # stage 5: test episodes
+    # stage 5: test episodes, on every test field
+    def test_fields(self) -> dict[str, dict[str, Any]]:
+        """Test field name → the scene fields its episodes change from the training scene."""
+        return dict(self.cfg["test_fields"])
+
+    def field_numerics(self, field: str) -> str:
+        """The numerics preset the test field's scene matches (``huddle_env.scene.numerics_preset_of``)."""
+        from huddle_env.envs.parallel import HuddleParallelEnv
+        from huddle_env.scene import numerics_preset_of
+
+        return numerics_preset_of(HuddleParallelEnv(**env_kwargs(self.scene, **self.test_fields()[field])).scene)
+
     def test_jobs(self, sels: dict) -> list[tuple[str, dict[str, Any]]]:
         jobs = []
-        for c in self.conditions:
-            mode, residents, deviant = CONDITION_SPEC[c]
-            extra: dict[str, Any] = {}
-            if c == "learned_capped":
-                extra = {"max_speed": self.rule_speed()}
-            if c == "rule_fast":
-                extra = {"drive_slope": self.fast_rule_slope(sels)}
-            if mode is None:
-                jobs += [self._tag(self._episode("test", f"{c}_t-1", e, residents, deviant, None, **extra), c, -1)
-                         for e in self.cfg["test_seeds"]]
-                continue
-            kind = TRAIN_RUN_OF[c]
-            for s in (self.cfg["focal_seeds"] if kind == "focal" else self.cfg["train_seeds"]):
-                model = str(self.run_dir(kind, s) / sels[(kind, s)]["checkpoint"])
-                jobs += [self._tag(self._episode("test", f"{c}_t{s}", e, residents, deviant, model, **extra), c, s)
-                         for e in self.cfg["test_seeds"]]
+        for field, changes in self.test_fields().items():
+            split = f"test/{field}"
+            for c in self.conditions:
+                mode, residents, deviant = CONDITION_SPEC[c]
+                extra: dict[str, Any] = dict(changes)
+                if c == "learned_capped":
+                    extra["max_speed"] = self.rule_speed()
+                if c == "rule_fast":
+                    extra["drive_slope"] = self.fast_rule_slope(sels)
+                if mode is None:
+                    jobs += [self._tag(self._episode(split, f"{c}_t-1", e, residents, deviant, None, **extra), c, -1,
+                                       field) for e in self.cfg["test_seeds"]]
+                    continue
+                kind = TRAIN_RUN_OF[c]
+                for s in (self.cfg["focal_seeds"] if kind == "focal" else self.cfg["train_seeds"]):
+                    model = str(self.run_dir(kind, s) / sels[(kind, s)]["checkpoint"])
+                    jobs += [self._tag(self._episode(split, f"{c}_t{s}", e, residents, deviant, model, **extra), c, s,
+                                       field) for e in self.cfg["test_seeds"]]
         return jobs
 
     @staticmethod
-    def _tag(job: tuple[str, dict[str, Any]], condition: str, train_seed: int) -> tuple[str, dict[str, Any]]:
-        job[1].update(condition=condition, train_seed=int(train_seed))
+    def _tag(job: tuple[str, dict[str, Any]], condition: str, train_seed: int, field: str) -> tuple[str, dict[str, Any]]:
+        job[1].update(condition=condition, train_seed=int(train_seed), field=field)
         return job
 
     def rows(self, sels: dict) -> list[dict[str, Any]]:
         out = []
         self.failures = []
+        numerics = {f: self.field_numerics(f) for f in self.test_fields()}
         for _, spec in self.test_jobs(sels):
             failed = failure_path(spec["path"])
             if not Path(spec["path"]).exists() and failed.exists():  # kept out of the tables, reported
-                self.failures.append({"condition": spec["condition"], "train_seed": spec["train_seed"],
-                                      **json.loads(failed.read_text())["failed"]})
+                self.failures.append({"condition": spec["condition"], "field": spec["field"],
+                                      "train_seed": spec["train_seed"], **json.loads(failed.read_text())["failed"]})
                 continue
             r = load_row(spec["path"])
-            out.append({"condition": spec["condition"], "train_seed": spec["train_seed"], "eval_seed": spec["seed"],
+            out.append({"condition": spec["condition"], "field": spec["field"], "numerics": numerics[spec["field"]],
+                        "train_seed": spec["train_seed"], "eval_seed": spec["seed"],
                         "checkpoint": Path(spec["model"]).name if spec["model"] else "", **r})
         return out
 

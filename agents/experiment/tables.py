@@ -14,7 +14,7 @@ import numpy as np
 
 from agents.evaluate import write_csv
 from agents.experiment.config import CSV_COLUMNS, DYNAMICS_COLUMNS, resampling_unit
-from agents.experiment.plots import plot_learning_curves, plot_outcomes, plot_snapshots
+from agents.experiment.plots import plot_learning_curves, plot_outcomes, plot_snapshots, plot_spacetime
 from agents.experiment.tasks import atomic_write
 from agents.stats import BOOT_SEED, N_BOOT, bootstrap_ci, paired_differences, t_interval, unit_means
 
@@ -26,7 +26,9 @@ SUMMARY_METRICS = [("heat_loss_w", "heat loss per bird (W)", "{:.3f}"), ("tnz_fr
                    ("distance_m", "distance walked (m)", "{:.1f}"),
                    ("walking_speed_median", "walking speed (m/s, median)", "{:.4f}"),
                    ("walking_speed_p90", "walking speed (m/s, 90th percentile)", "{:.4f}"),
-                   ("heat_loss_gini", "Gini of heat loss", "{:.3f}"), ("boundary_share", "within 2 m of a boundary", "{:.3f}"),
+                   ("heat_loss_gini", "Gini of heat loss", "{:.3f}"),
+                   ("boundary_share", "within 2 m of a limit", "{:.3f}"),
+                   ("fringe_share", "in the fringe or across the seam", "{:.3f}"),
                    *[(c, c.replace("_", " "), "{:.2f}") for c in DYNAMICS_COLUMNS]]
 
 
@@ -109,12 +111,27 @@ def plateau_table(p: Any) -> str:
     return "\n".join(lines)
 
 
+def field_sections(p: Any, rows: list[dict[str, Any]]) -> list[str]:
+    """Per test field: its outcomes per condition and its paired differences."""
+    lines: list[str] = []
+    for field, changes in p.test_fields().items():
+        rs = [r for r in rows if r["field"] == field]
+        if not rs:
+            continue
+        lines += [f"## Test field `{field}`: numerics `{rs[0]['numerics']}`, the training scene "
+                  + (f"with `{json.dumps(changes)}`" if changes else "itself"), "",
+                  "### Outcomes per condition", "", summary_table(rs, p.conditions), "",
+                  "### Paired differences (a − b, paired by training seed and test start)", "", comparison_table(rs), ""]
+    return lines
+
+
 def write_results(p: Any, rows: list[dict[str, Any]], sels: dict) -> None:
     from agents.train import git_state
 
     res = p.results
+    name = p.cfg["name"]
     res.mkdir(parents=True, exist_ok=True)
-    write_csv(res / "selfish_experiment.csv", rows, CSV_COLUMNS)
+    write_csv(res / f"{name}.csv", rows, CSV_COLUMNS)
     m = p.measurements()
     cfg = p.cfg
     walls = {}
@@ -143,7 +160,7 @@ def write_results(p: Any, rows: list[dict[str, Any]], sels: dict) -> None:
         "",
         f"Written by `python -m agents.experiment` (code {(git['commit'] or '?')[:10]}"
         + (f" + modified {', '.join(git['modified'])}" if git["modified"] else "") + ").",
-        f"Scene: preset `{sc.get('preset')}`, N = {sc.get('n_penguins')}, decisions of {sc.get('decision_interval')} s, "
+        f"Training scene: preset `{sc.get('preset')}`, N = {sc.get('n_penguins')}, decisions of {sc.get('decision_interval')} s, "
         f"overrides `{json.dumps(sc.get('overrides', {}))}`.",
         f"Training seeds {cfg['train_seeds']} (focal {cfg['focal_seeds']}); validation starts {cfg['validation_seeds']}; "
         f"test starts {cfg['test_seeds']}; training timesteps shared {cfg['train']['shared']['timesteps']}, "
@@ -152,22 +169,28 @@ def write_results(p: Any, rows: list[dict[str, Any]], sels: dict) -> None:
         f"{N_BOOT} resamples, RNG seed {BOOT_SEED}] (t: [95 % Student's t-interval of the mean]; with 5 units the "
         f"percentile bootstrap covers less than its nominal 95 %); units are training seeds (trained conditions) "
         f"or test starts. "
-        f"Last window: the last {cfg['last_window_s']:g} s of each episode.",
+        f"Last window: the last {cfg['last_window_s']:g} s of each episode; the perimeter, flow and wave measures are "
+        f"taken over it, from positions recorded every {cfg['record_every']:g} s. A limit: an edge of the domain "
+        "(walled box) or the line the birds are held to (open ice: open_boundary_margin off the fringe band and "
+        "off the periodic seam).",
         "",
         "## Speed matching", "", *(speed_lines or ["- (no speed-matched condition run)"]), "",
         f"Checkpoints chosen on validation starts (highest mean reward per step): {chosen or 'none'}.", "",
-        "## Outcomes per condition", "", summary_table(rows, p.conditions), "",
-        "## Paired differences (a − b, paired by training seed and test start)", "", comparison_table(rows), "",
+        *field_sections(p, rows),
         "## Plateau check", "", plateau_table(p), "",
         "## Compute", "",
         f"Training: {train_cost}. Test episodes: {len(rows)}, median {np.median(ep_wall) if ep_wall else float('nan'):.1f} s of wall each.",
         "",
     ]
-    atomic_write(res / "selfish_experiment.md", "\n".join(header))
-    plot_learning_curves(p, res / "selfish_experiment_learning_curves.png")
-    plot_outcomes(rows, p.conditions, res / "selfish_experiment_outcomes.png")
-    plot_snapshots(p, rows, res / "selfish_experiment_snapshots.png")
-    copy_models(p, sels, res / "selfish_experiment_models")
+    atomic_write(res / f"{name}.md", "\n".join(header))
+    plot_learning_curves(p, res / f"{name}_learning_curves.png")
+    for field in p.test_fields():
+        rs = [r for r in rows if r["field"] == field]
+        suffix = "" if len(p.test_fields()) == 1 else f"_{field}"
+        plot_outcomes(rs, p.conditions, res / f"{name}_outcomes{suffix}.png")
+        plot_snapshots(p, rs, res / f"{name}_snapshots{suffix}.png")
+        plot_spacetime(p, rs, float(cfg["last_window_s"]), res / f"{name}_spacetime{suffix}.png")
+    copy_models(p, sels, res / f"{name}_models")
 
 
 def copy_models(p: Any, sels: dict, dest: Path) -> None:

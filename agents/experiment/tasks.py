@@ -25,9 +25,14 @@ def atomic_write(path: Path, text: str) -> None:
 
 
 def episode_done(spec: dict[str, Any]) -> bool:
-    """The episode's JSON exists and was made with the same model file (a retrained run's episodes run again)."""
+    """The episode's JSON exists and was made with the same model file and the same env keywords (a retrained
+    run's episodes, or a test field whose scene changed, run again)."""
     path = Path(spec["path"])
-    return path.exists() and json.loads(path.read_text())["spec"].get("model_sha1") == spec.get("model_sha1")
+    if not path.exists():
+        return False
+    stored = json.loads(path.read_text())["spec"]
+    same_kw = stored.get("env_kw") == json.loads(json.dumps(jsonable(spec["env_kw"])))
+    return same_kw and stored.get("model_sha1") == spec.get("model_sha1")
 
 
 def episode_task(spec: dict[str, Any]) -> str:
