@@ -117,7 +117,7 @@ MAX_CURVE_BYTES = 64 << 20
 
 def read_config(path: Path) -> dict[str, Any]:
     """A run's ``config.json`` (JSON, data only; ``{}`` when absent), with the fields evaluation reads checked:
-    ``mode`` 'shared' or 'focal', ``env_kwargs`` an object (its values are validated by the env)."""
+    ``mode`` 'shared', 'focal' or 'deviants', ``env_kwargs`` an object (its values are validated by the env)."""
     from huddle_env.validation import no_duplicate_keys, read_limited
 
     if not path.exists():
@@ -128,8 +128,8 @@ def read_config(path: Path) -> dict[str, Any]:
         raise ValueError(f"{path}: not JSON ({type(err).__name__}: {err})") from None
     if not isinstance(config, dict):
         raise ValueError(f"{path}: must hold a JSON object; got {type(config).__name__}")
-    if config.get("mode", "shared") not in ("shared", "focal"):
-        raise ValueError(f"{path}: mode must be 'shared' or 'focal'; got {config['mode']!r}")
+    if config.get("mode", "shared") not in ("shared", "focal", "deviants"):
+        raise ValueError(f"{path}: mode must be 'shared', 'focal' or 'deviants'; got {config['mode']!r}")
     if not isinstance(config.get("env_kwargs", {}), dict):
         raise ValueError(f"{path}: env_kwargs must be a JSON object; got {config['env_kwargs']!r}")
     return config

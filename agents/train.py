@@ -13,6 +13,11 @@ Modes:
   heat loss (parameter sharing, not a team reward).
 * ``focal``: PPO on ``huddle_env/HuddleFocal-v0`` — penguin 0 learns, all the
   others follow the article's rule. Does a selfish deviant beat the rule?
+* ``deviants``: ``--deviants k`` birds (0 … k − 1) learn one shared policy among
+  residents that do not learn: the rule (``--residents rule``) or a frozen saved
+  policy (``--residents runs/x/model.zip``, with its normaliser): a best response
+  to the residents (:class:`agents.vec_env.SB3DeviantVecEnv`), the experiment's
+  exploitability test.
 
 Writes to ``--out``: ``model.zip`` (SB3 PPO; a zip of pickled objects: load only models you
 trust), ``vecnormalize.npz`` + ``vecnormalize.json`` (the observation/reward normaliser's
@@ -55,6 +60,8 @@ PPO_DEFAULTS: dict[str, dict[str, Any]] = {
                    ent_coef=0.0, vf_coef=0.5, max_grad_norm=0.5, n_minibatches=4),
     "focal": dict(n_steps=128, n_epochs=10, learning_rate=3e-4, gamma=0.99, gae_lambda=0.95, clip_range=0.2,
                   ent_coef=0.0, vf_coef=0.5, max_grad_norm=0.5, n_minibatches=4),
+    "deviants": dict(n_steps=256, n_epochs=10, learning_rate=3e-4, gamma=0.99, gae_lambda=0.95, clip_range=0.2,
+                     ent_coef=0.0, vf_coef=0.5, max_grad_norm=0.5, n_minibatches=4),
 }
 #: policy network: two tanh layers of 64 for actor and critic; initial action std e^-0.5 ≈ 0.6 (in units of max_drive)
 NET_ARCH = dict(pi=[64, 64], vf=[64, 64])
@@ -69,8 +76,12 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
 
     ap = Parser(prog=prog_name("python -m agents.train"), description=__doc__.split("\n\n")[0],
                 formatter_class=argparse.RawDescriptionHelpFormatter, epilog=__doc__)
-    ap.add_argument("--mode", choices=["shared", "focal"], default="shared",
+    ap.add_argument("--mode", choices=["shared", "focal", "deviants"], default="shared",
                     help="shared: one policy for every penguin; focal: penguin 0 learns among rule followers")
+    ap.add_argument("--deviants", type=int, default=1,
+                    help="deviants mode: the learning birds (0 … k − 1); the others are residents")
+    ap.add_argument("--residents", default="rule", metavar="rule|MODEL",
+                    help="deviants mode: the residents' policy, 'rule' (the scene's rule) or a saved model.zip (frozen)")
     ap.add_argument("--scene", default="training", choices=["paper", "training", "open_ice"], help="scene preset")
     ap.add_argument("--penguins", type=int, default=None, help="number of penguins (default: the preset's)")
     ap.add_argument("--timesteps", type=int, default=100_000,
@@ -105,6 +116,13 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         ap.error(f"--workers must be in [1, --n-envs = {args.n_envs}]; got {args.workers}")
     if args.workers > 1 and args.mode != "shared":
         ap.error("--workers > 1 needs --mode shared")
+    if args.mode == "deviants":
+        if args.n_envs != 1:
+            ap.error("--mode deviants takes one env (--n-envs 1); its batch is the deviants' steps")
+        if args.deviants < 1:
+            ap.error(f"--deviants must be >= 1; got {args.deviants}")
+        if args.residents != "rule" and not Path(args.residents).is_file():
+            ap.error(f"--residents must be 'rule' or a saved model file; no such file {args.residents!r}")
     if args.seed < 0:
         ap.error(f"--seed must be >= 0; got {args.seed}")
     if args.max_wall_minutes is not None and not (math.isfinite(args.max_wall_minutes) and args.max_wall_minutes > 0):
@@ -162,8 +180,9 @@ def configure_determinism(seed: int) -> None:
 
 
 def build_vec_env(mode: str, env_kwargs: dict[str, Any], n_envs: int, obs_norm: str, gamma: float,
-                  training: bool = True, workers: int = 1):
-    """The (normalised, monitored) SB3 VecEnv of a mode; returns (venv, one raw env for its scene)."""
+                  training: bool = True, workers: int = 1, deviants: int = 1, residents: str = "rule"):
+    """The (normalised, monitored) SB3 VecEnv of a mode; returns (venv, one raw env for its scene). Deviants
+    mode: ``deviants`` learning birds among residents following ``residents`` ('rule' or a model file)."""
     from stable_baselines3.common.vec_env import DummyVecEnv, VecMonitor, VecNormalize
 
     if mode == "shared":
@@ -183,8 +202,18 @@ def build_vec_env(mode: str, env_kwargs: dict[str, Any], n_envs: int, obs_norm: 
         focal_env = base.envs[0].unwrapped
         # HuddleFocalEnv exposes scene/sim but not decision_interval, max_cycles, walking_cost: read its parallel env
         scene_env = getattr(focal_env, "_penv", focal_env)
+    elif mode == "deviants":
+        from .vec_env import SB3DeviantVecEnv
+
+        policy: Any = "rule"
+        if residents != "rule":
+            from .evaluate import LearnedPolicy
+
+            policy = LearnedPolicy(residents)
+        base = SB3DeviantVecEnv(deviants, policy, **env_kwargs)
+        scene_env = base.env
     else:
-        raise ValueError(f"mode must be 'shared' or 'focal'; got {mode!r}")
+        raise ValueError(f"mode must be 'shared', 'focal' or 'deviants'; got {mode!r}")
     venv = VecMonitor(base)
     if obs_norm == "running":
         venv = VecNormalize(venv, training=training, norm_obs=True, norm_reward=True, clip_obs=10.0,
@@ -405,7 +434,8 @@ def train(args: argparse.Namespace) -> dict[str, Any]:
     env_kwargs = env_kwargs_from_args(args)
     gamma = args.gamma if args.gamma is not None else PPO_DEFAULTS[args.mode]["gamma"]
     try:
-        venv, scene_env = build_vec_env(args.mode, env_kwargs, args.n_envs, args.obs_norm, gamma, workers=args.workers)
+        venv, scene_env = build_vec_env(args.mode, env_kwargs, args.n_envs, args.obs_norm, gamma, workers=args.workers,
+                                        deviants=args.deviants, residents=args.residents)
     except ValueError as err:
         fail(prog, str(err))
     try:
@@ -423,7 +453,8 @@ def train(args: argparse.Namespace) -> dict[str, Any]:
                 tensorboard_log=str(args.tensorboard) if args.tensorboard else None, **hp)
     scene = scene_env.scene
     config: dict[str, Any] = {
-        "mode": args.mode, "seed": args.seed, "timesteps_requested": args.timesteps, "n_envs": args.n_envs, "workers": args.workers,
+        "mode": args.mode, **({"deviants": args.deviants, "residents": args.residents} if args.mode == "deviants" else {}),
+        "seed": args.seed, "timesteps_requested": args.timesteps, "n_envs": args.n_envs, "workers": args.workers,
         "num_envs_total": venv.num_envs, "obs_norm": args.obs_norm,
         "env_kwargs": env_kwargs, "decision_interval_s": scene_env.decision_interval,
         "max_cycles": scene_env.max_cycles, "walking_cost_j_per_m": scene_env.walking_cost,
@@ -433,7 +464,7 @@ def train(args: argparse.Namespace) -> dict[str, Any]:
         "versions": {"python": platform.python_version(), "torch": torch.__version__,
                      "stable_baselines3": stable_baselines3.__version__, "numpy": np.__version__},
         "machine": {"platform": platform.platform(), "processor": platform.processor(), "cpus": os.cpu_count()},
-        "git": git_state(), "command": " ".join(sys.argv),
+        "git": git_state(), "command": getattr(args, "command", " ".join(sys.argv)),
     }
     title = (f"PPO {args.mode}: {scene.name} scene, N = {scene.penguins.n_penguins}, seed {args.seed}")
 
@@ -470,7 +501,11 @@ def train(args: argparse.Namespace) -> dict[str, Any]:
 
 
 def main(argv: list[str] | None = None) -> dict[str, Any]:
+    import shlex
+
     args = parse_args(argv)
+    if argv is not None:  # called from Python (the experiment): the command line that reruns it from the repository
+        args.command = "python -m agents.train " + shlex.join(argv)
     if args.out is None:
         n = args.penguins if args.penguins is not None else "default"
         args.out = Path("runs") / f"ppo_{args.mode}_{args.scene}_{n}_s{args.seed}"

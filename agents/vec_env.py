@@ -266,6 +266,97 @@ class SB3HuddleVecEnv(_PerPenguinVecEnv):
         return [None] * self.n_envs
 
 
+class SB3DeviantVecEnv(_PerPenguinVecEnv):
+    """SB3 ``VecEnv`` over the first ``n_deviants`` birds of one :class:`HuddleParallelEnv` (sub-env ``k`` is
+    bird ``k``); every other bird is a resident that does not learn: it follows the scene's built-in rule
+    (``residents="rule"``: the article's b(T_wc) ê with relocation, re-evaluated every coupling step) or a frozen
+    policy (a callable ``obs (N, 10) -> actions (N, 2)``, e.g. :class:`agents.evaluate.LearnedPolicy`, that
+    sees every bird's observation; its rows for the deviants are ignored). One policy learns for the deviants
+    (parameter sharing, each rewarded only for its own heat loss): a best response to the residents.
+
+    Seeding and auto-reset as :class:`SB3ParallelVecEnv`: the first reset uses ``VecEnv.seed``'s seed of
+    sub-env 0, later episodes continue the env's own stream; an episode's end sets ``TimeLimit.truncated`` and
+    ``terminal_observation`` in every deviant's info.
+
+    :param n_deviants: learning birds, 1 … N − 1 (birds 0 … n_deviants − 1).
+    :param residents: ``"rule"`` or a policy callable.
+    :param env_kwargs: keywords of :class:`HuddleParallelEnv`.
+    """
+
+    def __init__(self, n_deviants: int, residents: Any = "rule", **env_kwargs: Any) -> None:
+        env = HuddleParallelEnv(**env_kwargs)
+        n = len(env.possible_agents)
+        if isinstance(n_deviants, bool) or not isinstance(n_deviants, (int, np.integer)) or not 1 <= n_deviants < n:
+            raise ValueError(f"n_deviants must be an integer in [1, N - 1 = {n - 1}] (the others are residents); "
+                             f"got {n_deviants!r}")
+        if not (residents == "rule" or callable(residents)):
+            raise ValueError(f"residents must be 'rule' or a policy obs (N, 10) -> actions (N, 2); got {residents!r}")
+        self.env = env
+        self.n_birds = n
+        self.n_agents = int(n_deviants)  # one episode: every sub-env maps to it
+        self.residents = residents
+        first = env.possible_agents[0]
+        super().__init__(self.n_agents, env.observation_space(first), env.action_space(first))
+        self._follow = None
+        if residents == "rule":
+            self._follow = np.ones(n, dtype=bool)
+            self._follow[:self.n_agents] = False
+        self._obs: np.ndarray | None = None
+        self._actions: np.ndarray | None = None
+        self.metadata = dict(env.metadata)
+
+    @property
+    def envs(self) -> list[HuddleParallelEnv]:
+        return [self.env]
+
+    def _reset_env(self, seed: int | None) -> np.ndarray:
+        self._obs = self.env.reset_arrays(seed=seed)
+        return self._obs[:self.n_agents].copy()
+
+    def reset(self) -> np.ndarray:
+        obs = self._reset_env(self._seeds[0])
+        for k in range(self.n_agents):
+            self.reset_infos[k] = {}
+        self._reset_seeds()
+        self._reset_options()
+        return obs
+
+    def step_wait(self) -> VecEnvStepReturn:
+        if self._actions is None or self._obs is None:
+            raise ValueError("step_wait() called without reset() and step_async(); call reset(), then step(actions)")
+        k = self.n_agents
+        act = np.zeros((self.n_birds, 2), dtype=np.float32)
+        if self._follow is None:
+            act[:] = self.residents(self._obs)
+        act[:k] = self._actions
+        self._actions = None
+        obs, rew, trunc, energy, dist = self.env.step_arrays(act, follow_rule=self._follow)
+        infos: list[dict[str, Any]] = agent_infos(self.env.info_arrays(energy, dist))[:k]
+        for i, info in enumerate(infos):
+            info["TimeLimit.truncated"] = bool(trunc)
+            if trunc:
+                info["terminal_observation"] = obs[i].copy()
+        self._obs = obs
+        out = self._reset_env(None) if trunc else obs[:k].copy()
+        return out, rew[:k].astype(np.float32), np.full(k, bool(trunc)), infos
+
+    def close(self) -> None:
+        self.env.close()
+
+    def get_attr(self, attr_name: str, indices: VecEnvIndices = None) -> list[Any]:
+        return [getattr(self.env, attr_name) for _ in self._env_indices(indices)]
+
+    def set_attr(self, attr_name: str, value: Any, indices: VecEnvIndices = None) -> None:
+        setattr(self.env, attr_name, value)
+
+    def env_method(self, method_name: str, *method_args, indices: VecEnvIndices = None, **method_kwargs) -> list[Any]:
+        result = getattr(self.env, method_name)(*method_args, **method_kwargs)
+        return [result for _ in self._env_indices(indices)]
+
+    def get_images(self) -> Sequence[np.ndarray | None]:
+        return [self.env.render()]
+
+
 def make_huddle_vec_env(n_envs: int = 1, num_workers: int = 1, **env_kwargs: Any) -> SB3HuddleVecEnv:
     """``n_envs`` independent huddle episodes (keywords of :class:`HuddleParallelEnv`) as one SB3
     ``VecEnv`` with one sub-env per penguin: :class:`SB3HuddleVecEnv` (the array path; the same

@@ -10,7 +10,7 @@ import pytest
 
 from agents import stats
 
-from .conftest import TINY_SCENE
+from .conftest import TINY_OPEN_ICE_ENV, TINY_SCENE
 
 pytest.importorskip("stable_baselines3")
 pytest.importorskip("torch")
@@ -27,9 +27,10 @@ def micro_config(tmp_path) -> dict:
                   "overrides": {k: list(v) if isinstance(v, tuple) else v for k, v in OVERRIDES.items()}},
         "train": {"shared": {"timesteps": 64, "n_envs": 1, "workers": 1, "ppo": {"n_steps": 16, "n_epochs": 1}},
                   "focal": {"timesteps": 32, "n_envs": 1, "ppo": {"n_steps": 16, "n_epochs": 1}},
+                  "deviants": {"timesteps": 32, "ppo": {"n_steps": 16, "n_epochs": 1}},
                   "obs_norm": "running", "checkpoint_every": 0},
-        "train_seeds": [0, 1], "focal_seeds": [10, 11], "validation_seeds": [1000], "test_seeds": [2000, 2001],
-        "jobs": 1, "record_every": 2.0, "last_window_s": 3.0, "speed_match_slopes": 2,
+        "train_seeds": [0, 1], "focal_seeds": [10, 11], "br_seeds": [20, 21], "validation_seeds": [1000],
+        "test_seeds": [2000, 2001], "jobs": 1, "record_every": 2.0, "last_window_s": 3.0, "speed_match_slopes": 2,
     }
 
 
@@ -108,8 +109,8 @@ def test_paired_differences_pair_by_seed():
 def test_seed_splits_must_be_disjoint(tmp_path):
     cfg = ex.load_config(None, **micro_config(tmp_path))
     splits = ex.check_seed_splits(cfg)
-    assert splits["train"] == [0, 1, 2, 3, 4, 10, 11]  # shared: s … s + N − 1 (N = 4); focal: s
-    bad = ex.load_config(None, **{**micro_config(tmp_path), "train_seeds": [997]})
+    assert splits["train"] == [0, 1, 2, 3, 4, 10, 11, 20, 21]  # shared: s … s + N − 1 (N = 4); focal, deviants: s
+    bad = ex.load_config(None, **{**micro_config(tmp_path), "train_seeds": [997], "br_seeds": [1997]})
     with pytest.raises(ValueError, match="overlap the validation"):  # 997 … 1000 reaches validation seed 1000
         ex.check_seed_splits(bad)
     with pytest.raises(ValueError, match="validation and test seeds overlap"):
@@ -137,13 +138,14 @@ def test_csv_schema_and_one_row_per_condition_training_seed_test_seed(protocol):
         header = next(reader)
         body = list(reader)
     assert header == ex.CSV_COLUMNS
-    trained = {"learned", "learned_capped", "learned_in_rule", "rule_in_learned"}
+    trained = {"learned", "learned_capped", "learned_in_rule", "rule_in_learned", "br_in_learned", "br_in_rule"}
     expected = sum((2 if c in trained else 1) * 2 for c in ex.CONDITIONS)
     assert len(body) == len(rows) == expected
     keys = {(r["condition"], r["train_seed"], r["eval_seed"]) for r in rows}
     assert len(keys) == expected
     assert {r["eval_seed"] for r in rows} == {2000, 2001}
     assert {r["train_seed"] for r in rows if r["condition"] == "learned_in_rule"} == {10, 11}
+    assert {r["train_seed"] for r in rows if r["condition"] == "br_in_learned"} == {0, 1}  # its residents' seeds
     assert {r["train_seed"] for r in rows if r["condition"] == "rule"} == {-1}
     for r in rows:
         assert r["deviant_minus_resident_w"] == pytest.approx(r["deviant_heat_loss_w"] - r["resident_heat_loss_w"])
@@ -173,7 +175,7 @@ def test_checkpoints_chosen_on_validation_and_speeds_recorded(protocol):
     trials = m["rule_fast_trials"]
     best = min(trials, key=lambda t: abs(np.log(t["walking_speed_m_s"] / m["learned_speed_m_s"])))
     assert m["rule_fast_drive_slope"] == best["drive_slope"]
-    spec = json.loads((p.out / "episodes" / "test" / "rule_fast_t-1_e2000.json").read_text())["spec"]
+    spec = json.loads((p.out / "episodes" / "test" / "train" / "rule_fast_t-1_e2000.json").read_text())["spec"]
     assert spec["env_kw"]["drive_slope"] == m["rule_fast_drive_slope"]
 
 
@@ -267,3 +269,157 @@ def test_dynamics_outcomes_of_a_still_huddle():
     out = dynamics_outcomes(times, np.repeat(x[None], len(times), axis=0))
     assert out["turnover_per_bird_hour"] == 0.0
     assert out["interior_residence_median_s"] == pytest.approx(600.0)
+
+
+# ------------------------------------------------------------------ open ice, test fields, kill and resume
+def open_ice_config(tmp_path, name: str) -> dict:
+    scene = {k: list(v) if isinstance(v, tuple) else v for k, v in TINY_OPEN_ICE_ENV.items()
+             if k not in ("scene", "n_penguins", "decision_interval", "max_cycles")}
+    return {
+        "name": "selfish_open_ice", "out": str(tmp_path / name), "results_dir": str(tmp_path / name / "results"),
+        "scene": {"preset": "open_ice", "n_penguins": 4, "decision_interval": 1.0, "max_cycles": 6, "overrides": scene},
+        "conditions": ["learned", "rule", "still", "rule_in_learned", "br_in_learned", "br_in_rule"],
+        "train_seeds": [0, 1], "focal_seeds": [10, 11], "validation_seeds": [1000], "test_seeds": [2000, 2001],
+        "br_seeds": [20, 21], "br_deviants": 2,
+        "train": {"shared": {"timesteps": 64, "n_envs": 1, "workers": 1, "ppo": {"n_steps": 16, "n_epochs": 1}},
+                  "focal": {"timesteps": 32, "n_envs": 1, "ppo": {"n_steps": 16, "n_epochs": 1}},
+                  "deviants": {"timesteps": 32, "ppo": {"n_steps": 8, "n_epochs": 1}},
+                  "obs_norm": "running", "checkpoint_every": 0},
+        "test_fields": {"default": {}, "fast": {"numerics": "fast"}},
+        "jobs": 1, "record_every": 1.0, "last_window_s": 3.0,
+    }
+
+
+def test_open_ice_protocol_on_two_test_fields_resumes_after_a_kill_to_the_same_results(tmp_path, monkeypatch):
+    """The protocol on open ice, tested on the training numerics and on the fast preset: one row per
+    condition × field × training seed × test start with its field and numerics; killed (Ctrl-C) after a few
+    test episodes and run again, it finishes what was missing and writes the results a run without the kill
+    writes, bit for bit."""
+    from agents.experiment import tasks
+
+    straight = ex.Protocol(ex.load_config(None, **open_ice_config(tmp_path, "straight")))
+    rows = straight.run()
+    # the tiny scene's 0.5 m grid is no preset's with the default stepping; the fast field is the fast preset
+    assert {(r["field"], r["numerics"]) for r in rows} == {("default", "custom"), ("fast", "fast")}
+    expected = 2 * sum((1 if c in ("rule", "still") else 2) * 2 for c in straight.conditions)
+    assert len(rows) == expected
+    # a best response to learned residents carries its residents' training seed, and learned among them
+    br = json.loads((straight.run_dir("br_learned", 21) / "config.json").read_text())
+    chosen = straight.select("learned", 1)["checkpoint"]
+    assert br["mode"] == "deviants" and br["deviants"] == 2
+    assert br["residents"] == str(straight.run_dir("learned", 1) / chosen)
+    assert {r["train_seed"] for r in rows if r["condition"] == "br_in_learned"} == {0, 1}
+    assert {r["train_seed"] for r in rows if r["condition"] == "br_in_rule"} == {20, 21}
+    assert br["command"].startswith("python -m agents.train --mode deviants")
+    assert all(r["fringe_share"] == 0.0 for r in rows)  # no bird ever in the fringe band or across the seam
+    md = (straight.results / "selfish_open_ice.md").read_text()
+    assert "Test field `default`" in md and "Test field `fast`" in md
+    for fig in ("outcomes_default", "snapshots_fast", "spacetime_default", "learning_curves"):
+        assert (straight.results / f"selfish_open_ice_{fig}.png").stat().st_size > 0
+
+    cfg = open_ice_config(tmp_path, "killed")
+    done = []
+    real = tasks.episode_task
+
+    def killed_after_three(spec):
+        if "test" in spec["path"] and len(done) == 3:
+            raise KeyboardInterrupt
+        path = real(spec)
+        done.append(path)
+        return path
+
+    monkeypatch.setattr(tasks, "episode_task", killed_after_three)
+    with pytest.raises(KeyboardInterrupt):
+        ex.Protocol(ex.load_config(None, **cfg)).run()
+    monkeypatch.setattr(tasks, "episode_task", real)
+    again = ex.Protocol(ex.load_config(None, **cfg))
+    assert ex.load_config(None, **cfg)["out"] != straight.cfg["out"]
+    rows2 = again.run()
+
+    def strip(rs):
+        return [{k: v for k, v in r.items() if k != "wall_s"} for r in rs]
+
+    assert strip(rows2) == strip(rows)
+
+
+def test_a_test_field_whose_scene_changed_runs_again(tmp_path):
+    cfg = open_ice_config(tmp_path, "fields")
+    p = ex.Protocol(ex.load_config(None, **{**cfg, "conditions": ["still"]}))
+    p.run()
+    jobs = ex.Protocol(ex.load_config(None, **{**cfg, "conditions": ["still"],
+                                               "test_fields": {"default": {}, "fast": {"numerics": "quick"}}})).test_jobs({})
+    stale = {j[1]["field"] for j in jobs if not ex.tasks.episode_done(j[1])}
+    assert stale == {"fast"}
+
+
+def test_limits_on_open_ice_are_the_lines_the_birds_are_held_to():
+    from agents.experiment.episodes import limit_masks
+    from huddle_env.scene import Scene
+
+    s = Scene.open_ice()
+    x0, x1, y0, y1 = s.domain.body_bounds(s.penguins.body_radius)
+    assert (x0, x1, y0, y1) == (2.0, 98.0, 2.0, 48.0)
+    x = np.array([50.0, 3.9, 4.1, 96.5, 50.0, 50.0, 101.0])
+    y = np.array([25.0, 25.0, 25.0, 25.0, 3.0, 46.5, 25.0])
+    near, outside = limit_masks(s, x, y, 2.0)
+    assert near.tolist() == [False, True, False, True, True, True, True]
+    assert outside.tolist() == [False] * 6 + [True]  # x = 101 m lies in the fringe band (100 m … 128 m)
+    box = Scene.paper()
+    near, outside = limit_masks(box, np.array([1.0, 50.0]), np.array([25.0, 25.0]), 2.0)
+    assert near.tolist() == [True, False] and not outside.any()
+
+
+def test_numerics_preset_of_names_the_preset_a_scene_matches():
+    from huddle_env.scene import NUMERICS_PRESETS, Scene, numerics_preset_of
+
+    for name in NUMERICS_PRESETS:
+        assert numerics_preset_of(Scene.paper(numerics=name)) == name
+    assert numerics_preset_of(Scene.training()) == "quick"
+    assert numerics_preset_of(Scene.paper(heat_every=3)) == "custom"
+
+
+def test_deviants_and_their_residents_in_an_episode(protocol):
+    """Birds 0 … k − 1 follow the deviant policy, the others the residents' (a learned deviant among learned
+    residents runs each model on its own birds); the rule's birds are handed to the simulation."""
+    from agents.evaluate import LearnedPolicy
+    from huddle_env.envs.parallel import HuddleParallelEnv
+
+    p, _, _ = protocol
+    env = HuddleParallelEnv(**ex.env_kwargs(p.scene))
+    obs = env.reset_arrays(seed=7)
+    a, b = str(p.run_dir("learned", 0) / "model.zip"), str(p.run_dir("learned_capped", 0) / "model.zip")
+    act = ex.make_policy(env, 7, "learned", "learned", a, n_deviants=2, resident_model=b)(obs)
+    assert np.array_equal(act[:2], LearnedPolicy(a)(obs[:2])) and np.array_equal(act[2:], LearnedPolicy(b)(obs)[2:])
+    m = ex.follow_rule_mask(obs.shape[0], "rule", "learned", n_deviants=2)
+    assert not m[:2].any() and m[2:].all()
+
+
+def test_deviant_vec_env_steps_the_deviants_among_rule_residents():
+    """SB3DeviantVecEnv: k sub-envs (birds 0 … k − 1) whose steps are those of the parallel env stepped with the
+    residents on the rule; an episode's end truncates every deviant with its terminal observation."""
+    from agents.vec_env import SB3DeviantVecEnv
+    from huddle_env.envs.parallel import HuddleParallelEnv
+
+    kw = {k: v for k, v in TINY_SCENE.items()}
+    kw.update(decision_interval=1.0, max_cycles=3)
+    venv = SB3DeviantVecEnv(2, "rule", **kw)
+    venv.seed(5)
+    obs = venv.reset()
+    ref = HuddleParallelEnv(**kw)
+    ref_obs = ref.reset_arrays(seed=5)
+    assert obs.shape == (2, 10) and np.array_equal(obs, ref_obs[:2])
+    follow = np.array([False, False, True, True])
+    act = np.full((2, 2), 0.5, dtype=np.float32)
+    for _ in range(3):
+        o, r, d, infos = venv.step(act)
+        full = np.zeros((4, 2), dtype=np.float32)
+        full[:2] = act
+        ro, rr, trunc, _, _ = ref.step_arrays(full, follow_rule=follow)
+        assert np.array_equal(r, rr[:2].astype(np.float32)) and d.tolist() == [trunc] * 2
+        if trunc:
+            assert all(i["TimeLimit.truncated"] for i in infos)
+            assert np.array_equal(infos[0]["terminal_observation"], ro[0])
+        else:
+            assert np.array_equal(o, ro[:2])
+    with pytest.raises(ValueError, match="n_deviants"):
+        SB3DeviantVecEnv(4, "rule", **kw)

@@ -7,10 +7,11 @@ from pathlib import Path
 from typing import Any
 
 CONDITIONS = ("learned", "learned_capped", "rule", "rule_fast", "random", "still", "learned_in_rule",
-              "rule_in_learned")
+              "rule_in_learned", "br_in_learned", "br_in_rule")
 
 
-#: condition → (training mode or None, resident policy, deviant policy of bird 0 or None)
+#: condition → (training mode or None, resident policy, deviant policy of bird 0 (best responses: of birds
+#: 0 … br_deviants − 1) or None)
 CONDITION_SPEC: dict[str, tuple[str | None, str, str | None]] = {
     "learned": ("shared", "learned", None),
     "learned_capped": ("shared", "learned", None),
@@ -20,12 +21,17 @@ CONDITION_SPEC: dict[str, tuple[str | None, str, str | None]] = {
     "still": (None, "still", None),
     "learned_in_rule": ("focal", "rule", "learned"),
     "rule_in_learned": ("shared", "learned", "rule"),
+    "br_in_learned": ("deviants", "learned", "learned"),  # best-response deviants among frozen learned residents
+    "br_in_rule": ("deviants", "rule", "learned"),  # best-response deviants among rule residents
 }
 
 
 #: the training runs a trained condition uses (rule_in_learned evaluates the ``learned`` runs)
 TRAIN_RUN_OF = {"learned": "learned", "learned_capped": "learned_capped", "learned_in_rule": "focal",
-                "rule_in_learned": "learned"}
+                "rule_in_learned": "learned", "br_in_learned": "br_learned", "br_in_rule": "br_rule"}
+
+#: training run kinds of the deviants mode: the residents they learn among
+BR_RESIDENTS = {"br_learned": "learned", "br_rule": "rule"}
 
 
 #: dynamics measures over the recorded positions (huddle_env.analysis: turnover, residence_times over the whole
@@ -45,10 +51,11 @@ METRICS = ["heat_loss_w", "deviant_heat_loss_w", "resident_heat_loss_w", "devian
 CSV_COLUMNS = ["condition", "field", "numerics", "train_seed", "eval_seed", "checkpoint", *METRICS]
 
 
-#: config keys a resumed run may change: where things go, how many processes, and which conditions (each
-#: training run and episode is keyed by its condition and seeds, so adding one reuses the others)
+#: config keys a resumed run may change: where things go, how many processes, which conditions and test fields,
+#: the best-response deviants (each training run and episode is keyed by its condition, seeds, scene and options, so adding one
+#: reuses the others and a changed one runs again)
 RESUME_FREE = ("out", "results_dir", "jobs", "comment", "scene_candidates", "scene_pilot_seeds", "cost_timesteps",
-               "conditions", "test_fields", "name")
+               "conditions", "test_fields", "name", "br_deviants", "br_seeds")
 
 
 DEFAULTS: dict[str, Any] = {
@@ -58,10 +65,14 @@ DEFAULTS: dict[str, Any] = {
     "scene": {"preset": "training", "n_penguins": 30, "decision_interval": 5.0, "max_cycles": None, "overrides": {}},
     "train": {"shared": {"timesteps": 1_000_000, "n_envs": 1, "workers": 1, "ppo": {}},
               "focal": {"timesteps": 100_000, "n_envs": 1, "ppo": {}},
+              "deviants": {"timesteps": 100_000, "ppo": {}},
               "obs_norm": "running", "checkpoint_every": 10},
     "conditions": list(CONDITIONS),
     "train_seeds": [0, 1, 2, 3, 4],
     "focal_seeds": None,  # default: the training seeds
+    # best-response runs (deviants mode): br_seeds[i] learns among the residents of train_seeds[i]
+    "br_seeds": None,  # default: 200 + the training seeds
+    "br_deviants": 1,  # birds 0 … br_deviants − 1 learn in the best-response runs (the invasions have one deviant)
     "validation_seeds": [1000, 1001, 1002],
     "test_seeds": list(range(2000, 2010)),
     # test fields: name → scene fields the test episodes change from the training scene ({} = the training
@@ -101,6 +112,15 @@ def load_config(path: str | Path | None = None, **overrides: Any) -> dict[str, A
         raise ValueError(f"conditions: {bad} not known; choose from {list(CONDITIONS)}")
     if cfg["focal_seeds"] is None:
         cfg["focal_seeds"] = list(cfg["train_seeds"])
+    if cfg["br_seeds"] is None:
+        cfg["br_seeds"] = [200 + int(s) for s in cfg["train_seeds"]]
+    wants_br = any(TRAIN_RUN_OF.get(c) in BR_RESIDENTS for c in cfg["conditions"])
+    if wants_br and len(cfg["br_seeds"]) != len(cfg["train_seeds"]):
+        raise ValueError(f"br_seeds must pair with train_seeds one to one; got {len(cfg['br_seeds'])} for "
+                         f"{len(cfg['train_seeds'])}")
+    k = cfg["br_deviants"]
+    if isinstance(k, bool) or not isinstance(k, int) or k < 1:
+        raise ValueError(f"br_deviants must be an integer >= 1 (birds 0 … br_deviants − 1); got {k!r}")
     if cfg["speed_statistic"] not in ("walking_speed_median", "walking_speed_p90"):
         raise ValueError(f"speed_statistic must be walking_speed_median or walking_speed_p90; got {cfg['speed_statistic']!r}")
     if not isinstance(cfg["speed_match_slopes"], int) or cfg["speed_match_slopes"] < 2:
@@ -114,6 +134,15 @@ def load_config(path: str | Path | None = None, **overrides: Any) -> dict[str, A
     if not isinstance(cfg["jobs"], int) or cfg["jobs"] < 1:
         raise ValueError(f"jobs must be an integer >= 1; got {cfg['jobs']!r}")
     return cfg
+
+
+def resume_view(cfg: dict[str, Any]) -> dict[str, Any]:
+    """What a resumed run must share with the stored one: the config less :data:`RESUME_FREE` and less every
+    key (and ``train`` entry) at its default, so a key added to the defaults later does not block a resume."""
+    out = {k: v for k, v in cfg.items() if k not in RESUME_FREE and v != DEFAULTS.get(k, object())}
+    if isinstance(out.get("train"), dict):
+        out["train"] = {k: v for k, v in out["train"].items() if v != DEFAULTS["train"].get(k, object())}
+    return out
 
 
 def env_kwargs(scene_cfg: dict[str, Any], **extra: Any) -> dict[str, Any]:
@@ -137,8 +166,9 @@ def n_penguins_of(scene_cfg: dict[str, Any]) -> int:
 
 def training_reset_seeds(mode: str, seed: int, n_envs: int, n_penguins: int) -> set[int]:
     """Every integer reset seed a training run of ``agents.train --seed seed`` can hand its envs:
-    ``VecEnv.seed(s)`` gives sub-env k the seed s + k (shared: n_envs × N sub-envs; focal: n_envs)."""
-    n = n_envs * n_penguins if mode == "shared" else n_envs
+    ``VecEnv.seed(s)`` gives sub-env k the seed s + k (shared: n_envs × N sub-envs; focal: n_envs; deviants:
+    one env, reset with the seed of sub-env 0)."""
+    n = n_envs * n_penguins if mode == "shared" else (1 if mode == "deviants" else n_envs)
     return set(range(seed, seed + n))
 
 
@@ -153,9 +183,10 @@ def check_seed_splits(cfg: dict[str, Any]) -> dict[str, list[int]]:
     if val & test:
         raise ValueError(f"validation and test seeds overlap: {sorted(val & test)[:5]}")
     train: set[int] = set()
-    for mode, seeds in (("shared", cfg["train_seeds"]), ("focal", cfg["focal_seeds"])):
+    br = cfg["br_seeds"] if any(TRAIN_RUN_OF.get(c) in BR_RESIDENTS for c in cfg["conditions"]) else []
+    for mode, seeds in (("shared", cfg["train_seeds"]), ("focal", cfg["focal_seeds"]), ("deviants", br)):
         for s in seeds:
-            train |= training_reset_seeds(mode, int(s), int(cfg["train"][mode].get("n_envs", 1)), n)
+            train |= training_reset_seeds(mode, int(s), int(cfg["train"].get(mode, {}).get("n_envs", 1)), n)
     for name, split in (("validation", val), ("test", test)):
         if train & split:
             raise ValueError(f"training reset seeds overlap the {name} seeds: {sorted(train & split)[:5]}; "

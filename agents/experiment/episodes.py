@@ -21,43 +21,48 @@ def learned_policy(model: str):
     return _POLICY_CACHE[model]
 
 
-def make_policy(env, seed: int, residents: str, deviant: str | None = None, model: str | None = None):
-    """``obs (N, 10) -> actions (N, 2)``: every bird follows ``residents``, bird 0 ``deviant`` if given.
+def make_policy(env, seed: int, residents: str, deviant: str | None = None, model: str | None = None,
+                n_deviants: int = 1, resident_model: str | None = None):
+    """``obs (N, 10) -> actions (N, 2)``: every bird follows ``residents``, birds 0 … ``n_deviants`` − 1
+    ``deviant`` if given.
 
-    Policies: ``learned`` (the saved model at ``model``, deterministic), ``rule`` (the scene's built-in
-    rule: its rows are placeholders, :func:`follow_rule_mask` hands those birds to the simulation, which
-    re-evaluates the rule every coupling step, relocation included), ``random`` (uniform, its own stream
-    seeded 10 000 + seed), ``still``.
+    Policies: ``learned`` (a saved model, deterministic: ``model``, or for learned residents beside a learned
+    deviant ``resident_model``), ``rule`` (the scene's built-in rule: its rows are placeholders,
+    :func:`follow_rule_mask` hands those birds to the simulation, which re-evaluates the rule every coupling
+    step, relocation included), ``random`` (uniform, its own stream seeded 10 000 + seed), ``still``.
     """
-    def one(name: str):
+    def one(name: str, path: str | None):
         if name in ("rule", "still"):
             return lambda obs: np.zeros((obs.shape[0], 2), dtype=np.float32)
         if name == "random":
             rng = np.random.default_rng(10_000 + seed)
             return lambda obs: rng.uniform(-1.0, 1.0, (obs.shape[0], 2)).astype(np.float32)
         if name == "learned":
-            if model is None:
+            if path is None:
                 raise ValueError("policy 'learned' needs a model")
-            return learned_policy(str(model))
+            return learned_policy(str(path))
         raise ValueError(f"policy must be one of learned, rule, random, still; got {name!r}")
 
-    res = one(residents)
+    both_learned = residents == "learned" and deviant == "learned"
+    res = one(residents, resident_model if both_learned else model)
     if deviant is None:
         return res
-    dev = one(deviant)
+    dev = one(deviant, model)
+    k = int(n_deviants)
 
     def mixed(obs):
         act = np.array(res(obs), dtype=np.float32)
-        act[0] = dev(obs[:1])[0]
+        act[:k] = dev(obs[:k])[:k]
         return act
     return mixed
 
 
-def follow_rule_mask(n: int, residents: str, deviant: str | None = None) -> np.ndarray | None:
-    """(n,) booleans: the birds that follow the built-in rule (bird 0 is the deviant); None if none do."""
+def follow_rule_mask(n: int, residents: str, deviant: str | None = None, n_deviants: int = 1) -> np.ndarray | None:
+    """(n,) booleans: the birds that follow the built-in rule (birds 0 … n_deviants − 1 are the deviants); None if
+    none do."""
     mask = np.full(n, residents == "rule")
     if deviant is not None:
-        mask[0] = deviant == "rule"
+        mask[:n_deviants] = deviant == "rule"
     return mask if mask.any() else None
 
 
@@ -113,11 +118,12 @@ def limit_masks(scene: Any, x: np.ndarray, y: np.ndarray, margin: float) -> tupl
 
 def run_episode(env_kw: dict[str, Any], seed: int, residents: str, deviant: str | None = None,
                 model: str | None = None, record_every: float = 60.0, boundary_margin: float = 2.0,
-                last_window: float = 1800.0, moving_speed: float = 0.001) -> dict[str, Any]:
+                last_window: float = 1800.0, moving_speed: float = 0.001, n_deviants: int = 1,
+                resident_model: str | None = None) -> dict[str, Any]:
     """One episode; returns ``{"row": metrics, "series": [...], "arrays": {...}}``.
 
-    Bird 0 is the deviant (when ``deviant`` is given; otherwise simply bird 0): its heat loss, reward and
-    TNZ time are kept beside the residents' (birds 1 … N−1). Walking speed = distance walked in a
+    Birds 0 … ``n_deviants`` − 1 are the deviants (when ``deviant`` is given; otherwise simply those birds):
+    their mean heat loss, reward and TNZ time are kept beside the residents' (the other birds). Walking speed = distance walked in a
     decision / its length, median and 90th percentile over the bird-decisions faster than
     ``moving_speed``; boundary share = fraction of bird-decisions ending within ``boundary_margin`` of
     the limits of :func:`limit_masks` (the domain's edges; on open ice the limits the birds are held to),
@@ -130,7 +136,7 @@ def run_episode(env_kw: dict[str, Any], seed: int, residents: str, deviant: str 
     from huddle_env.envs.parallel import HuddleParallelEnv
 
     env = HuddleParallelEnv(**env_kw)
-    policy = make_policy(env, seed, residents, deviant, model)
+    policy = make_policy(env, seed, residents, deviant, model, n_deviants, resident_model)
     scene = env.scene
     n = scene.penguins.n_penguins
     lx, ly = scene.domain.length_x, scene.domain.length_y
@@ -149,7 +155,10 @@ def run_episode(env_kw: dict[str, Any], seed: int, residents: str, deviant: str 
         acc["outside"] += int(outside.sum())
         speeds.append(s.distance / di)
 
-    ep = episode.run_episode(env, policy, seed, follow_rule=follow_rule_mask(n, residents, deviant),
+    k = int(n_deviants)
+    if not 1 <= k < n:
+        raise ValueError(f"n_deviants must be in [1, N - 1 = {n - 1}]; got {n_deviants!r}")
+    ep = episode.run_episode(env, policy, seed, follow_rule=follow_rule_mask(n, residents, deviant, k),
                              record_every=record_every, on_step=on_step)
     sim, steps, series = env.sim, ep.decisions, ep.records
     per_bird = ep.energy / sim.time
@@ -159,14 +168,16 @@ def run_episode(env_kw: dict[str, Any], seed: int, residents: str, deviant: str 
     win = [s for s in series if s["time_s"] > w_start + 1e-9]
     dens = [s["largest_density_per_m2"] for s in win if math.isfinite(s["largest_density_per_m2"])]
     formed = formation_time(ep.record_times, [s["fraction_in_largest"] for s in series])
-    res_w = float(per_bird[1:].mean()) if n > 1 else float("nan")
+    res_w = float(per_bird[k:].mean())
     tnz_w, steps_w = acc["tnz_w"], acc["steps_w"]
-    row = {"heat_loss_w": float(per_bird.mean()), "deviant_heat_loss_w": float(per_bird[0]),
-           "resident_heat_loss_w": res_w, "deviant_minus_resident_w": float(per_bird[0]) - res_w,
-           "reward_per_step": float(ep.reward.mean() / steps), "deviant_reward_per_step": float(ep.reward[0] / steps),
+    dev_w = float(per_bird[:k].mean())
+    row = {"heat_loss_w": float(per_bird.mean()), "deviant_heat_loss_w": dev_w,
+           "resident_heat_loss_w": res_w, "deviant_minus_resident_w": dev_w - res_w,
+           "reward_per_step": float(ep.reward.mean() / steps),
+           "deviant_reward_per_step": float(ep.reward[:k].mean() / steps),
            "tnz_fraction": float(ep.tnz_decisions.sum() / (steps * n)),
            "tnz_last_window": tnz_w / (steps_w * n) if steps_w else float("nan"),
-           "deviant_tnz_fraction": float(ep.tnz_decisions[0] / steps),
+           "deviant_tnz_fraction": float(ep.tnz_decisions[:k].mean() / steps),
            "n_huddles_end": float(m["n_huddles"]), "density_end": float(m["largest_density_per_m2"]),
            "fraction_in_largest_end": float(m["fraction_in_largest"]),
            "n_huddles_last_window": float(np.mean([s["n_huddles"] for s in win])) if win else float("nan"),

@@ -10,7 +10,15 @@ from typing import Any
 
 import numpy as np
 
-from agents.experiment.config import CONDITION_SPEC, RESUME_FREE, TRAIN_RUN_OF, check_seed_splits, env_kwargs
+from agents.experiment.config import (
+    BR_RESIDENTS,
+    CONDITION_SPEC,
+    DEFAULTS,
+    TRAIN_RUN_OF,
+    check_seed_splits,
+    env_kwargs,
+    resume_view,
+)
 from agents.experiment.tables import write_results
 from agents.experiment.tasks import atomic_write, episode_done, failure_path, load_row, run_tasks, sha1_of
 from agents.train import jsonable
@@ -51,12 +59,16 @@ class Protocol:
         atomic_write(self.measurements_path(), json.dumps(jsonable(m), indent=1))
 
     def _episode(self, split: str, name: str, seed: int, residents: str, deviant: str | None = None,
-                 model: str | None = None, **scene_extra: Any) -> tuple[str, dict[str, Any]]:
+                 model: str | None = None, n_deviants: int = 1, resident_model: str | None = None,
+                 **scene_extra: Any) -> tuple[str, dict[str, Any]]:
         """An episode task; ``split`` is the folder under ``<out>/episodes`` (test episodes: ``test/<field>``)."""
-        return ("episode", {"path": str(self.out / "episodes" / split / f"{name}_e{seed}.json"),
-                            "env_kw": env_kwargs(self.scene, **scene_extra), "seed": int(seed),
-                            "residents": residents, "deviant": deviant, "model": model, "options": self.options,
-                            "model_sha1": sha1_of(model) if model else None})
+        options = dict(self.options, **({"n_deviants": int(n_deviants)} if n_deviants != 1 else {}))
+        spec = {"path": str(self.out / "episodes" / split / f"{name}_e{seed}.json"),
+                "env_kw": env_kwargs(self.scene, **scene_extra), "seed": int(seed), "residents": residents,
+                "deviant": deviant, "model": model, "options": options, "model_sha1": sha1_of(model) if model else None}
+        if resident_model is not None:
+            spec.update(resident_model=resident_model, resident_model_sha1=sha1_of(resident_model))
+        return ("episode", spec)
 
     def _run(self, jobs: list) -> list[str]:
         return run_tasks(jobs, int(self.cfg["jobs"]))
@@ -80,8 +92,31 @@ class Protocol:
         for c in self.conditions:
             kind = TRAIN_RUN_OF.get(c)
             if kind is not None:
-                need[kind] = list(self.cfg["focal_seeds"] if kind == "focal" else self.cfg["train_seeds"])
+                need[kind] = self.seeds_of(kind)
         return need
+
+    def seeds_of(self, kind: str) -> list[int]:
+        """The seeds of a training run kind."""
+        if kind == "focal":
+            return list(self.cfg["focal_seeds"])
+        if kind in BR_RESIDENTS:
+            return list(self.cfg["br_seeds"])
+        return list(self.cfg["train_seeds"])
+
+    def residents_model(self, kind: str, seed: int) -> str | None:
+        """A best-response run's residents' model: the chosen checkpoint of the learned run it pairs with
+        (``br_seeds[i]`` with ``train_seeds[i]``); None for rule residents and other kinds."""
+        if BR_RESIDENTS.get(kind) != "learned":
+            return None
+        s = self.cfg["train_seeds"][self.cfg["br_seeds"].index(seed)]
+        return str(self.run_dir("learned", s) / self.select("learned", s)["checkpoint"])
+
+    def paired_train_seed(self, kind: str, seed: int) -> int:
+        """The training seed a run's rows carry: a best response among learned residents carries its residents'
+        (so its rows pair with theirs); every other run its own."""
+        if BR_RESIDENTS.get(kind) == "learned":
+            return int(self.cfg["train_seeds"][self.cfg["br_seeds"].index(seed)])
+        return int(seed)
 
     def run_dir(self, kind: str, seed: int) -> Path:
         return self.out / "train" / f"{kind}_s{seed}"
@@ -92,16 +127,19 @@ class Protocol:
         return {}
 
     def train_argv(self, kind: str, seed: int) -> list[str]:
-        mode = "focal" if kind == "focal" else "shared"
+        mode = "focal" if kind == "focal" else ("deviants" if kind in BR_RESIDENTS else "shared")
         tc = self.cfg["train"]
-        mc = tc[mode]
+        mc = tc.get(mode, {})
         sc = self.scene
-        argv = ["--mode", mode, "--scene", sc.get("preset", "training"), "--timesteps", str(int(mc["timesteps"])),
+        argv = ["--mode", mode, "--scene", sc.get("preset", "training"), "--timesteps", str(int(mc.get("timesteps", DEFAULTS["train"]["deviants"]["timesteps"]))),
                 "--seed", str(int(seed)), "--out", str(self.run_dir(kind, seed)), "--n-envs", str(int(mc.get("n_envs", 1))),
                 "--decision-interval", str(float(sc.get("decision_interval", 5.0))), "--obs-norm", tc["obs_norm"],
                 "--checkpoint-every", str(int(tc.get("checkpoint_every", 10))), "--no-progress"]
         if mode == "shared":
             argv += ["--workers", str(int(mc.get("workers", 1)))]
+        if mode == "deviants":
+            argv += ["--deviants", str(int(self.cfg["br_deviants"])),
+                     "--residents", self.residents_model(kind, seed) or "rule"]
         if sc.get("n_penguins") is not None:
             argv += ["--penguins", str(int(sc["n_penguins"]))]
         if sc.get("max_cycles") is not None:
@@ -114,9 +152,11 @@ class Protocol:
             argv += ["--set", *sets]
         return argv
 
-    def train(self) -> None:
+    def train(self, kinds: list[str] | None = None) -> None:
+        """Train the runs of ``kinds`` (default all); best responses to learned residents need those residents'
+        checkpoint choice, so :meth:`run` trains them after the others."""
         jobs = [("train", {"out": str(self.run_dir(k, s)), "argv": self.train_argv(k, s)})
-                for k, seeds in self.train_runs().items() for s in seeds]
+                for k, seeds in self.train_runs().items() if kinds is None or k in kinds for s in seeds]
         todo = [j for j in jobs if not (Path(j[1]["out"]) / "done.json").exists()]
         self.say(f"training: {len(jobs) - len(todo)} of {len(jobs)} runs done before, {len(todo)} to run")
         self._run(todo)
@@ -131,9 +171,13 @@ class Protocol:
         if not cands:
             raise FileNotFoundError(f"{d}: no model*.zip to choose from")
         residents, deviant = ("rule", "learned") if kind == "focal" else ("learned", None)
-        key = "deviant_reward_per_step" if kind == "focal" else "reward_per_step"
+        n_dev = 1
+        if kind in BR_RESIDENTS:
+            residents, deviant, n_dev = BR_RESIDENTS[kind], "learned", int(self.cfg["br_deviants"])
+        key = "reward_per_step" if deviant is None else "deviant_reward_per_step"
+        res_model = self.residents_model(kind, seed)
         jobs = [self._episode("validation", f"{kind}_s{seed}_{Path(c).stem}", v, residents, deviant, str(d / c),
-                              **self.scene_extra(kind))
+                              n_dev, res_model, **self.scene_extra(kind))
                 for c in cands for v in self.cfg["validation_seeds"]]
         paths = self._run(jobs)
         nv = len(self.cfg["validation_seeds"])
@@ -149,6 +193,17 @@ class Protocol:
 
     def selections(self) -> dict[tuple[str, int], dict[str, Any]]:
         return {(k, s): self.select(k, s) for k, seeds in self.train_runs().items() for s in seeds}
+
+    def train_all(self) -> dict[tuple[str, int], dict[str, Any]]:
+        """Every training run and its checkpoint choice: first the runs that need no chosen residents, then the
+        best responses to the learned residents."""
+        first = [k for k in self.train_runs() if BR_RESIDENTS.get(k) != "learned"]
+        self.train(first)
+        for k in first:
+            for s in self.seeds_of(k):
+                self.select(k, s)
+        self.train()
+        return self.selections()
 
     # stage 4: the rule at the learned birds' walking speed
     def learned_speed(self, sels: dict) -> float:
@@ -227,10 +282,14 @@ class Protocol:
                                        field) for e in self.cfg["test_seeds"]]
                     continue
                 kind = TRAIN_RUN_OF[c]
-                for s in (self.cfg["focal_seeds"] if kind == "focal" else self.cfg["train_seeds"]):
+                n_dev = int(self.cfg["br_deviants"]) if kind in BR_RESIDENTS else 1
+                for s in self.seeds_of(kind):
                     model = str(self.run_dir(kind, s) / sels[(kind, s)]["checkpoint"])
-                    jobs += [self._tag(self._episode(split, f"{c}_t{s}", e, residents, deviant, model, **extra), c, s,
-                                       field) for e in self.cfg["test_seeds"]]
+                    res_model = self.residents_model(kind, s)
+                    label = self.paired_train_seed(kind, s)
+                    jobs += [self._tag(self._episode(split, f"{c}_t{label}", e, residents, deviant, model, n_dev,
+                                                     res_model, **extra), c, label, field)
+                             for e in self.cfg["test_seeds"]]
         return jobs
 
     @staticmethod
@@ -259,9 +318,9 @@ class Protocol:
         check_seed_splits(self.cfg)
         self.out.mkdir(parents=True, exist_ok=True)
         stored = self.out / "config.json"
-        mine = {k: v for k, v in jsonable(self.cfg).items() if k not in RESUME_FREE}
+        mine = resume_view(jsonable(self.cfg))
         if stored.exists():
-            theirs = {k: v for k, v in json.loads(stored.read_text()).items() if k not in RESUME_FREE}
+            theirs = resume_view(json.loads(stored.read_text()))
             diff = sorted(k for k in set(mine) | set(theirs) if mine.get(k) != theirs.get(k))
             if diff:
                 raise ValueError(f"--out {self.out} holds a run of another config (differs in {diff}); "
@@ -269,8 +328,7 @@ class Protocol:
         atomic_write(stored, json.dumps(jsonable(self.cfg), indent=1))
         if "learned_capped" in self.conditions:
             self.rule_speed()
-        self.train()
-        sels = self.selections()
+        sels = self.train_all()
         jobs = self.test_jobs(sels)
         todo = [j for j in jobs if not episode_done(j[1])]
         self.say(f"test episodes: {len(jobs) - len(todo)} of {len(jobs)} done before, {len(todo)} to run")

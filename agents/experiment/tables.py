@@ -44,6 +44,13 @@ COMPARISONS = [
     ("invasion: rule deviant − its learned residents", "rule_in_learned", "deviant_minus_resident_w", None, None),
     ("invasion: rule deviant − a learned bird 0 among learned birds", "rule_in_learned", "deviant_heat_loss_w",
      "learned", "deviant_heat_loss_w"),
+    ("exploitability: best-response deviants − their learned residents", "br_in_learned", "deviant_minus_resident_w",
+     None, None),
+    ("ESS test, learned residents: best-response deviants − the learned birds' mean among learned birds",
+     "br_in_learned", "deviant_heat_loss_w", "learned", "heat_loss_w"),
+    ("best-response deviants − their rule residents", "br_in_rule", "deviant_minus_resident_w", None, None),
+    ("ESS test, rule residents: best-response deviants − the rule birds' mean among rule birds", "br_in_rule",
+     "deviant_heat_loss_w", "rule", "heat_loss_w"),
     ("control: rule bird 0 − the other rule birds", "rule", "deviant_minus_resident_w", None, None),
 ]
 
@@ -162,9 +169,9 @@ def write_results(p: Any, rows: list[dict[str, Any]], sels: dict) -> None:
         + (f" + modified {', '.join(git['modified'])}" if git["modified"] else "") + ").",
         f"Training scene: preset `{sc.get('preset')}`, N = {sc.get('n_penguins')}, decisions of {sc.get('decision_interval')} s, "
         f"overrides `{json.dumps(sc.get('overrides', {}))}`.",
-        f"Training seeds {cfg['train_seeds']} (focal {cfg['focal_seeds']}); validation starts {cfg['validation_seeds']}; "
+        f"Training seeds {cfg['train_seeds']} (focal {cfg['focal_seeds']}, best responses {cfg['br_seeds']} with {cfg['br_deviants']} deviants); validation starts {cfg['validation_seeds']}; "
         f"test starts {cfg['test_seeds']}; training timesteps shared {cfg['train']['shared']['timesteps']}, "
-        f"focal {cfg['train']['focal']['timesteps']}; normalisation `{cfg['train']['obs_norm']}`.",
+        f"focal {cfg['train']['focal']['timesteps']}, best responses {cfg['train'].get('deviants', {}).get('timesteps', '-')}; normalisation `{cfg['train']['obs_norm']}`.",
         f"Cells: mean over units of the per-unit mean over test starts, [95 % percentile bootstrap interval, "
         f"{N_BOOT} resamples, RNG seed {BOOT_SEED}] (t: [95 % Student's t-interval of the mean]; with 5 units the "
         f"percentile bootstrap covers less than its nominal 95 %); units are training seeds (trained conditions) "

@@ -25,14 +25,14 @@ def atomic_write(path: Path, text: str) -> None:
 
 
 def episode_done(spec: dict[str, Any]) -> bool:
-    """The episode's JSON exists and was made with the same model file and the same env keywords (a retrained
-    run's episodes, or a test field whose scene changed, run again)."""
+    """The episode's JSON exists and was made with the same model files, env keywords and options (a retrained
+    run's episodes, a test field whose scene changed, another number of deviants: they run again)."""
     path = Path(spec["path"])
     if not path.exists():
         return False
     stored = json.loads(path.read_text())["spec"]
-    same_kw = stored.get("env_kw") == json.loads(json.dumps(jsonable(spec["env_kw"])))
-    return same_kw and stored.get("model_sha1") == spec.get("model_sha1")
+    keys = ("env_kw", "options", "model_sha1", "resident_model_sha1")
+    return all(stored.get(k) == json.loads(json.dumps(jsonable(spec.get(k)))) for k in keys)
 
 
 def episode_task(spec: dict[str, Any]) -> str:
@@ -46,7 +46,7 @@ def episode_task(spec: dict[str, Any]) -> str:
     failed = failure_path(path)
     try:
         res = run_episode(spec["env_kw"], spec["seed"], spec["residents"], spec.get("deviant"), spec.get("model"),
-                          **spec.get("options", {}))
+                          resident_model=spec.get("resident_model"), **spec.get("options", {}))
     except EpisodeError as err:  # recorded with its reproducer; the other episodes go on
         record = {"seed": int(spec["seed"]), "residents": spec["residents"], "deviant": spec.get("deviant"),
                   "model": spec.get("model") or "", "decision": int(err.episode.decisions),
