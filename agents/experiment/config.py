@@ -136,13 +136,18 @@ def load_config(path: str | Path | None = None, **overrides: Any) -> dict[str, A
     return cfg
 
 
-def resume_view(cfg: dict[str, Any]) -> dict[str, Any]:
-    """What a resumed run must share with the stored one: the config less :data:`RESUME_FREE` and less every
-    key (and ``train`` entry) at its default, so a key added to the defaults later does not block a resume."""
-    out = {k: v for k, v in cfg.items() if k not in RESUME_FREE and v != DEFAULTS.get(k, object())}
-    if isinstance(out.get("train"), dict):
-        out["train"] = {k: v for k, v in out["train"].items() if v != DEFAULTS["train"].get(k, object())}
-    return out
+def resume_views(mine: dict[str, Any], theirs: dict[str, Any]) -> tuple[dict[str, Any], dict[str, Any]]:
+    """What a resumed run must share with the stored one: the configs less :data:`RESUME_FREE`, less every key at
+    its default (a key added to the defaults later does not block a resume), and of ``train`` the training modes
+    both name (a mode a new condition brings is like the condition: its runs are new)."""
+    def view(cfg: dict[str, Any]) -> dict[str, Any]:
+        return {k: v for k, v in cfg.items() if k not in RESUME_FREE and v != DEFAULTS.get(k, object())}
+
+    a, b = view(mine), view(theirs)
+    ta, tb = mine.get("train", {}), theirs.get("train", {})
+    a["train"] = {k: v for k, v in ta.items() if k in tb}
+    b["train"] = {k: v for k, v in tb.items() if k in ta}
+    return a, b
 
 
 def env_kwargs(scene_cfg: dict[str, Any], **extra: Any) -> dict[str, Any]:

@@ -17,7 +17,7 @@ from agents.experiment.config import (
     TRAIN_RUN_OF,
     check_seed_splits,
     env_kwargs,
-    resume_view,
+    resume_views,
 )
 from agents.experiment.tables import write_results
 from agents.experiment.tasks import atomic_write, episode_done, failure_path, load_row, run_tasks, sha1_of
@@ -318,9 +318,8 @@ class Protocol:
         check_seed_splits(self.cfg)
         self.out.mkdir(parents=True, exist_ok=True)
         stored = self.out / "config.json"
-        mine = resume_view(jsonable(self.cfg))
         if stored.exists():
-            theirs = resume_view(json.loads(stored.read_text()))
+            mine, theirs = resume_views(jsonable(self.cfg), json.loads(stored.read_text()))
             diff = sorted(k for k in set(mine) | set(theirs) if mine.get(k) != theirs.get(k))
             if diff:
                 raise ValueError(f"--out {self.out} holds a run of another config (differs in {diff}); "
