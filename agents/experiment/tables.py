@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 
 from agents.evaluate import write_csv
-from agents.experiment.config import CSV_COLUMNS, DYNAMICS_COLUMNS, resampling_unit
+from agents.experiment.config import CSV_COLUMNS, resampling_unit
 from agents.experiment.plots import plot_learning_curves, plot_outcomes, plot_snapshots, plot_spacetime
 from agents.experiment.tasks import atomic_write
 from agents.stats import BOOT_SEED, N_BOOT, bootstrap_ci, paired_differences, t_interval, unit_means
@@ -23,13 +23,20 @@ SUMMARY_METRICS = [("heat_loss_w", "heat loss per bird (W)", "{:.3f}"), ("tnz_fr
                    ("tnz_last_window", "TNZ, last window", "{:.3f}"),
                    ("n_huddles_last_window", "huddles (last window)", "{:.2f}"),
                    ("density_last_window", "density (birds/m², last window)", "{:.2f}"),
-                   ("distance_m", "distance walked (m)", "{:.1f}"),
-                   ("walking_speed_median", "walking speed (m/s, median)", "{:.4f}"),
-                   ("walking_speed_p90", "walking speed (m/s, 90th percentile)", "{:.4f}"),
                    ("heat_loss_gini", "Gini of heat loss", "{:.3f}"),
                    ("boundary_share", "within 2 m of a limit", "{:.3f}"),
-                   ("fringe_share", "in the fringe or across the seam", "{:.3f}"),
-                   *[(c, c.replace("_", " "), "{:.2f}") for c in DYNAMICS_COLUMNS]]
+                   ("fringe_share", "in the fringe or across the seam", "{:.3f}")]
+
+#: the second table of a field: how the birds move, and the huddle's turnover and waves
+MOTION_METRICS = [("distance_m", "distance walked (m)", "{:.1f}"),
+                  ("walking_speed_median", "walking speed (m/s, median)", "{:.4f}"),
+                  ("walking_speed_p90", "walking speed (m/s, 90th percentile)", "{:.4f}"),
+                  ("turnover_per_bird_hour", "class changes per bird-hour", "{:.2f}"),
+                  ("interior_residence_median_s", "interior stay, median (s)", "{:.0f}"),
+                  ("perimeter_renewed", "perimeter renewed (last window)", "{:.2f}"),
+                  ("leeward_flow_mm_s", "perimeter flow toward leeward (mm/s)", "{:.2f}"),
+                  ("wave_speed_mm_s", "along-wind wave speed (mm/s)", "{:.1f}"),
+                  ("wave_correlation", "wave peak correlation", "{:.2f}")]
 
 
 #: (label, condition a, key a, condition b or None, key b): a − b paired by test seed (b None: a's key alone)
@@ -64,16 +71,17 @@ def ci_cell(vals: dict[Any, float], fmt: str) -> str:
     return f"{fmt.format(est)} [{fmt.format(lo)}, {fmt.format(hi)}] (t: [{fmt.format(tlo)}, {fmt.format(thi)}])"
 
 
-def summary_table(rows: list[dict[str, Any]], conditions: list[str]) -> str:
-    head = "| condition | units | " + " | ".join(lab for _, lab, _ in SUMMARY_METRICS) + " |"
-    lines = [head, "|---" * (len(SUMMARY_METRICS) + 2) + "|"]
+def summary_table(rows: list[dict[str, Any]], conditions: list[str], metrics: list | None = None) -> str:
+    metrics = SUMMARY_METRICS if metrics is None else metrics
+    head = "| condition | units | " + " | ".join(lab for _, lab, _ in metrics) + " |"
+    lines = [head, "|---" * (len(metrics) + 2) + "|"]
     for c in conditions:
         rs = [r for r in rows if r["condition"] == c]
         if not rs:
             continue
         unit = resampling_unit(rs)
         n = len({r[unit] for r in rs})
-        cells = [ci_cell(unit_means(rs, k, unit=unit), fmt) for k, _, fmt in SUMMARY_METRICS]
+        cells = [ci_cell(unit_means(rs, k, unit=unit), fmt) for k, _, fmt in metrics]
         lines.append(f"| {c} | {n} {'training' if unit == 'train_seed' else 'test'} seeds | " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
@@ -128,6 +136,7 @@ def field_sections(p: Any, rows: list[dict[str, Any]]) -> list[str]:
         lines += [f"## Test field `{field}`: numerics `{rs[0]['numerics']}`, the training scene "
                   + (f"with `{json.dumps(changes)}`" if changes else "itself"), "",
                   "### Outcomes per condition", "", summary_table(rs, p.conditions), "",
+                  "### Movement, turnover and waves", "", summary_table(rs, p.conditions, MOTION_METRICS), "",
                   "### Paired differences (a − b, paired by training seed and test start)", "", comparison_table(rs), ""]
     return lines
 
@@ -216,3 +225,10 @@ def copy_models(p: Any, sels: dict, dest: Path) -> None:
         rename = {model.name: "model.zip", norms[0].name: "vecnormalize.npz", norms[1].name: "vecnormalize.json"}
         for f in files:
             shutil.copyfile(f, d / rename.get(f.name, f.name))
+        done = src / "done.json"
+        if done.exists():  # the command as run from the repository (not the process that called agents.train)
+            import shlex
+
+            cfg = json.loads((d / "config.json").read_text())
+            cfg["command"] = "python -m agents.train " + shlex.join(json.loads(done.read_text())["argv"])
+            (d / "config.json").write_text(json.dumps(cfg, indent=1))
