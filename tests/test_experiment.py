@@ -30,7 +30,7 @@ def micro_config(tmp_path) -> dict:
                   "deviants": {"timesteps": 32, "ppo": {"n_steps": 16, "n_epochs": 1}},
                   "obs_norm": "running", "checkpoint_every": 0},
         "train_seeds": [0, 1], "focal_seeds": [10, 11], "br_seeds": [20, 21], "validation_seeds": [1000],
-        "test_seeds": [2000, 2001], "jobs": 1, "record_every": 2.0, "last_window_s": 3.0, "speed_match_slopes": 2,
+        "test_seeds": [2000, 2001], "cross_play_groups": 2, "jobs": 1, "record_every": 2.0, "last_window_s": 3.0, "speed_match_slopes": 2,
     }
 
 
@@ -110,7 +110,7 @@ def test_seed_splits_must_be_disjoint(tmp_path):
     cfg = ex.load_config(None, **micro_config(tmp_path))
     splits = ex.check_seed_splits(cfg)
     assert splits["train"] == [0, 1, 2, 3, 4, 10, 11, 20, 21]  # shared: s … s + N − 1 (N = 4); focal, deviants: s
-    bad = ex.load_config(None, **{**micro_config(tmp_path), "train_seeds": [997], "br_seeds": [1997]})
+    bad = ex.load_config(None, **{**micro_config(tmp_path), "train_seeds": [997, 998], "br_seeds": [1997, 1998]})
     with pytest.raises(ValueError, match="overlap the validation"):  # 997 … 1000 reaches validation seed 1000
         ex.check_seed_splits(bad)
     with pytest.raises(ValueError, match="validation and test seeds overlap"):
@@ -138,7 +138,8 @@ def test_csv_schema_and_one_row_per_condition_training_seed_test_seed(protocol):
         header = next(reader)
         body = list(reader)
     assert header == ex.CSV_COLUMNS
-    trained = {"learned", "learned_capped", "learned_in_rule", "rule_in_learned", "br_in_learned", "br_in_rule"}
+    trained = {"learned", "learned_capped", "learned_in_rule", "rule_in_learned", "br_in_learned", "br_in_rule",
+               "cross_play"}
     expected = sum((2 if c in trained else 1) * 2 for c in ex.CONDITIONS)
     assert len(body) == len(rows) == expected
     keys = {(r["condition"], r["train_seed"], r["eval_seed"]) for r in rows}
@@ -278,7 +279,8 @@ def open_ice_config(tmp_path, name: str) -> dict:
     return {
         "name": "selfish_open_ice", "out": str(tmp_path / name), "results_dir": str(tmp_path / name / "results"),
         "scene": {"preset": "open_ice", "n_penguins": 4, "decision_interval": 1.0, "max_cycles": 6, "overrides": scene},
-        "conditions": ["learned", "rule", "still", "rule_in_learned", "br_in_learned", "br_in_rule"],
+        "conditions": ["learned", "rule", "still", "rule_in_learned", "br_in_learned", "br_in_rule", "cross_play"],
+        "cross_play_groups": 2,
         "train_seeds": [0, 1], "focal_seeds": [10, 11], "validation_seeds": [1000], "test_seeds": [2000, 2001],
         "br_seeds": [20, 21], "br_deviants": 2,
         "train": {"shared": {"timesteps": 64, "n_envs": 1, "workers": 1, "ppo": {"n_steps": 16, "n_epochs": 1}},
@@ -311,6 +313,10 @@ def test_open_ice_protocol_on_two_test_fields_resumes_after_a_kill_to_the_same_r
     assert {r["train_seed"] for r in rows if r["condition"] == "br_in_learned"} == {0, 1}
     assert {r["train_seed"] for r in rows if r["condition"] == "br_in_rule"} == {20, 21}
     assert br["command"].startswith("python -m agents.train --mode deviants")
+    # cross-play: unit i puts the policies of seeds i and i + 1 (cyclically) on the two halves of the colony
+    cp = [r for r in rows if r["condition"] == "cross_play"]
+    assert {r["checkpoint"] for r in cp if r["train_seed"] == 1} == {"learned_s1+learned_s0"}
+    assert all(r["group_spread_w"] >= abs(r["deviant_minus_resident_w"]) - 1e-12 for r in cp)
     assert all(r["fringe_share"] == 0.0 for r in rows)  # no bird ever in the fringe band or across the seam
     md = (straight.results / "selfish_open_ice.md").read_text()
     assert "Test field `default`" in md and "Test field `fast`" in md

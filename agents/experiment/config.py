@@ -7,7 +7,7 @@ from pathlib import Path
 from typing import Any
 
 CONDITIONS = ("learned", "learned_capped", "rule", "rule_fast", "random", "still", "learned_in_rule",
-              "rule_in_learned", "br_in_learned", "br_in_rule")
+              "rule_in_learned", "br_in_learned", "br_in_rule", "cross_play")
 
 
 #: condition → (training mode or None, resident policy, deviant policy of bird 0 (best responses: of birds
@@ -23,12 +23,13 @@ CONDITION_SPEC: dict[str, tuple[str | None, str, str | None]] = {
     "rule_in_learned": ("shared", "learned", "rule"),
     "br_in_learned": ("deviants", "learned", "learned"),  # best-response deviants among frozen learned residents
     "br_in_rule": ("deviants", "rule", "learned"),  # best-response deviants among rule residents
+    "cross_play": ("shared", "mixed", None),  # cross_play_groups groups of birds, each a policy of another seed
 }
 
 
 #: the training runs a trained condition uses (rule_in_learned evaluates the ``learned`` runs)
 TRAIN_RUN_OF = {"learned": "learned", "learned_capped": "learned_capped", "learned_in_rule": "focal",
-                "rule_in_learned": "learned", "br_in_learned": "br_learned", "br_in_rule": "br_rule"}
+                "rule_in_learned": "learned", "br_in_learned": "br_learned", "br_in_rule": "br_rule", "cross_play": "learned"}
 
 #: training run kinds of the deviants mode: the residents they learn among
 BR_RESIDENTS = {"br_learned": "learned", "br_rule": "rule"}
@@ -41,7 +42,7 @@ DYNAMICS_COLUMNS = ["turnover_per_bird_hour", "interior_residence_median_s", "pe
 
 
 METRICS = ["heat_loss_w", "deviant_heat_loss_w", "resident_heat_loss_w", "deviant_minus_resident_w",
-           "reward_per_step", "deviant_reward_per_step", "tnz_fraction", "tnz_last_window", "deviant_tnz_fraction",
+           "group_spread_w", "reward_per_step", "deviant_reward_per_step", "tnz_fraction", "tnz_last_window", "deviant_tnz_fraction",
            "n_huddles_end", "density_end", "fraction_in_largest_end", "n_huddles_last_window",
            "density_last_window", "fraction_in_largest_last_window", "time_to_form_s", "distance_m",
            "walking_speed_median", "walking_speed_p90", "moving_fraction", "heat_loss_gini", "boundary_share",
@@ -72,7 +73,8 @@ DEFAULTS: dict[str, Any] = {
     "focal_seeds": None,  # default: the training seeds
     # best-response runs (deviants mode): br_seeds[i] learns among the residents of train_seeds[i]
     "br_seeds": None,  # default: 200 + the training seeds
-    "br_deviants": 1,  # birds 0 … br_deviants − 1 learn in the best-response runs (the invasions have one deviant)
+    "br_deviants": 1,
+    "cross_play_groups": 4,  # cross_play: the birds in this many equal groups, unit i: train_seeds[i], [i + 1], …  # birds 0 … br_deviants − 1 learn in the best-response runs (the invasions have one deviant)
     "validation_seeds": [1000, 1001, 1002],
     "test_seeds": list(range(2000, 2010)),
     # test fields: name → scene fields the test episodes change from the training scene ({} = the training
@@ -118,6 +120,11 @@ def load_config(path: str | Path | None = None, **overrides: Any) -> dict[str, A
     if wants_br and len(cfg["br_seeds"]) != len(cfg["train_seeds"]):
         raise ValueError(f"br_seeds must pair with train_seeds one to one; got {len(cfg['br_seeds'])} for "
                          f"{len(cfg['train_seeds'])}")
+    g = cfg["cross_play_groups"]
+    if isinstance(g, bool) or not isinstance(g, int) or not 2 <= g <= len(cfg["train_seeds"]):
+        if "cross_play" in cfg["conditions"]:
+            raise ValueError(f"cross_play_groups must be an integer in [2, {len(cfg['train_seeds'])}] (the training "
+                             f"seeds); got {g!r}")
     k = cfg["br_deviants"]
     if isinstance(k, bool) or not isinstance(k, int) or k < 1:
         raise ValueError(f"br_deviants must be an integer >= 1 (birds 0 … br_deviants − 1); got {k!r}")

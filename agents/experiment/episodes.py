@@ -21,16 +21,35 @@ def learned_policy(model: str):
     return _POLICY_CACHE[model]
 
 
+def group_slices(n: int, groups: int) -> list[slice]:
+    """Birds 0 … n − 1 in ``groups`` contiguous groups of (nearly) equal size."""
+    edges = [g * n // groups for g in range(groups + 1)]
+    return [slice(a, b) for a, b in zip(edges, edges[1:])]
+
+
 def make_policy(env, seed: int, residents: str, deviant: str | None = None, model: str | None = None,
-                n_deviants: int = 1, resident_model: str | None = None):
+                n_deviants: int = 1, resident_model: str | None = None, models: list[str] | None = None):
     """``obs (N, 10) -> actions (N, 2)``: every bird follows ``residents``, birds 0 … ``n_deviants`` − 1
     ``deviant`` if given.
 
     Policies: ``learned`` (a saved model, deterministic: ``model``, or for learned residents beside a learned
     deviant ``resident_model``), ``rule`` (the scene's built-in rule: its rows are placeholders,
     :func:`follow_rule_mask` hands those birds to the simulation, which re-evaluates the rule every coupling
-    step, relocation included), ``random`` (uniform, its own stream seeded 10 000 + seed), ``still``.
+    step, relocation included), ``random`` (uniform, its own stream seeded 10 000 + seed), ``still``, ``mixed``
+    (``models``: the birds in len(models) contiguous groups, group g acting with models[g]).
     """
+    if residents == "mixed":
+        if not models:
+            raise ValueError("policy 'mixed' needs a list of models")
+        pols = [learned_policy(str(m)) for m in models]
+
+        def mixed_groups(obs):
+            act = np.empty((obs.shape[0], 2), dtype=np.float32)
+            for sl, pol in zip(group_slices(obs.shape[0], len(pols)), pols):
+                act[sl] = pol(obs[sl])
+            return act
+        return mixed_groups
+
     def one(name: str, path: str | None):
         if name in ("rule", "still"):
             return lambda obs: np.zeros((obs.shape[0], 2), dtype=np.float32)
@@ -119,7 +138,7 @@ def limit_masks(scene: Any, x: np.ndarray, y: np.ndarray, margin: float) -> tupl
 def run_episode(env_kw: dict[str, Any], seed: int, residents: str, deviant: str | None = None,
                 model: str | None = None, record_every: float = 60.0, boundary_margin: float = 2.0,
                 last_window: float = 1800.0, moving_speed: float = 0.001, n_deviants: int = 1,
-                resident_model: str | None = None) -> dict[str, Any]:
+                resident_model: str | None = None, models: list[str] | None = None) -> dict[str, Any]:
     """One episode; returns ``{"row": metrics, "series": [...], "arrays": {...}}``.
 
     Birds 0 … ``n_deviants`` − 1 are the deviants (when ``deviant`` is given; otherwise simply those birds):
@@ -136,7 +155,7 @@ def run_episode(env_kw: dict[str, Any], seed: int, residents: str, deviant: str 
     from huddle_env.envs.parallel import HuddleParallelEnv
 
     env = HuddleParallelEnv(**env_kw)
-    policy = make_policy(env, seed, residents, deviant, model, n_deviants, resident_model)
+    policy = make_policy(env, seed, residents, deviant, model, n_deviants, resident_model, models)
     scene = env.scene
     n = scene.penguins.n_penguins
     lx, ly = scene.domain.length_x, scene.domain.length_y
@@ -155,7 +174,7 @@ def run_episode(env_kw: dict[str, Any], seed: int, residents: str, deviant: str 
         acc["outside"] += int(outside.sum())
         speeds.append(s.distance / di)
 
-    k = int(n_deviants)
+    k = int(n_deviants) if not models else group_slices(n, len(models))[0].stop  # mixed: group 0 against the rest
     if not 1 <= k < n:
         raise ValueError(f"n_deviants must be in [1, N - 1 = {n - 1}]; got {n_deviants!r}")
     ep = episode.run_episode(env, policy, seed, follow_rule=follow_rule_mask(n, residents, deviant, k),
@@ -188,6 +207,8 @@ def run_episode(env_kw: dict[str, Any], seed: int, residents: str, deviant: str 
            "walking_speed_median": float(np.median(moving)) if moving.size else 0.0,
            "walking_speed_p90": float(np.quantile(moving, 0.9)) if moving.size else 0.0,
            "moving_fraction": float(moving.size / sp.size), "heat_loss_gini": gini(per_bird),
+           "group_spread_w": float(np.ptp([per_bird[sl].mean() for sl in group_slices(n, len(models))]))
+           if models else float("nan"),
            "boundary_share": acc["near"] / (steps * n), "fringe_share": acc["outside"] / (steps * n), "simulated_s": float(sim.time), "wall_s": ep.wall_s}
     times_a, pos_a = np.asarray(ep.record_times), np.asarray(ep.record_positions)
     row.update(dynamics_outcomes(times_a, pos_a, huddle_contact_distance(scene.penguins.body_radius), w_start))

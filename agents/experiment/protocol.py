@@ -14,6 +14,7 @@ from agents.experiment.config import (
     BR_RESIDENTS,
     CONDITION_SPEC,
     DEFAULTS,
+    METRICS,
     TRAIN_RUN_OF,
     check_seed_splits,
     env_kwargs,
@@ -69,6 +70,13 @@ class Protocol:
         if resident_model is not None:
             spec.update(resident_model=resident_model, resident_model_sha1=sha1_of(resident_model))
         return ("episode", spec)
+
+    def cross_play_models(self, sels: dict, i: int) -> list[str]:
+        """Unit i of cross_play: the chosen learned checkpoints of train_seeds[i], [i + 1], … (cyclically), one
+        per group."""
+        seeds = self.cfg["train_seeds"]
+        pick = [seeds[(i + j) % len(seeds)] for j in range(int(self.cfg["cross_play_groups"]))]
+        return [str(self.run_dir("learned", s) / sels[("learned", s)]["checkpoint"]) for s in pick]
 
     def _run(self, jobs: list) -> list[str]:
         return run_tasks(jobs, int(self.cfg["jobs"]))
@@ -282,6 +290,14 @@ class Protocol:
                                        field) for e in self.cfg["test_seeds"]]
                     continue
                 kind = TRAIN_RUN_OF[c]
+                if c == "cross_play":
+                    for i, s in enumerate(self.cfg["train_seeds"]):
+                        models = self.cross_play_models(sels, i)
+                        for e in self.cfg["test_seeds"]:
+                            job = self._episode(split, f"{c}_t{s}", e, residents, None, None, **extra)
+                            job[1].update(models=models, models_sha1=[sha1_of(m) for m in models])
+                            jobs.append(self._tag(job, c, int(s), field))
+                    continue
                 n_dev = int(self.cfg["br_deviants"]) if kind in BR_RESIDENTS else 1
                 for s in self.seeds_of(kind):
                     model = str(self.run_dir(kind, s) / sels[(kind, s)]["checkpoint"])
@@ -308,9 +324,10 @@ class Protocol:
                                       "train_seed": spec["train_seed"], **json.loads(failed.read_text())["failed"]})
                 continue
             r = load_row(spec["path"])
+            ckpt = Path(spec["model"]).name if spec["model"] else "+".join(Path(m).parent.name for m in spec.get("models", []))
             out.append({"condition": spec["condition"], "field": spec["field"], "numerics": numerics[spec["field"]],
-                        "train_seed": spec["train_seed"], "eval_seed": spec["seed"],
-                        "checkpoint": Path(spec["model"]).name if spec["model"] else "", **r})
+                        "train_seed": spec["train_seed"], "eval_seed": spec["seed"], "checkpoint": ckpt,
+                        **{k: r.get(k, float("nan")) for k in METRICS}})
         return out
 
     def run(self) -> list[dict[str, Any]]:

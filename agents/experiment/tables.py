@@ -58,6 +58,9 @@ COMPARISONS = [
     ("best-response deviants − their rule residents", "br_in_rule", "deviant_minus_resident_w", None, None),
     ("ESS test, rule residents: best-response deviants − the rule birds' mean among rule birds", "br_in_rule",
      "deviant_heat_loss_w", "rule", "heat_loss_w"),
+    ("cross-play: group 0 − the other groups", "cross_play", "deviant_minus_resident_w", None, None),
+    ("cross-play: the spread of the groups' heat loss (largest − smallest)", "cross_play", "group_spread_w", None, None),
+    ("cross-play − learned (clones)", "cross_play", "heat_loss_w", "learned", "heat_loss_w"),
     ("control: rule bird 0 − the other rule birds", "rule", "deviant_minus_resident_w", None, None),
 ]
 

@@ -31,7 +31,7 @@ def episode_done(spec: dict[str, Any]) -> bool:
     if not path.exists():
         return False
     stored = json.loads(path.read_text())["spec"]
-    keys = ("env_kw", "options", "model_sha1", "resident_model_sha1")
+    keys = ("env_kw", "options", "model_sha1", "resident_model_sha1", "models_sha1")
     return all(stored.get(k) == json.loads(json.dumps(jsonable(spec.get(k)))) for k in keys)
 
 
@@ -46,7 +46,8 @@ def episode_task(spec: dict[str, Any]) -> str:
     failed = failure_path(path)
     try:
         res = run_episode(spec["env_kw"], spec["seed"], spec["residents"], spec.get("deviant"), spec.get("model"),
-                          resident_model=spec.get("resident_model"), **spec.get("options", {}))
+                          resident_model=spec.get("resident_model"), models=spec.get("models"),
+                          **spec.get("options", {}))
     except EpisodeError as err:  # recorded with its reproducer; the other episodes go on
         record = {"seed": int(spec["seed"]), "residents": spec["residents"], "deviant": spec.get("deviant"),
                   "model": spec.get("model") or "", "decision": int(err.episode.decisions),
