@@ -164,13 +164,19 @@ class Estimate:
         return self.wind_solves_spinup + self.wind_refreshes_per_decision * self.wind_solves_per_refresh
 
 
+def _fastest_wind(scene) -> float:
+    """The fastest far-field wind of a scene's run, m/s: wind_speed, or the weather's fastest
+    (``Air.fastest_wind``)."""
+    return float(getattr(scene.air, "fastest_wind", scene.air.wind_speed))
+
+
 def _wind_steps_per_second(scene) -> float:
     """Wind steps per simulated s of marching at the solver's speed bound (WindSolver.stable_time_step)."""
     a, nm = scene.air, scene.numerics
     if a.wind_speed == 0.0:
         return 0.0
     h, nu = scene.domain.grid_spacing, a.eddy_viscosity
-    u = WIND_SPEED_FACTOR * a.wind_speed
+    u = WIND_SPEED_FACTOR * _fastest_wind(scene)
     if nm.wind_advection == "hybrid":
         d = 2.0 * max(nu, 0.5 * u * h)
         rate = 2.0 * d / (h * h)
@@ -294,12 +300,12 @@ def check(scene, decision_interval: float | None = None, placement: bool = False
             what, value, unit = "wind_settle_time", nm.wind_settle_time, "s"
         raise ValueError(f"{what} = {value:g} {unit} gives up to {_g(n_w)} wind pressure solves in "
                          f"{'the spin-up' if spin else 'one refresh'} ({_g(est.wind_steps_per_second)} wind steps per "
-                         f"simulated s at wind_speed = {scene.air.wind_speed:g} m/s, grid_spacing = "
+                         f"simulated s at wind_speed = {_fastest_wind(scene):g} m/s, grid_spacing = "
                          f"{scene.domain.grid_spacing:g} m, wind_cfl = {nm.wind_cfl:g}, eddy_viscosity = "
                          f"{scene.air.eddy_viscosity:g} m²/s); at most {_g(cap_w)} ({_how('wind_solves_per_advance')})")
     if nm.heat_advection != "implicit":
         h, kappa = scene.domain.grid_spacing, scene.air.eddy_diffusivity
-        u = WIND_SPEED_FACTOR * scene.air.wind_speed
+        u = WIND_SPEED_FACTOR * _fastest_wind(scene)
         steps = nm.heat_every * nm.coupling_dt * (2.0 * u / h + 4.0 * kappa / (h * h)) / nm.heat_cfl
         if steps > lim["heat_steps_per_advance"]:
             raise ValueError(f"heat_advection = {nm.heat_advection!r} with heat_cfl = {nm.heat_cfl:g} gives up to "

@@ -26,12 +26,14 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import os
 from dataclasses import dataclass, field
 from typing import Any, ClassVar
 
 import numpy as np
 
 from huddle_env import limits as _limits
+from huddle_env import weather as _weather
 
 
 def _p(default: Any, unit: str, source: str, doc: str, check: Any = None, bounds: Any = None) -> Any:
@@ -55,6 +57,20 @@ THRESHOLD_RANGE = (-100.0, 60.0)
 MAX_REFRESHES_PER_STEP = 1000
 #: the local wind the observations hold, m/s (huddle_env.envs.observations: u and v in [-60, 60])
 MAX_WIND_SPEED = 60.0
+#: weather="random" (huddle_env.weather.random_schedule): from the scene's wind_speed and air_temperature at
+#: t = 0, a row every ``interval`` s, each with a speed (m/s) and an air temperature (°C) drawn uniformly from
+#: these ranges and, on open ice, a direction turned from the last by a draw from ``turn`` (degrees); on the
+#: walled box the direction stays 0. Assumption: the spread of winter weather at an emperor colony (winds of a
+#: few to 20 m/s, air of -40 to -5 °C, a wind that can turn by a quarter in ten minutes), for training policies
+#: that cope with weather, not a climatology.
+WEATHER_RANDOM: dict[str, Any] = {"interval": 600.0, "speed": (2.0, 20.0), "air_temperature": (-40.0, -5.0),
+                                  "turn": (-90.0, 90.0)}
+WEATHER_DOC = ("the weather over the run: None (constant: wind_speed from the west, air_temperature), a "
+               "piecewise-linear schedule of rows (t, speed, direction, air_temperature) in s, m/s, degrees, °C "
+               "(direction: where the wind blows toward, counter-clockwise from +x, 0 = the west wind; times "
+               "rising from 0; its first row sets wind_speed and air_temperature), a CSV file of them (header "
+               "t_s,speed_m_s,direction_deg,air_temperature_c), or 'random': a schedule drawn per run from its seed "
+               "within WEATHER_RANDOM; the walled box takes direction 0 only (huddle_env.weather; docs/weather.md)")
 
 
 def _check(section: str, f: dataclasses.Field, value: Any) -> Any:
@@ -80,6 +96,8 @@ def _check(section: str, f: dataclasses.Field, value: Any) -> Any:
         if bounds is not None and value > bounds[1]:
             raise ValueError(f"{name} = {value!r} is more than {bounds[1]:g}: {bounds[2]}")
         return int(value)
+    if rule == "weather":
+        return _check_weather(value)
     if rule == "region":
         try:
             arr = np.asarray(value, dtype=float)
@@ -117,6 +135,17 @@ def _check(section: str, f: dataclasses.Field, value: Any) -> Any:
     return value
 
 
+def _check_weather(value: Any) -> Any:
+    """The weather field: None, 'random', a schedule (rows) or the path of a CSV of one (read here)."""
+    if value is None or (isinstance(value, str) and value == "random"):
+        return value
+    if isinstance(value, (str, os.PathLike)):
+        rows: Any = _weather.read_csv(os.fspath(value))
+    else:
+        rows = value
+    return _weather.check_schedule(rows, (0.0, MAX_WIND_SPEED), AIR_TEMPERATURE_RANGE)
+
+
 class _Section:
     """Mixin: validate every field against its metadata rule."""
 
@@ -143,6 +172,12 @@ FRINGE_STRENGTH_DOC = ("open ice: the fringe band's peak rate λ_max, on the win
                        "-7.3, -2.6, -1.3 % drag and +15, +5.4, +2.5 % wake 5 D downstream against a long channel at "
                        "28 m (benchmarks/results/open_ice.md)")
 
+CROSS_FRINGE_DOC = ("open ice: length of a second fringe band across the north end of the domain (0 = none), the "
+                    "same ramp and rate as the east band (their rates add where they cross): a wind with a "
+                    "component across x (weather with a direction not 0 or 180°) carries the wake across the "
+                    "y seam, which this band removes; Scene.open_ice sets it to fringe_length (and length_y to "
+                    "50 m + it) when the weather turns (docs/weather.md)")
+
 #: the most grid cells a scene may have by default (about 160 MB per float64 field; the paper scene at
 #: Δ = 0.125 m has 3.2e5); huddle_env.limits holds the limit in force (``grid_cells``)
 MAX_GRID_CELLS = int(_limits.LIMITS["grid_cells"])
@@ -162,6 +197,7 @@ class Domain(_Section):
                           ("box", "open_ice"))
     fringe_length: float = _p(FRINGE_LENGTH, "m", "numerics", FRINGE_LENGTH_DOC, "positive")
     fringe_strength: float = _p(FRINGE_STRENGTH, "1/s", "numerics", FRINGE_STRENGTH_DOC, "positive")
+    cross_fringe_length: float = _p(0.0, "m", "numerics", CROSS_FRINGE_DOC, "nonneg")
     open_boundary_margin: float = _p(2.0, "m", "numerics", "the birds' centres stay at least this far from the inflow (west) and outflow (east) boundaries (open ice: from the fringe band's two edges and from the periodic seam across the wind, y = 0), where the wind is prescribed: a bird standing on the inflow blocks the prescribed flow, and with periodic sides the wind solver blew up there (|v| = 157 m/s at the inflow corner, birds at x = 0.25 m, a training episode of the selfish experiment; tests/test_simulation.py); never below the body radius", "nonneg")
 
     def __post_init__(self) -> None:
@@ -169,6 +205,9 @@ class Domain(_Section):
         if not self.open_boundary_margin < 0.5 * self.length_x:
             raise ValueError(f"open_boundary_margin must be < length_x / 2 = {0.5 * self.length_x} m; "
                              f"got {self.open_boundary_margin} m")
+        if self.domain_kind != "open_ice" and self.cross_fringe_length != 0.0:
+            raise ValueError(f"cross_fringe_length = {self.cross_fringe_length} m has no meaning on the walled box "
+                             "(domain_kind 'box'); it must be 0 there")
         if self.domain_kind == "open_ice":
             if self.side_walls != "slip":
                 raise ValueError(f"side_walls: {self.side_walls!r} has no meaning on open ice (every side is periodic, "
@@ -178,6 +217,10 @@ class Domain(_Section):
                 raise ValueError(f"fringe_length = {self.fringe_length} m leaves no physical field on open ice: it must "
                                  f"be < length_x - 2 open_boundary_margin = "
                                  f"{self.length_x - 2.0 * self.open_boundary_margin} m")
+            if not self.length_y - self.cross_fringe_length - 2.0 * self.open_boundary_margin > 0:
+                raise ValueError(f"cross_fringe_length = {self.cross_fringe_length} m leaves no physical field on "
+                                 f"open ice: it must be < length_y - 2 open_boundary_margin = "
+                                 f"{self.length_y - 2.0 * self.open_boundary_margin} m")
             if not self.open_boundary_margin < 0.5 * self.length_y:
                 raise ValueError(f"open_boundary_margin must be < length_y / 2 = {0.5 * self.length_y} m on open ice "
                                  f"(the birds keep it from the periodic seam); got {self.open_boundary_margin} m")
@@ -200,6 +243,11 @@ class Domain(_Section):
         return int(round(self.length_x / self.grid_spacing)), int(round(self.length_y / self.grid_spacing))
 
     @property
+    def physical_width(self) -> float:
+        """Width across the wind of the field the birds stand in, m: length_y, less the cross fringe band."""
+        return self.length_y - self.cross_fringe_length
+
+    @property
     def physical_length(self) -> float:
         """Length along the wind of the field the birds stand in, m: length_x, less the fringe on open ice."""
         return self.length_x - self.fringe_length if self.domain_kind == "open_ice" else self.length_x
@@ -210,7 +258,7 @@ class Domain(_Section):
         off the fringe band and off the seam across the wind."""
         if self.domain_kind == "open_ice":
             m = max(body_radius, self.open_boundary_margin)
-            return (m, self.physical_length - m, m, self.length_y - m)
+            return (m, self.physical_length - m, m, self.physical_width - m)
         mx = max(body_radius, self.open_boundary_margin)
         return (mx, self.length_x - mx, body_radius, self.length_y - body_radius)
 
@@ -228,6 +276,38 @@ class Air(_Section):
     eddy_viscosity: float = _p(0.02, "m²/s", "calibration", "ν_eff, effective (eddy) viscosity of the wind; the real Re ~1e6 is not resolved", "nonneg", bounds=(0.0, 100.0, "atmospheric eddy viscosities reach tens of m²/s"))
     eddy_diffusivity: float = _p(5e-4, "m²/s", "calibration", "κ_eff, effective diffusivity of air temperature (docs/calibration.md): on the default grid 4e-4 with a 2 m ring would give the article's interior (4.5 °C at N = 200) but an interior that does not converge in the grid (+1.28 °C from 0.25 to 0.125 m, benchmarks/results/convergence_2h.md, model refit_k4e-4_ring2), so it is not fitted on the interior", "nonneg", bounds=(0.0, 100.0, "atmospheric eddy diffusivities reach tens of m²/s"))
     vertical_exchange_time: float = _p(math.inf, "s", "article", "τ_v, relaxation of the layer to T_a by exchange with the air above; inf = off (article)", "positive_or_inf")
+    weather: Any = _p(None, "s, m/s, °, °C", "assumption", WEATHER_DOC, "weather")
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        w = self.weather
+        if isinstance(w, tuple):
+            _, speed, _, temp = w[0]
+            if (speed, temp) != (self.wind_speed, self.air_temperature):
+                raise ValueError(f"weather: its first row ({speed:g} m/s, {temp:g} °C) must be the scene's "
+                                 f"wind_speed = {self.wind_speed:g} m/s and air_temperature = "
+                                 f"{self.air_temperature:g} °C (name the weather alone and they follow it)")
+        if w is not None and self.wind_speed == 0.0:
+            raise ValueError("weather: a weather needs wind_speed > 0 at t = 0 (a calm scene has no wind "
+                             f"solver to vary); got wind_speed = {self.wind_speed:g} m/s")
+
+    @property
+    def fastest_wind(self) -> float:
+        """The fastest far-field wind of the run, m/s: wind_speed, or the weather's fastest (weather='random':
+        the top of WEATHER_RANDOM's speeds)."""
+        w = self.weather
+        if w is None:
+            return self.wind_speed
+        if isinstance(w, str):
+            return max(self.wind_speed, WEATHER_RANDOM["speed"][1])
+        return max(self.wind_speed, max(row[1] for row in w))
+
+    @property
+    def turning(self) -> bool:
+        """Whether the weather may blow across x (weather='random', or a schedule whose direction is not
+        always 0 or 180°)."""
+        w = self.weather
+        return w == "random" or (isinstance(w, tuple) and _weather.crosses_x(w))
 
 
 @dataclass(frozen=True)
@@ -398,7 +478,23 @@ class Scene:
         elif x0 < m or x1 > lx - m:
             raise ValueError(f"placement_region {self.penguins.placement_region} must keep x within [{m}, {lx - m}] m "
                              f"(open_boundary_margin = {m} m from the inflow and outflow)")
+        self._check_weather_fits_the_domain()
         _limits.check(self)  # the run's cost, before anything is allocated (huddle_env.limits)
+
+    def _check_weather_fits_the_domain(self) -> None:
+        """The walled box takes the west wind only; on open ice a wind across x needs the cross fringe band."""
+        w = self.air.weather
+        if self.domain.domain_kind == "box":
+            if isinstance(w, tuple):
+                for t, _, direction, _ in w:
+                    if direction != 0.0:
+                        raise ValueError(f"weather: direction {direction:g}° at t = {t:g} s is not allowed on the "
+                                         "walled box (domain_kind 'box': the wind enters from the west, direction "
+                                         "0 only); use Scene.open_ice for a turning wind")
+        elif self.air.turning and self.domain.cross_fringe_length == 0.0:
+            raise ValueError(f"weather: {'random' if w == 'random' else 'a direction not 0 or 180°'} on open ice "
+                             "needs cross_fringe_length > 0 (the band that removes the wake across the y seam); "
+                             "Scene.open_ice(weather=...) sets it")
 
     def __getattr__(self, name: str) -> Any:
         # only called when ordinary lookup fails: a flat parameter name reads its section's field
@@ -434,6 +530,11 @@ class Scene:
             # applied over another (Scene.training(numerics="accurate")) leaves none of the other's fields behind
             overrides = {**NUMERICS_PRESETS["default"], **NUMERICS_PRESETS[preset], **overrides}
         name = overrides.pop("name", self.name)
+        weather = overrides.get("weather")
+        if weather is not None and not (isinstance(weather, str) and weather == "random"):
+            # a schedule (or its CSV) sets the wind and air at t = 0 unless they are named beside it
+            rows = _check_weather(weather)
+            overrides = {"wind_speed": rows[0][1], "air_temperature": rows[0][3], **overrides, "weather": rows}
         for key, value in overrides.items():
             if key not in _FIELD_SECTION:
                 raise ValueError(f"unknown scene parameter {key!r}; allowed: {', '.join(sorted(_FIELD_SECTION))}")
@@ -481,6 +582,10 @@ class Scene:
         ``length_x`` named in the overrides is the whole periodic domain (field + fringe)."""
         fringe = overrides.get("fringe_length", default("fringe_length"))
         base = {"domain_kind": "open_ice", "length_x": 100.0 + fringe, "n_penguins": n_penguins}
+        weather = overrides.get("weather")
+        if weather is not None and Air(**_air_of(weather)).turning:  # a wind across x: the north band too
+            cross = overrides.get("cross_fringe_length", fringe)
+            base.update(cross_fringe_length=cross, length_y=50.0 + cross)
         return cls(name="open_ice").replace(**{**base, **overrides})
 
     @classmethod
@@ -489,6 +594,14 @@ class Scene:
         if name not in presets:
             raise ValueError(f"scene: unknown preset {name!r}; choose one of {tuple(presets)}")
         return presets[name](**overrides)
+
+
+def _air_of(weather: Any) -> dict[str, Any]:
+    """Air fields that hold ``weather`` (its first row's wind and air where it is a schedule)."""
+    if isinstance(weather, str) and weather == "random":
+        return {"weather": weather}
+    rows = _check_weather(weather)
+    return {"weather": rows, "wind_speed": rows[0][1], "air_temperature": rows[0][3]}
 
 
 def default(name: str) -> Any:

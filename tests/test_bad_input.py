@@ -54,6 +54,14 @@ def _bad_values(rule) -> st.SearchStrategy:
             st.sampled_from([(0.0, 1.0, 0.0), (1.0, 0.0, 0.0, 1.0), (0.0, 1.0, 1.0, 1.0), (NAN, 1.0, 0.0, 1.0),
                              (0.0, INF, 0.0, 1.0), "abcd", None, 5.0]),
             st.tuples(st.floats(0, 5), st.floats(-5, 0), st.floats(0, 1), st.floats(2, 3)))
+    if rule == "weather":  # not rows of (t from 0 rising, speed in the wind bounds, direction, air in range)
+        row = st.tuples(st.floats(0, 10), st.floats(0, 60), st.floats(-360, 360), st.floats(-90, 40))
+        return st.one_of(
+            st.sampled_from(["no-such-file.csv", 5.0, True, [1.0], [(1.0, 5.0, 0.0, -25.0)], [(0.0, -1.0, 0.0, -25.0)],
+                             [(0.0, 5.0, 0.0, -95.0)], [(0.0, 5.0, NAN, -25.0)], [(0.0, 61.0, 0.0, -25.0)],
+                             {"a": 1}, "", ()]),
+            st.lists(row, min_size=2, max_size=4).filter(lambda r: r[0][0] != 0.0 or any(
+                b[0] <= a[0] for a, b in zip(r, r[1:]))))
     base = [NAN, "x", None, [1.0], True]
     neg = st.floats(max_value=-1e-9, allow_nan=False, allow_infinity=False)
     if rule == "finite":

@@ -67,6 +67,31 @@ def test_open_ice_passes_every_checker_the_walled_scene_passes():
         assert venv.observation_space.contains(obs) and np.all(np.isfinite(rew)) and not term.any()
 
 
+def test_open_ice_with_random_weather_passes_every_checker():
+    """weather="random" on open ice (its band across y, a schedule drawn per episode from the reset seed):
+    PettingZoo's API and seed tests, Gymnasium's and SB3's checkers; the spaces keep their shapes."""
+    from gymnasium.utils.env_checker import check_env
+
+    kw = {**TINY_OPEN_ICE_ENV, "weather": "random", "length_y": 14.0, "cross_fringe_length": 6.0}
+    parallel_api_test(huddle_v0.parallel_env(**kw), num_cycles=20)
+    api_test(huddle_v0.env(**kw), num_cycles=20)
+    parallel_seed_test(partial(huddle_v0.parallel_env, **kw), num_cycles=10)
+    seed_test(lambda: conversions.parallel_to_aec(huddle_v0.parallel_env(**kw)), num_cycles=10)
+    env = gymnasium.make("huddle_env/HuddleFocal-v0", **kw)
+    check_env(env.unwrapped, skip_render_check=True)
+    sb3_checker = pytest.importorskip("stable_baselines3.common.env_checker")
+    sb3_checker.check_env(HuddleFocalEnv(**kw), warn=True)
+    penv = huddle_v0.parallel_env(**kw)
+    penv.reset(seed=3)
+    first = penv.sim.weather
+    penv.reset(seed=4)
+    assert penv.sim.weather != first and penv.observation_space(penv.agents[0]).shape == (OBS_SIZE,)
+    penv.reset(seed=3)
+    assert penv.sim.weather == first
+    # the preset fits the weather when no geometry is named: the band across y is added
+    assert huddle_v0.parallel_env(scene="open_ice", weather="random", n_penguins=20).scene.cross_fringe_length > 0
+
+
 def test_render_rgb_array():
     render_test(partial(huddle_v0.env, **TINY_ENV))
     env = tiny(render_mode="rgb_array")
@@ -321,7 +346,8 @@ def test_rollout_cli_writes_its_outputs(tmp_path, capsys):
     written = strict((out / "summary.json").read_text())
     assert written["scene_parameters"]["placement_region"] == [3, 12, 2, 8]  # the tuple syntax of --set
     for key, value in summary["scene_parameters"].items():  # inf (e.g. no vertical exchange) is null in JSON
-        assert (written["scene_parameters"][key] is None) == (isinstance(value, float) and math.isinf(value)), key
+        null = value is None or (isinstance(value, float) and math.isinf(value))  # None: constant weather
+        assert (written["scene_parameters"][key] is None) == null, key
     for r in rows + [written]:
         for key in ("n_penguins", "n_huddles", "n_interior", "n_windward", "n_leeward", "n_side"):
             assert type(r[key]) is int, (key, r[key])

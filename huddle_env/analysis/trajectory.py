@@ -91,6 +91,26 @@ def _as_centroids(centroids: ArrayLike, n_frames: int) -> np.ndarray:
     return cen
 
 
+def wind_directions(wind_direction: ArrayLike, n_frames: int) -> np.ndarray:
+    """(T, 2) unit vectors the wind blows toward, one per frame: a 2-vector (the same every frame) or one per
+    frame, (T, 2) (a recording's ``wind_direction_deg`` column through :func:`directions_from_degrees`)."""
+    w = np.asarray(wind_direction, dtype=float)
+    if w.ndim == 2:
+        if w.shape != (n_frames, 2):
+            raise ValueError(f"wind_direction must be a 2-vector or one per frame, ({n_frames}, 2); got {w.shape}")
+        norm = np.hypot(w[:, 0], w[:, 1])
+        if not np.all(np.isfinite(w)) or np.any(norm == 0):
+            raise ValueError("wind_direction must hold finite non-zero 2-vectors")
+        return w / norm[:, None]
+    return np.broadcast_to(unit_vector("wind_direction", wind_direction), (n_frames, 2))
+
+
+def directions_from_degrees(degrees: ArrayLike) -> np.ndarray:
+    """(T, 2) unit vectors of directions in degrees counter-clockwise from +x (where the wind blows toward)."""
+    rad = np.radians(np.asarray(degrees, dtype=float))
+    return np.column_stack([np.cos(rad), np.sin(rad)])
+
+
 def class_history(
     positions: ArrayLike,
     wind_direction: ArrayLike = (1.0, 0.0),
@@ -101,7 +121,7 @@ def class_history(
     """Position class of every bird in every frame, and the largest huddle's centroid.
 
     :param positions: (T, N, 2), m.
-    :param wind_direction: direction the wind blows toward; default (1, 0).
+    :param wind_direction: direction the wind blows toward: a 2-vector, or one per frame (T, 2); default (1, 0).
     :param contact_distance: huddle linking distance, m; default 1.0.
     :param min_members: smallest huddle; default 3.
     :param neighbour_radius: the perimeter rule's neighbourhood, m; default 1.0 (a scene's: its contact distance).
@@ -112,13 +132,14 @@ def class_history(
     x = np.asarray(positions, dtype=float)
     if x.ndim != 3 or x.shape[2] != 2:
         raise ValueError(f"positions must have shape (T, N, 2) in m; got shape {x.shape}")
+    w = wind_directions(wind_direction, x.shape[0])
     classes = np.full(x.shape[:2], OUTSIDE, dtype=np.int8)
     centroids = np.full((x.shape[0], 2), np.nan)
     for k in range(x.shape[0]):
         huddles = find_huddles(x[k], contact_distance, min_members)
         if huddles:
             m = huddles[0]["members"]
-            classes[k, m] = classify_positions(x[k], m, wind_direction, neighbour_radius=neighbour_radius)[0]
+            classes[k, m] = classify_positions(x[k], m, w[k], neighbour_radius=neighbour_radius)[0]
             centroids[k] = huddles[0]["centroid_m"]
     return classes, centroids
 
@@ -283,7 +304,7 @@ def _lee_tangent(rel: np.ndarray, w: np.ndarray) -> np.ndarray:
     with np.errstate(invalid="ignore", divide="ignore"):
         ccw = np.stack([-rel[..., 1], rel[..., 0]], axis=-1) / r[..., None]
     ccw = np.where(r[..., None] > 0, ccw, 0.0)
-    s = np.sign(ccw @ w)
+    s = np.sign(ccw @ w) if w.ndim == 1 else np.sign(np.sum(ccw * w, axis=-1))
     return ccw * s[..., None]
 
 
@@ -313,7 +334,8 @@ def perimeter_flow(
     :param times: (T,) s.
     :param classes: (T, N) codes of :func:`class_history`.
     :param centroids: (T, 2) centroids of the largest huddle, m.
-    :param wind_direction: direction the wind blows toward; default (1, 0).
+    :param wind_direction: direction the wind blows toward: a 2-vector, or one per frame (T, 2) (each interval
+        takes its first frame's); default (1, 0).
     :param start: window start, s; default the first frame.
     :param end: window end, s; default the last frame.
     """
@@ -321,9 +343,9 @@ def perimeter_flow(
     t = _as_times(times, x.shape[0])
     c = _as_classes(classes, x.shape[:2])
     cen = _as_centroids(centroids, x.shape[0])
-    w = unit_vector("wind_direction", wind_direction)
+    w_all = wind_directions(wind_direction, x.shape[0])
     sel = _window(t, start, end)
-    x, t, c, cen = x[sel], t[sel], c[sel], cen[sel]
+    x, t, c, cen, w_all = x[sel], t[sel], c[sel], cen[sel], w_all[sel]
     rel = x - cen[:, None, :]
     v = np.diff(rel, axis=0) / np.diff(t)[:, None, None]
     r0 = rel[:-1]
@@ -333,6 +355,7 @@ def perimeter_flow(
     if not ok.any():
         nan = float("nan")
         return {"rotation_m_s": nan, "leeward_flow_m_s": nan, "radial_m_s": nan, "n_samples": 0.0}
+    w = np.broadcast_to(w_all[:-1, None, :], r0.shape)[ok]  # each interval's wind, per bird-interval
     r0, v, rn = r0[ok], v[ok], rn[ok]
     ccw = np.stack([-r0[:, 1], r0[:, 0]], axis=-1) / rn[:, None]
     lee = _lee_tangent(r0, w)
@@ -355,11 +378,12 @@ def huddle_drift(
       v · (ŵ rotated +90°);
     * ``angle_to_wind_rad``: angle of v from ŵ, in (-π, π] (0: straight downwind; NaN if v = 0).
 
-    Frames without a huddle (NaN centroid) are left out.
+    Frames without a huddle (NaN centroid) are left out. With a wind per frame, ŵ is their mean direction over
+    the window (the normalised mean of its frames' unit vectors).
 
     :param centroids: (T, 2) centroids, m (of :func:`class_history`).
     :param times: (T,) s.
-    :param wind_direction: direction the wind blows toward; default (1, 0).
+    :param wind_direction: direction the wind blows toward: a 2-vector, or one per frame (T, 2); default (1, 0).
     :param start: window start, s; default the first frame.
     :param end: window end, s; default the last frame.
     """
@@ -367,10 +391,12 @@ def huddle_drift(
     if cen.ndim != 2 or cen.shape[1] != 2:
         raise ValueError(f"centroids must have shape (T, 2) in m; got {cen.shape}")
     t = _as_times(times, cen.shape[0])
-    w = unit_vector("wind_direction", wind_direction)
+    w_all = wind_directions(wind_direction, cen.shape[0])
     sel = _window(t, start, end) & np.all(np.isfinite(cen), axis=1)
     if sel.sum() < 2:
         raise ValueError("centroids must hold at least 2 finite frames in the window")
+    w = w_all[0] if np.ndim(wind_direction) == 1 else \
+        unit_vector("wind_direction (their mean over the window)", w_all[sel].mean(axis=0))
     tt, cc = t[sel], cen[sel]
     tc = tt - tt.mean()
     vel = (tc[:, None] * (cc - cc.mean(axis=0))).sum(axis=0) / (tc * tc).sum()

@@ -88,7 +88,9 @@ class HuddleParallelEnv(ParallelEnv):
 
     ## Starting State
     The scene's ``placement`` (default: uniform random in ``placement_region``)
-    drawn from the reset seed; the wind spun up; air at ambient.
+    drawn from the reset seed; the wind spun up; air at ambient. With
+    ``weather="random"`` each episode's weather is drawn from the reset seed
+    too (huddle_env.weather; docs/weather.md); the spaces keep their shapes.
 
     ## Episode End
     No termination (no penguin leaves). Truncation of all agents after
@@ -100,7 +102,7 @@ class HuddleParallelEnv(ParallelEnv):
     ``decision_interval`` (s, a whole number of coupling steps),
     ``max_cycles``, ``walking_cost`` (J/m), ``render_mode``
     ("rgb_array" | "human" | None), and any scene field by name
-    (``air_temperature=-40.0``). Unknown keywords raise ``ValueError``.
+    (``air_temperature=-40.0``, ``weather="random"``). Unknown keywords raise ``ValueError``.
 
     ## Version History
     * v0: initial release.
@@ -116,7 +118,10 @@ class HuddleParallelEnv(ParallelEnv):
         if isinstance(scene, Scene):
             base = scene
         elif isinstance(scene, str):
-            base = Scene.preset(scene)
+            if n_penguins is not None:
+                scene_fields["n_penguins"] = n_penguins
+            # a weather is the preset's to fit (Scene.open_ice adds the band across y for a turning wind)
+            base = Scene.preset(scene, **scene_fields) if "weather" in scene_fields else Scene.preset(scene)
         else:
             raise ValueError(f"scene must be 'paper', 'training', 'open_ice' or a Scene; got {scene!r}")
         if n_penguins is not None:

@@ -76,9 +76,10 @@ _PREFIX = {"simulation": "", "heat": "heat_", "wind": "wind_", "bodies": ""}
 #: JSON value kinds: "float" (finite), "float>=0", "int>=0", "bool", "str"; "?..." also allows null
 _SIM_KEYS = {"time": "float>=0", "n_steps": "int>=0", "wind_refreshes": "int>=0",
              "wind_refreshes_skipped": "int>=0", "inflow_speed": "float>=0", "inflow_changed": "bool",
-             "heat_count": "int>=0", "next_refresh": "?float"}
+             "heat_count": "int>=0", "next_refresh": "?float", "wind_direction": "float", "weather_changed": "bool",
+             "weather": None}
 _HEAT_KEYS = {"time": "float>=0", "released": "float", "outflow": "float", "vertical": "float", "fringe": "float",
-              "content0": "float", "floor": "float", "floor_active": "bool", "implicit_rounds": "int>=0"}
+              "content0": "float", "ambient": "float", "ambient0": "float", "floor": "float", "floor_active": "bool", "implicit_rounds": "int>=0"}
 _WIND_KEYS = {"time": "float>=0", "last_dt": "?float>=0", "umax": "float>=0", "vmax": "float>=0",
               "initial_speed": "float>=0"}
 _BODY_KEYS = {"has_list": "bool", "neighbour_builds": "int>=0"}
@@ -332,6 +333,14 @@ def _parse_json(raw: bytes) -> dict[str, Any]:
     heat = meta.get("heat") if isinstance(meta, dict) else None
     if isinstance(heat, dict) and "fringe" not in heat and meta.get("scene", {}).get("domain_kind", "box") == "box":
         heat["fringe"] = 0.0  # written before the heat state had the fringe band's sink: a box has none
+    simulation = meta.get("simulation") if isinstance(meta, dict) else None
+    if isinstance(simulation, dict) and not {"wind_direction", "weather_changed", "weather"} & simulation.keys():
+        simulation.update(wind_direction=0.0, weather_changed=False, weather=None)  # written before the weather
+    if isinstance(heat, dict) and "ambient" not in heat and "ambient0" not in heat:
+        # written before the weather: the ambient held at the scene's air temperature
+        t_air = meta.get("scene", {}).get("air_temperature") if isinstance(meta.get("scene"), dict) else None
+        if isinstance(t_air, float):
+            heat["ambient"] = heat["ambient0"] = t_air
     _check_object(meta, _TOP_KEYS, "state.json")
     if meta["format"] != FORMAT or meta["version"] != CHECKPOINT_VERSION:
         raise CheckpointError(f"state.json declares format {meta['format']!r} version {meta['version']!r}; "
@@ -386,6 +395,8 @@ def _scene_from(values: Any):
     if not isinstance(values, dict):
         raise CheckpointError(f"state.json scene must be a JSON object; got {type(values).__name__}")
     keys = {"name", *Scene.field_names()}
+    for key, before in (("weather", None), ("cross_fringe_length", 0.0)):  # written before the weather
+        values.setdefault(key, before)
     extra, missing = sorted(values.keys() - keys), sorted(keys - values.keys())
     if extra or missing:
         raise CheckpointError("state.json scene: " + "; ".join(
@@ -396,6 +407,10 @@ def _scene_from(values: Any):
     for key, value in values.items():  # JSON scalars only (placement_region: a list of 4 numbers)
         if key == "placement_region":
             ok = isinstance(value, list) and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value)
+        elif key == "weather":  # null, "random" or a list of rows of 4 numbers
+            ok = value is None or value == "random" or (isinstance(value, list) and all(
+                isinstance(row, list) and len(row) == 4
+                and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in row) for row in value))
         else:
             ok = isinstance(value, (str, int, float))
         if not ok:

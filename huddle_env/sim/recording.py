@@ -23,6 +23,12 @@ class Recording:
     air_temperature: list = field(default_factory=list)
     snapshot_stride: int = 1
 
+    def wind_directions(self) -> np.ndarray:
+        """(T, 2) unit vectors the far-field wind blew toward at each frame (its ``wind_direction_deg`` column):
+        the per-frame wind of huddle_env.analysis.class_history, perimeter_flow and huddle_drift."""
+        rad = np.radians(np.array([row["wind_direction_deg"] for row in self.rows], dtype=float))
+        return np.column_stack([np.cos(rad), np.sin(rad)])
+
     def save(self, path: str | Path) -> Path:
         """Write everything to an ``.npz`` (metric columns as ``metric_<name>`` arrays)."""
         path = Path(path)

@@ -41,9 +41,10 @@ from huddle_env.flow.boundaries import Inflow, Outflow, Periodic, Wall
 from huddle_env.flow.fringe import Fringe
 from huddle_env.flow.grid import Grid
 from huddle_env.flow.heat import HeatSolver, deposit_heat
-from huddle_env.scene import NUMERICS_PRESETS, Scene
+from huddle_env.scene import NUMERICS_PRESETS, WEATHER_RANDOM, Scene
 from huddle_env.sim import checkpoint
 from huddle_env.sim.recording import Recording
+from huddle_env.weather import Schedule, check_schedule, random_schedule, unit_vector, weather_at, wind_vector
 
 if TYPE_CHECKING:  # imported where it is built: a calm scene never builds a wind solver
     from huddle_env.flow.wind import WindSolver
@@ -65,14 +66,34 @@ def boundaries_for(scene: Scene) -> dict:
 
 
 def fringe_for(scene: Scene, wind_speed: float | None = None) -> Fringe | None:
-    """The fringe band of an open-ice scene (None for the box): ``fringe_length`` at the domain's east end, peak
-    rate ``fringe_strength``, far field the west wind at ``wind_speed`` (default the scene's)."""
+    """The fringe band of an open-ice scene (None for the box): ``fringe_length`` at the domain's east end (and
+    ``cross_fringe_length`` at its north end), peak rate ``fringe_strength``, far field the wind at ``wind_speed``
+    (default the scene's) toward the weather's direction at t = 0 (0, the west wind, without weather)."""
     d = scene.domain
     if d.domain_kind != "open_ice":
         return None
     speed = scene.air.wind_speed if wind_speed is None else wind_speed
+    w = scene.air.weather
+    direction = w[0][2] if isinstance(w, tuple) else 0.0
     return Fringe(start=d.length_x - d.fringe_length, length=d.fringe_length, strength=d.fringe_strength,
-                  velocity=(float(speed), 0.0))
+                  velocity=wind_vector(float(speed), direction), cross_start=d.length_y - d.cross_fringe_length,
+                  cross_length=d.cross_fringe_length)
+
+
+#: the entropy that sets weather="random"'s stream apart from the run's own (a run's seed s draws its weather
+#: from np.random.default_rng([s, WEATHER_STREAM]), so its placement and relocation draws are unchanged)
+WEATHER_STREAM = 0x57EA
+
+
+def weather_for(scene: Scene, seed: int | None) -> Schedule | None:
+    """The weather schedule of a run: None (constant), the scene's schedule, or, for weather='random', one drawn
+    from the run's seed within :data:`~huddle_env.scene.WEATHER_RANDOM` (direction 0 on the walled box)."""
+    w = scene.air.weather
+    if w is None or isinstance(w, tuple):
+        return w
+    rng = np.random.default_rng(None if seed is None else [int(seed), WEATHER_STREAM])
+    return random_schedule(rng, scene.numerics.duration, (scene.air.wind_speed, scene.air.air_temperature),
+                           WEATHER_RANDOM, turning=scene.domain.domain_kind == "open_ice")
 
 
 class Simulation:
@@ -129,6 +150,9 @@ class Simulation:
         self.wind_refreshes_skipped = 0
         self.inflow_speed = float(a.wind_speed)  # m/s, the west inflow now (set_wind_speed changes it)
         self._inflow_changed = False
+        self.weather = weather_for(scene, seed)  # the schedule the run follows (None: constant weather)
+        self.wind_direction = 0.0 if self.weather is None else self.weather[0][2]  # degrees, the wind toward
+        self._weather_changed = False  # the far field moved since the wind was last re-solved
         self._heat_pending = np.zeros(n)  # J lost by each penguin since the last temperature step
         self._heat_count = 0              # coupling steps since the last temperature step
         if air_temperature is not None:
@@ -261,7 +285,8 @@ class Simulation:
             self._relocation_dir = relocation_directions(
                 self.positions, self.t_wc, self.relocating, draws, start_probability=p_start,
                 lower=b.lower_critical_temperature,
-                margin=b.relocation_margin, radius=radius, inward=b.relocation_inward, push=b.relocation_push)
+                margin=b.relocation_margin, radius=radius, inward=b.relocation_inward, push=b.relocation_push,
+                wind_direction=self.wind_unit_vector)  # the leeward side of the wind now
 
     @property
     def local_density(self) -> np.ndarray:
@@ -369,6 +394,8 @@ class Simulation:
         dt = self.scene.numerics.coupling_dt
         self._heat_phase(dt)
         self._body_phase(drive, dt)
+        if self.weather is not None:
+            self._weather_phase()
         self._wind_phase(dt)
         self._update_exposure()
         if self._recording is not None and self.time >= self._recording.next_time - 1e-9:
@@ -413,6 +440,24 @@ class Simulation:
         self.time += dt
         self.n_steps += 1
 
+    def _weather_phase(self) -> None:
+        """The weather at the clock now (huddle_env.weather): the ambient air of the heat solver (the fringe's and
+        the inflow's air), and the far-field wind (open ice: the fringe's, the field shifted by its change; box:
+        the west inflow's speed). A changed wind is re-solved at the next scheduled refresh."""
+        speed, direction, temperature = weather_at(self.weather, self.time)  # type: ignore[arg-type]
+        if temperature != self.heat.ambient:
+            self.heat.set_ambient(temperature)
+        if self.wind is not None and (speed != self.inflow_speed or direction != self.wind_direction):
+            self.wind_direction = direction
+            self._set_wind(self.wind, speed, shift=True)
+            self.inflow_speed = speed
+            self._weather_changed = True
+
+    @property
+    def wind_unit_vector(self) -> tuple[float, float]:
+        """The unit vector the far-field wind blows toward now (the weather's direction; (1, 0) without one)."""
+        return unit_vector(self.wind_direction)
+
     def _wind_phase(self, dt: float) -> None:
         """The obstacle mask rebuilt from the bodies, and the wind re-solved or refreshed round it when due; an
         instability is reported on the simulation's clock."""
@@ -433,9 +478,9 @@ class Simulation:
             self.wind.set_solid(self._chi)
             self.wind.advance(dt)
             self.wind_refreshes += 1
-            self._inflow_changed = False  # re-solved every step anyway
+            self._inflow_changed = self._weather_changed = False  # re-solved every step anyway
         elif self.time >= self._next_refresh - 1e-9 or self._inflow_changed:
-            if self._inflow_changed or self._wind_sees_a_change():
+            if self._inflow_changed or self._weather_changed or self._wind_sees_a_change():
                 self._refresh_wind()
             else:  # nothing the wind sees has changed (to the tolerances): keep the field
                 self.wind_refreshes_skipped += 1
@@ -465,7 +510,7 @@ class Simulation:
         """Re-solve the wind round the bodies now: the new obstacle mask, ``wind_settle_time`` of marching and
         ``wind_settle_passes`` leak-damping passes (a scheduled refresh, or a forced one)."""
         nm = self.scene.numerics
-        self._inflow_changed = False
+        self._inflow_changed = self._weather_changed = False
         assert self.wind is not None  # refreshed only where there is a wind
         self.wind.set_solid(self._chi)
         if nm.wind_settle_time > 0:
@@ -480,10 +525,11 @@ class Simulation:
         """Builds of the Verlet neighbour list so far (``neighbour_skin`` > 0; with 0, a search every sub-step)."""
         return self._bodies.neighbour_builds
 
-    def _set_wind(self, wind, speed: float) -> None:
-        """The wind's speed from now on: the west inflow (box) or the far field of the fringe (open ice)."""
+    def _set_wind(self, wind, speed: float, shift: bool = False) -> None:
+        """The wind's speed from now on, toward :attr:`wind_direction`: the west inflow (box) or the far field of
+        the fringe (open ice; ``shift``: the field shifted by the change, WindSolver.set_far_field)."""
         if self._fringe is not None:
-            wind.set_far_field((speed, 0.0))
+            wind.set_far_field(wind_vector(speed, self.wind_direction), shift=shift)
         else:
             wind.set_inflow("west", speed)
 
@@ -491,7 +537,8 @@ class Simulation:
         """Change the inflow wind speed from now on (a gust hook): the west inflow blows at ``speed`` m/s.
 
         The wind is re-solved at the next coupling step whatever the refresh schedule (then on the
-        schedule again). The inflow temperature is unchanged. A calm scene (``wind_speed = 0``) has
+        schedule again). The inflow temperature and the wind's direction are unchanged; a run with
+        ``weather`` sets the speed from its schedule at every step. A calm scene (``wind_speed = 0``) has
         no wind solver: build the scene with a wind to vary it.
 
         Example, a gust of ±50 % with a 2-minute period::
@@ -554,7 +601,9 @@ class Simulation:
         scalars = {"time": float(self.time), "n_steps": int(self.n_steps), "wind_refreshes": int(self.wind_refreshes),
                    "wind_refreshes_skipped": int(self.wind_refreshes_skipped),
                    "inflow_speed": float(self.inflow_speed), "inflow_changed": bool(self._inflow_changed),
-                   "heat_count": int(self._heat_count),
+                   "heat_count": int(self._heat_count), "wind_direction": float(self.wind_direction),
+                   "weather_changed": bool(self._weather_changed),
+                   "weather": None if self.weather is None else [list(row) for row in self.weather],
                    "next_refresh": None if wind is None else float(self._next_refresh)}
         arrays = {name.lstrip("_"): getattr(self, name) for name in self.STATE_ARRAYS}
         arrays["relocating"] = self.relocating.astype(np.float64)  # STAYING / WALKING / PUSHING (colony.relocation)
@@ -597,6 +646,15 @@ class Simulation:
         sim.wind_refreshes, sim.wind_refreshes_skipped = scalars["wind_refreshes"], scalars["wind_refreshes_skipped"]
         sim.inflow_speed, sim._inflow_changed = scalars["inflow_speed"], scalars["inflow_changed"]
         sim._heat_count = scalars["heat_count"]
+        sim.wind_direction, sim._weather_changed = scalars["wind_direction"], scalars["weather_changed"]
+        sim.weather = None
+        if scalars["weather"] is not None:
+            from huddle_env.scene import AIR_TEMPERATURE_RANGE, MAX_WIND_SPEED
+            sim.weather = check_schedule(scalars["weather"], (0.0, MAX_WIND_SPEED), AIR_TEMPERATURE_RANGE)
+        if (sim.weather is None) != (scene.air.weather is None) or \
+                (isinstance(scene.air.weather, tuple) and sim.weather != scene.air.weather):
+            raise ValueError("weather: the stored schedule is not the scene's (None exactly when the scene has no "
+                             "weather; the scene's own schedule when it names one)")
         sim._recording = None
         sim._density = None
         solid_fraction(sim.grid, sim.positions, scene.penguins.body_radius, out=sim._chi, ramp_width=sim._ramp_width)
@@ -605,7 +663,10 @@ class Simulation:
         if wind_scalars is not None:
             try:
                 wind = sim._make_wind(wind_arrays["chi"])  # the mask the wind last saw (validated in [0, 1] there)
-                if sim.inflow_speed != scene.air.wind_speed:  # set_wind_speed since the start
+                start = fringe_for(scene)
+                if sim.inflow_speed != scene.air.wind_speed or \
+                        (start is not None and wind_vector(sim.inflow_speed, sim.wind_direction) != start.velocity):
+                    # set_wind_speed or the weather since the start
                     sim._set_wind(wind, sim.inflow_speed)
             except ValueError as err:
                 raise ValueError(f"wind: {err}") from None
@@ -698,13 +759,17 @@ class Simulation:
         b = self.scene.behaviour
         link = analysis.huddle_contact_distance(self.scene.penguins.body_radius)
         out = analysis.huddle_summary(self.positions, self.t_wc, self.t_exp, self.heat_loss,
-                                      wind_direction=(1.0, 0.0), contact_distance=link, neighbour_radius=link,
+                                      wind_direction=self.wind_unit_vector, contact_distance=link,
+                                      neighbour_radius=link,
                                       lower=b.lower_critical_temperature, upper=b.upper_critical_temperature)
         out["time_s"] = self.time
         out["mean_heat_loss_w"] = float(np.mean(self.heat_loss))
         out["mean_speed_m_s"] = float(np.mean(np.hypot(self.velocities[:, 0], self.velocities[:, 1])))
         out["max_air_temperature"] = float(np.max(self.heat.temperature))
         out["wind_refreshes"] = self.wind_refreshes
+        out["wind_direction_deg"] = float(self.wind_direction)  # the weather now (per frame in a recording)
+        out["far_wind_speed_m_s"] = float(self.inflow_speed)
+        out["ambient_temperature_c"] = float(self.heat.ambient)
         return out
 
     def record(self, every: float = 60.0, snapshot_stride: int = 1) -> Recording:

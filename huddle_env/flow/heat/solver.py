@@ -102,8 +102,12 @@ class HeatSolver:
         self.fringe = fringe
         if fringe is not None:
             rate = fringe.rate(grid.x_centres)
-            self._fringe_columns = np.flatnonzero(rate > 0.0)
-            self._fringe_rate = rate[self._fringe_columns][:, None]  # 1/s, per fringe column
+            if fringe.crossed:  # a band across y too: every column has fringe cells; λ per cell (the rates add)
+                self._fringe_columns = np.arange(grid.nx)
+                self._fringe_rate = rate[:, None] + fringe.rate_y(grid.y_centres)[None, :]
+            else:
+                self._fringe_columns = np.flatnonzero(rate > 0.0)
+                self._fringe_rate = rate[self._fringe_columns][:, None]  # 1/s, per fringe column
 
         sides = ("west", "east", "south", "north")
         self._bcs = np.array([boundary_code(self.boundaries[s]) for s in sides], dtype=np.int64)
@@ -113,6 +117,7 @@ class HeatSolver:
             t = spec.temperature if isinstance(spec, Inflow) and spec.temperature is not None else amb
             t_in.append(float(t))
         self._t_bcs = np.array(t_in, dtype=np.float64)
+        self._inflow_sides = np.array([isinstance(self.boundaries[s], Inflow) for s in sides])
         n_dirichlet = int(self._bcs[0] == INFLOW or self._bcs[1] == INFLOW) + \
             int(self._bcs[2] == INFLOW or self._bcs[3] == INFLOW)
         self._diffusion_rate = self.diffusivity * (4 + n_dirichlet) / grid.spacing**2  # 1/s
@@ -150,14 +155,39 @@ class HeatSolver:
 
     @property
     def budget(self) -> dict[str, float]:
-        """Heat budget since the last reset, J: released, stored_change, boundary_outflow,
-        vertical_loss, fringe_sink (the heat the fringe band removed; 0 without one), residual
-        (= released − stored_change − boundary_outflow − vertical_loss − fringe_sink)."""
+        """Heat budget since the last reset, J: released, stored_change (of :meth:`heat_content`, against the
+        ambient now), boundary_outflow, vertical_loss, fringe_sink (the heat the fringe band removed; 0 without
+        one), ambient_change (ρ c H A (T_a − T_a at the reset): the heat content the layer loses against an
+        ambient that warms, :meth:`set_ambient`; 0 while the ambient holds), residual (= released −
+        stored_change − boundary_outflow − vertical_loss − fringe_sink − ambient_change)."""
         stored = self.heat_content() - self._content0
-        residual = self._released - stored - self._outflow - self._vertical - self._fringe_sink
+        shift = self._ambient_change()
+        residual = self._released - stored - self._outflow - self._vertical - self._fringe_sink - shift
         return {"released": self._released, "stored_change": stored,
                 "boundary_outflow": self._outflow, "vertical_loss": self._vertical,
-                "fringe_sink": self._fringe_sink, "residual": residual}
+                "fringe_sink": self._fringe_sink, "ambient_change": shift, "residual": residual}
+
+    def _ambient_change(self) -> float:
+        if self.ambient == self._ambient0:
+            return 0.0
+        return self.energy_per_kelvin * self._T.size * (self.ambient - self._ambient0)
+
+    def set_ambient(self, temperature: float) -> None:
+        """The ambient air from now on, °C (a change of weather): what the fringe band and the vertical exchange
+        relax the air to and every ``Inflow`` side's air. The heat content is measured against the ambient, so
+        the budget books the change as ``ambient_change`` (the residual still closes); the floor of the
+        air's bound check follows a colder ambient down."""
+        try:
+            amb = float(temperature)
+        except (TypeError, ValueError):
+            raise ValueError(f"ambient must be a temperature in °C; got {temperature!r}") from None
+        if not math.isfinite(amb):
+            raise ValueError(f"ambient must be a finite temperature in °C; got {temperature!r}")
+        self.ambient = amb
+        self._t_bcs[self._inflow_sides] = amb
+        self._floor = min(float(self._floor), amb)
+
+    _floor: float  # the bound check's floor, °C (reset sets it, set_ambient lowers it)
 
     #: the arrays :meth:`state_dict` returns (the rest is rebuilt or rewritten before it is read)
     STATE_ARRAYS = ("temperature",)
@@ -167,7 +197,8 @@ class HeatSolver:
         state, the last implicit step's rounds, and the temperature field."""
         scalars = {"time": float(self.time), "released": float(self._released), "outflow": float(self._outflow),
                    "vertical": float(self._vertical), "fringe": float(self._fringe_sink),
-                   "content0": float(self._content0),
+                   "content0": float(self._content0), "ambient": float(self.ambient),
+                   "ambient0": float(self._ambient0),
                    "floor": float(self._floor), "floor_active": bool(self._floor_active),
                    "implicit_rounds": int(self.implicit_rounds)}
         return scalars, {"temperature": self._T}
@@ -179,6 +210,9 @@ class HeatSolver:
         self._outflow, self._vertical = scalars["outflow"], scalars["vertical"]
         self._fringe_sink = scalars["fringe"]
         self._content0, self._floor, self._floor_active = scalars["content0"], scalars["floor"], scalars["floor_active"]
+        if scalars["ambient"] != self.ambient:  # set_ambient since the start: the inflow air follows it
+            self._t_bcs[self._inflow_sides] = scalars["ambient"]
+        self.ambient, self._ambient0 = scalars["ambient"], scalars["ambient0"]
         self.implicit_rounds = scalars["implicit_rounds"]
 
     def reset(self, temperature: np.ndarray | None = None) -> None:
@@ -197,6 +231,7 @@ class HeatSolver:
         self._outflow = 0.0
         self._vertical = 0.0
         self._fringe_sink = 0.0
+        self._ambient0 = self.ambient  # the ambient the heat content starts against (set_ambient moves it)
         self._content0 = self.heat_content()
         # physical floor: with heat sources only, no cell can get colder than the coldest of the
         # initial field, the ambient and the inflow air (a maximum-principle bound)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from huddle_env.flow.fringe import relax_faces
+from huddle_env.flow.fringe import relax_faces, relax_rows
 from huddle_env.flow.wind.advection import predictor
 from huddle_env.flow.wind.ghosts import OUTFLOW, PERIODIC, fill_ghosts, sync_periodic
 from huddle_env.numba_cache import FASTMATH
@@ -244,7 +244,7 @@ def finish_pass(up, vp, phi, h, ilo, ihi, jlo, jhi, cw, ce, cs, cn, px, py, pp, 
 def hybrid_fringe_to_rhs(up, vp, pp, us, vs, zero_pressure, codes, wall_speed, prof_w, prof_e, prof_s, prof_n,
                          dt, nu, h, fx, fy, rho, ilo, ihi, jlo, jhi, px, py,
                          fi_u, fj_u, chi_u, fi_v, fj_v, chi_v, factor, rho_over_dt, force_u, force_v,
-                         rate_u, rate_v, target_u, target_v, rhs):  # pragma: no cover - numba
+                         rate_u, rate_v, rate_uy, rate_vy, target_u, target_v, rhs):  # pragma: no cover - numba
     """:func:`hybrid_to_rhs` with the implicit fringe step (huddle_env.flow.fringe) between the predictor and
     the penalisation: open ice only (the box's step is :func:`hybrid_to_rhs`, unchanged)."""
     if zero_pressure:
@@ -255,6 +255,7 @@ def hybrid_fringe_to_rhs(up, vp, pp, us, vs, zero_pressure, codes, wall_speed, p
     predictor(up, vp, pp, us, vs, dt, nu, h, fx, fy, rho, ilo, ihi, jlo, jhi)
     sync_periodic(us, vs, px, py)
     relax_faces(us, vs, rate_u, rate_v, dt, target_u, target_v)
+    relax_rows(us, vs, rate_uy, rate_vy, dt, target_u, target_v)  # the band across y (empty rates: none)
     sync_periodic(us, vs, px, py)
     penalise_divergence(us, vs, fi_u, fj_u, chi_u, fi_v, fj_v, chi_v, factor, rho_over_dt, force_u, force_v,
                          px, py, h, rhs)

@@ -10,7 +10,7 @@ import numpy as np
 
 from huddle_env.errors import NumericalInstabilityError, check_finite
 from huddle_env.flow.boundaries import SIDES, Inflow, Wall, validate_boundaries
-from huddle_env.flow.fringe import Fringe, relax_faces
+from huddle_env.flow.fringe import Fringe, relax_faces, relax_rows
 from huddle_env.flow.grid import Grid
 from huddle_env.flow.pressure import PoissonSolver, axis_kind
 from huddle_env.flow.wind.advection import predictor_limited
@@ -204,6 +204,9 @@ class WindSolver:
         if fringe is not None:
             self._fringe_rate_u = np.ascontiguousarray(fringe.rate(g.x_faces))
             self._fringe_rate_v = np.ascontiguousarray(fringe.rate(g.x_centres))
+            # the band across y, per row (empty without one: the step is the east band's alone)
+            self._fringe_rate_uy = np.ascontiguousarray(fringe.rate_y(g.y_centres)) if fringe.crossed else np.zeros(0)
+            self._fringe_rate_vy = np.ascontiguousarray(fringe.rate_y(g.y_faces)) if fringe.crossed else np.zeros(0)
 
         self._up = np.zeros((nx + 3, ny + 2))
         self._vp = np.zeros((nx + 2, ny + 3))
@@ -501,12 +504,27 @@ class WindSolver:
         """The far-field wind (U∞, V∞) the fringe returns the flow to, m/s; None without a fringe."""
         return None if self._fringe is None else self._fringe.velocity
 
-    def set_far_field(self, velocity: tuple[float, float]) -> None:
-        """Change the far-field wind (U∞, V∞), m/s, the fringe returns the flow to (open ice only)."""
+    def set_far_field(self, velocity: tuple[float, float], shift: bool = False) -> None:
+        """Change the far-field wind (U∞, V∞), m/s, the fringe returns the flow to (open ice only).
+
+        :param shift: also add the change (ΔU, ΔV) to the whole field (every face, uniform, so still
+            divergence free): the air far from the obstacles takes the new wind at once, as the box's does
+            when its inflow changes (the projection carries an inflow across the box; on a periodic domain only
+            the band changes the mean flow, and a cross wind would reach the field by advection alone); the
+            obstacles' penalisation removes the shift inside them over the next steps."""
         if self._fringe is None:
             raise ValueError("set_far_field: this wind has no fringe band (only open ice has a far field); "
                              "change a boxed wind with set_inflow")
+        old = self._fringe.velocity
         self._fringe = self._fringe.with_velocity(velocity)
+        if shift:
+            du, dv = self._fringe.velocity[0] - old[0], self._fringe.velocity[1] - old[1]
+            if du != 0.0:
+                self._up += du
+            if dv != 0.0:
+                self._vp += dv
+            self._umax = float(np.abs(self.u).max())
+            self._vmax = float(np.abs(self.v).max())
 
     def set_inflow(self, side: str, profile) -> None:
         """Change the normal speed of an ``Inflow`` side between steps (a gust, a turning wind).
@@ -604,7 +622,8 @@ class WindSolver:
                                  self._ilo, self._ihi, self._jlo, self._jhi, self._px, self._py,
                                  self._fi_u, self._fj_u, self._chi_u, self._fi_v, self._fj_v, self._chi_v,
                                  dt / self.penalty_time, self.density / dt, self._force_u, self._force_v,
-                                 self._fringe_rate_u, self._fringe_rate_v, fu, fv, self._rhs)
+                                 self._fringe_rate_u, self._fringe_rate_v, self._fringe_rate_uy,
+                                 self._fringe_rate_vy, fu, fv, self._rhs)
             probe = self._project(self._us, self._vs, dt, penalise=True, prepared=True)
         elif self.advection == "hybrid":  # everything up to the first Poisson solve in one compiled call
             p = self._profiles
@@ -640,6 +659,7 @@ class WindSolver:
             if self._fringe is not None:  # open ice: the implicit fringe step on u*
                 fu, fv = self._fringe.velocity
                 relax_faces(self._us, self._vs, self._fringe_rate_u, self._fringe_rate_v, float(dt), fu, fv)
+                relax_rows(self._us, self._vs, self._fringe_rate_uy, self._fringe_rate_vy, float(dt), fu, fv)
                 sync_periodic(self._us, self._vs, self._px, self._py)
             probe = self._project(self._us, self._vs, dt, penalise=True)
         self._up, self._us = self._us, self._up
