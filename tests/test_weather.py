@@ -258,3 +258,54 @@ def test_box_weather_changes_the_inflow_and_its_air():
     assert np.abs(sim.heat.temperature[0] + 10.0).max() < 1.0  # the inflow brings the warmer air
     b = sim.heat.budget
     assert abs(b["residual"]) < 1e-9 * max(b["released"], abs(b["ambient_change"]))
+
+
+def _write(meta, arrays, path):
+    import hashlib
+    import io
+    import json
+    import zipfile
+
+    from huddle_env.sim import checkpoint
+
+    buf = io.BytesIO()
+    with zipfile.ZipFile(buf, "w") as zf:
+        zf.writestr("state.json", json.dumps(meta))
+        for name, arr in arrays.items():
+            member = io.BytesIO()
+            np.save(member, np.asarray(arr), allow_pickle=False)
+            zf.writestr(name + ".npy", member.getvalue())
+    payload = buf.getvalue()
+    path.write_bytes(checkpoint.CHECKPOINT_MAGIC + bytes([checkpoint.CHECKPOINT_VERSION])
+                     + len(payload).to_bytes(8, "little") + hashlib.sha256(payload).digest() + payload)
+    return path
+
+
+def test_a_checkpoint_before_the_weather_loads_and_a_bad_schedule_is_refused(tmp_path):
+    from huddle_env.errors import CheckpointError
+    from huddle_env.sim import checkpoint
+
+    sim = Simulation(Scene.training(n_penguins=4, numerics="fast"), seed=0)
+    sim.run(until=10.0)
+    meta, arrays = checkpoint._state(sim)
+    for key in ("wind_direction", "weather_changed", "weather"):  # the state as it was before the weather
+        del meta["simulation"][key]
+    for key in ("ambient", "ambient0"):
+        del meta["heat"][key]
+    for key in ("weather", "cross_fringe_length"):
+        del meta["scene"][key]
+    back = Simulation.load(_write(meta, arrays, tmp_path / "old.ck"))
+    assert back.weather is None and back.heat.ambient == sim.heat.ambient and back.wind_direction == 0.0
+    back.run(until=20.0)
+    sim.run(until=20.0)
+    assert np.array_equal(back.positions, sim.positions)
+
+    rnd = Simulation(_turning_scene(weather="random"), seed=1)
+    meta, arrays = checkpoint._state(rnd)
+    meta["simulation"]["weather"][1][1] = 99.0  # a stored speed past the wind bounds
+    with pytest.raises(CheckpointError, match=r"weather: speed_m_s = 99.0 is outside \[0, 60\] m/s"):
+        Simulation.load(_write(meta, arrays, tmp_path / "bad.ck"))
+    meta, arrays = checkpoint._state(rnd)
+    meta["simulation"]["weather"] = None
+    with pytest.raises(CheckpointError, match="weather: the stored schedule is not the scene's"):
+        Simulation.load(_write(meta, arrays, tmp_path / "none.ck"))
