@@ -442,16 +442,25 @@ class Simulation:
 
     def _weather_phase(self) -> None:
         """The weather at the clock now (huddle_env.weather): the ambient air of the heat solver (the fringe's and
-        the inflow's air), and the far-field wind (open ice: the fringe's, the field shifted by its change; box:
-        the west inflow's speed). A changed wind is re-solved at the next scheduled refresh."""
+        the inflow's air) at once; a changed far-field wind is marked for the next scheduled refresh, which applies
+        it (:meth:`_apply_weather_wind`) and re-solves the wind, whatever the refresh tolerances."""
         speed, direction, temperature = weather_at(self.weather, self.time)  # type: ignore[arg-type]
         if temperature != self.heat.ambient:
             self.heat.set_ambient(temperature)
         if self.wind is not None and (speed != self.inflow_speed or direction != self.wind_direction):
-            self.wind_direction = direction
-            self._set_wind(self.wind, speed, shift=True)
-            self.inflow_speed = speed
             self._weather_changed = True
+
+    def _apply_weather_wind(self) -> None:
+        """The weather's wind now given to the solver, just before it is re-solved (between refreshes the wind is
+        frozen, the weather's too: the field moved by the change between refreshes would blow through the
+        huddle until the next one): open ice: the fringe's far field, the field shifted by the change; box: the
+        west inflow's speed."""
+        assert self.wind is not None and self.weather is not None
+        speed, direction, _ = weather_at(self.weather, self.time)
+        self.wind_direction = direction
+        self._set_wind(self.wind, speed, shift=True)
+        self.inflow_speed = speed
+        self._weather_changed = False
 
     @property
     def wind_unit_vector(self) -> tuple[float, float]:
@@ -475,10 +484,12 @@ class Simulation:
         nm = self.scene.numerics
         assert self.wind is not None  # called only in a scene with wind
         if nm.wind_refresh_interval == 0.0:
+            if self._weather_changed:
+                self._apply_weather_wind()
             self.wind.set_solid(self._chi)
             self.wind.advance(dt)
             self.wind_refreshes += 1
-            self._inflow_changed = self._weather_changed = False  # re-solved every step anyway
+            self._inflow_changed = False  # re-solved every step anyway
         elif self.time >= self._next_refresh - 1e-9 or self._inflow_changed:
             if self._inflow_changed or self._weather_changed or self._wind_sees_a_change():
                 self._refresh_wind()
@@ -510,7 +521,9 @@ class Simulation:
         """Re-solve the wind round the bodies now: the new obstacle mask, ``wind_settle_time`` of marching and
         ``wind_settle_passes`` leak-damping passes (a scheduled refresh, or a forced one)."""
         nm = self.scene.numerics
-        self._inflow_changed = self._weather_changed = False
+        if self._weather_changed:
+            self._apply_weather_wind()
+        self._inflow_changed = False
         assert self.wind is not None  # refreshed only where there is a wind
         self.wind.set_solid(self._chi)
         if nm.wind_settle_time > 0:
