@@ -442,6 +442,13 @@ class BodyIntegrator:
             self._nl_origin = origin
             self._has_list = True
 
+    def translate(self, dx: float, dy: float) -> None:
+        """Move the Verlet list's build positions by (dx, dy), m, as every bird is moved (the frame that follows
+        the colony, huddle_env.sim.frame): the pairs and the distance each bird has moved since the build are
+        unchanged."""
+        if self._has_list:
+            self._nl_origin = self._nl_origin + np.array([dx, dy])
+
     @property
     def neighbour_list(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, float] | None:
         """The Verlet list ``(i, j, origin, radius)``: every pair closer than radius = d_c + skin, m, at the

@@ -23,6 +23,7 @@ from huddle_env.flow.heat.codes import (
 from huddle_env.flow.heat.deposition import positive_finite, sample_centres
 from huddle_env.flow.heat.explicit import advective_rate, boundary_outflow, combine, face_fluxes, lw_time_limit
 from huddle_env.flow.heat.implicit import gs_solve, implicit_coefficients
+from huddle_env.flow.roll import roll_cells
 from huddle_env.scene import default as _scene_default
 
 
@@ -214,6 +215,16 @@ class HeatSolver:
             self._t_bcs[self._inflow_sides] = scalars["ambient"]
         self.ambient, self._ambient0 = scalars["ambient"], scalars["ambient0"]
         self.implicit_rounds = scalars["implicit_rounds"]
+
+    def roll(self, cells_x: int, cells_y: int) -> None:
+        """Translate the temperature by whole cells on the doubly periodic grid (open ice): what stood at cell
+        (i + cells_x, j + cells_y) stands at (i, j) (huddle_env.flow.roll). The heat content is a sum over
+        every cell, so the budget is unchanged (to the round-off of the sum's order). Every side must be
+        Periodic (ValueError otherwise)."""
+        if not all(isinstance(b, Periodic) for b in self.boundaries.values()):
+            raise ValueError("roll: translating the air needs every side Periodic (open ice); got boundaries "
+                             f"{ {s: type(b).__name__ for s, b in self.boundaries.items()} }")
+        self._T[...] = roll_cells(self._T, cells_x, cells_y)
 
     def reset(self, temperature: np.ndarray | None = None) -> None:
         """Back to ambient air (or the given field, (nx, ny) °C); clock and budget zeroed."""

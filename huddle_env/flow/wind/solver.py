@@ -13,6 +13,7 @@ from huddle_env.flow.boundaries import SIDES, Inflow, Wall, validate_boundaries
 from huddle_env.flow.fringe import Fringe, relax_faces, relax_rows
 from huddle_env.flow.grid import Grid
 from huddle_env.flow.pressure import PoissonSolver, axis_kind
+from huddle_env.flow.roll import roll_cells, roll_padded
 from huddle_env.flow.wind.advection import predictor_limited
 from huddle_env.flow.wind.blockage import narrowest_open_path
 from huddle_env.flow.wind.ghosts import (
@@ -304,6 +305,14 @@ class WindSolver:
         self._cut_blockage: tuple[float, float] | None = None
         if old is not None:
             self._refill_pressure(old, chi)
+        self._penalise_faces()
+
+    def _penalise_faces(self) -> None:
+        """The penalised faces of the mask χ now (χ > 0 on the face) with their solid fraction, the forces on
+        them zeroed."""
+        g = self.grid
+        nx, ny = g.shape
+        chi = self._chi
         # face solid fraction: mean of the two cells (one cell at a non-periodic boundary face)
         cu = np.empty((nx + 1, ny))
         cu[1:-1] = 0.5 * (chi[:-1] + chi[1:])
@@ -330,6 +339,31 @@ class WindSolver:
         self._chi_v = cv[mv].copy()
         self._force_u = np.zeros(self._fi_u.shape[0])
         self._force_v = np.zeros(self._fi_v.shape[0])
+
+    def roll(self, cells_x: int, cells_y: int) -> None:
+        """Translate the whole state by whole cells on the doubly periodic grid (open ice): what stood at cell
+        (i + cells_x, j + cells_y) stands at (i, j), the faces, pressure, predictor buffers, obstacle mask and
+        the penalised faces' forces alike (huddle_env.flow.roll): a permutation of the values, so the field
+        is the same field, moved. Every side must be Periodic (ValueError otherwise)."""
+        if not (self._px and self._py):
+            raise ValueError("roll: translating the wind needs every side Periodic (open ice); got boundaries "
+                             f"{ {s: type(b).__name__ for s, b in self.boundaries.items()} }")
+        nx, ny = self.grid.shape
+        fu, fv = np.zeros((nx, ny)), np.zeros((nx, ny))  # the periodic faces 0..n-1 (face n is face 0)
+        fu[self._fi_u, self._fj_u] = self._force_u
+        fv[self._fi_v, self._fj_v] = self._force_v
+        for name in ("_up", "_vp", "_us", "_vs", "_pp"):
+            getattr(self, name)[...] = roll_padded(getattr(self, name), cells_x, cells_y, (nx, ny))
+        self._chi = roll_cells(self._chi, cells_x, cells_y)
+        open_x = float((1.0 - self._chi).sum(axis=1).min()) * self.grid.spacing
+        open_y = float((1.0 - self._chi).sum(axis=0).min()) * self.grid.spacing
+        lx, ly = self.grid.lengths
+        h = self.grid.spacing
+        self._column_blockage = (ly / max(open_x, 1e-3 * h), lx / max(open_y, 1e-3 * h))
+        self._cut_blockage = None
+        self._penalise_faces()
+        self._force_u[...] = roll_cells(fu, cells_x, cells_y)[self._fi_u, self._fj_u]
+        self._force_v[...] = roll_cells(fv, cells_x, cells_y)[self._fi_v, self._fj_v]
 
     #: a pressure above this many ρ U² (U the speed scale) in a cell a body is leaving is a stale penalty
     #: pressure (see :meth:`_refill_pressure`)
