@@ -178,6 +178,19 @@ CROSS_FRINGE_DOC = ("open ice: length of a second fringe band across the north e
                     "y seam, which this band removes; Scene.open_ice sets it to fringe_length (and length_y to "
                     "50 m + it) when the weather turns (docs/weather.md)")
 
+FOLLOW_COLONY_DOC = ("open ice: the frame follows the colony: when the centre of the birds' bounding box is more than "
+                     "follow_distance from the centre of the field the birds may stand in (body_bounds), along x or "
+                     "y, every field is rolled by whole cells on the periodic grid and every bird moved by the same "
+                     "distance, so that the colony returns to the centre and never meets the limit line of "
+                     "body_bounds it would walk into; Simulation.frame_offset adds up the shifts (ground position "
+                     "= position + frame_offset; per frame in a recording). Exact for the periodic field, only the "
+                     "fringe band moves against the colony (huddle_env.sim.frame; docs/model.md, Open ice); "
+                     "Scene.open_ice sets it True; never on the walled box")
+FOLLOW_DISTANCE_DOC = ("open ice with follow_colony: how far the centre of the birds' bounding box may stray from the "
+                       "centre of their field, along x or y, before the frame shifts (by the whole cells nearest "
+                       "the distance, as far as keeps every bird inside body_bounds); 1 m is 4 cells of the "
+                       "default grid: a shift every 5-10 s of a colony walking downwind at 0.1-0.2 m/s")
+
 #: the most grid cells a scene may have by default (about 160 MB per float64 field; the paper scene at
 #: Δ = 0.125 m has 3.2e5); huddle_env.limits holds the limit in force (``grid_cells``)
 MAX_GRID_CELLS = int(_limits.LIMITS["grid_cells"])
@@ -200,11 +213,18 @@ class Domain(_Section):
     cross_fringe_length: float = _p(0.0, "m", "numerics", CROSS_FRINGE_DOC, "nonneg")
     open_boundary_margin: float = _p(2.0, "m", "numerics", "the birds' centres stay at least this far from the inflow (west) and outflow (east) boundaries (open ice: from the fringe band's two edges and from the periodic seam across the wind, y = 0), where the wind is prescribed: a bird standing on the inflow blocks the prescribed flow, and with periodic sides the wind solver blew up there (|v| = 157 m/s at the inflow corner, birds at x = 0.25 m, a training episode of the selfish experiment; tests/test_simulation.py); never below the body radius", "nonneg")
 
+    follow_colony: bool = _p(False, "-", "numerics", FOLLOW_COLONY_DOC, "bool")
+    follow_distance: float = _p(1.0, "m", "numerics", FOLLOW_DISTANCE_DOC, "nonneg",
+                                bounds=(0.0, 1000.0, "a frame that follows a colony kilometres off its centre follows none"))
+
     def __post_init__(self) -> None:
         super().__post_init__()
         if not self.open_boundary_margin < 0.5 * self.length_x:
             raise ValueError(f"open_boundary_margin must be < length_x / 2 = {0.5 * self.length_x} m; "
                              f"got {self.open_boundary_margin} m")
+        if self.domain_kind != "open_ice" and self.follow_colony:
+            raise ValueError("follow_colony = True has no meaning on the walled box (domain_kind 'box': its inflow, "
+                             "outflow and walls stand on the ground); it must be False there")
         if self.domain_kind != "open_ice" and self.cross_fringe_length != 0.0:
             raise ValueError(f"cross_fringe_length = {self.cross_fringe_length} m has no meaning on the walled box "
                              "(domain_kind 'box'); it must be 0 there")
@@ -579,9 +599,10 @@ class Scene:
         touch or shelter behind: periodic both ways, a fringe band of ``fringe_length`` beyond the field's east
         edge (length_x = 100 m + fringe_length) returns the wind to the far field and the air to ambient, so
         the wind that reaches the field is the uniform west wind at ``wind_speed`` and the ambient air.
-        ``length_x`` named in the overrides is the whole periodic domain (field + fringe)."""
+        ``length_x`` named in the overrides is the whole periodic domain (field + fringe). The frame follows the
+        colony (``follow_colony``: the fields and the birds shifted by whole cells back to the field's centre)."""
         fringe = overrides.get("fringe_length", default("fringe_length"))
-        base = {"domain_kind": "open_ice", "length_x": 100.0 + fringe, "n_penguins": n_penguins}
+        base = {"domain_kind": "open_ice", "length_x": 100.0 + fringe, "n_penguins": n_penguins, "follow_colony": True}
         weather = overrides.get("weather")
         if weather is not None and Air(**_air_of(weather)).turning:  # a wind across x: the north band too
             cross = overrides.get("cross_fringe_length", fringe)

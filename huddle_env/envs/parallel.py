@@ -339,7 +339,9 @@ class HuddleParallelEnv(ParallelEnv):
 
     # ------------------------------------------------------------------ state
     def state(self) -> np.ndarray:
-        """Global state: positions (2N, m), velocities (2N, m/s), T_wc (N, °C), time (s), float32."""
+        """Global state: positions (2N, m), velocities (2N, m/s), T_wc (N, °C), time (s), float32. The positions
+        are in the simulation's frame, inside the domain (on open ice the frame follows the colony: they move by
+        whole cells at a shift; ``sim.frame_offset`` is the frame's place on the ground)."""
         if self.sim is None:
             raise ValueError("state() called before reset()")
         s = self.sim

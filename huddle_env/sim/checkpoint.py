@@ -77,7 +77,7 @@ _PREFIX = {"simulation": "", "heat": "heat_", "wind": "wind_", "bodies": ""}
 _SIM_KEYS = {"time": "float>=0", "n_steps": "int>=0", "wind_refreshes": "int>=0",
              "wind_refreshes_skipped": "int>=0", "inflow_speed": "float>=0", "inflow_changed": "bool",
              "heat_count": "int>=0", "next_refresh": "?float", "wind_direction": "float", "weather_changed": "bool",
-             "weather": None}
+             "weather": None, "frame_offset_x": "float", "frame_offset_y": "float", "frame_shifts": "int>=0"}
 _HEAT_KEYS = {"time": "float>=0", "released": "float", "outflow": "float", "vertical": "float", "fringe": "float",
               "content0": "float", "ambient": "float", "ambient0": "float", "floor": "float", "floor_active": "bool", "implicit_rounds": "int>=0"}
 _WIND_KEYS = {"time": "float>=0", "last_dt": "?float>=0", "umax": "float>=0", "vmax": "float>=0",
@@ -336,6 +336,8 @@ def _parse_json(raw: bytes) -> dict[str, Any]:
     simulation = meta.get("simulation") if isinstance(meta, dict) else None
     if isinstance(simulation, dict) and not {"wind_direction", "weather_changed", "weather"} & simulation.keys():
         simulation.update(wind_direction=0.0, weather_changed=False, weather=None)  # written before the weather
+    if isinstance(simulation, dict) and not {"frame_offset_x", "frame_offset_y", "frame_shifts"} & simulation.keys():
+        simulation.update(frame_offset_x=0.0, frame_offset_y=0.0, frame_shifts=0)  # written before the frame followed
     if isinstance(heat, dict) and "ambient" not in heat and "ambient0" not in heat:
         # written before the weather: the ambient held at the scene's air temperature
         t_air = meta.get("scene", {}).get("air_temperature") if isinstance(meta.get("scene"), dict) else None
@@ -395,7 +397,8 @@ def _scene_from(values: Any):
     if not isinstance(values, dict):
         raise CheckpointError(f"state.json scene must be a JSON object; got {type(values).__name__}")
     keys = {"name", *Scene.field_names()}
-    for key, before in (("weather", None), ("cross_fringe_length", 0.0)):  # written before the weather
+    for key, before in (("weather", None), ("cross_fringe_length", 0.0),  # written before the weather
+                        ("follow_colony", False), ("follow_distance", 1.0)):  # before the frame followed
         values.setdefault(key, before)
     extra, missing = sorted(values.keys() - keys), sorted(keys - values.keys())
     if extra or missing:

@@ -29,13 +29,27 @@ class Recording:
         rad = np.radians(np.array([row["wind_direction_deg"] for row in self.rows], dtype=float))
         return np.column_stack([np.cos(rad), np.sin(rad)])
 
+    def frame_offsets(self) -> np.ndarray:
+        """(T, 2) offsets of the simulation's frame on the ground at each frame, m (its ``frame_offset_x_m`` and
+        ``frame_offset_y_m`` columns; zeros unless the frame follows the colony, ``Scene.follow_colony``)."""
+        return np.array([[row.get("frame_offset_x_m", 0.0), row.get("frame_offset_y_m", 0.0)] for row in self.rows],
+                        dtype=float).reshape(-1, 2)
+
+    def ground_positions(self) -> np.ndarray:
+        """(T, N, 2) positions on the ground, m: each frame's positions + its frame offset (the positions
+        themselves are in the simulation's frame, which follows the colony on open ice). What a huddle's drift
+        is measured on."""
+        return np.array(self.positions, dtype=float) + self.frame_offsets()[:, None, :]
+
     def save(self, path: str | Path) -> Path:
-        """Write everything to an ``.npz`` (metric columns as ``metric_<name>`` arrays)."""
+        """Write everything to an ``.npz`` (metric columns as ``metric_<name>`` arrays; ``positions`` in the
+        simulation's frame, ``ground_positions`` on the ground: :meth:`ground_positions`)."""
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
         cols = sorted({k for row in self.rows for k, v in row.items() if np.isscalar(v)})
         arrays = {f"metric_{k}": np.array([row.get(k, np.nan) for row in self.rows], dtype=float) for k in cols}
         np.savez_compressed(path, times=np.array(self.times), positions=np.array(self.positions),
+                            ground_positions=self.ground_positions(),
                             t_wc=np.array(self.t_wc), heat_loss=np.array(self.heat_loss),
                             wind_speed=np.array(self.wind_speed), air_temperature=np.array(self.air_temperature),
                             **arrays)  # type: ignore[arg-type]  # numpy's stub: a ** key could be allow_pickle

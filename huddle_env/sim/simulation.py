@@ -42,7 +42,7 @@ from huddle_env.flow.fringe import Fringe
 from huddle_env.flow.grid import Grid
 from huddle_env.flow.heat import HeatSolver, deposit_heat
 from huddle_env.scene import NUMERICS_PRESETS, WEATHER_RANDOM, Scene
-from huddle_env.sim import checkpoint
+from huddle_env.sim import checkpoint, frame
 from huddle_env.sim.recording import Recording
 from huddle_env.weather import Schedule, check_schedule, random_schedule, unit_vector, weather_at, wind_vector
 
@@ -137,6 +137,8 @@ class Simulation:
         self.last_step_energy = np.zeros(n)   # J lost over the last coupling step
         self.last_step_distance = np.zeros(n)  # m walked over the last coupling step
         self.wind_refreshes = 0
+        self.frame_offset = np.zeros(2)  # m, (x, y): ground position = position + this (follow_colony, sim.frame)
+        self.frame_shifts = 0            # shifts of the frame so far
         self._recording: Recording | None = None
         solid_fraction(self.grid, self.positions, p.body_radius, out=self._chi, ramp_width=self._ramp_width)
         # the wind: only when there is some
@@ -398,6 +400,8 @@ class Simulation:
             self._weather_phase()
         self._wind_phase(dt)
         self._update_exposure()
+        if self.scene.domain.follow_colony:  # open ice: the frame follows the colony (huddle_env.sim.frame)
+            frame.follow_colony(self)
         if self._recording is not None and self.time >= self._recording.next_time - 1e-9:
             self._record_now()
 
@@ -617,7 +621,9 @@ class Simulation:
                    "heat_count": int(self._heat_count), "wind_direction": float(self.wind_direction),
                    "weather_changed": bool(self._weather_changed),
                    "weather": None if self.weather is None else [list(row) for row in self.weather],
-                   "next_refresh": None if wind is None else float(self._next_refresh)}
+                   "next_refresh": None if wind is None else float(self._next_refresh),
+                   "frame_offset_x": float(self.frame_offset[0]), "frame_offset_y": float(self.frame_offset[1]),
+                   "frame_shifts": int(self.frame_shifts)}
         arrays = {name.lstrip("_"): getattr(self, name) for name in self.STATE_ARRAYS}
         arrays["relocating"] = self.relocating.astype(np.float64)  # STAYING / WALKING / PUSHING (colony.relocation)
         if wind is not None:
@@ -659,6 +665,8 @@ class Simulation:
         sim.wind_refreshes, sim.wind_refreshes_skipped = scalars["wind_refreshes"], scalars["wind_refreshes_skipped"]
         sim.inflow_speed, sim._inflow_changed = scalars["inflow_speed"], scalars["inflow_changed"]
         sim._heat_count = scalars["heat_count"]
+        sim.frame_offset = np.array([scalars["frame_offset_x"], scalars["frame_offset_y"]])
+        sim.frame_shifts = scalars["frame_shifts"]
         sim.wind_direction, sim._weather_changed = scalars["wind_direction"], scalars["weather_changed"]
         sim.weather = None
         if scalars["weather"] is not None:
@@ -783,6 +791,8 @@ class Simulation:
         out["wind_direction_deg"] = float(self.wind_direction)  # the weather now (per frame in a recording)
         out["far_wind_speed_m_s"] = float(self.inflow_speed)
         out["ambient_temperature_c"] = float(self.heat.ambient)
+        out["frame_offset_x_m"] = float(self.frame_offset[0])  # the frame's place on the ground (follow_colony)
+        out["frame_offset_y_m"] = float(self.frame_offset[1])
         return out
 
     def record(self, every: float = 60.0, snapshot_stride: int = 1) -> Recording:
