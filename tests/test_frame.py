@@ -131,3 +131,51 @@ def test_the_shift_keeps_every_bird_inside_and_the_box_refuses_the_frame():
         Scene.paper(follow_colony=True)
     with pytest.raises(ValueError, match="follow_distance must be a finite number >= 0"):
         Scene.open_ice(follow_distance=-1.0)
+
+
+def test_a_shift_leaves_what_the_birds_feel_and_observe_unchanged():
+    from huddle_env.envs.observations import build_observations
+    from huddle_env.sim.frame import shift_frame
+
+    sim = Simulation(_scene(), seed=2)
+    sim.run(until=30.0)
+    before = build_observations(sim)
+    exposure = {name: getattr(sim, name).copy() for name in Simulation._EXPOSURE}
+    shift_frame(sim, 3, -2)
+    assert np.array_equal(sim.frame_offset, [1.5, -1.0]) and sim.frame_shifts == 1
+    sim._update_exposure()  # sampled again, at the moved birds in the moved fields
+    for name, value in exposure.items():
+        np.testing.assert_allclose(getattr(sim, name), value, rtol=0, atol=1e-9, err_msg=name)
+    after = build_observations(sim)
+    assert after.shape == before.shape
+    np.testing.assert_allclose(after, before, rtol=0, atol=1e-6)  # float32 observations
+
+
+def test_a_checkpoint_from_before_the_frame_followed_loads_with_no_offset(tmp_path):
+    import hashlib
+    import io
+    import json
+    import zipfile
+
+    from huddle_env.sim import checkpoint
+
+    sim = Simulation(_scene(follow_colony=False), seed=0)
+    sim.run(until=10.0)
+    meta, arrays = checkpoint._state(sim)
+    for key in ("frame_offset_x", "frame_offset_y", "frame_shifts"):
+        del meta["simulation"][key]
+    for key in ("follow_colony", "follow_distance"):
+        del meta["scene"][key]
+    buf = io.BytesIO()
+    with zipfile.ZipFile(buf, "w") as zf:
+        zf.writestr("state.json", json.dumps(meta))
+        for name, arr in arrays.items():
+            member = io.BytesIO()
+            np.save(member, np.asarray(arr), allow_pickle=False)
+            zf.writestr(name + ".npy", member.getvalue())
+    payload = buf.getvalue()
+    (tmp_path / "old.ck").write_bytes(checkpoint.CHECKPOINT_MAGIC + bytes([checkpoint.CHECKPOINT_VERSION])
+                                      + len(payload).to_bytes(8, "little") + hashlib.sha256(payload).digest() + payload)
+    back = Simulation.load(tmp_path / "old.ck")
+    assert not back.scene.follow_colony and np.array_equal(back.frame_offset, [0.0, 0.0]) and back.frame_shifts == 0
+    assert np.array_equal(back.positions, sim.positions)
