@@ -179,3 +179,17 @@ def test_a_checkpoint_from_before_the_frame_followed_loads_with_no_offset(tmp_pa
     back = Simulation.load(tmp_path / "old.ck")
     assert not back.scene.follow_colony and np.array_equal(back.frame_offset, [0.0, 0.0]) and back.frame_shifts == 0
     assert np.array_equal(back.positions, sim.positions)
+
+
+def test_an_episode_on_open_ice_records_the_frame_with_the_positions():
+    from huddle_env import huddle_v0
+    from huddle_env.envs.episode import run_episode
+
+    env = huddle_v0.parallel_env(scene="open_ice", n_penguins=20, numerics="quick", length_x=60.0, fringe_length=20.0,
+                                 length_y=30.0, placement_region=(10.0, 30.0, 8.0, 22.0), duration=120.0)
+    ep = run_episode(env, lambda obs: np.tile([1.0, 0.0], (len(obs), 1)), seed=0, record_every=20.0)
+    env.close()
+    assert len(ep.record_frame_offsets) == len(ep.record_positions) >= 6
+    ground = [p.mean(axis=0) + o for p, o in zip(ep.record_positions, ep.record_frame_offsets)]
+    assert ep.record_frame_offsets[-1][0] > 10.0  # the frame came along with the walk downwind
+    assert ground[-1][0] - ground[0][0] == pytest.approx(float(np.mean(ep.distance)), rel=0.05)

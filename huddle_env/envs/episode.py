@@ -55,7 +55,9 @@ class StepResult:
 @dataclass
 class Episode:
     """What :func:`run_episode` kept: per bird (N,) the heat lost (J), the reward, the distance (m) and the decisions
-    ended in the TNZ; the decisions taken; the records with their times (s) and positions (N, 2) m; the wall time."""
+    ended in the TNZ; the decisions taken; the records with their times (s), positions (N, 2) m in the simulation's
+    frame and the frame's offsets (2,) m (ground position = position + offset: on open ice the frame follows the
+    colony, ``Scene.follow_colony``); the wall time."""
 
     seed: int | None
     energy: np.ndarray
@@ -66,6 +68,7 @@ class Episode:
     records: list[Any] = field(default_factory=list)
     record_times: list[float] = field(default_factory=list)
     record_positions: list[np.ndarray] = field(default_factory=list)
+    record_frame_offsets: list[np.ndarray] = field(default_factory=list)
     wall_s: float = 0.0
 
 
@@ -98,6 +101,7 @@ def run_episode(env: Any, policy: Callable[[np.ndarray], np.ndarray], seed: int 
         ep.records.append(record(sim))
         ep.record_times.append(float(sim.time))
         ep.record_positions.append(sim.positions.copy())
+        ep.record_frame_offsets.append(sim.frame_offset.copy())
 
     keep()
     next_record = record_every
