@@ -11,10 +11,13 @@
    The scene's air and numerics (Δ = 0.25 m, ν = 0.02 m²/s, U = 5 m/s, hybrid wind at cfl 0.9).
 2. *Empty field.* The uniform wind and the ambient air through 200 s of the open-ice scene with no
    birds: the largest change (m/s, K).
-3. *The rule on open ice.* Scene.open_ice against Scene.paper (N = 200, default numerics, same seeds,
-   the same process): TNZ fraction, hull density, interior T_exp, the closest approach of a bird to its
-   bounds (the fringe band's margin and the seam), the warmest air entering the physical field above
-   ambient, the heat budget's residual, and the wall time.
+3. *The rule on open ice.* Scene.open_ice (its frame following the colony, and with follow_colony off)
+   against Scene.paper (N = 200, default numerics, same seeds, the same process): TNZ fraction, hull
+   density, interior T_exp, the closest approach of a bird to its bounds (the fringe band's margin and the
+   seam), the share of bird-time within 2 m of them, the frame's offset at the end, the warmest air
+   entering the physical field above ambient, the heat budget's residual, and the wall time.
+
+``--skip-obstacles`` keeps the obstacle table of the results file as it stands and reruns the rest.
 """
 
 from __future__ import annotations
@@ -147,18 +150,23 @@ def rule_run(scene: Scene, seed: int, until: float) -> dict:
     x0, x1, y0, y1 = scene.domain.body_bounds(scene.body_radius)
     closest = math.inf
     warm_in = 0.0
-    step = 60.0
+    step = 10.0
+    near, samples = 0, 0
     while sim.time < until - 1e-9:
         sim.run(until=min(until, sim.time + step))
         p = sim.positions
-        closest = min(closest, float(np.min([p[:, 0] - x0, x1 - p[:, 0], p[:, 1] - y0, y1 - p[:, 1]])))
+        gap = np.min([p[:, 0] - x0, x1 - p[:, 0], p[:, 1] - y0, y1 - p[:, 1]], axis=0)
+        closest = min(closest, float(gap.min()))
+        near += int(np.sum(gap < 2.0))
+        samples += len(gap)
         if scene.domain_kind == "open_ice":
             warm_in = max(warm_in, float(np.abs(sim.heat.temperature[0] - scene.air_temperature).max()))
     wall = time.perf_counter() - t0
     m = sim.metrics()
     b = sim.heat.budget
     return {"tnz": m["tnz_fraction"], "density": m["largest_density_per_m2"],
-            "interior": m["interior_t_exp"], "closest": closest, "warm_in": warm_in,
+            "interior": m["interior_t_exp"], "closest": closest, "warm_in": warm_in, "near": near / samples,
+            "offset": sim.frame_offset.copy(),
             "residual": abs(b["residual"]) / max(b["released"], 1e-300), "fringe_share": b["fringe_sink"] / max(b["released"], 1e-300),
             "wall": wall}
 
@@ -177,8 +185,14 @@ def main() -> None:
         return
     spin, avg = (10.0, 10.0) if args.quick else (40.0, 60.0)
     lines = ["# Open ice: the fringe band", "",
-             f"`python benchmarks/open_ice.py{' --quick' if args.quick else ''} --until {args.until:g} --seeds {args.seeds}`"
+             f"`python benchmarks/open_ice.py{' --quick' if args.quick else ''}{' --skip-obstacles' if args.skip_obstacles else ''} --until {args.until:g} --seeds {args.seeds}`"
              f" on {platform.processor() or platform.machine()}, {time.strftime('%Y-%m-%d')}.", ""]
+    if args.skip_obstacles and RESULTS.exists():  # the obstacle table as it stands
+        old = RESULTS.read_text()
+        start, end = old.find("## A fixed obstacle"), old.find("## The empty field")
+        if 0 <= start < end:
+            lines += ["The obstacle table is the last full run's (kept by `--skip-obstacles`); the rest is this run's.",
+                      "", *old[start:end].rstrip("\n").split("\n"), ""]
     if not args.skip_obstacles:
         lines += ["## A fixed obstacle: open field against a long channel", "",
                   f"Δ = {H} m, ν = {NU} m²/s, U = {U} m/s, width {WIDTH} m (periodic across the wind in both), "
@@ -209,21 +223,29 @@ def main() -> None:
     print("empty", du, dT, flush=True)
     lines += ["## The rule on open ice against the walled paper scene", "",
               f"N = 200, default numerics, {args.until:g} s, seeds 0..{args.seeds - 1}, one after the other in this "
-              "process. Closest: the nearest any bird came to its bounds (m; open ice: the physical field less "
-              "open_boundary_margin off the fringe band and the seam). Warm inflow: the largest |T − T_a| on the "
+              "process; open_ice: its frame follows the colony (follow_colony, the default), open_ice_fixed: "
+              "follow_colony off. Closest: the nearest any bird came to its bounds (m; open ice: the physical "
+              "field less open_boundary_margin off the fringe band and the seam); near limit: the share of "
+              "bird-time within 2 m of them (every 10 s); offset: the frame's offset at the end (m, x and y). "
+              "Warm inflow: the largest |T − T_a| on the "
               "physical field's first column (the air the fringe returns). Residual: |budget residual| / released.", "",
-              "| scene | seed | TNZ fraction | hull density (birds/m²) | interior T_exp (°C) | closest (m) | warm inflow (K) | "
-              "fringe sink / released | residual | wall (s) |", "|---|---|---|---|---|---|---|---|---|---|"]
-    walls = {"paper": [], "open_ice": []}
+              "| scene | seed | TNZ fraction | hull density (birds/m²) | interior T_exp (°C) | closest (m) | near limit | "
+              "offset (m) | warm inflow (K) | fringe sink / released | residual | wall (s) |",
+              "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    walls: dict[str, list[float]] = {"paper": [], "open_ice": [], "open_ice_fixed": []}
+    scenes = (("paper", Scene.paper(n_penguins=200)), ("open_ice", Scene.open_ice(n_penguins=200)),
+              ("open_ice_fixed", Scene.open_ice(n_penguins=200, follow_colony=False)))
     for seed in range(args.seeds):
-        for name, scene in (("paper", Scene.paper(n_penguins=200)), ("open_ice", Scene.open_ice(n_penguins=200))):
+        for name, scene in scenes:
             r = rule_run(scene, seed, args.until)
             walls[name].append(r["wall"])
             print(name, seed, r, flush=True)
             lines.append(f"| {name} | {seed} | {r['tnz']:.3f} | {r['density']:.3f} | {r['interior']:.2f} | {r['closest']:.2f} | "
-                         f"{r['warm_in']:.1e} | {r['fringe_share']:.3f} | {r['residual']:.1e} | {r['wall']:.0f} |")
+                         f"{r['near']:.3f} | ({r['offset'][0]:.2f}, {r['offset'][1]:.2f}) | {r['warm_in']:.1e} | {r['fringe_share']:.3f} | {r['residual']:.1e} | {r['wall']:.0f} |")
     ratio = sum(walls["open_ice"]) / sum(walls["paper"])
-    lines += ["", f"Cost: open ice / walled paper scene wall time = {ratio:.2f} (same process, one after the other).", ""]
+    fixed = sum(walls["open_ice_fixed"]) / sum(walls["paper"])
+    lines += ["", f"Cost: open ice / walled paper scene wall time = {ratio:.2f} (frame following; {fixed:.2f} with it off; "
+              "same process, one after the other).", ""]
     RESULTS.write_text("\n".join(lines) + "\n")
     print(f"wrote {RESULTS}")
 
