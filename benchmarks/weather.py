@@ -59,10 +59,14 @@ SCENARIOS: dict[str, tuple[tuple[float, float, float, float], ...]] = {
 MANY = {"n_penguins": 2000, "length_x": 150.0 + 28.0, "length_y": 75.0, "placement_region": (10.0, 140.0, 10.0, 65.0)}
 
 
+#: the frame held fixed (the birds kept off the field's limits by the clamp alone), as the committed results were made
+FRAME = {"follow_colony": False}
+
+
 def scene_for(name: str, duration: float) -> Scene:
     if name == "many":
-        return Scene.open_ice(duration=duration, **MANY)
-    return Scene.open_ice(n_penguins=200, weather=SCENARIOS[name], duration=duration)
+        return Scene.open_ice(duration=duration, **MANY, **FRAME)
+    return Scene.open_ice(n_penguins=200, weather=SCENARIOS[name], duration=duration, **FRAME)
 
 
 def change_window(name: str) -> tuple[float, float]:
@@ -226,7 +230,7 @@ def write_results(args, argv: list[str] | None, rows: list[dict], runs: dict[str
         w.writerows(rows)
     cmd = "python benchmarks/weather.py " + " ".join(argv if argv is not None else sys.argv[1:])
     lines = [f"# Weather on open ice (`{cmd.strip()}`)", "",
-             f"Scene.open_ice, the rule, default numerics; N = 200 over {args.duration:g} s (seeds "
+             f"Scene.open_ice with the frame fixed (follow_colony=False), the rule, default numerics; N = 200 over {args.duration:g} s (seeds "
              f"{', '.join(map(str, args.seeds))}); `many`: N = 2000 on a 150 m x 75 m field over "
              f"{args.many_duration:g} s, seed {args.seeds[0]}. {machine()}. Times after the change begins (s); "
              "the face lag after the turn ends; – : never in the run. Figures: `weather_<scenario>.png`.", ""]

@@ -26,7 +26,8 @@ DURATION = 600.0
 
 def run(cross: float) -> dict[str, float]:
     scene = Scene.open_ice(n_penguins=30, numerics="quick", length_x=60.0, fringe_length=20.0, length_y=20.0 + cross,
-                           cross_fringe_length=cross, placement_region=(10.0, 30.0, 4.0, 16.0))
+                           cross_fringe_length=cross, placement_region=(10.0, 30.0, 4.0, 16.0),
+                           follow_colony=False)  # the frame fixed, as the committed results were made
     t0 = time.perf_counter()
     sim = Simulation(scene, seed=0)
     sim.wind_direction = 90.0  # the far field turned toward +y at once (set_far_field with the field shifted)
