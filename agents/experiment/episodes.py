@@ -210,7 +210,10 @@ def run_episode(env_kw: dict[str, Any], seed: int, residents: str, deviant: str 
            "group_spread_w": float(np.ptp([per_bird[sl].mean() for sl in group_slices(n, len(models))]))
            if models else float("nan"),
            "boundary_share": acc["near"] / (steps * n), "fringe_share": acc["outside"] / (steps * n), "simulated_s": float(sim.time), "wall_s": ep.wall_s}
-    times_a, pos_a = np.asarray(ep.record_times), np.asarray(ep.record_positions)
+    times_a = np.asarray(ep.record_times)
+    # ground-frame positions: on open ice the frame follows the colony (huddle_env.sim.frame), so a record's
+    # positions are in the frame of its time; its offset returns them to the ground
+    pos_a = np.asarray(ep.record_positions) + np.asarray(ep.record_frame_offsets)[:, None, :]
     row.update(dynamics_outcomes(times_a, pos_a, huddle_contact_distance(scene.penguins.body_radius), w_start))
     arrays = {"times": times_a, "positions": pos_a, "t_wc": sim.t_wc.copy(),
               "wind_speed": sim.wind_speed_field().astype(np.float32),
