@@ -18,6 +18,8 @@ from huddle_env import Scene, Simulation
 from huddle_env.flow.fringe import Fringe
 from huddle_env.sim.frame import follow_cells
 
+from .conftest import framed_checkpoint
+
 
 def _scene(**kw):
     return Scene.open_ice(n_penguins=30, numerics="quick", length_y=30.0, fringe_length=20.0, length_x=60.0,
@@ -152,10 +154,6 @@ def test_a_shift_leaves_what_the_birds_feel_and_observe_unchanged():
 
 
 def test_a_checkpoint_from_before_the_frame_followed_loads_with_no_offset(tmp_path):
-    import hashlib
-    import io
-    import json
-    import zipfile
 
     from huddle_env.sim import checkpoint
 
@@ -166,16 +164,7 @@ def test_a_checkpoint_from_before_the_frame_followed_loads_with_no_offset(tmp_pa
         del meta["simulation"][key]
     for key in ("follow_colony", "follow_distance"):
         del meta["scene"][key]
-    buf = io.BytesIO()
-    with zipfile.ZipFile(buf, "w") as zf:
-        zf.writestr("state.json", json.dumps(meta))
-        for name, arr in arrays.items():
-            member = io.BytesIO()
-            np.save(member, np.asarray(arr), allow_pickle=False)
-            zf.writestr(name + ".npy", member.getvalue())
-    payload = buf.getvalue()
-    (tmp_path / "old.ck").write_bytes(checkpoint.CHECKPOINT_MAGIC + bytes([checkpoint.CHECKPOINT_VERSION])
-                                      + len(payload).to_bytes(8, "little") + hashlib.sha256(payload).digest() + payload)
+    (tmp_path / "old.ck").write_bytes(framed_checkpoint(meta, arrays))
     back = Simulation.load(tmp_path / "old.ck")
     assert not back.scene.follow_colony and np.array_equal(back.frame_offset, [0.0, 0.0]) and back.frame_shifts == 0
     assert np.array_equal(back.positions, sim.positions)

@@ -12,11 +12,6 @@
 
 from __future__ import annotations
 
-import hashlib
-import io
-import json
-import zipfile
-
 import numpy as np
 import pytest
 
@@ -26,6 +21,8 @@ from huddle_env.flow.fringe import Fringe, smooth_step
 from huddle_env.flow.heat.solver import HeatSolver
 from huddle_env.flow.wind import WindSolver
 from huddle_env.sim import checkpoint
+
+from .conftest import framed_checkpoint
 
 PERIODIC = {s: Periodic() for s in ("west", "east", "south", "north")}
 
@@ -191,16 +188,7 @@ def test_a_box_checkpoint_without_the_fringe_sink_still_loads(tmp_path):
     sim.run(until=10.0)
     meta, arrays = checkpoint._state(sim)
     del meta["heat"]["fringe"]  # the heat state as it was before open ice
-    buf = io.BytesIO()
-    with zipfile.ZipFile(buf, "w") as zf:
-        zf.writestr("state.json", json.dumps(meta))
-        for name, arr in arrays.items():
-            member = io.BytesIO()
-            np.save(member, np.asarray(arr), allow_pickle=False)
-            zf.writestr(name + ".npy", member.getvalue())
-    payload = buf.getvalue()
-    data = (checkpoint.CHECKPOINT_MAGIC + bytes([checkpoint.CHECKPOINT_VERSION]) + len(payload).to_bytes(8, "little")
-            + hashlib.sha256(payload).digest() + payload)
+    data = framed_checkpoint(meta, arrays)
     (tmp_path / "old.ck").write_bytes(data)
     back = Simulation.load(tmp_path / "old.ck")
     assert back.heat.budget["fringe_sink"] == 0.0

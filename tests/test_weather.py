@@ -29,6 +29,8 @@ from huddle_env.flow.wind import WindSolver
 from huddle_env.scene import WEATHER_RANDOM
 from huddle_env.weather import check_schedule, read_csv, weather_at, wind_vector, write_csv
 
+from .conftest import framed_checkpoint
+
 PERIODIC = {s: Periodic() for s in ("west", "east", "south", "north")}
 TURN = ((0.0, 5.0, 0.0, -25.0), (60.0, 5.0, 0.0, -25.0), (120.0, 6.0, 90.0, -20.0))
 
@@ -261,23 +263,9 @@ def test_box_weather_changes_the_inflow_and_its_air():
 
 
 def _write(meta, arrays, path):
-    import hashlib
-    import io
-    import json
-    import zipfile
 
-    from huddle_env.sim import checkpoint
 
-    buf = io.BytesIO()
-    with zipfile.ZipFile(buf, "w") as zf:
-        zf.writestr("state.json", json.dumps(meta))
-        for name, arr in arrays.items():
-            member = io.BytesIO()
-            np.save(member, np.asarray(arr), allow_pickle=False)
-            zf.writestr(name + ".npy", member.getvalue())
-    payload = buf.getvalue()
-    path.write_bytes(checkpoint.CHECKPOINT_MAGIC + bytes([checkpoint.CHECKPOINT_VERSION])
-                     + len(payload).to_bytes(8, "little") + hashlib.sha256(payload).digest() + payload)
+    path.write_bytes(framed_checkpoint(meta, arrays))
     return path
 
 
