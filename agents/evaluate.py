@@ -460,7 +460,10 @@ def evaluate(args: argparse.Namespace) -> list[dict[str, Any]]:
     if args.workers > 1:
         import multiprocessing as mp
 
-        with ProcessPoolExecutor(max_workers=args.workers, mp_context=mp.get_context("spawn")) as ex:
+        from huddle_env import threads
+
+        with ProcessPoolExecutor(max_workers=args.workers, mp_context=mp.get_context("spawn"),
+                                 initializer=threads.set_threads, initargs=(threads.share(args.workers),)) as ex:
             results = list(ex.map(_run_job, jobs))
     else:
         results = []

@@ -31,6 +31,8 @@ from huddle_env.scene import NUMERICS_PRESETS
 from huddle_env.tools.cli import (
     SET_FORMAT,
     Parser,
+    add_threads_argument,
+    apply_threads,
     fail,
     json_ready,
     non_negative_int,
@@ -98,6 +100,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     ap.add_argument("--no-progress", action="store_true", help="no progress bar")
     ap.add_argument("--set", nargs="*", default=[], metavar="FIELD=VALUE",
                     help=f"override any scene field: {SET_FORMAT}")
+    add_threads_argument(ap)
     args = ap.parse_args(argv)
     if args.full:
         args.scene = "paper"
@@ -125,6 +128,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
 def main(argv: list[str] | None = None) -> dict:
     args = parse_args(argv)
     prog = args.prog
+    apply_threads(args, prog)
     overrides = parse_set(args.set, prog)
     if "n_penguins" in overrides:  # --set n_penguins=… is --penguins
         args.penguins = overrides.pop("n_penguins")

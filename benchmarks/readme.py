@@ -192,7 +192,7 @@ def presets(path: Path) -> str:
         if not hits:
             raise ValueError(f"{path.relative_to(ROOT)}: no row {row!r} on {spacing} in its last table")
         c = hits[0]
-        q = "–" if quiet is None else cell(path.parent / quiet, 1, "median", 1).strip("*")
+        q = "–" if quiet is None else cell(path.parent / quiet, 1, "median", 2).strip("*")  # the 1-thread median
         out.append(f"| `{name}` | {spacing} | {use} | {q} | {c[wall]} | {c[tnz]} | {c[dens]} | {c[inner]} |")
     return "\n".join(out)
 

@@ -131,11 +131,12 @@ def check_rows(rows: list[dict]) -> list[dict]:
 
 # ------------------------------------------------------------------ the 2-h rows
 def quiet_wall(name: str | None) -> float:
-    """Median wall time of a committed two_hour.py results file, s (nan without one)."""
+    """Median wall time of a committed two_hour.py results file on one thread (as the 2-h rows ran), s (nan
+    without one)."""
     if name is None or not (RESULTS / name).exists():
         return math.nan
     with open(RESULTS / name, newline="") as fh:
-        walls = [float(r["wall_s"]) for r in csv.DictReader(fh)]
+        walls = [float(r["wall_s"]) for r in csv.DictReader(fh) if r.get("threads", "1") == "1"]
     return float(np.median(walls)) if walls else math.nan
 
 

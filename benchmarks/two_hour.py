@@ -1,14 +1,16 @@
 """Wall time of the article's whole scene: 200 penguins, 2 simulated hours, the default numerics (or --numerics).
 
-    python benchmarks/two_hour.py                 # 3 repeats, each in a fresh process
-    python benchmarks/two_hour.py --repeats 5 --numerics accurate
+    python benchmarks/two_hour.py                 # 3 repeats on 1 thread and on every core, each a fresh process
+    python benchmarks/two_hour.py --repeats 5 --numerics accurate --threads 1
 
 Each repeat runs in its own fresh Python process (``Simulation(Scene.paper(), seed)`` then
 ``run()``: set-up with the wind spin-up included, numba's on-disk cache warm — one untimed
 run first compiles it) and reports wall and CPU time, the parts of the step (timed by wrapping
 the solvers' entry points: heat, wind, exposure, bodies are the rest) and the outcome (TNZ, hull
-density, interior T_exp) so that a speed-up that changed the answer would show. Medians over
-the repeats; the target is < 30 s of wall time on this project's 2-core machine.
+density, interior T_exp) so that a speed-up that changed the answer would show. Each repeat runs
+every ``--threads`` count (huddle_env.threads; default 1 and every core), one after the other, so
+that their ratio is measured in the same run. Medians over the repeats; the target is ≤ 12 s of
+wall time on this project's 2-core machine.
 
 Writes ``benchmarks/results/two_hour.md`` and ``.csv``.
 """
@@ -33,12 +35,12 @@ from benchmarks._machine import machine  # noqa: E402
 from benchmarks._timing import time_calls, write_rows  # noqa: E402
 from huddle_env.scene import NUMERICS_PRESETS  # noqa: E402
 
-TARGET_S = 30.0
+TARGET_S = 12.0
 
 
 def child(spec: dict) -> dict:
     """One timed 2-h run in this process."""
-    from huddle_env import Scene, Simulation
+    from huddle_env import Scene, Simulation, threads
     from huddle_env.sim import simulation as S
 
     parts: dict[str, float] = {}
@@ -59,7 +61,13 @@ def child(spec: dict) -> dict:
     wall = time.perf_counter() - t0
     cpu = time.process_time() - c0
     m = sim.metrics()
-    return {"seed": spec["seed"], "wall_s": wall, "cpu_s": cpu, "setup_s": setup,
+    import numba
+
+    try:
+        layer = numba.threading_layer()
+    except ValueError:  # no threaded region ran
+        layer = "none"
+    return {"seed": spec["seed"], "threads": threads.current(), "layer": layer, "wall_s": wall, "cpu_s": cpu, "setup_s": setup,
             "heat_s": parts.get("heat", 0.0), "wind_s": parts.get("wind", 0.0),
             "exposure_s": parts.get("exposure", 0.0),
             "rest_s": wall - setup - sum(parts.values()), "tnz_fraction": m["tnz_fraction"],
@@ -85,6 +93,8 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--numerics", default="default", choices=list(NUMERICS_PRESETS))
     ap.add_argument("--set", nargs="*", default=[], metavar="FIELD=VALUE", help="scene overrides (JSON values)")
     ap.add_argument("--tag", default="", help="suffix of the output file names")
+    ap.add_argument("--threads", type=int, nargs="+", default=None,
+                    help="thread counts, each run every repeat (default: 1 and every core)")
     ap.add_argument("--child", default=None, help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     if args.child is not None:
@@ -94,37 +104,57 @@ def main(argv: list[str] | None = None) -> None:
         ap.error("--repeats and --penguins must be >= 1 and --minutes > 0")
     spec = {"n": args.penguins, "minutes": args.minutes, "seed": args.seed, "numerics": args.numerics,
             "overrides": {k: json.loads(v) for k, v in (item.split("=", 1) for item in args.set)}}
+    from huddle_env import threads
+
+    counts = args.threads or sorted({1, threads.available()})
+    if any(not 1 <= n <= threads.available() for n in counts):
+        ap.error(f"--threads must be integers in [1, {threads.available()}]; got {counts}")
     load0 = os.getloadavg()[0]
-    run_child({**spec, "minutes": 1.0})  # compile numba's on-disk cache (not timed)
+    for n in counts:  # compile numba's on-disk cache, the threaded kernels too (not timed)
+        run_child({**spec, "minutes": 1.0}, {threads.ENV: str(n)})
     runs = []
     for k in range(args.repeats):
-        r = run_child(spec)
-        runs.append(r)
-        print(f"repeat {k}: wall {r['wall_s']:.1f} s, CPU {r['cpu_s']:.1f} s (set-up {r['setup_s']:.1f}, heat "
-              f"{r['heat_s']:.1f}, wind {r['wind_s']:.1f}, exposure {r['exposure_s']:.1f}, rest {r['rest_s']:.1f}); "
-              f"TNZ {r['tnz_fraction']:.3f}, density {r['density']:.2f}", flush=True)
+        for n in counts:
+            r = run_child(spec, {threads.ENV: str(n)})
+            r["repeat"] = k
+            runs.append(r)
+            print(f"repeat {k}, {n} thread(s): wall {r['wall_s']:.1f} s, CPU {r['cpu_s']:.1f} s (set-up "
+                  f"{r['setup_s']:.1f}, heat {r['heat_s']:.1f}, wind {r['wind_s']:.1f}, exposure "
+                  f"{r['exposure_s']:.1f}, rest {r['rest_s']:.1f}); TNZ {r['tnz_fraction']:.3f}, density "
+                  f"{r['density']:.2f}", flush=True)
     load1 = os.getloadavg()[0]
     RESULTS.mkdir(parents=True, exist_ok=True)
-    keys = list(runs[0])
     write_rows(RESULTS / f"two_hour{args.tag}.csv", runs)
-    med = {k: float(np.median([r[k] for r in runs])) for k in keys if k != "seed"}
-    same = len({(r["tnz_fraction"], r["density"]) for r in runs}) == 1
+    timed = ("wall_s", "cpu_s", "setup_s", "heat_s", "wind_s", "exposure_s", "rest_s")
+    med = {n: {key: float(np.median([r[key] for r in runs if r["threads"] == n])) for key in timed} for n in counts}
+    same = len({(r["tnz_fraction"], r["density"], r["interior_t_exp"], r["wind_refreshes"]) for r in runs}) == 1
+    layers = sorted({r["layer"] for r in runs if r["layer"] != "none"})
     lines = ["# The whole scene: 200 penguins, 2 simulated hours (`python benchmarks/two_hour.py`)", "",
              f"Paper scene, N = {args.penguins}, {args.minutes:g} simulated min, numerics `{args.numerics}`, seed "
-             f"{args.seed}, overrides {json.dumps(spec['overrides']) if args.set else 'none'}; {args.repeats} repeats, each a fresh process (set-up and wind spin-up included, numba cache "
-             f"warm); NUMBA_NUM_THREADS={os.environ.get('NUMBA_NUM_THREADS', 'default')}; {machine()}; load average "
-             f"before / after {load0:.1f} / {load1:.1f}.", "",
-             "| | wall (s) | CPU (s) | set-up (s) | heat (s) | wind (s) | exposure (s) | bodies, drive, rest (s) | TNZ | density (birds/m²) | interior T_exp (°C) |",
-             "|---|---|---|---|---|---|---|---|---|---|---|"]
-    for k, r in enumerate(runs):
-        lines.append(f"| repeat {k} | {r['wall_s']:.1f} | {r['cpu_s']:.1f} | {r['setup_s']:.1f} | {r['heat_s']:.1f} | "
-                     f"{r['wind_s']:.1f} | {r['exposure_s']:.1f} | {r['rest_s']:.1f} | {r['tnz_fraction']:.3f} | "
-                     f"{r['density']:.2f} | {r['interior_t_exp']:.2f} |")
-    lines.append(f"| **median** | **{med['wall_s']:.1f}** | {med['cpu_s']:.1f} | {med['setup_s']:.1f} | {med['heat_s']:.1f} | "
-                 f"{med['wind_s']:.1f} | {med['exposure_s']:.1f} | {med['rest_s']:.1f} | | | |")
-    lines += ["", f"Target: < {TARGET_S:g} s of wall time — "
-              f"{'met' if med['wall_s'] < TARGET_S else 'not met'} ({med['wall_s']:.1f} s median). "
-              f"Every repeat gave {'the same' if same else 'a DIFFERENT'} outcome (same seed: bit-for-bit reproducible)."]
+             f"{args.seed}, overrides {json.dumps(spec['overrides']) if args.set else 'none'}; {args.repeats} repeats, "
+             f"each of them on {' and '.join(str(n) for n in counts)} thread(s) (huddle_env.threads; numba threading "
+             f"layer {', '.join(layers) or 'none'}), each a fresh process (set-up and wind spin-up included, numba "
+             f"cache warm); {machine()}; load average before / after {load0:.1f} / {load1:.1f}.", "",
+             "| | threads | wall (s) | CPU (s) | set-up (s) | heat (s) | wind (s) | exposure (s) | bodies, drive, rest (s) "
+             "| TNZ | density (birds/m²) | interior T_exp (°C) |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    for r in runs:
+        lines.append(f"| repeat {r['repeat']} | {r['threads']} | {r['wall_s']:.1f} | {r['cpu_s']:.1f} | {r['setup_s']:.1f} | "
+                     f"{r['heat_s']:.1f} | {r['wind_s']:.1f} | {r['exposure_s']:.1f} | {r['rest_s']:.1f} | "
+                     f"{r['tnz_fraction']:.3f} | {r['density']:.2f} | {r['interior_t_exp']:.2f} |")
+    for n in counts:
+        m = med[n]
+        lines.append(f"| **median** | {n} | **{m['wall_s']:.1f}** | {m['cpu_s']:.1f} | {m['setup_s']:.1f} | "
+                     f"{m['heat_s']:.1f} | {m['wind_s']:.1f} | {m['exposure_s']:.1f} | {m['rest_s']:.1f} | | | |")
+    best = min(counts, key=lambda n: med[n]["wall_s"])
+    lines += [""]
+    if len(counts) > 1:
+        ratios = ", ".join(f"{n} threads {med[counts[0]]['wall_s'] / med[n]['wall_s']:.2f}x" for n in counts[1:])
+        lines += [f"Speed-up over {counts[0]} thread(s), median against median in this run: {ratios}."]
+    lines += [f"Target: ≤ {TARGET_S:g} s of wall time — {'met' if med[best]['wall_s'] <= TARGET_S else 'not met'} "
+              f"({med[best]['wall_s']:.1f} s median on {best} thread(s)). Every run gave "
+              f"{'the same' if same else 'a DIFFERENT'} outcome (TNZ, density, interior T_exp, refreshes), on every "
+              "thread count (same seed: bit-for-bit reproducible)."]
     (RESULTS / f"two_hour{args.tag}.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
 

@@ -12,9 +12,10 @@ and ``huddle_env/HuddleFocal-v0`` (Gymnasium).
 
 import os as _os
 
-# numba's default threading layer spins ~3 ms per parallel loop on this kind of
-# machine; the workqueue layer does not. Users may still override it.
-_os.environ.setdefault("NUMBA_THREADING_LAYER", "workqueue")
+# the threaded kernels (huddle_env.threads) hand off to OpenMP in ~2 us a region, to numba's workqueue layer in
+# ~90 us (benchmarks/results/threads.md): OpenMP first where numba finds it. Only a process that runs threaded
+# starts a pool (a worker process runs serial kernels). Users may still set NUMBA_THREADING_LAYER.
+_os.environ.setdefault("NUMBA_THREADING_LAYER_PRIORITY", "omp workqueue tbb")
 
 # compiled kernels in one per-user cache shared by every process (huddle_env/numba_cache.py)
 from huddle_env import numba_cache

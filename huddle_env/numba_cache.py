@@ -204,6 +204,41 @@ def announce_if_cold() -> bool:
     _announced = True
     if not is_cold():
         return False
-    print(f"huddle_env: compiling the numba kernels for these sources, once: a minute or more "
-          f"(benchmarks/results/cold_start.md; cache {cache_dir()})", file=sys.stderr, flush=True)
+    print(f"huddle_env: compiling the numba kernels for these sources, once: about {COLD_START_S:g} s on a 2-core "
+          f"machine (benchmarks/results/cold_start.md; cache {cache_dir()})", file=sys.stderr, flush=True)
+    _report_progress()
     return True
+
+
+#: wall time of a cold start of the paper scene's first minute on the project's 2-core machine, s (its median in
+#: benchmarks/results/cold_start.md, which a test compares with this)
+COLD_START_S = 60
+#: s between the progress lines while kernels compile
+PROGRESS_EVERY_S = 10.0
+
+
+def _report_progress():
+    """While kernels compile in this process: a line on stderr every :data:`PROGRESS_EVERY_S` s with the count
+    compiled so far (numba's compile events; a kernel loaded from the cache sends none). Returns the listener."""
+    import time
+
+    from numba.core import event
+
+    start = time.perf_counter()
+    state = {"n": 0, "last": start}
+
+    class _Progress(event.Listener):
+        def on_start(self, ev) -> None:
+            pass
+
+        def on_end(self, ev) -> None:
+            state["n"] += 1
+            now = time.perf_counter()
+            if now - state["last"] >= PROGRESS_EVERY_S:
+                state["last"] = now
+                print(f"huddle_env: compiling: {state['n']} kernels compiled, {now - start:.0f} s", file=sys.stderr,
+                      flush=True)
+
+    listener = _Progress()
+    event.register("numba:compile", listener)
+    return listener

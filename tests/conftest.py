@@ -2,10 +2,6 @@
 
 from __future__ import annotations
 
-import os
-
-os.environ.setdefault("NUMBA_THREADING_LAYER", "workqueue")
-
 #: a tiny training scene: 4 penguins in a 10 m x 6 m box at 0.5 m
 #: (with the strong drive slope 0.02 (m/s²)/°C: birds walk at the cap, so seconds of simulated
 #: time exercise motion, contacts and the moving obstacle mask; the calibrated 4e-4 takes minutes)

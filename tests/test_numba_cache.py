@@ -171,3 +171,32 @@ def test_warm_cache_is_silent(fake_cache, monkeypatch, capsys):
     monkeypatch.setattr(numba_cache, "_announced", False)
     assert not numba_cache.announce_if_cold()
     assert capsys.readouterr().err == ""
+
+
+def test_compiling_line_is_followed_by_progress(monkeypatch, capsys):
+    import numba
+    from numba.core import event
+
+    monkeypatch.setattr(numba_cache, "PROGRESS_EVERY_S", 0.0)
+    listener = numba_cache._report_progress()
+
+    @numba.njit
+    def _fresh(x):  # compiled here: one compile event
+        return x * 3 + 1
+
+    try:
+        assert _fresh(2) == 7
+    finally:
+        event.unregister("numba:compile", listener)
+    err = capsys.readouterr().err
+    assert "huddle_env: compiling: " in err and "kernels compiled" in err
+
+
+def test_compiling_line_states_the_measured_cold_start():
+    """COLD_START_S is the paper scene's cold-start median wall time in cold_start.md, rounded to 5 s."""
+    from pathlib import Path
+
+    text = (Path(__file__).resolve().parents[1] / "benchmarks" / "results" / "cold_start.md").read_text()
+    row = next(ln for ln in text.splitlines() if ln.startswith("| **paper scene: cold median**"))
+    wall = float(row.split("|")[4].strip().strip("*"))
+    assert numba_cache.COLD_START_S == 5 * round(wall / 5)

@@ -98,7 +98,11 @@ def run_tasks(jobs: list[tuple[str, dict[str, Any]]], n_jobs: int) -> list[str]:
         return [call_task(j) for j in jobs]
     import multiprocessing as mp
 
-    with ProcessPoolExecutor(max_workers=min(n_jobs, len(jobs)), mp_context=mp.get_context("spawn")) as ex:
+    from huddle_env import threads
+
+    k = min(n_jobs, len(jobs))  # each process its share of the cores (huddle_env.threads)
+    with ProcessPoolExecutor(max_workers=k, mp_context=mp.get_context("spawn"), initializer=threads.set_threads,
+                             initargs=(threads.share(k),)) as ex:
         return list(ex.map(call_task, jobs))
 
 

@@ -81,6 +81,7 @@ import numpy as np
 from gymnasium.vector import AutoresetMode, VectorEnv, VectorWrapper
 from gymnasium.vector.utils import batch_space
 
+from huddle_env import threads
 from huddle_env.envs.parallel import (  # INFO_KEYS: the per-agent info keys, here (num_envs, N) arrays
     INFO_KEYS,
     HuddleParallelEnv,
@@ -165,8 +166,9 @@ def _error_payload(err: BaseException) -> tuple:
 
 
 def _worker(conn, count: int, env_kwargs: dict, raw: dict, num_envs: int, n: int,
-            start: int) -> None:  # pragma: no cover - runs in a child process
+            start: int, n_threads: int = 1) -> None:  # pragma: no cover - runs in a child process
     try:
+        threads.set_threads(n_threads)  # this worker's share of the cores (huddle_env.threads)
         views = _buffer_views(raw, num_envs, n)
         block = _Block(count, env_kwargs, {k: v[start:start + count] for k, v in views.items()})
         conn.send(("ok", None))
@@ -253,6 +255,8 @@ class HuddleVectorEnv(VectorEnv):
             if method not in mp.get_all_start_methods():
                 raise ValueError(f"start_method must be one of {mp.get_all_start_methods()} or None; got {method!r}")
             ctx = mp.get_context(method)
+            # each worker its share of the cores; a forked child gets one (numba's OpenMP pool is not fork-safe)
+            per_worker = 1 if method == "fork" else threads.share(self.num_workers)
             # the step's arrays in shared memory: the parent writes the actions, each worker its rows of the
             # results; the pipes carry only the commands
             raw = {k: ctx.RawArray("b", nb) for k, nb in _buffer_nbytes(self.num_envs, self.n_agents).items()}
@@ -261,7 +265,8 @@ class HuddleVectorEnv(VectorEnv):
                 parent, child = ctx.Pipe()
                 # typeshed types get_context(str) as BaseContext, which lacks Process (every concrete context has it)
                 proc = ctx.Process(  # type: ignore[attr-defined]
-                    target=_worker, args=(child, size, self.env_kwargs, raw, self.num_envs, self.n_agents, int(start)),
+                    target=_worker, args=(child, size, self.env_kwargs, raw, self.num_envs, self.n_agents, int(start),
+                                          per_worker),
                     daemon=True)
                 proc.start()
                 child.close()

@@ -68,9 +68,9 @@ except ImportError:  # pragma: no cover - another scipy layout: the public funct
 _Transform = Callable[[np.ndarray], np.ndarray]
 
 
-def _direct_transforms(name: str, typ: int) -> tuple[_Transform, _Transform] | None:
+def _direct_transforms(name: str, typ: int, workers: int = 1) -> tuple[_Transform, _Transform] | None:
     """(forward, inverse) in-place transforms along axis 1 that call pocketfft directly with the
-    arguments ``scipy.fft.{d,id}{ct,st}(x, type=typ, axis=1, overwrite_x=True, workers=1)`` pass it
+    arguments ``scipy.fft.{d,id}{ct,st}(x, type=typ, axis=1, overwrite_x=True, workers=workers)`` pass it
     (norm "backward": no scaling forward, 1/(2n) back; an inverse DCT/DST-II is a type III), or None
     when this scipy has no such module or the result differs from the public function by one bit."""
     if _pocketfft is None:
@@ -79,17 +79,17 @@ def _direct_transforms(name: str, typ: int) -> tuple[_Transform, _Transform] | N
     inv_type = {2: 3, 3: 2}.get(typ, typ)
 
     def forward(x):
-        return f(x, typ, (1,), 0, x, 1, None)
+        return f(x, typ, (1,), 0, x, workers, None)
 
     def inverse(x):
-        return f(x, inv_type, (1,), 2, x, 1, None)
+        return f(x, inv_type, (1,), 2, x, workers, None)
 
     pub_f = sfft.dct if name == "dct" else sfft.dst
     pub_i = sfft.idct if name == "dct" else sfft.idst
     x = np.random.default_rng(0).standard_normal((5, 7))
     try:
-        same = (np.array_equal(forward(x.copy()), pub_f(x.copy(), type=typ, axis=1, workers=1))
-                and np.array_equal(inverse(x.copy()), pub_i(x.copy(), type=typ, axis=1, workers=1)))
+        same = (np.array_equal(forward(x.copy()), pub_f(x.copy(), type=typ, axis=1, workers=workers))
+                and np.array_equal(inverse(x.copy()), pub_i(x.copy(), type=typ, axis=1, workers=workers)))
     except Exception:  # noqa: BLE001 - a changed private signature: use the public functions
         return None
     return (forward, inverse) if same else None
@@ -109,7 +109,7 @@ class _LineTransforms:
 
     def _build(self) -> None:
         name, typ, workers = self.args
-        pair = _direct_transforms(name, typ) if workers == 1 else None
+        pair = _direct_transforms(name, typ, workers)
         self.direct = pair is not None  # pocketfft called directly (else the public scipy.fft functions)
         if pair is None:
             f = sfft.dct if name == "dct" else sfft.dst
@@ -148,7 +148,8 @@ class PoissonSolver:
     :param spacing: cell side, m.
     :param kinds: (x kind, y kind), each ``"NN"``, ``"DD"``, ``"ND"``, ``"DN"`` or ``"P"``
         (first letter: low end, i.e. west or south).
-    :param workers: threads scipy.fft may use (default 1: at 200 x 100 two threads measured slower).
+    :param workers: threads scipy.fft may use (default 1: two threads measured slower on every grid of the
+        paper scene, benchmarks/results/threads.md; each line is transformed alike whatever their number).
     :param method: ``"lines"`` (transform along y, a tridiagonal solve along x per mode: half the
         transforms; x and y not periodic), ``"cyclic"`` (both axes periodic: a real FFT along y, a cyclic
         tridiagonal solve along x per mode by Sherman–Morrison), ``"transform"`` (one transform per axis)
@@ -275,12 +276,12 @@ class PoissonSolver:
 
     def solve(self, rhs: np.ndarray) -> np.ndarray:
         """Return ``phi`` with ``L phi = rhs`` (``rhs`` in 1/s gives ``phi`` in m²/s). ``rhs`` may be overwritten."""
-        if self.method == "lines":
-            return self._solve_lines(rhs)
-        if self.method == "cyclic":
-            return self._solve_cyclic(rhs)
-        x = rhs
         w = self.workers
+        if self.method == "lines":
+            return self._solve_lines(rhs, w)
+        if self.method == "cyclic":
+            return self._solve_cyclic(rhs, w)
+        x = rhs
         for a in self.real_axes:
             name, typ, _ = _KINDS[self.kinds[a]]
             f = sfft.dct if name == "dct" else sfft.dst
@@ -297,7 +298,7 @@ class PoissonSolver:
             x = f(x, type=typ, axis=a, overwrite_x=True, workers=w)
         return x
 
-    def _solve_lines(self, rhs: np.ndarray) -> np.ndarray:
+    def _solve_lines(self, rhs: np.ndarray, workers: int) -> np.ndarray:
         t = self._line_transforms
         forward, inverse = t.forward, t.inverse
         x = forward(np.ascontiguousarray(rhs, dtype=np.float64))
@@ -310,9 +311,9 @@ class PoissonSolver:
             x[:, 0] -= x[:, 0].mean()
         return inverse(x)
 
-    def _solve_cyclic(self, rhs: np.ndarray) -> np.ndarray:
+    def _solve_cyclic(self, rhs: np.ndarray, workers: int) -> np.ndarray:
         ny = self.shape[1]
-        c = sfft.rfft(np.asarray(rhs, dtype=np.float64), axis=1, workers=self.workers)
+        c = sfft.rfft(np.asarray(rhs, dtype=np.float64), axis=1, workers=workers)
         x = c.view(np.float64)  # (nx, 2 modes): real and imaginary columns
         x *= self._h2
         x[0, :2] = 0.0  # the constant: φ₀ pinned (compatible data: row 0 of the m = 0 line is implied)
@@ -320,4 +321,4 @@ class PoissonSolver:
         fact = (x[0] + x[-1] * self._inv_gamma) * self._inv_den
         x -= self._z * fact[None, :]
         x[:, :2] -= x[:, :2].mean(axis=0)
-        return sfft.irfft(c, n=ny, axis=1, workers=self.workers)
+        return sfft.irfft(c, n=ny, axis=1, workers=workers)

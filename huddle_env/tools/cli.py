@@ -106,6 +106,28 @@ COUNT_KEYS = ("n_penguins", "n_huddles", "largest_n_members", "n_interior", "n_w
               "wind_refreshes", "seed")
 
 
+def add_threads_argument(ap: argparse.ArgumentParser) -> None:
+    """``--threads N``: the threads the scene's kernels use (huddle_env.threads; the trajectory is the same)."""
+    from huddle_env import threads
+
+    ap.add_argument("--threads", type=int, default=None, metavar="N",
+                    help=f"threads the wind's kernels use, 1 to {threads.available()} (default: "
+                         f"${threads.ENV}, else every core this process may run on; the result is the same "
+                         "bit for bit)")
+
+
+def apply_threads(args: argparse.Namespace, prog: str) -> None:
+    """Set ``--threads`` (or check ``$HUDDLE_ENV_THREADS``); a bad value ends the command with one line."""
+    from huddle_env import threads
+
+    try:
+        if getattr(args, "threads", None) is not None:
+            threads.set_threads(args.threads)
+        threads.current()
+    except ValueError as err:
+        fail(prog, str(err).replace("threads must", "--threads must", 1))
+
+
 def json_ready(value: Any, key: str = "") -> Any:
     """``value`` as strict JSON (RFC 8259) holds it: non-finite numbers → ``None`` (null: not defined, e.g. no
     huddle yet, or an infinite time scale), counts (:data:`COUNT_KEYS`) → ``int``, numpy scalars and arrays →

@@ -281,6 +281,8 @@ def run_sweep(cells: list[dict[str, Any]], out: Path, workers: int = 1, retries:
     import ray
     from tqdm.auto import tqdm
 
+    from huddle_env import threads
+
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
         raise ValueError(f"workers must be an integer >= 1; got {workers!r}")
     if isinstance(retries, bool) or not isinstance(retries, int) or retries < 0:
@@ -301,7 +303,9 @@ def run_sweep(cells: list[dict[str, Any]], out: Path, workers: int = 1, retries:
         if numba_cache.is_cold() and not os.environ.get("RAY_ADDRESS"):
             warm_kernels(todo[0]["scene"])  # compile once here; local workers then load from the cache
         if not ray.is_initialized():
-            kw = dict(include_dashboard=False, logging_level="ERROR", configure_logging=True)
+            # one core per task, so one thread in each worker (huddle_env.threads)
+            kw = dict(include_dashboard=False, logging_level="ERROR", configure_logging=True,
+                      runtime_env={"env_vars": {threads.ENV: "1"}})
             if not os.environ.get("RAY_ADDRESS"):
                 kw.update(num_cpus=workers, object_store_memory=100 * 2 ** 20)
             kw.update(ray_init or {})

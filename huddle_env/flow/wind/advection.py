@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
 from huddle_env.numba_cache import FASTMATH
 
@@ -18,7 +18,8 @@ def _flux(a, q_low, q_high, nu_over_h):
 def _predictor_py(up, vp, pp, us, vs, dt, nu, h, fx, fy, rho, ilo, ihi, jlo, jhi):
     """Explicit advection + diffusion + body force: padded (up, vp) -> padded (us, vs) on the unknown faces.
 
-    Flux form, one fused loop per component. (Computing each flux once with
+    Flux form, one fused loop per component; the columns I are independent (``prange``: a loop in the
+    serial kernel, split between threads in :data:`predictor_parallel`). (Computing each flux once with
     row buffers was measured slower: the fused loop vectorises better.)
     """
     nx = vp.shape[0] - 2
@@ -27,7 +28,7 @@ def _predictor_py(up, vp, pp, us, vs, dt, nu, h, fx, fy, rho, ilo, ihi, jlo, jhi
     k = nu * inv_h * inv_h
     nu = nu * inv_h  # _flux takes ν/Δ
     g = dt * inv_h / rho  # pressure gradient factor (incremental projection: the last step's p)
-    for I in range(ilo + 1, ihi + 2):
+    for I in prange(ilo + 1, ihi + 2):
         for J in range(1, ny + 1):
             uc = up[I, J]
             fe = _flux(0.5 * (uc + up[I + 1, J]), uc, up[I + 1, J], nu)
@@ -38,7 +39,7 @@ def _predictor_py(up, vp, pp, us, vs, dt, nu, h, fx, fy, rho, ilo, ihi, jlo, jhi
             us[I, J] = uc + dt * ((fw - fe + fs - fn) * inv_h + k * lap + fx) - g * (pp[I, J] - pp[I - 1, J])
     # v faces: the inner loop runs over all faces j = 0..ny (constant bounds let LLVM prove the indices
     # non-negative and vectorise); the prescribed boundary faces are restored after it.
-    for I in range(1, nx + 1):
+    for I in prange(1, nx + 1):
         for J in range(1, ny + 2):
             vc = vp[I, J]
             fn = _flux(0.5 * (vc + vp[I, J + 1]), vc, vp[I, J + 1], nu)
@@ -152,12 +153,12 @@ def _predictor_limited_py(up, vp, pp, us, vs, dt, nu, h, fx, fy, rho, ilo, ihi, 
             vs[I, ny + 1] = w_base * vb[I, ny + 1] + w_new * vp[I, ny + 1]
 
 
-# Serial kernels: parallel=True (prange over columns of the divergence, and an
-# a column-parallel predictor) measured slower on the 2-core test machine
-# (benchmarks/results/wind_step.md). fastmath (numba_cache.FASTMATH) is safe for the instability
-# check: NaN/inf still propagate through the arithmetic into the probe sum, which
-# is tested in Python.
+# fastmath (numba_cache.FASTMATH) is safe for the instability check: NaN/inf still propagate through the
+# arithmetic into the probe sum, which is tested in Python. ``predictor_parallel``: the same source with its
+# columns split between threads (huddle_env.threads; the same arithmetic per face, so the same result bit for
+# bit: tests/test_threads.py); below huddle_env.threads.PARALLEL_MIN_CELLS the serial kernel runs.
 predictor = njit(cache=True, fastmath=FASTMATH)(_predictor_py)
+predictor_parallel = njit(cache=True, fastmath=FASTMATH, parallel=True)(_predictor_py)
 
 
 predictor_limited = njit(cache=True, fastmath=FASTMATH)(_predictor_limited_py)

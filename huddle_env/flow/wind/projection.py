@@ -3,20 +3,19 @@
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
 from huddle_env.flow.fringe import relax_faces, relax_rows
-from huddle_env.flow.wind.advection import predictor
+from huddle_env.flow.wind.advection import predictor, predictor_parallel
 from huddle_env.flow.wind.ghosts import OUTFLOW, PERIODIC, fill_ghosts, sync_periodic
 from huddle_env.numba_cache import FASTMATH
 
 
-@njit(cache=True)
-def _add_pressure(pp, phi, scale, codes):
+def _add_pressure_py(pp, phi, scale, codes):
     """pp[1:-1, 1:-1] += scale * phi, then the ghost cells of the padded pressure (Neumann: copy,
     Dirichlet at an outflow face: negate, periodic: wrap)."""
     nx, ny = phi.shape
-    for i in range(nx):
+    for i in prange(nx):
         for j in range(ny):
             pp[i + 1, j + 1] += scale * phi[i, j]
     cw, ce, cs, cn = codes[0], codes[1], codes[2], codes[3]
@@ -26,6 +25,10 @@ def _add_pressure(pp, phi, scale, codes):
     for I in range(0, nx + 2):
         pp[I, 0] = pp[I, ny] if cs == PERIODIC else (-pp[I, 1] if cs == OUTFLOW else pp[I, 1])
         pp[I, ny + 1] = pp[I, 1] if cn == PERIODIC else (-pp[I, ny] if cn == OUTFLOW else pp[I, ny])
+
+
+_add_pressure = njit(cache=True)(_add_pressure_py)
+_add_pressure_parallel = njit(cache=True, parallel=True)(_add_pressure_py)
 
 
 @njit(cache=True)
@@ -51,67 +54,16 @@ def _divergence_py(up, vp, h, out):
     """Discrete divergence (1/s) of the padded face velocities at cell centres, into ``out`` (nx, ny)."""
     nx, ny = out.shape
     inv_h = 1.0 / h
-    for i in range(nx):
+    for i in prange(nx):
         for j in range(ny):
             out[i, j] = (up[i + 2, j + 1] - up[i + 1, j + 1] + vp[i + 1, j + 2] - vp[i + 1, j + 1]) * inv_h
 
 
-def _correct_py(up, vp, phi, h, ilo, ihi, jlo, jhi, cw, ce, cs, cn):
-    """u <- u − ∇φ on the unknown faces (ghost φ by the pressure conditions of the module docstring).
-
-    Returns (max |u|, max |v|, sum of u and v): the new extremes for
-    :meth:`WindSolver.stable_time_step` and a finiteness probe (NaN/inf
-    propagate into the sum), gathered in the same pass. Interior faces run in
-    branch-free loops with eight running maxima (they vectorise); boundary
-    faces after.
-    """
+@njit(cache=True, inline="always", fastmath=FASTMATH)
+def _correct_edges(up, vp, phi, inv_h, ilo, ihi, jlo, jhi, cw, cs, umax, vmax, total):  # pragma: no cover - numba
+    """The boundary part of :func:`_correct`: the faces on the domain's edges corrected, then counted into
+    the extremes and the probe."""
     nx, ny = phi.shape
-    inv_h = 1.0 / h
-    lu = np.zeros(8)
-    lv = np.zeros(8)
-    total = 0.0
-    mu = ny - ny % 8
-    for i in range(1, nx):
-        r = up[i + 1]
-        p = phi[i]
-        q = phi[i - 1]
-        for j0 in range(0, mu, 8):
-            for l in range(8):
-                j = j0 + l
-                x = r[j + 1] - (p[j] - q[j]) * inv_h
-                r[j + 1] = x
-                total += x
-                y = abs(x)
-                if y > lu[l]:
-                    lu[l] = y
-        for j in range(mu, ny):
-            x = r[j + 1] - (p[j] - q[j]) * inv_h
-            r[j + 1] = x
-            total += x
-            y = abs(x)
-            if y > lu[0]:
-                lu[0] = y
-    nv = ny - 1  # interior v faces j = 1 .. ny-1
-    mv = nv - nv % 8
-    for i in range(nx):
-        r = vp[i + 1]
-        p = phi[i]
-        for j0 in range(0, mv, 8):
-            for l in range(8):
-                j = j0 + l + 1
-                x = r[j + 1] - (p[j] - p[j - 1]) * inv_h
-                r[j + 1] = x
-                total += x
-                y = abs(x)
-                if y > lv[l]:
-                    lv[l] = y
-        for j in range(mv + 1, ny):
-            x = r[j + 1] - (p[j] - p[j - 1]) * inv_h
-            r[j + 1] = x
-            total += x
-            y = abs(x)
-            if y > lv[0]:
-                lv[0] = y
     if ilo == 0:  # west face: periodic or Dirichlet (outflow) ghost
         for j in range(ny):
             lo = phi[nx - 1, j] if cw == PERIODIC else -phi[0, j]
@@ -126,8 +78,6 @@ def _correct_py(up, vp, phi, h, ilo, ihi, jlo, jhi, cw, ce, cs, cn):
     if jhi == ny:
         for i in range(nx):
             vp[i + 1, ny + 1] += 2.0 * phi[i, ny - 1] * inv_h
-    umax = lu.max()
-    vmax = lv.max()
     # boundary faces (prescribed or corrected above); a periodic axis has one boundary face (the last is the
     # first, synchronised after this kernel)
     i_last = 1 if cw == PERIODIC else nx + 1
@@ -143,6 +93,47 @@ def _correct_py(up, vp, phi, h, ilo, ihi, jlo, jhi, cw, ce, cs, cn):
             total += x
             vmax = max(vmax, abs(x))
     return umax, vmax, total
+
+
+def _correct_py(up, vp, phi, h, ilo, ihi, jlo, jhi, cw, ce, cs, cn):
+    """u <- u − ∇φ on the unknown faces (ghost φ by the pressure conditions of the module docstring).
+
+    Returns (max |u|, max |v|, sum of u and v): the new extremes for
+    :meth:`WindSolver.stable_time_step` and a finiteness probe (NaN/inf
+    propagate into the sum), gathered in the same pass: per column (the columns
+    are independent: ``prange``, split between threads in :data:`_correct_parallel`),
+    then over the columns (a maximum is exact in any order); the edges after
+    (:func:`_correct_edges`).
+    """
+    nx, ny = phi.shape
+    inv_h = 1.0 / h
+    col_u = np.zeros(nx)
+    col_v = np.zeros(nx)
+    col_t = np.zeros(nx)
+    for i in prange(nx):
+        m = 0.0
+        t = 0.0
+        if i > 0:
+            r = up[i + 1]
+            p = phi[i]
+            q = phi[i - 1]
+            for j in range(ny):
+                x = r[j + 1] - (p[j] - q[j]) * inv_h
+                r[j + 1] = x
+                t += x
+                m = max(m, abs(x))
+        col_u[i] = m
+        m = 0.0
+        r = vp[i + 1]
+        p = phi[i]
+        for j in range(1, ny):
+            x = r[j + 1] - (p[j] - p[j - 1]) * inv_h
+            r[j + 1] = x
+            t += x
+            m = max(m, abs(x))
+        col_v[i] = m
+        col_t[i] = t
+    return _correct_edges(up, vp, phi, inv_h, ilo, ihi, jlo, jhi, cw, cs, col_u.max(), col_v.max(), col_t.sum())
 
 
 @njit(cache=True)
@@ -194,9 +185,11 @@ def refill_sweeps(p, valid, todo, sweeps):  # pragma: no cover - numba
 
 
 divergence = njit(cache=True, fastmath=FASTMATH)(_divergence_py)
+divergence_parallel = njit(cache=True, fastmath=FASTMATH, parallel=True)(_divergence_py)
 
 
 _correct = njit(cache=True, fastmath=FASTMATH)(_correct_py)
+_correct_parallel = njit(cache=True, fastmath=FASTMATH, parallel=True)(_correct_py)
 
 
 # The step's kernels fused around the pressure solve (the only part left to scipy): on a small grid
@@ -259,3 +252,58 @@ def hybrid_fringe_to_rhs(up, vp, pp, us, vs, zero_pressure, codes, wall_speed, p
     sync_periodic(us, vs, px, py)
     penalise_divergence(us, vs, fi_u, fj_u, chi_u, fi_v, fj_v, chi_v, factor, rho_over_dt, force_u, force_v,
                          px, py, h, rhs)
+
+
+# The threaded step (huddle_env.threads: grids of at least PARALLEL_MIN_CELLS cells, more than one thread): the
+# fused kernels above call for call, in the same order, with the column loops split between threads; on such a
+# grid the Python between the calls is ~1 % of their arithmetic. The same result bit for bit
+# (tests/test_threads.py).
+def penalise_divergence_parallel(up, vp, fi_u, fj_u, chi_u, fi_v, fj_v, chi_v, factor, rho_over_dt, force_u,
+                                 force_v, px, py, h, rhs):
+    """:func:`penalise_divergence`, the divergence threaded."""
+    penalise(up, vp, fi_u, fj_u, chi_u, fi_v, fj_v, chi_v, factor, rho_over_dt, force_u, force_v)
+    sync_periodic(up, vp, px, py)
+    divergence_parallel(up, vp, h, rhs)
+
+
+def _predict_parallel(up, vp, pp, us, vs, zero_pressure, codes, wall_speed, prof_w, prof_e, prof_s, prof_n,
+                      dt, nu, h, fx, fy, rho, ilo, ihi, jlo, jhi, px, py, force_u, force_v):
+    if zero_pressure:
+        pp[:, :] = 0.0
+    fill_ghosts(up, vp, codes, wall_speed, prof_w, prof_e, prof_s, prof_n)
+    force_u[:] = 0.0
+    force_v[:] = 0.0
+    predictor_parallel(up, vp, pp, us, vs, dt, nu, h, fx, fy, rho, ilo, ihi, jlo, jhi)
+    sync_periodic(us, vs, px, py)
+
+
+def hybrid_to_rhs_parallel(up, vp, pp, us, vs, zero_pressure, codes, wall_speed, prof_w, prof_e, prof_s, prof_n,
+                           dt, nu, h, fx, fy, rho, ilo, ihi, jlo, jhi, px, py,
+                           fi_u, fj_u, chi_u, fi_v, fj_v, chi_v, factor, rho_over_dt, force_u, force_v, rhs):
+    """:func:`hybrid_to_rhs`, threaded."""
+    _predict_parallel(up, vp, pp, us, vs, zero_pressure, codes, wall_speed, prof_w, prof_e, prof_s, prof_n,
+                      dt, nu, h, fx, fy, rho, ilo, ihi, jlo, jhi, px, py, force_u, force_v)
+    penalise_divergence_parallel(us, vs, fi_u, fj_u, chi_u, fi_v, fj_v, chi_v, factor, rho_over_dt, force_u,
+                                 force_v, px, py, h, rhs)
+
+
+def hybrid_fringe_to_rhs_parallel(up, vp, pp, us, vs, zero_pressure, codes, wall_speed, prof_w, prof_e, prof_s,
+                                  prof_n, dt, nu, h, fx, fy, rho, ilo, ihi, jlo, jhi, px, py,
+                                  fi_u, fj_u, chi_u, fi_v, fj_v, chi_v, factor, rho_over_dt, force_u, force_v,
+                                  rate_u, rate_v, rate_uy, rate_vy, target_u, target_v, rhs):
+    """:func:`hybrid_fringe_to_rhs`, threaded."""
+    _predict_parallel(up, vp, pp, us, vs, zero_pressure, codes, wall_speed, prof_w, prof_e, prof_s, prof_n,
+                      dt, nu, h, fx, fy, rho, ilo, ihi, jlo, jhi, px, py, force_u, force_v)
+    relax_faces(us, vs, rate_u, rate_v, dt, target_u, target_v)
+    relax_rows(us, vs, rate_uy, rate_vy, dt, target_u, target_v)
+    sync_periodic(us, vs, px, py)
+    penalise_divergence_parallel(us, vs, fi_u, fj_u, chi_u, fi_v, fj_v, chi_v, factor, rho_over_dt, force_u,
+                                 force_v, px, py, h, rhs)
+
+
+def finish_pass_parallel(up, vp, phi, h, ilo, ihi, jlo, jhi, cw, ce, cs, cn, px, py, pp, scale, codes):
+    """:func:`finish_pass`, threaded."""
+    umax, vmax, probe = _correct_parallel(up, vp, phi, h, ilo, ihi, jlo, jhi, cw, ce, cs, cn)
+    sync_periodic(up, vp, px, py)
+    _add_pressure_parallel(pp, phi, scale, codes)
+    return umax, vmax, probe

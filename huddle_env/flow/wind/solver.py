@@ -8,6 +8,7 @@ from typing import cast
 
 import numpy as np
 
+from huddle_env import threads as _threads
 from huddle_env.errors import NumericalInstabilityError, check_finite
 from huddle_env.flow.boundaries import SIDES, Inflow, Wall, validate_boundaries
 from huddle_env.flow.fringe import Fringe, relax_faces, relax_rows
@@ -29,11 +30,16 @@ from huddle_env.flow.wind.ghosts import (
 )
 from huddle_env.flow.wind.projection import (
     divergence,
+    divergence_parallel,
     finish_pass,
+    finish_pass_parallel,
     hybrid_fringe_to_rhs,
+    hybrid_fringe_to_rhs_parallel,
     hybrid_to_rhs,
+    hybrid_to_rhs_parallel,
     penalise,
     penalise_divergence,
+    penalise_divergence_parallel,
     refill_sweeps,
 )
 from huddle_env.flow.wind.sampling import sample_faces
@@ -647,10 +653,11 @@ class WindSolver:
     def _step(self, dt: float) -> None:
         """One step of ``dt`` s, already checked against the stable step (:meth:`step`, :meth:`advance`)."""
         h = self.grid.spacing
+        threaded = _threads.parallel(self.grid.nx * self.grid.ny) > 1  # huddle_env.threads: the same result
         if self.advection == "hybrid" and self._fringe is not None:  # open ice: the fringe after the predictor
             p = self._profiles
             fu, fv = self._fringe.velocity
-            hybrid_fringe_to_rhs(self._up, self._vp, self._pp, self._us, self._vs, not self.incremental_pressure,
+            (hybrid_fringe_to_rhs_parallel if threaded else hybrid_fringe_to_rhs)(self._up, self._vp, self._pp, self._us, self._vs, not self.incremental_pressure,
                                  self._codes, self._wall_speed, p["west"], p["east"], p["south"], p["north"],
                                  float(dt), self.viscosity, h, self.body_force[0], self.body_force[1], self.density,
                                  self._ilo, self._ihi, self._jlo, self._jhi, self._px, self._py,
@@ -661,7 +668,7 @@ class WindSolver:
             probe = self._project(self._us, self._vs, dt, penalise=True, prepared=True)
         elif self.advection == "hybrid":  # everything up to the first Poisson solve in one compiled call
             p = self._profiles
-            hybrid_to_rhs(self._up, self._vp, self._pp, self._us, self._vs, not self.incremental_pressure,
+            (hybrid_to_rhs_parallel if threaded else hybrid_to_rhs)(self._up, self._vp, self._pp, self._us, self._vs, not self.incremental_pressure,
                            self._codes, self._wall_speed, p["west"], p["east"], p["south"], p["north"],
                            float(dt), self.viscosity, h, self.body_force[0], self.body_force[1], self.density,
                            self._ilo, self._ihi, self._jlo, self._jhi, self._px, self._py,
@@ -713,16 +720,19 @@ class WindSolver:
         passes = self.projection_iterations if passes is None else passes
         h = self.grid.spacing
         cw, ce, cs, cn = self._code_ints
+        threads = _threads.parallel(self.grid.nx * self.grid.ny)
+        div, pen_div, finish = ((divergence_parallel, penalise_divergence_parallel, finish_pass_parallel)
+                                if threads > 1 else (divergence, penalise_divergence, finish_pass))
         for m in range(passes):
             if not (prepared and m == 0):
                 if penalise:
-                    penalise_divergence(up, vp, self._fi_u, self._fj_u, self._chi_u, self._fi_v, self._fj_v,
+                    pen_div(up, vp, self._fi_u, self._fj_u, self._chi_u, self._fi_v, self._fj_v,
                                          self._chi_v, dt / self.penalty_time, self.density / dt, self._force_u,
                                          self._force_v, self._px, self._py, h, self._rhs)
                 else:
-                    divergence(up, vp, h, self._rhs)
+                    div(up, vp, h, self._rhs)
             phi = self._poisson.solve(self._rhs)
-            self._umax, self._vmax, probe = finish_pass(up, vp, phi, h, self._ilo, self._ihi, self._jlo, self._jhi,
+            self._umax, self._vmax, probe = finish(up, vp, phi, h, self._ilo, self._ihi, self._jlo, self._jhi,
                                                          cw, ce, cs, cn, self._px, self._py, self._pp,
                                                          self.density / dt, self._codes)
         return float(probe)
