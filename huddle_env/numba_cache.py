@@ -212,7 +212,7 @@ def announce_if_cold() -> bool:
 
 #: wall time of a cold start of the paper scene's first minute on the project's 2-core machine, s (its median in
 #: benchmarks/results/cold_start.md, which a test compares with this)
-COLD_START_S = 60
+COLD_START_S = 50
 #: s between the progress lines while kernels compile
 PROGRESS_EVERY_S = 10.0
 
