@@ -184,7 +184,7 @@ def presets(path: Path) -> str:
     inner = next(i for n, i in col.items() if "interior" in n)
     wall = next(i for n, i in col.items() if n.startswith("wall"))
     grid = next(i for n, i in col.items() if n.startswith("grid"))
-    out = ["| preset | grid | use | 2-h wall, quiet machine (s) | 2-h wall, shared machine (s) | − finest: TNZ (points) "
+    out = ["| preset | grid | use | 2-h wall, timed alone (s) | 2-h wall, beside other jobs (s) | − finest: TNZ (points) "
            "| / finest: density (%) | − finest: interior T_exp (°C) |",
            "|---|---|---|---|---|---|---|---|"]
     for name, use, row, spacing, quiet in PRESETS:

@@ -25,7 +25,7 @@ The 2-h runs are not made here: they are the rows of ``benchmarks/results/conver
     python benchmarks/convergence_2h.py --model default_fine --set numerics=fast --grids 0.125 --seeds 0
 
 and they were measured while other jobs shared the machine's cores; where ``two_hour.py`` timed the
-same configuration on a quiet machine (``two_hour.csv``: the default; ``two_hour_fast.csv``: the fast
+same configuration alone (``two_hour.csv``: the default; ``two_hour_fast.csv``: the fast
 preset) that median is the time plotted and the shared-machine one is kept beside it.
 
 The article's fully coupled stepping (``numerics="reference"``: every field on 0.02 s, the wind
@@ -226,11 +226,11 @@ def report(rows: list[dict], ref: dict | None, checks: list[dict], here: str = "
              f"{base['formation_sd']:.1f} min). P: on the Pareto front of wall time against that error.", "",
              "Wall time of one 2-h run (set-up included): the median over seeds. The 2-h rows were run while other "
              "jobs shared the 2 cores (an upper bound; column *shared*); the default and the fast preset were also "
-             "timed on a quiet machine (`two_hour.md`, `two_hour_fast.md`: 3 fresh processes, seed 0, median; column "
-             "*quiet*), and the time used (plotted, and for the Pareto front) is the quiet one where there is one. "
+             "timed alone, nothing else of the project running (`two_hour.md`, `two_hour_fast.md`: 3 fresh processes, seed 0, one thread, median; column "
+             "*alone*), and the time used (plotted, and for the Pareto front) is that one where there is one. "
              "`convergence_2h.csv` records no machine; `two_hour.md` names its own. This report: "
              f"{here or machine()}.", "",
-             "| config | what | grid (m) | seeds | wall used (s) | quiet (s) | shared (s) | TNZ (points) | hull density (%) "
+             "| config | what | grid (m) | seeds | wall used (s) | alone (s) | shared (s) | TNZ (points) | hull density (%) "
              "| interior T_exp (°C) | formation (min) | targets |",
              "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
