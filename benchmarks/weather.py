@@ -278,7 +278,10 @@ def main(argv: list[str] | None = None) -> int:
     if args.jobs > 1:
         import multiprocessing
 
-        with multiprocessing.get_context("spawn").Pool(args.jobs) as pool:
+        from huddle_env import threads
+
+        with multiprocessing.get_context("spawn").Pool(args.jobs, initializer=threads.set_threads,
+                                                       initargs=(threads.share(args.jobs),)) as pool:
             for name, row, frames in pool.imap_unordered(_job, jobs):
                 done(name, row, frames)
     else:
