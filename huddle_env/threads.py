@@ -23,8 +23,8 @@ import os
 ENV = "HUDDLE_ENV_THREADS"
 
 #: grids smaller than this many cells run the serial kernels whatever the setting: from here (the default grid,
-#: 400 x 200) an OpenMP region's 2–4 µs hand-off is under 2 % of the threaded kernels but the divergence's
-#: (240 and 37 µs); on 20 000 cells it is a third of the divergence's 11 µs (benchmarks/results/threads.md)
+#: 400 x 200) an OpenMP region's 2–4 µs hand-off is under 2 % of the predictor's 240 µs and a tenth of the
+#: divergence's 37 µs; on 20 000 cells it is a third of the divergence's 11 µs (benchmarks/results/threads.md)
 PARALLEL_MIN_CELLS = 80_000
 
 _threads: int | None = None
