@@ -346,7 +346,7 @@ def plot_final_snapshots(results: list[dict[str, Any]], path: Path, title: str =
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
-    from huddle_env.tools.cli import SET_FORMAT, Parser, non_negative_int, prog_name
+    from huddle_env.tools.cli import SET_FORMAT, Parser, apply_threads, non_negative_int, prog_name
 
     ap = Parser(prog=prog_name("python -m agents.evaluate"), description=__doc__.split("\n\n")[0],
                 formatter_class=argparse.RawDescriptionHelpFormatter, epilog=__doc__)
@@ -368,6 +368,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     ap.add_argument("--record-every", type=float, default=60.0, help="s between recorded huddle metrics")
     ap.add_argument("--workers", type=int, default=1, help="episodes run in parallel processes")
     args = ap.parse_args(argv)
+    apply_threads(args, ap.prog)  # $HUDDLE_ENV_THREADS checked here: one line, not a traceback later
     if args.policies is None:
         args.policies = (["learned"] if args.model is not None else []) + ["rule", "random", "still"]
     if "learned" in args.policies and args.model is None:

@@ -72,7 +72,7 @@ CURVE_COLUMNS = ["rollout", "timesteps", "wall_s", "mean_reward_per_step", "mean
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
-    from huddle_env.tools.cli import SET_FORMAT, Parser, prog_name
+    from huddle_env.tools.cli import SET_FORMAT, Parser, apply_threads, prog_name
 
     ap = Parser(prog=prog_name("python -m agents.train"), description=__doc__.split("\n\n")[0],
                 formatter_class=argparse.RawDescriptionHelpFormatter, epilog=__doc__)
@@ -106,6 +106,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     ap.add_argument("--tensorboard", type=Path, default=None, help="TensorBoard log folder (optional)")
     ap.add_argument("--no-progress", action="store_true", help="no tqdm progress bar")
     args = ap.parse_args(argv)
+    apply_threads(args, ap.prog)  # $HUDDLE_ENV_THREADS checked here: one line, not a traceback later
     if args.penguins is not None and args.penguins < 1:
         ap.error(f"--penguins must be >= 1; got {args.penguins}")
     if args.timesteps < 1:

@@ -121,3 +121,18 @@ def test_rollout_cli_refuses_a_bad_thread_count_with_one_line(capsys):
     assert exit_.value.code == 2
     err = capsys.readouterr().err.strip()
     assert "\n" not in err and "--threads must be an integer in [1, " in err and "got 0" in err
+
+
+@pytest.mark.parametrize("module", ["agents.train", "agents.evaluate"])
+def test_clis_refuse_a_bad_thread_variable_with_one_line(module, monkeypatch, capsys, restore_threads):
+    import importlib
+
+    monkeypatch.setattr(threads, "_threads", None)
+    monkeypatch.setenv(threads.ENV, "many")
+    main = importlib.import_module(module).main
+    with pytest.raises(SystemExit) as exit_:
+        main(["--policies", "rule"] if module == "agents.evaluate" else ["--timesteps", "10"])
+    assert exit_.value.code == 2
+    err = capsys.readouterr().err.strip()
+    assert "\n" not in err and f"{threads.ENV} must be an integer in [1, " in err
+    monkeypatch.delenv(threads.ENV)

@@ -168,6 +168,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
 def main(argv: list[str] | None = None) -> Any:
     args = parse_args(argv)
     try:
+        from huddle_env import threads
+
+        threads.current()  # $HUDDLE_ENV_THREADS checked before anything runs
         cfg = load_config(args.config, out=str(args.out) if args.out else None,
                           results_dir=str(args.results_dir) if args.results_dir else None, jobs=args.jobs)
         if args.command == "scenes":

@@ -395,6 +395,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
     try:
+        from huddle_env import threads
+
+        threads.current()  # $HUDDLE_ENV_THREADS checked before anything runs
         cells = make_cells(parse_grid(args.grid), list(args.seeds), scene=args.scene, minutes=args.minutes,
                            record_every=args.record_every)
         if args.workers < 1:
