@@ -236,8 +236,8 @@ def _report_progress():
             now = time.perf_counter()
             if now - state["last"] >= PROGRESS_EVERY_S:
                 state["last"] = now
-                print(f"huddle_env: compiling: {state['n']} kernels compiled, {now - start:.0f} s", file=sys.stderr,
-                      flush=True)
+                print(f"huddle_env: compiling: {state['n']} kernels compiled so far, {now - start:.0f} s after the "
+                      "compiling line", file=sys.stderr, flush=True)
 
     listener = _Progress()
     event.register("numba:compile", listener)
