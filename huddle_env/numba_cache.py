@@ -242,3 +242,17 @@ def _report_progress():
     listener = _Progress()
     event.register("numba:compile", listener)
     return listener
+
+
+def variant(func, suffix: str):
+    """A copy of the Python function ``func`` named ``<qualname>_<suffix>``, for a second ``njit`` of one source
+    with other flags (``parallel=True``): numba's on-disk cache keys a kernel by its function's qualified name and
+    line, not by its flags, so two compilations of one function would load each other's machine code."""
+    import types
+
+    copy = types.FunctionType(func.__code__.replace(co_name=f"{func.__name__}_{suffix}"), func.__globals__,
+                              f"{func.__name__}_{suffix}", func.__defaults__, func.__closure__)
+    copy.__qualname__ = f"{func.__qualname__}_{suffix}"
+    copy.__doc__ = func.__doc__
+    copy.__module__ = func.__module__
+    return copy

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
-from huddle_env.numba_cache import FASTMATH
+from huddle_env.numba_cache import FASTMATH, variant
 
 
 @njit(cache=True, inline="always", fastmath=FASTMATH)
@@ -158,7 +158,7 @@ def _predictor_limited_py(up, vp, pp, us, vs, dt, nu, h, fx, fy, rho, ilo, ihi, 
 # columns split between threads (huddle_env.threads; the same arithmetic per face, so the same result bit for
 # bit: tests/test_threads.py); below huddle_env.threads.PARALLEL_MIN_CELLS the serial kernel runs.
 predictor = njit(cache=True, fastmath=FASTMATH)(_predictor_py)
-predictor_parallel = njit(cache=True, fastmath=FASTMATH, parallel=True)(_predictor_py)
+predictor_parallel = njit(cache=True, fastmath=FASTMATH, parallel=True)(variant(_predictor_py, "parallel"))
 
 
 predictor_limited = njit(cache=True, fastmath=FASTMATH)(_predictor_limited_py)

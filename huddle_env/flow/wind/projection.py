@@ -8,7 +8,7 @@ from numba import njit, prange
 from huddle_env.flow.fringe import relax_faces, relax_rows
 from huddle_env.flow.wind.advection import predictor, predictor_parallel
 from huddle_env.flow.wind.ghosts import OUTFLOW, PERIODIC, fill_ghosts, sync_periodic
-from huddle_env.numba_cache import FASTMATH
+from huddle_env.numba_cache import FASTMATH, variant
 
 
 def _add_pressure_py(pp, phi, scale, codes):
@@ -28,7 +28,7 @@ def _add_pressure_py(pp, phi, scale, codes):
 
 
 _add_pressure = njit(cache=True)(_add_pressure_py)
-_add_pressure_parallel = njit(cache=True, parallel=True)(_add_pressure_py)
+_add_pressure_parallel = njit(cache=True, parallel=True)(variant(_add_pressure_py, "parallel"))
 
 
 @njit(cache=True)
@@ -185,11 +185,11 @@ def refill_sweeps(p, valid, todo, sweeps):  # pragma: no cover - numba
 
 
 divergence = njit(cache=True, fastmath=FASTMATH)(_divergence_py)
-divergence_parallel = njit(cache=True, fastmath=FASTMATH, parallel=True)(_divergence_py)
+divergence_parallel = njit(cache=True, fastmath=FASTMATH, parallel=True)(variant(_divergence_py, "parallel"))
 
 
 _correct = njit(cache=True, fastmath=FASTMATH)(_correct_py)
-_correct_parallel = njit(cache=True, fastmath=FASTMATH, parallel=True)(_correct_py)
+_correct_parallel = njit(cache=True, fastmath=FASTMATH, parallel=True)(variant(_correct_py, "parallel"))
 
 
 # The step's kernels fused around the pressure solve (the only part left to scipy): on a small grid
@@ -255,19 +255,24 @@ def hybrid_fringe_to_rhs(up, vp, pp, us, vs, zero_pressure, codes, wall_speed, p
 
 
 # The threaded step (huddle_env.threads: grids of at least PARALLEL_MIN_CELLS cells, more than one thread): the
-# fused kernels above call for call, in the same order, with the column loops split between threads; on such a
-# grid the Python between the calls is ~1 % of their arithmetic. The same result bit for bit
-# (tests/test_threads.py).
+# fused kernels above call for call, in the same order, with the column loops split between threads; compiled
+# like them (a serial kernel called from Python as well as from a fused one compiled them differently, and which
+# a process compiled first then set its last bits). The same result bit for bit (tests/test_threads.py).
+@njit(cache=True)
 def penalise_divergence_parallel(up, vp, fi_u, fj_u, chi_u, fi_v, fj_v, chi_v, factor, rho_over_dt, force_u,
-                                 force_v, px, py, h, rhs):
+                                 force_v, px, py, h, rhs):  # pragma: no cover - numba
     """:func:`penalise_divergence`, the divergence threaded."""
     penalise(up, vp, fi_u, fj_u, chi_u, fi_v, fj_v, chi_v, factor, rho_over_dt, force_u, force_v)
     sync_periodic(up, vp, px, py)
     divergence_parallel(up, vp, h, rhs)
 
 
-def _predict_parallel(up, vp, pp, us, vs, zero_pressure, codes, wall_speed, prof_w, prof_e, prof_s, prof_n,
-                      dt, nu, h, fx, fy, rho, ilo, ihi, jlo, jhi, px, py, force_u, force_v):
+@njit(cache=True)
+def hybrid_to_rhs_parallel(up, vp, pp, us, vs, zero_pressure, codes, wall_speed, prof_w, prof_e, prof_s, prof_n,
+                           dt, nu, h, fx, fy, rho, ilo, ihi, jlo, jhi, px, py,
+                           fi_u, fj_u, chi_u, fi_v, fj_v, chi_v, factor, rho_over_dt, force_u, force_v,
+                           rhs):  # pragma: no cover - numba
+    """:func:`hybrid_to_rhs`, threaded."""
     if zero_pressure:
         pp[:, :] = 0.0
     fill_ghosts(up, vp, codes, wall_speed, prof_w, prof_e, prof_s, prof_n)
@@ -275,25 +280,23 @@ def _predict_parallel(up, vp, pp, us, vs, zero_pressure, codes, wall_speed, prof
     force_v[:] = 0.0
     predictor_parallel(up, vp, pp, us, vs, dt, nu, h, fx, fy, rho, ilo, ihi, jlo, jhi)
     sync_periodic(us, vs, px, py)
-
-
-def hybrid_to_rhs_parallel(up, vp, pp, us, vs, zero_pressure, codes, wall_speed, prof_w, prof_e, prof_s, prof_n,
-                           dt, nu, h, fx, fy, rho, ilo, ihi, jlo, jhi, px, py,
-                           fi_u, fj_u, chi_u, fi_v, fj_v, chi_v, factor, rho_over_dt, force_u, force_v, rhs):
-    """:func:`hybrid_to_rhs`, threaded."""
-    _predict_parallel(up, vp, pp, us, vs, zero_pressure, codes, wall_speed, prof_w, prof_e, prof_s, prof_n,
-                      dt, nu, h, fx, fy, rho, ilo, ihi, jlo, jhi, px, py, force_u, force_v)
     penalise_divergence_parallel(us, vs, fi_u, fj_u, chi_u, fi_v, fj_v, chi_v, factor, rho_over_dt, force_u,
                                  force_v, px, py, h, rhs)
 
 
+@njit(cache=True)
 def hybrid_fringe_to_rhs_parallel(up, vp, pp, us, vs, zero_pressure, codes, wall_speed, prof_w, prof_e, prof_s,
                                   prof_n, dt, nu, h, fx, fy, rho, ilo, ihi, jlo, jhi, px, py,
                                   fi_u, fj_u, chi_u, fi_v, fj_v, chi_v, factor, rho_over_dt, force_u, force_v,
-                                  rate_u, rate_v, rate_uy, rate_vy, target_u, target_v, rhs):
+                                  rate_u, rate_v, rate_uy, rate_vy, target_u, target_v, rhs):  # pragma: no cover
     """:func:`hybrid_fringe_to_rhs`, threaded."""
-    _predict_parallel(up, vp, pp, us, vs, zero_pressure, codes, wall_speed, prof_w, prof_e, prof_s, prof_n,
-                      dt, nu, h, fx, fy, rho, ilo, ihi, jlo, jhi, px, py, force_u, force_v)
+    if zero_pressure:
+        pp[:, :] = 0.0
+    fill_ghosts(up, vp, codes, wall_speed, prof_w, prof_e, prof_s, prof_n)
+    force_u[:] = 0.0
+    force_v[:] = 0.0
+    predictor_parallel(up, vp, pp, us, vs, dt, nu, h, fx, fy, rho, ilo, ihi, jlo, jhi)
+    sync_periodic(us, vs, px, py)
     relax_faces(us, vs, rate_u, rate_v, dt, target_u, target_v)
     relax_rows(us, vs, rate_uy, rate_vy, dt, target_u, target_v)
     sync_periodic(us, vs, px, py)
@@ -301,7 +304,9 @@ def hybrid_fringe_to_rhs_parallel(up, vp, pp, us, vs, zero_pressure, codes, wall
                                  force_v, px, py, h, rhs)
 
 
-def finish_pass_parallel(up, vp, phi, h, ilo, ihi, jlo, jhi, cw, ce, cs, cn, px, py, pp, scale, codes):
+@njit(cache=True)
+def finish_pass_parallel(up, vp, phi, h, ilo, ihi, jlo, jhi, cw, ce, cs, cn, px, py, pp, scale,
+                         codes):  # pragma: no cover - numba
     """:func:`finish_pass`, threaded."""
     umax, vmax, probe = _correct_parallel(up, vp, phi, h, ilo, ihi, jlo, jhi, cw, ce, cs, cn)
     sync_periodic(up, vp, px, py)
