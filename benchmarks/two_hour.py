@@ -127,7 +127,11 @@ def main(argv: list[str] | None = None) -> None:
     write_rows(RESULTS / f"two_hour{args.tag}.csv", runs)
     timed = ("wall_s", "cpu_s", "setup_s", "heat_s", "wind_s", "exposure_s", "rest_s")
     med = {n: {key: float(np.median([r[key] for r in runs if r["threads"] == n])) for key in timed} for n in counts}
-    same = len({(r["tnz_fraction"], r["density"], r["interior_t_exp"], r["wind_refreshes"]) for r in runs}) == 1
+    def outcome(r):
+        return r["tnz_fraction"], r["density"], r["interior_t_exp"], r["wind_refreshes"]
+
+    same = all(len({outcome(r) for r in runs if r["threads"] == n}) == 1 for n in counts)
+    serial_like = len({outcome(r) for r in runs}) == 1
     layers = sorted({r["layer"] for r in runs if r["layer"] != "none"})
     lines = ["# The whole scene: 200 penguins, 2 simulated hours (`python benchmarks/two_hour.py`)", "",
              f"Paper scene, N = {args.penguins}, {args.minutes:g} simulated min, numerics `{args.numerics}`, seed "
@@ -152,9 +156,10 @@ def main(argv: list[str] | None = None) -> None:
         ratios = ", ".join(f"{n} threads {med[counts[0]]['wall_s'] / med[n]['wall_s']:.2f}x" for n in counts[1:])
         lines += [f"Speed-up over {counts[0]} thread(s), median against median in this run: {ratios}."]
     lines += [f"Target: ≤ {TARGET_S:g} s of wall time — {'met' if med[best]['wall_s'] <= TARGET_S else 'not met'} "
-              f"({med[best]['wall_s']:.1f} s median on {best} thread(s)). Every run gave "
-              f"{'the same' if same else 'a DIFFERENT'} outcome (TNZ, density, interior T_exp, refreshes), on every "
-              "thread count (same seed: bit-for-bit reproducible)."]
+              f"({med[best]['wall_s']:.1f} s median on {best} thread(s)). The repeats of each thread count gave "
+              f"{'the same' if same else 'DIFFERENT'} outcomes (TNZ, density, interior T_exp, refreshes: same seed, "
+              f"bit-for-bit reproducible); the thread counts {'the same' if serial_like else 'different ones'} "
+              "(the threaded kernels round apart from the serial ones in the last bits: huddle_env.threads)."]
     (RESULTS / f"two_hour{args.tag}.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
 

@@ -1,19 +1,24 @@
-"""How many threads one scene's kernels may use: the one ``threads`` setting.
+"""How many threads one scene's kernels use: the one ``threads`` setting.
 
-The wind's kernels (the predictor, the divergence, the correction pass) run over the columns of the
-grid in ``threads`` threads (numba ``prange``) when the grid has at least :data:`PARALLEL_MIN_CELLS`
-cells; below it, and with one thread, the serial kernels run. The pressure's transforms stay on one
-thread (scipy.fft's workers measured slower on every grid of the paper scene). Every threaded kernel computes each cell with the same arithmetic as the
-serial one and only splits the columns between threads (the maxima it gathers are exact in any
-order), so a trajectory is **the same bit for bit whatever the thread count** (tests/test_threads.py).
-The heat's Gauss–Seidel solve and the bodies stay serial (a parallel Gauss–Seidel order would change
-the iterates). On this project's 2-core machine the threaded kernels gain at most a few per cent
-(benchmarks/results/threads.md: the stencils are bound by the shared cache's bandwidth there).
+With more than one thread, the wind's kernels (the predictor, the divergence, the correction pass) run
+with the grid's columns split between the threads (numba ``prange``) when the grid has at least
+:data:`PARALLEL_MIN_CELLS` cells; below it, and with one thread, the serial kernels run. The
+pressure's transforms stay on one thread (scipy.fft's workers measured slower on every grid of the
+paper scene), and so do the heat's Gauss–Seidel solve (a parallel order would change the iterates)
+and the bodies. On this project's 2-core machine two threads run the stencils 1.5–1.7x faster on the
+default grid and a whole wind step 1.19x; on 0.5 m they gain nothing (benchmarks/results/threads.md).
 
-The setting, in order: :func:`set_threads` (or ``--threads`` on the command lines), the environment
-variable ``HUDDLE_ENV_THREADS``, else every core this process may run on (:func:`available`). Worker
-processes (the vector env's, the sweeps', the experiment's) are given their share,
-:func:`share`, so that processes times threads never exceed the cores.
+**What is reproducible.** A threaded run is the same bit for bit whatever the thread count above one
+(each face is computed by the same compiled arithmetic, only on another thread; tests/test_threads.py).
+The threaded kernels are compiled apart from the serial ones, and their floating-point rounding differs
+in the last bits (a face within a few ulp), so a threaded trajectory parts from the serial one as a
+chaotic huddle amplifies those bits (the 2-h outcome within its seed spread: two_hour.md). The default
+is therefore **one thread**: the serial kernels every committed result was made with.
+
+The setting, in order: :func:`set_threads` (or ``--threads`` on ``huddle-rollout``), the environment
+variable ``HUDDLE_ENV_THREADS``, else 1. Worker processes (the vector env's, the experiment's, the
+sweeps') get at most their share of the cores, :func:`share`, so that processes times threads never
+exceed the cores.
 """
 
 from __future__ import annotations
@@ -22,9 +27,8 @@ import os
 
 ENV = "HUDDLE_ENV_THREADS"
 
-#: grids smaller than this many cells run the serial kernels whatever the setting: from here (the default grid,
-#: 400 x 200) an OpenMP region's 2–4 µs hand-off is under 2 % of the predictor's 240 µs and a tenth of the
-#: divergence's 37 µs; on 20 000 cells it is a third of the divergence's 11 µs (benchmarks/results/threads.md)
+#: grids smaller than this many cells run the serial kernels whatever the setting: on the default grid (400 x 200)
+#: two threads run a wind step 1.19x faster, on 20 000 cells (0.5 m) 0.89x (benchmarks/results/threads.md)
 PARALLEL_MIN_CELLS = 80_000
 
 _threads: int | None = None
@@ -52,11 +56,11 @@ def _checked(value, source: str) -> int:
 
 
 def current() -> int:
-    """The thread count set now (:func:`set_threads`, else ``HUDDLE_ENV_THREADS``, else :func:`available`)."""
+    """The thread count set now (:func:`set_threads`, else ``HUDDLE_ENV_THREADS``, else 1)."""
     global _threads
     if _threads is None:
         raw = os.environ.get(ENV)
-        _threads = available() if raw in (None, "") else _checked(raw, ENV)
+        _threads = 1 if raw in (None, "") else _checked(raw, ENV)
     return _threads
 
 
@@ -70,8 +74,9 @@ def set_threads(n: int) -> int:
 
 
 def share(workers: int) -> int:
-    """The threads each of ``workers`` processes gets: the cores divided between them, at least 1."""
-    return max(1, available() // max(1, int(workers)))
+    """The threads each of ``workers`` processes gets: this process's setting, at most the cores divided between
+    them, at least 1."""
+    return max(1, min(current(), available() // max(1, int(workers))))
 
 
 def parallel(cells: int) -> int:

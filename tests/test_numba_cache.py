@@ -200,3 +200,25 @@ def test_compiling_line_states_the_measured_cold_start():
     row = next(ln for ln in text.splitlines() if ln.startswith("| **paper scene: cold median**"))
     wall = float(row.split("|")[4].strip().strip("*"))
     assert numba_cache.COLD_START_S == 5 * round(wall / 5)
+
+
+def test_every_kernel_has_its_own_cache_entry():
+    """numba's on-disk cache keys a kernel by its function's module, qualified name and first line, not by its
+    flags: two njit of one Python function (a serial and a parallel variant) would load each other's machine code.
+    Every dispatcher of the package's kernel modules is keyed apart (numba_cache.variant makes the copies)."""
+    import importlib
+
+    from numba.core.registry import CPUDispatcher
+
+    keys: dict[tuple, str] = {}
+    root = numba_cache._PACKAGE_DIR.parent
+    for path in numba_cache.kernel_sources():
+        name = ".".join(path.relative_to(root).with_suffix("").parts)
+        module = importlib.import_module(name)
+        for attr, obj in vars(module).items():
+            if isinstance(obj, CPUDispatcher) and obj.py_func.__module__ == name:
+                f = obj.py_func
+                key = (f.__code__.co_filename, f.__qualname__, f.__code__.co_firstlineno)
+                assert key not in keys or keys[key] == attr, f"{name}: {attr} and {keys[key]} share a cache entry"
+                keys.setdefault(key, attr)
+    assert len(keys) > 20

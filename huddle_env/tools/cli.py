@@ -107,13 +107,13 @@ COUNT_KEYS = ("n_penguins", "n_huddles", "largest_n_members", "n_interior", "n_w
 
 
 def add_threads_argument(ap: argparse.ArgumentParser) -> None:
-    """``--threads N``: the threads the scene's kernels use (huddle_env.threads; the trajectory is the same)."""
+    """``--threads N``: the threads the wind's kernels use (huddle_env.threads)."""
     from huddle_env import threads
 
     ap.add_argument("--threads", type=int, default=None, metavar="N",
                     help=f"threads the wind's kernels use, 1 to {threads.available()} (default: "
-                         f"${threads.ENV}, else every core this process may run on; the result is the same "
-                         "bit for bit)")
+                         f"${threads.ENV}, else 1; more than one: the threaded kernels, whose last bits differ "
+                         "from the serial ones, the same on any count)")
 
 
 def apply_threads(args: argparse.Namespace, prog: str) -> None:
