@@ -276,12 +276,12 @@ class PoissonSolver:
 
     def solve(self, rhs: np.ndarray) -> np.ndarray:
         """Return ``phi`` with ``L phi = rhs`` (``rhs`` in 1/s gives ``phi`` in m²/s). ``rhs`` may be overwritten."""
-        w = self.workers
         if self.method == "lines":
-            return self._solve_lines(rhs, w)
+            return self._solve_lines(rhs)
         if self.method == "cyclic":
-            return self._solve_cyclic(rhs, w)
+            return self._solve_cyclic(rhs)
         x = rhs
+        w = self.workers
         for a in self.real_axes:
             name, typ, _ = _KINDS[self.kinds[a]]
             f = sfft.dct if name == "dct" else sfft.dst
@@ -298,7 +298,7 @@ class PoissonSolver:
             x = f(x, type=typ, axis=a, overwrite_x=True, workers=w)
         return x
 
-    def _solve_lines(self, rhs: np.ndarray, workers: int) -> np.ndarray:
+    def _solve_lines(self, rhs: np.ndarray) -> np.ndarray:
         t = self._line_transforms
         forward, inverse = t.forward, t.inverse
         x = forward(np.ascontiguousarray(rhs, dtype=np.float64))
@@ -311,9 +311,9 @@ class PoissonSolver:
             x[:, 0] -= x[:, 0].mean()
         return inverse(x)
 
-    def _solve_cyclic(self, rhs: np.ndarray, workers: int) -> np.ndarray:
+    def _solve_cyclic(self, rhs: np.ndarray) -> np.ndarray:
         ny = self.shape[1]
-        c = sfft.rfft(np.asarray(rhs, dtype=np.float64), axis=1, workers=workers)
+        c = sfft.rfft(np.asarray(rhs, dtype=np.float64), axis=1, workers=self.workers)
         x = c.view(np.float64)  # (nx, 2 modes): real and imaginary columns
         x *= self._h2
         x[0, :2] = 0.0  # the constant: φ₀ pinned (compatible data: row 0 of the m = 0 line is implied)
@@ -321,4 +321,4 @@ class PoissonSolver:
         fact = (x[0] + x[-1] * self._inv_gamma) * self._inv_den
         x -= self._z * fact[None, :]
         x[:, :2] -= x[:, :2].mean(axis=0)
-        return sfft.irfft(c, n=ny, axis=1, workers=workers)
+        return sfft.irfft(c, n=ny, axis=1, workers=self.workers)

@@ -255,9 +255,9 @@ def hybrid_fringe_to_rhs(up, vp, pp, us, vs, zero_pressure, codes, wall_speed, p
 
 
 # The threaded step (huddle_env.threads: grids of at least PARALLEL_MIN_CELLS cells, more than one thread): the
-# fused kernels above call for call, in the same order, with the column loops split between threads; compiled
-# like them (a serial kernel called from Python as well as from a fused one compiled them differently, and which
-# a process compiled first then set its last bits). The same result bit for bit (tests/test_threads.py).
+# fused kernels above call for call, in the same order, with the predictor, the divergence and the correction's
+# column loops split between threads. The same on any thread count above one; the threaded leaf kernels round
+# apart from the serial ones in the last bits (tests/test_threads.py).
 @njit(cache=True)
 def penalise_divergence_parallel(up, vp, fi_u, fj_u, chi_u, fi_v, fj_v, chi_v, factor, rho_over_dt, force_u,
                                  force_v, px, py, h, rhs):  # pragma: no cover - numba
