@@ -14,6 +14,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
+from typing import cast
 
 import numpy as np
 
@@ -116,3 +117,32 @@ def validate_boundaries(boundaries: Mapping[str, Boundary] | None) -> dict[str, 
                 f"{type(out[OPPOSITE[side]]).__name__}; periodic sides come in opposite pairs"
             )
     return out
+
+
+def check_net_inflow(profiles: Mapping[str, np.ndarray], spacing: float, what: str) -> None:
+    """Raise ValueError unless the inflow speeds of every side (``{side: speed per boundary face}``, m/s into
+    the domain) sum to no net volume flux (to 1e-12 of their total): an incompressible flow with no
+    ``Outflow`` side can take in only what it gives out. ``what`` names the call in the message."""
+    net = spacing * sum(float(p.sum()) for p in profiles.values())
+    scale = spacing * sum(float(np.abs(p).sum()) for p in profiles.values()) + 1e-300
+    if abs(net) > 1e-12 * scale:
+        raise ValueError(f"{what}: net inflow {net!r} m²/s with no Outflow side; an incompressible "
+                         "flow needs the inflow balanced or an Outflow side")
+
+
+def with_profile(side: str, old: Inflow, profile: Profile | np.ndarray,
+                 along: np.ndarray) -> tuple[Inflow, np.ndarray]:
+    """``old`` (the ``Inflow`` of ``side``) with a new speed ``profile``, m/s into the domain: a finite number,
+    a callable of the coordinate along the side, or an array of one value per boundary face (positions
+    ``along``, m); returns the new spec and its speed per face. The inflow temperature is kept."""
+    if isinstance(profile, np.ndarray) and profile.ndim > 0:
+        speed = np.asarray(profile, dtype=float)
+        if speed.shape != along.shape:
+            raise ValueError(f"profile for {side!r} must have shape {along.shape} (one speed per face); "
+                             f"got {speed.shape}")
+        if not np.all(np.isfinite(speed)):
+            raise ValueError(f"profile for {side!r} must be finite (m/s)")
+        fixed = speed.copy()
+        return Inflow(lambda s: fixed, temperature=old.temperature), fixed.copy()
+    new = Inflow(cast(Profile, profile), temperature=old.temperature)  # validates a number or a callable
+    return new, np.array(new.speed(along), dtype=float)

@@ -84,3 +84,23 @@ class Grid:
     def cell_centres(self) -> tuple[np.ndarray, np.ndarray]:
         """Meshgrids (X, Y) of cell centres, each (nx, ny), m."""
         return np.meshgrid(self.x_centres, self.y_centres, indexing="ij")
+
+    def face_values(self, velocity) -> tuple[np.ndarray, np.ndarray]:
+        """The face arrays ``(u (nx + 1, ny), v (nx, ny + 1))``, m/s, of a velocity given as a pair of face
+        arrays or as a callable ``f(x, y) -> (u, v)`` evaluated at the u-face and v-face positions (m);
+        ValueError unless their shapes are the faces' and every value is finite."""
+        nx, ny = self.shape
+        if callable(velocity):
+            xu, yu = np.meshgrid(self.x_faces, self.y_centres, indexing="ij")
+            xv, yv = np.meshgrid(self.x_centres, self.y_faces, indexing="ij")
+            u = np.broadcast_to(np.asarray(velocity(xu, yu)[0], dtype=float), (nx + 1, ny))
+            v = np.broadcast_to(np.asarray(velocity(xv, yv)[1], dtype=float), (nx, ny + 1))
+        else:
+            u, v = (np.asarray(a, dtype=float) for a in velocity)
+            if u.shape != (nx + 1, ny) or v.shape != (nx, ny + 1):
+                raise ValueError(f"velocity must be face arrays of shapes {(nx + 1, ny)} and {(nx, ny + 1)}; "
+                                 f"got {u.shape} and {v.shape}")
+        if not (np.all(np.isfinite(u)) and np.all(np.isfinite(v))):
+            raise ValueError("velocity must be finite")
+        return u, v
+

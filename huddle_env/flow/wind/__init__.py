@@ -113,7 +113,7 @@ The solid is assumed at rest (penguins walk at <= 0.5 m/s in a 5 m/s wind).
 """
 
 from huddle_env.flow.boundaries import Inflow, Outflow, Periodic, Wall
-from huddle_env.flow.wind.solver import (
+from huddle_env.flow.wind.parameters import (
     ADVECTION_SCHEMES,
     DEFAULT_ADVECTION,
     DEFAULT_CFL,
@@ -121,8 +121,8 @@ from huddle_env.flow.wind.solver import (
     DEFAULT_PENALTY_TIME,
     DEFAULT_PROJECTION_ITERATIONS,
     LIMITERS,
-    WindSolver,
 )
+from huddle_env.flow.wind.solver import WindSolver
 
 __all__ = ["WindSolver", "Inflow", "Outflow", "Wall", "Periodic", "ADVECTION_SCHEMES", "LIMITERS",
            "DEFAULT_ADVECTION", "DEFAULT_LIMITER", "DEFAULT_PENALTY_TIME", "DEFAULT_CFL",

@@ -9,14 +9,14 @@ from typing import cast
 import numpy as np
 
 from huddle_env import threads as _threads
-from huddle_env.errors import NumericalInstabilityError, check_finite
-from huddle_env.flow.boundaries import SIDES, Inflow, Wall, validate_boundaries
+from huddle_env.errors import check_finite
+from huddle_env.flow.boundaries import SIDES, Inflow, Wall, check_net_inflow, validate_boundaries, with_profile
 from huddle_env.flow.fringe import Fringe, relax_faces, relax_rows
 from huddle_env.flow.grid import Grid
 from huddle_env.flow.pressure import PoissonSolver, axis_kind
 from huddle_env.flow.roll import roll_cells, roll_padded
+from huddle_env.flow.wind import bounds, parameters
 from huddle_env.flow.wind.advection import predictor_limited
-from huddle_env.flow.wind.blockage import narrowest_open_path
 from huddle_env.flow.wind.ghosts import (
     INFLOW,
     OUTFLOW,
@@ -27,6 +27,22 @@ from huddle_env.flow.wind.ghosts import (
     far_indices,
     fill_ghosts,
     sync_periodic,
+)
+from huddle_env.flow.wind.obstacles import (
+    cell_force_density,
+    column_blockage,
+    cut_blockage,
+    penalised_faces,
+    refill_vacated_pressure,
+)
+from huddle_env.flow.wind.parameters import (
+    _LIMITER_COEFFICIENTS,
+    DEFAULT_ADVECTION,
+    DEFAULT_CFL,
+    DEFAULT_LIMITER,
+    DEFAULT_PENALTY_TIME,
+    DEFAULT_PROJECTION_ITERATIONS,
+    _number,
 )
 from huddle_env.flow.wind.projection import (
     divergence,
@@ -40,65 +56,8 @@ from huddle_env.flow.wind.projection import (
     penalise,
     penalise_divergence,
     penalise_divergence_parallel,
-    refill_sweeps,
 )
 from huddle_env.flow.wind.sampling import sample_faces
-from huddle_env.scene import default as _scene_default
-
-#: Brinkman relaxation time η, s. Implicit, so any η is stable. With the
-#: incremental projection the flow left inside a solid is the Darcy leak
-#: η ∇p/(ρ χ): measured in a dense huddle of 50 touching discs at Δ = 0.25 m,
-#: 5 m/s (mean / max speed inside, m/s): η = 1e-3: 1.1e-2 / 7.2e-2;
-#: 1e-4: 1.0e-3 / 7.8e-3; 1e-5: 1.1e-4 / 7.9e-4; 1e-6: 4.4e-5 / 1.5e-4, with the
-#: drag unchanged (114.2 N/m) from 1e-4 down. 1e-5 s: a leak of ~1e-4 m/s
-#: at one pressure solve per step; below it the
-#: leak stops falling ∝ η (the transient dominates).
-DEFAULT_PENALTY_TIME = 1e-5
-
-
-#: Safety factor on the monotonicity bound (<= 1 is stable for the linearised
-#: scheme): the scene's ``wind_cfl`` (benchmarks/results/wind_step.md).
-DEFAULT_CFL = _scene_default("wind_cfl")
-
-
-#: Penalise/project passes per step: the scene's ``projection_iterations``. 1 (one pressure solve
-#: per step) is enough with the incremental projection (leak table in
-#: benchmarks/results/wind_convergence.md); more passes cut the transient
-#: leak after the obstacles move, at one pressure solve each.
-DEFAULT_PROJECTION_ITERATIONS = _scene_default("projection_iterations")
-
-
-#: Momentum advection schemes: "limited" (TVD-limited MUSCL face values + Heun / SSP-RK2) and
-#: "hybrid" (central blended with donor cell at cell Péclet number > 2, forward Euler).
-ADVECTION_SCHEMES = ("limited", "hybrid")
-
-
-#: Default advection scheme: the scene's ``wind_advection`` (benchmarks/results/wind_advection.md).
-DEFAULT_ADVECTION = _scene_default("wind_advection")
-
-
-#: Face-value limiters of the limited scheme.
-LIMITERS = ("koren", "mc")
-
-
-#: Default limiter (benchmarks/results/wind_advection.md).
-DEFAULT_LIMITER = "koren"
-
-
-_LIMITER_COEFFICIENTS = {"koren": (1.0 / 6.0, 1.0 / 3.0), "mc": (0.25, 0.25)}
-
-
-# --------------------------------------------------------------------------- solver
-
-
-def _number(name, value, allowed, ok):
-    try:
-        x = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be {allowed}; got {value!r}") from None
-    if not np.isfinite(x) or not ok(x):
-        raise ValueError(f"{name} must be {allowed}; got {value!r}")
-    return x
 
 
 class WindSolver:
@@ -136,38 +95,20 @@ class WindSolver:
                  projection_iterations: int = DEFAULT_PROJECTION_ITERATIONS, cfl: float = DEFAULT_CFL,
                  body_force: tuple[float, float] = (0.0, 0.0), velocity=None, incremental_pressure: bool = True,
                  advection: str = DEFAULT_ADVECTION, limiter: str = DEFAULT_LIMITER, fringe: Fringe | None = None):
-        if isinstance(spacing, bool):
-            raise ValueError(f"spacing must be a finite positive length in m; got {spacing!r}")
-        spacing = _number("spacing", spacing, "a finite positive length in m", lambda x: x > 0)
+        checked = parameters.checked(spacing, viscosity, density, penalty_time, cfl, projection_iterations,
+                                     incremental_pressure, advection, limiter, body_force)
         if isinstance(shape, (str, bytes)) or not hasattr(shape, "__len__") or len(shape) != 2:
             raise ValueError(f"shape must be a pair of cell counts (nx, ny); got {shape!r}")
-        self.grid = Grid(cast("tuple[int, int]", tuple(shape)), spacing)  # two long (checked above); Grid checks the rest
-        self.viscosity = _number("viscosity", viscosity, "a finite kinematic viscosity >= 0 in m²/s",
-                                 lambda x: x >= 0)
-        self.density = _number("density", density, "a finite density > 0 in kg/m³", lambda x: x > 0)
-        self.penalty_time = _number("penalty_time", penalty_time, "a finite relaxation time > 0 in s",
-                                    lambda x: x > 0)
-        self.cfl = _number("cfl", cfl, "a safety factor in (0, 1]", lambda x: 0 < x <= 1)
-        if (isinstance(projection_iterations, bool) or not isinstance(projection_iterations, (int, np.integer))
-                or projection_iterations < 1):
-            raise ValueError(f"projection_iterations must be an integer >= 1; got {projection_iterations!r}")
-        self.projection_iterations = int(projection_iterations)
-        if not isinstance(incremental_pressure, (bool, np.bool_)):
-            raise ValueError(f"incremental_pressure must be a bool; got {incremental_pressure!r}")
-        self.incremental_pressure = bool(incremental_pressure)
-        if not isinstance(advection, str) or advection not in ADVECTION_SCHEMES:
-            raise ValueError(f"advection must be one of {ADVECTION_SCHEMES}; got {advection!r}")
-        self.advection = advection
-        if not isinstance(limiter, str) or limiter not in LIMITERS:
-            raise ValueError(f"limiter must be one of {LIMITERS}; got {limiter!r}")
-        self.limiter = limiter
-        try:
-            bf = np.asarray(body_force, dtype=float)
-        except (TypeError, ValueError):
-            raise ValueError(f"body_force must be a finite pair (fx, fy) in m/s²; got {body_force!r}") from None
-        if bf.shape != (2,) or not np.all(np.isfinite(bf)):
-            raise ValueError(f"body_force must be a finite pair (fx, fy) in m/s²; got {body_force!r}")
-        self.body_force = (float(bf[0]), float(bf[1]))
+        self.grid = Grid(cast("tuple[int, int]", tuple(shape)), checked.pop("spacing"))  # Grid checks the rest
+        self.viscosity: float = checked["viscosity"]
+        self.density: float = checked["density"]
+        self.penalty_time: float = checked["penalty_time"]
+        self.cfl: float = checked["cfl"]
+        self.projection_iterations: int = checked["projection_iterations"]
+        self.incremental_pressure: bool = checked["incremental_pressure"]
+        self.advection: str = checked["advection"]
+        self.limiter: str = checked["limiter"]
+        self.body_force: tuple[float, float] = checked["body_force"]
         self.boundaries = validate_boundaries(boundaries)
 
         g = self.grid
@@ -195,12 +136,7 @@ class WindSolver:
         cond = {WALL: "N", SLIP: "N", INFLOW: "N", OUTFLOW: "D", PERIODIC: "P"}
         kinds = (axis_kind(cond[cw], cond[ce]), axis_kind(cond[cs], cond[cn]))
         if OUTFLOW not in (cw, ce, cs, cn):
-            net = h * (self._profiles["west"].sum() + self._profiles["east"].sum()
-                       + self._profiles["south"].sum() + self._profiles["north"].sum())
-            scale = h * sum(np.abs(p).sum() for p in self._profiles.values()) + 1e-300
-            if abs(net) > 1e-12 * scale:
-                raise ValueError(f"boundaries: net inflow {net!r} m²/s with no Outflow side; an incompressible "
-                                 "flow needs the inflow balanced or an Outflow side")
+            check_net_inflow(self._profiles, h, "boundaries")
         self._poisson = PoissonSolver((nx, ny), h, kinds)
         if fringe is not None and not isinstance(fringe, Fringe):
             raise ValueError(f"fringe must be a huddle_env.flow.fringe.Fringe or None; got {fringe!r}")
@@ -303,11 +239,7 @@ class WindSolver:
         # blockage: the narrowest open cross-section across each axis sets how fast the inflow must pass.
         # Per grid column (cheap; what the pressure refill scales with) here; along the narrowest cut
         # (speed_bound) when first asked for
-        h = g.spacing
-        open_x = float((1.0 - chi).sum(axis=1).min()) * h  # open width of the most blocked column
-        open_y = float((1.0 - chi).sum(axis=0).min()) * h
-        lx, ly = g.lengths
-        self._column_blockage = (ly / max(open_x, 1e-3 * h), lx / max(open_y, 1e-3 * h))
+        self._column_blockage = column_blockage(chi, g.spacing, g.lengths)
         self._cut_blockage: tuple[float, float] | None = None
         if old is not None:
             self._refill_pressure(old, chi)
@@ -316,33 +248,8 @@ class WindSolver:
     def _penalise_faces(self) -> None:
         """The penalised faces of the mask χ now (χ > 0 on the face) with their solid fraction, the forces on
         them zeroed."""
-        g = self.grid
-        nx, ny = g.shape
-        chi = self._chi
-        # face solid fraction: mean of the two cells (one cell at a non-periodic boundary face)
-        cu = np.empty((nx + 1, ny))
-        cu[1:-1] = 0.5 * (chi[:-1] + chi[1:])
-        if self._px:
-            cu[0] = cu[-1] = 0.5 * (chi[-1] + chi[0])
-        else:
-            cu[0], cu[-1] = chi[0], chi[-1]
-        cv = np.empty((nx, ny + 1))
-        cv[:, 1:-1] = 0.5 * (chi[:, :-1] + chi[:, 1:])
-        if self._py:
-            cv[:, 0] = cv[:, -1] = 0.5 * (chi[:, -1] + chi[:, 0])
-        else:
-            cv[:, 0], cv[:, -1] = chi[:, 0], chi[:, -1]
-        # only faces the solver computes (not prescribed boundary faces, not the duplicate periodic face)
-        iu_hi = nx - 1 if self._px else self._ihi
-        jv_hi = ny - 1 if self._py else self._jhi
-        mu = np.zeros_like(cu, dtype=bool)
-        mu[self._ilo:iu_hi + 1] = cu[self._ilo:iu_hi + 1] > 0
-        mv = np.zeros_like(cv, dtype=bool)
-        mv[:, self._jlo:jv_hi + 1] = cv[:, self._jlo:jv_hi + 1] > 0
-        self._fi_u, self._fj_u = (a.astype(np.int64) for a in np.nonzero(mu))
-        self._fi_v, self._fj_v = (a.astype(np.int64) for a in np.nonzero(mv))
-        self._chi_u = cu[mu].copy()
-        self._chi_v = cv[mv].copy()
+        (self._fi_u, self._fj_u, self._chi_u, self._fi_v, self._fj_v,
+         self._chi_v) = penalised_faces(self._chi, self._px, self._py, self._ilo, self._ihi, self._jlo, self._jhi)
         self._force_u = np.zeros(self._fi_u.shape[0])
         self._force_v = np.zeros(self._fi_v.shape[0])
 
@@ -361,11 +268,7 @@ class WindSolver:
         for name in ("_up", "_vp", "_us", "_vs", "_pp"):
             getattr(self, name)[...] = roll_padded(getattr(self, name), cells_x, cells_y, (nx, ny))
         self._chi = roll_cells(self._chi, cells_x, cells_y)
-        open_x = float((1.0 - self._chi).sum(axis=1).min()) * self.grid.spacing
-        open_y = float((1.0 - self._chi).sum(axis=0).min()) * self.grid.spacing
-        lx, ly = self.grid.lengths
-        h = self.grid.spacing
-        self._column_blockage = (ly / max(open_x, 1e-3 * h), lx / max(open_y, 1e-3 * h))
+        self._column_blockage = column_blockage(self._chi, self.grid.spacing, self.grid.lengths)
         self._cut_blockage = None
         self._penalise_faces()
         self._force_u[...] = roll_cells(fu, cells_x, cells_y)[self._fi_u, self._fj_u]
@@ -377,27 +280,11 @@ class WindSolver:
 
     def _refill_pressure(self, old: np.ndarray, new: np.ndarray, sweeps: int = 50) -> None:
         """Give cells that the solid has left (χ > 0 before, 0 now), and every mostly fluid cell (χ < 0.5)
-        that holds a penalty pressure above ``PENALTY_PRESSURE_FACTOR`` ρU², the pressure of their
-        fluid neighbours.
-
-        Inside a penalised body the incremental pressure is whatever balances the Brinkman term
-        (against an inflow: ~1e4 Pa, a thousand times ρU²); left in a cell that turns fluid, its
-        gradient would kick the next step by hundreds of m/s. Each sweep assigns to every vacated
-        cell the mean of its already-valid 4-neighbours (fluid before, or filled), so the field is
-        continued smoothly from the fluid side.
-        """
-        p = self.pressure  # view of the padded array's interior
-        vacated = (old > 0.0) & (new == 0.0)
-        # cells the solid has mostly (not wholly) left that still hold a penalty pressure: far above any
-        # dynamic pressure of the flow (a body pressed against the inflow holds ~1e5 Pa; ρU² ~ 35 Pa)
+        that holds a penalty pressure above ``PENALTY_PRESSURE_FACTOR`` ρU² (far above any dynamic pressure
+        of the flow: a body pressed against the inflow holds ~1e5 Pa; ρU² ~ 35 Pa), the pressure of their
+        fluid neighbours (:func:`~huddle_env.flow.wind.obstacles.refill_vacated_pressure`)."""
         bound = self.PENALTY_PRESSURE_FACTOR * self.density * max(self._column_speed_scale(), 1.0) ** 2
-        # (also fluid pockets the bodies trapped against the inflow: same pressure, same kick once opened)
-        stale = (new < 0.5) & (np.abs(p) > bound)
-        vacated |= stale
-        if not vacated.any():
-            return
-        valid = (old == 0.0) & ~vacated & (np.abs(p) <= bound)
-        refill_sweeps(p, valid, vacated.copy(), int(sweeps))
+        refill_vacated_pressure(self.pressure, old, new, bound, sweeps)  # a view of the padded array's interior
 
     def reset(self, velocity=None, project: bool = True) -> None:
         """Set the velocity field and the clock to 0.
@@ -410,7 +297,6 @@ class WindSolver:
             boundary conditions) with one projection.
         """
         g = self.grid
-        nx, ny = g.shape
         u = self.u
         v = self.v
         if velocity is None:
@@ -428,20 +314,8 @@ class WindSolver:
                 ux, vy = self._fringe.velocity
             u[...] = ux
             v[...] = vy
-        elif callable(velocity):
-            xu, yu = np.meshgrid(g.x_faces, g.y_centres, indexing="ij")
-            xv, yv = np.meshgrid(g.x_centres, g.y_faces, indexing="ij")
-            u[...] = np.asarray(velocity(xu, yu)[0], dtype=float)
-            v[...] = np.asarray(velocity(xv, yv)[1], dtype=float)
         else:
-            uu, vv = (np.asarray(a, dtype=float) for a in velocity)
-            if uu.shape != u.shape or vv.shape != v.shape:
-                raise ValueError(f"velocity must be face arrays of shapes {u.shape} and {v.shape}; "
-                                 f"got {uu.shape} and {vv.shape}")
-            u[...] = uu
-            v[...] = vv
-        if not (np.all(np.isfinite(u)) and np.all(np.isfinite(v))):
-            raise ValueError("velocity must be finite")
+            u[...], v[...] = g.face_values(velocity)
         self._apply_boundaries(self._up, self._vp)
         self._us[...] = self._up
         self._vs[...] = self._vp
@@ -462,32 +336,16 @@ class WindSolver:
 
     # ----------------------------------------------------------------- bounds and inflow
 
-    #: A wind faster than this many times its speed scale (:meth:`speed_bound`) has left its physical
-    #: bounds. Measured here: flow round obstacles reaches ~3x the inflow in the gaps of a scattered
-    #: colony at Δ = 0.5 m and a steady ~11x in the partly solid cells of a 10 000-bird colony on a 1 m
-    #: grid (tests/stress n10000); the blow-ups this check exists for reached 30-100x (150-500 m/s at
-    #: U = 5 m/s) and an unstable step grows without limit.
-    SPEED_BOUND_FACTOR = 20.0
+    #: the physical speed bound as a multiple of the speed scale (huddle_env.flow.wind.bounds)
+    SPEED_BOUND_FACTOR = bounds.SPEED_BOUND_FACTOR
 
     @property
     def _blockage(self) -> tuple[float, float]:
-        """(side length / narrowest open cross-section) across x and across y, each ≥ 1 without obstacles.
-
-        The cross-section is the least open width (Δ per cell with χ = 0: every face of a cell with
-        χ > 0 is penalised, and at the default η a penalised face is closed to the flow) over the
-        8-connected paths of cells from one side to the opposite one (:func:`narrowest_open_path`),
-        not only the straight grid columns: a wall of bodies slanting across the channel forces the
-        inflow through its gaps as a straight one does. With a periodic axis the path need not close
-        on itself across the seam: a narrower (never wider) width than the narrowest closed loop.
-        Computed for the mask's first :meth:`speed_bound` after :meth:`set_solid`, then kept."""
+        """(side length / narrowest open cross-section) across x and across y
+        (:func:`~huddle_env.flow.wind.obstacles.cut_blockage`), computed for the mask's first
+        :meth:`speed_bound` after :meth:`set_solid`, then kept."""
         if self._cut_blockage is None:
-            g = self.grid
-            h = g.spacing
-            lx, ly = g.lengths
-            open_width = np.where(self._chi == 0.0, h, 0.0)
-            open_x = float(narrowest_open_path(open_width))  # south to north: crossed by the west-east flow
-            open_y = float(narrowest_open_path(np.ascontiguousarray(open_width.T)))
-            self._cut_blockage = (ly / max(open_x, 1e-3 * h), lx / max(open_y, 1e-3 * h))
+            self._cut_blockage = cut_blockage(self._chi, self.grid.spacing, self.grid.lengths)
         return self._cut_blockage
 
     def speed_bound(self) -> float:
@@ -520,19 +378,8 @@ class WindSolver:
         return self._column_cache[1] / self.SPEED_BOUND_FACTOR
 
     def _speed_bound(self, blockage: tuple[float, float]) -> float:
-        pr = self._profile_max
-        bx, by = blockage
-        scale = max(self._initial_speed, float(np.abs(self._wall_speed).max()),
-                    max(pr["west"], pr["east"]) * bx, max(pr["south"], pr["north"]) * by)
-        if self._fringe is not None:  # the far field forced through the obstacles' gaps
-            fu, fv = self._fringe.velocity
-            scale = max(scale, abs(fu) * bx, abs(fv) * by)
-        f = float(np.hypot(*self.body_force))
-        if f > 0:
-            length = max(self.grid.lengths)
-            scale = max(scale, math.sqrt(f * length),
-                        f * length * length / (8.0 * self.viscosity) if self.viscosity > 0 else math.inf)
-        return self.SPEED_BOUND_FACTOR * scale if scale > 0 else math.inf
+        return bounds.speed_bound(blockage, self._initial_speed, self._wall_max, self._profile_max, self.far_field,
+                                  self.body_force, self.viscosity, self.grid.lengths)
 
     @property
     def fringe(self) -> Fringe | None:
@@ -581,27 +428,11 @@ class WindSolver:
         old = self.boundaries[side]
         if not isinstance(old, Inflow):
             raise ValueError(f"side {side!r} is a {type(old).__name__}, not an Inflow; only an Inflow's speed can be set")
-        g = self.grid
-        along = g.y_centres if side in ("west", "east") else g.x_centres
-        if isinstance(profile, np.ndarray) and profile.ndim > 0:
-            speed = np.asarray(profile, dtype=float)
-            if speed.shape != along.shape:
-                raise ValueError(f"profile for {side!r} must have shape {along.shape} (one speed per face); "
-                                 f"got {speed.shape}")
-            if not np.all(np.isfinite(speed)):
-                raise ValueError(f"profile for {side!r} must be finite (m/s)")
-            fixed = speed.copy()
-            new = Inflow(lambda s: fixed, temperature=old.temperature)
-        else:
-            new = Inflow(profile, temperature=old.temperature)  # validates a number or a callable
-            speed = new.speed(along)
+        along = self.grid.y_centres if side in ("west", "east") else self.grid.x_centres
+        new, speed = with_profile(side, old, profile, along)
         if OUTFLOW not in self._codes:
-            others = sum(float(p.sum()) for s2, p in self._profiles.items() if s2 != side)
-            h = g.spacing
-            net = h * (others + float(speed.sum()))
-            if abs(net) > 1e-12 * (h * (abs(others) + float(np.abs(speed).sum())) + 1e-300):
-                raise ValueError(f"set_inflow({side!r}): net inflow {net!r} m²/s with no Outflow side")
-        self._profiles[side] = np.array(speed, dtype=float)
+            check_net_inflow({**self._profiles, side: speed}, self.grid.spacing, f"set_inflow({side!r})")
+        self._profiles[side] = speed
         self._profile_max[side] = float(np.abs(speed).max()) if speed.size else 0.0
         self.boundaries = {**self.boundaries, side: new}
         # every buffer: the step's work arrays carry the prescribed faces into the projection
@@ -620,22 +451,9 @@ class WindSolver:
         Uses the current max |u|, |v| (and the prescribed boundary speeds); the
         implicit penalisation adds no limit.
         """
-        h = self.grid.spacing
-        nu = self.viscosity
         wall = self._wall_max
-        umax = max(self._umax, wall)
-        vmax = max(self._vmax, wall)
-        if self.advection == "hybrid":
-            d = max(nu, 0.5 * umax * h) + max(nu, 0.5 * vmax * h)
-            limit = np.inf if d == 0 else h * h / (2.0 * d)
-        else:
-            rate = 2.0 * (umax + vmax) / h + 4.0 * nu / (h * h)
-            limit = np.inf if rate == 0 else 1.0 / rate
-        if self.body_force != (0.0, 0.0):
-            f = np.hypot(*self.body_force)
-            if f > 0:
-                limit = min(limit, np.sqrt(2.0 * h / f))
-        return self.cfl * limit
+        return bounds.stable_time_step(self.advection, self.grid.spacing, self.viscosity, max(self._umax, wall),
+                                       max(self._vmax, wall), self.body_force, self.cfl)
 
     def step(self, dt: float) -> None:
         """Advance one step of ``dt`` s; ``dt`` must not exceed :meth:`stable_time_step`."""
@@ -747,16 +565,7 @@ class WindSolver:
             bound = self.speed_bound()
             if fastest <= bound:
                 return
-            h = self.grid.spacing
-            for name, arr, stag in (("wind u", self.u, (0.0, 0.5)), ("wind v", self.v, (0.5, 0.0))):
-                k = np.unravel_index(int(np.argmax(np.abs(arr))), arr.shape)
-                if abs(arr[k]) > bound:
-                    pos = ((k[0] + stag[0]) * h, (k[1] + stag[1]) * h)
-                    raise NumericalInstabilityError(
-                        name, time, index=k, position=pos, value=float(arr[k]),
-                        hint=f"|{name[-1]}| exceeds the physical bound {bound:.4g} m/s "
-                             f"({self.SPEED_BOUND_FACTOR:g} x the speed scale; see WindSolver.speed_bound); "
-                             "the step is past the scheme's stability limit")
+            bounds.raise_past_bound(self.u, self.v, bound, self.grid.spacing, time)
             return
         h = self.grid.spacing
         check_finite("wind u", self.u, time, h, staggering=(0.0, 0.5))
@@ -840,25 +649,8 @@ class WindSolver:
         periodic face is shared by the first and last cell). Times the cell
         area Δ² and summed it equals :meth:`solid_force` (N per metre of height).
         """
-        nx, ny = self.grid.shape
-        fu = np.zeros((nx + 1, ny))
-        fu[self._fi_u, self._fj_u] = self._force_u
-        fv = np.zeros((nx, ny + 1))
-        fv[self._fi_v, self._fj_v] = self._force_v
-        out = np.empty((nx, ny, 2))
-        out[..., 0] = 0.5 * (fu[:-1] + fu[1:])
-        out[..., 1] = 0.5 * (fv[:, :-1] + fv[:, 1:])
-        if self._px:
-            out[-1, :, 0] += 0.5 * fu[0]
-        else:
-            out[0, :, 0] += 0.5 * fu[0]
-            out[-1, :, 0] += 0.5 * fu[-1]
-        if self._py:
-            out[:, -1, 1] += 0.5 * fv[:, 0]
-        else:
-            out[:, 0, 1] += 0.5 * fv[:, 0]
-            out[:, -1, 1] += 0.5 * fv[:, -1]
-        return out
+        return cell_force_density(self._force_u, self._force_v, (self._fi_u, self._fj_u, self._fi_v, self._fj_v),
+                                  self.grid.shape, self._px, self._py)
 
     def solid_force(self) -> np.ndarray:
         """Total force of the wind on the solid, (2,), N per metre of height (last step)."""
