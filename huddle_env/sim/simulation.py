@@ -36,15 +36,16 @@ from huddle_env.colony.bodies import BodyIntegrator, clip_drive
 from huddle_env.colony.placement import check_positions, initial_positions
 from huddle_env.colony.relocation import relocation_directions
 from huddle_env.coupling import ramp_width_for_reach, ring_offset_cells, ring_offsets, ring_wind, solid_fraction
-from huddle_env.errors import NumericalInstabilityError, check_finite
+from huddle_env.errors import check_finite
 from huddle_env.flow.boundaries import Inflow, Outflow, Periodic, Wall
 from huddle_env.flow.fringe import Fringe
 from huddle_env.flow.grid import Grid
 from huddle_env.flow.heat import HeatSolver, deposit_heat
 from huddle_env.scene import NUMERICS_PRESETS, WEATHER_RANDOM, Scene
-from huddle_env.sim import checkpoint, frame
+from huddle_env.sim import checkpoint, frame, wind_coupling
+from huddle_env.sim import state as sim_state
 from huddle_env.sim.recording import Recording
-from huddle_env.weather import Schedule, check_schedule, random_schedule, unit_vector, weather_at, wind_vector
+from huddle_env.weather import Schedule, random_schedule, unit_vector, wind_vector
 
 if TYPE_CHECKING:  # imported where it is built: a calm scene never builds a wind solver
     from huddle_env.flow.wind import WindSolver
@@ -397,8 +398,8 @@ class Simulation:
         self._heat_phase(dt)
         self._body_phase(drive, dt)
         if self.weather is not None:
-            self._weather_phase()
-        self._wind_phase(dt)
+            wind_coupling.weather_phase(self)
+        wind_coupling.wind_phase(self, dt)
         self._update_exposure()
         if self.scene.domain.follow_colony:  # open ice: the frame follows the colony (huddle_env.sim.frame)
             frame.follow_colony(self)
@@ -444,63 +445,10 @@ class Simulation:
         self.time += dt
         self.n_steps += 1
 
-    def _weather_phase(self) -> None:
-        """The weather at the clock now (huddle_env.weather): the ambient air of the heat solver (the fringe's and
-        the inflow's air) at once; a changed far-field wind is marked for the next scheduled refresh, which applies
-        it (:meth:`_apply_weather_wind`) and re-solves the wind, whatever the refresh tolerances."""
-        speed, direction, temperature = weather_at(self.weather, self.time)  # type: ignore[arg-type]
-        if temperature != self.heat.ambient:
-            self.heat.set_ambient(temperature)
-        if self.wind is not None and (speed != self.inflow_speed or direction != self.wind_direction):
-            self._weather_changed = True
-
-    def _apply_weather_wind(self) -> None:
-        """The weather's wind now given to the solver, just before it is re-solved (between refreshes the wind is
-        frozen, the weather's too: the field moved by the change between refreshes would blow through the
-        huddle until the next one): open ice: the fringe's far field, the field shifted by the change; box: the
-        west inflow's speed."""
-        assert self.wind is not None and self.weather is not None
-        speed, direction, _ = weather_at(self.weather, self.time)
-        self.wind_direction = direction
-        self._set_wind(self.wind, speed, shift=True)
-        self.inflow_speed = speed
-        self._weather_changed = False
-
     @property
     def wind_unit_vector(self) -> tuple[float, float]:
         """The unit vector the far-field wind blows toward now (the weather's direction; (1, 0) without one)."""
         return unit_vector(self.wind_direction)
-
-    def _wind_phase(self, dt: float) -> None:
-        """The obstacle mask rebuilt from the bodies, and the wind re-solved or refreshed round it when due; an
-        instability is reported on the simulation's clock."""
-        solid_fraction(self.grid, self.positions, self.scene.penguins.body_radius, out=self._chi,
-                       ramp_width=self._ramp_width)
-        if self.wind is not None:
-            try:
-                self._wind_after_step(dt)
-            except NumericalInstabilityError as err:  # on the wind solver's clock: name the simulation's
-                raise err.at(self.time) from err
-
-    def _wind_after_step(self, dt: float) -> None:
-        """The wind's part of a coupling step (:meth:`_step`): re-solved with the new mask every step
-        (``wind_refresh_interval`` = 0), or refreshed when due."""
-        nm = self.scene.numerics
-        assert self.wind is not None  # called only in a scene with wind
-        if nm.wind_refresh_interval == 0.0:
-            if self._weather_changed:
-                self._apply_weather_wind()
-            self.wind.set_solid(self._chi)
-            self.wind.advance(dt)
-            self.wind_refreshes += 1
-            self._inflow_changed = False  # re-solved every step anyway
-        elif self.time >= self._next_refresh - 1e-9 or self._inflow_changed:
-            if self._inflow_changed or self._weather_changed or self._wind_sees_a_change():
-                self._refresh_wind()
-            else:  # nothing the wind sees has changed (to the tolerances): keep the field
-                self.wind_refreshes_skipped += 1
-            while self._next_refresh <= self.time + 1e-9:
-                self._next_refresh += nm.wind_refresh_interval
 
     def solid_change(self) -> float:
         """Relative L1 change of the solid fraction since the wind last saw it: Σ|χ − χ_wind| / Σ χ_wind
@@ -511,44 +459,18 @@ class Simulation:
         total = float(seen.sum())
         return float(np.abs(self._chi - seen).sum()) / total if total > 0.0 else 0.0
 
-    def _wind_sees_a_change(self) -> bool:
-        """Whether a scheduled refresh is needed: some bird moved more than ``wind_refresh_tolerance`` since
-        the last one and (with ``wind_refresh_solid_tolerance`` > 0) the solid fraction changed by more than
-        that fraction (:meth:`solid_change`); a tolerance of 0 does not skip."""
-        nm = self.scene.numerics
-        moved = float(np.max(np.abs(self.positions - self._refreshed_at))) if self.n_penguins else 0.0
-        if not (moved > nm.wind_refresh_tolerance or nm.wind_refresh_tolerance == 0.0):
-            return False
-        return nm.wind_refresh_solid_tolerance == 0.0 or self.solid_change() > nm.wind_refresh_solid_tolerance
-
     def _refresh_wind(self) -> None:
-        """Re-solve the wind round the bodies now: the new obstacle mask, ``wind_settle_time`` of marching and
-        ``wind_settle_passes`` leak-damping passes (a scheduled refresh, or a forced one)."""
-        nm = self.scene.numerics
-        if self._weather_changed:
-            self._apply_weather_wind()
-        self._inflow_changed = False
-        assert self.wind is not None  # refreshed only where there is a wind
-        self.wind.set_solid(self._chi)
-        if nm.wind_settle_time > 0:
-            self.wind.advance(nm.wind_settle_time)
-        if nm.wind_settle_passes > 0:  # damp the leak through the new obstacles
-            self.wind.settle(nm.wind_settle_passes)
-        self.wind_refreshes += 1
-        self._refreshed_at[...] = self.positions
+        """Re-solve the wind round the bodies now (:func:`huddle_env.sim.wind_coupling.refresh`)."""
+        wind_coupling.refresh(self)
+
+    def _set_wind(self, wind: WindSolver, speed: float, shift: bool = False) -> None:
+        """The wind's speed from now on (:func:`huddle_env.sim.wind_coupling.set_wind`)."""
+        wind_coupling.set_wind(self, wind, speed, shift)
 
     @property
     def neighbour_builds(self) -> int:
         """Builds of the Verlet neighbour list so far (``neighbour_skin`` > 0; with 0, a search every sub-step)."""
         return self._bodies.neighbour_builds
-
-    def _set_wind(self, wind, speed: float, shift: bool = False) -> None:
-        """The wind's speed from now on, toward :attr:`wind_direction`: the west inflow (box) or the far field of
-        the fringe (open ice; ``shift``: the field shifted by the change, WindSolver.set_far_field)."""
-        if self._fringe is not None:
-            wind.set_far_field(wind_vector(speed, self.wind_direction), shift=shift)
-        else:
-            wind.set_inflow("west", speed)
 
     def set_wind_speed(self, speed: float) -> None:
         """Change the inflow wind speed from now on (a gust hook): the west inflow blows at ``speed`` m/s.
@@ -604,146 +526,27 @@ class Simulation:
         return self
 
     # ------------------------------------------------------------ checkpoint
-    #: per-penguin arrays that are state: attribute -> trailing shape
-    STATE_ARRAYS = {"positions": (2,), "velocities": (2,), "energy_lost": (), "distance_walked": (),
-                    "last_step_energy": (), "last_step_distance": (), "_heat_pending": (),
-                    "air_at_penguins": (), "wind_at_penguins": (2,), "exposure_wind_speed": (), "t_exp": (),
-                    "t_wc": (), "heat_loss": (), "_relocation_dir": (2,)}
+    #: per-penguin arrays that are state (huddle_env.sim.state)
+    STATE_ARRAYS = sim_state.STATE_ARRAYS
+    #: the exposure arrays, which follow from the positions, the air and the wind (:meth:`_update_exposure`)
+    _EXPOSURE = sim_state.EXPOSURE
 
     def state_dict(self) -> dict[str, tuple[dict | None, dict[str, np.ndarray]]]:
-        """The whole state that evolves, by component: ``{"simulation", "heat", "wind", "bodies"}`` -> (JSON scalars,
-        arrays); the wind's is ``(None, {})`` in a calm scene. The scene, the seed and the random stream are the
-        caller's to store (:mod:`huddle_env.sim.checkpoint` does). What follows from the scene is not included."""
-        wind = self.wind
-        scalars = {"time": float(self.time), "n_steps": int(self.n_steps), "wind_refreshes": int(self.wind_refreshes),
-                   "wind_refreshes_skipped": int(self.wind_refreshes_skipped),
-                   "inflow_speed": float(self.inflow_speed), "inflow_changed": bool(self._inflow_changed),
-                   "heat_count": int(self._heat_count), "wind_direction": float(self.wind_direction),
-                   "weather_changed": bool(self._weather_changed),
-                   "weather": None if self.weather is None else [list(row) for row in self.weather],
-                   "next_refresh": None if wind is None else float(self._next_refresh),
-                   "frame_offset_x": float(self.frame_offset[0]), "frame_offset_y": float(self.frame_offset[1]),
-                   "frame_shifts": int(self.frame_shifts)}
-        arrays = {name.lstrip("_"): getattr(self, name) for name in self.STATE_ARRAYS}
-        arrays["relocating"] = self.relocating.astype(np.float64)  # STAYING / WALKING / PUSHING (colony.relocation)
-        if wind is not None:
-            arrays["refreshed_at"] = self._refreshed_at
-        return {"simulation": (scalars, arrays), "heat": self.heat.state_dict(),
-                "wind": (None, {}) if wind is None else wind.state_dict(), "bodies": self._bodies.state_dict()}
+        """The whole state that evolves, by component (:func:`huddle_env.sim.state.state_dict`)."""
+        return sim_state.state_dict(self)
 
     @classmethod
     def from_state_dict(cls, scene: Scene, seed: int | None, rng_state: dict,
                         state: dict[str, tuple[dict | None, dict[str, np.ndarray]]]) -> Simulation:
         """A simulation of ``scene`` given a :meth:`state_dict` (and the random generator's
-        ``bit_generator.state``, PCG64): rebuilt from the scene, then each component given its part. Values are
-        checked where a component needs them to be (positions inside the domain, relocation states, the wind's
-        forces against its mask): ValueError otherwise; the types and shapes are the caller's to check."""
-        from huddle_env.colony.relocation import PUSHING, STAYING, WALKING
-
+        ``bit_generator.state``, PCG64): rebuilt from the scene, then each component given its part, the values
+        checked (:func:`huddle_env.sim.state.load`: ValueError)."""
         sim = cls.__new__(cls)
         sim.scene = scene
         sim.seed = seed
         sim._assemble()
-        scalars, arrays = state["simulation"]
-        assert scalars is not None  # only a calm scene's wind has no scalars
-        for name in ("positions", "refreshed_at"):
-            if name in arrays:
-                check_positions(scene, arrays[name], name)
-        origin = state["bodies"][1]["verlet_origin"]
-        if len(origin):
-            check_positions(scene, origin, "verlet_origin")
-        sim.rng = np.random.default_rng()
-        sim.rng.bit_generator.state = rng_state
-        for name in cls.STATE_ARRAYS:
-            setattr(sim, name, arrays[name.lstrip("_")])
-        states = arrays["relocating"]
-        if not np.all(np.isin(states, (STAYING, WALKING, PUSHING))):
-            raise ValueError(f"relocating: every entry must be {STAYING}, {WALKING} or {PUSHING} "
-                             "(staying, walking, pushing)")
-        sim.relocating = states.astype(np.int8)
-        sim.time, sim.n_steps = scalars["time"], scalars["n_steps"]
-        sim.wind_refreshes, sim.wind_refreshes_skipped = scalars["wind_refreshes"], scalars["wind_refreshes_skipped"]
-        sim.inflow_speed, sim._inflow_changed = scalars["inflow_speed"], scalars["inflow_changed"]
-        sim._heat_count = scalars["heat_count"]
-        sim.frame_offset = np.array([scalars["frame_offset_x"], scalars["frame_offset_y"]])
-        sim.frame_shifts = scalars["frame_shifts"]
-        sim.wind_direction, sim._weather_changed = scalars["wind_direction"], scalars["weather_changed"]
-        sim.weather = None
-        if scalars["weather"] is not None:
-            from huddle_env.scene import AIR_TEMPERATURE_RANGE, MAX_WIND_SPEED
-            sim.weather = check_schedule(scalars["weather"], (0.0, MAX_WIND_SPEED), AIR_TEMPERATURE_RANGE)
-        if (sim.weather is None) != (scene.air.weather is None) or \
-                (isinstance(scene.air.weather, tuple) and sim.weather != scene.air.weather):
-            raise ValueError("weather: the stored schedule is not the scene's (None exactly when the scene has no "
-                             "weather; the scene's own schedule when it names one)")
-        sim._recording = None
-        sim._density = None
-        solid_fraction(sim.grid, sim.positions, scene.penguins.body_radius, out=sim._chi, ramp_width=sim._ramp_width)
-        sim.wind = None
-        wind_scalars, wind_arrays = state["wind"]
-        if wind_scalars is not None:
-            try:
-                wind = sim._make_wind(wind_arrays["chi"])  # the mask the wind last saw (validated in [0, 1] there)
-                start = fringe_for(scene)
-                if sim.inflow_speed != scene.air.wind_speed or \
-                        (start is not None and wind_vector(sim.inflow_speed, sim.wind_direction) != start.velocity):
-                    # set_wind_speed or the weather since the start
-                    sim._set_wind(wind, sim.inflow_speed)
-            except ValueError as err:
-                raise ValueError(f"wind: {err}") from None
-            wind.load_state_dict(wind_scalars, wind_arrays)
-            sim.wind = wind
-            sim._next_refresh = scalars["next_refresh"]
-            sim._refreshed_at = arrays["refreshed_at"]
-        heat_scalars, heat_arrays = state["heat"]
-        body_scalars, body_arrays = state["bodies"]
-        assert heat_scalars is not None and body_scalars is not None
-        sim.heat.load_state_dict(heat_scalars, heat_arrays)
-        sim._bodies.load_state_dict(body_scalars, body_arrays)
-        sim._check_loaded_values()
+        sim_state.load(sim, rng_state, state, fringe_for(scene))
         return sim
-
-    def _check_loaded_values(self) -> None:
-        """The loaded arrays in the ranges a fresh run keeps (ValueError naming the first that is not): speeds
-        within the walking cap and the wind solver's bound, the air within the temperatures the model holds,
-        distances >= 0, no pending heat right after a temperature step, and the exposure (T_wc, heat loss, ...)
-        what the loaded fields give."""
-        from huddle_env.scene import THRESHOLD_RANGE
-
-        b, nm = self.scene.behaviour, self.scene.numerics
-        speed = np.hypot(self.velocities[:, 0], self.velocities[:, 1])
-        if speed.size and speed.max() > b.max_speed * (1 + 1e-9):
-            raise ValueError(f"velocities: a bird walks at {speed.max():.4g} m/s; max_speed is {b.max_speed} m/s")
-        lo, hi = THRESHOLD_RANGE
-        temp = self.heat.temperature
-        if temp.min() < lo or temp.max() > hi:
-            raise ValueError(f"heat_temperature: the air spans {temp.min():.4g} to {temp.max():.4g} °C; "
-                             f"the model holds [{lo:g}, {hi:g}] °C")
-        for name in ("distance_walked", "last_step_distance"):
-            if np.any(getattr(self, name) < 0):
-                raise ValueError(f"{name}: distances are >= 0 m")
-        if np.any(self.last_step_distance > b.max_speed * nm.coupling_dt * (1 + 1e-9) + 1e-9):
-            raise ValueError(f"last_step_distance: more than max_speed x coupling_dt = "
-                             f"{b.max_speed * nm.coupling_dt:g} m in one coupling step")
-        if self._heat_count == 0 and np.any(self._heat_pending != 0.0):
-            raise ValueError("heat_pending: heat is pending with heat_count = 0 (right after a temperature step)")
-        if self.wind is not None:
-            bound = self.wind.speed_bound()
-            for name, faces in (("wind_up", self.wind._up), ("wind_vp", self.wind._vp)):
-                if np.abs(faces).max() > bound:
-                    raise ValueError(f"{name}: a face speed {np.abs(faces).max():.4g} m/s is past the wind "
-                                     f"solver's bound {bound:.4g} m/s")
-        stored = {name: getattr(self, name) for name in self._EXPOSURE}
-        self._update_exposure()
-        for name, value in stored.items():
-            now = getattr(self, name)
-            if not np.allclose(value, now, rtol=1e-9, atol=1e-9):
-                raise ValueError(f"{name}: does not follow from the stored fields (off by up to "
-                                 f"{float(np.max(np.abs(value - now))):.3g}); the exposure is recomputed on load")
-            setattr(self, name, value)  # the stored values themselves: the continuation is bit for bit
-
-    #: the exposure arrays, which follow from the positions, the air and the wind (:meth:`_update_exposure`)
-    _EXPOSURE = ("air_at_penguins", "wind_at_penguins", "exposure_wind_speed", "t_exp", "t_wc", "heat_loss")
 
     def save(self, path: str | Path) -> Path:
         """Write a checkpoint: the whole state (fields, bodies, clocks, random stream) as data.
