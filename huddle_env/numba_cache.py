@@ -244,13 +244,21 @@ def _report_progress():
     return listener
 
 
-def variant(func, suffix: str):
+def variant(func, suffix: str, **calls):
     """A copy of the Python function ``func`` named ``<qualname>_<suffix>``, for a second ``njit`` of one source
     with other flags (``parallel=True``): numba's on-disk cache keys a kernel by its function's qualified name and
-    line, not by its flags, so two compilations of one function would load each other's machine code."""
+    line, not by its flags, so two compilations of one function would load each other's machine code.
+
+    ``calls``: globals of ``func`` the copy sees as other objects (``divergence=divergence_parallel``): a fused
+    kernel written once that calls the threaded leaf kernels in its threaded copy. The copy reads ``func``'s
+    globals as they are when it is made, with these replaced."""
     import types
 
-    copy = types.FunctionType(func.__code__.replace(co_name=f"{func.__name__}_{suffix}"), func.__globals__,
+    missing = sorted(set(calls) - set(func.__code__.co_names))
+    if missing:
+        raise ValueError(f"variant({func.__name__}): {missing} are not globals it reads")
+    glob = {**func.__globals__, **calls} if calls else func.__globals__
+    copy = types.FunctionType(func.__code__.replace(co_name=f"{func.__name__}_{suffix}"), glob,
                               f"{func.__name__}_{suffix}", func.__defaults__, func.__closure__)
     copy.__qualname__ = f"{func.__qualname__}_{suffix}"
     copy.__doc__ = func.__doc__

@@ -222,3 +222,22 @@ def test_every_kernel_has_its_own_cache_entry():
                 assert key not in keys or keys[key] == attr, f"{name}: {attr} and {keys[key]} share a cache entry"
                 keys.setdefault(key, attr)
     assert len(keys) > 20
+
+
+def _double(x):
+    return 2 * x
+
+
+def _calls_double(x):
+    return _double(x) + 1
+
+
+def test_variant_sees_the_calls_it_is_given_and_refuses_names_the_function_does_not_read():
+    """numba_cache.variant(func, suffix, name=obj): the copy reads obj where func reads the global name (how a
+    fused kernel's threaded copy calls the threaded leaf kernels); func itself is unchanged; a name func does not
+    read is refused."""
+    copy = numba_cache.variant(_calls_double, "triple", _double=lambda x: 3 * x)
+    assert (copy(2), _calls_double(2)) == (7, 5)
+    assert copy.__qualname__ == "_calls_double_triple" and copy.__code__.co_name == "_calls_double_triple"
+    with pytest.raises(ValueError, match="not globals it reads"):
+        numba_cache.variant(_calls_double, "x", _triple=_double)

@@ -196,20 +196,21 @@ _correct_parallel = njit(cache=True, fastmath=FASTMATH, parallel=True)(variant(_
 # the Python between a dozen compiled calls cost as much as their arithmetic (80 x 40 cells: 355 us a
 # step, of which ~180 us kernels). Each fused kernel calls the same kernels in the same order: the
 # arithmetic, and so the trajectory, is unchanged bit for bit (tests/test_wind.py).
-@njit(cache=True)
-def penalise_divergence(up, vp, fi_u, fj_u, chi_u, fi_v, fj_v, chi_v, factor, rho_over_dt, force_u, force_v,
-                         px, py, h, rhs):  # pragma: no cover - numba
+def _penalise_divergence_py(up, vp, fi_u, fj_u, chi_u, fi_v, fj_v, chi_v, factor, rho_over_dt, force_u, force_v,
+                            px, py, h, rhs):  # pragma: no cover - numba
     """One projection pass up to the Poisson right-hand side: penalise, synchronise, divergence."""
     penalise(up, vp, fi_u, fj_u, chi_u, fi_v, fj_v, chi_v, factor, rho_over_dt, force_u, force_v)
     sync_periodic(up, vp, px, py)
     divergence(up, vp, h, rhs)
 
 
-@njit(cache=True)
-def hybrid_to_rhs(up, vp, pp, us, vs, zero_pressure, codes, wall_speed, prof_w, prof_e, prof_s, prof_n,
-                   dt, nu, h, fx, fy, rho, ilo, ihi, jlo, jhi, px, py,
-                   fi_u, fj_u, chi_u, fi_v, fj_v, chi_v, factor, rho_over_dt, force_u, force_v,
-                   rhs):  # pragma: no cover - numba
+penalise_divergence = njit(cache=True)(_penalise_divergence_py)
+
+
+def _hybrid_to_rhs_py(up, vp, pp, us, vs, zero_pressure, codes, wall_speed, prof_w, prof_e, prof_s, prof_n,
+                      dt, nu, h, fx, fy, rho, ilo, ihi, jlo, jhi, px, py,
+                      fi_u, fj_u, chi_u, fi_v, fj_v, chi_v, factor, rho_over_dt, force_u, force_v,
+                      rhs):  # pragma: no cover - numba
     """A hybrid-scheme step up to its first Poisson solve: ghosts, predictor into (us, vs), then the
     first pass's penalisation and divergence (what ``WindSolver._step`` did call by call)."""
     if zero_pressure:
@@ -223,8 +224,10 @@ def hybrid_to_rhs(up, vp, pp, us, vs, zero_pressure, codes, wall_speed, prof_w, 
                          px, py, h, rhs)
 
 
-@njit(cache=True)
-def finish_pass(up, vp, phi, h, ilo, ihi, jlo, jhi, cw, ce, cs, cn, px, py, pp, scale, codes):  # pragma: no cover
+hybrid_to_rhs = njit(cache=True)(_hybrid_to_rhs_py)
+
+
+def _finish_pass_py(up, vp, phi, h, ilo, ihi, jlo, jhi, cw, ce, cs, cn, px, py, pp, scale, codes):  # pragma: no cover
     """The rest of a projection pass: correct by ∇φ, synchronise, add the pressure; returns
     (max |u|, max |v|, finiteness probe) as :func:`_correct`."""
     umax, vmax, probe = _correct(up, vp, phi, h, ilo, ihi, jlo, jhi, cw, ce, cs, cn)
@@ -233,11 +236,13 @@ def finish_pass(up, vp, phi, h, ilo, ihi, jlo, jhi, cw, ce, cs, cn, px, py, pp, 
     return umax, vmax, probe
 
 
-@njit(cache=True)
-def hybrid_fringe_to_rhs(up, vp, pp, us, vs, zero_pressure, codes, wall_speed, prof_w, prof_e, prof_s, prof_n,
-                         dt, nu, h, fx, fy, rho, ilo, ihi, jlo, jhi, px, py,
-                         fi_u, fj_u, chi_u, fi_v, fj_v, chi_v, factor, rho_over_dt, force_u, force_v,
-                         rate_u, rate_v, rate_uy, rate_vy, target_u, target_v, rhs):  # pragma: no cover - numba
+finish_pass = njit(cache=True)(_finish_pass_py)
+
+
+def _hybrid_fringe_to_rhs_py(up, vp, pp, us, vs, zero_pressure, codes, wall_speed, prof_w, prof_e, prof_s, prof_n,
+                             dt, nu, h, fx, fy, rho, ilo, ihi, jlo, jhi, px, py,
+                             fi_u, fj_u, chi_u, fi_v, fj_v, chi_v, factor, rho_over_dt, force_u, force_v,
+                             rate_u, rate_v, rate_uy, rate_vy, target_u, target_v, rhs):  # pragma: no cover - numba
     """:func:`hybrid_to_rhs` with the implicit fringe step (huddle_env.flow.fringe) between the predictor and
     the penalisation: open ice only (the box's step is :func:`hybrid_to_rhs`, unchanged)."""
     if zero_pressure:
@@ -254,61 +259,17 @@ def hybrid_fringe_to_rhs(up, vp, pp, us, vs, zero_pressure, codes, wall_speed, p
                          px, py, h, rhs)
 
 
+hybrid_fringe_to_rhs = njit(cache=True)(_hybrid_fringe_to_rhs_py)
+
+
 # The threaded step (huddle_env.threads: grids of at least PARALLEL_MIN_CELLS cells, more than one thread): the
-# fused kernels above call for call, in the same order, with the predictor, the divergence and the correction's
-# column loops split between threads. The same on any thread count above one; the threaded leaf kernels round
-# apart from the serial ones in the last bits (tests/test_threads.py).
-@njit(cache=True)
-def penalise_divergence_parallel(up, vp, fi_u, fj_u, chi_u, fi_v, fj_v, chi_v, factor, rho_over_dt, force_u,
-                                 force_v, px, py, h, rhs):  # pragma: no cover - numba
-    """:func:`penalise_divergence`, the divergence threaded."""
-    penalise(up, vp, fi_u, fj_u, chi_u, fi_v, fj_v, chi_v, factor, rho_over_dt, force_u, force_v)
-    sync_periodic(up, vp, px, py)
-    divergence_parallel(up, vp, h, rhs)
-
-
-@njit(cache=True)
-def hybrid_to_rhs_parallel(up, vp, pp, us, vs, zero_pressure, codes, wall_speed, prof_w, prof_e, prof_s, prof_n,
-                           dt, nu, h, fx, fy, rho, ilo, ihi, jlo, jhi, px, py,
-                           fi_u, fj_u, chi_u, fi_v, fj_v, chi_v, factor, rho_over_dt, force_u, force_v,
-                           rhs):  # pragma: no cover - numba
-    """:func:`hybrid_to_rhs`, threaded."""
-    if zero_pressure:
-        pp[:, :] = 0.0
-    fill_ghosts(up, vp, codes, wall_speed, prof_w, prof_e, prof_s, prof_n)
-    force_u[:] = 0.0
-    force_v[:] = 0.0
-    predictor_parallel(up, vp, pp, us, vs, dt, nu, h, fx, fy, rho, ilo, ihi, jlo, jhi)
-    sync_periodic(us, vs, px, py)
-    penalise_divergence_parallel(us, vs, fi_u, fj_u, chi_u, fi_v, fj_v, chi_v, factor, rho_over_dt, force_u,
-                                 force_v, px, py, h, rhs)
-
-
-@njit(cache=True)
-def hybrid_fringe_to_rhs_parallel(up, vp, pp, us, vs, zero_pressure, codes, wall_speed, prof_w, prof_e, prof_s,
-                                  prof_n, dt, nu, h, fx, fy, rho, ilo, ihi, jlo, jhi, px, py,
-                                  fi_u, fj_u, chi_u, fi_v, fj_v, chi_v, factor, rho_over_dt, force_u, force_v,
-                                  rate_u, rate_v, rate_uy, rate_vy, target_u, target_v, rhs):  # pragma: no cover
-    """:func:`hybrid_fringe_to_rhs`, threaded."""
-    if zero_pressure:
-        pp[:, :] = 0.0
-    fill_ghosts(up, vp, codes, wall_speed, prof_w, prof_e, prof_s, prof_n)
-    force_u[:] = 0.0
-    force_v[:] = 0.0
-    predictor_parallel(up, vp, pp, us, vs, dt, nu, h, fx, fy, rho, ilo, ihi, jlo, jhi)
-    sync_periodic(us, vs, px, py)
-    relax_faces(us, vs, rate_u, rate_v, dt, target_u, target_v)
-    relax_rows(us, vs, rate_uy, rate_vy, dt, target_u, target_v)
-    sync_periodic(us, vs, px, py)
-    penalise_divergence_parallel(us, vs, fi_u, fj_u, chi_u, fi_v, fj_v, chi_v, factor, rho_over_dt, force_u,
-                                 force_v, px, py, h, rhs)
-
-
-@njit(cache=True)
-def finish_pass_parallel(up, vp, phi, h, ilo, ihi, jlo, jhi, cw, ce, cs, cn, px, py, pp, scale,
-                         codes):  # pragma: no cover - numba
-    """:func:`finish_pass`, threaded."""
-    umax, vmax, probe = _correct_parallel(up, vp, phi, h, ilo, ihi, jlo, jhi, cw, ce, cs, cn)
-    sync_periodic(up, vp, px, py)
-    _add_pressure_parallel(pp, phi, scale, codes)
-    return umax, vmax, probe
+# fused kernels above, each the same source calling the threaded predictor, divergence and correction (their
+# column loops split between threads) in the same order. The same on any thread count above one; the threaded
+# leaf kernels round apart from the serial ones in the last bits (tests/test_threads.py).
+penalise_divergence_parallel = njit(cache=True)(variant(_penalise_divergence_py, "parallel",
+                                                        divergence=divergence_parallel))
+_THREADED = {"predictor": predictor_parallel, "penalise_divergence": penalise_divergence_parallel}
+hybrid_to_rhs_parallel = njit(cache=True)(variant(_hybrid_to_rhs_py, "parallel", **_THREADED))
+hybrid_fringe_to_rhs_parallel = njit(cache=True)(variant(_hybrid_fringe_to_rhs_py, "parallel", **_THREADED))
+finish_pass_parallel = njit(cache=True)(variant(_finish_pass_py, "parallel", _correct=_correct_parallel,
+                                                _add_pressure=_add_pressure_parallel))
