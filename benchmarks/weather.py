@@ -14,14 +14,17 @@ Scene.open_ice, N = 200, the rule, default numerics, each scenario over ``--seed
 - ``many``: 2000 birds scattered over a 150 m x 75 m open field under constant weather (one seed;
   ``--many-duration``, its cost checked with huddle_env.limits first).
 
-Per frame (every 60 s): the TNZ fraction, the largest huddle's hull density and share of the birds, the
-number of huddles, and the direction of the huddle's *exposed face* (from the largest huddle's centroid to
-the mean of its coldest fifth by T_wc), measured without the position classes (which follow the wind by
-definition). Per run: TNZ and density before the change (its last 10 min), the lowest TNZ after it and, if
-it fell more than 0.05 below before, when TNZ is back within 0.05 of before (0: it never fell); TNZ and
-density at the end; the face lag (after the turn ends, until the exposed face is within 30°
-of upwind), the density during the storm, the time the huddle breaks up (largest huddle below half the
-birds) in the thaw, and the wall time.
+Per frame (every 60 s): the TNZ fraction, the largest huddle's hull density, share of the birds and centroid
+(on the ground), the number of huddles. Per run: TNZ and density before the change (its last 10 min), the
+lowest TNZ after it and, if it fell more than 0.05 below before, when TNZ is back within 0.05 of before (0: it
+never fell); TNZ and density at the end; for the turns and the control the huddle's drift (its centroid's
+least-squares velocity, ``huddle_env.analysis.huddle_drift``) over the half hour before the change and the
+last half hour, as a speed and an angle from downwind, and how long after the turn ends the drift over the
+last 10 min is within 30° of the new wind (``drift_follow_time``; the control: from the same time, its own
+scatter); the density during the storm, the time the huddle breaks up (largest huddle below half the birds)
+in the thaw, and the wall time.
+
+``--scenarios`` runs some scenarios alone: the rows of the others are kept from ``weather.csv``.
 """
 
 from __future__ import annotations
@@ -40,7 +43,8 @@ sys.path.insert(0, str(ROOT))
 
 from benchmarks._machine import machine  # noqa: E402
 from huddle_env import Scene, Simulation, limits  # noqa: E402
-from huddle_env.analysis import find_huddles, huddle_contact_distance  # noqa: E402
+from huddle_env.analysis import drift_follow_time, find_huddles, huddle_contact_distance, huddle_drift  # noqa: E402
+from huddle_env.analysis.trajectory import directions_from_degrees  # noqa: E402
 
 RESULTS = ROOT / "benchmarks" / "results"
 CHANGE = 3600.0  # s, when the turn and the thaw begin (the huddle has formed)
@@ -78,17 +82,10 @@ def change_window(name: str) -> tuple[float, float]:
     return CHANGE, CHANGE + RAMP
 
 
-def exposed_face(sim: Simulation, link: float) -> tuple[float, np.ndarray | None]:
-    """Direction (degrees) from the largest huddle's centroid to the mean of its coldest fifth (by T_wc), and
-    the huddle's members (None without a huddle)."""
+def largest_huddle(sim: Simulation, link: float) -> np.ndarray | None:
+    """The largest huddle's members (None without a huddle)."""
     huddles = find_huddles(sim.positions, link, 3)
-    if not huddles:
-        return math.nan, None
-    m = np.asarray(huddles[0]["members"])
-    x = sim.positions[m]
-    cold = m[np.argsort(sim.t_wc[m])[: max(1, len(m) // 5)]]
-    d = sim.positions[cold].mean(axis=0) - x.mean(axis=0)
-    return math.degrees(math.atan2(d[1], d[0])), m
+    return np.asarray(huddles[0]["members"]) if huddles else None
 
 
 def run(name: str, seed: int, duration: float) -> tuple[dict, dict]:
@@ -96,18 +93,19 @@ def run(name: str, seed: int, duration: float) -> tuple[dict, dict]:
     link = huddle_contact_distance(scene.body_radius)
     t0 = time.perf_counter()
     sim = Simulation(scene, seed=seed)
-    frames: dict[str, list] = {k: [] for k in ("t", "tnz", "density", "largest", "n_huddles", "face", "speed",
+    frames: dict[str, list] = {k: [] for k in ("t", "tnz", "density", "largest", "n_huddles", "centroid", "speed",
                                                "direction", "air", "hull")}
     frames["seed"] = seed  # type: ignore[assignment]
     while True:
         m = sim.metrics()
-        face, members = exposed_face(sim, link)
+        members = largest_huddle(sim, link)
         frames["t"].append(sim.time)
         frames["tnz"].append(m["tnz_fraction"])
         frames["density"].append(m["largest_density_per_m2"])
         frames["largest"].append(m["fraction_in_largest"])
         frames["n_huddles"].append(m["n_huddles"])
-        frames["face"].append(face)
+        frames["centroid"].append([math.nan, math.nan] if members is None else  # on the ground
+                                  (sim.positions[members].mean(axis=0) + sim.frame_offset).tolist())
         frames["speed"].append(sim.inflow_speed)
         frames["direction"].append(sim.wind_direction)
         frames["air"].append(sim.heat.ambient)
@@ -143,11 +141,12 @@ def summarise(name: str, f: dict) -> dict:
     out["tnz_end"] = float(tnz[-1])
     out["density_end"] = float(dens[-1])
     if name.startswith("turn") or name == "constant":
-        upwind = (np.array(f["direction"]) + 180.0) % 360.0
-        err = np.abs((np.array(f["face"]) - upwind + 180.0) % 360.0 - 180.0)
-        ok = (t >= end) & (err <= 30.0)
-        out["face_lag_s"] = float(t[ok][0] - end) if ok.any() else math.nan
-        out["face_error_end_deg"] = float(err[-1])
+        cen, wind = np.array(f["centroid"]), directions_from_degrees(f["direction"])
+        for label, lo, hi in (("before", start - 1800.0, start), ("end", t[-1] - 1800.0, t[-1])):
+            d = huddle_drift(cen, t, wind, start=lo, end=hi)
+            out[f"drift_mm_s_{label}"] = 1e3 * d["speed_m_s"]
+            out[f"drift_deg_{label}"] = math.degrees(d["angle_to_wind_rad"])
+        out["drift_follows_s"] = drift_follow_time(cen, t, wind, end)
     if name in ("storm", "constant"):  # the storm's hour, and the control's over the same hour
         during = (t >= STORM + RAMP) & (t < STORM + RAMP + 3600.0)
         out["tnz_storm"] = float(tnz[during].mean())
@@ -222,19 +221,22 @@ def write_results(args, argv: list[str] | None, rows: list[dict], runs: dict[str
     """weather.md, weather.csv and the figures of the runs done so far (rewritten as each run ends)."""
     for name, frames in runs.items():
         figure(name, frames, RESULTS / f"weather_{name}.png")
-    rows = sorted(rows, key=lambda r: (args.scenarios.index(r["scenario"]), r["seed"]))
+    order = [*SCENARIOS, "many"]
+    rows = sorted(rows, key=lambda r: (order.index(r["scenario"]), r["seed"]))
     keys = list(dict.fromkeys(k for r in rows for k in r))
     with open(RESULTS / "weather.csv", "w", newline="") as fh:
         w = csv.DictWriter(fh, fieldnames=keys)
         w.writeheader()
         w.writerows(rows)
     cmd = "python benchmarks/weather.py " + " ".join(argv if argv is not None else sys.argv[1:])
-    lines = [f"# Weather on open ice (`{cmd.strip()}`)", "",
+    partial = set(args.scenarios) != {*SCENARIOS, "many"}
+    kept = f"; last run `{cmd.strip()}`, the other scenarios' rows kept" if partial else ""
+    lines = [f"# Weather on open ice (`python benchmarks/weather.py`{kept})", "",
              f"Scene.open_ice with the frame fixed (follow_colony=False), the rule, default numerics; N = 200 over {args.duration:g} s (seeds "
              f"{', '.join(map(str, args.seeds))}); `many`: N = 2000 on a 150 m x 75 m field over "
              f"{args.many_duration:g} s, seed {args.seeds[0]}. {machine()}. Times after the change begins (s); "
-             "the face lag after the turn ends; – : never in the run. Figures: `weather_<scenario>.png`.", ""]
-    for name in args.scenarios:
+             "drift: the largest huddle's, its angle from downwind in degrees, drift_follows_s after the turn ends; – : never in the run. Figures: `weather_<scenario>.png`.", ""]
+    for name in order:
         sel = [r for r in rows if r["scenario"] == name]
         if not sel:
             continue
@@ -244,6 +246,28 @@ def write_results(args, argv: list[str] | None, rows: list[dict], runs: dict[str
             lines.append("| " + " | ".join(_fmt(r.get(k, math.nan)) for k in cols) + " |")
         lines.append("")
     (RESULTS / "weather.md").write_text("\n".join(lines))
+
+
+def kept_rows(scenarios: list[str]) -> list[dict]:
+    """The rows of ``weather.csv`` of the scenarios not rerun (values as numbers; empty cells NaN)."""
+    path = RESULTS / "weather.csv"
+    if not path.exists():
+        return []
+    out = []
+    with open(path, newline="") as fh:
+        for r in csv.DictReader(fh):
+            if r["scenario"] in scenarios:
+                continue
+            row: dict = {}
+            for k, v in r.items():
+                if k == "scenario":
+                    row[k] = v
+                elif v == "":
+                    continue
+                else:
+                    row[k] = int(v) if k == "seed" else float(v)
+            out.append(row)
+    return out
 
 
 def _job(job: tuple[str, int, float]) -> tuple[str, dict, dict]:
@@ -265,7 +289,7 @@ def main(argv: list[str] | None = None) -> int:
     jobs = [(name, seed, args.duration) for seed in args.seeds for name in args.scenarios if name != "many"]
     if "many" in args.scenarios:  # after the first seed of the others
         jobs.insert(len(args.scenarios) - 1, ("many", args.seeds[0], args.many_duration))
-    rows: list[dict] = []
+    rows: list[dict] = kept_rows(args.scenarios)
     runs: dict[str, list[dict]] = {}
 
     def done(name: str, row: dict, frames: dict) -> None:

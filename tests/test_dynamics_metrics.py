@@ -192,6 +192,32 @@ def test_a_uniform_drift_has_its_speed_and_direction():
         huddle_drift(cen, t, wind_direction=(0.0, 0.0))
 
 
+def _corner_path(turn_at: float, t: np.ndarray, speed: float = 5e-4) -> np.ndarray:
+    """Centroids drifting at ``speed`` toward +x until ``turn_at``, then toward +y."""
+    before = np.minimum(t, turn_at)
+    return np.column_stack([speed * before, speed * (t - before)])
+
+
+def test_the_drift_follows_a_turned_wind_within_its_window_and_later_by_as_much_as_it_turns_later():
+    """drift_follow_time: 0 for a drift that was always downwind; for a path turning with the wind, more than
+    one frame and at most the fitting window (the window then holds the new course alone); a path turning
+    300 s later follows exactly 300 s later; one that never turns never follows (NaN)."""
+    t = np.arange(0.0, 7201.0, 60.0)
+    after = 3600.0
+    toward_y = np.where((t >= after)[:, None], [0.0, 1.0], [1.0, 0.0])
+    steady = np.column_stack([5e-4 * t, np.zeros_like(t)])
+    assert metrics.drift_follow_time(steady, t, (1.0, 0.0), after) == 0.0
+    lag = metrics.drift_follow_time(_corner_path(after, t), t, toward_y, after)
+    assert 60.0 <= lag <= metrics.DRIFT_WINDOW
+    later = metrics.drift_follow_time(_corner_path(after + 300.0, t), t, toward_y, after)
+    assert later == pytest.approx(lag + 300.0, abs=1e-9)
+    assert math.isnan(metrics.drift_follow_time(steady, t, toward_y, after))
+    with pytest.raises(ValueError, match="centroids"):
+        metrics.drift_follow_time(steady[:, :1], t, toward_y, after)
+    with pytest.raises(ValueError, match="window"):
+        metrics.drift_follow_time(steady, t, toward_y, after, window=0.0)
+
+
 # ----------------------------------------------------------------- waves
 def test_a_travelling_sine_of_speed_has_its_wave_speed():
     c, wavelength, dt, dx = 0.12, 4.0, 5.0, 0.25

@@ -1,4 +1,4 @@
-"""Measures of recorded trajectories: formation time, class history, turnover, residence times, TNZ time by period, perimeter flow, huddle drift, the along-wind speed field and its wave speed, huddle counts (docs/model.md, "The huddle's dynamics")."""
+"""Measures of recorded trajectories: formation time, class history, turnover, residence times, TNZ time by period, perimeter flow, huddle drift and how soon it follows the wind, the along-wind speed field and its wave speed, huddle counts (docs/model.md, "The huddle's dynamics")."""
 
 from __future__ import annotations
 
@@ -405,6 +405,53 @@ def huddle_drift(
     speed = math.hypot(*vel)
     return {"speed_m_s": speed, "downwind_m_s": down, "crosswind_m_s": cross,
             "angle_to_wind_rad": math.atan2(cross, down) if speed > 0 else float("nan")}
+
+
+DRIFT_WINDOW = 600.0
+"""Window over which :func:`drift_follow_time` fits the huddle's drift, s (this package: 10 min, in which a
+huddle drifting at ~0.5 mm/s moves ~0.3 m, a bird's width)."""
+
+
+DRIFT_TOLERANCE_DEG = 30.0
+"""Angle from the wind within which the drift counts as following it in :func:`drift_follow_time`, degrees."""
+
+
+def drift_follow_time(
+    centroids: ArrayLike,
+    times: ArrayLike,
+    wind_direction: ArrayLike,
+    after: float,
+    window: float = DRIFT_WINDOW,
+    tolerance_deg: float = DRIFT_TOLERANCE_DEG,
+) -> float:
+    """How long after ``after`` the huddle's drift takes to follow the wind: the first frame time t ≥ ``after``
+    (s) at which the drift fitted over [t − ``window``, t] (:func:`huddle_drift`, in the wind of frame t) is
+    within ``tolerance_deg`` of straight downwind, minus ``after``; NaN if it never is in the record.
+
+    A huddle progresses downwind (its windward birds walk round to leeward); after a turn of the wind its
+    progression turns with it (the article: a change of direction "will simply shift the progression of the
+    huddle"). Under a wind that never turns the time is that of the drift's own scatter about downwind.
+
+    :param centroids: (T, 2) centroids in the ground frame, m (of :func:`class_history`, with a following
+        frame's offset added back).
+    :param times: (T,) s.
+    :param wind_direction: direction the wind blows toward, per frame (T, 2) or one 2-vector.
+    """
+    cen = np.asarray(centroids, dtype=float)
+    if cen.ndim != 2 or cen.shape[1] != 2:
+        raise ValueError(f"centroids must have shape (T, 2) in m; got {cen.shape}")
+    t = _as_times(times, cen.shape[0])
+    w_all = wind_directions(wind_direction, len(t))
+    win = _positive("window", window, "s")
+    tol = math.radians(_positive("tolerance_deg", tolerance_deg, "degrees"))
+    for k in np.flatnonzero(t >= after - 1e-9):
+        sel = (t >= t[k] - win - 1e-9) & (t <= t[k] + 1e-9) & np.all(np.isfinite(cen), axis=1)
+        if sel.sum() < 3:
+            continue
+        angle = huddle_drift(cen[sel], t[sel], w_all[k])["angle_to_wind_rad"]
+        if abs(angle) <= tol:
+            return float(t[k] - after)
+    return float("nan")
 
 
 def along_wind_speed_field(
