@@ -119,6 +119,15 @@ def weather_at(schedule: Schedule, t: float) -> tuple[float, float, float]:
     return (a[1] + w * (b[1] - a[1]), a[2] + w * (b[2] - a[2]), a[3] + w * (b[3] - a[3]))
 
 
+def turn_end(schedule: Schedule | None) -> float | None:
+    """When the schedule's wind direction last stops changing, s (the time of the row that ends its last turn);
+    None without a schedule or where the direction never changes."""
+    if schedule is None:
+        return None
+    ends = [b[0] for a, b in zip(schedule, schedule[1:]) if b[2] != a[2]]
+    return float(ends[-1]) if ends else None
+
+
 def wind_vector(speed: float, direction: float) -> tuple[float, float]:
     """The wind (u, v), m/s, of a speed and a direction (degrees counter-clockwise from +x); direction 0
     gives exactly (speed, 0)."""

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import json
+import math
 
 import numpy as np
 import pytest
@@ -270,6 +271,28 @@ def test_dynamics_outcomes_of_a_still_huddle():
     out = dynamics_outcomes(times, np.repeat(x[None], len(times), axis=0))
     assert out["turnover_per_bird_hour"] == 0.0
     assert out["interior_residence_median_s"] == pytest.approx(600.0)
+
+
+def test_dynamics_outcomes_follow_the_wind_of_each_frame_and_time_the_drift_after_a_turn():
+    """A huddle drifting toward +x, then from t = 1800 s toward +y, under a wind that turns the same way: over
+    the last window its drift is straight downwind (0 degrees) in the frames' own wind and 90 degrees off the
+    default west wind; the drift follows the turn within the fitting window, and without a turn it is not timed."""
+    from agents.experiment import dynamics_outcomes
+    from huddle_env.analysis import DRIFT_WINDOW
+    from huddle_env.colony.placement import hex_lattice
+
+    x = hex_lattice(0.7, (20.0, 10.0), n=37)
+    times = np.arange(0.0, 3601.0, 60.0)
+    before = np.minimum(times, 1800.0)
+    shift = np.column_stack([5e-4 * before, 5e-4 * (times - before)])
+    traj = x[None] + shift[:, None, :]
+    turned = dynamics_outcomes(times, traj, window_start=2400.0, wind_degrees=np.where(times < 1800.0, 0.0, 90.0),
+                               turn_end=1800.0)
+    assert turned["drift_deg_last_window"] == pytest.approx(0.0, abs=1e-6)
+    assert 60.0 <= turned["drift_follows_s"] <= DRIFT_WINDOW
+    west = dynamics_outcomes(times, traj, window_start=2400.0)
+    assert west["drift_deg_last_window"] == pytest.approx(90.0, abs=1e-6)
+    assert math.isnan(west["drift_follows_s"])
 
 
 # ------------------------------------------------------------------ open ice, test fields, kill and resume

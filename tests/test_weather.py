@@ -297,3 +297,16 @@ def test_a_checkpoint_before_the_weather_loads_and_a_bad_schedule_is_refused(tmp
     meta["simulation"]["weather"] = None
     with pytest.raises(CheckpointError, match="weather: the stored schedule is not the scene's"):
         Simulation.load(_write(meta, arrays, tmp_path / "none.ck"))
+
+
+def test_turn_end_is_the_end_of_the_last_change_of_direction():
+    """weather.turn_end: the time of the row that ends the schedule's last turn; None without a schedule or a
+    turn (a storm or a thaw turns nothing)."""
+    from huddle_env.weather import turn_end
+
+    turn = ((0.0, 5.0, 0.0, -25.0), (3600.0, 5.0, 0.0, -25.0), (4200.0, 5.0, 90.0, -25.0))
+    assert turn_end(turn) == 4200.0
+    assert turn_end(turn + ((5000.0, 5.0, 90.0, -20.0), (6000.0, 5.0, 45.0, -20.0))) == 6000.0
+    assert turn_end(((0.0, 5.0, 0.0, -25.0), (1800.0, 20.0, 0.0, -25.0))) is None
+    assert turn_end(None) is None
+

@@ -36,9 +36,11 @@ BR_RESIDENTS = {"br_learned": "learned", "br_rule": "rule"}
 
 
 #: dynamics measures over the recorded positions (huddle_env.analysis: turnover, residence_times over the whole
-#: record; perimeter renewal, perimeter flow toward leeward and the along-wind wave over the last window)
+#: record; perimeter renewal, perimeter flow toward leeward, the along-wind wave and the huddle's drift (its angle from
+#: downwind) over the last window; after a turn of the wind, how long its drift takes to follow, s)
 DYNAMICS_COLUMNS = ["turnover_per_bird_hour", "interior_residence_median_s", "perimeter_renewed",
-                    "leeward_flow_mm_s", "wave_speed_mm_s", "wave_correlation"]
+                    "leeward_flow_mm_s", "wave_speed_mm_s", "wave_correlation", "drift_deg_last_window",
+                    "drift_follows_s"]
 
 
 METRICS = ["heat_loss_w", "deviant_heat_loss_w", "resident_heat_loss_w", "deviant_minus_resident_w",

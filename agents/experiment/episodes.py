@@ -8,6 +8,7 @@ from typing import Any
 import numpy as np
 
 from agents.experiment.config import DYNAMICS_COLUMNS
+from huddle_env.analysis.trajectory import directions_from_degrees
 
 # ------------------------------------------------------------------ episodes
 _POLICY_CACHE: dict[str, Any] = {}
@@ -86,21 +87,28 @@ def follow_rule_mask(n: int, residents: str, deviant: str | None = None, n_devia
 
 
 def dynamics_outcomes(times: np.ndarray, positions: np.ndarray, contact_distance: float | None = None,
-                      window_start: float | None = None) -> dict[str, float]:
+                      window_start: float | None = None, wind_degrees: np.ndarray | None = None,
+                      turn_end: float | None = None) -> dict[str, float]:
     """The dynamics measures (:data:`DYNAMICS_COLUMNS`) from the recorded positions (T, N, 2) at ``times`` (T,),
     with the measures of ``huddle_env.analysis`` the dynamics benchmark uses: turnover per bird-hour and the
     median interior stay (censored stays at their recorded length) over the whole record; the share of the
     perimeter renewed, the perimeter's flow toward leeward (mm/s) and the along-wind wave speed (mm/s, > 0
     downwind) with its peak correlation over the frames from ``window_start`` on (default: all). NaN where
     the record has too few frames or no huddle. ``contact_distance``: the huddle linking distance, m (default:
-    at the default body radius; the episode passes its scene's)."""
+    at the default body radius; the episode passes its scene's). ``wind_degrees``: the direction the wind blows
+    toward at each frame (default 0, toward +x), which sets windward and leeward (the along-wind axis of the
+    wave: the last frame's); the huddle's drift over the window as an angle from downwind; ``turn_end``: when the
+    wind last stopped turning, s, from which ``drift_follows_s`` is timed (NaN without a turn)."""
     from huddle_env import analysis as metrics
 
     out = {c: float("nan") for c in DYNAMICS_COLUMNS}
     if len(times) < 2:
         return out
     link = metrics.HUDDLE_CONTACT_DISTANCE if contact_distance is None else contact_distance
-    classes, cen = metrics.class_history(positions, (1.0, 0.0), contact_distance=link, neighbour_radius=link)
+    wind = directions_from_degrees(np.zeros(len(times)) if wind_degrees is None else wind_degrees)
+    classes, cen = metrics.class_history(positions, wind, contact_distance=link, neighbour_radius=link)
+    if turn_end is not None:
+        out["drift_follows_s"] = metrics.drift_follow_time(cen, times, wind, turn_end)
     turn = metrics.turnover(classes, times)
     stays, _censored = metrics.residence_times(classes, times, [metrics.INTERIOR])
     out.update({"turnover_per_bird_hour": float(turn["transitions_per_bird_hour"]),
@@ -108,10 +116,11 @@ def dynamics_outcomes(times: np.ndarray, positions: np.ndarray, contact_distance
     sel = np.ones(len(times), bool) if window_start is None else np.asarray(times) >= window_start - 1e-9
     if sel.sum() < 5 or not np.isfinite(cen[sel]).all():
         return out
-    t, x, c, ce = np.asarray(times)[sel], positions[sel], classes[sel], cen[sel]
+    t, x, c, ce, w = np.asarray(times)[sel], positions[sel], classes[sel], cen[sel], wind[sel]
     out["perimeter_renewed"] = float(metrics.turnover(c, t)["perimeter_renewed"])
-    out["leeward_flow_mm_s"] = 1e3 * float(metrics.perimeter_flow(x, t, c, ce)["leeward_flow_m_s"])
-    mid, xi, field_ = metrics.along_wind_speed_field(x, t, c, ce)
+    out["leeward_flow_mm_s"] = 1e3 * float(metrics.perimeter_flow(x, t, c, ce, w)["leeward_flow_m_s"])
+    out["drift_deg_last_window"] = math.degrees(metrics.huddle_drift(ce, t, w)["angle_to_wind_rad"])
+    mid, xi, field_ = metrics.along_wind_speed_field(x, t, c, ce, w[-1])
     wave = metrics.wave_speed(field_, float(np.median(np.diff(mid))), float(xi[1] - xi[0]))
     out["wave_speed_mm_s"] = 1e3 * wave["speed_m_s"]
     out["wave_correlation"] = wave["peak_correlation"]
@@ -153,6 +162,7 @@ def run_episode(env_kw: dict[str, Any], seed: int, residents: str, deviant: str 
     from huddle_env.analysis import formation_time, huddle_contact_distance
     from huddle_env.envs import episode
     from huddle_env.envs.parallel import HuddleParallelEnv
+    from huddle_env.weather import turn_end, weather_at
 
     env = HuddleParallelEnv(**env_kw)
     policy = make_policy(env, seed, residents, deviant, model, n_deviants, resident_model, models)
@@ -214,7 +224,9 @@ def run_episode(env_kw: dict[str, Any], seed: int, residents: str, deviant: str 
     # ground-frame positions: on open ice the frame follows the colony (huddle_env.sim.frame), so a record's
     # positions are in the frame of its time; its offset returns them to the ground
     pos_a = np.asarray(ep.record_positions) + np.asarray(ep.record_frame_offsets)[:, None, :]
-    row.update(dynamics_outcomes(times_a, pos_a, huddle_contact_distance(scene.penguins.body_radius), w_start))
+    wind_deg = None if sim.weather is None else np.array([weather_at(sim.weather, float(tk))[1] for tk in times_a])
+    row.update(dynamics_outcomes(times_a, pos_a, huddle_contact_distance(scene.penguins.body_radius), w_start,
+                                 wind_deg, turn_end(sim.weather)))
     arrays = {"times": times_a, "positions": pos_a, "t_wc": sim.t_wc.copy(),
               "wind_speed": sim.wind_speed_field().astype(np.float32),
               "extent": np.array([lx, ly, scene.domain.grid_spacing]),
