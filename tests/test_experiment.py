@@ -139,7 +139,7 @@ def test_csv_schema_and_one_row_per_condition_training_seed_test_seed(protocol):
         header = next(reader)
         body = list(reader)
     assert header == ex.CSV_COLUMNS
-    trained = {"learned", "learned_capped", "learned_in_rule", "rule_in_learned", "br_in_learned", "br_in_rule",
+    trained = {"learned", "learned_capped", "learned_weather", "learned_in_rule", "rule_in_learned", "br_in_learned", "br_in_rule",
                "cross_play"}
     expected = sum((2 if c in trained else 1) * 2 for c in ex.CONDITIONS)
     assert len(body) == len(rows) == expected
@@ -379,6 +379,29 @@ def test_a_test_field_whose_scene_changed_runs_again(tmp_path):
                                                "test_fields": {"default": {}, "fast": {"numerics": "quick"}}})).test_jobs({})
     stale = {j[1]["field"] for j in jobs if not ex.tasks.episode_done(j[1])}
     assert stale == {"fast"}
+
+
+def test_learned_under_changing_weather_trains_and_chooses_its_checkpoint_in_that_weather(tmp_path):
+    """learned_weather: its runs train with weather_training's scene fields (agents.train --set) and its
+    checkpoint is chosen on validation episodes in that weather; its test rows are on the test fields as every
+    condition's are; a weather_training that names no weather is refused."""
+    band = {"weather": "random", "length_y": 14.0, "cross_fringe_length": 6.0}  # a wind across x needs the band
+    cfg = {**open_ice_config(tmp_path, "weather"), "conditions": ["learned_weather", "rule"],
+           "test_fields": {"default": {}}, "weather_training": band}
+    p = ex.Protocol(ex.load_config(None, **cfg))
+    rows = p.run()
+    argv = json.loads((p.run_dir("learned_weather", 0) / "done.json").read_text())["argv"]
+    sets = argv[argv.index("--set") + 1:]
+    assert {'weather="random"', "length_y=14.0", "cross_fringe_length=6.0"} <= set(sets)
+    val = sorted((p.out / "episodes" / "validation").glob("learned_weather_s0_*.json"))
+    assert val and all(json.loads(v.read_text())["spec"]["env_kw"]["weather"] == "random" for v in val)
+    assert {r["train_seed"] for r in rows if r["condition"] == "learned_weather"} == {0, 1}
+    assert "learned under changing weather − rule" in (p.results / "selfish_open_ice.md").read_text()
+    with pytest.raises(ValueError, match="weather_training"):
+        ex.load_config(None, **{**cfg, "weather_training": {"length_y": 14.0}})
+    wider = ex.Protocol(ex.load_config(None, **{**cfg, "weather_training": {**band, "length_y": 16.0}}))
+    with pytest.raises(ValueError, match="made with other arguments"):  # the finished runs are not reused
+        wider.train()
 
 
 def test_limits_on_open_ice_are_the_lines_the_birds_are_held_to():

@@ -10,6 +10,9 @@ Conditions (``conditions`` in the config):
 * ``learned``: one PPO policy shared by every bird (each rewarded for its own heat loss);
 * ``learned_capped``: the same, trained and tested with the walking-speed cap ``max_speed`` set to the
   rule's measured walking speed (speed-matched: learned birds no faster than the rule's);
+* ``learned_weather``: the same, trained and its checkpoint chosen under changing weather (``weather_training``:
+  by default ``weather="random"``, a schedule drawn from each reset's seed), tested on every test field as the
+  others are;
 * ``rule``: the article's rule b(T_wc) ê with the scene's calibrated drive;
 * ``rule_fast``: the rule with its ``drive_slope`` raised until its birds walk at the learned birds'
   measured walking speed (speed-matched: the rule as fast as the learned birds);

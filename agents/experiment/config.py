@@ -6,7 +6,7 @@ import json
 from pathlib import Path
 from typing import Any
 
-CONDITIONS = ("learned", "learned_capped", "rule", "rule_fast", "random", "still", "learned_in_rule",
+CONDITIONS = ("learned", "learned_capped", "learned_weather", "rule", "rule_fast", "random", "still", "learned_in_rule",
               "rule_in_learned", "br_in_learned", "br_in_rule", "cross_play")
 
 
@@ -15,6 +15,7 @@ CONDITIONS = ("learned", "learned_capped", "rule", "rule_fast", "random", "still
 CONDITION_SPEC: dict[str, tuple[str | None, str, str | None]] = {
     "learned": ("shared", "learned", None),
     "learned_capped": ("shared", "learned", None),
+    "learned_weather": ("shared", "learned", None),  # trained and validated under weather_training (random weather)
     "rule": (None, "rule", None),
     "rule_fast": (None, "rule", None),
     "random": (None, "random", None),
@@ -28,7 +29,8 @@ CONDITION_SPEC: dict[str, tuple[str | None, str, str | None]] = {
 
 
 #: the training runs a trained condition uses (rule_in_learned evaluates the ``learned`` runs)
-TRAIN_RUN_OF = {"learned": "learned", "learned_capped": "learned_capped", "learned_in_rule": "focal",
+TRAIN_RUN_OF = {"learned": "learned", "learned_capped": "learned_capped", "learned_weather": "learned_weather",
+                "learned_in_rule": "focal",
                 "rule_in_learned": "learned", "br_in_learned": "br_learned", "br_in_rule": "br_rule", "cross_play": "learned"}
 
 #: training run kinds of the deviants mode: the residents they learn among
@@ -55,10 +57,11 @@ CSV_COLUMNS = ["condition", "field", "numerics", "train_seed", "eval_seed", "che
 
 
 #: config keys a resumed run may change: where things go, how many processes, which conditions and test fields,
-#: the best-response deviants (each training run and episode is keyed by its condition, seeds, scene and options, so adding one
-#: reuses the others and a changed one runs again)
+#: the best-response deviants, the weather of learned_weather (each episode is keyed by its condition, seeds, scene and
+#: options, so adding one reuses the others and a changed one runs again; a finished training run made with other
+#: arguments is refused, protocol.check_same_run)
 RESUME_FREE = ("out", "results_dir", "jobs", "comment", "scene_candidates", "scene_pilot_seeds", "cost_timesteps",
-               "conditions", "test_fields", "name", "br_deviants", "br_seeds")
+               "conditions", "test_fields", "name", "br_deviants", "br_seeds", "weather_training")
 
 
 DEFAULTS: dict[str, Any] = {
@@ -91,6 +94,9 @@ DEFAULTS: dict[str, Any] = {
     "speed_match_slopes": 6,
     "copy_models_max_bytes": 5_000_000,
     "scene_candidates": {},
+    # learned_weather: the scene fields its runs train and choose their checkpoint with (the weather drawn from
+    # each reset's seed; on open ice a turning wind needs cross_fringe_length > 0 and a field that wide)
+    "weather_training": {"weather": "random"},
     "scene_pilot_seeds": [3000, 3001],
     "cost_timesteps": {"shared": 3840, "focal": 256},
 }
@@ -138,6 +144,9 @@ def load_config(path: str | Path | None = None, **overrides: Any) -> dict[str, A
     if not isinstance(tf, dict) or not tf or not all(isinstance(k, str) and k.isidentifier() and isinstance(v, dict)
                                                      for k, v in tf.items()):
         raise ValueError(f"test_fields must map names (identifiers) to dicts of scene fields; got {tf!r}")
+    wt = cfg["weather_training"]
+    if not isinstance(wt, dict) or "weather" not in wt:
+        raise ValueError(f"weather_training must be a dict of scene fields naming the weather; got {wt!r}")
     if not isinstance(cfg["name"], str) or not cfg["name"].isidentifier():
         raise ValueError(f"name must be an identifier (it names the results files); got {cfg['name']!r}")
     if not isinstance(cfg["jobs"], int) or cfg["jobs"] < 1:

@@ -26,6 +26,25 @@ from agents.train import jsonable
 
 
 # ------------------------------------------------------------------ the protocol
+def _run_arguments(argv: list[str]) -> list[str]:
+    """A training run's arguments with its run folder left out and the experiment folder it lies in written
+    ``<out>`` (so a folder moved or copied whole is the same run)."""
+    out = argv[argv.index("--out") + 1]
+    root = str(Path(out).parent.parent)
+    keep = [a for i, a in enumerate(argv) if a != "--out" and not (i and argv[i - 1] == "--out")]
+    return [a.replace(root, "<out>", 1) if a.startswith(root) else a for a in keep]
+
+
+def check_same_run(run: Path, argv: list[str]) -> None:
+    """ValueError unless the finished training run in ``run`` was made with ``argv`` (its ``done.json``): a
+    changed config (a scene field, a weather, a PPO setting) must not reuse a run made with the old one."""
+    stored = json.loads((run / "done.json").read_text()).get("argv")
+    if stored is not None and _run_arguments(stored) != _run_arguments(argv):
+        diff = sorted(set(_run_arguments(argv)) ^ set(_run_arguments(stored)))
+        raise ValueError(f"{run}: this finished training run was made with other arguments (differing: {diff}); "
+                         "remove the folder to train it again, or give the experiment another out")
+
+
 class Protocol:
     """The stages of the experiment over one config; every stage reads what earlier ones stored."""
 
@@ -130,8 +149,11 @@ class Protocol:
         return self.out / "train" / f"{kind}_s{seed}"
 
     def scene_extra(self, kind: str) -> dict[str, Any]:
+        """The scene fields a training run kind trains and is validated with, beyond the training scene's."""
         if kind == "learned_capped":
             return {"max_speed": self.rule_speed()}
+        if kind == "learned_weather":
+            return dict(self.cfg["weather_training"])
         return {}
 
     def train_argv(self, kind: str, seed: int) -> list[str]:
@@ -166,6 +188,9 @@ class Protocol:
         jobs = [("train", {"out": str(self.run_dir(k, s)), "argv": self.train_argv(k, s)})
                 for k, seeds in self.train_runs().items() if kinds is None or k in kinds for s in seeds]
         todo = [j for j in jobs if not (Path(j[1]["out"]) / "done.json").exists()]
+        for _, job in jobs:
+            if job not in [j for _, j in todo]:
+                check_same_run(Path(job["out"]), job["argv"])
         self.say(f"training: {len(jobs) - len(todo)} of {len(jobs)} runs done before, {len(todo)} to run")
         self._run(todo)
 

@@ -36,7 +36,9 @@ MOTION_METRICS = [("distance_m", "distance walked (m)", "{:.1f}"),
                   ("perimeter_renewed", "perimeter renewed (last window)", "{:.2f}"),
                   ("leeward_flow_mm_s", "perimeter flow toward leeward (mm/s)", "{:.2f}"),
                   ("wave_speed_mm_s", "along-wind wave speed (mm/s)", "{:.1f}"),
-                  ("wave_correlation", "wave peak correlation", "{:.2f}")]
+                  ("wave_correlation", "wave peak correlation", "{:.2f}"),
+                  ("drift_deg_last_window", "drift from downwind, last window (°)", "{:.0f}"),
+                  ("drift_follows_s", "drift follows a turn after (s)", "{:.0f}")]
 
 
 #: (label, condition a, key a, condition b or None, key b): a − b paired by test seed (b None: a's key alone)
@@ -45,6 +47,8 @@ COMPARISONS = [
     ("learned − rule, TNZ last window", "learned", "tnz_last_window", "rule", "tnz_last_window"),
     ("learned − rule at the learned speed", "learned", "heat_loss_w", "rule_fast", "heat_loss_w"),
     ("learned at the rule's speed − rule", "learned_capped", "heat_loss_w", "rule", "heat_loss_w"),
+    ("learned under changing weather − rule", "learned_weather", "heat_loss_w", "rule", "heat_loss_w"),
+    ("learned under changing weather − learned", "learned_weather", "heat_loss_w", "learned", "heat_loss_w"),
     ("invasion: learned deviant − its rule residents", "learned_in_rule", "deviant_minus_resident_w", None, None),
     ("invasion: learned deviant − a rule bird 0 among rule birds", "learned_in_rule", "deviant_heat_loss_w", "rule",
      "deviant_heat_loss_w"),
