@@ -8,9 +8,10 @@ Scene.open_ice, N = 200, the rule, default numerics, each scenario over ``--seed
 
 - ``turn90`` / ``turn180``: 5 m/s at -25 °C; the huddle forms; from t = 3600 s the wind turns 90° (180°)
   counter-clockwise over 10 min, then holds;
-- ``storm``: 5 → 20 m/s over 10 min from t = 1800 s, an hour of storm, back to 5 m/s over 10 min;
+- ``storm``: 5 → 20 m/s over 10 min from t = 2400 s (the huddle has formed), 45 min of storm, back to 5 m/s
+  over 10 min, 15 min of calm to the end;
 - ``thaw0`` / ``thaw10``: the air from -25 °C to 0 °C (+10 °C) over the hour from t = 3600 s;
-- ``constant``: the control, 5 m/s at -25 °C throughout (its windows: the turn's; its storm hour: the storm's);
+- ``constant``: the control, 5 m/s at -25 °C throughout (its windows: the turn's; its storm window: the storm's peak);
 - ``many``: 2000 birds scattered over a 150 m x 75 m open field under constant weather (one seed;
   ``--many-duration``, its cost checked with huddle_env.limits first).
 
@@ -48,7 +49,8 @@ from huddle_env.analysis.trajectory import directions_from_degrees  # noqa: E402
 
 RESULTS = ROOT / "benchmarks" / "results"
 CHANGE = 3600.0  # s, when the turn and the thaw begin (the huddle has formed)
-STORM = 1800.0  # s, when the storm begins
+STORM = 2400.0  # s, when the storm begins (after the huddle forms, in its first 40 min: docs/weather.md)
+STORM_HOLD = 2700.0  # s, the storm at its peak (then back over RAMP, and 15 min of calm to the end)
 RAMP = 600.0  # s, the turn's and the storm's ramps
 
 SCENARIOS: dict[str, tuple[tuple[float, float, float, float], ...]] = {
@@ -56,7 +58,7 @@ SCENARIOS: dict[str, tuple[tuple[float, float, float, float], ...]] = {
     "turn90": ((0.0, 5.0, 0.0, -25.0), (CHANGE, 5.0, 0.0, -25.0), (CHANGE + RAMP, 5.0, 90.0, -25.0)),
     "turn180": ((0.0, 5.0, 0.0, -25.0), (CHANGE, 5.0, 0.0, -25.0), (CHANGE + RAMP, 5.0, 180.0, -25.0)),
     "storm": ((0.0, 5.0, 0.0, -25.0), (STORM, 5.0, 0.0, -25.0), (STORM + RAMP, 20.0, 0.0, -25.0),
-              (STORM + RAMP + 3600.0, 20.0, 0.0, -25.0), (STORM + 2 * RAMP + 3600.0, 5.0, 0.0, -25.0)),
+              (STORM + RAMP + STORM_HOLD, 20.0, 0.0, -25.0), (STORM + 2 * RAMP + STORM_HOLD, 5.0, 0.0, -25.0)),
     "thaw0": ((0.0, 5.0, 0.0, -25.0), (CHANGE, 5.0, 0.0, -25.0), (CHANGE + 3600.0, 5.0, 0.0, 0.0)),
     "thaw10": ((0.0, 5.0, 0.0, -25.0), (CHANGE, 5.0, 0.0, -25.0), (CHANGE + 3600.0, 5.0, 0.0, 10.0)),
 }
@@ -147,8 +149,8 @@ def summarise(name: str, f: dict) -> dict:
             out[f"drift_mm_s_{label}"] = 1e3 * d["speed_m_s"]
             out[f"drift_deg_{label}"] = math.degrees(d["angle_to_wind_rad"])
         out["drift_follows_s"] = drift_follow_time(cen, t, wind, end)
-    if name in ("storm", "constant"):  # the storm's hour, and the control's over the same hour
-        during = (t >= STORM + RAMP) & (t < STORM + RAMP + 3600.0)
+    if name in ("storm", "constant"):  # the storm's peak, and the control's over the same time
+        during = (t >= STORM + RAMP) & (t < STORM + RAMP + STORM_HOLD)
         out["tnz_storm"] = float(tnz[during].mean())
         out["density_storm"] = float(np.nanmean(dens[during]))
     if name.startswith("thaw"):
