@@ -69,7 +69,7 @@ def kernel_sources() -> list[Path]:
 
 
 def sources_digest() -> str:
-    """SHA-256 of every kernel module's source (path and bytes), the numba version and the compile mode."""
+    """SHA-256 of every kernel module's source (path and bytes), this module's, the numba version and the compile mode."""
     h = hashlib.sha256()
     try:
         from importlib.metadata import version
@@ -78,6 +78,7 @@ def sources_digest() -> str:
     except Exception:  # pragma: no cover - numba is a core dependency
         pass
     h.update(b"portable" if PORTABLE else b"native")
+    h.update(Path(__file__).read_bytes())  # variant() decides what some kernels compile
     for path in kernel_sources():
         h.update(path.relative_to(_PACKAGE_DIR).as_posix().encode())
         h.update(b"\0")

@@ -212,6 +212,8 @@ def test_the_drift_follows_a_turned_wind_within_its_window_and_later_by_as_much_
     later = metrics.drift_follow_time(_corner_path(after + 300.0, t), t, toward_y, after)
     assert later == pytest.approx(lag + 300.0, abs=1e-9)
     assert math.isnan(metrics.drift_follow_time(steady, t, toward_y, after))
+    # only whole windows: from t = 120 s on, the first 10-min window ends at t = 600 s
+    assert metrics.drift_follow_time(steady, t, (1.0, 0.0), 120.0) == pytest.approx(480.0)
     with pytest.raises(ValueError, match="centroids"):
         metrics.drift_follow_time(steady[:, :1], t, toward_y, after)
     with pytest.raises(ValueError, match="window"):

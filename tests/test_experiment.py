@@ -399,9 +399,55 @@ def test_learned_under_changing_weather_trains_and_chooses_its_checkpoint_in_tha
     assert "learned under changing weather − rule" in (p.results / "selfish_open_ice.md").read_text()
     with pytest.raises(ValueError, match="weather_training"):
         ex.load_config(None, **{**cfg, "weather_training": {"length_y": 14.0}})
+    narrow = ex.Protocol(ex.load_config(None, **{**cfg, "out": str(tmp_path / "narrow"),
+                                                 "weather_training": {"weather": "random"}}))
+    with pytest.raises(ValueError, match="weather_training .*cross_fringe_length"):  # refused before anything runs
+        narrow.run()
+    assert not (tmp_path / "narrow").exists()
     wider = ex.Protocol(ex.load_config(None, **{**cfg, "weather_training": {**band, "length_y": 16.0}}))
     with pytest.raises(ValueError, match="made with other arguments"):  # the finished runs are not reused
         wider.train()
+
+
+def test_a_stored_episode_without_a_later_measure_gets_it_from_its_recorded_positions(protocol, tmp_path):
+    """completed_row: an episode stored before the drift measures existed (its row lacks them) gets the values a
+    fresh episode computes, from its .npz, written back to its JSON; a complete row is returned as it is."""
+    import shutil
+
+    from agents.experiment.episodes import completed_row
+
+    p, _, _ = protocol
+    src = sorted((p.out / "episodes").rglob("learned_t0_*.json"))[0]
+    old = tmp_path / src.name
+    shutil.copy(src, old)
+    shutil.copy(src.with_suffix(".npz"), old.with_suffix(".npz"))
+    stored = json.loads(old.read_text())
+    fresh = dict(stored["row"])
+    stored["row"] = {k: v for k, v in fresh.items() if k not in ("drift_deg_last_window", "drift_follows_s")}
+    old.write_text(json.dumps(stored))
+    row = completed_row(old, stored["row"])
+    for k in ("drift_deg_last_window", "drift_follows_s"):
+        assert row[k] == fresh[k] or (math.isnan(row[k]) and math.isnan(fresh[k]))
+    assert "drift_deg_last_window" in json.loads(old.read_text())["row"]
+    assert completed_row(old, row) is row
+
+
+def test_a_finished_run_is_the_same_run_moved_or_with_its_keys_reordered(tmp_path):
+    """check_same_run: the run folder, the experiment folder it lies in and the order of the --set items are no
+    argument; a value that changed is, and only a path under the experiment folder is rewritten."""
+    from agents.experiment.protocol import check_same_run
+
+    run = tmp_path / "a" / "train" / "learned_s0"
+    run.mkdir(parents=True)
+    argv = ["--mode", "shared", "--out", str(run), "--residents", str(tmp_path / "a" / "train" / "x" / "model.zip"),
+            "--scene", "rule_scene", "--set", "length_x=88.0", "length_y=30.0"]
+    (run / "done.json").write_text(json.dumps({"argv": argv}))
+    moved = tmp_path / "b" / "train" / "learned_s0"
+    check_same_run(run, ["--mode", "shared", "--out", str(moved), "--residents",
+                         str(tmp_path / "b" / "train" / "x" / "model.zip"), "--scene", "rule_scene",
+                         "--set", "length_y=30.0", "length_x=88.0"])
+    with pytest.raises(ValueError, match=r"other arguments \(differing: \['--set'\]\)"):
+        check_same_run(run, [*argv[:-1], "length_y=58.0"])
 
 
 def test_limits_on_open_ice_are_the_lines_the_birds_are_held_to():

@@ -195,6 +195,19 @@ def training_reset_seeds(mode: str, seed: int, n_envs: int, n_penguins: int) -> 
     return set(range(seed, seed + n))
 
 
+def check_weather_training(cfg: dict[str, Any]) -> None:
+    """ValueError (naming ``weather_training``) unless the scene learned_weather trains in can be built: on open
+    ice a turning wind needs a field wide enough for its band across y."""
+    if "learned_weather" not in cfg["conditions"]:
+        return
+    from huddle_env.envs.parallel import HuddleParallelEnv
+
+    try:
+        HuddleParallelEnv(**env_kwargs(cfg["scene"], **cfg["weather_training"]))
+    except ValueError as err:
+        raise ValueError(f"weather_training {cfg['weather_training']!r}: {err}") from None
+
+
 def check_seed_splits(cfg: dict[str, Any]) -> dict[str, list[int]]:
     """Raise ValueError unless training, validation and test start seeds are disjoint; returns the splits."""
     n = n_penguins_of(cfg["scene"])

@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import json
 import math
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -107,8 +109,8 @@ def dynamics_outcomes(times: np.ndarray, positions: np.ndarray, contact_distance
     link = metrics.HUDDLE_CONTACT_DISTANCE if contact_distance is None else contact_distance
     wind = directions_from_degrees(np.zeros(len(times)) if wind_degrees is None else wind_degrees)
     classes, cen = metrics.class_history(positions, wind, contact_distance=link, neighbour_radius=link)
-    if turn_end is not None:
-        out["drift_follows_s"] = metrics.drift_follow_time(cen, times, wind, turn_end)
+    if turn_end is not None and turn_end < times[-1]:  # a turn that ends inside the record (random weather
+        out["drift_follows_s"] = metrics.drift_follow_time(cen, times, wind, turn_end)  # turns to its very end)
     turn = metrics.turnover(classes, times)
     stays, _censored = metrics.residence_times(classes, times, [metrics.INTERIOR])
     out.update({"turnover_per_bird_hour": float(turn["transitions_per_bird_hour"]),
@@ -125,6 +127,39 @@ def dynamics_outcomes(times: np.ndarray, positions: np.ndarray, contact_distance
     out["wave_speed_mm_s"] = 1e3 * wave["speed_m_s"]
     out["wave_correlation"] = wave["peak_correlation"]
     return out
+
+
+def completed_row(path: str | Path, row: dict[str, Any]) -> dict[str, Any]:
+    """The stored episode's ``row`` with the dynamics measures it lacks (an episode stored before a measure was
+    added) computed from its recorded positions, and written back to its JSON; an episode under weather="random"
+    keeps them NaN (its schedule was drawn inside the run)."""
+    from huddle_env.analysis import huddle_contact_distance
+    from huddle_env.envs.parallel import HuddleParallelEnv
+    from huddle_env.weather import turn_end, weather_at
+
+    missing = [c for c in DYNAMICS_COLUMNS if c not in row]
+    if not missing:
+        return row
+    path = Path(path)
+    stored = json.loads(path.read_text())
+    spec = stored["spec"]
+    scene = HuddleParallelEnv(**{k: tuple(v) if isinstance(v, list) else v for k, v in spec["env_kw"].items()}).scene
+    w = scene.air.weather
+    if isinstance(w, str):
+        return row
+    rec = np.load(path.with_suffix(".npz"))
+    times, positions = rec["times"], rec["positions"]
+    t_end = float(row["simulated_s"])
+    w_start = t_end - min(float(spec.get("options", {}).get("last_window", 1800.0)), t_end)
+    wind_deg = None if w is None else np.array([weather_at(w, float(t))[1] for t in times])
+    dyn = dynamics_outcomes(times, positions, huddle_contact_distance(scene.penguins.body_radius), w_start, wind_deg,
+                            turn_end(w))
+    row = {**row, **{c: dyn[c] for c in missing}}
+    stored["row"] = row
+    from agents.experiment.tasks import atomic_write
+
+    atomic_write(path, json.dumps(stored))
+    return row
 
 
 def limit_masks(scene: Any, x: np.ndarray, y: np.ndarray, margin: float) -> tuple[np.ndarray, np.ndarray]:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import time
 from pathlib import Path
 from typing import Any
@@ -17,30 +18,49 @@ from agents.experiment.config import (
     METRICS,
     TRAIN_RUN_OF,
     check_seed_splits,
+    check_weather_training,
     env_kwargs,
     resume_views,
 )
+from agents.experiment.episodes import completed_row
 from agents.experiment.tables import write_results
 from agents.experiment.tasks import atomic_write, episode_done, failure_path, load_row, run_tasks, sha1_of
 from agents.train import jsonable
 
 
 # ------------------------------------------------------------------ the protocol
-def _run_arguments(argv: list[str]) -> list[str]:
-    """A training run's arguments with its run folder left out and the experiment folder it lies in written
-    ``<out>`` (so a folder moved or copied whole is the same run)."""
-    out = argv[argv.index("--out") + 1]
-    root = str(Path(out).parent.parent)
-    keep = [a for i, a in enumerate(argv) if a != "--out" and not (i and argv[i - 1] == "--out")]
-    return [a.replace(root, "<out>", 1) if a.startswith(root) else a for a in keep]
+def _run_arguments(argv: list[str]) -> dict[str, Any]:
+    """A training run's arguments as ``{flag: values}`` (``--set`` items sorted: the order of a config's keys is no
+    argument), its run folder left out and the experiment folder it lies in written ``<out>`` (so a folder
+    moved or copied whole is the same run)."""
+    out = argv[argv.index("--out") + 1] if "--out" in argv else None
+    root = None if out is None else str(Path(out).parent.parent)
+    flags: dict[str, Any] = {}
+    key = ""
+    for a in argv:
+        if a.startswith("--"):
+            key = a
+            flags.setdefault(key, [])
+        elif key != "--out":
+            if root is not None and (a == root or a.startswith(root + os.sep)):
+                a = "<out>" + a[len(root):]
+            flags.setdefault(key, []).append(a)
+    flags.pop("--out", None)
+    if "--set" in flags:
+        flags["--set"] = sorted(flags["--set"])
+    return flags
 
 
 def check_same_run(run: Path, argv: list[str]) -> None:
-    """ValueError unless the finished training run in ``run`` was made with ``argv`` (its ``done.json``): a
-    changed config (a scene field, a weather, a PPO setting) must not reuse a run made with the old one."""
+    """ValueError unless the finished training run in ``run`` was made with ``argv`` (its ``done.json``), the
+    order of the scene fields aside: a changed config (a scene field, a weather, a PPO setting) must not reuse a
+    run made with the old one."""
     stored = json.loads((run / "done.json").read_text()).get("argv")
-    if stored is not None and _run_arguments(stored) != _run_arguments(argv):
-        diff = sorted(set(_run_arguments(argv)) ^ set(_run_arguments(stored)))
+    if stored is None:
+        return
+    mine, theirs = _run_arguments(argv), _run_arguments(stored)
+    if mine != theirs:
+        diff = sorted(k for k in set(mine) | set(theirs) if mine.get(k) != theirs.get(k))
         raise ValueError(f"{run}: this finished training run was made with other arguments (differing: {diff}); "
                          "remove the folder to train it again, or give the experiment another out")
 
@@ -348,7 +368,7 @@ class Protocol:
                 self.failures.append({"condition": spec["condition"], "field": spec["field"],
                                       "train_seed": spec["train_seed"], **json.loads(failed.read_text())["failed"]})
                 continue
-            r = load_row(spec["path"])
+            r = completed_row(spec["path"], load_row(spec["path"]))
             ckpt = Path(spec["model"]).name if spec["model"] else "+".join(Path(m).parent.name for m in spec.get("models", []))
             out.append({"condition": spec["condition"], "field": spec["field"], "numerics": numerics[spec["field"]],
                         "train_seed": spec["train_seed"], "eval_seed": spec["seed"], "checkpoint": ckpt,
@@ -358,6 +378,7 @@ class Protocol:
     def run(self) -> list[dict[str, Any]]:
         t0 = time.perf_counter()
         check_seed_splits(self.cfg)
+        check_weather_training(self.cfg)
         self.out.mkdir(parents=True, exist_ok=True)
         stored = self.out / "config.json"
         if stored.exists():

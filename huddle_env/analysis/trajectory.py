@@ -425,8 +425,9 @@ def drift_follow_time(
     tolerance_deg: float = DRIFT_TOLERANCE_DEG,
 ) -> float:
     """How long after ``after`` the huddle's drift takes to follow the wind: the first frame time t ≥ ``after``
-    (s) at which the drift fitted over [t − ``window``, t] (:func:`huddle_drift`, in the wind of frame t) is
-    within ``tolerance_deg`` of straight downwind, minus ``after``; NaN if it never is in the record.
+    (s) at which the drift fitted over [t − ``window``, t] (:func:`huddle_drift`, in the wind of frame t; a window
+    the record holds whole) is within ``tolerance_deg`` of straight downwind, minus ``after``; NaN if it never is
+    in the record.
 
     A huddle progresses downwind (its windward birds walk round to leeward); after a turn of the wind its
     progression turns with it (the article: a change of direction "will simply shift the progression of the
@@ -444,7 +445,7 @@ def drift_follow_time(
     w_all = wind_directions(wind_direction, len(t))
     win = _positive("window", window, "s")
     tol = math.radians(_positive("tolerance_deg", tolerance_deg, "degrees"))
-    for k in np.flatnonzero(t >= after - 1e-9):
+    for k in np.flatnonzero((t >= after - 1e-9) & (t - win >= t[0] - 1e-9)):  # whole windows only
         sel = (t >= t[k] - win - 1e-9) & (t <= t[k] + 1e-9) & np.all(np.isfinite(cen), axis=1)
         if sel.sum() < 3:
             continue
