@@ -139,10 +139,17 @@ def test_csv_schema_and_one_row_per_condition_training_seed_test_seed(protocol):
         header = next(reader)
         body = list(reader)
     assert header == ex.CSV_COLUMNS
-    trained = {"learned", "learned_capped", "learned_weather", "learned_in_rule", "rule_in_learned", "br_in_learned", "br_in_rule",
+    trained = {"learned", "learned_capped", "learned_weather", "learned_in_rule", "rule_in_learned", "br_in_learned",
+               "br1_in_learned", "br_in_rule",
                "cross_play"}
     expected = sum((2 if c in trained else 1) * 2 for c in ex.CONDITIONS)
     assert len(body) == len(rows) == expected
+    # the one-deviant best response: one bird learns among the learned residents, whatever br_deviants says
+    three = ex.Protocol({**p.cfg, "br_deviants": 3})
+    for kind, k in (("br1_learned", "1"), ("br_learned", "3")):
+        argv = three.train_argv(kind, p.cfg["br_seeds"][0])
+        assert argv[argv.index("--deviants") + 1] == k
+    assert all(r["train_seed"] in p.cfg["train_seeds"] for r in rows if r["condition"] == "br1_in_learned")
     keys = {(r["condition"], r["train_seed"], r["eval_seed"]) for r in rows}
     assert len(keys) == expected
     assert {r["eval_seed"] for r in rows} == {2000, 2001}

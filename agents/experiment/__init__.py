@@ -20,6 +20,9 @@ Conditions (``conditions`` in the config):
 * ``learned_in_rule`` (invasion): one learned bird (bird 0, ``HuddleFocal-v0``, its own training runs)
   among rule birds;
 * ``rule_in_learned`` (invasion): one rule bird (bird 0) among birds of a shared learned policy.
+* ``br_in_learned``, ``br_in_rule`` (best responses): ``br_deviants`` birds learn a fresh policy among frozen learned
+  (rule) residents; ``br1_in_learned``: one bird does, among frozen learned residents (1 of N);
+* ``cross_play``: the colony in groups, each the chosen policy of another training seed.
 
 Seeds: training runs use ``agents.train --seed s`` (its envs reset with s … s + n_envs·N − 1);
 checkpoints (every ``model*.zip`` a run leaves) are chosen on the validation start seeds; every

@@ -7,7 +7,7 @@ from pathlib import Path
 from typing import Any
 
 CONDITIONS = ("learned", "learned_capped", "learned_weather", "rule", "rule_fast", "random", "still", "learned_in_rule",
-              "rule_in_learned", "br_in_learned", "br_in_rule", "cross_play")
+              "rule_in_learned", "br_in_learned", "br1_in_learned", "br_in_rule", "cross_play")
 
 
 #: condition → (training mode or None, resident policy, deviant policy of bird 0 (best responses: of birds
@@ -23,6 +23,7 @@ CONDITION_SPEC: dict[str, tuple[str | None, str, str | None]] = {
     "learned_in_rule": ("focal", "rule", "learned"),
     "rule_in_learned": ("shared", "learned", "rule"),
     "br_in_learned": ("deviants", "learned", "learned"),  # best-response deviants among frozen learned residents
+    "br1_in_learned": ("deviants", "learned", "learned"),  # one best-response deviant among them (1 of N)
     "br_in_rule": ("deviants", "rule", "learned"),  # best-response deviants among rule residents
     "cross_play": ("shared", "mixed", None),  # cross_play_groups groups of birds, each a policy of another seed
 }
@@ -31,10 +32,17 @@ CONDITION_SPEC: dict[str, tuple[str | None, str, str | None]] = {
 #: the training runs a trained condition uses (rule_in_learned evaluates the ``learned`` runs)
 TRAIN_RUN_OF = {"learned": "learned", "learned_capped": "learned_capped", "learned_weather": "learned_weather",
                 "learned_in_rule": "focal",
-                "rule_in_learned": "learned", "br_in_learned": "br_learned", "br_in_rule": "br_rule", "cross_play": "learned"}
+                "rule_in_learned": "learned", "br_in_learned": "br_learned",
+                "br1_in_learned": "br1_learned", "br_in_rule": "br_rule", "cross_play": "learned"}
 
 #: training run kinds of the deviants mode: the residents they learn among
-BR_RESIDENTS = {"br_learned": "learned", "br_rule": "rule"}
+BR_RESIDENTS = {"br_learned": "learned", "br1_learned": "learned", "br_rule": "rule"}
+
+
+def deviants_of(kind: str, cfg: dict[str, Any]) -> int:
+    """How many birds learn in a training run kind's episodes: ``br_deviants`` for the best responses, one for a
+    one-deviant best response (br1_*) and for every other kind."""
+    return int(cfg["br_deviants"]) if kind in BR_RESIDENTS and not kind.startswith("br1_") else 1
 
 
 #: dynamics measures over the recorded positions (huddle_env.analysis: turnover, residence_times over the whole

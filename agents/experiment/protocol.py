@@ -19,6 +19,7 @@ from agents.experiment.config import (
     TRAIN_RUN_OF,
     check_seed_splits,
     check_weather_training,
+    deviants_of,
     env_kwargs,
     resume_views,
 )
@@ -188,7 +189,7 @@ class Protocol:
         if mode == "shared":
             argv += ["--workers", str(int(mc.get("workers", 1)))]
         if mode == "deviants":
-            argv += ["--deviants", str(int(self.cfg["br_deviants"])),
+            argv += ["--deviants", str(deviants_of(kind, self.cfg)),
                      "--residents", self.residents_model(kind, seed) or "rule"]
         if sc.get("n_penguins") is not None:
             argv += ["--penguins", str(int(sc["n_penguins"]))]
@@ -226,7 +227,7 @@ class Protocol:
         residents, deviant = ("rule", "learned") if kind == "focal" else ("learned", None)
         n_dev = 1
         if kind in BR_RESIDENTS:
-            residents, deviant, n_dev = BR_RESIDENTS[kind], "learned", int(self.cfg["br_deviants"])
+            residents, deviant, n_dev = BR_RESIDENTS[kind], "learned", deviants_of(kind, self.cfg)
         key = "reward_per_step" if deviant is None else "deviant_reward_per_step"
         res_model = self.residents_model(kind, seed)
         jobs = [self._episode("validation", f"{kind}_s{seed}_{Path(c).stem}", v, residents, deviant, str(d / c),
@@ -343,7 +344,7 @@ class Protocol:
                             job[1].update(models=models, models_sha1=[sha1_of(m) for m in models])
                             jobs.append(self._tag(job, c, int(s), field))
                     continue
-                n_dev = int(self.cfg["br_deviants"]) if kind in BR_RESIDENTS else 1
+                n_dev = deviants_of(kind, self.cfg)
                 for s in self.seeds_of(kind):
                     model = str(self.run_dir(kind, s) / sels[(kind, s)]["checkpoint"])
                     res_model = self.residents_model(kind, s)
