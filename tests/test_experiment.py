@@ -295,10 +295,10 @@ def test_dynamics_outcomes_follow_the_wind_of_each_frame_and_time_the_drift_afte
     traj = x[None] + shift[:, None, :]
     turned = dynamics_outcomes(times, traj, window_start=2400.0, wind_degrees=np.where(times < 1800.0, 0.0, 90.0),
                                turn_end=1800.0)
-    assert turned["drift_deg_last_window"] == pytest.approx(0.0, abs=1e-6)
+    assert turned["drift_off_wind_deg"] == pytest.approx(0.0, abs=1e-6)
     assert 60.0 <= turned["drift_follows_s"] <= DRIFT_WINDOW
     west = dynamics_outcomes(times, traj, window_start=2400.0)
-    assert west["drift_deg_last_window"] == pytest.approx(90.0, abs=1e-6)
+    assert west["drift_off_wind_deg"] == pytest.approx(90.0, abs=1e-6)
     assert math.isnan(west["drift_follows_s"])
 
 
@@ -430,12 +430,12 @@ def test_a_stored_episode_without_a_later_measure_gets_it_from_its_recorded_posi
     shutil.copy(src.with_suffix(".npz"), old.with_suffix(".npz"))
     stored = json.loads(old.read_text())
     fresh = dict(stored["row"])
-    stored["row"] = {k: v for k, v in fresh.items() if k not in ("drift_deg_last_window", "drift_follows_s")}
+    stored["row"] = {k: v for k, v in fresh.items() if k not in ("drift_off_wind_deg", "drift_follows_s")}
     old.write_text(json.dumps(stored))
     row = completed_row(old, stored["row"])
-    for k in ("drift_deg_last_window", "drift_follows_s"):
+    for k in ("drift_off_wind_deg", "drift_follows_s"):
         assert row[k] == fresh[k] or (math.isnan(row[k]) and math.isnan(fresh[k]))
-    assert "drift_deg_last_window" in json.loads(old.read_text())["row"]
+    assert "drift_off_wind_deg" in json.loads(old.read_text())["row"]
     assert completed_row(old, row) is row
 
 

@@ -46,10 +46,10 @@ def deviants_of(kind: str, cfg: dict[str, Any]) -> int:
 
 
 #: dynamics measures over the recorded positions (huddle_env.analysis: turnover, residence_times over the whole
-#: record; perimeter renewal, perimeter flow toward leeward, the along-wind wave and the huddle's drift (its angle from
-#: downwind) over the last window; after a turn of the wind, how long its drift takes to follow, s)
+#: record; perimeter renewal, perimeter flow toward leeward, the along-wind wave and the huddle's drift (its angle off
+#: downwind, 0 … 180°) over the last window; after a turn of the wind, how long its drift takes to follow, s)
 DYNAMICS_COLUMNS = ["turnover_per_bird_hour", "interior_residence_median_s", "perimeter_renewed",
-                    "leeward_flow_mm_s", "wave_speed_mm_s", "wave_correlation", "drift_deg_last_window",
+                    "leeward_flow_mm_s", "wave_speed_mm_s", "wave_correlation", "drift_off_wind_deg",
                     "drift_follows_s"]
 
 

@@ -99,7 +99,7 @@ def dynamics_outcomes(times: np.ndarray, positions: np.ndarray, contact_distance
     the record has too few frames or no huddle. ``contact_distance``: the huddle linking distance, m (default:
     at the default body radius; the episode passes its scene's). ``wind_degrees``: the direction the wind blows
     toward at each frame (default 0, toward +x), which sets windward and leeward (the along-wind axis of the
-    wave: the last frame's); the huddle's drift over the window as an angle from downwind; ``turn_end``: when the
+    wave: the last frame's); the angle of the huddle's drift over the window from downwind (0 … 180°); ``turn_end``: when the
     wind last stopped turning, s, from which ``drift_follows_s`` is timed (NaN without a turn)."""
     from huddle_env import analysis as metrics
 
@@ -121,7 +121,8 @@ def dynamics_outcomes(times: np.ndarray, positions: np.ndarray, contact_distance
     t, x, c, ce, w = np.asarray(times)[sel], positions[sel], classes[sel], cen[sel], wind[sel]
     out["perimeter_renewed"] = float(metrics.turnover(c, t)["perimeter_renewed"])
     out["leeward_flow_mm_s"] = 1e3 * float(metrics.perimeter_flow(x, t, c, ce, w)["leeward_flow_m_s"])
-    out["drift_deg_last_window"] = math.degrees(metrics.huddle_drift(ce, t, w)["angle_to_wind_rad"])
+    # |angle| from downwind, 0 … 180°: a mean over huddles drifting either side of the wind stays meaningful
+    out["drift_off_wind_deg"] = abs(math.degrees(metrics.huddle_drift(ce, t, w)["angle_to_wind_rad"]))
     mid, xi, field_ = metrics.along_wind_speed_field(x, t, c, ce, w[-1])
     wave = metrics.wave_speed(field_, float(np.median(np.diff(mid))), float(xi[1] - xi[0]))
     out["wave_speed_mm_s"] = 1e3 * wave["speed_m_s"]

@@ -37,7 +37,7 @@ MOTION_METRICS = [("distance_m", "distance walked (m)", "{:.1f}"),
                   ("leeward_flow_mm_s", "perimeter flow toward leeward (mm/s)", "{:.2f}"),
                   ("wave_speed_mm_s", "along-wind wave speed (mm/s)", "{:.1f}"),
                   ("wave_correlation", "wave peak correlation", "{:.2f}"),
-                  ("drift_deg_last_window", "drift from downwind, last window (°)", "{:.0f}"),
+                  ("drift_off_wind_deg", "drift off downwind, last window (°, 0 … 180)", "{:.0f}"),
                   ("drift_follows_s", "drift follows a turn after (s)", "{:.0f}")]
 
 
@@ -82,6 +82,14 @@ def ci_cell(vals: dict[Any, float], fmt: str) -> str:
     return f"{fmt.format(est)} [{fmt.format(lo)}, {fmt.format(hi)}] (t: [{fmt.format(tlo)}, {fmt.format(thi)}])"
 
 
+def _cell_of_units(vals: dict[Any, float], fmt: str, n: int) -> str:
+    """:func:`ci_cell` of the units with a value, saying how many of the ``n`` those are when some have none (a
+    measure that can be undefined: a drift that never follows the wind)."""
+    finite = {u: v for u, v in vals.items() if math.isfinite(v)}
+    cell = ci_cell(finite, fmt) if finite else "n/a"
+    return f"{cell}; {len(finite)} of {n} units" if finite and len(finite) < n else cell
+
+
 def summary_table(rows: list[dict[str, Any]], conditions: list[str], metrics: list | None = None) -> str:
     metrics = SUMMARY_METRICS if metrics is None else metrics
     head = "| condition | units | " + " | ".join(lab for _, lab, _ in metrics) + " |"
@@ -92,7 +100,7 @@ def summary_table(rows: list[dict[str, Any]], conditions: list[str], metrics: li
             continue
         unit = resampling_unit(rs)
         n = len({r[unit] for r in rs})
-        cells = [ci_cell(unit_means(rs, k, unit=unit), fmt) for k, _, fmt in metrics]
+        cells = [_cell_of_units(unit_means(rs, k, unit=unit), fmt, n) for k, _, fmt in metrics]
         lines.append(f"| {c} | {n} {'training' if unit == 'train_seed' else 'test'} seeds | " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
