@@ -1,6 +1,6 @@
 """Weather: the rule on open ice under a turning wind, a storm, a thaw, and many huddles.
 
-``python benchmarks/weather.py [--seeds 0 1 2] [--duration 7200] [--scenarios ...] [--many-duration S]``
+``python benchmarks/weather.py [--seeds 0 1 2] [--duration 7200] [--scenarios ...] [--many-duration 7200]``
 writes ``benchmarks/results/weather.md``, ``weather.csv`` (one row per scenario and seed) and the figures
 ``benchmarks/results/weather_<scenario>.png``.
 
@@ -282,7 +282,7 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     ap.add_argument("--duration", type=float, default=7200.0)
-    ap.add_argument("--many-duration", type=float, default=900.0)
+    ap.add_argument("--many-duration", type=float, default=7200.0)
     ap.add_argument("--scenarios", nargs="+", default=[*SCENARIOS, "many"])
     ap.add_argument("--jobs", type=int, default=1, help="runs at once (processes)")
     args = ap.parse_args(argv)
