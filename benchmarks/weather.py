@@ -84,10 +84,10 @@ def change_window(name: str) -> tuple[float, float]:
     return CHANGE, CHANGE + RAMP
 
 
-def largest_huddle(sim: Simulation, link: float) -> np.ndarray | None:
-    """The largest huddle's members (None without a huddle)."""
+def largest_huddle(sim: Simulation, link: float) -> dict | None:
+    """The largest huddle (``find_huddles``'s: members, centroid_m, ...; None without a huddle)."""
     huddles = find_huddles(sim.positions, link, 3)
-    return np.asarray(huddles[0]["members"]) if huddles else None
+    return huddles[0] if huddles else None
 
 
 def run(name: str, seed: int, duration: float) -> tuple[dict, dict]:
@@ -100,14 +100,15 @@ def run(name: str, seed: int, duration: float) -> tuple[dict, dict]:
     frames["seed"] = seed  # type: ignore[assignment]
     while True:
         m = sim.metrics()
-        members = largest_huddle(sim, link)
+        huddle = largest_huddle(sim, link)
+        members = None if huddle is None else np.asarray(huddle["members"])
         frames["t"].append(sim.time)
         frames["tnz"].append(m["tnz_fraction"])
         frames["density"].append(m["largest_density_per_m2"])
         frames["largest"].append(m["fraction_in_largest"])
         frames["n_huddles"].append(m["n_huddles"])
-        frames["centroid"].append([math.nan, math.nan] if members is None else  # on the ground
-                                  (sim.positions[members].mean(axis=0) + sim.frame_offset).tolist())
+        frames["centroid"].append([math.nan, math.nan] if huddle is None else  # on the ground
+                                  (huddle["centroid_m"] + sim.frame_offset).tolist())
         frames["speed"].append(sim.inflow_speed)
         frames["direction"].append(sim.wind_direction)
         frames["air"].append(sim.heat.ambient)

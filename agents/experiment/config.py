@@ -39,10 +39,14 @@ TRAIN_RUN_OF = {"learned": "learned", "learned_capped": "learned_capped", "learn
 BR_RESIDENTS = {"br_learned": "learned", "br1_learned": "learned", "br_rule": "rule"}
 
 
+#: best-response run kinds with one deviant whatever ``br_deviants`` says (1 of N)
+ONE_DEVIANT = {"br1_learned"}
+
+
 def deviants_of(kind: str, cfg: dict[str, Any]) -> int:
-    """How many birds learn in a training run kind's episodes: ``br_deviants`` for the best responses, one for a
-    one-deviant best response (br1_*) and for every other kind."""
-    return int(cfg["br_deviants"]) if kind in BR_RESIDENTS and not kind.startswith("br1_") else 1
+    """How many birds learn in a training run kind's episodes: ``br_deviants`` for the best responses, one for
+    :data:`ONE_DEVIANT` and for every other kind."""
+    return int(cfg["br_deviants"]) if kind in BR_RESIDENTS and kind not in ONE_DEVIANT else 1
 
 
 #: dynamics measures over the recorded positions (huddle_env.analysis: turnover, residence_times over the whole

@@ -130,13 +130,23 @@ def dynamics_outcomes(times: np.ndarray, positions: np.ndarray, contact_distance
     return out
 
 
+def episode_dynamics(scene: Any, schedule: Any, times: np.ndarray, positions: np.ndarray,
+                     window_start: float) -> dict[str, float]:
+    """:func:`dynamics_outcomes` of an episode of ``scene`` under the weather ``schedule`` it ran (None: constant):
+    the scene's huddle linking distance, each frame's wind direction and the end of the schedule's last turn."""
+    from huddle_env.analysis import huddle_contact_distance
+    from huddle_env.weather import turn_end, weather_at
+
+    wind_deg = None if schedule is None else np.array([weather_at(schedule, float(t))[1] for t in times])
+    return dynamics_outcomes(times, positions, huddle_contact_distance(scene.penguins.body_radius), window_start,
+                             wind_deg, turn_end(schedule))
+
+
 def completed_row(path: str | Path, row: dict[str, Any]) -> dict[str, Any]:
     """The stored episode's ``row`` with the dynamics measures it lacks (an episode stored before a measure was
     added) computed from its recorded positions, and written back to its JSON; an episode under weather="random"
     keeps them NaN (its schedule was drawn inside the run)."""
-    from huddle_env.analysis import huddle_contact_distance
     from huddle_env.envs.parallel import HuddleParallelEnv
-    from huddle_env.weather import turn_end, weather_at
 
     missing = [c for c in DYNAMICS_COLUMNS if c not in row]
     if not missing:
@@ -152,9 +162,7 @@ def completed_row(path: str | Path, row: dict[str, Any]) -> dict[str, Any]:
     times, positions = rec["times"], rec["positions"]
     t_end = float(row["simulated_s"])
     w_start = t_end - min(float(spec.get("options", {}).get("last_window", 1800.0)), t_end)
-    wind_deg = None if w is None else np.array([weather_at(w, float(t))[1] for t in times])
-    dyn = dynamics_outcomes(times, positions, huddle_contact_distance(scene.penguins.body_radius), w_start, wind_deg,
-                            turn_end(w))
+    dyn = episode_dynamics(scene, w, times, positions, w_start)
     row = {**row, **{c: dyn[c] for c in missing}}
     stored["row"] = row
     from agents.experiment.tasks import atomic_write
@@ -195,11 +203,9 @@ def run_episode(env_kw: dict[str, Any], seed: int, residents: str, deviant: str 
     shorter).
     """
     from agents.evaluate import gini
-    from huddle_env.analysis import formation_time, huddle_contact_distance
+    from huddle_env.analysis import formation_time
     from huddle_env.envs import episode
     from huddle_env.envs.parallel import HuddleParallelEnv
-    from huddle_env.weather import turn_end, weather_at
-
     env = HuddleParallelEnv(**env_kw)
     policy = make_policy(env, seed, residents, deviant, model, n_deviants, resident_model, models)
     scene = env.scene
@@ -260,9 +266,7 @@ def run_episode(env_kw: dict[str, Any], seed: int, residents: str, deviant: str 
     # ground-frame positions: on open ice the frame follows the colony (huddle_env.sim.frame), so a record's
     # positions are in the frame of its time; its offset returns them to the ground
     pos_a = np.asarray(ep.record_positions) + np.asarray(ep.record_frame_offsets)[:, None, :]
-    wind_deg = None if sim.weather is None else np.array([weather_at(sim.weather, float(tk))[1] for tk in times_a])
-    row.update(dynamics_outcomes(times_a, pos_a, huddle_contact_distance(scene.penguins.body_radius), w_start,
-                                 wind_deg, turn_end(sim.weather)))
+    row.update(episode_dynamics(scene, sim.weather, times_a, pos_a, w_start))
     arrays = {"times": times_a, "positions": pos_a, "t_wc": sim.t_wc.copy(),
               "wind_speed": sim.wind_speed_field().astype(np.float32),
               "extent": np.array([lx, ly, scene.domain.grid_spacing]),

@@ -208,10 +208,12 @@ class Protocol:
         checkpoint choice, so :meth:`run` trains them after the others."""
         jobs = [("train", {"out": str(self.run_dir(k, s)), "argv": self.train_argv(k, s)})
                 for k, seeds in self.train_runs().items() if kinds is None or k in kinds for s in seeds]
-        todo = [j for j in jobs if not (Path(j[1]["out"]) / "done.json").exists()]
-        for _, job in jobs:
-            if job not in [j for _, j in todo]:
-                check_same_run(Path(job["out"]), job["argv"])
+        todo = []
+        for job in jobs:
+            if (Path(job[1]["out"]) / "done.json").exists():
+                check_same_run(Path(job[1]["out"]), job[1]["argv"])
+            else:
+                todo.append(job)
         self.say(f"training: {len(jobs) - len(todo)} of {len(jobs)} runs done before, {len(todo)} to run")
         self._run(todo)
 
