@@ -131,3 +131,39 @@ def paired_differences(a: list[Mapping[str, Any]], b: list[Mapping[str, Any]], k
         unit = r["train_seed"] if a_trained else r["eval_seed"]
         acc.setdefault(unit, []).append(float(r[key_a]) - index[k])
     return _finite_means(acc)
+
+
+#: resamples of the group-effect permutation test and its RNG seed
+N_PERM = 10_000
+PERM_SEED = 54321
+
+
+def group_effect(heat: Any, n_perm: int = N_PERM, seed: int = PERM_SEED) -> dict[str, float]:
+    """Does one group of a colony fare consistently better than the others? ``heat``: (starts, groups), each
+    group's mean heat loss per bird in each test episode of one unit (one colony of policies).
+
+    The statistic is the spread of the groups' means over the starts (largest − smallest, W). Under the null
+    hypothesis that no group's policy does better than another's, which group a bird's position favours in
+    one episode is luck, so the group labels are exchangeable within each start: the test permutes them,
+    independently per start, ``n_perm`` times (``numpy.random.default_rng(seed)``). Returns the observed
+    ``spread``, the mean spread of the permutations ``null_spread`` (what luck alone gives), ``excess``
+    (spread − null_spread), the permutation ``p`` ((1 + #{perm ≥ observed}) / (1 + n_perm)) and
+    ``best_minus_rest`` (the best group's mean − the other groups' mean, W: < 0 means that group loses less).
+    The test is coarse with few starts: a group better in every one of S starts among G groups gives
+    p ≈ G · G^−S at best (5 starts of 4 groups: 1/256).
+    """
+    h = np.asarray(heat, dtype=float)
+    if h.ndim != 2 or h.shape[1] < 2 or h.shape[0] < 1 or not np.isfinite(h).all():
+        raise ValueError(f"heat must be a finite (starts, groups >= 2) array; got shape {h.shape}")
+    if isinstance(n_perm, bool) or not isinstance(n_perm, (int, np.integer)) or n_perm < 1:
+        raise ValueError(f"n_perm must be an integer >= 1; got {n_perm!r}")
+    means = h.mean(axis=0)
+    spread = float(np.ptp(means))
+    rng = np.random.default_rng(seed)
+    perm = rng.permuted(np.broadcast_to(h, (n_perm, *h.shape)), axis=2)  # each start's labels shuffled alone
+    null = np.ptp(perm.mean(axis=1), axis=1)
+    best = int(np.argmin(means))
+    rest = float(np.delete(means, best).mean())
+    return {"spread": spread, "null_spread": float(null.mean()), "excess": spread - float(null.mean()),
+            "p": float((1 + np.count_nonzero(null >= spread - 1e-12)) / (1 + n_perm)),
+            "best_minus_rest": float(means[best] - rest)}

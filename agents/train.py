@@ -60,6 +60,8 @@ PPO_DEFAULTS: dict[str, dict[str, Any]] = {
                    ent_coef=0.0, vf_coef=0.5, max_grad_norm=0.5, n_minibatches=4),
     "focal": dict(n_steps=128, n_epochs=10, learning_rate=3e-4, gamma=0.99, gae_lambda=0.95, clip_range=0.2,
                   ent_coef=0.0, vf_coef=0.5, max_grad_norm=0.5, n_minibatches=4),
+    "groups": dict(n_steps=64, n_epochs=10, learning_rate=3e-4, gamma=0.99, gae_lambda=0.95, clip_range=0.2,
+                   ent_coef=0.0, vf_coef=0.5, max_grad_norm=0.5, n_minibatches=4),
     "deviants": dict(n_steps=256, n_epochs=10, learning_rate=3e-4, gamma=0.99, gae_lambda=0.95, clip_range=0.2,
                      ent_coef=0.0, vf_coef=0.5, max_grad_norm=0.5, n_minibatches=4),
 }
@@ -76,8 +78,11 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
 
     ap = Parser(prog=prog_name("python -m agents.train"), description=__doc__.split("\n\n")[0],
                 formatter_class=argparse.RawDescriptionHelpFormatter, epilog=__doc__)
-    ap.add_argument("--mode", choices=["shared", "focal", "deviants"], default="shared",
-                    help="shared: one policy for every penguin; focal: penguin 0 learns among rule followers")
+    ap.add_argument("--mode", choices=["shared", "focal", "deviants", "groups"], default="shared",
+                    help="shared: one policy for every penguin; focal: penguin 0 learns among rule followers; "
+                         "groups: --groups policies learn together, each for its own group of birds")
+    ap.add_argument("--groups", type=int, default=4,
+                    help="groups mode: the policies learning together (the birds in this many contiguous groups)")
     ap.add_argument("--deviants", type=int, default=1,
                     help="deviants mode: the learning birds (0 … k − 1); the others are residents")
     ap.add_argument("--residents", default="rule", metavar="rule|MODEL",
@@ -115,6 +120,12 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         ap.error(f"--n-envs must be >= 1; got {args.n_envs}")
     if not 1 <= args.workers <= args.n_envs:
         ap.error(f"--workers must be in [1, --n-envs = {args.n_envs}]; got {args.workers}")
+    if args.mode == "groups":
+        if args.n_envs != 1:
+            ap.error("--mode groups takes one env (--n-envs 1): the groups share one colony")
+        n = args.penguins if args.penguins is not None else _preset_penguins(args.scene)
+        if not 2 <= args.groups <= n:
+            ap.error(f"--groups must be in [2, N = {n}] (each group at least one bird); got {args.groups}")
     if args.workers > 1 and args.mode != "shared":
         ap.error("--workers > 1 needs --mode shared")
     if args.mode == "deviants":
@@ -147,6 +158,12 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
             ap.error("--tensorboard needs the tensorboard package (pip install tensorboard)")
     args.prog = ap.prog
     return args
+
+
+def _preset_penguins(scene: str) -> int:
+    from huddle_env.scene import Scene
+
+    return int(getattr(Scene, scene)().penguins.n_penguins)
 
 
 def parse_overrides(items: list[str], prog: str = "python -m agents.train") -> dict[str, Any]:
@@ -229,7 +246,8 @@ def _mean_or_nan(values: list[float]) -> float:
 
 
 def _make_callback(n_envs_total: int, decision_interval: float, total: int, progress: bool,
-                   max_wall_s: float | None, checkpoint_every: int, save_fn, save_best_fn):
+                   max_wall_s: float | None, checkpoint_every: int, save_fn, save_best_fn,
+                   should_stop=None):
     from stable_baselines3.common.callbacks import BaseCallback
 
     class LearningCurveCallback(BaseCallback):
@@ -273,7 +291,7 @@ def _make_callback(n_envs_total: int, decision_interval: float, total: int, prog
                 self.bar.update(n_envs_total)
             if max_wall_s is not None and time.perf_counter() - self.t0 > max_wall_s:
                 return False
-            return True
+            return should_stop is None or not should_stop()
 
         def _on_rollout_end(self) -> None:
             dt = decision_interval
@@ -418,18 +436,52 @@ def ppo_hyperparameters(args: argparse.Namespace, num_envs: int) -> dict[str, An
     return hp
 
 
-def train(args: argparse.Namespace) -> dict[str, Any]:
-    """Run one training; returns the config dict that was written."""
-    import stable_baselines3
-    import torch
+def _ppo(args: argparse.Namespace, venv: Any, hp: dict[str, Any], seed: int) -> Any:
+    """The PPO learner of a run (SB3; one CPU, the policy network of :data:`NET_ARCH`)."""
     from stable_baselines3 import PPO
 
+    return PPO("MlpPolicy", venv, seed=seed, device="cpu", verbose=0,
+               policy_kwargs=dict(net_arch=NET_ARCH, log_std_init=LOG_STD_INIT),
+               tensorboard_log=str(args.tensorboard) if args.tensorboard else None, **hp)
+
+
+def run_config(args: argparse.Namespace, scene_env: Any, num_envs: int, hp: dict[str, Any],
+               env_kwargs: dict[str, Any]) -> dict[str, Any]:
+    """The ``config.json`` of a run: its arguments, PPO settings, env keywords, scene, versions, machine, code."""
+    import stable_baselines3
+    import torch
+
+    extra: dict[str, Any] = {}
+    if args.mode == "deviants":
+        extra = {"deviants": args.deviants, "residents": args.residents}
+    elif args.mode == "groups":
+        extra = {"groups": args.groups}
+    return {
+        "mode": args.mode, **extra,
+        "seed": args.seed, "timesteps_requested": args.timesteps, "n_envs": args.n_envs, "workers": args.workers,
+        "num_envs_total": num_envs, "obs_norm": args.obs_norm,
+        "env_kwargs": env_kwargs, "decision_interval_s": scene_env.decision_interval,
+        "max_cycles": scene_env.max_cycles, "walking_cost_j_per_m": scene_env.walking_cost,
+        "ppo": {**hp, "policy": "MlpPolicy", "net_arch": NET_ARCH, "activation": "tanh",
+                "log_std_init": LOG_STD_INIT},
+        "scene": scene_env.scene.as_dict(),
+        "versions": {"python": platform.python_version(), "torch": torch.__version__,
+                     "stable_baselines3": stable_baselines3.__version__, "numpy": np.__version__},
+        "machine": {"platform": platform.platform(), "processor": platform.processor(), "cpus": os.cpu_count()},
+        "git": git_state(), "command": getattr(args, "command", " ".join(sys.argv)),
+    }
+
+
+def train(args: argparse.Namespace) -> dict[str, Any]:
+    """Run one training; returns the config dict that was written."""
     from huddle_env.colony.placement import initial_positions
     from huddle_env.tools.cli import fail
 
     from .normaliser import NormaliserStats
 
     prog = getattr(args, "prog", "python -m agents.train")
+    if args.mode == "groups":
+        return train_groups(args)
     out = args.out
     configure_determinism(args.seed)
     env_kwargs = env_kwargs_from_args(args)
@@ -449,24 +501,9 @@ def train(args: argparse.Namespace) -> dict[str, Any]:
     except OSError as err:
         fail(prog, f"--out {str(out)!r} cannot be created: {err.strerror or err}")
     hp = ppo_hyperparameters(args, venv.num_envs)
-    model = PPO("MlpPolicy", venv, seed=args.seed, device="cpu", verbose=0,
-                policy_kwargs=dict(net_arch=NET_ARCH, log_std_init=LOG_STD_INIT),
-                tensorboard_log=str(args.tensorboard) if args.tensorboard else None, **hp)
+    model = _ppo(args, venv, hp, args.seed)
     scene = scene_env.scene
-    config: dict[str, Any] = {
-        "mode": args.mode, **({"deviants": args.deviants, "residents": args.residents} if args.mode == "deviants" else {}),
-        "seed": args.seed, "timesteps_requested": args.timesteps, "n_envs": args.n_envs, "workers": args.workers,
-        "num_envs_total": venv.num_envs, "obs_norm": args.obs_norm,
-        "env_kwargs": env_kwargs, "decision_interval_s": scene_env.decision_interval,
-        "max_cycles": scene_env.max_cycles, "walking_cost_j_per_m": scene_env.walking_cost,
-        "ppo": {**hp, "policy": "MlpPolicy", "net_arch": NET_ARCH, "activation": "tanh",
-                "log_std_init": LOG_STD_INIT},
-        "scene": scene.as_dict(),
-        "versions": {"python": platform.python_version(), "torch": torch.__version__,
-                     "stable_baselines3": stable_baselines3.__version__, "numpy": np.__version__},
-        "machine": {"platform": platform.platform(), "processor": platform.processor(), "cpus": os.cpu_count()},
-        "git": git_state(), "command": getattr(args, "command", " ".join(sys.argv)),
-    }
+    config = run_config(args, scene_env, venv.num_envs, hp, env_kwargs)
     title = (f"PPO {args.mode}: {scene.name} scene, N = {scene.penguins.n_penguins}, seed {args.seed}")
 
     def save(rows: list[dict[str, float]], final: bool) -> None:
@@ -499,6 +536,127 @@ def train(args: argparse.Namespace) -> dict[str, Any]:
           f"wrote {out}/model.zip, config.json, learning_curve.csv/.png"
           + (", vecnormalize.npz/.json" if args.obs_norm == "running" else ""))
     return config
+
+
+#: groups mode: group g's learner is seeded args.seed + GROUP_SEED_STRIDE × g (group 0: the run's seed, which also
+#: seeds the colony's first episode)
+GROUP_SEED_STRIDE = 1000
+
+
+def train_groups(args: argparse.Namespace) -> dict[str, Any]:
+    """Groups mode: ``args.groups`` PPO learners, one per contiguous group of birds of one colony, learning
+    together in lock-step (:mod:`agents.groups`). Writes ``group_<g>/`` per learner (model.zip, model_best.zip,
+    the normalisers, its learning curve) and, at the top, ``config.json`` and the colony's learning curve
+    (every group's rows pooled). Each learner takes the same number of rollouts, ``ceil(timesteps / (n_steps ×
+    N))``, so the colony's agent-steps are those of a shared run of ``timesteps``; each policy learns from
+    its group's share of them."""
+    from huddle_env.colony.placement import initial_positions
+    from huddle_env.tools.cli import fail
+
+    from .groups import Colony
+    from .normaliser import NormaliserStats
+
+    prog = getattr(args, "prog", "python -m agents.train")
+    out = args.out
+    configure_determinism(args.seed)
+    env_kwargs = env_kwargs_from_args(args)
+    gamma = args.gamma if args.gamma is not None else PPO_DEFAULTS["groups"]["gamma"]
+    try:
+        colony = Colony(args.groups, **env_kwargs)
+        initial_positions(colony.env.scene, np.random.default_rng(args.seed))  # birds that do not fit: bad input
+    except ValueError as err:
+        fail(prog, str(err))
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        fail(prog, f"--out {str(out)!r} cannot be created: {err.strerror or err}")
+    from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
+
+    n = colony.n_birds
+    hp0 = ppo_hyperparameters(args, n)
+    rollouts = max(1, math.ceil(args.timesteps / (hp0["n_steps"] * n)))
+    scene_env = colony.env
+    config = run_config(args, scene_env, n, hp0, env_kwargs)
+    config["group_slices"] = [[sl.start, sl.stop] for sl in colony.slices]
+    config["rollouts_per_group"] = rollouts
+    config["group_seeds"] = [args.seed + GROUP_SEED_STRIDE * g for g in range(colony.groups)]
+    t0 = time.perf_counter()
+    if args.max_wall_minutes is not None:
+        colony.stop_at = t0 + 60.0 * args.max_wall_minutes
+    models, venvs, callbacks, hps = [], [], [], []
+    for g, view in enumerate(colony.views):
+        venv: Any = VecMonitor(view)
+        if args.obs_norm == "running":
+            venv = VecNormalize(venv, norm_obs=True, norm_reward=True, clip_obs=10.0, clip_reward=10.0, gamma=gamma)
+        hp = ppo_hyperparameters(args, view.num_envs)
+        venvs.append(venv)
+        hps.append(hp)
+        models.append(_ppo(args, venv, hp, config["group_seeds"][g]))
+    config["ppo_per_group"] = hps
+    gdirs = [out / f"group_{g}" for g in range(colony.groups)]
+    title = f"PPO groups ({colony.groups}): {scene_env.scene.name} scene, N = {n}, seed {args.seed}"
+
+    def save_group(g: int, rows: list[dict[str, float]], best: bool = False) -> None:
+        gdirs[g].mkdir(parents=True, exist_ok=True)
+        models[g].save(gdirs[g] / ("model_best.zip" if best else "model.zip"))
+        if args.obs_norm == "running":
+            NormaliserStats.from_vecnormalize(venvs[g]).save(gdirs[g] / ("vecnormalize_best" if best else "vecnormalize"))
+        if not best:
+            write_curve(rows, gdirs[g], title=f"{title}, group {g}")
+
+    def save_all(final: bool, groups_too: bool = True) -> None:
+        for g in range(colony.groups if groups_too else 0):
+            save_group(g, callbacks[g].rows)
+        write_curve(pool_curves([cb.rows for cb in callbacks]), out, title=title)
+        config["timesteps_done"] = int(sum(m.num_timesteps for m in models))
+        config["rollouts"] = min(len(cb.rows) for cb in callbacks)
+        config["wall_time_s"] = time.perf_counter() - t0
+        config["finished"] = final
+        (out / "config.json").write_text(json.dumps(jsonable(config), indent=1))
+
+    for g, view in enumerate(colony.views):
+        def save_fn(rows: list[dict[str, float]], final: bool, g: int = g) -> None:
+            # a checkpoint: each group after its rollout (before that rollout's update), then the colony's files
+            save_group(g, rows)
+            if g == colony.groups - 1:
+                save_all(final, groups_too=False)
+
+        def save_best_fn(row: dict[str, float], g: int = g) -> None:
+            save_group(g, [], best=True)
+
+        callbacks.append(_make_callback(view.num_envs, scene_env.decision_interval, rollouts * hps[g]["n_steps"] * view.num_envs,
+                                        False, None, args.checkpoint_every, save_fn, save_best_fn,
+                                        should_stop=lambda: colony.stopped))
+    learners = [(lambda m=m, cb=cb, h=h, v=v: m.learn(total_timesteps=rollouts * h["n_steps"] * v.num_envs,
+                                                       callback=cb, progress_bar=False))
+                for m, cb, h, v in zip(models, callbacks, hps, colony.views)]
+    try:
+        colony.run(learners)
+    finally:
+        colony.close()
+    wall = time.perf_counter() - t0
+    steps = sum(m.num_timesteps for m in models)
+    config["agent_steps_per_s"] = steps / wall if wall > 0 else float("nan")
+    config["best"] = {f"group_{g}": cb.best for g, cb in enumerate(callbacks)}
+    save_all(final=True)
+    print(f"train: {colony.groups} groups, {steps} agent-steps in {wall:.1f} s ({config['agent_steps_per_s']:.0f} "
+          f"agent-steps/s); wrote {out}/group_*/model.zip, config.json, learning_curve.csv/.png")
+    return config
+
+
+def pool_curves(curves: list[list[dict[str, float]]]) -> list[dict[str, float]]:
+    """The colony's learning curve from its groups' (one row per rollout, the rollouts of every group taken at
+    the same steps): timesteps and episodes summed, the means weighted by each group's agent-steps."""
+    rows = []
+    for parts in zip(*curves):
+        steps = np.array([r["timesteps"] for r in parts], dtype=float)
+        w = steps / steps.sum()
+        row = {"rollout": parts[0]["rollout"], "timesteps": int(steps.sum()),
+               "wall_s": max(r["wall_s"] for r in parts), "episodes": int(sum(r["episodes"] for r in parts))}
+        for c in ("mean_reward_per_step", "mean_episode_reward", "mean_heat_loss_w", "tnz_fraction", "mean_distance_m"):
+            row[c] = float(np.dot(w, [r[c] for r in parts]))
+        rows.append(row)
+    return rows
 
 
 def main(argv: list[str] | None = None) -> dict[str, Any]:

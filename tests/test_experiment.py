@@ -29,6 +29,7 @@ def micro_config(tmp_path) -> dict:
         "train": {"shared": {"timesteps": 64, "n_envs": 1, "workers": 1, "ppo": {"n_steps": 16, "n_epochs": 1}},
                   "focal": {"timesteps": 32, "n_envs": 1, "ppo": {"n_steps": 16, "n_epochs": 1}},
                   "deviants": {"timesteps": 32, "ppo": {"n_steps": 16, "n_epochs": 1}},
+                  "groups": {"timesteps": 64, "ppo": {"n_steps": 16, "n_epochs": 1}},
                   "obs_norm": "running", "checkpoint_every": 0},
         "train_seeds": [0, 1], "focal_seeds": [10, 11], "br_seeds": [20, 21], "validation_seeds": [1000],
         "test_seeds": [2000, 2001], "cross_play_groups": 2, "jobs": 1, "record_every": 2.0, "last_window_s": 3.0, "speed_match_slopes": 2,
@@ -141,7 +142,7 @@ def test_csv_schema_and_one_row_per_condition_training_seed_test_seed(protocol):
     assert header == ex.CSV_COLUMNS
     trained = {"learned", "learned_capped", "learned_weather", "learned_in_rule", "rule_in_learned", "br_in_learned",
                "br1_in_learned", "br_in_rule",
-               "cross_play"}
+               "cross_play", "learned_groups"}
     expected = sum((2 if c in trained else 1) * 2 for c in ex.CONDITIONS)
     assert len(body) == len(rows) == expected
     # the one-deviant best response: one bird learns among the learned residents, whatever br_deviants says
@@ -168,6 +169,29 @@ def test_csv_schema_and_one_row_per_condition_training_seed_test_seed(protocol):
     from agents.evaluate import LearnedPolicy  # the copy loads with its statistics, read as data
 
     assert LearnedPolicy(saved).normaliser is not None
+    for g in range(2):  # the policies trained together: every group's chosen checkpoint
+        assert LearnedPolicy(p.results / "selfish_experiment_models" / "groups_s1" / f"group_{g}").normaliser is not None
+
+
+def test_policies_trained_together_are_tested_together_and_their_groups_compared(protocol):
+    p, rows, _ = protocol
+    sel = json.loads((p.run_dir("groups", 0) / "selection.json").read_text())
+    assert sel["checkpoint"] == max(sel["validation_scores"], key=sel["validation_scores"].get)
+    run = json.loads((p.run_dir("groups", 0) / "config.json").read_text())
+    assert run["mode"] == "groups" and run["groups"] == 2 and run["group_slices"] == [[0, 2], [2, 4]]
+    g_rows = [r for r in rows if r["condition"] == "learned_groups"]
+    assert {r["train_seed"] for r in g_rows} == {0, 1}
+    for r in g_rows:
+        assert r["checkpoint"] == "+".join(f"group_{g}/{sel['checkpoint']}" for g in range(2)) or r["train_seed"] == 1
+        h = r["group_heat_loss_w"]  # each group's mean; the colony's is their mean (two groups of two birds)
+        assert len(h) == 2 and np.mean(h) == pytest.approx(r["heat_loss_w"])
+        assert r["group_spread_w"] == pytest.approx(abs(h[0] - h[1]))
+        assert r["deviant_minus_resident_w"] == pytest.approx(h[0] - h[1])
+    spec = json.loads((p.out / "episodes" / "test" / "train" / "learned_groups_t0_e2000.json").read_text())["spec"]
+    assert spec["models"] == p.group_models(0, sel["checkpoint"]) and spec["residents"] == "mixed"
+    md = (p.results / "selfish_experiment.md").read_text()
+    assert "policies trained together − rule" in md and "Does one group of the colony fare better" in md
+    assert "| learned_groups | 2 |" in md and "| cross_play | 2 |" in md
 
 
 def test_checkpoints_chosen_on_validation_and_speeds_recorded(protocol):
@@ -345,7 +369,8 @@ def test_open_ice_protocol_on_two_test_fields_resumes_after_a_kill_to_the_same_r
     assert br["command"].startswith("python -m agents.train --mode deviants")
     # cross-play: unit i puts the policies of seeds i and i + 1 (cyclically) on the two halves of the colony
     cp = [r for r in rows if r["condition"] == "cross_play"]
-    assert {r["checkpoint"] for r in cp if r["train_seed"] == 1} == {"learned_s1+learned_s0"}
+    sel = {s: json.loads((straight.run_dir("learned", s) / "selection.json").read_text())["checkpoint"] for s in (0, 1)}
+    assert {r["checkpoint"] for r in cp if r["train_seed"] == 1} == {f"learned_s1/{sel[1]}+learned_s0/{sel[0]}"}
     assert all(r["group_spread_w"] >= abs(r["deviant_minus_resident_w"]) - 1e-12 for r in cp)
     assert all(r["fringe_share"] == 0.0 for r in rows)  # no bird ever in the fringe band or across the seam
     md = (straight.results / "selfish_open_ice.md").read_text()

@@ -7,7 +7,7 @@ from pathlib import Path
 from typing import Any
 
 CONDITIONS = ("learned", "learned_capped", "learned_weather", "rule", "rule_fast", "random", "still", "learned_in_rule",
-              "rule_in_learned", "br_in_learned", "br1_in_learned", "br_in_rule", "cross_play")
+              "rule_in_learned", "br_in_learned", "br1_in_learned", "br_in_rule", "cross_play", "learned_groups")
 
 
 #: condition → (training mode or None, resident policy, deviant policy of bird 0 (best responses: of birds
@@ -26,6 +26,7 @@ CONDITION_SPEC: dict[str, tuple[str | None, str, str | None]] = {
     "br1_in_learned": ("deviants", "learned", "learned"),  # one best-response deviant among them (1 of N)
     "br_in_rule": ("deviants", "rule", "learned"),  # best-response deviants among rule residents
     "cross_play": ("shared", "mixed", None),  # cross_play_groups groups of birds, each a policy of another seed
+    "learned_groups": ("groups", "mixed", None),  # cross_play_groups policies trained together, one per group
 }
 
 
@@ -33,7 +34,8 @@ CONDITION_SPEC: dict[str, tuple[str | None, str, str | None]] = {
 TRAIN_RUN_OF = {"learned": "learned", "learned_capped": "learned_capped", "learned_weather": "learned_weather",
                 "learned_in_rule": "focal",
                 "rule_in_learned": "learned", "br_in_learned": "br_learned",
-                "br1_in_learned": "br1_learned", "br_in_rule": "br_rule", "cross_play": "learned"}
+                "br1_in_learned": "br1_learned", "br_in_rule": "br_rule", "cross_play": "learned",
+                "learned_groups": "groups"}
 
 #: training run kinds of the deviants mode: the residents they learn among
 BR_RESIDENTS = {"br_learned": "learned", "br1_learned": "learned", "br_rule": "rule"}
@@ -84,6 +86,7 @@ DEFAULTS: dict[str, Any] = {
     "train": {"shared": {"timesteps": 1_000_000, "n_envs": 1, "workers": 1, "ppo": {}},
               "focal": {"timesteps": 100_000, "n_envs": 1, "ppo": {}},
               "deviants": {"timesteps": 100_000, "ppo": {}},
+              "groups": {"timesteps": 1_000_000, "ppo": {}},  # agent-steps of the colony (every group's)
               "obs_norm": "running", "checkpoint_every": 10},
     "conditions": list(CONDITIONS),
     "train_seeds": [0, 1, 2, 3, 4],
@@ -91,7 +94,10 @@ DEFAULTS: dict[str, Any] = {
     # best-response runs (deviants mode): br_seeds[i] learns among the residents of train_seeds[i]
     "br_seeds": None,  # default: 200 + the training seeds
     "br_deviants": 1,
-    "cross_play_groups": 4,  # cross_play: the birds in this many equal groups, unit i: train_seeds[i], [i + 1], …  # birds 0 … br_deviants − 1 learn in the best-response runs (the invasions have one deviant)
+    # cross_play and learned_groups: the birds in this many contiguous groups of (nearly) equal size; cross_play's
+    # unit i gives them the policies of train_seeds[i], [i + 1], … (trained apart), learned_groups' run of
+    # train_seeds[i] one policy per group, trained together (agents.groups)
+    "cross_play_groups": 4,
     "validation_seeds": [1000, 1001, 1002],
     "test_seeds": list(range(2000, 2010)),
     # test fields: name → scene fields the test episodes change from the training scene ({} = the training
@@ -145,6 +151,8 @@ def load_config(path: str | Path | None = None, **overrides: Any) -> dict[str, A
         if "cross_play" in cfg["conditions"]:
             raise ValueError(f"cross_play_groups must be an integer in [2, {len(cfg['train_seeds'])}] (the training "
                              f"seeds); got {g!r}")
+    if "learned_groups" in cfg["conditions"] and (isinstance(g, bool) or not isinstance(g, int) or g < 2):
+        raise ValueError(f"cross_play_groups must be an integer >= 2 (learned_groups: one policy per group); got {g!r}")
     k = cfg["br_deviants"]
     if isinstance(k, bool) or not isinstance(k, int) or k < 1:
         raise ValueError(f"br_deviants must be an integer >= 1 (birds 0 … br_deviants − 1); got {k!r}")
@@ -202,8 +210,8 @@ def n_penguins_of(scene_cfg: dict[str, Any]) -> int:
 def training_reset_seeds(mode: str, seed: int, n_envs: int, n_penguins: int) -> set[int]:
     """Every integer reset seed a training run of ``agents.train --seed seed`` can hand its envs:
     ``VecEnv.seed(s)`` gives sub-env k the seed s + k (shared: n_envs × N sub-envs; focal: n_envs; deviants:
-    one env, reset with the seed of sub-env 0)."""
-    n = n_envs * n_penguins if mode == "shared" else (1 if mode == "deviants" else n_envs)
+    one env, reset with the seed of sub-env 0; groups: one colony, reset with group 0's, the run's seed)."""
+    n = n_envs * n_penguins if mode == "shared" else (1 if mode in ("deviants", "groups") else n_envs)
     return set(range(seed, seed + n))
 
 
@@ -232,7 +240,9 @@ def check_seed_splits(cfg: dict[str, Any]) -> dict[str, list[int]]:
         raise ValueError(f"validation and test seeds overlap: {sorted(val & test)[:5]}")
     train: set[int] = set()
     br = cfg["br_seeds"] if any(TRAIN_RUN_OF.get(c) in BR_RESIDENTS for c in cfg["conditions"]) else []
-    for mode, seeds in (("shared", cfg["train_seeds"]), ("focal", cfg["focal_seeds"]), ("deviants", br)):
+    groups = cfg["train_seeds"] if "learned_groups" in cfg["conditions"] else []
+    for mode, seeds in (("shared", cfg["train_seeds"]), ("focal", cfg["focal_seeds"]), ("deviants", br),
+                        ("groups", groups)):
         for s in seeds:
             train |= training_reset_seeds(mode, int(s), int(cfg["train"].get(mode, {}).get("n_envs", 1)), n)
     for name, split in (("validation", val), ("test", test)):

@@ -10,6 +10,7 @@ from typing import Any
 import numpy as np
 
 from agents.experiment.config import DYNAMICS_COLUMNS
+from agents.groups import group_slices
 from huddle_env.analysis.trajectory import directions_from_degrees
 
 # ------------------------------------------------------------------ episodes
@@ -22,12 +23,6 @@ def learned_policy(model: str):
     if model not in _POLICY_CACHE:
         _POLICY_CACHE[model] = LearnedPolicy(model)
     return _POLICY_CACHE[model]
-
-
-def group_slices(n: int, groups: int) -> list[slice]:
-    """Birds 0 … n − 1 in ``groups`` contiguous groups of (nearly) equal size."""
-    edges = [g * n // groups for g in range(groups + 1)]
-    return [slice(a, b) for a, b in zip(edges, edges[1:])]
 
 
 def make_policy(env, seed: int, residents: str, deviant: str | None = None, model: str | None = None,
@@ -240,6 +235,7 @@ def run_episode(env_kw: dict[str, Any], seed: int, residents: str, deviant: str 
     dens = [s["largest_density_per_m2"] for s in win if math.isfinite(s["largest_density_per_m2"])]
     formed = formation_time(ep.record_times, [s["fraction_in_largest"] for s in series])
     res_w = float(per_bird[k:].mean())
+    groups_w = [float(per_bird[sl].mean()) for sl in group_slices(n, len(models))] if models else []
     tnz_w, steps_w = acc["tnz_w"], acc["steps_w"]
     dev_w = float(per_bird[:k].mean())
     row = {"heat_loss_w": float(per_bird.mean()), "deviant_heat_loss_w": dev_w,
@@ -259,13 +255,14 @@ def run_episode(env_kw: dict[str, Any], seed: int, residents: str, deviant: str 
            "walking_speed_median": float(np.median(moving)) if moving.size else 0.0,
            "walking_speed_p90": float(np.quantile(moving, 0.9)) if moving.size else 0.0,
            "moving_fraction": float(moving.size / sp.size), "heat_loss_gini": gini(per_bird),
-           "group_spread_w": float(np.ptp([per_bird[sl].mean() for sl in group_slices(n, len(models))]))
-           if models else float("nan"),
+           "group_spread_w": float(np.ptp(groups_w)) if models else float("nan"),
            "boundary_share": acc["near"] / (steps * n), "fringe_share": acc["outside"] / (steps * n), "simulated_s": float(sim.time), "wall_s": ep.wall_s}
     times_a = np.asarray(ep.record_times)
     # ground-frame positions: on open ice the frame follows the colony (huddle_env.sim.frame), so a record's
     # positions are in the frame of its time; its offset returns them to the ground
     pos_a = np.asarray(ep.record_positions) + np.asarray(ep.record_frame_offsets)[:, None, :]
+    if models:  # each group's heat loss per bird, W (the group effect: tables.group_effect_table)
+        row["group_heat_loss_w"] = groups_w
     row.update(episode_dynamics(scene, sim.weather, times_a, pos_a, w_start))
     arrays = {"times": times_a, "positions": pos_a, "t_wc": sim.t_wc.copy(),
               "wind_speed": sim.wind_speed_field().astype(np.float32),

@@ -118,6 +118,17 @@ class Protocol:
         pick = [seeds[(i + j) % len(seeds)] for j in range(int(self.cfg["cross_play_groups"]))]
         return [str(self.run_dir("learned", s) / sels[("learned", s)]["checkpoint"]) for s in pick]
 
+    def group_models(self, seed: int, checkpoint: str) -> list[str]:
+        """A learned_groups run's ``checkpoint`` (model.zip or model_best.zip) of every group, group 0 first."""
+        d = self.run_dir("groups", seed)
+        return [str(d / f"group_{g}" / checkpoint) for g in range(int(self.cfg["cross_play_groups"]))]
+
+    @staticmethod
+    def _with_models(job: tuple[str, dict[str, Any]], models: list[str]) -> tuple[str, dict[str, Any]]:
+        """The episode task ``job`` with its birds in len(models) groups, group g acting with models[g]."""
+        job[1].update(models=models, models_sha1=[sha1_of(m) for m in models])
+        return job
+
     def _run(self, jobs: list) -> list[str]:
         return run_tasks(jobs, int(self.cfg["jobs"]))
 
@@ -178,7 +189,7 @@ class Protocol:
         return {}
 
     def train_argv(self, kind: str, seed: int) -> list[str]:
-        mode = "focal" if kind == "focal" else ("deviants" if kind in BR_RESIDENTS else "shared")
+        mode = kind if kind in ("focal", "groups") else ("deviants" if kind in BR_RESIDENTS else "shared")
         tc = self.cfg["train"]
         mc = tc.get(mode, {})
         sc = self.scene
@@ -188,6 +199,8 @@ class Protocol:
                 "--checkpoint-every", str(int(tc.get("checkpoint_every", 10))), "--no-progress"]
         if mode == "shared":
             argv += ["--workers", str(int(mc.get("workers", 1)))]
+        if mode == "groups":
+            argv += ["--groups", str(int(self.cfg["cross_play_groups"]))]
         if mode == "deviants":
             argv += ["--deviants", str(deviants_of(kind, self.cfg)),
                      "--residents", self.residents_model(kind, seed) or "rule"]
@@ -223,7 +236,8 @@ class Protocol:
         sel_path = d / "selection.json"
         if sel_path.exists():
             return json.loads(sel_path.read_text())
-        cands = sorted(p.name for p in d.glob("model*.zip"))
+        groups = kind == "groups"  # a checkpoint of a groups run: that file of every group, chosen together
+        cands = sorted(p.name for p in (d / "group_0" if groups else d).glob("model*.zip"))
         if not cands:
             raise FileNotFoundError(f"{d}: no model*.zip to choose from")
         residents, deviant = ("rule", "learned") if kind == "focal" else ("learned", None)
@@ -232,9 +246,14 @@ class Protocol:
             residents, deviant, n_dev = BR_RESIDENTS[kind], "learned", deviants_of(kind, self.cfg)
         key = "reward_per_step" if deviant is None else "deviant_reward_per_step"
         res_model = self.residents_model(kind, seed)
-        jobs = [self._episode("validation", f"{kind}_s{seed}_{Path(c).stem}", v, residents, deviant, str(d / c),
-                              n_dev, res_model, **self.scene_extra(kind))
-                for c in cands for v in self.cfg["validation_seeds"]]
+        if groups:
+            jobs = [self._with_models(self._episode("validation", f"{kind}_s{seed}_{Path(c).stem}", v, "mixed"),
+                                      self.group_models(seed, c))
+                    for c in cands for v in self.cfg["validation_seeds"]]
+        else:
+            jobs = [self._episode("validation", f"{kind}_s{seed}_{Path(c).stem}", v, residents, deviant, str(d / c),
+                                  n_dev, res_model, **self.scene_extra(kind))
+                    for c in cands for v in self.cfg["validation_seeds"]]
         paths = self._run(jobs)
         nv = len(self.cfg["validation_seeds"])
         scores = {c: float(np.mean([load_row(p)[key] for p in paths[i * nv:(i + 1) * nv]])) for i, c in enumerate(cands)}
@@ -338,13 +357,13 @@ class Protocol:
                                        field) for e in self.cfg["test_seeds"]]
                     continue
                 kind = TRAIN_RUN_OF[c]
-                if c == "cross_play":
-                    for i, s in enumerate(self.cfg["train_seeds"]):
-                        models = self.cross_play_models(sels, i)
-                        for e in self.cfg["test_seeds"]:
-                            job = self._episode(split, f"{c}_t{s}", e, residents, None, None, **extra)
-                            job[1].update(models=models, models_sha1=[sha1_of(m) for m in models])
-                            jobs.append(self._tag(job, c, int(s), field))
+                if c in ("cross_play", "learned_groups"):  # the birds in groups, each group its own policy
+                    for i, s in enumerate(self.seeds_of(kind)):
+                        models = (self.cross_play_models(sels, i) if c == "cross_play"
+                                  else self.group_models(s, sels[(kind, s)]["checkpoint"]))
+                        jobs += [self._tag(self._with_models(self._episode(split, f"{c}_t{s}", e, residents, None, None,
+                                                                           **extra), models), c, int(s), field)
+                                 for e in self.cfg["test_seeds"]]
                     continue
                 n_dev = deviants_of(kind, self.cfg)
                 for s in self.seeds_of(kind):
@@ -372,10 +391,12 @@ class Protocol:
                                       "train_seed": spec["train_seed"], **json.loads(failed.read_text())["failed"]})
                 continue
             r = completed_row(spec["path"], load_row(spec["path"]))
-            ckpt = Path(spec["model"]).name if spec["model"] else "+".join(Path(m).parent.name for m in spec.get("models", []))
+            ckpt = Path(spec["model"]).name if spec["model"] else "+".join(
+                f"{Path(m).parent.name}/{Path(m).name}" for m in spec.get("models", []))
             out.append({"condition": spec["condition"], "field": spec["field"], "numerics": numerics[spec["field"]],
                         "train_seed": spec["train_seed"], "eval_seed": spec["seed"], "checkpoint": ckpt,
-                        **{k: r.get(k, float("nan")) for k in METRICS}})
+                        **{k: r.get(k, float("nan")) for k in METRICS},
+                        **({"group_heat_loss_w": r["group_heat_loss_w"]} if "group_heat_loss_w" in r else {})})
         return out
 
     def run(self) -> list[dict[str, Any]]:

@@ -16,7 +16,17 @@ from agents.evaluate import write_csv
 from agents.experiment.config import CSV_COLUMNS, resampling_unit
 from agents.experiment.plots import plot_learning_curves, plot_outcomes, plot_snapshots, plot_spacetime
 from agents.experiment.tasks import atomic_write
-from agents.stats import BOOT_SEED, N_BOOT, bootstrap_ci, paired_differences, t_interval, unit_means
+from agents.stats import (
+    BOOT_SEED,
+    N_BOOT,
+    N_PERM,
+    PERM_SEED,
+    bootstrap_ci,
+    group_effect,
+    paired_differences,
+    t_interval,
+    unit_means,
+)
 
 # ------------------------------------------------------------------ results
 SUMMARY_METRICS = [("heat_loss_w", "heat loss per bird (W)", "{:.3f}"), ("tnz_fraction", "time in TNZ", "{:.3f}"),
@@ -69,6 +79,11 @@ COMPARISONS = [
     ("cross-play: group 0 − the other groups", "cross_play", "deviant_minus_resident_w", None, None),
     ("cross-play: the spread of the groups' heat loss (largest − smallest)", "cross_play", "group_spread_w", None, None),
     ("cross-play − learned (clones)", "cross_play", "heat_loss_w", "learned", "heat_loss_w"),
+    ("policies trained together − rule", "learned_groups", "heat_loss_w", "rule", "heat_loss_w"),
+    ("policies trained together − learned (clones)", "learned_groups", "heat_loss_w", "learned", "heat_loss_w"),
+    ("policies trained together − rule, TNZ last window", "learned_groups", "tnz_last_window", "rule",
+     "tnz_last_window"),
+    ("policies trained together: group 0 − the other groups", "learned_groups", "deviant_minus_resident_w", None, None),
     ("control: rule bird 0 − the other rule birds", "rule", "deviant_minus_resident_w", None, None),
 ]
 
@@ -121,6 +136,31 @@ def comparison_table(rows: list[dict[str, Any]]) -> str:
     return "\n".join(lines)
 
 
+#: the conditions whose birds are in groups, each group its own policy
+GROUPED = ("cross_play", "learned_groups")
+
+
+def group_effect_table(rows: list[dict[str, Any]]) -> str:
+    """Per grouped condition: does one group fare consistently better over a unit's test starts
+    (:func:`agents.stats.group_effect`, per unit), with intervals over the units; '' if none was run."""
+    lines = ["| condition | units | spread of the groups' heat loss (W) | luck alone (W) | excess (W) | "
+             "best group − the others (W) | units with p < 0.05 | p per unit |", "|---|---|---|---|---|---|---|---|"]
+    for c in GROUPED:
+        per_unit: dict[int, list[tuple[int, list[float]]]] = {}
+        for r in rows:
+            if r["condition"] == c and r.get("group_heat_loss_w"):
+                per_unit.setdefault(r["train_seed"], []).append((r["eval_seed"], r["group_heat_loss_w"]))
+        if not per_unit:
+            continue
+        eff = {u: group_effect([h for _, h in sorted(v)]) for u, v in sorted(per_unit.items())}
+        cells = [ci_cell({u: e[k] for u, e in eff.items()}, "{:.3f}") for k in ("spread", "null_spread", "excess",
+                                                                               "best_minus_rest")]
+        sig = sum(e["p"] < 0.05 for e in eff.values())
+        lines.append(f"| {c} | {len(eff)} | " + " | ".join(cells) + f" | {sig} of {len(eff)} | "
+                     + ", ".join(f"{e['p']:.3f}" for e in eff.values()) + " |")
+    return "\n".join(lines) if len(lines) > 2 else ""
+
+
 def plateau_table(p: Any) -> str:
     """Per trained run kind: last fifth of training minus the fifth before (mean episode return per bird)."""
     from agents.train import read_curve
@@ -157,6 +197,15 @@ def field_sections(p: Any, rows: list[dict[str, Any]]) -> list[str]:
                   "### Outcomes per condition", "", summary_table(rs, p.conditions), "",
                   "### Movement, turnover and waves", "", summary_table(rs, p.conditions, MOTION_METRICS), "",
                   "### Paired differences (a − b, paired by training seed and test start)", "", comparison_table(rs), ""]
+        groups = group_effect_table(rs)
+        if groups:
+            lines += ["### Does one group of the colony fare better than the others?", "",
+                      f"Per unit (a colony of {p.cfg['cross_play_groups']} policies, one per contiguous group of "
+                      "birds), each group's heat loss per bird in each test episode; the spread of the groups' means "
+                      "over the test starts (largest − smallest) against the spread luck alone gives (the group "
+                      f"labels permuted within each start, {N_PERM} permutations, RNG seed {PERM_SEED}), its excess, "
+                      "and the best group's mean − the others' (< 0: it loses less). p: the permutation test's.",
+                      "", groups, ""]
     return lines
 
 
@@ -231,6 +280,9 @@ def write_results(p: Any, rows: list[dict[str, Any]], sels: dict) -> None:
 def copy_models(p: Any, sels: dict, dest: Path) -> None:
     """The chosen checkpoint of each training run with its normaliser and config (if small enough)."""
     for (k, s), sel in sels.items():
+        if k == "groups":
+            _copy_group_models(p, s, sel, dest / f"{k}_s{s}")
+            continue
         src = p.run_dir(k, s)
         model = src / sel["checkpoint"]
         stem = model.stem.replace("model", "vecnormalize", 1)  # the normaliser's statistics: data, not pickle
@@ -244,10 +296,37 @@ def copy_models(p: Any, sels: dict, dest: Path) -> None:
         rename = {model.name: "model.zip", norms[0].name: "vecnormalize.npz", norms[1].name: "vecnormalize.json"}
         for f in files:
             shutil.copyfile(f, d / rename.get(f.name, f.name))
-        done = src / "done.json"
-        if done.exists():  # the command as run from the repository (not the process that called agents.train)
-            import shlex
+        _command_as_run(src, d)
 
-            cfg = json.loads((d / "config.json").read_text())
-            cfg["command"] = "python -m agents.train " + shlex.join(json.loads(done.read_text())["argv"])
-            (d / "config.json").write_text(json.dumps(cfg, indent=1))
+
+def _copy_group_models(p: Any, seed: int, sel: dict, dest: Path) -> None:
+    """A groups run's chosen checkpoint of every group (group_<g>/model.zip with its normaliser), the run's
+    config (its command as run from the repository) and selection, if small enough."""
+    src = p.run_dir("groups", seed)
+    stem = Path(sel["checkpoint"]).stem.replace("model", "vecnormalize", 1)
+    pairs = []
+    for m in p.group_models(seed, sel["checkpoint"]):
+        g = Path(m).parent.name
+        pairs += [(Path(m), f"{g}/model.zip"), (Path(m).parent / f"{stem}.npz", f"{g}/vecnormalize.npz"),
+                  (Path(m).parent / f"{stem}.json", f"{g}/vecnormalize.json"),
+                  (Path(m).parent / "learning_curve.csv", f"{g}/learning_curve.csv")]
+    pairs += [(src / f, f) for f in ("config.json", "learning_curve.csv", "selection.json")]
+    pairs = [(a, b) for a, b in pairs if a.exists()]
+    if sum(a.stat().st_size for a, _ in pairs) > int(p.cfg["copy_models_max_bytes"]):
+        return
+    for a, b in pairs:
+        (dest / b).parent.mkdir(parents=True, exist_ok=True)
+        shutil.copyfile(a, dest / b)
+    _command_as_run(src, dest)
+
+
+def _command_as_run(src: Path, dest: Path) -> None:
+    """The copied ``config.json`` in ``dest`` with the command as run from the repository (the run's
+    ``done.json``), not the process that called agents.train."""
+    import shlex
+
+    done = src / "done.json"
+    if done.exists() and (dest / "config.json").exists():
+        cfg = json.loads((dest / "config.json").read_text())
+        cfg["command"] = "python -m agents.train " + shlex.join(json.loads(done.read_text())["argv"])
+        (dest / "config.json").write_text(json.dumps(cfg, indent=1))
