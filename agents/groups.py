@@ -14,7 +14,11 @@ one order, and a run is reproducible bit for bit, as a single learner's is. A le
 error, Ctrl-C, the wall budget) stops every other at its next step, and the error is raised in the caller.
 
 Every bird is rewarded only for its own heat loss; nothing is shared between the groups but the ice, the
-wind and the air.
+wind and the air. The learners draw from torch's and numpy's global generators in turn, so their samples
+come from one stream (deterministic, not one stream per learner). A checkpoint every group takes at the
+same rollout (``model_best``) needs one criterion for all: the colony keeps the mean return per bird of the
+episodes that end in each rollout (:attr:`Colony.rollout_steps`) and flags the best so far
+(:attr:`Colony.best_rollout`) on the rollout's last step, before any learner's rollout ends.
 """
 
 from __future__ import annotations
@@ -67,6 +71,17 @@ class Colony:
         self._done = [False] * len(self.slices)
         self.stop_at: float | None = None  # perf_counter time after which every learner stops at its next step
         self.stopped = False  # the wall budget ran out (read by the learners' callbacks)
+        # the colony's own record of its episodes, for a checkpoint every group takes at the same rollout: the
+        # mean return per bird (raw rewards) of each episode that ended in the rollout of ``rollout_steps``
+        # colony steps now ending, and whether that rollout's mean is the best so far (set on its last step)
+        self.rollout_steps: int | None = None
+        self.best_return = -float("inf")
+        self.best_step: int | None = None
+        self.best_rollout = False
+        self._return = np.zeros(n)
+        self._ended: list[float] = []
+        self._kind = "reset"
+        self._served = 0  # resets and steps the colony has taken
 
     @property
     def groups(self) -> int:
@@ -96,9 +111,14 @@ class Colony:
     def exchange(self, g: int, actions: np.ndarray | None, seed: int | None = None) -> Any:
         """Group ``g`` leaves its ``actions`` (None: a reset; ``seed``: group 0's reset seed) and waits for the
         colony's step; returns what the step gave all groups (obs (N, 10) on a reset, else the step's tuple)."""
-        if any(self._done):
-            raise RuntimeError(f"group {g} asks for a step after group {self._done.index(True)} has finished: "
-                               "the learners must take the same number of steps")
+        self._check_in_step(g)
+        served = self._served
+        kind = "reset" if actions is None else "step"
+        if g == 0:
+            self._kind = kind
+        elif kind != self._kind:
+            raise RuntimeError(f"group {g} asks for a {kind} where group 0 asked for a {self._kind}: the learners "
+                               "must reset and step together")
         if actions is not None:
             self._actions[self.slices[g]] = actions
         elif g == 0:
@@ -110,9 +130,18 @@ class Colony:
                 self._result = None
             else:
                 self._step()
+            self._served += 1
         self._pass_turn((g + 1) % self.groups)
         self._wait_turn(g)
+        if self._served != served + 1:  # the others finished while this one waited: its step never came
+            raise RuntimeError(f"group {g} asked for a step the others never took: the learners must take the same "
+                               "number of steps")
         return self._obs if actions is None else self._result
+
+    def _check_in_step(self, g: int) -> None:
+        if any(self._done):
+            raise RuntimeError(f"group {g} asks for a step after group {self._done.index(True)} has finished: "
+                               "the learners must take the same number of steps")
 
     def _step(self) -> None:
         obs, rew, trunc, energy, dist = self.env.step_arrays(self._actions)
@@ -122,6 +151,16 @@ class Colony:
             if trunc:
                 info["terminal_observation"] = obs[i].copy()
         self.steps += 1
+        self._return += rew
+        if trunc:
+            self._ended.append(float(self._return.mean()))
+            self._return[:] = 0.0
+        if self.rollout_steps is not None and self.steps % self.rollout_steps == 0:
+            mean = float(np.mean(self._ended)) if self._ended else -float("inf")
+            self.best_rollout = mean > self.best_return
+            if self.best_rollout:
+                self.best_return, self.best_step = mean, self.steps
+            self._ended = []
         if self.stop_at is not None and time.perf_counter() > self.stop_at:
             self.stopped = True
         self._obs = self.env.reset_arrays(seed=None) if trunc else obs
@@ -161,7 +200,7 @@ class Colony:
                         break
                 if self._error is not None:
                     break
-        except KeyboardInterrupt as err:  # each learner stops at its next step
+        except BaseException as err:  # Ctrl-C, SystemExit: each learner stops at its next step
             self.fail(err)
         for t in threads:
             t.join()

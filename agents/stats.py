@@ -148,7 +148,9 @@ def group_effect(heat: Any, n_perm: int = N_PERM, seed: int = PERM_SEED) -> dict
     independently per start, ``n_perm`` times (``numpy.random.default_rng(seed)``). Returns the observed
     ``spread``, the mean spread of the permutations ``null_spread`` (what luck alone gives), ``excess``
     (spread − null_spread), the permutation ``p`` ((1 + #{perm ≥ observed}) / (1 + n_perm)) and
-    ``best_minus_rest`` (the best group's mean − the other groups' mean, W: < 0 means that group loses less).
+    ``best_minus_rest`` (the best group's mean − the other groups' mean, W: < 0 means that group loses less;
+    the best is picked after the fact, so it is < 0 under the null too: ``null_best_minus_rest`` is its mean
+    over the permutations).
     The test is coarse with few starts: a group better in every one of S starts among G groups gives
     p ≈ G · G^−S at best (5 starts of 4 groups: 1/256).
     """
@@ -162,8 +164,14 @@ def group_effect(heat: Any, n_perm: int = N_PERM, seed: int = PERM_SEED) -> dict
     rng = np.random.default_rng(seed)
     perm = rng.permuted(np.broadcast_to(h, (n_perm, *h.shape)), axis=2)  # each start's labels shuffled alone
     null = np.ptp(perm.mean(axis=1), axis=1)
-    best = int(np.argmin(means))
-    rest = float(np.delete(means, best).mean())
+    g = h.shape[1]
+
+    def best_minus_rest(m: np.ndarray) -> np.ndarray:  # the best group (chosen after the fact) − the others' mean
+        lo = m.min(axis=-1)
+        return lo - (m.sum(axis=-1) - lo) / (g - 1)
+
+    pm = perm.mean(axis=1)
     return {"spread": spread, "null_spread": float(null.mean()), "excess": spread - float(null.mean()),
             "p": float((1 + np.count_nonzero(null >= spread - 1e-12)) / (1 + n_perm)),
-            "best_minus_rest": float(means[best] - rest)}
+            "best_minus_rest": float(best_minus_rest(means)),
+            "null_best_minus_rest": float(best_minus_rest(pm).mean())}

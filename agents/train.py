@@ -247,7 +247,7 @@ def _mean_or_nan(values: list[float]) -> float:
 
 def _make_callback(n_envs_total: int, decision_interval: float, total: int, progress: bool,
                    max_wall_s: float | None, checkpoint_every: int, save_fn, save_best_fn,
-                   should_stop=None):
+                   should_stop=None, is_best=None):
     from stable_baselines3.common.callbacks import BaseCallback
 
     class LearningCurveCallback(BaseCallback):
@@ -308,7 +308,10 @@ def _make_callback(n_envs_total: int, decision_interval: float, total: int, prog
                                      refresh=False)
             if checkpoint_every > 0 and len(self.rows) % checkpoint_every == 0:
                 save_fn(self.rows, final=False)
-            if row["episodes"] > 0 and row["mean_episode_reward"] > self.best:
+            if is_best is not None:  # a criterion from outside (groups: the colony's, the same for every group)
+                if is_best():
+                    save_best_fn(row)
+            elif row["episodes"] > 0 and row["mean_episode_reward"] > self.best:
                 self.best = row["mean_episode_reward"]
                 save_best_fn(row)
 
@@ -538,8 +541,9 @@ def train(args: argparse.Namespace) -> dict[str, Any]:
     return config
 
 
-#: groups mode: group g's learner is seeded args.seed + GROUP_SEED_STRIDE × g (group 0: the run's seed, which also
-#: seeds the colony's first episode)
+#: groups mode: group g's learner is built with seed args.seed + GROUP_SEED_STRIDE × g (its initial weights; group 0:
+#: the run's seed, which also seeds the colony's first episode); the learners then draw in turn from the global
+#: generators (agents.groups)
 GROUP_SEED_STRIDE = 1000
 
 
@@ -592,7 +596,9 @@ def train_groups(args: argparse.Namespace) -> dict[str, Any]:
         venvs.append(venv)
         hps.append(hp)
         models.append(_ppo(args, venv, hp, config["group_seeds"][g]))
+    config["ppo"].update(hps[0])  # group 0's (the minibatch is a quarter of each group's rollout)
     config["ppo_per_group"] = hps
+    colony.rollout_steps = int(hps[0]["n_steps"])
     gdirs = [out / f"group_{g}" for g in range(colony.groups)]
     title = f"PPO groups ({colony.groups}): {scene_env.scene.name} scene, N = {n}, seed {args.seed}"
 
@@ -626,7 +632,7 @@ def train_groups(args: argparse.Namespace) -> dict[str, Any]:
 
         callbacks.append(_make_callback(view.num_envs, scene_env.decision_interval, rollouts * hps[g]["n_steps"] * view.num_envs,
                                         False, None, args.checkpoint_every, save_fn, save_best_fn,
-                                        should_stop=lambda: colony.stopped))
+                                        should_stop=lambda: colony.stopped, is_best=lambda: colony.best_rollout))
     learners = [(lambda m=m, cb=cb, h=h, v=v: m.learn(total_timesteps=rollouts * h["n_steps"] * v.num_envs,
                                                        callback=cb, progress_bar=False))
                 for m, cb, h, v in zip(models, callbacks, hps, colony.views)]
@@ -637,7 +643,9 @@ def train_groups(args: argparse.Namespace) -> dict[str, Any]:
     wall = time.perf_counter() - t0
     steps = sum(m.num_timesteps for m in models)
     config["agent_steps_per_s"] = steps / wall if wall > 0 else float("nan")
-    config["best"] = {f"group_{g}": cb.best for g, cb in enumerate(callbacks)}
+    if colony.best_step is not None:  # model_best of every group: after the same rollout
+        config["best"] = {"timesteps": int(colony.best_step * n), "mean_episode_reward": colony.best_return}
+    config["stopped_by_wall_budget"] = colony.stopped
     save_all(final=True)
     print(f"train: {colony.groups} groups, {steps} agent-steps in {wall:.1f} s ({config['agent_steps_per_s']:.0f} "
           f"agent-steps/s); wrote {out}/group_*/model.zip, config.json, learning_curve.csv/.png")

@@ -104,6 +104,52 @@ def test_a_learner_taking_more_steps_than_the_others_is_an_error_not_a_hang():
         colony.run([lambda g=g: learner(g) for g in range(2)])
 
 
+@pytest.mark.timeout(120)
+def test_one_extra_step_or_a_reset_out_of_turn_is_an_error_not_a_stale_result():
+    for extra_of, kinds in ((0, None), (2, None), (None, (1, "reset"))):
+        colony = Colony(3, **ENV7)
+
+        def learner(g: int, extra_of=extra_of, kinds=kinds, colony=colony):
+            view = colony.views[g]
+            view.reset()
+            for t in range(3 + (g == extra_of)):
+                if kinds is not None and g == kinds[0] and t == 1:
+                    view.reset()
+                    continue
+                view.step(_actions(t, 7)[colony.slices[g]])
+
+        with pytest.raises(RuntimeError, match="same number of steps|must reset and step together"):
+            colony.run([lambda g=g: learner(g) for g in range(3)])
+
+
+def test_the_colony_flags_the_best_rollout_by_its_own_episodes_for_every_group_at_once():
+    colony = Colony(2, **ENV7)
+    colony.rollout_steps = 4  # episodes of 6 decisions: one ends in the second rollout and one in the third
+    flags: list[list[bool]] = [[], []]
+    totals: list[float] = []
+
+    def learner(g: int):
+        view = colony.views[g]
+        view.reset()
+        acc = np.zeros(view.num_envs)
+        for t in range(12):
+            _, r, d, _ = view.step(_actions(t, 7)[colony.slices[g]])
+            acc += r
+            if d.all():
+                if g == 0:
+                    totals.append(0.0)
+                totals[-1] += float(acc.sum()) / 7
+                acc[:] = 0
+            if (t + 1) % 4 == 0:
+                flags[g].append(colony.best_rollout)
+
+    colony.run([lambda g=g: learner(g) for g in range(2)])
+    assert flags[0] == flags[1]  # every group sees the same verdict at the end of each rollout
+    assert flags[0][0] is False and flags[0][1] is True  # no episode ended in the first rollout
+    assert colony.best_return == pytest.approx(max(totals), rel=1e-6)
+    assert flags[0][2] == (totals[1] > totals[0])
+
+
 def test_a_colony_needs_two_groups_and_a_bird_in_each():
     for bad in (1, 8):
         with pytest.raises(ValueError, match=r"groups must be an integer in \[2, N = 7\]"):
@@ -139,7 +185,12 @@ def test_groups_training_is_reproducible_bit_for_bit_and_the_groups_learn_apart(
     assert _policy_bytes(tmp_path / "a/group_0/model.zip") != _policy_bytes(tmp_path / "a/group_1/model.zip")
     pooled = np.genfromtxt(tmp_path / "a/learning_curve.csv", delimiter=",", names=True)
     assert list(pooled["timesteps"]) == [8 * 7, 16 * 7]
-    assert json.loads((tmp_path / "a/config.json").read_text())["finished"] is True
+    cfg = json.loads((tmp_path / "a/config.json").read_text())
+    assert cfg["finished"] is True and cfg["stopped_by_wall_budget"] is False
+    assert cfg["ppo"]["batch_size"] == 8 * 2 // 4 == cfg["ppo_per_group"][0]["batch_size"]
+    # model_best of every group after the same rollout, the colony's best: the first (an episode of 6 decisions
+    # ends in it) or the second
+    assert cfg["best"]["timesteps"] in (8 * 7, 16 * 7)
 
 
 def test_the_groups_cli_refuses_bad_counts_in_one_line(capsys):
@@ -170,6 +221,7 @@ def test_group_effect_finds_a_group_better_in_every_start():
     assert e["p"] == pytest.approx(1.0 / 256, abs=0.002)
     assert e["best_minus_rest"] == pytest.approx(h[:, 2].mean() - np.delete(h, 2, axis=1).mean())
     assert e["excess"] > 0.5 and stats.group_effect(h) == e  # fixed RNG seed
+    assert e["best_minus_rest"] < e["null_best_minus_rest"] < 0.0  # luck alone favours the best-picked group too
 
 
 def test_group_effect_under_the_null_rejects_at_about_its_level():

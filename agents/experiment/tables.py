@@ -144,19 +144,24 @@ def group_effect_table(rows: list[dict[str, Any]]) -> str:
     """Per grouped condition: does one group fare consistently better over a unit's test starts
     (:func:`agents.stats.group_effect`, per unit), with intervals over the units; '' if none was run."""
     lines = ["| condition | units | spread of the groups' heat loss (W) | luck alone (W) | excess (W) | "
-             "best group − the others (W) | units with p < 0.05 | p per unit |", "|---|---|---|---|---|---|---|---|"]
+             "best group − the others (W) | luck alone (W) | units with p < 0.05 (uncorrected) | p per unit |",
+             "|---|---|---|---|---|---|---|---|---|"]
     for c in GROUPED:
-        per_unit: dict[int, list[tuple[int, list[float]]]] = {}
+        per_unit: dict[int, list[tuple[int, list[float] | None]]] = {}
         for r in rows:
-            if r["condition"] == c and r.get("group_heat_loss_w"):
-                per_unit.setdefault(r["train_seed"], []).append((r["eval_seed"], r["group_heat_loss_w"]))
-        if not per_unit:
+            if r["condition"] == c:
+                per_unit.setdefault(r["train_seed"], []).append((r["eval_seed"], r.get("group_heat_loss_w")))
+        # a unit counts only with every test episode's group values (episodes stored before they were kept lack them)
+        full = {u: [h for _, h in sorted(v, key=lambda x: x[0])] for u, v in sorted(per_unit.items())
+                if all(h for _, h in v)}
+        if not full:
             continue
-        eff = {u: group_effect([h for _, h in sorted(v)]) for u, v in sorted(per_unit.items())}
-        cells = [ci_cell({u: e[k] for u, e in eff.items()}, "{:.3f}") for k in ("spread", "null_spread", "excess",
-                                                                               "best_minus_rest")]
+        eff = {u: group_effect(hs) for u, hs in full.items()}
+        cells = [ci_cell({u: e[k] for u, e in eff.items()}, "{:.3f}")
+                 for k in ("spread", "null_spread", "excess", "best_minus_rest", "null_best_minus_rest")]
         sig = sum(e["p"] < 0.05 for e in eff.values())
-        lines.append(f"| {c} | {len(eff)} | " + " | ".join(cells) + f" | {sig} of {len(eff)} | "
+        units = f"{len(eff)}" if len(eff) == len(per_unit) else f"{len(eff)} of {len(per_unit)}"
+        lines.append(f"| {c} | {units} | " + " | ".join(cells) + f" | {sig} of {len(eff)} | "
                      + ", ".join(f"{e['p']:.3f}" for e in eff.values()) + " |")
     return "\n".join(lines) if len(lines) > 2 else ""
 
@@ -204,7 +209,9 @@ def field_sections(p: Any, rows: list[dict[str, Any]]) -> list[str]:
                       "birds), each group's heat loss per bird in each test episode; the spread of the groups' means "
                       "over the test starts (largest − smallest) against the spread luck alone gives (the group "
                       f"labels permuted within each start, {N_PERM} permutations, RNG seed {PERM_SEED}), its excess, "
-                      "and the best group's mean − the others' (< 0: it loses less). p: the permutation test's.",
+                      "and the best group's mean − the others' (< 0: it loses less; picked after the fact, so luck "
+                      "alone gives < 0 too, its column beside). p: the permutation test's, which assumes a bird's "
+                      "index says nothing of where it starts (random placement).",
                       "", groups, ""]
     return lines
 
@@ -248,7 +255,9 @@ def write_results(p: Any, rows: list[dict[str, Any]], sels: dict) -> None:
         f"overrides `{json.dumps(sc.get('overrides', {}))}`.",
         f"Training seeds {cfg['train_seeds']} (focal {cfg['focal_seeds']}, best responses {cfg['br_seeds']} with {cfg['br_deviants']} deviants); validation starts {cfg['validation_seeds']}; "
         f"test starts {cfg['test_seeds']}; training timesteps shared {cfg['train']['shared']['timesteps']}, "
-        f"focal {cfg['train']['focal']['timesteps']}, best responses {cfg['train'].get('deviants', {}).get('timesteps', '-')}; normalisation `{cfg['train']['obs_norm']}`.",
+        f"focal {cfg['train']['focal']['timesteps']}, best responses {cfg['train'].get('deviants', {}).get('timesteps', '-')}"
+        + (f", policies trained together {cfg['train']['groups']['timesteps']} (the colony's, {cfg['cross_play_groups']} groups)"
+           if "learned_groups" in p.conditions else "") + f"; normalisation `{cfg['train']['obs_norm']}`.",
         f"Cells: mean over units of the per-unit mean over test starts, [95 % percentile bootstrap interval, "
         f"{N_BOOT} resamples, RNG seed {BOOT_SEED}] (t: [95 % Student's t-interval of the mean]; with 5 units the "
         f"percentile bootstrap covers less than its nominal 95 %); units are training seeds (trained conditions) "
