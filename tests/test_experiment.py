@@ -257,6 +257,22 @@ def test_resuming_with_another_config_is_refused(protocol, tmp_path):
         ex.Protocol(other).run()
 
 
+def test_a_training_mode_only_one_config_uses_does_not_block_a_resume():
+    from agents.experiment.config import DEFAULTS, resume_views
+
+    base = json.loads(json.dumps(DEFAULTS))
+    fields = {**base, "conditions": ["learned", "rule"]}  # the groups mode at its default, unused
+    groups = {**base, "conditions": ["learned", "learned_groups"],
+              "train": {**base["train"], "groups": {"timesteps": 500, "ppo": {}}}}
+    a, b = resume_views(fields, groups)
+    assert a == b
+    shared = {**groups, "train": {**groups["train"], "shared": {**base["train"]["shared"], "timesteps": 7}}}
+    a, b = resume_views(fields, shared)  # a mode both use, changed: refused
+    assert a["train"]["shared"] != b["train"]["shared"]
+    a, b = resume_views({**groups, "train": {**groups["train"], "groups": {"timesteps": 9}}}, groups)
+    assert a != b
+
+
 def test_invasion_wiring_bird_zero_follows_the_deviant_policy(protocol):
     from agents.evaluate import LearnedPolicy
     from huddle_env.envs.parallel import HuddleParallelEnv

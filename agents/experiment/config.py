@@ -174,17 +174,31 @@ def load_config(path: str | Path | None = None, **overrides: Any) -> dict[str, A
     return cfg
 
 
+def train_mode(kind: str) -> str:
+    """The ``agents.train --mode`` of a training run kind."""
+    return kind if kind in ("focal", "groups") else ("deviants" if kind in BR_RESIDENTS else "shared")
+
+
+#: the keys of a config's ``train`` that are training modes (the others, e.g. obs_norm, apply to every mode)
+TRAIN_MODES = ("shared", "focal", "deviants", "groups")
+
+
 def resume_views(mine: dict[str, Any], theirs: dict[str, Any]) -> tuple[dict[str, Any], dict[str, Any]]:
     """What a resumed run must share with the stored one: the configs less :data:`RESUME_FREE`, less every key at
-    its default (a key added to the defaults later does not block a resume), and of ``train`` the training modes
-    both name (a mode a new condition brings is like the condition: its runs are new)."""
+    its default (a key added to the defaults later does not block a resume), and of ``train`` the settings every
+    mode shares and those of the training modes both configs' conditions use (a mode a new condition brings is
+    like the condition: its runs are new)."""
     def view(cfg: dict[str, Any]) -> dict[str, Any]:
         return {k: v for k, v in cfg.items() if k not in RESUME_FREE and v != DEFAULTS.get(k, object())}
 
+    def modes(cfg: dict[str, Any]) -> set[str]:
+        return {train_mode(TRAIN_RUN_OF[c]) for c in cfg.get("conditions", []) if c in TRAIN_RUN_OF}
+
     a, b = view(mine), view(theirs)
     ta, tb = mine.get("train", {}), theirs.get("train", {})
-    a["train"] = {k: v for k, v in ta.items() if k in tb}
-    b["train"] = {k: v for k, v in tb.items() if k in ta}
+    both = modes(mine) & modes(theirs)
+    a["train"] = {k: v for k, v in ta.items() if k in tb and (k not in TRAIN_MODES or k in both)}
+    b["train"] = {k: v for k, v in tb.items() if k in ta and (k not in TRAIN_MODES or k in both)}
     return a, b
 
 

@@ -22,6 +22,7 @@ from agents.experiment.config import (
     deviants_of,
     env_kwargs,
     resume_views,
+    train_mode,
 )
 from agents.experiment.episodes import completed_row
 from agents.experiment.tables import write_results
@@ -189,7 +190,7 @@ class Protocol:
         return {}
 
     def train_argv(self, kind: str, seed: int) -> list[str]:
-        mode = kind if kind in ("focal", "groups") else ("deviants" if kind in BR_RESIDENTS else "shared")
+        mode = train_mode(kind)
         tc = self.cfg["train"]
         mc = tc.get(mode, {})
         sc = self.scene
