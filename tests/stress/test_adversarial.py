@@ -6,6 +6,8 @@ from __future__ import annotations
 
 import pytest
 
+from huddle_env.envs.episode import EpisodeError
+
 from . import adversarial as adv
 
 
@@ -40,3 +42,24 @@ def test_learned_model_on_the_fine_grid_stays_below_the_bound():
 def test_a_short_search_for_the_worst_drive_stays_below_the_bound():
     res = adv.cem("default", "periodic", 0.5, decisions=30, population=4, iterations=2)
     assert res["outcome"] == "held" and res["ratio"] < 1.0
+
+
+#: the storm test field of agents/experiment_open_ice_fields_config.json (the weather benchmark's storm)
+STORM = [[0.0, 5.0, 0.0, -25.0], [2400.0, 5.0, 0.0, -25.0], [3000.0, 20.0, 0.0, -25.0], [5700.0, 20.0, 0.0, -25.0],
+         [6300.0, 5.0, 0.0, -25.0]]
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(strict=True, raises=EpisodeError, reason="known defect: under the 20 m/s storm on open ice this learned colony drives "
+                                       "the air below the coldest ambient (-26.05 degC at x = 45.125 m, y = 29.875 m, "
+                                       "t = 5320 s): the heat step is not bounded there")
+def test_a_learned_colony_in_a_storm_on_open_ice_keeps_the_air_within_its_bounds():
+    from pathlib import Path
+
+    from agents.experiment.episodes import run_episode
+
+    model = Path(__file__).resolve().parents[2] / "benchmarks/results/selfish_open_ice_frame_models/learned_s2/model.zip"
+    env_kw = {"scene": "open_ice", "decision_interval": 5.0, "n_penguins": 100, "length_x": 88.0, "length_y": 30.0,
+              "placement_region": (15.0, 45.0, 7.0, 23.0), "weather": STORM, "max_cycles": 1080}  # to t = 5400 s
+    res = run_episode(env_kw, 2003, "learned", None, str(model))
+    assert res["row"]["simulated_s"] == 5400.0
