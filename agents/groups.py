@@ -29,9 +29,10 @@ from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
-from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices, VecEnvStepReturn
+from stable_baselines3.common.vec_env.base_vec_env import VecEnvIndices, VecEnvStepReturn
 
-from huddle_env.envs.parallel import HuddleParallelEnv, agent_infos
+from agents.vec_env import _PerPenguinVecEnv, step_infos
+from huddle_env.envs.parallel import HuddleParallelEnv
 
 
 def group_slices(n: int, groups: int) -> list[slice]:
@@ -145,11 +146,7 @@ class Colony:
 
     def _step(self) -> None:
         obs, rew, trunc, energy, dist = self.env.step_arrays(self._actions)
-        infos: list[dict[str, Any]] = agent_infos(self.env.info_arrays(energy, dist))
-        for i, info in enumerate(infos):
-            info["TimeLimit.truncated"] = bool(trunc)
-            if trunc:
-                info["terminal_observation"] = obs[i].copy()
+        infos = step_infos(self.env, obs, trunc, energy, dist, self.n_birds)
         self.steps += 1
         self._return += rew
         if trunc:
@@ -214,7 +211,7 @@ class Colony:
         self.env.close()
 
 
-class GroupVecEnv(VecEnv):
+class GroupVecEnv(_PerPenguinVecEnv):
     """Group ``g`` of a :class:`Colony` as an SB3 ``VecEnv``: one sub-env per bird of the group (sub-env ``k`` is
     bird ``colony.slices[g].start + k``). ``reset`` and ``step`` wait for the other groups (the colony steps
     once all have acted). Seeding: the colony's first reset uses group 0's ``VecEnv.seed``; later episodes
@@ -227,7 +224,8 @@ class GroupVecEnv(VecEnv):
         self.sl = colony.slices[g]
         env = colony.env
         first = env.possible_agents[0]
-        super().__init__(self.sl.stop - self.sl.start, env.observation_space(first), env.action_space(first))
+        self.n_agents = self.sl.stop - self.sl.start  # one episode: every sub-env maps to it
+        super().__init__(self.n_agents, env.observation_space(first), env.action_space(first))
         self._actions: np.ndarray | None = None
         self.metadata = dict(env.metadata)
 
@@ -239,43 +237,26 @@ class GroupVecEnv(VecEnv):
         self._reset_options()
         return obs[self.sl].copy()
 
-    def step_async(self, actions: np.ndarray) -> None:
-        acts = np.asarray(actions, dtype=np.float32)
-        if acts.shape != (self.num_envs, *self.action_space.shape):
-            raise ValueError(f"actions must have shape ({self.num_envs}, {', '.join(map(str, self.action_space.shape))}); "
-                             f"got {acts.shape}")
-        self._actions = acts
-
     def step_wait(self) -> VecEnvStepReturn:
         if self._actions is None:
             raise ValueError("step_wait() called without step_async(); call step(actions)")
         obs, rew, trunc, infos = self.colony.exchange(self.g, self._actions)
         self._actions = None
         sl = self.sl
-        return obs[sl].copy(), rew[sl].copy(), np.full(self.num_envs, trunc), [dict(i) for i in infos[sl]]
+        return obs[sl].copy(), rew[sl].copy(), np.full(self.num_envs, trunc), infos[sl]  # each bird its own dict
 
     def close(self) -> None:
         pass  # the colony owns the env (Colony.close)
 
-    def _indices(self, indices: VecEnvIndices) -> list[int]:
-        if indices is None:
-            return list(range(self.num_envs))
-        if isinstance(indices, (int, np.integer)):
-            return [int(indices)]
-        return list(indices)
-
     def get_attr(self, attr_name: str, indices: VecEnvIndices = None) -> list[Any]:
-        return [getattr(self.colony.env, attr_name) for _ in self._indices(indices)]
+        return [getattr(self.colony.env, attr_name) for _ in self._env_indices(indices)]
 
     def set_attr(self, attr_name: str, value: Any, indices: VecEnvIndices = None) -> None:
         setattr(self.colony.env, attr_name, value)
 
     def env_method(self, method_name: str, *method_args, indices: VecEnvIndices = None, **method_kwargs) -> list[Any]:
         result = getattr(self.colony.env, method_name)(*method_args, **method_kwargs)
-        return [result for _ in self._indices(indices)]
-
-    def env_is_wrapped(self, wrapper_class: type, indices: VecEnvIndices = None) -> list[bool]:
-        return [False for _ in self._indices(indices)]
+        return [result for _ in self._env_indices(indices)]
 
     def get_images(self) -> Sequence[np.ndarray | None]:
         return [self.colony.env.render()]

@@ -201,7 +201,7 @@ def build_vec_env(mode: str, env_kwargs: dict[str, Any], n_envs: int, obs_norm: 
                   training: bool = True, workers: int = 1, deviants: int = 1, residents: str = "rule"):
     """The (normalised, monitored) SB3 VecEnv of a mode; returns (venv, one raw env for its scene). Deviants
     mode: ``deviants`` learning birds among residents following ``residents`` ('rule' or a model file)."""
-    from stable_baselines3.common.vec_env import DummyVecEnv, VecMonitor, VecNormalize
+    from stable_baselines3.common.vec_env import DummyVecEnv
 
     if mode == "shared":
         from huddle_env.envs.parallel import HuddleParallelEnv
@@ -232,13 +232,21 @@ def build_vec_env(mode: str, env_kwargs: dict[str, Any], n_envs: int, obs_norm: 
         scene_env = base.env
     else:
         raise ValueError(f"mode must be 'shared', 'focal' or 'deviants'; got {mode!r}")
-    venv = VecMonitor(base)
+    return monitored(base, obs_norm, gamma, training), scene_env
+
+
+def monitored(base: Any, obs_norm: str, gamma: float, training: bool = True) -> Any:
+    """``base`` with episode statistics (VecMonitor) and, for ``obs_norm="running"``, VecNormalize (observations
+    and rewards, running statistics)."""
+    from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
+
+    venv: Any = VecMonitor(base)
     if obs_norm == "running":
         venv = VecNormalize(venv, training=training, norm_obs=True, norm_reward=True, clip_obs=10.0,
                             clip_reward=10.0, gamma=gamma)
     elif obs_norm != "none":
         raise ValueError(f"obs_norm must be 'running' or 'none'; got {obs_norm!r}")
-    return venv, scene_env
+    return venv
 
 
 def _mean_or_nan(values: list[float]) -> float:
@@ -475,16 +483,32 @@ def run_config(args: argparse.Namespace, scene_env: Any, num_envs: int, hp: dict
     }
 
 
+def _check_start_and_out(prog: str, scene: Any, seed: int, out: Path, close) -> None:
+    """One line and exit (``close`` called first) if the scene's birds do not fit in their placement region or
+    ``out`` cannot be created: bad input, before any learner is built."""
+    from huddle_env.colony.placement import initial_positions
+    from huddle_env.tools.cli import fail
+
+    try:
+        initial_positions(scene, np.random.default_rng(seed))
+    except ValueError as err:
+        close()
+        fail(prog, str(err))
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        fail(prog, f"--out {str(out)!r} cannot be created: {err.strerror or err}")
+
+
 def train(args: argparse.Namespace) -> dict[str, Any]:
     """Run one training; returns the config dict that was written."""
-    from huddle_env.colony.placement import initial_positions
     from huddle_env.tools.cli import fail
 
     from .normaliser import NormaliserStats
 
-    prog = getattr(args, "prog", "python -m agents.train")
     if args.mode == "groups":
         return train_groups(args)
+    prog = getattr(args, "prog", "python -m agents.train")
     out = args.out
     configure_determinism(args.seed)
     env_kwargs = env_kwargs_from_args(args)
@@ -494,15 +518,7 @@ def train(args: argparse.Namespace) -> dict[str, Any]:
                                         deviants=args.deviants, residents=args.residents)
     except ValueError as err:
         fail(prog, str(err))
-    try:
-        initial_positions(scene_env.scene, np.random.default_rng(args.seed))  # birds that do not fit: bad input
-    except ValueError as err:
-        venv.close()
-        fail(prog, str(err))
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as err:
-        fail(prog, f"--out {str(out)!r} cannot be created: {err.strerror or err}")
+    _check_start_and_out(prog, scene_env.scene, args.seed, out, venv.close)
     hp = ppo_hyperparameters(args, venv.num_envs)
     model = _ppo(args, venv, hp, args.seed)
     scene = scene_env.scene
@@ -554,7 +570,6 @@ def train_groups(args: argparse.Namespace) -> dict[str, Any]:
     (every group's rows pooled). Each learner takes the same number of rollouts, ``ceil(timesteps / (n_steps ×
     N))``, so the colony's agent-steps are those of a shared run of ``timesteps``; each policy learns from
     its group's share of them."""
-    from huddle_env.colony.placement import initial_positions
     from huddle_env.tools.cli import fail
 
     from .groups import Colony
@@ -567,15 +582,9 @@ def train_groups(args: argparse.Namespace) -> dict[str, Any]:
     gamma = args.gamma if args.gamma is not None else PPO_DEFAULTS["groups"]["gamma"]
     try:
         colony = Colony(args.groups, **env_kwargs)
-        initial_positions(colony.env.scene, np.random.default_rng(args.seed))  # birds that do not fit: bad input
     except ValueError as err:
         fail(prog, str(err))
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as err:
-        fail(prog, f"--out {str(out)!r} cannot be created: {err.strerror or err}")
-    from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
-
+    _check_start_and_out(prog, colony.env.scene, args.seed, out, colony.close)
     n = colony.n_birds
     hp0 = ppo_hyperparameters(args, n)
     rollouts = max(1, math.ceil(args.timesteps / (hp0["n_steps"] * n)))
@@ -589,9 +598,7 @@ def train_groups(args: argparse.Namespace) -> dict[str, Any]:
         colony.stop_at = t0 + 60.0 * args.max_wall_minutes
     models, venvs, callbacks, hps = [], [], [], []
     for g, view in enumerate(colony.views):
-        venv: Any = VecMonitor(view)
-        if args.obs_norm == "running":
-            venv = VecNormalize(venv, norm_obs=True, norm_reward=True, clip_obs=10.0, clip_reward=10.0, gamma=gamma)
+        venv = monitored(view, args.obs_norm, gamma)
         hp = ppo_hyperparameters(args, view.num_envs)
         venvs.append(venv)
         hps.append(hp)

@@ -266,6 +266,19 @@ class SB3HuddleVecEnv(_PerPenguinVecEnv):
         return [None] * self.n_envs
 
 
+def step_infos(env: HuddleParallelEnv, obs: np.ndarray, trunc: bool, energy: np.ndarray, dist: np.ndarray,
+               k: int) -> list[dict[str, Any]]:
+    """SB3's info dicts of birds 0 … k − 1 after ``env.step_arrays`` gave ``obs``, ``trunc``, ``energy`` and
+    ``dist``: the env's per-agent infos, ``TimeLimit.truncated``, and at an episode's end the
+    ``terminal_observation`` (the episode ends for every bird at once)."""
+    infos: list[dict[str, Any]] = agent_infos(env.info_arrays(energy, dist))[:k]
+    for i, info in enumerate(infos):
+        info["TimeLimit.truncated"] = bool(trunc)
+        if trunc:
+            info["terminal_observation"] = obs[i].copy()
+    return infos
+
+
 class SB3DeviantVecEnv(_PerPenguinVecEnv):
     """SB3 ``VecEnv`` over the first ``n_deviants`` birds of one :class:`HuddleParallelEnv` (sub-env ``k`` is
     bird ``k``); every other bird is a resident that does not learn: it follows the scene's built-in rule
@@ -331,11 +344,7 @@ class SB3DeviantVecEnv(_PerPenguinVecEnv):
         act[:k] = self._actions
         self._actions = None
         obs, rew, trunc, energy, dist = self.env.step_arrays(act, follow_rule=self._follow)
-        infos: list[dict[str, Any]] = agent_infos(self.env.info_arrays(energy, dist))[:k]
-        for i, info in enumerate(infos):
-            info["TimeLimit.truncated"] = bool(trunc)
-            if trunc:
-                info["terminal_observation"] = obs[i].copy()
+        infos = step_infos(self.env, obs, trunc, energy, dist, k)
         self._obs = obs
         out = self._reset_env(None) if trunc else obs[:k].copy()
         return out, rew[:k].astype(np.float32), np.full(k, bool(trunc)), infos

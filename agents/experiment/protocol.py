@@ -247,14 +247,15 @@ class Protocol:
             residents, deviant, n_dev = BR_RESIDENTS[kind], "learned", deviants_of(kind, self.cfg)
         key = "reward_per_step" if deviant is None else "deviant_reward_per_step"
         res_model = self.residents_model(kind, seed)
-        if groups:
-            jobs = [self._with_models(self._episode("validation", f"{kind}_s{seed}_{Path(c).stem}", v, "mixed"),
-                                      self.group_models(seed, c))
-                    for c in cands for v in self.cfg["validation_seeds"]]
-        else:
-            jobs = [self._episode("validation", f"{kind}_s{seed}_{Path(c).stem}", v, residents, deviant, str(d / c),
-                                  n_dev, res_model, **self.scene_extra(kind))
-                    for c in cands for v in self.cfg["validation_seeds"]]
+
+        def job(c: str, v: int) -> tuple[str, dict[str, Any]]:
+            name = f"{kind}_s{seed}_{Path(c).stem}"
+            if groups:
+                return self._with_models(self._episode("validation", name, v, "mixed"), self.group_models(seed, c))
+            return self._episode("validation", name, v, residents, deviant, str(d / c), n_dev, res_model,
+                                 **self.scene_extra(kind))
+
+        jobs = [job(c, v) for c in cands for v in self.cfg["validation_seeds"]]
         paths = self._run(jobs)
         nv = len(self.cfg["validation_seeds"])
         scores = {c: float(np.mean([load_row(p)[key] for p in paths[i * nv:(i + 1) * nv]])) for i, c in enumerate(cands)}
